@@ -1,0 +1,192 @@
+"""`evaluate`: fitness of chromosomes under a spec and a generation seed; `replay`: the same
+evaluation of one chromosome with a full per-step trace.
+
+A chromosome's result is a pure function of (spec, generation_seed, chromosome): its robots'
+random streams are keyed on the chromosome's bytes, and all individuals of a call share the
+generation's moving-obstacle trajectory (common random numbers).
+"""
+
+from __future__ import annotations
+
+from dataclasses import dataclass
+from functools import lru_cache
+
+import numpy as np
+
+from core.evaluation.organiser import OrganiserTables, genome_layout
+from core.evaluation.rollout import rollout
+from core.rng import STREAM_ROBOT, chromosome_entropy, stream_keys
+from core.sim.env import TERMINATION_NAMES
+from core.sim.obstacles import moving_obstacle_trajectory
+from core.sim.world import World
+from core.spec import ExperimentSpec
+from core.um.genome import split
+
+
+@dataclass(frozen=True)
+class EvaluationResult:
+    """Per chromosome b and copy c."""
+
+    fitness: np.ndarray  # (B,) combined by the spec's fitness measure
+    copy_fitness: np.ndarray  # (B, N_e) metres travelled while a task behaviour was active
+    termination: np.ndarray  # (B, N_e) int8 codes, see core.sim.env.TERMINATION_NAMES
+    termination_step: np.ndarray  # (B, N_e) step of termination, -1 = survived
+    behaviour_share: np.ndarray  # (B, n_available) share of executed steps per behaviour
+    behaviours: tuple[str, ...]
+
+    def termination_names(self) -> list[list[str]]:
+        return [[TERMINATION_NAMES[int(c)] for c in row] for row in self.termination]
+
+
+@dataclass(frozen=True)
+class Trace:
+    """Everything that happened in one chromosome's evaluation, per copy and step."""
+
+    result: EvaluationResult
+    poses: np.ndarray  # (N_e, T + 1, 3)
+    active: np.ndarray  # (N_e, T) index into behaviours, -1 after termination
+    utilities: np.ndarray  # (N_e, T, n_available)
+    abstract: np.ndarray  # (N_e, T, n_util)
+    battery: np.ndarray  # (N_e, T + 1)
+    sensors: np.ndarray  # (N_e, T, n_sensors)
+    moving_obstacles: np.ndarray  # (T + 1, n_moving, 3)
+    dt_s: float
+
+
+@lru_cache(maxsize=16)
+def world_for(spec: ExperimentSpec) -> World:
+    """The compiled world of a spec (cached per process; specs are frozen)."""
+    return World.build(
+        arena=spec.resolved_arena(), behaviour=spec.behaviour, dt_s=spec.evaluation.dt_s
+    )
+
+
+@lru_cache(maxsize=8)
+def _trajectory(spec: ExperimentSpec, generation_seed: int) -> np.ndarray:
+    world = world_for(spec)
+    n_moving = spec.evaluation.moving_obstacles
+    if n_moving is None:
+        n_moving = len(world.arena.moving_starts)
+    traj = moving_obstacle_trajectory(world, generation_seed, spec.evaluation.steps, n_moving)
+    traj.setflags(write=False)
+    return traj
+
+
+def evaluate(
+    spec: ExperimentSpec, chromosomes: np.ndarray, generation_seed: int
+) -> EvaluationResult:
+    """Evaluate chromosomes (B, n_genes) with the generation's shared moving obstacles."""
+    return _run(spec, chromosomes, generation_seed, trace=False)[0]
+
+
+def replay(spec: ExperimentSpec, chromosome: np.ndarray, generation_seed: int) -> Trace:
+    """Re-run one chromosome recording everything; its result equals `evaluate`'s exactly."""
+    result, arrays = _run(spec, np.asarray(chromosome)[None, :], generation_seed, trace=True)
+    poses, active, utilities, abstract, battery, sensors = arrays
+    return Trace(
+        result=result,
+        poses=poses,
+        active=active,
+        utilities=utilities,
+        abstract=abstract,
+        battery=battery,
+        sensors=sensors,
+        moving_obstacles=_trajectory(spec, generation_seed),
+        dt_s=spec.evaluation.dt_s,
+    )
+
+
+def robot_keys(chromosomes: np.ndarray, generation_seed: int, copies: int) -> np.ndarray:
+    """uint64 stream keys (B * copies,) keyed on each chromosome's bytes, never its index."""
+    return np.concatenate(
+        [
+            stream_keys((generation_seed, *chromosome_entropy(c)), STREAM_ROBOT, copies)
+            for c in chromosomes
+        ]
+    )
+
+
+def _run(
+    spec: ExperimentSpec, chromosomes: np.ndarray, generation_seed: int, trace: bool
+) -> tuple[EvaluationResult, tuple[np.ndarray, ...]]:
+    layout = genome_layout(spec.organiser)
+    genes = np.ascontiguousarray(chromosomes, dtype=np.float64)
+    if genes.ndim != 2 or genes.shape[1] != layout.n_genes:
+        raise ValueError(
+            f"chromosomes must have shape (B, {layout.n_genes}) for this spec; got {genes.shape}"
+        )
+    if not np.all(np.isfinite(genes)):
+        raise ValueError("chromosomes must be finite (no NaN or infinity)")
+    tables = OrganiserTables.from_layout(layout)
+    world = world_for(spec)
+    ev = spec.evaluation
+    n_individuals = genes.shape[0]
+    n_robots = n_individuals * ev.copies
+    pairs = [split(layout, g) for g in genes]
+    n_util = layout.n_utilities
+    coefficients = np.ascontiguousarray(
+        np.array([p[0] for p in pairs]).reshape(n_individuals, n_util, layout.n_monomials)
+    )
+    abstract = np.ascontiguousarray(
+        np.array([p[1] for p in pairs]).reshape(n_individuals, n_util, 3)
+    )
+    trajectories = _trajectory(spec, int(generation_seed))[None]
+    n_available = len(layout.behaviours)
+
+    fitness = np.zeros(n_robots)
+    reason = np.zeros(n_robots, dtype=np.int8)
+    termination_step = np.zeros(n_robots, dtype=np.int64)
+    behaviour_steps = np.zeros((n_robots, n_available), dtype=np.int64)
+    steps = ev.steps if trace else 1
+    rows = n_robots if trace else 1
+    n_sensors = world.robot.n_sensors
+    arrays = (
+        np.zeros((rows, steps + 1, 3)),
+        np.full((rows, steps), -1, dtype=np.int64),
+        np.zeros((rows, steps, n_available)),
+        np.zeros((rows, steps, max(n_util, 1))),
+        np.zeros((rows, steps + 1)),
+        np.zeros((rows, steps, n_sensors)),
+    )
+    rollout(
+        coefficients,
+        abstract,
+        layout.monomial_vars,
+        tables.behaviour_ids,
+        tables.utility_slots,
+        tables.is_task,
+        ev.copies,
+        world.arena.robot_starts,
+        robot_keys(genes, generation_seed, ev.copies),
+        trajectories,
+        np.zeros(n_individuals, dtype=np.int64),
+        ev.steps,
+        ev.dt_s / ev.battery_life_s,
+        world.drive,
+        world.behaviour,
+        world.sensor_poses,
+        world.ray_dirs,
+        world.robot.sensor_range_m,
+        world.robot.body_radius_m,
+        world.reach_m,
+        *world.geometry_args(),
+        fitness,
+        reason,
+        termination_step,
+        behaviour_steps,
+        trace,
+        *arrays,
+    )
+    copy_fitness = fitness.reshape(n_individuals, ev.copies)
+    combined = copy_fitness.sum(axis=1) if ev.fitness_measure == "sum" else copy_fitness.min(axis=1)
+    executed = behaviour_steps.reshape(n_individuals, ev.copies, n_available).sum(axis=1)
+    share = executed / np.maximum(executed.sum(axis=1, keepdims=True), 1)
+    result = EvaluationResult(
+        fitness=combined,
+        copy_fitness=copy_fitness,
+        termination=reason.reshape(n_individuals, ev.copies),
+        termination_step=termination_step.reshape(n_individuals, ev.copies),
+        behaviour_share=share,
+        behaviours=layout.behaviours,
+    )
+    return result, arrays

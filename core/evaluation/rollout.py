@@ -1,0 +1,267 @@
+"""The fused rollout kernel: sense, organise, behave, drive, for every robot and step.
+
+Evaluated robots never interact (the moving obstacles are precomputed), so the kernel runs
+robot by robot, each to the end of its evaluation; a robot's result cannot depend on which
+others share the call. The same per-robot functions back `core.sim.env.KheperaVectorEnv`.
+"""
+
+from __future__ import annotations
+
+import numpy as np
+from numba import njit
+
+from core.behaviours import memory as mem_cols
+from core.behaviours.avoid import grazing, rotate_away_recede, rotate_away_stop
+from core.behaviours.charge import delayed_linear_charge, exponential_charge
+from core.behaviours.registry import BehaviourId
+from core.behaviours.scout import rotational_scout, seeking_scout
+from core.behaviours.wander import drunkards_walk, straight_wander
+from core.sim import state as s
+from core.sim.drive import drive_step
+from core.sim.env import (
+    BATTERY_DEPLETED,
+    COLLIDED_MOVING_OBSTACLE,
+    COLLIDED_WALL_OR_OBSTACLE,
+    EMPTY_BATTERY,
+    RUNNING,
+)
+from core.sim.sensors import HIT_MOVING_OBSTACLE, HIT_NOTHING, sense
+from core.um.utility import evaluate_utilities, write_abstract_variables
+
+_B11 = int(BehaviourId.STRAIGHT_WANDER)
+_B12 = int(BehaviourId.DRUNKARDS_WALK)
+_B21 = int(BehaviourId.ROTATE_AWAY_STOP)
+_B22 = int(BehaviourId.ROTATE_AWAY_RECEDE)
+_B23 = int(BehaviourId.GRAZING)
+_B31 = int(BehaviourId.EXPONENTIAL_CHARGING)
+_B32 = int(BehaviourId.DELAYED_LINEAR_CHARGING)
+_B41 = int(BehaviourId.ROTATIONAL_SCOUTING)
+
+
+@njit(cache=True)
+def behaviour_command(  # type: ignore[no-untyped-def]
+    behaviour_id, t_s, sensors, memory, key, energy, dt_s, bp
+):
+    """Wheel references of one behaviour and the battery after its step's charging.
+
+    Returns (left, right, energy_after, charging); non-charging behaviours leave energy as is.
+    """
+    if behaviour_id == _B11:
+        left, right = straight_wander(bp)
+    elif behaviour_id == _B12:
+        left, right = drunkards_walk(t_s, memory, key, bp)
+    elif behaviour_id == _B21:
+        left, right = rotate_away_stop(sensors, bp)
+    elif behaviour_id == _B22:
+        left, right = rotate_away_recede(sensors, bp)
+    elif behaviour_id == _B23:
+        left, right = grazing(sensors, memory, key, bp)
+    elif behaviour_id == _B31:
+        return 0.0, 0.0, exponential_charge(energy, dt_s, bp), True
+    elif behaviour_id == _B32:
+        return 0.0, 0.0, delayed_linear_charge(energy, t_s, dt_s, bp), True
+    elif behaviour_id == _B41:
+        left, right = rotational_scout(bp)
+    else:
+        left, right = seeking_scout(t_s, bp)
+    return left, right, energy, False
+
+
+@njit(cache=True)
+def rollout(  # type: ignore[no-untyped-def]
+    # organiser, per individual b: coefficients[b] (n_util, n_mono), abstract[b] (n_util, 3)
+    coefficients,
+    abstract,
+    monomial_vars,
+    behaviour_ids,
+    utility_slots,
+    is_task,
+    # robots: robot r is individual r // copies, copy r % copies
+    copies,
+    starts,
+    keys,
+    trajectories,
+    env_index,
+    steps,
+    drain,
+    # world
+    dv,
+    bp,
+    sensor_poses,
+    ray_dirs,
+    sensor_range,
+    body_radius,
+    reach,
+    segments,
+    circles,
+    cell_size,
+    nx,
+    ny,
+    seg_start,
+    seg_items,
+    circle_start,
+    circle_items,
+    # outputs per robot
+    fitness,
+    reason,
+    termination_step,
+    behaviour_steps,
+    # trace (only written when trace is True): per robot and step
+    trace,
+    trace_poses,
+    trace_active,
+    trace_utilities,
+    trace_abstract,
+    trace_battery,
+    trace_sensors,
+):
+    n_robots = keys.shape[0]
+    n_sensors = sensor_poses.shape[0]
+    n_available = behaviour_ids.shape[0]
+    n_util = coefficients.shape[1]
+    first_abstract = n_sensors + 1
+    dt = dv[0]
+    state = np.zeros((1, s.N_COLUMNS))
+    memory = np.zeros(mem_cols.N_COLUMNS)
+    sensors = np.zeros(n_sensors)
+    z = np.zeros(first_abstract + n_util)
+    utilities = np.zeros(max(n_util, 1))
+    near = np.empty(64, dtype=np.int64)
+
+    for r in range(n_robots):
+        b = r // copies
+        c = r % copies
+        coef = coefficients[b]
+        abst = abstract[b]
+        traj = trajectories[env_index[b]]
+        key = keys[r]
+        state[0, :] = 0.0
+        state[0, s.X] = starts[c, 0]
+        state[0, s.Y] = starts[c, 1]
+        state[0, s.HEADING] = starts[c, 2]
+        state[0, s.BATTERY] = 1.0
+        memory[:] = 0.0
+        earned = 0.0
+        active = -1
+        t_active = 0.0
+        reason[r] = RUNNING
+        termination_step[r] = -1
+        for a in range(n_available):
+            behaviour_steps[r, a] = 0
+        sense(
+            state[0, s.X],
+            state[0, s.Y],
+            state[0, s.HEADING],
+            n_sensors,
+            sensor_poses,
+            ray_dirs,
+            sensor_range,
+            body_radius,
+            reach,
+            segments,
+            circles,
+            cell_size,
+            nx,
+            ny,
+            seg_start,
+            seg_items,
+            circle_start,
+            circle_items,
+            traj[0],
+            traj.shape[1],
+            -1,
+            sensors,
+            near,
+        )
+        if trace:
+            trace_poses[r, 0, 0] = state[0, s.X]
+            trace_poses[r, 0, 1] = state[0, s.Y]
+            trace_poses[r, 0, 2] = state[0, s.HEADING]
+            trace_battery[r, 0] = 1.0
+
+        for t in range(steps):
+            # State variables: sensors, battery, abstract variables (eq. 9) of the active one.
+            for j in range(n_sensors):
+                z[j] = sensors[j]
+            z[n_sensors] = state[0, s.BATTERY]
+            active_slot = utility_slots[active] if active >= 0 else -1
+            write_abstract_variables(abst, active_slot, t_active, z, first_abstract)
+            evaluate_utilities(z, monomial_vars, coef, utilities)
+            # Arbitration: the highest utility wins; ties go to the earlier-listed behaviour.
+            best = 0
+            best_value = -np.inf
+            for a in range(n_available):
+                slot = utility_slots[a]
+                value = utilities[slot] if slot >= 0 else 0.0
+                if value > best_value:
+                    best_value = value
+                    best = a
+            if best != active:
+                active = best
+                t_active = 0.0
+            if trace:
+                trace_active[r, t] = active
+                for a in range(n_available):
+                    slot = utility_slots[a]
+                    trace_utilities[r, t, a] = utilities[slot] if slot >= 0 else 0.0
+                for u in range(n_util):
+                    trace_abstract[r, t, u] = z[first_abstract + u]
+                for j in range(n_sensors):
+                    trace_sensors[r, t, j] = sensors[j]
+
+            left, right, energy, charging = behaviour_command(
+                behaviour_ids[active], t_active, sensors, memory, key, state[0, s.BATTERY], dt, bp
+            )
+            travelled = drive_step(state, 0, left, right, dv)
+            if is_task[active]:
+                earned += travelled
+            if charging:
+                state[0, s.BATTERY] = energy
+            else:
+                state[0, s.BATTERY] = max(0.0, state[0, s.BATTERY] - drain)
+            behaviour_steps[r, active] += 1
+            t_active += dt
+
+            movers = traj[t + 1]
+            hit = sense(
+                state[0, s.X],
+                state[0, s.Y],
+                state[0, s.HEADING],
+                n_sensors,
+                sensor_poses,
+                ray_dirs,
+                sensor_range,
+                body_radius,
+                reach,
+                segments,
+                circles,
+                cell_size,
+                nx,
+                ny,
+                seg_start,
+                seg_items,
+                circle_start,
+                circle_items,
+                movers,
+                movers.shape[0],
+                -1,
+                sensors,
+                near,
+            )
+            if trace:
+                trace_poses[r, t + 1, 0] = state[0, s.X]
+                trace_poses[r, t + 1, 1] = state[0, s.Y]
+                trace_poses[r, t + 1, 2] = state[0, s.HEADING]
+                trace_battery[r, t + 1] = state[0, s.BATTERY]
+            if hit != HIT_NOTHING:
+                reason[r] = (
+                    COLLIDED_MOVING_OBSTACLE
+                    if hit == HIT_MOVING_OBSTACLE
+                    else COLLIDED_WALL_OR_OBSTACLE
+                )
+            elif state[0, s.BATTERY] <= EMPTY_BATTERY:
+                reason[r] = BATTERY_DEPLETED
+            if reason[r] != RUNNING:
+                termination_step[r] = t + 1
+                break
+        fitness[r] = earned

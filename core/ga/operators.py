@@ -1,0 +1,120 @@
+"""Pure, vectorised GA operators in the style of Wahde (2008).
+
+Every function takes an explicit `numpy.random.Generator` and never touches global randomness;
+none modifies its array arguments. Populations are float64 arrays shaped (n, n_genes).
+"""
+
+from __future__ import annotations
+
+import numpy as np
+from numpy.typing import NDArray
+
+FloatArray = NDArray[np.float64]
+IndexArray = NDArray[np.intp]
+
+
+def initial_population(
+    rng: np.random.Generator, n: int, n_genes: int, init_range: float
+) -> FloatArray:
+    """`n` chromosomes of `n_genes` genes, each uniform in [-init_range, init_range]."""
+    if n < 1 or n_genes < 1:
+        raise ValueError(f"initial_population needs n >= 1 and n_genes >= 1, got {n}, {n_genes}")
+    if not init_range > 0:
+        raise ValueError(f"init_range={init_range} must be positive")
+    return rng.uniform(-init_range, init_range, size=(n, n_genes))
+
+
+def tournament_contestants(
+    rng: np.random.Generator, n_pop: int, n_select: int, size: int
+) -> IndexArray:
+    """(n_select, size) indices; each row holds `size` distinct individuals of `n_pop`."""
+    if not 1 <= size <= n_pop:
+        raise ValueError(f"tournament size={size} must be between 1 and the population {n_pop}")
+    chosen = np.empty((n_select, size), dtype=np.intp)
+    ordered = np.empty((n_select, 0), dtype=np.intp)
+    for j in range(size):
+        # Draw the r-th not-yet-chosen index: walking the chosen ones in ascending order and
+        # stepping over each that is <= r maps r in [0, n_pop - j) onto the complement.
+        r = rng.integers(0, n_pop - j, size=n_select).astype(np.intp)
+        for c in range(j):
+            r += r >= ordered[:, c]
+        chosen[:, j] = r
+        ordered = np.sort(chosen[:, : j + 1], axis=1)
+    return chosen
+
+
+def tournament_winners(
+    rng: np.random.Generator, fitness: FloatArray, contestants: IndexArray, p_tour: float
+) -> IndexArray:
+    """One winner per row of `contestants`: the fittest wins with probability `p_tour`,
+    otherwise the next fittest, and so on; the least fit is taken if all others lose."""
+    if not 0.5 <= p_tour <= 1.0:
+        raise ValueError(f"tournament probability p_tour={p_tour} must be in [0.5, 1]")
+    n_select, size = contestants.shape
+    # Stable sort on -fitness: fittest first, ties keep draw order.
+    order = np.argsort(-fitness[contestants], axis=1, kind="stable")
+    ranked = np.take_along_axis(contestants, order, axis=1)
+    # Number of failed "fittest remaining wins" trials before a success is geometric.
+    rank = np.minimum(rng.geometric(p_tour, size=n_select) - 1, size - 1)
+    return ranked[np.arange(n_select), rank]
+
+
+def tournament_select(
+    rng: np.random.Generator, fitness: FloatArray, n_select: int, size: int, p_tour: float
+) -> IndexArray:
+    """Indices of `n_select` individuals chosen by tournament selection (maximisation)."""
+    fitness = np.asarray(fitness, dtype=np.float64)
+    if fitness.ndim != 1:
+        raise ValueError(f"fitness must be 1-D, got shape {fitness.shape}")
+    contestants = tournament_contestants(rng, fitness.shape[0], n_select, size)
+    return tournament_winners(rng, fitness, contestants, p_tour)
+
+
+def single_point_crossover(
+    rng: np.random.Generator, a: FloatArray, b: FloatArray, p_c: float
+) -> tuple[FloatArray, FloatArray]:
+    """Cross each row pair (a[i], b[i]) with probability `p_c` at one cut point.
+
+    The cut k is uniform in 1..n_genes-1, so both parents contribute; the children are
+    a[:k] + b[k:] and b[:k] + a[k:]. Uncrossed pairs (and all pairs when n_genes == 1) are
+    copied. Genes never change position."""
+    if a.shape != b.shape or a.ndim != 2:
+        raise ValueError(
+            f"parents must be two equal (n_pairs, n_genes) arrays: {a.shape}, {b.shape}"
+        )
+    if not 0.0 <= p_c <= 1.0:
+        raise ValueError(f"crossover probability p_c={p_c} must be in [0, 1]")
+    n_pairs, n_genes = a.shape
+    crossed = rng.random(n_pairs) < p_c
+    cut = rng.integers(1, max(n_genes, 2), size=n_pairs)
+    cut = np.where(crossed & (n_genes > 1), cut, n_genes)
+    from_a = np.arange(n_genes)[None, :] < cut[:, None]
+    return np.where(from_a, a, b), np.where(from_a, b, a)
+
+
+def creep_mutation(
+    rng: np.random.Generator,
+    genes: FloatArray,
+    rate: float,
+    p_creep: float,
+    creep_size: float,
+    init_range: float,
+) -> FloatArray:
+    """Mutate each gene with probability `rate`: with probability `p_creep` add
+    U(-creep_size/2, creep_size/2), otherwise redraw it uniformly in [-init_range, init_range].
+
+    Creep is not clipped: genes are unbounded real coefficients and may drift beyond the
+    initial range, which only bounds initialisation and redraws."""
+    if not 0.0 <= rate <= 1.0:
+        raise ValueError(f"mutation rate={rate} must be in [0, 1]")
+    if not 0.0 <= p_creep <= 1.0:
+        raise ValueError(f"creep probability p_creep={p_creep} must be in [0, 1]")
+    if not (creep_size > 0 and init_range > 0):
+        raise ValueError(f"creep_size={creep_size} and init_range={init_range} must be positive")
+    shape = genes.shape
+    mutate = rng.random(shape) < rate
+    creep = rng.random(shape) < p_creep
+    step = rng.uniform(-creep_size / 2, creep_size / 2, size=shape)
+    redraw = rng.uniform(-init_range, init_range, size=shape)
+    mutated = np.where(creep, genes + step, redraw)
+    return np.where(mutate, mutated, genes)

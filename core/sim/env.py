@@ -1,0 +1,317 @@
+"""A Gymnasium-style vector environment: B individuals x N_e copies of the Khepera.
+
+Each individual has its own environment (its own moving obstacles, from its env seed); its
+N_e copies share it but neither see nor collide with each other. Robots are rows of arrays
+shaped (n_robots, ...), robot r = individual r // copies, copy r % copies.
+"""
+
+from __future__ import annotations
+
+from collections.abc import Sequence
+from dataclasses import dataclass
+
+import numpy as np
+from numba import njit
+
+from core.sim import state as s
+from core.sim.drive import drive_step
+from core.sim.obstacles import moving_obstacle_trajectory
+from core.sim.sensors import HIT_MOVING_OBSTACLE, HIT_NOTHING, sense
+from core.sim.world import World
+
+# Termination reasons, as stored per robot.
+RUNNING = 0
+COLLIDED_WALL_OR_OBSTACLE = 1
+COLLIDED_MOVING_OBSTACLE = 2
+BATTERY_DEPLETED = 3
+TERMINATION_NAMES = {
+    RUNNING: "running",
+    COLLIDED_WALL_OR_OBSTACLE: "collision",
+    COLLIDED_MOVING_OBSTACLE: "collision_moving",
+    BATTERY_DEPLETED: "battery",
+}
+EMPTY_BATTERY = 1e-9  # below this the battery counts as depleted (absorbs rounding)
+
+
+@dataclass(frozen=True)
+class Observation:
+    """What `reset` and `step` return, one row per robot."""
+
+    sensors: np.ndarray  # (n_robots, n_sensors) in [0, 1]
+    battery: np.ndarray  # (n_robots,) in [0, 1]
+    poses: np.ndarray  # (n_robots, 3) x_m, y_m, heading_rad
+    terminated: np.ndarray  # (n_robots,) bool
+    reason: np.ndarray  # (n_robots,) int8 TERMINATION_* code
+    termination_step: np.ndarray  # (n_robots,) int, -1 while running
+    distance_m: np.ndarray  # (n_robots,) path length travelled in the last step
+
+
+class KheperaVectorEnv:
+    """reset(seed) then step(wheel_references) until `steps`; terminated robots stay put."""
+
+    def __init__(
+        self,
+        world: World,
+        n_individuals: int,
+        copies: int,
+        steps: int,
+        battery_life_s: float,
+        n_moving: int | None = None,
+    ) -> None:
+        starts = world.arena.robot_starts
+        if copies > len(starts):
+            raise ValueError(
+                f"copies={copies} exceeds the arena's {len(starts)} robot start poses; "
+                "lower copies or add robot_starts to the arena"
+            )
+        available = len(world.arena.moving_starts)
+        self.n_moving = available if n_moving is None else n_moving
+        if self.n_moving > available:
+            raise ValueError(
+                f"n_moving={self.n_moving} exceeds the arena's {available} moving obstacle starts"
+            )
+        self.world = world
+        self.n_individuals = n_individuals
+        self.copies = copies
+        self.steps = steps
+        self.drain_per_step = world.dt_s / battery_life_s
+        self.n_robots = n_individuals * copies
+        self._t = 0
+        self._trajectories = np.zeros((1, steps + 1, 0, 3))
+        self._env_index = np.zeros(n_individuals, dtype=np.int64)
+
+    def reset(self, seed: int | Sequence[int]) -> Observation:
+        """Start every robot at its copy's start pose with a full battery.
+
+        seed is the environment seed of every individual, or one per individual; the
+        moving-obstacle trajectory is computed once per distinct seed.
+        """
+        seeds = np.broadcast_to(np.asarray(seed, dtype=np.int64), (self.n_individuals,))
+        unique, index = np.unique(seeds, return_inverse=True)
+        self._trajectories = np.stack(
+            [
+                moving_obstacle_trajectory(self.world, int(u), self.steps, self.n_moving)
+                for u in unique
+            ]
+        )
+        self._env_index = index.astype(np.int64)
+        self._t = 0
+        starts = self.world.arena.robot_starts[: self.copies]
+        self.state = np.zeros((self.n_robots, s.N_COLUMNS))
+        self.state[:, [s.X, s.Y, s.HEADING]] = np.tile(starts, (self.n_individuals, 1))
+        self.state[:, s.BATTERY] = 1.0
+        self.sensors = np.zeros((self.n_robots, self.world.robot.n_sensors))
+        self.reason = np.zeros(self.n_robots, dtype=np.int8)
+        self.termination_step = np.full(self.n_robots, -1, dtype=np.int64)
+        self._distance = np.zeros(self.n_robots)
+        self._sense_all()
+        return self._observation()
+
+    def moving_obstacle_poses(self, individual: int = 0, t: int | None = None) -> np.ndarray:
+        """Poses (n_moving, 3) of individual's moving obstacles at step t (default: now)."""
+        return self._trajectories[self._env_index[individual], self._t if t is None else t]
+
+    def step(
+        self,
+        wheel_references: np.ndarray,
+        charging: np.ndarray | None = None,
+        battery_gain: np.ndarray | None = None,
+    ) -> Observation:
+        """Advance one step of dt_s with normalised (left, right) references per robot.
+
+        Robots marked charging do not drain their battery and gain battery_gain instead.
+        """
+        if self._t >= self.steps:
+            raise RuntimeError(f"the episode has ended after {self.steps} steps; call reset()")
+        refs = np.ascontiguousarray(wheel_references, dtype=np.float64).reshape(self.n_robots, 2)
+        if not np.all(np.isfinite(refs)):
+            raise ValueError("wheel_references must be finite")
+        charge_mask = np.zeros(self.n_robots, dtype=np.bool_) if charging is None else charging
+        gain = np.zeros(self.n_robots) if battery_gain is None else battery_gain
+        self._t += 1
+        w = self.world
+        _step_all(
+            self.state,
+            refs,
+            np.asarray(charge_mask, dtype=np.bool_),
+            np.asarray(gain, dtype=np.float64),
+            self.drain_per_step,
+            self._t,
+            self.copies,
+            self._trajectories,
+            self._env_index,
+            w.drive,
+            w.sensor_poses,
+            w.ray_dirs,
+            w.robot.sensor_range_m,
+            w.robot.body_radius_m,
+            w.reach_m,
+            *w.geometry_args(),
+            self.sensors,
+            self.reason,
+            self.termination_step,
+            self._distance,
+        )
+        return self._observation()
+
+    def _sense_all(self) -> None:
+        w = self.world
+        _sense_only(
+            self.state,
+            self._t,
+            self.copies,
+            self._trajectories,
+            self._env_index,
+            w.sensor_poses,
+            w.ray_dirs,
+            w.robot.sensor_range_m,
+            w.robot.body_radius_m,
+            w.reach_m,
+            *w.geometry_args(),
+            self.sensors,
+        )
+
+    def _observation(self) -> Observation:
+        return Observation(
+            sensors=self.sensors.copy(),
+            battery=self.state[:, s.BATTERY].copy(),
+            poses=self.state[:, [s.X, s.Y, s.HEADING]].copy(),
+            terminated=self.reason != RUNNING,
+            reason=self.reason.copy(),
+            termination_step=self.termination_step.copy(),
+            distance_m=self._distance.copy(),
+        )
+
+
+@njit(cache=True)
+def _sense_only(  # type: ignore[no-untyped-def]
+    state,
+    t,
+    copies,
+    trajectories,
+    env_index,
+    sensor_poses,
+    ray_dirs,
+    sensor_range,
+    body_radius,
+    reach,
+    segments,
+    circles,
+    cell_size,
+    nx,
+    ny,
+    seg_start,
+    seg_items,
+    circle_start,
+    circle_items,
+    sensors,
+):
+    near = np.empty(64, dtype=np.int64)
+    n_sensors = sensor_poses.shape[0]
+    for i in range(state.shape[0]):
+        movers = trajectories[env_index[i // copies], t]
+        sense(
+            state[i, s.X],
+            state[i, s.Y],
+            state[i, s.HEADING],
+            n_sensors,
+            sensor_poses,
+            ray_dirs,
+            sensor_range,
+            body_radius,
+            reach,
+            segments,
+            circles,
+            cell_size,
+            nx,
+            ny,
+            seg_start,
+            seg_items,
+            circle_start,
+            circle_items,
+            movers,
+            movers.shape[0],
+            -1,
+            sensors[i],
+            near,
+        )
+
+
+@njit(cache=True)
+def _step_all(  # type: ignore[no-untyped-def]
+    state,
+    refs,
+    charging,
+    gain,
+    drain,
+    t,
+    copies,
+    trajectories,
+    env_index,
+    dv,
+    sensor_poses,
+    ray_dirs,
+    sensor_range,
+    body_radius,
+    reach,
+    segments,
+    circles,
+    cell_size,
+    nx,
+    ny,
+    seg_start,
+    seg_items,
+    circle_start,
+    circle_items,
+    sensors,
+    reason,
+    termination_step,
+    distance,
+):
+    near = np.empty(64, dtype=np.int64)
+    n_sensors = sensor_poses.shape[0]
+    for i in range(state.shape[0]):
+        distance[i] = 0.0
+        if reason[i] != RUNNING:
+            continue
+        distance[i] = drive_step(state, i, refs[i, 0], refs[i, 1], dv)
+        if charging[i]:
+            state[i, s.BATTERY] = min(1.0, max(0.0, state[i, s.BATTERY] + gain[i]))
+        else:
+            state[i, s.BATTERY] = max(0.0, state[i, s.BATTERY] - drain)
+        movers = trajectories[env_index[i // copies], t]
+        hit = sense(
+            state[i, s.X],
+            state[i, s.Y],
+            state[i, s.HEADING],
+            n_sensors,
+            sensor_poses,
+            ray_dirs,
+            sensor_range,
+            body_radius,
+            reach,
+            segments,
+            circles,
+            cell_size,
+            nx,
+            ny,
+            seg_start,
+            seg_items,
+            circle_start,
+            circle_items,
+            movers,
+            movers.shape[0],
+            -1,
+            sensors[i],
+            near,
+        )
+        if hit != HIT_NOTHING:
+            reason[i] = (
+                COLLIDED_MOVING_OBSTACLE
+                if hit == HIT_MOVING_OBSTACLE
+                else COLLIDED_WALL_OR_OBSTACLE
+            )
+            termination_step[i] = t
+        elif state[i, s.BATTERY] <= EMPTY_BATTERY:
+            reason[i] = BATTERY_DEPLETED
+            termination_step[i] = t

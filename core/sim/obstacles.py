@@ -1,0 +1,150 @@
+"""Moving obstacles: Khepera-like robots with front sensors only, driven by grazing (B2.3).
+
+They see walls, stationary obstacles and each other, but not the evaluated robots, so their
+whole trajectory is a function of the environment seed alone: it is computed once per seed
+and shared by every individual evaluated with that seed (common random numbers).
+"""
+
+from __future__ import annotations
+
+import numpy as np
+from numba import njit
+
+from core.behaviours import memory as mem_cols
+from core.behaviours.avoid import grazing
+from core.rng import STREAM_ENVIRONMENT, stream_keys
+from core.sim import state as s
+from core.sim.drive import drive_step
+from core.sim.sensors import HIT_NOTHING, sense
+from core.sim.world import N_FRONT_SENSORS, World
+
+
+def moving_obstacle_trajectory(
+    world: World, env_seed: int, steps: int, n_moving: int
+) -> np.ndarray:
+    """Poses (steps + 1, n_moving, 3) of the moving obstacles for one environment seed."""
+    starts = world.arena.moving_starts[:n_moving]
+    keys = stream_keys(env_seed, STREAM_ENVIRONMENT, len(starts))
+    out = np.empty((steps + 1, len(starts), 3))
+    if len(starts):
+        _trajectory(
+            starts,
+            keys,
+            steps,
+            world.drive,
+            world.behaviour,
+            world.sensor_poses,
+            world.ray_dirs,
+            world.robot.sensor_range_m,
+            world.robot.body_radius_m,
+            world.reach_m,
+            *world.geometry_args(),
+            out,
+        )
+    return out
+
+
+@njit(cache=True)
+def _trajectory(  # type: ignore[no-untyped-def]
+    starts,
+    keys,
+    steps,
+    dv,
+    bp,
+    sensor_poses,
+    ray_dirs,
+    sensor_range,
+    body_radius,
+    reach,
+    segments,
+    circles,
+    cell_size,
+    nx,
+    ny,
+    seg_start,
+    seg_items,
+    circle_start,
+    circle_items,
+    out,
+):
+    n = starts.shape[0]
+    state = np.zeros((n, s.N_COLUMNS))
+    memory = np.zeros((n, mem_cols.N_COLUMNS))
+    positions = np.empty((n, 2))
+    readings = np.zeros(sensor_poses.shape[0])
+    near = np.empty(64, dtype=np.int64)
+    for i in range(n):
+        state[i, s.X] = starts[i, 0]
+        state[i, s.Y] = starts[i, 1]
+        state[i, s.HEADING] = starts[i, 2]
+        positions[i, 0] = starts[i, 0]
+        positions[i, 1] = starts[i, 1]
+        out[0, i, 0] = starts[i, 0]
+        out[0, i, 1] = starts[i, 1]
+        out[0, i, 2] = starts[i, 2]
+    for t in range(steps):
+        for i in range(n):
+            sense(
+                state[i, s.X],
+                state[i, s.Y],
+                state[i, s.HEADING],
+                N_FRONT_SENSORS,
+                sensor_poses,
+                ray_dirs,
+                sensor_range,
+                body_radius,
+                reach,
+                segments,
+                circles,
+                cell_size,
+                nx,
+                ny,
+                seg_start,
+                seg_items,
+                circle_start,
+                circle_items,
+                positions,
+                n,
+                i,
+                readings,
+                near,
+            )
+            left, right = grazing(readings, memory[i], keys[i], bp)
+            x_before = state[i, s.X]
+            y_before = state[i, s.Y]
+            drive_step(state, i, left, right, dv)
+            hit = sense(
+                state[i, s.X],
+                state[i, s.Y],
+                state[i, s.HEADING],
+                0,
+                sensor_poses,
+                ray_dirs,
+                sensor_range,
+                body_radius,
+                reach,
+                segments,
+                circles,
+                cell_size,
+                nx,
+                ny,
+                seg_start,
+                seg_items,
+                circle_start,
+                circle_items,
+                positions,
+                n,
+                i,
+                readings,
+                near,
+            )
+            if hit != HIT_NOTHING:
+                # A moving obstacle never passes through anything: it stays put, may still turn.
+                state[i, s.X] = x_before
+                state[i, s.Y] = y_before
+                state[i, s.SPEED] = 0.0
+            positions[i, 0] = state[i, s.X]
+            positions[i, 1] = state[i, s.Y]
+            out[t + 1, i, 0] = state[i, s.X]
+            out[t + 1, i, 1] = state[i, s.Y]
+            out[t + 1, i, 2] = state[i, s.HEADING]

@@ -1,0 +1,130 @@
+"""IR proximity sensing and collision detection for one robot, eq. (6).
+
+A sensor's triangular field (aperture Theta, range D) is divided into `sensor_rays` equal
+angular parts; each part is the nearest obstacle surface along its centre ray, at distance d,
+and adds (alpha_j / Theta) (1 - d / D)^2 with alpha_j = Theta / rays. Parts beyond D add
+nothing. Only obstacles that the arena grid lists for the robot's cell, and that lie within
+the robot's reach, are ray-cast at all.
+"""
+
+from __future__ import annotations
+
+import math
+
+import numpy as np
+from numba import njit
+
+from core.sim.geometry import NO_HIT, point_segment_distance, ray_circle, ray_segment
+
+# Codes of the thing a robot ran into (TERMINATION_* in core.sim.env map these to names).
+HIT_NOTHING = 0
+HIT_WALL_OR_OBSTACLE = 1
+HIT_MOVING_OBSTACLE = 2
+
+
+@njit(cache=True)
+def sense(
+    x: float,
+    y: float,
+    heading: float,
+    n_sensors: int,
+    sensor_poses: np.ndarray,
+    ray_dirs: np.ndarray,
+    sensor_range: float,
+    body_radius: float,
+    reach: float,
+    segments: np.ndarray,
+    circles: np.ndarray,
+    cell_size: float,
+    nx: int,
+    ny: int,
+    seg_start: np.ndarray,
+    seg_items: np.ndarray,
+    circle_start: np.ndarray,
+    circle_items: np.ndarray,
+    movers: np.ndarray,
+    n_movers: int,
+    skip_mover: int,
+    out: np.ndarray,
+    near: np.ndarray,
+) -> int:
+    """Write the readings of the first n_sensors sensors to out; return a HIT_* code.
+
+    movers holds the centres (x, y) of moving Khepera-like obstacles of radius body_radius;
+    mover skip_mover (or -1) is the sensing robot itself. near is scratch space.
+    """
+    for j in range(n_sensors):
+        out[j] = 0.0
+    ix = min(nx - 1, max(0, int(x / cell_size)))
+    iy = min(ny - 1, max(0, int(y / cell_size)))
+    cell = iy * nx + ix
+    n_seg = segments.shape[0]
+    n_circle = circles.shape[0]
+    n_near = 0
+    hit = HIT_NOTHING
+    for k in range(seg_start[cell], seg_start[cell + 1]):
+        item = seg_items[k]
+        d = point_segment_distance(
+            x, y, segments[item, 0], segments[item, 1], segments[item, 2], segments[item, 3]
+        )
+        if d < body_radius:
+            hit = HIT_WALL_OR_OBSTACLE
+        if d < reach and n_near < near.shape[0]:
+            near[n_near] = item
+            n_near += 1
+    for k in range(circle_start[cell], circle_start[cell + 1]):
+        item = circle_items[k]
+        d = math.hypot(x - circles[item, 0], y - circles[item, 1]) - circles[item, 2]
+        if d < body_radius:
+            hit = HIT_WALL_OR_OBSTACLE
+        if d < reach and n_near < near.shape[0]:
+            near[n_near] = n_seg + item
+            n_near += 1
+    for item in range(n_movers):
+        if item == skip_mover:
+            continue
+        d = math.hypot(x - movers[item, 0], y - movers[item, 1]) - body_radius
+        if d < body_radius and hit == HIT_NOTHING:
+            hit = HIT_MOVING_OBSTACLE
+        if d < reach and n_near < near.shape[0]:
+            near[n_near] = n_seg + n_circle + item
+            n_near += 1
+    if n_near == 0:
+        return hit
+
+    c = math.cos(heading)
+    s = math.sin(heading)
+    n_rays = ray_dirs.shape[1]
+    for j in range(n_sensors):
+        sx = x + c * sensor_poses[j, 0] - s * sensor_poses[j, 1]
+        sy = y + s * sensor_poses[j, 0] + c * sensor_poses[j, 1]
+        total = 0.0
+        for r in range(n_rays):
+            ux = c * ray_dirs[j, r, 0] - s * ray_dirs[j, r, 1]
+            uy = s * ray_dirs[j, r, 0] + c * ray_dirs[j, r, 1]
+            nearest = NO_HIT
+            for k in range(n_near):
+                item = near[k]
+                if item < n_seg:
+                    t = ray_segment(
+                        sx,
+                        sy,
+                        ux,
+                        uy,
+                        segments[item, 0],
+                        segments[item, 1],
+                        segments[item, 2],
+                        segments[item, 3],
+                    )
+                elif item < n_seg + n_circle:
+                    q = item - n_seg
+                    t = ray_circle(sx, sy, ux, uy, circles[q, 0], circles[q, 1], circles[q, 2])
+                else:
+                    q = item - n_seg - n_circle
+                    t = ray_circle(sx, sy, ux, uy, movers[q, 0], movers[q, 1], body_radius)
+                nearest = min(nearest, t)
+            if nearest < sensor_range:
+                fall_off = 1.0 - nearest / sensor_range
+                total += fall_off * fall_off
+        out[j] = min(1.0, total / n_rays)
+    return hit

@@ -1,0 +1,130 @@
+"""The experiment spec: everything a run is a pure function of, validated and bounded.
+
+The server and the CLI accept exactly this model (JSON or YAML); unknown fields are refused,
+and every resource a spec can ask for has an upper bound.
+"""
+
+from __future__ import annotations
+
+from typing import Literal
+
+from pydantic import BaseModel, ConfigDict, Field, field_validator, model_validator
+
+from core.behaviours.params import BehaviourParams
+from core.behaviours.registry import BEHAVIOURS, behaviour
+from core.ga.config import GAConfig
+from core.sim.arena import Arena, default_arena
+
+MAX_GENES = 10_000
+MAX_SEED = 2**63 - 1
+
+
+class OrganiserSpec(BaseModel):
+    """Which behaviours the utility-manifold organiser arbitrates, and the polynomial degree."""
+
+    model_config = ConfigDict(frozen=True, extra="forbid")
+    behaviours: tuple[str, ...] = Field(
+        default=("B1.1", "B2.1", "B3.1", "B4.1"),
+        min_length=1,
+        max_length=len(BEHAVIOURS),
+        description="available behaviour implementations (paper codes), at least one task one",
+    )
+    zero_utility: str | None = Field(
+        default="auto",
+        description="behaviour whose utility is fixed at 0; 'auto' = the first charging one "
+        "available (the paper's choice), null = none",
+    )
+    degree: int = Field(default=2, ge=1, le=4, description="polynomial degree P")
+
+    @field_validator("behaviours")
+    @classmethod
+    def _known_unique_with_task(cls, codes: tuple[str, ...]) -> tuple[str, ...]:
+        for code in codes:
+            behaviour(code)  # raises with the list of known codes
+        if len(set(codes)) != len(codes):
+            raise ValueError(f"behaviours {list(codes)} lists a behaviour twice; list each once")
+        if not any(BEHAVIOURS[c].is_task for c in codes):
+            raise ValueError(
+                f"behaviours {list(codes)} has no task behaviour, so nothing earns fitness; "
+                "add B1.1 or B1.2"
+            )
+        return codes
+
+    @model_validator(mode="after")
+    def _resolve_zero_utility(self) -> OrganiserSpec:
+        if self.zero_utility == "auto":
+            charging = [c for c in self.behaviours if BEHAVIOURS[c].charges]
+            object.__setattr__(self, "zero_utility", charging[0] if charging else None)
+        elif self.zero_utility is not None and self.zero_utility not in self.behaviours:
+            raise ValueError(
+                f"zero_utility={self.zero_utility!r} is not among behaviours "
+                f"{list(self.behaviours)}; pick one of them, 'auto' or null"
+            )
+        return self
+
+
+class EvaluationSpec(BaseModel):
+    """How one individual is evaluated (paper Sect. V-B, Table I)."""
+
+    model_config = ConfigDict(frozen=True, extra="forbid")
+    copies: int = Field(default=5, ge=1, le=64, description="N_e robots per individual")
+    steps: int = Field(default=2000, ge=1, le=100_000, description="T time steps")
+    dt_s: float = Field(default=0.02, ge=0.001, le=0.1, description="step length, s")
+    battery_life_s: float = Field(
+        default=20.0, gt=0.0, le=1e6, description="T_B: a full battery lasts this long, s"
+    )
+    fitness_measure: Literal["sum", "min"] = Field(
+        default="sum", description="combine copies by sum (measure I) or minimum (measure II)"
+    )
+    moving_obstacles: int | None = Field(
+        default=None,
+        ge=0,
+        le=16,
+        description="how many of the arena's moving obstacles; null = all",
+    )
+
+
+class ExperimentSpec(BaseModel):
+    """One experiment. Every chromosome and fitness value is a pure function of this spec."""
+
+    model_config = ConfigDict(frozen=True, extra="forbid")
+    name: str = Field(default="experiment", min_length=1, max_length=120)
+    seed: int = Field(default=0, ge=0, le=MAX_SEED)
+    organiser: OrganiserSpec = OrganiserSpec()
+    evaluation: EvaluationSpec = EvaluationSpec()
+    ga: GAConfig = GAConfig()
+    behaviour: BehaviourParams = BehaviourParams()
+    arena: Arena | None = Field(default=None, description="null = the built-in default arena")
+
+    @model_validator(mode="after")
+    def _fits_arena_and_genome_bounds(self) -> ExperimentSpec:
+        arena = self.resolved_arena()
+        starts = len(arena.robot_starts)
+        if self.evaluation.copies > starts:
+            raise ValueError(
+                f"evaluation.copies={self.evaluation.copies} exceeds the {starts} robot start "
+                "poses of the arena; lower copies or add robot_starts"
+            )
+        moving = self.evaluation.moving_obstacles
+        if moving is not None and moving > len(arena.moving_obstacle_starts):
+            raise ValueError(
+                f"evaluation.moving_obstacles={moving} exceeds the arena's "
+                f"{len(arena.moving_obstacle_starts)} moving obstacle starts; lower it"
+            )
+        from core.evaluation.organiser import genome_layout  # late: avoids an import cycle
+
+        n_genes = genome_layout(self.organiser).n_genes
+        if n_genes > MAX_GENES:
+            raise ValueError(
+                f"the organiser needs {n_genes} genes, above the limit {MAX_GENES}; "
+                "lower organiser.degree or use fewer behaviours"
+            )
+        return self
+
+    def resolved_arena(self) -> Arena:
+        return self.arena if self.arena is not None else default_arena()
+
+    def robot_steps(self) -> int:
+        """Evaluated robot-steps the whole run can take: its compute budget."""
+        ga, ev = self.ga, self.evaluation
+        return ga.population_size * ga.generations * ev.copies * ev.steps

@@ -1,0 +1,242 @@
+"""The storage contract: everything the coordinator, the REST API and the CLI persist.
+
+One implementation exists today, :class:`server.storage.sql.SqlStorage` (SQLite and Postgres);
+the contract test suite in ``tests/server/storage/`` runs against every backend.
+"""
+
+from __future__ import annotations
+
+import abc
+from collections.abc import Mapping, Sequence
+from datetime import datetime
+
+import numpy.typing as npt
+
+from server.storage.records import (
+    BestSoFar,
+    EvaluationRecord,
+    ExperimentPage,
+    ExperimentRecord,
+    ExperimentStatus,
+    GenerationRecord,
+    GenerationStats,
+    IndividualRecord,
+    JSONValue,
+    RejectedResult,
+    TaskKey,
+    TaskRecord,
+)
+
+
+class Storage(abc.ABC):
+    """Persistent state of experiments, generations, individuals and evaluation tasks.
+
+    Guarantees every implementation must keep:
+
+    - **Thread-safe**: one instance may be shared by all threads (and, through the database,
+      by several processes); each call runs in its own transaction.
+    - **Every write is idempotent**: repeating a call with the same arguments (a retry after a
+      lost connection, a coordinator resuming after a crash, a duplicated worker result) leaves
+      the same state as calling it once. First writer wins: a stored fitness is never
+      overwritten.
+    - **Atomic**: each write is one transaction; a generation is stored with all of its
+      individuals and tasks or not at all, and completing it writes its statistics and the
+      experiment's GA state together. Transient connection errors retry the whole transaction.
+    - **Values, not rows**: results are frozen dataclasses from ``server.storage.records``.
+    - **Nothing is ever deleted**: there is no destructive method.
+    - Datetimes are timezone-aware UTC. Missing objects raise
+      :class:`~server.storage.errors.NotFound`; forbidden status changes raise
+      :class:`~server.storage.errors.InvalidTransition`.
+    """
+
+    # -- experiments ---------------------------------------------------------------------------
+
+    @abc.abstractmethod
+    def create_experiment(
+        self,
+        spec: Mapping[str, JSONValue],
+        seed: int,
+        name: str,
+        owner: str | None = None,
+        *,
+        experiment_id: str | None = None,
+    ) -> ExperimentRecord:
+        """Store a new queued experiment and return it.
+
+        Pass ``experiment_id`` (e.g. from an idempotency key) to make a retried request return
+        the existing experiment; the same id with a different spec, seed, name or owner raises
+        ``Conflict``. Without it a fresh ``exp-<12 hex>`` id is generated.
+        """
+
+    @abc.abstractmethod
+    def get_experiment(self, experiment_id: str) -> ExperimentRecord:
+        """The experiment, or ``NotFound``."""
+
+    @abc.abstractmethod
+    def list_experiments(
+        self,
+        *,
+        status: ExperimentStatus | None = None,
+        owner: str | None = None,
+        limit: int = 50,
+        offset: int = 0,
+    ) -> ExperimentPage:
+        """Experiments, newest first, optionally filtered by status and/or owner."""
+
+    @abc.abstractmethod
+    def set_status(
+        self, experiment_id: str, status: ExperimentStatus, *, error: str | None = None
+    ) -> ExperimentRecord:
+        """Move the experiment to ``status`` if the lifecycle allows it, else ``InvalidTransition``.
+
+        Setting the current status again is a no-op (``error`` is still stored if given).
+        The first move to running sets ``started_at``; a final status sets ``finished_at``.
+        """
+
+    # -- leases (one coordinator works on an experiment at a time) -----------------------------
+
+    @abc.abstractmethod
+    def acquire_lease(self, experiment_id: str, owner: str, ttl_s: float) -> bool:
+        """Atomically take or extend the lease for ``ttl_s`` seconds.
+
+        Succeeds when the lease is free, expired, or already held by ``owner``; False when
+        another owner holds an unexpired lease. ``NotFound`` if the experiment does not exist.
+        """
+
+    @abc.abstractmethod
+    def release_lease(self, experiment_id: str, owner: str) -> bool:
+        """Give the lease up if ``owner`` holds it; False (and no change) otherwise."""
+
+    @abc.abstractmethod
+    def experiments_needing_work(
+        self, owner: str, *, limit: int = 100
+    ) -> tuple[ExperimentRecord, ...]:
+        """Queued or running experiments whose lease is free, expired or held by ``owner``.
+
+        Oldest first. The caller must still ``acquire_lease`` before working on one.
+        """
+
+    # -- generations ---------------------------------------------------------------------------
+
+    @abc.abstractmethod
+    def start_generation(
+        self,
+        experiment_id: str,
+        generation: int,
+        seed: int,
+        chromosomes: npt.ArrayLike,
+        batch_size: int,
+    ) -> GenerationRecord:
+        """Store generation ``generation`` with its individuals and evaluation tasks at once.
+
+        ``chromosomes`` has shape ``(n_individuals, n_genes)``; tasks cover consecutive
+        batches of ``batch_size`` individuals. If the generation already exists nothing is
+        written and the stored generation is returned (its stored chromosomes win).
+        """
+
+    @abc.abstractmethod
+    def get_generation(self, experiment_id: str, generation: int) -> GenerationRecord:
+        """The generation, or ``NotFound``."""
+
+    @abc.abstractmethod
+    def generation_history(self, experiment_id: str) -> tuple[GenerationRecord, ...]:
+        """All generations of the experiment in order (``NotFound`` for an unknown one)."""
+
+    @abc.abstractmethod
+    def complete_generation(
+        self,
+        experiment_id: str,
+        generation: int,
+        stats: GenerationStats,
+        ga_state: Mapping[str, JSONValue],
+        best: BestSoFar | None,
+    ) -> GenerationRecord:
+        """Mark the generation complete and advance the experiment, in one transaction.
+
+        Writes the statistics, the experiment's ``ga_state``, ``current_generation =
+        generation + 1`` (never lowered) and, if given, the best individual so far. Raises
+        ``IncompleteGeneration`` while an individual has no fitness. Completing an already
+        complete generation changes nothing and returns it.
+        """
+
+    # -- individuals ---------------------------------------------------------------------------
+
+    @abc.abstractmethod
+    def get_individuals(
+        self,
+        experiment_id: str,
+        generation: int,
+        *,
+        only_unevaluated: bool = False,
+        limit: int | None = None,
+        offset: int = 0,
+    ) -> tuple[IndividualRecord, ...]:
+        """Individuals of the generation ordered by index (an empty tuple if it has none)."""
+
+    @abc.abstractmethod
+    def record_results(
+        self,
+        experiment_id: str,
+        generation: int,
+        results: Sequence[EvaluationRecord],
+        worker: str | None,
+    ) -> int:
+        """Store fitness for individuals that have none yet; return how many were stored.
+
+        Results for individuals already evaluated (late or duplicated) or for indices outside
+        the generation are ignored. Tasks whose individuals are all evaluated become done.
+        ``NotFound`` if the generation does not exist.
+        """
+
+    @abc.abstractmethod
+    def best_individual(self, experiment_id: str) -> IndividualRecord | None:
+        """The best individual recorded by ``complete_generation`` so far, or None."""
+
+    # -- evaluation tasks ----------------------------------------------------------------------
+
+    @abc.abstractmethod
+    def tasks_for_generation(self, experiment_id: str, generation: int) -> tuple[TaskRecord, ...]:
+        """All tasks of the generation ordered by batch."""
+
+    @abc.abstractmethod
+    def pending_or_expired_tasks(
+        self, experiment_id: str, generation: int, now: datetime | None = None
+    ) -> tuple[TaskRecord, ...]:
+        """Tasks to (re)dispatch: pending ones and dispatched ones whose deadline is before now."""
+
+    @abc.abstractmethod
+    def mark_dispatched(self, keys: Sequence[TaskKey], job_id: str, deadline: datetime) -> int:
+        """Record that job ``job_id`` evaluates these tasks until ``deadline``.
+
+        Increments ``attempts`` of each task not yet done and not already carrying ``job_id``
+        (so repeating the call is a no-op); returns the number of tasks changed. The
+        generation becomes ``evaluating``.
+        """
+
+    # -- rejected worker results ---------------------------------------------------------------
+
+    @abc.abstractmethod
+    def record_rejected(
+        self,
+        experiment_id: str,
+        generation: int,
+        batch: int,
+        reason: str,
+        *,
+        worker: str | None = None,
+    ) -> bool:
+        """Count an invalid worker result for the batch's current dispatch attempt.
+
+        At most one rejection is kept per (generation, batch, attempt); returns whether this
+        call stored it.
+        """
+
+    @abc.abstractmethod
+    def count_rejected(self, experiment_id: str, *, generation: int | None = None) -> int:
+        """How many results of the experiment (or of one generation) were rejected."""
+
+    @abc.abstractmethod
+    def rejected_results(
+        self, experiment_id: str, *, limit: int = 100
+    ) -> tuple[RejectedResult, ...]:
+        """The most recent rejections, newest first, with their reasons."""

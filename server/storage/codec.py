@@ -1,0 +1,220 @@
+"""Conversions between Python values and column values, and from ORM rows to records."""
+
+from __future__ import annotations
+
+import json
+import math
+import secrets
+from datetime import UTC, datetime
+import numpy as np
+import numpy.typing as npt
+
+from server.storage.errors import InvalidArgument
+from server.storage.models import ExperimentRow, GenerationRow, IndividualRow, RejectedRow, TaskRow
+from server.storage.records import (
+    ExperimentRecord,
+    ExperimentStatus,
+    FloatArray,
+    GenerationRecord,
+    GenerationStatus,
+    IndividualRecord,
+    JSONValue,
+    RejectedResult,
+    TaskRecord,
+    TaskState,
+)
+
+MAX_SEED = 2**63 - 1
+_LITTLE_F8 = np.dtype("<f8")
+
+
+def utcnow() -> datetime:
+    return datetime.now(UTC)
+
+
+def new_experiment_id() -> str:
+    return "exp-" + secrets.token_hex(6)
+
+
+# -- arrays ------------------------------------------------------------------------------------
+
+
+def chromosomes_to_rows(chromosomes: npt.ArrayLike) -> list[bytes]:
+    """One float64 little-endian byte string per row of a finite 2-D array."""
+    array = np.asarray(chromosomes, dtype=np.float64)
+    if array.ndim != 2 or array.shape[0] == 0 or array.shape[1] == 0:
+        raise InvalidArgument(
+            f"chromosomes has shape {array.shape}; expected (n_individuals, n_genes), both >= 1"
+        )
+    if not np.isfinite(array).all():
+        bad = np.argwhere(~np.isfinite(array))[0]
+        raise InvalidArgument(
+            f"chromosomes[{bad[0]}, {bad[1]}]={array[tuple(bad)]!r} is not finite; "
+            "every gene must be a finite float"
+        )
+    little = np.ascontiguousarray(array, dtype=_LITTLE_F8)
+    return [row.tobytes() for row in little]
+
+
+def floats_to_bytes(values: npt.ArrayLike | None) -> bytes | None:
+    if values is None:
+        return None
+    return np.ascontiguousarray(np.asarray(values, dtype=np.float64).ravel(), _LITTLE_F8).tobytes()
+
+
+def bytes_to_floats(data: bytes | None) -> FloatArray | None:
+    """A read-only float64 array decoded from little-endian bytes."""
+    if data is None:
+        return None
+    array = np.frombuffer(data, dtype=_LITTLE_F8).astype(np.float64, copy=False)
+    array.flags.writeable = False
+    return array
+
+
+# -- JSON --------------------------------------------------------------------------------------
+
+
+def _json_default(value: object) -> JSONValue:
+    if isinstance(value, np.ndarray):
+        return value.tolist()
+    if isinstance(value, np.generic):
+        return value.item()
+    raise TypeError(f"{type(value).__name__} is not JSON serialisable")
+
+
+def to_json(value: JSONValue, field: str) -> str:
+    """Canonical JSON text (sorted keys, no NaN); numpy scalars and arrays become lists."""
+    try:
+        return json.dumps(
+            value, sort_keys=True, separators=(",", ":"), allow_nan=False, default=_json_default
+        )
+    except (TypeError, ValueError) as exc:
+        raise InvalidArgument(f"{field} cannot be stored as JSON: {exc}") from exc
+
+
+def to_json_or_none(value: JSONValue, field: str) -> str | None:
+    return None if value is None else to_json(value, field)
+
+
+def from_json(text: str | None) -> JSONValue:
+    return None if text is None else json.loads(text)
+
+
+# -- validation --------------------------------------------------------------------------------
+
+
+def check_seed(seed: int, field: str = "seed") -> int:
+    if isinstance(seed, bool) or not isinstance(seed, int | np.integer):
+        raise InvalidArgument(f"{field}={seed!r} must be an integer")
+    if not 0 <= int(seed) <= MAX_SEED:
+        raise InvalidArgument(f"{field}={seed} is outside 0..{MAX_SEED}; reduce it modulo 2**63")
+    return int(seed)
+
+
+def check_finite(value: float, field: str) -> float:
+    if not math.isfinite(value):
+        raise InvalidArgument(f"{field}={value!r} must be a finite number")
+    return float(value)
+
+
+def check_text(value: str, field: str, max_length: int, *, allow_empty: bool = False) -> str:
+    if not isinstance(value, str) or (not value and not allow_empty):
+        raise InvalidArgument(f"{field}={value!r} must be a non-empty string")
+    if len(value) > max_length:
+        raise InvalidArgument(f"{field} has {len(value)} characters; the limit is {max_length}")
+    return value
+
+
+def check_aware(value: datetime, field: str) -> datetime:
+    if value.tzinfo is None or value.utcoffset() is None:
+        raise InvalidArgument(f"{field}={value!r} is naive; pass a timezone-aware UTC datetime")
+    return value.astimezone(UTC)
+
+
+# -- rows to records ---------------------------------------------------------------------------
+
+
+def experiment_record(row: ExperimentRow) -> ExperimentRecord:
+    return ExperimentRecord(
+        id=row.id,
+        name=row.name,
+        spec=json.loads(row.spec),
+        seed=row.seed,
+        status=ExperimentStatus(row.status),
+        created_at=row.created_at,
+        updated_at=row.updated_at,
+        started_at=row.started_at,
+        finished_at=row.finished_at,
+        current_generation=row.current_generation,
+        best_fitness=row.best_fitness,
+        best_generation=row.best_generation,
+        best_individual=row.best_individual,
+        error=row.error,
+        owner=row.owner,
+        ga_state=from_json(row.ga_state),
+        lease_owner=row.lease_owner,
+        lease_expires_at=row.lease_expires_at,
+    )
+
+
+def generation_record(row: GenerationRow) -> GenerationRecord:
+    return GenerationRecord(
+        experiment_id=row.experiment_id,
+        generation=row.generation,
+        seed=row.seed,
+        status=GenerationStatus(row.status),
+        size=row.size,
+        evaluations=row.evaluations,
+        best=row.best,
+        mean=row.mean,
+        min=row.min,
+        std=row.std,
+        started_at=row.started_at,
+        finished_at=row.finished_at,
+        wall_s=row.wall_s,
+    )
+
+
+def individual_record(row: IndividualRow) -> IndividualRecord:
+    chromosome = bytes_to_floats(row.chromosome)
+    assert chromosome is not None
+    return IndividualRecord(
+        experiment_id=row.experiment_id,
+        generation=row.generation,
+        index=row.index,
+        chromosome=chromosome,
+        fitness=row.fitness,
+        copy_fitness=bytes_to_floats(row.copy_fitness),
+        termination=from_json(row.termination),
+        behaviour_share=from_json(row.behaviour_share),
+        evaluated_at=row.evaluated_at,
+        worker=row.worker,
+    )
+
+
+def task_record(row: TaskRow) -> TaskRecord:
+    return TaskRecord(
+        experiment_id=row.experiment_id,
+        generation=row.generation,
+        batch=row.batch,
+        first_index=row.first_index,
+        stop_index=row.stop_index,
+        state=TaskState(row.state),
+        attempts=row.attempts,
+        deadline=row.deadline,
+        worker=row.worker,
+        job_id=row.job_id,
+    )
+
+
+def rejected_record(row: RejectedRow) -> RejectedResult:
+    return RejectedResult(
+        experiment_id=row.experiment_id,
+        generation=row.generation,
+        batch=row.batch,
+        attempt=row.attempt,
+        reason=row.reason,
+        worker=row.worker,
+        created_at=row.created_at,
+    )
+

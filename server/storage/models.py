@@ -1,0 +1,182 @@
+"""SQLAlchemy ORM models: the description of the tables, used by queries and to check migrations.
+
+The schema itself is created only by the Alembic migrations in ``migrations/``; a test compares
+these models with the migrated database. Change both together (``docs/STORAGE.md``).
+"""
+
+from __future__ import annotations
+
+from datetime import UTC, datetime
+
+from sqlalchemy import (
+    BigInteger,
+    CheckConstraint,
+    DateTime,
+    Dialect,
+    Double,
+    ForeignKey,
+    ForeignKeyConstraint,
+    Index,
+    Integer,
+    LargeBinary,
+    MetaData,
+    String,
+    Text,
+    TypeDecorator,
+    UniqueConstraint,
+)
+from sqlalchemy.orm import DeclarativeBase, Mapped, mapped_column
+
+from server.storage.records import ExperimentStatus, GenerationStatus, TaskState
+
+# Named constraints are required for Alembic batch mode (SQLite table rebuilds) to drop them.
+NAMING_CONVENTION = {
+    "ix": "ix_%(column_0_label)s",
+    "uq": "uq_%(table_name)s_%(column_0_N_name)s",
+    "ck": "ck_%(table_name)s_%(constraint_name)s",
+    "fk": "fk_%(table_name)s_%(column_0_N_name)s_%(referred_table_name)s",
+    "pk": "pk_%(table_name)s",
+}
+
+ID_LENGTH = 64
+NAME_LENGTH = 200
+STATUS_LENGTH = 16
+
+
+class UTCDateTime(TypeDecorator[datetime]):
+    """A timezone-aware UTC datetime on every backend.
+
+    Postgres stores ``timestamptz``; SQLite has no time zones, so values are stored as naive UTC
+    and given ``tzinfo=UTC`` back when read. Naive datetimes are refused on the way in.
+    """
+
+    impl = DateTime(timezone=True)
+    cache_ok = True
+
+    def process_bind_param(self, value: datetime | None, dialect: Dialect) -> datetime | None:
+        if value is None:
+            return None
+        if value.tzinfo is None or value.utcoffset() is None:
+            raise ValueError(f"naive datetime {value!r}; pass datetime.now(UTC) or similar")
+        value = value.astimezone(UTC)
+        return value.replace(tzinfo=None) if dialect.name == "sqlite" else value
+
+    def process_result_value(self, value: datetime | None, dialect: Dialect) -> datetime | None:
+        if value is None:
+            return None
+        return value.replace(tzinfo=UTC) if value.tzinfo is None else value.astimezone(UTC)
+
+
+def _one_of(column: str, values: type[ExperimentStatus | GenerationStatus | TaskState]) -> str:
+    return f"{column} IN ({', '.join(repr(v.value) for v in values)})"
+
+
+class Base(DeclarativeBase):
+    metadata = MetaData(naming_convention=NAMING_CONVENTION)
+
+
+class ExperimentRow(Base):
+    __tablename__ = "experiments"
+    __table_args__ = (
+        CheckConstraint(_one_of("status", ExperimentStatus), name="status"),
+        Index("ix_experiments_status_created_at", "status", "created_at"),
+        Index("ix_experiments_owner_created_at", "owner", "created_at"),
+        Index("ix_experiments_created_at", "created_at"),
+    )
+
+    id: Mapped[str] = mapped_column(String(ID_LENGTH), primary_key=True)
+    name: Mapped[str] = mapped_column(String(NAME_LENGTH))
+    spec: Mapped[str] = mapped_column(Text)
+    seed: Mapped[int] = mapped_column(BigInteger)
+    status: Mapped[str] = mapped_column(String(STATUS_LENGTH))
+    created_at: Mapped[datetime] = mapped_column(UTCDateTime())
+    updated_at: Mapped[datetime] = mapped_column(UTCDateTime())
+    started_at: Mapped[datetime | None] = mapped_column(UTCDateTime())
+    finished_at: Mapped[datetime | None] = mapped_column(UTCDateTime())
+    current_generation: Mapped[int] = mapped_column(Integer)
+    best_fitness: Mapped[float | None] = mapped_column(Double())
+    best_generation: Mapped[int | None] = mapped_column(Integer)
+    best_individual: Mapped[int | None] = mapped_column(Integer)
+    error: Mapped[str | None] = mapped_column(Text)
+    owner: Mapped[str | None] = mapped_column(String(NAME_LENGTH))
+    ga_state: Mapped[str | None] = mapped_column(Text)
+    lease_owner: Mapped[str | None] = mapped_column(String(NAME_LENGTH))
+    lease_expires_at: Mapped[datetime | None] = mapped_column(UTCDateTime())
+
+
+class GenerationRow(Base):
+    __tablename__ = "generations"
+    __table_args__ = (CheckConstraint(_one_of("status", GenerationStatus), name="status"),)
+
+    experiment_id: Mapped[str] = mapped_column(
+        String(ID_LENGTH), ForeignKey("experiments.id"), primary_key=True
+    )
+    generation: Mapped[int] = mapped_column(Integer, primary_key=True)
+    seed: Mapped[int] = mapped_column(BigInteger)
+    status: Mapped[str] = mapped_column(String(STATUS_LENGTH))
+    size: Mapped[int] = mapped_column(Integer)
+    evaluations: Mapped[int] = mapped_column(Integer)
+    best: Mapped[float | None] = mapped_column(Double())
+    mean: Mapped[float | None] = mapped_column(Double())
+    min: Mapped[float | None] = mapped_column(Double())
+    std: Mapped[float | None] = mapped_column(Double())
+    started_at: Mapped[datetime] = mapped_column(UTCDateTime())
+    finished_at: Mapped[datetime | None] = mapped_column(UTCDateTime())
+    wall_s: Mapped[float | None] = mapped_column(Double())
+
+
+def _generation_fk() -> ForeignKeyConstraint:
+    return ForeignKeyConstraint(
+        ["experiment_id", "generation"], ["generations.experiment_id", "generations.generation"]
+    )
+
+
+class IndividualRow(Base):
+    __tablename__ = "individuals"
+    __table_args__ = (_generation_fk(),)
+
+    experiment_id: Mapped[str] = mapped_column(String(ID_LENGTH), primary_key=True)
+    generation: Mapped[int] = mapped_column(Integer, primary_key=True)
+    index: Mapped[int] = mapped_column(Integer, primary_key=True)
+    chromosome: Mapped[bytes] = mapped_column(LargeBinary)  # float64 little-endian
+    fitness: Mapped[float | None] = mapped_column(Double())
+    copy_fitness: Mapped[bytes | None] = mapped_column(LargeBinary)  # float64 little-endian
+    termination: Mapped[str | None] = mapped_column(Text)  # JSON
+    behaviour_share: Mapped[str | None] = mapped_column(Text)  # JSON
+    evaluated_at: Mapped[datetime | None] = mapped_column(UTCDateTime())
+    worker: Mapped[str | None] = mapped_column(String(NAME_LENGTH))
+
+
+class TaskRow(Base):
+    __tablename__ = "evaluation_tasks"
+    __table_args__ = (
+        _generation_fk(),
+        CheckConstraint(_one_of("state", TaskState), name="state"),
+        CheckConstraint("first_index >= 0 AND stop_index > first_index", name="index_range"),
+        Index("ix_evaluation_tasks_state_deadline", "state", "deadline"),
+    )
+
+    experiment_id: Mapped[str] = mapped_column(String(ID_LENGTH), primary_key=True)
+    generation: Mapped[int] = mapped_column(Integer, primary_key=True)
+    batch: Mapped[int] = mapped_column(Integer, primary_key=True)
+    first_index: Mapped[int] = mapped_column(Integer)
+    stop_index: Mapped[int] = mapped_column(Integer)
+    state: Mapped[str] = mapped_column(String(STATUS_LENGTH))
+    attempts: Mapped[int] = mapped_column(Integer)
+    deadline: Mapped[datetime | None] = mapped_column(UTCDateTime())
+    worker: Mapped[str | None] = mapped_column(String(NAME_LENGTH))
+    job_id: Mapped[str | None] = mapped_column(String(NAME_LENGTH))
+
+
+class RejectedRow(Base):
+    __tablename__ = "rejected_results"
+    __table_args__ = (UniqueConstraint("experiment_id", "generation", "batch", "attempt"),)
+
+    id: Mapped[int] = mapped_column(Integer, primary_key=True, autoincrement=True)
+    experiment_id: Mapped[str] = mapped_column(String(ID_LENGTH), ForeignKey("experiments.id"))
+    generation: Mapped[int] = mapped_column(Integer)
+    batch: Mapped[int] = mapped_column(Integer)
+    attempt: Mapped[int] = mapped_column(Integer)
+    reason: Mapped[str] = mapped_column(Text)
+    worker: Mapped[str | None] = mapped_column(String(NAME_LENGTH))
+    created_at: Mapped[datetime] = mapped_column(UTCDateTime())

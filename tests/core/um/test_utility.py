@@ -1,0 +1,72 @@
+"""Numba kernels for eq. 8 (utilities) and eq. 9 (abstract variables)."""
+
+import math
+
+import numpy as np
+import pytest
+
+from core.um import (
+    GenomeLayout,
+    abstract_variable,
+    evaluate_utilities,
+    split,
+    utilities_reference,
+    write_abstract_variables,
+)
+
+PAPER_QUARTET = ["B1.1", "B2.1", "B3.1", "B4.1"]
+
+
+@pytest.mark.parametrize("degree", [1, 2, 3])
+def test_kernel_matches_numpy_reference(degree):
+    rng = np.random.default_rng(degree)
+    layout = GenomeLayout.build(PAPER_QUARTET, zero_utility="B3.1", degree=degree)
+    coefficients, _ = split(layout, rng.normal(size=layout.n_genes))
+    z_batch = rng.uniform(-1.5, 1.5, size=(50, layout.n_variables))
+    # Realistic states too: idle sensors and inactive behaviours are exactly zero.
+    z_batch[25:] *= rng.random(size=(25, layout.n_variables)) < 0.3
+
+    expected = utilities_reference(z_batch, layout.monomial_exponents, coefficients)
+    out = np.full(layout.n_utilities, np.nan)
+    for z, want in zip(z_batch, expected, strict=True):
+        evaluate_utilities(z, layout.monomial_vars, coefficients, out)
+        np.testing.assert_allclose(out, want, rtol=1e-12, atol=1e-12)
+
+
+def test_kernel_computes_eq8_for_a_hand_made_polynomial():
+    layout = GenomeLayout.build(["B1.1", "B3.1"], zero_utility="B3.1", n_sensors=1)
+    # Monomials: 1, S0, E, x, S0^2, S0 E, S0 x, E^2, E x, x^2
+    coefficients = np.array([[1.0, 2.0, 0.0, 0.0, 0.0, -3.0, 0.0, 0.5, 0.0, 4.0]])
+    s0, e, x = 0.5, 0.8, -0.25
+    out = np.zeros(1)
+
+    evaluate_utilities(np.array([s0, e, x]), layout.monomial_vars, coefficients, out)
+
+    assert out[0] == pytest.approx(1 + 2 * s0 - 3 * s0 * e + 0.5 * e**2 + 4 * x**2, abs=1e-15)
+
+
+def test_abstract_variable_matches_eq9():
+    assert abstract_variable(0.1, 0.5, 0.3, 0.0) == pytest.approx(0.6, abs=1e-15)
+    assert abstract_variable(0.1, 0.5, 0.3, 2.0) == pytest.approx(0.1 + 0.5 * math.exp(-0.6))
+    # |b3| is used: a negative rate still decays instead of blowing up.
+    assert abstract_variable(0.1, 0.5, -0.3, 2.0) == abstract_variable(0.1, 0.5, 0.3, 2.0)
+    assert abstract_variable(-1.0, 2.0, 0.0, 10.0) == pytest.approx(1.0, abs=1e-15)
+    assert abstract_variable(0.25, 1.0, 4.0, 100.0) == pytest.approx(0.25, abs=1e-15)
+
+
+def test_write_abstract_variables_zeroes_inactive_behaviours():
+    b = np.array([[0.1, 0.5, 0.3], [1.0, -1.0, 2.0], [0.2, 0.2, 0.2]])
+    z = np.full(6, 7.0)
+
+    write_abstract_variables(b, 1, 0.5, z, 3)
+    np.testing.assert_allclose(z, [7.0, 7.0, 7.0, 0.0, 1.0 - math.exp(-1.0), 0.0])
+
+    write_abstract_variables(b, -1, 0.5, z, 3)
+    np.testing.assert_array_equal(z[3:], 0.0)
+    np.testing.assert_array_equal(z[:3], 7.0)
+
+
+def test_reference_rejects_mismatched_shapes():
+    layout = GenomeLayout.build(PAPER_QUARTET, zero_utility="B3.1")
+    with pytest.raises(ValueError, match="shapes do not fit"):
+        utilities_reference(np.zeros((2, 11)), layout.monomial_exponents, np.zeros((3, 91)))
