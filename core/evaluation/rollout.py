@@ -126,7 +126,7 @@ def rollout(  # type: ignore[no-untyped-def]
     sensors = np.zeros(n_sensors)
     z = np.zeros(first_abstract + n_util)
     utilities = np.zeros(max(n_util, 1))
-    near = np.empty(64, dtype=np.int64)
+    near = np.empty(128, dtype=np.int64)
 
     for r in range(n_robots):
         b = r // copies

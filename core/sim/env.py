@@ -206,7 +206,7 @@ def _sense_only(  # type: ignore[no-untyped-def]
     circle_items,
     sensors,
 ):
-    near = np.empty(64, dtype=np.int64)
+    near = np.empty(128, dtype=np.int64)
     n_sensors = sensor_poses.shape[0]
     for i in range(state.shape[0]):
         movers = trajectories[env_index[i // copies], t]
@@ -268,7 +268,7 @@ def _step_all(  # type: ignore[no-untyped-def]
     termination_step,
     distance,
 ):
-    near = np.empty(64, dtype=np.int64)
+    near = np.empty(128, dtype=np.int64)
     n_sensors = sensor_poses.shape[0]
     for i in range(state.shape[0]):
         distance[i] = 0.0

@@ -72,7 +72,7 @@ def _trajectory(  # type: ignore[no-untyped-def]
     memory = np.zeros((n, mem_cols.N_COLUMNS))
     positions = np.empty((n, 2))
     readings = np.zeros(sensor_poses.shape[0])
-    near = np.empty(64, dtype=np.int64)
+    near = np.empty(128, dtype=np.int64)
     for i in range(n):
         state[i, s.X] = starts[i, 0]
         state[i, s.Y] = starts[i, 1]

@@ -51,7 +51,8 @@ def sense(
     """Write the readings of the first n_sensors sensors to out; return a HIT_* code.
 
     movers holds the centres (x, y) of moving Khepera-like obstacles of radius body_radius;
-    mover skip_mover (or -1) is the sensing robot itself. near is scratch space.
+    mover skip_mover (or -1) is the sensing robot itself. near is int64 scratch space; half
+    of it bounds how many nearby objects are considered.
     """
     for j in range(n_sensors):
         out[j] = 0.0
@@ -60,6 +61,8 @@ def sense(
     cell = iy * nx + ix
     n_seg = segments.shape[0]
     n_circle = circles.shape[0]
+    capacity = near.shape[0] // 2
+    seen = near[capacity:]
     n_near = 0
     hit = HIT_NOTHING
     for k in range(seg_start[cell], seg_start[cell + 1]):
@@ -69,7 +72,7 @@ def sense(
         )
         if d < body_radius:
             hit = HIT_WALL_OR_OBSTACLE
-        if d < reach and n_near < near.shape[0]:
+        if d < reach and n_near < capacity:
             near[n_near] = item
             n_near += 1
     for k in range(circle_start[cell], circle_start[cell + 1]):
@@ -77,7 +80,7 @@ def sense(
         d = math.hypot(x - circles[item, 0], y - circles[item, 1]) - circles[item, 2]
         if d < body_radius:
             hit = HIT_WALL_OR_OBSTACLE
-        if d < reach and n_near < near.shape[0]:
+        if d < reach and n_near < capacity:
             near[n_near] = n_seg + item
             n_near += 1
     for item in range(n_movers):
@@ -86,7 +89,7 @@ def sense(
         d = math.hypot(x - movers[item, 0], y - movers[item, 1]) - body_radius
         if d < body_radius and hit == HIT_NOTHING:
             hit = HIT_MOVING_OBSTACLE
-        if d < reach and n_near < near.shape[0]:
+        if d < reach and n_near < capacity:
             near[n_near] = n_seg + n_circle + item
             n_near += 1
     if n_near == 0:
@@ -98,13 +101,37 @@ def sense(
     for j in range(n_sensors):
         sx = x + c * sensor_poses[j, 0] - s * sensor_poses[j, 1]
         sy = y + s * sensor_poses[j, 0] + c * sensor_poses[j, 1]
+        # Only objects within range of this sensor's position can contribute.
+        n_seen = 0
+        for k in range(n_near):
+            item = near[k]
+            if item < n_seg:
+                d = point_segment_distance(
+                    sx,
+                    sy,
+                    segments[item, 0],
+                    segments[item, 1],
+                    segments[item, 2],
+                    segments[item, 3],
+                )
+            elif item < n_seg + n_circle:
+                q = item - n_seg
+                d = math.hypot(sx - circles[q, 0], sy - circles[q, 1]) - circles[q, 2]
+            else:
+                q = item - n_seg - n_circle
+                d = math.hypot(sx - movers[q, 0], sy - movers[q, 1]) - body_radius
+            if d < sensor_range:
+                seen[n_seen] = item
+                n_seen += 1
+        if n_seen == 0:
+            continue
         total = 0.0
         for r in range(n_rays):
             ux = c * ray_dirs[j, r, 0] - s * ray_dirs[j, r, 1]
             uy = s * ray_dirs[j, r, 0] + c * ray_dirs[j, r, 1]
             nearest = NO_HIT
-            for k in range(n_near):
-                item = near[k]
+            for k in range(n_seen):
+                item = seen[k]
                 if item < n_seg:
                     t = ray_segment(
                         sx,

@@ -6,6 +6,7 @@ import json
 import math
 import secrets
 from datetime import UTC, datetime
+
 import numpy as np
 import numpy.typing as npt
 
@@ -217,4 +218,3 @@ def rejected_record(row: RejectedRow) -> RejectedResult:
         worker=row.worker,
         created_at=row.created_at,
     )
-

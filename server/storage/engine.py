@@ -28,7 +28,9 @@ _URL_HELP = "use sqlite:////abs/path/umevo.sqlite or postgresql+psycopg://user@h
 
 def sqlite_url_for(data_dir: Path) -> str:
     """The URL of the default SQLite database file inside ``data_dir``."""
-    return URL.create("sqlite", database=str(Path(data_dir).expanduser().absolute() / SQLITE_FILENAME)).render_as_string()
+    return URL.create(
+        "sqlite", database=str(Path(data_dir).expanduser().absolute() / SQLITE_FILENAME)
+    ).render_as_string()
 
 
 def normalise_url(url: str) -> URL:

@@ -11,6 +11,7 @@ CLI) can map the whole family in one place::
     ├── InvalidArgument      a value the storage refuses (also a ValueError)
     └── MigrationError       the schema cannot be found, upgraded or checked
 
+The short names (no ``Error`` suffix) are part of the storage contract, hence ``noqa: N818``.
 Driver errors (``sqlalchemy.exc.DBAPIError``) that survive the retries of
 :func:`server.storage.retry.retrying` propagate unchanged.
 """
@@ -22,7 +23,7 @@ class StorageError(Exception):
     """Base class of every error the storage layer raises on purpose."""
 
 
-class NotFound(StorageError, LookupError):
+class NotFound(StorageError, LookupError):  # noqa: N818
     """The requested object does not exist; ``kind`` and ``key`` name it."""
 
     def __init__(self, kind: str, key: object, hint: str = "") -> None:
@@ -32,7 +33,7 @@ class NotFound(StorageError, LookupError):
         super().__init__(f"{message}; {hint}" if hint else message)
 
 
-class InvalidTransition(StorageError):
+class InvalidTransition(StorageError):  # noqa: N818
     """An experiment status change the lifecycle does not allow."""
 
     def __init__(self, experiment_id: str, current: str, requested: str, hint: str) -> None:
@@ -44,11 +45,11 @@ class InvalidTransition(StorageError):
         )
 
 
-class Conflict(StorageError):
+class Conflict(StorageError):  # noqa: N818
     """A write that contradicts data already stored under the same key."""
 
 
-class IncompleteGeneration(StorageError):
+class IncompleteGeneration(StorageError):  # noqa: N818
     """``complete_generation`` was called while some individuals have no fitness yet."""
 
     def __init__(self, experiment_id: str, generation: int, missing: int) -> None:
@@ -61,7 +62,7 @@ class IncompleteGeneration(StorageError):
         )
 
 
-class InvalidArgument(StorageError, ValueError):
+class InvalidArgument(StorageError, ValueError):  # noqa: N818
     """A value the storage refuses to store; the message names the field and the bound."""
 
 

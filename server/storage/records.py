@@ -75,7 +75,7 @@ def check_transition(experiment_id: str, current: ExperimentStatus, new: Experim
     else:
         allowed = ", ".join(sorted(ALLOWED_TRANSITIONS[current]))
         hint = f"from {current} it can only go to {allowed}"
-    raise InvalidTransition(experiment_id, current, new, hint)
+    raise InvalidTransition(experiment_id, current.value, new.value, hint)
 
 
 @dataclass(frozen=True, slots=True)

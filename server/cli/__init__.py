@@ -1,0 +1,1 @@
+"""The `umevo` command line."""

@@ -1,0 +1,132 @@
+"""Throughput benchmarks of the simulator and of evaluation (`umevo bench sim|evaluate`).
+
+Both measure evaluated robot-steps per second on one core, counting only steps that robots
+actually executed (a terminated robot costs nothing and earns nothing). The first call pays
+numba's compilation (or loads its cache): that is reported as cold_start_s.
+"""
+
+from __future__ import annotations
+
+import os
+import platform
+import time
+from typing import Any
+
+import numpy as np
+
+from core.evaluation.evaluate import evaluate
+from core.evaluation.organiser import genome_layout
+from core.sim.controllers import wander_and_avoid
+from core.sim.env import KheperaVectorEnv
+from core.sim.world import World
+from core.spec import ExperimentSpec
+
+
+def _machine() -> dict[str, Any]:
+    return {
+        "cores": 1,
+        "machine_cores": os.cpu_count(),
+        "python": platform.python_version(),
+        "numpy": np.__version__,
+    }
+
+
+def bench_sim(
+    individuals: int = 100, copies: int = 5, steps: int = 2000, repeats: int = 3
+) -> dict[str, Any]:
+    """The bare simulator: default arena and moving obstacles, wander-and-avoid controller."""
+    start = time.perf_counter()
+    world = World.build()
+    warm = KheperaVectorEnv(world, 1, 1, 2, battery_life_s=1e6)
+    obs = warm.reset(seed=0)
+    refs = np.zeros((1, 2))
+    warm.step(wander_and_avoid(obs.sensors, np.full(1, 0.2), refs))
+    cold_start_s = time.perf_counter() - start
+
+    n = individuals * copies
+    cruise = np.repeat(np.linspace(0.1, 0.2, individuals), copies)
+    refs = np.zeros((n, 2))
+    best = np.inf
+    executed = 0
+    survivors = 0.0
+    for repeat in range(repeats):
+        env = KheperaVectorEnv(world, individuals, copies, steps, battery_life_s=1e6)
+        t0 = time.perf_counter()
+        obs = env.reset(seed=repeat)
+        alive = 0
+        for _ in range(steps):
+            alive += int(n - np.count_nonzero(obs.terminated))
+            obs = env.step(wander_and_avoid(obs.sensors, cruise, refs))
+        elapsed = time.perf_counter() - t0
+        if elapsed < best:
+            best, executed = elapsed, alive
+            survivors = float(np.mean(~obs.terminated))
+    return {
+        "benchmark": "sim",
+        "individuals": individuals,
+        "copies": copies,
+        "steps": steps,
+        "robot_steps": executed,
+        "alive_share": executed / (n * steps),
+        "survivor_share": survivors,
+        "wall_s": best,
+        "robot_steps_per_s": executed / best,
+        "cold_start_s": cold_start_s,
+        **_machine(),
+    }
+
+
+def wander_avoid_chromosome(spec: ExperimentSpec) -> np.ndarray:
+    """A hand-set organiser for the basic quartet: wander unless something is near."""
+    layout = genome_layout(spec.organiser)
+    genes = np.zeros(layout.n_genes)
+    names = layout.monomial_names
+    for gene in layout.genes:
+        if gene.kind != "coefficient":
+            continue
+        if gene.behaviour.startswith("B1") and gene.monomial == "1":
+            genes[gene.index] = 0.2
+        elif gene.behaviour.startswith("B2") and gene.monomial in {f"S{k}" for k in range(6)}:
+            genes[gene.index] = 20.0
+        elif gene.behaviour.startswith("B2") and gene.monomial == "1":
+            genes[gene.index] = -0.1
+        elif gene.kind == "coefficient":
+            genes[gene.index] = -1.0 if gene.monomial == "1" else 0.0
+    del names
+    return genes
+
+
+def bench_evaluate(
+    population: int = 100, copies: int = 5, steps: int = 2000, repeats: int = 3
+) -> dict[str, Any]:
+    """A paper-size generation: `evaluate` with the organiser in the loop."""
+    spec = ExperimentSpec(evaluation={"copies": copies, "steps": steps, "battery_life_s": 1e6})
+    start = time.perf_counter()
+    layout = genome_layout(spec.organiser)
+    base = wander_avoid_chromosome(spec)
+    evaluate(spec, base[None, :], 0)
+    cold_start_s = time.perf_counter() - start
+    rng = np.random.default_rng(0)
+    chromosomes = base + rng.normal(0.0, 0.01, size=(population, layout.n_genes))
+    best = np.inf
+    result = None
+    for repeat in range(repeats):
+        t0 = time.perf_counter()
+        result = evaluate(spec, chromosomes, 1000 + repeat)
+        elapsed = time.perf_counter() - t0
+        best = min(best, elapsed)
+    assert result is not None
+    executed = int(np.where(result.termination_step < 0, steps, result.termination_step).sum())
+    return {
+        "benchmark": "evaluate",
+        "population": population,
+        "copies": copies,
+        "steps": steps,
+        "robot_steps": executed,
+        "alive_share": executed / (population * copies * steps),
+        "wall_s": best,
+        "robot_steps_per_s": executed / best,
+        "cold_start_s": cold_start_s,
+        "mean_fitness": float(result.fitness.mean()),
+        **_machine(),
+    }

@@ -1,0 +1,98 @@
+"""`umevo`: the command line. Each subcommand is a thin layer over one library call."""
+
+from __future__ import annotations
+
+import argparse
+import json
+import sys
+from collections.abc import Sequence
+from pathlib import Path
+
+from pydantic import ValidationError
+
+
+def _bench(args: argparse.Namespace) -> int:
+    from server.cli.bench import bench_evaluate, bench_sim
+
+    if args.what == "sim":
+        figures = bench_sim(args.individuals, args.copies, args.steps, args.repeats)
+    else:
+        figures = bench_evaluate(args.individuals, args.copies, args.steps, args.repeats)
+    if args.json:
+        print(json.dumps(figures))
+    else:
+        for key, value in figures.items():
+            shown = f"{value:,.3f}" if isinstance(value, float) else str(value)
+            print(f"{key:>20}  {shown}")
+    return 0
+
+
+def _figures(args: argparse.Namespace) -> int:
+    from core.render.figures import docs_figure_bytes
+
+    out = Path(args.out)
+    out.mkdir(parents=True, exist_ok=True)
+    for name, data in docs_figure_bytes().items():
+        (out / name).write_bytes(data)
+        print(f"wrote {out / name}")
+    return 0
+
+
+def _run(args: argparse.Namespace) -> int:
+    from server.cli.evolve import run_spec_file
+
+    return run_spec_file(Path(args.spec), out_dir=Path(args.out), as_json=args.json)
+
+
+def build_parser() -> argparse.ArgumentParser:
+    parser = argparse.ArgumentParser(
+        prog="umevo",
+        description="Evolve utility-manifold behavioural organisers for a simulated Khepera.",
+    )
+    sub = parser.add_subparsers(dest="command", required=True)
+
+    bench = sub.add_parser("bench", help="measure simulator or evaluation throughput")
+    bench.add_argument("what", choices=["sim", "evaluate"])
+    bench.add_argument("--individuals", type=int, default=100)
+    bench.add_argument("--copies", type=int, default=5)
+    bench.add_argument("--steps", type=int, default=2000)
+    bench.add_argument("--repeats", type=int, default=3)
+    bench.add_argument("--json", action="store_true", help="print one JSON object")
+    bench.set_defaults(handler=_bench)
+
+    figures = sub.add_parser("figures", help="draw the arena, robot and step-response PNGs")
+    figures.add_argument("--out", default="docs/figures")
+    figures.set_defaults(handler=_figures)
+
+    run = sub.add_parser("run", help="run one experiment in this process, no server")
+    run.add_argument("spec", help="experiment spec, YAML or JSON")
+    run.add_argument("--out", default="out", help="folder for the best individual's PNGs")
+    run.add_argument("--json", action="store_true", help="print one JSON summary object")
+    run.set_defaults(handler=_run)
+
+    demo = sub.add_parser("demo", help="a small real experiment end to end (examples/demo.yaml)")
+    demo.add_argument("--out", default="out/demo")
+    demo.set_defaults(
+        handler=lambda a: _run(argparse.Namespace(spec=_demo_spec(), out=a.out, json=False))
+    )
+    return parser
+
+
+def _demo_spec() -> str:
+    return str(Path(__file__).resolve().parents[2] / "examples" / "demo.yaml")
+
+
+def main(argv: Sequence[str] | None = None) -> int:
+    args = build_parser().parse_args(argv)
+    try:
+        return int(args.handler(args))
+    except ValidationError as error:
+        print(f"umevo: the spec is invalid:\n{error}\nFix the fields named above.", file=sys.stderr)
+        return 2
+    except (FileNotFoundError, ValueError) as error:
+        print(f"umevo: {error}\nTry 'umevo {args.command} --help'.", file=sys.stderr)
+        return 2
+
+
+if __name__ == "__main__":
+    sys.exit(main())

@@ -1,0 +1,67 @@
+"""Persistent state of umevo: the storage contract, its SQL implementation and migrations.
+
+Typical use::
+
+    from server.storage import SqlStorage, migrate, sqlite_url_for
+
+    url = sqlite_url_for(data_dir)
+    migrate.upgrade(url)
+    storage = SqlStorage.from_url(url)
+"""
+
+from server.storage.base import Storage
+from server.storage.engine import create_engine_for, sqlite_url_for
+from server.storage.errors import (
+    Conflict,
+    IncompleteGeneration,
+    InvalidArgument,
+    InvalidTransition,
+    MigrationError,
+    NotFound,
+    StorageError,
+)
+from server.storage.records import (
+    BestSoFar,
+    EvaluationRecord,
+    ExperimentPage,
+    ExperimentRecord,
+    ExperimentStatus,
+    GenerationRecord,
+    GenerationStats,
+    GenerationStatus,
+    IndividualRecord,
+    RejectedResult,
+    TaskKey,
+    TaskRecord,
+    TaskState,
+)
+from server.storage.retry import retrying
+from server.storage.sql import SqlStorage
+
+__all__ = [
+    "BestSoFar",
+    "Conflict",
+    "EvaluationRecord",
+    "ExperimentPage",
+    "ExperimentRecord",
+    "ExperimentStatus",
+    "GenerationRecord",
+    "GenerationStats",
+    "GenerationStatus",
+    "IncompleteGeneration",
+    "IndividualRecord",
+    "InvalidArgument",
+    "InvalidTransition",
+    "MigrationError",
+    "NotFound",
+    "RejectedResult",
+    "SqlStorage",
+    "Storage",
+    "StorageError",
+    "TaskKey",
+    "TaskRecord",
+    "TaskState",
+    "create_engine_for",
+    "retrying",
+    "sqlite_url_for",
+]

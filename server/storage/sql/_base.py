@@ -1,0 +1,136 @@
+"""The shared machinery of the SQL storage: sessions, the clock, and row helpers."""
+
+from __future__ import annotations
+
+from collections.abc import Callable, Iterator
+from contextlib import contextmanager
+from datetime import datetime
+from typing import Any
+
+from sqlalchemy import Engine, func, or_, select
+from sqlalchemy.dialects.postgresql import insert as pg_insert
+from sqlalchemy.dialects.sqlite import insert as sqlite_insert
+from sqlalchemy.orm import Session, sessionmaker
+from sqlalchemy.sql.expression import Executable
+
+from server.storage import codec
+from server.storage.engine import WRITE_OPTION
+from server.storage.errors import InvalidArgument, NotFound
+from server.storage.models import (
+    Base,
+    ExperimentRow,
+    GenerationRow,
+    IndividualRow,
+)
+
+MAX_PAGE = 1000
+
+
+class SqlBase:
+    """Engine, read/write sessions and clock shared by the SQL storage mixins.
+
+    ``clock`` returns the current aware UTC time (tests pass a fake one for lease expiry).
+    """
+
+    def __init__(self, engine: Engine, *, clock: Callable[[], datetime] = codec.utcnow) -> None:
+        self._engine = engine
+        self._clock = clock
+        self._reader = sessionmaker(engine, expire_on_commit=False)
+        self._writer = sessionmaker(
+            engine.execution_options(**{WRITE_OPTION: True}), expire_on_commit=False
+        )
+
+    @property
+    def engine(self) -> Engine:
+        return self._engine
+
+    def close(self) -> None:
+        """Close the engine's pooled connections."""
+        self._engine.dispose()
+
+    @contextmanager
+    def _read(self) -> Iterator[Session]:
+        with self._reader.begin() as session:
+            yield session
+
+    @contextmanager
+    def _write(self) -> Iterator[Session]:
+        with self._writer.begin() as session:
+            yield session
+
+    def _now(self) -> datetime:
+        return codec.check_aware(self._clock(), "clock()")
+
+    def _insert_ignore(self, session: Session, model: type[Base], values: dict[str, Any]) -> bool:
+        """INSERT the row unless its key exists; True if inserted (race-free on both backends).
+
+        Only for tables whose key is given (no server-generated id, whose implicit RETURNING
+        would hide the row count on Postgres).
+        """
+        insert = pg_insert if session.get_bind().dialect.name == "postgresql" else sqlite_insert
+        statement = (
+            insert(model)
+            .values(**values)
+            .on_conflict_do_nothing()
+            # SQLAlchemy only keeps the DBAPI rowcount of an INSERT when asked to.
+            .execution_options(preserve_rowcount=True)
+        )
+        return rows_changed(session, statement) == 1
+
+
+# -- helpers -----------------------------------------------------------------------------------
+
+
+def rows_changed(session: Session, statement: Executable) -> int:
+    """Run an INSERT/UPDATE in the session's transaction; the number of rows it changed."""
+    return session.connection().execute(statement).rowcount
+
+
+def experiment_row(session: Session, experiment_id: str, *, lock: bool = False) -> ExperimentRow:
+    row = session.get(ExperimentRow, experiment_id, with_for_update=lock)
+    if row is None:
+        raise NotFound("experiment", experiment_id)
+    return row
+
+
+def generation_row(
+    session: Session, experiment_id: str, generation: int, *, lock: bool = False
+) -> GenerationRow:
+    row = session.get(GenerationRow, (experiment_id, generation), with_for_update=lock)
+    if row is None:
+        raise NotFound("generation", f"{experiment_id}/{generation}")
+    return row
+
+
+def count_unevaluated(session: Session, experiment_id: str, generation: int) -> int:
+    return (
+        session.scalar(
+            select(func.count()).where(
+                IndividualRow.experiment_id == experiment_id,
+                IndividualRow.generation == generation,
+                IndividualRow.fitness.is_(None),
+            )
+        )
+        or 0
+    )
+
+
+def lease_available(owner: str, now: datetime) -> Any:
+    """SQL condition: the lease is free, expired, or already ``owner``'s."""
+    return or_(
+        ExperimentRow.lease_owner.is_(None),
+        ExperimentRow.lease_owner == owner,
+        ExperimentRow.lease_expires_at.is_(None),
+        ExperimentRow.lease_expires_at <= now,
+    )
+
+
+def check_page(limit: int, offset: int) -> None:
+    if not 1 <= limit <= MAX_PAGE:
+        raise InvalidArgument(f"limit={limit} is outside 1..{MAX_PAGE}; page with offset")
+    check_index(offset, "offset")
+
+
+def check_index(value: int, field: str) -> None:
+    if isinstance(value, bool) or not isinstance(value, int) or value < 0:
+        raise InvalidArgument(f"{field}={value!r} must be an integer >= 0")
