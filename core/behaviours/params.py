@@ -30,11 +30,10 @@ SEEK_C1 = 17
 SEEK_C2 = 18
 N_PARAMS = 19
 
-_Speed = Field(ge=0.0, le=1.0)
 
 
 class BehaviourParams(BaseModel):
-    """Wheel speeds are normalised to [-1, 1]; rates per second; thresholds on readings in [0, 1]."""
+    """Wheel speeds normalised to [-1, 1]; rates per second; thresholds on readings in [0, 1]."""
 
     model_config = ConfigDict(frozen=True, extra="forbid")
     wander_speed: float = Field(default=0.3, ge=0.0, le=1.0)

@@ -10,7 +10,7 @@ from matplotlib.collections import LineCollection
 from matplotlib.lines import Line2D
 from matplotlib.patches import Patch
 
-from core.behaviours.registry import BEHAVIOUR_CODES, BEHAVIOURS
+from core.behaviours.registry import BEHAVIOURS
 from core.evaluation.evaluate import Trace
 from core.render.arena import (
     WALL_COLOUR,
@@ -38,7 +38,6 @@ BEHAVIOUR_COLOURS: dict[str, str] = {
     "B4.1": "#9467bd",
     "B4.2": "#c5b0d5",
 }
-assert set(BEHAVIOUR_COLOURS) == set(BEHAVIOUR_CODES)
 MOVING_TRAIL_COLOUR = "#9a9a9a"
 
 

@@ -3,6 +3,7 @@
 from __future__ import annotations
 
 from dataclasses import dataclass
+from typing import Any
 
 import numpy as np
 
@@ -51,7 +52,7 @@ class World:
             reach_m=reach,
         )
 
-    def geometry_args(self) -> tuple:  # type: ignore[type-arg]
+    def geometry_args(self) -> tuple[Any, ...]:
         """The arena arrays in the order `core.sim.sensors.sense` takes them."""
         a = self.arena
         return (

@@ -100,7 +100,9 @@ def bench_evaluate(
     population: int = 100, copies: int = 5, steps: int = 2000, repeats: int = 3
 ) -> dict[str, Any]:
     """A paper-size generation: `evaluate` with the organiser in the loop."""
-    spec = ExperimentSpec(evaluation={"copies": copies, "steps": steps, "battery_life_s": 1e6})
+    spec = ExperimentSpec.model_validate(
+        {"evaluation": {"copies": copies, "steps": steps, "battery_life_s": 1e6}}
+    )
     start = time.perf_counter()
     layout = genome_layout(spec.organiser)
     base = wander_avoid_chromosome(spec)

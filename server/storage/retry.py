@@ -64,6 +64,8 @@ def retrying(
         raise ValueError(f"attempts={attempts} must be at least 1")
 
     def decorate(func: Callable[P, R]) -> Callable[P, R]:
+        name = getattr(func, "__qualname__", repr(func))
+
         @functools.wraps(func)
         def wrapper(*args: P.args, **kwargs: P.kwargs) -> R:
             for attempt in range(1, attempts + 1):
@@ -75,7 +77,7 @@ def retrying(
                     delay_s = min(max_delay_s, base_delay_s * 2 ** (attempt - 1))
                     logger.warning(
                         "%s: transient database error (attempt %d of %d), retrying in %.2f s: %s",
-                        func.__qualname__,
+                        name,
                         attempt,
                         attempts,
                         delay_s,

@@ -34,6 +34,8 @@ from server.storage.sql._base import (
 
 
 class ExperimentsMixin(SqlBase):
+    """Experiments: creation, listing, status lifecycle and coordinator leases."""
+
     # -- experiments ---------------------------------------------------------------------------
 
     def create_experiment(

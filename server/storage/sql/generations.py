@@ -43,6 +43,8 @@ _TASKS: Table = Base.metadata.tables["evaluation_tasks"]
 
 
 class GenerationsMixin(SqlBase):
+    """Generations and their individuals: start, results, completion."""
+
     # -- generations ---------------------------------------------------------------------------
 
     def start_generation(

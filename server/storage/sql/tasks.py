@@ -34,6 +34,8 @@ MAX_REASON_LENGTH = 4000
 
 
 class TasksMixin(SqlBase):
+    """Evaluation tasks (batches) and rejected worker results."""
+
     # -- evaluation tasks ----------------------------------------------------------------------
 
     @retrying

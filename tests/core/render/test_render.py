@@ -6,6 +6,7 @@ import struct
 import numpy as np
 import pytest
 
+from core.behaviours.registry import BEHAVIOUR_CODES
 from core.evaluation.evaluate import replay, world_for
 from core.evaluation.organiser import genome_layout
 from core.render import (
@@ -19,7 +20,7 @@ from core.render import (
 )
 from core.render.arena import ARENA_SIZE_IN, ROBOT_SIZE_IN, sensor_triangles, size_px
 from core.render.figures import STEP_RESPONSE_SIZE_IN
-from core.render.replay import REPLAY_SIZE_IN, TIMELINE_SIZE_IN
+from core.render.replay import BEHAVIOUR_COLOURS, REPLAY_SIZE_IN, TIMELINE_SIZE_IN
 from core.sim.world import World
 from core.spec import ExperimentSpec
 
@@ -115,3 +116,8 @@ def test_docs_figures_are_named_pngs():
     assert png_size(figures["arena.png"]) == size_px(ARENA_SIZE_IN)
     assert png_size(figures["robot.png"]) == size_px(ROBOT_SIZE_IN)
     assert png_size(figures["step_response.png"]) == size_px(STEP_RESPONSE_SIZE_IN)
+
+
+def test_every_behaviour_has_its_own_colour():
+    assert set(BEHAVIOUR_COLOURS) == set(BEHAVIOUR_CODES)
+    assert len(set(BEHAVIOUR_COLOURS.values())) == len(BEHAVIOUR_CODES)

@@ -40,14 +40,18 @@ def drive_constant(
 
 
 def reactive_policy(obs: Observation) -> np.ndarray:
-    """Braitenberg-like avoidance: each robot's references depend only on its own readings."""
+    """Slow down near anything and turn in place away from it; push on from behind.
+
+    Each robot's references depend only on its own readings and battery.
+    """
     s = obs.sensors
     left_side = s[:, :3].max(axis=1)
     right_side = s[:, 3:6].max(axis=1)
-    rear = s[:, 6:].max(axis=1)
-    left = 0.35 + 0.9 * left_side - 0.5 * right_side + 0.2 * rear + 0.05 * obs.battery
-    right = 0.35 + 0.9 * right_side - 0.5 * left_side + 0.2 * rear
-    return np.column_stack([left, right])
+    near = np.maximum(left_side, right_side)
+    forward = 0.12 * (1.0 - np.minimum(1.0, 4.0 * near)) + 0.1 * s[:, 6:].max(axis=1)
+    forward += 0.02 * obs.battery
+    turn = 0.6 * np.sign(left_side - right_side + 1e-12) * (near > 0.0)
+    return np.column_stack([forward + turn, forward - turn])
 
 
 def rollout(
@@ -78,8 +82,11 @@ def rollout_digest(seed: int, steps: int = 300) -> str:
 
 
 def flat_wall_reading(
-    wall_distance_m: float, sensor_pose_mm_deg: tuple[float, float, float],
-    aperture_rad: float, rays: int, range_m: float,
+    wall_distance_m: float,
+    sensor_pose_mm_deg: tuple[float, float, float],
+    aperture_rad: float,
+    rays: int,
+    range_m: float,
 ) -> float:
     """Eq. (6) by hand for an infinite wall perpendicular to the robot's x axis, ahead of it.
 

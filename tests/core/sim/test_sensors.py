@@ -89,8 +89,9 @@ def test_rear_sensors_read_a_wall_behind_by_eq6(d):
 
 def _polygon_circle(cx: float, cy: float, radius: float, n: int = 32) -> Obstacle:
     angles = 2 * math.pi * np.arange(n) / n
-    return Obstacle(polygon=tuple((cx + radius * math.cos(a), cy + radius * math.sin(a))
-                                  for a in angles))
+    return Obstacle(
+        polygon=tuple((cx + radius * math.cos(a), cy + radius * math.sin(a)) for a in angles)
+    )
 
 
 @pytest.mark.xfail(
@@ -103,7 +104,7 @@ def test_reading_unaffected_by_many_nearby_segments():
     # robot (out of the front sensors' view) that the arena lists first: 64 + 4 segments
     # within reach. The box's reading must be the same with or without the pillars.
     box = Obstacle(polygon=((0.54, 0.45), (0.60, 0.45), (0.60, 0.55), (0.54, 0.55)))
-    pillars = (_polygon_circle(0.5, 0.57, 0.02), _polygon_circle(0.5, 0.43, 0.02))
+    pillars = (_polygon_circle(0.5, 0.555, 0.02), _polygon_circle(0.5, 0.445, 0.02))
     alone = readings_at(empty_arena(0.5, 0.5, obstacles=(box,)))
     crowded = readings_at(empty_arena(0.5, 0.5, obstacles=(*pillars, box)))
     want = flat_wall_reading(0.04, KHEPERA_IR_POSES_MM_DEG[2], APERTURE, RAYS, D)

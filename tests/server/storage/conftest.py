@@ -76,7 +76,9 @@ def backend(request: pytest.FixtureRequest) -> str:
 
 
 @pytest.fixture
-def empty_database_url(backend: str, tmp_path: Path, request: pytest.FixtureRequest) -> Iterator[str]:
+def empty_database_url(
+    backend: str, tmp_path: Path, request: pytest.FixtureRequest
+) -> Iterator[str]:
     """The URL of a new, empty (never migrated) database on ``backend``."""
     if backend == "sqlite":
         yield sqlite_url_for(tmp_path / "data")

@@ -1,0 +1,305 @@
+"""One coordinator loop: ask -> persist chromosomes -> dispatch batches -> collect and
+validate results -> persist fitness -> tell -> persist GA state -> next generation.
+
+Every step reads what it needs from storage and writes idempotently, so the loop can be
+killed at any point and resumed by any coordinator (a lease in the database makes sure only
+one advances an experiment at a time). Jobs lost by Redis or a dead worker are re-dispatched
+when their deadline passes; late or duplicated results are ignored by the storage.
+"""
+
+from __future__ import annotations
+
+import logging
+import math
+import socket
+import time
+import uuid
+from dataclasses import dataclass, field
+from datetime import UTC, datetime, timedelta
+
+import numpy as np
+from pydantic import ValidationError
+
+from core.evaluation.organiser import genome_layout
+from core.ga import GAState, initial_state, tell
+from core.ga import ask as ga_ask
+from core.rng import generation_seed
+from core.spec import ExperimentSpec
+from server.execution.base import Executor
+from server.execution.messages import BatchResult, EvaluationJob
+from server.execution.validate import InvalidResult, validate_result
+from server.storage import (
+    BestSoFar,
+    EvaluationRecord,
+    ExperimentRecord,
+    ExperimentStatus,
+    GenerationStats,
+    NotFound,
+    Storage,
+    TaskRecord,
+)
+
+log = logging.getLogger(__name__)
+
+
+@dataclass(frozen=True)
+class CoordinatorConfig:
+    batch_size: int = 10
+    task_timeout_s: float = 6.0  # the least time a job gets before it is re-dispatched
+    lease_ttl_s: float = 15.0
+    poll_interval_s: float = 0.05
+    assumed_robot_steps_per_s: float = 1.0e6  # per worker, to stretch deadlines of big jobs
+
+
+@dataclass
+class _Active:
+    """What the coordinator keeps in memory about an experiment it holds the lease for.
+
+    Only a cache: everything here can be rebuilt from storage at any time.
+    """
+
+    spec: ExperimentSpec
+    state: GAState
+    generation_started: float = field(default_factory=time.perf_counter)
+
+
+class Coordinator:
+    """Advances experiments; `step()` does one bounded round of work and returns quickly."""
+
+    def __init__(
+        self,
+        storage: Storage,
+        executor: Executor,
+        config: CoordinatorConfig | None = None,
+        owner: str | None = None,
+    ) -> None:
+        self.storage = storage
+        self.executor = executor
+        self.config = config or CoordinatorConfig()
+        self.owner = owner or f"{socket.gethostname()}:{uuid.uuid4().hex[:8]}"
+        self._active: dict[str, _Active] = {}
+        self._jobs: dict[str, EvaluationJob] = {}
+
+    # -- the loop --------------------------------------------------------------------------
+
+    def step(self, only: str | None = None) -> bool:
+        """One round over the experiments that need work; True while any remains active."""
+        experiments = (
+            [self.storage.get_experiment(only)]
+            if only is not None
+            else list(self.storage.experiments_needing_work(self.owner))
+        )
+        busy = False
+        for experiment in experiments:
+            if experiment.status not in (ExperimentStatus.QUEUED, ExperimentStatus.RUNNING):
+                self._drop(experiment.id)
+                continue
+            if not self.storage.acquire_lease(experiment.id, self.owner, self.config.lease_ttl_s):
+                self._active.pop(experiment.id, None)
+                continue
+            busy |= self._advance(experiment)
+        self._collect(self.config.poll_interval_s if busy else 0.0)
+        return busy
+
+    def run_until_done(self, experiment_id: str, max_seconds: float | None = None) -> ExperimentRecord:
+        """Drive one experiment until it completes, fails, is cancelled or is paused."""
+        started = time.monotonic()
+        while self.step(only=experiment_id):
+            if max_seconds is not None and time.monotonic() - started > max_seconds:
+                break
+        return self.storage.get_experiment(experiment_id)
+
+    def release_all(self) -> None:
+        for experiment_id in list(self._active):
+            self._drop(experiment_id)
+
+    # -- one experiment --------------------------------------------------------------------
+
+    def _advance(self, experiment: ExperimentRecord) -> bool:
+        active = self._active.get(experiment.id) or self._load(experiment)
+        if active is None:
+            return False
+        if experiment.status == ExperimentStatus.QUEUED:
+            self.storage.set_status(experiment.id, ExperimentStatus.RUNNING)
+        state = active.state
+        if state.stopped:
+            self._finish(experiment.id, ExperimentStatus.COMPLETED)
+            return False
+        g = state.generation
+        generation = self._ensure_generation(experiment.id, active, g)
+        if generation.evaluations >= generation.size:
+            self._complete_generation(experiment.id, active, g)
+            return True
+        self._dispatch(experiment.id, active, g)
+        return True
+
+    def _load(self, experiment: ExperimentRecord) -> _Active | None:
+        try:
+            spec = ExperimentSpec.model_validate(experiment.spec)
+        except ValidationError as error:
+            self._finish(experiment.id, ExperimentStatus.FAILED, f"stored spec is invalid: {error}")
+            return None
+        n_genes = genome_layout(spec.organiser).n_genes
+        if experiment.ga_state is None:
+            state = initial_state(spec.ga, n_genes, spec.seed)
+        else:
+            state = GAState.from_dict(experiment.ga_state)
+        active = _Active(spec=spec, state=state)
+        self._active[experiment.id] = active
+        return active
+
+    def _ensure_generation(self, experiment_id: str, active: _Active, g: int):  # type: ignore[no-untyped-def]
+        try:
+            return self.storage.get_generation(experiment_id, g)
+        except NotFound:
+            population = ga_ask(active.spec.ga, active.state)
+            active.generation_started = time.perf_counter()
+            return self.storage.start_generation(
+                experiment_id,
+                g,
+                generation_seed(active.spec.seed, g),
+                population,
+                self.config.batch_size,
+            )
+
+    def _dispatch(self, experiment_id: str, active: _Active, g: int) -> None:
+        now = datetime.now(UTC)
+        tasks = self.storage.pending_or_expired_tasks(experiment_id, g, now)
+        if not tasks:
+            return
+        generation = self.storage.get_generation(experiment_id, g)
+        spec_json = active.spec.model_dump(mode="json")
+        individuals = self.storage.get_individuals(experiment_id, g)
+        for task in tasks:
+            job = self._job_for(task, spec_json, generation.seed, individuals)
+            deadline = now + timedelta(seconds=self._timeout_s(active.spec, task))
+            self._jobs[job.job_id()] = job
+            self.executor.submit(job)
+            self.storage.mark_dispatched([task.key], job.job_id(), deadline)
+            log.debug("dispatched %s until %s", job.job_id(), deadline.isoformat())
+
+    def _job_for(self, task: TaskRecord, spec_json: dict, seed: int, individuals) -> EvaluationJob:  # type: ignore[no-untyped-def, type-arg]
+        rows = [ind.chromosome.tolist() for ind in individuals[task.first_index : task.stop_index]]
+        return EvaluationJob(
+            experiment_id=task.experiment_id,
+            generation=task.generation,
+            batch=task.batch,
+            first_index=task.first_index,
+            attempt=task.attempts + 1,
+            spec=spec_json,
+            generation_seed=seed,
+            chromosomes=rows,
+        )
+
+    def _timeout_s(self, spec: ExperimentSpec, task: TaskRecord) -> float:
+        robot_steps = (task.stop_index - task.first_index) * spec.evaluation.copies * spec.evaluation.steps
+        expected = robot_steps / self.config.assumed_robot_steps_per_s
+        return max(self.config.task_timeout_s, 3.0 * expected)
+
+    def _complete_generation(self, experiment_id: str, active: _Active, g: int) -> None:
+        individuals = self.storage.get_individuals(experiment_id, g)
+        population = np.array([ind.chromosome for ind in individuals])
+        fitness = np.array([ind.fitness for ind in individuals], dtype=np.float64)
+        state = tell(active.spec.ga, active.state, population, fitness)
+        experiment = self.storage.get_experiment(experiment_id)
+        best_index = int(np.argmax(fitness))
+        best = None
+        if experiment.best_fitness is None or fitness[best_index] > experiment.best_fitness:
+            best = BestSoFar(float(fitness[best_index]), g, best_index)
+        wall_s = time.perf_counter() - active.generation_started
+        self.storage.complete_generation(
+            experiment_id, g, GenerationStats.from_fitness(fitness, wall_s), state.to_dict(), best
+        )
+        active.state = state
+        active.generation_started = time.perf_counter()
+        log.info("%s generation %d: best %.3f mean %.3f", experiment_id, g, fitness.max(), fitness.mean())
+        if state.stopped:
+            self._finish(experiment_id, ExperimentStatus.COMPLETED)
+
+    # -- results ---------------------------------------------------------------------------
+
+    def _collect(self, timeout_s: float) -> None:
+        for raw in self.executor.poll(timeout_s):
+            self._accept(raw)
+
+    def _accept(self, raw: object) -> None:
+        job = self._job_of(raw)
+        if job is None:
+            log.warning("ignored a result for no known job")
+            return
+        try:
+            result: BatchResult = validate_result(job, raw)
+        except InvalidResult as error:
+            worker = raw.get("worker") if isinstance(raw, dict) else None
+            self.storage.record_rejected(
+                job.experiment_id, job.generation, job.batch, str(error),
+                worker=worker if isinstance(worker, str) else None,
+            )
+            log.warning("rejected a result for %s: %s", job.job_id(), error)
+            self._redispatch_now(job)
+            return
+        records = [
+            EvaluationRecord(
+                index=r.index,
+                fitness=r.fitness,
+                copy_fitness=np.asarray(r.copy_fitness, dtype=np.float64),
+                termination={"reason": list(r.termination), "step": list(r.termination_step)},
+                behaviour_share=dict(zip(job.spec["organiser"]["behaviours"], r.behaviour_share, strict=True)),
+            )
+            for r in result.results
+        ]
+        try:
+            self.storage.record_results(job.experiment_id, job.generation, records, result.worker)
+        except NotFound:
+            log.warning("result for a generation that does not exist: %s", job.job_id())
+
+    def _job_of(self, raw: object) -> EvaluationJob | None:
+        """The job a raw result claims to answer, from memory or rebuilt from storage."""
+        if not isinstance(raw, dict):
+            return None
+        try:
+            key = EvaluationJob.key_of(raw)
+        except (KeyError, TypeError, ValueError):
+            return None
+        job = self._jobs.get(key)
+        if job is not None:
+            return job
+        experiment_id, generation, batch, attempt = EvaluationJob.parse_key(key)
+        try:
+            experiment = self.storage.get_experiment(experiment_id)
+            spec = ExperimentSpec.model_validate(experiment.spec)
+            record = self.storage.get_generation(experiment_id, generation)
+            tasks = self.storage.tasks_for_generation(experiment_id, generation)
+        except (NotFound, ValidationError):
+            return None
+        task = next((t for t in tasks if t.batch == batch), None)
+        if task is None:
+            return None
+        individuals = self.storage.get_individuals(experiment_id, generation)
+        job = self._job_for(task, spec.model_dump(mode="json"), record.seed, individuals)
+        return job.model_copy(update={"attempt": attempt})
+
+    def _redispatch_now(self, job: EvaluationJob) -> None:
+        """A rejected batch goes out again at once, as a new attempt."""
+        attempt = job.model_copy(update={"attempt": job.attempt + 1})
+        self._jobs[attempt.job_id()] = attempt
+        self.executor.submit(attempt)
+        deadline = datetime.now(UTC) + timedelta(seconds=self.config.task_timeout_s)
+        from server.storage import TaskKey
+
+        self.storage.mark_dispatched([TaskKey(job.experiment_id, job.generation, job.batch)], attempt.job_id(), deadline)
+
+    # -- bookkeeping -----------------------------------------------------------------------
+
+    def _finish(self, experiment_id: str, status: ExperimentStatus, error: str | None = None) -> None:
+        self.storage.set_status(experiment_id, status, error=error)
+        self._drop(experiment_id)
+
+    def _drop(self, experiment_id: str) -> None:
+        self._active.pop(experiment_id, None)
+        self.storage.release_lease(experiment_id, self.owner)
+        self._jobs = {k: j for k, j in self._jobs.items() if j.experiment_id != experiment_id}
+
+
+def _finite(value: float) -> bool:
+    return math.isfinite(value)

@@ -1,0 +1,500 @@
+"""The storage contract, run against every backend (see conftest.py)."""
+
+from __future__ import annotations
+
+import dataclasses
+import threading
+from collections.abc import Iterator
+from concurrent.futures import ThreadPoolExecutor
+from contextlib import contextmanager
+from datetime import UTC, timedelta
+from typing import Any
+
+import numpy as np
+import pytest
+from sqlalchemy import event
+from sqlalchemy.exc import OperationalError
+
+from server.storage import (
+    BestSoFar,
+    Conflict,
+    EvaluationRecord,
+    ExperimentRecord,
+    ExperimentStatus,
+    GenerationStats,
+    GenerationStatus,
+    IncompleteGeneration,
+    InvalidArgument,
+    InvalidTransition,
+    NotFound,
+    SqlStorage,
+    TaskKey,
+    TaskState,
+)
+from tests.server.storage.conftest import FakeClock
+
+SPEC: dict[str, Any] = {"ga": {"population": 10, "generations": 5}, "sim": {"arena": "box"}}
+
+
+def new_experiment(storage: SqlStorage, name: str = "demo", **kwargs: Any) -> ExperimentRecord:
+    return storage.create_experiment(SPEC, seed=1234, name=name, **kwargs)
+
+
+def population(n: int = 10, n_genes: int = 3, seed: int = 0) -> np.ndarray:
+    return np.random.default_rng(seed).normal(size=(n, n_genes))
+
+
+def results(indices: range | list[int], offset: float = 0.0) -> list[EvaluationRecord]:
+    return [EvaluationRecord(index=i, fitness=float(i) + offset) for i in indices]
+
+
+def evaluate_all(storage: SqlStorage, experiment_id: str, generation: int, n: int = 10) -> None:
+    storage.record_results(experiment_id, generation, results(range(n)), worker="w")
+
+
+@contextmanager
+def failing_statement(
+    storage: SqlStorage, prefix: str, error: Exception, times: int = 1
+) -> Iterator[list[int]]:
+    """Make the first ``times`` SQL statements starting with ``prefix`` raise ``error``.
+
+    Yields a one-element list counting the statements that matched.
+    """
+    hits = [0]
+
+    def fail(conn: Any, cursor: Any, statement: str, *args: Any) -> None:
+        if statement.lstrip().upper().startswith(prefix.upper()):
+            hits[0] += 1
+            if hits[0] <= times:
+                raise error
+
+    event.listen(storage.engine, "before_cursor_execute", fail)
+    try:
+        yield hits
+    finally:
+        event.remove(storage.engine, "before_cursor_execute", fail)
+
+
+# -- experiments -------------------------------------------------------------------------------
+
+
+def test_created_experiment_reads_back_as_a_frozen_record(storage: SqlStorage) -> None:
+    created = new_experiment(storage, owner="token-1")
+    fetched = storage.get_experiment(created.id)
+
+    assert fetched == created
+    assert created.id.startswith("exp-") and len(created.id) == 16
+    assert (created.spec, created.seed, created.owner) == (SPEC, 1234, "token-1")
+    assert created.status == ExperimentStatus.QUEUED
+    assert created.current_generation == 0 and created.best_fitness is None
+    assert created.created_at.tzinfo is UTC
+    with pytest.raises(dataclasses.FrozenInstanceError):
+        created.name = "other"  # type: ignore[misc]
+
+
+def test_unknown_experiment_raises_not_found(storage: SqlStorage) -> None:
+    with pytest.raises(NotFound, match="exp-missing"):
+        storage.get_experiment("exp-missing")
+    with pytest.raises(NotFound):
+        storage.set_status("exp-missing", ExperimentStatus.RUNNING)
+    with pytest.raises(NotFound):
+        storage.acquire_lease("exp-missing", "c1", 30)
+
+
+def test_create_with_same_id_is_idempotent_and_a_different_spec_conflicts(
+    storage: SqlStorage,
+) -> None:
+    first = new_experiment(storage, experiment_id="exp-fixed")
+    assert new_experiment(storage, experiment_id="exp-fixed") == first
+    with pytest.raises(Conflict, match="exp-fixed"):
+        storage.create_experiment({"other": True}, 1234, "demo", experiment_id="exp-fixed")
+    assert storage.list_experiments().total == 1
+
+
+def test_spec_that_is_not_json_is_refused_with_the_field_named(storage: SqlStorage) -> None:
+    with pytest.raises(InvalidArgument, match="spec"):
+        storage.create_experiment({"bad": object()}, 1, "demo")
+    with pytest.raises(InvalidArgument, match="seed"):
+        storage.create_experiment(SPEC, -1, "demo")
+
+
+def test_list_paginates_newest_first_and_filters_by_status_and_owner(
+    storage: SqlStorage,
+) -> None:
+    ids = [
+        new_experiment(storage, name=f"e{i}", owner="alice" if i % 2 else "bob").id
+        for i in range(5)
+    ]
+    storage.set_status(ids[1], ExperimentStatus.RUNNING)
+    storage.set_status(ids[3], ExperimentStatus.RUNNING)
+
+    first = storage.list_experiments(limit=2)
+    second = storage.list_experiments(limit=2, offset=2)
+    last = storage.list_experiments(limit=2, offset=4)
+    assert first.total == second.total == last.total == 5
+    assert [e.id for e in first.items + second.items + last.items] == ids[::-1]
+
+    running = storage.list_experiments(status=ExperimentStatus.RUNNING)
+    assert (running.total, {e.id for e in running.items}) == (2, {ids[1], ids[3]})
+    bobs_running = storage.list_experiments(status=ExperimentStatus.RUNNING, owner="bob")
+    assert bobs_running.total == 0
+    assert storage.list_experiments(owner="bob").total == 3
+    with pytest.raises(InvalidArgument, match="limit"):
+        storage.list_experiments(limit=0)
+
+
+def test_status_transitions_are_enforced(storage: SqlStorage) -> None:
+    exp = new_experiment(storage).id
+    with pytest.raises(InvalidTransition, match="'queued' to 'completed'"):
+        storage.set_status(exp, ExperimentStatus.COMPLETED)
+
+    running = storage.set_status(exp, ExperimentStatus.RUNNING)
+    assert running.started_at is not None and running.finished_at is None
+    assert storage.set_status(exp, ExperimentStatus.RUNNING) == running  # same status: no-op
+    assert storage.set_status(exp, ExperimentStatus.PAUSED).status == ExperimentStatus.PAUSED
+    with pytest.raises(InvalidTransition):
+        storage.set_status(exp, ExperimentStatus.COMPLETED)
+    resumed = storage.set_status(exp, ExperimentStatus.RUNNING)
+    assert resumed.started_at == running.started_at
+
+    done = storage.set_status(exp, ExperimentStatus.COMPLETED)
+    assert done.finished_at is not None
+    with pytest.raises(InvalidTransition, match="completed is final") as excinfo:
+        storage.set_status(exp, ExperimentStatus.RUNNING)
+    assert (excinfo.value.current, excinfo.value.requested) == ("completed", "running")
+    assert storage.get_experiment(exp).status == ExperimentStatus.COMPLETED
+
+
+def test_failing_an_experiment_stores_the_error(storage: SqlStorage) -> None:
+    exp = new_experiment(storage).id
+    failed = storage.set_status(exp, ExperimentStatus.FAILED, error="worker crashed: boom")
+    assert (failed.status, failed.error) == (ExperimentStatus.FAILED, "worker crashed: boom")
+    assert failed.finished_at is not None
+
+
+# -- leases ------------------------------------------------------------------------------------
+
+
+def test_lease_is_exclusive_until_expiry_and_reacquirable_by_holder(
+    storage: SqlStorage, clock: FakeClock
+) -> None:
+    exp = new_experiment(storage).id
+    assert storage.acquire_lease(exp, "coord-a", ttl_s=30)
+    assert not storage.acquire_lease(exp, "coord-b", ttl_s=30)
+
+    clock.advance(20)
+    assert storage.acquire_lease(exp, "coord-a", ttl_s=30)  # extends to now + 30 s
+    clock.advance(20)
+    assert not storage.acquire_lease(exp, "coord-b", ttl_s=30)  # still inside the extension
+    record = storage.get_experiment(exp)
+    assert record.lease_owner == "coord-a"
+    assert record.lease_expires_at is not None and record.lease_expires_at > clock.now
+
+
+def test_expired_lease_can_be_taken_over(storage: SqlStorage, clock: FakeClock) -> None:
+    exp = new_experiment(storage).id
+    assert storage.acquire_lease(exp, "coord-a", ttl_s=30)
+    clock.advance(31)
+    assert storage.acquire_lease(exp, "coord-b", ttl_s=30)
+    assert storage.get_experiment(exp).lease_owner == "coord-b"
+    assert not storage.acquire_lease(exp, "coord-a", ttl_s=30)
+
+
+def test_lease_is_released_only_by_its_holder(storage: SqlStorage) -> None:
+    exp = new_experiment(storage).id
+    storage.acquire_lease(exp, "coord-a", ttl_s=30)
+    assert not storage.release_lease(exp, "coord-b")
+    assert storage.release_lease(exp, "coord-a")
+    assert not storage.release_lease(exp, "coord-a")
+    assert storage.acquire_lease(exp, "coord-b", ttl_s=30)
+
+
+def test_concurrent_lease_acquisition_has_exactly_one_winner(storage: SqlStorage) -> None:
+    exp = new_experiment(storage).id
+    owners = [f"coord-{i}" for i in range(8)]
+    barrier = threading.Barrier(len(owners))
+
+    def attempt(owner: str) -> bool:
+        barrier.wait()
+        return storage.acquire_lease(exp, owner, ttl_s=60)
+
+    with ThreadPoolExecutor(len(owners)) as pool:
+        won = list(pool.map(attempt, owners))
+    assert sum(won) == 1
+    assert storage.get_experiment(exp).lease_owner == owners[won.index(True)]
+
+
+def test_experiments_needing_work_are_active_and_not_leased_by_others(
+    storage: SqlStorage, clock: FakeClock
+) -> None:
+    queued, running, paused, leased = (new_experiment(storage, name=n).id for n in "abcd")
+    storage.set_status(running, ExperimentStatus.RUNNING)
+    storage.set_status(paused, ExperimentStatus.PAUSED)
+    storage.acquire_lease(leased, "coord-b", ttl_s=30)
+
+    assert [e.id for e in storage.experiments_needing_work("coord-a")] == [queued, running]
+    assert [e.id for e in storage.experiments_needing_work("coord-b")] == [queued, running, leased]
+    clock.advance(31)
+    assert leased in {e.id for e in storage.experiments_needing_work("coord-a")}
+
+
+# -- generations and individuals ---------------------------------------------------------------
+
+
+def test_chromosome_round_trip_is_bit_exact(storage: SqlStorage) -> None:
+    exp = new_experiment(storage).id
+    awkward = [0.1, 1 / 3, -0.0, 5e-324, 2.2250738585072014e-308, 1.7976931348623157e308, np.pi]
+    chromosomes = np.vstack([np.array(awkward), population(9, len(awkward), seed=7)])
+    storage.start_generation(exp, 0, seed=99, chromosomes=chromosomes, batch_size=4)
+    copies = np.array([np.nextafter(1.0, 2.0), -1e-300, 12345.678901234567])
+    storage.record_results(
+        exp,
+        0,
+        [EvaluationRecord(0, fitness=float(np.nextafter(0.5, 1.0)), copy_fitness=copies)],
+        "w",
+    )
+
+    individuals = storage.get_individuals(exp, 0)
+    stored = np.vstack([ind.chromosome for ind in individuals])
+    assert stored.dtype == np.float64 and stored.shape == chromosomes.shape
+    assert stored.tobytes() == chromosomes.astype(np.float64).tobytes()
+    assert np.signbit(individuals[0].chromosome[2])  # -0.0 survives
+    assert individuals[0].fitness == float(np.nextafter(0.5, 1.0))
+    assert individuals[0].copy_fitness is not None
+    assert individuals[0].copy_fitness.tobytes() == copies.tobytes()
+    assert not individuals[0].chromosome.flags.writeable
+
+
+def test_start_generation_creates_individuals_and_tasks_in_batches(storage: SqlStorage) -> None:
+    exp = new_experiment(storage).id
+    generation = storage.start_generation(exp, 0, seed=5, chromosomes=population(10), batch_size=4)
+
+    assert (generation.size, generation.seed, generation.evaluations) == (10, 5, 0)
+    assert generation.status == GenerationStatus.PENDING
+    tasks = storage.tasks_for_generation(exp, 0)
+    assert [(t.batch, t.first_index, t.stop_index) for t in tasks] == [
+        (0, 0, 4),
+        (1, 4, 8),
+        (2, 8, 10),
+    ]
+    assert {(t.state, t.attempts) for t in tasks} == {(TaskState.PENDING, 0)}
+    assert [ind.index for ind in storage.get_individuals(exp, 0)] == list(range(10))
+    assert [ind.index for ind in storage.get_individuals(exp, 0, limit=3, offset=4)] == [4, 5, 6]
+
+
+def test_start_generation_is_idempotent(storage: SqlStorage) -> None:
+    exp = new_experiment(storage).id
+    original = population(10, seed=1)
+    first = storage.start_generation(exp, 0, seed=5, chromosomes=original, batch_size=4)
+    again = storage.start_generation(
+        exp, 0, seed=5, chromosomes=population(12, seed=2), batch_size=3
+    )
+
+    assert again == first
+    assert len(storage.tasks_for_generation(exp, 0)) == 3
+    stored = np.vstack([ind.chromosome for ind in storage.get_individuals(exp, 0)])
+    np.testing.assert_array_equal(stored, original)
+
+
+def test_start_generation_is_atomic(storage: SqlStorage) -> None:
+    exp = new_experiment(storage).id
+    with (
+        failing_statement(storage, "INSERT INTO evaluation_tasks", RuntimeError("crash")) as hits,
+        pytest.raises(RuntimeError, match="crash"),
+    ):
+        storage.start_generation(exp, 0, seed=5, chromosomes=population(10), batch_size=4)
+    assert hits[0] == 1  # it failed after the generation and its individuals were inserted
+
+    with pytest.raises(NotFound):
+        storage.get_generation(exp, 0)
+    assert storage.get_individuals(exp, 0) == ()
+    assert storage.tasks_for_generation(exp, 0) == ()
+
+    storage.start_generation(exp, 0, seed=5, chromosomes=population(10), batch_size=4)
+    assert len(storage.get_individuals(exp, 0)) == 10
+
+
+def test_start_generation_refuses_to_skip_ahead_or_to_run_a_finished_experiment(
+    storage: SqlStorage,
+) -> None:
+    exp = new_experiment(storage).id
+    with pytest.raises(Conflict, match="next one is 0"):
+        storage.start_generation(exp, 1, seed=5, chromosomes=population(4), batch_size=2)
+    storage.set_status(exp, ExperimentStatus.CANCELLED)
+    with pytest.raises(Conflict, match="cancelled"):
+        storage.start_generation(exp, 0, seed=5, chromosomes=population(4), batch_size=2)
+    with pytest.raises(InvalidArgument, match="not finite"):
+        storage.start_generation(exp, 0, 5, np.array([[1.0, np.nan]]), batch_size=2)
+
+
+def test_duplicate_or_late_result_is_ignored_and_first_fitness_kept(storage: SqlStorage) -> None:
+    exp = new_experiment(storage).id
+    storage.start_generation(exp, 0, seed=5, chromosomes=population(10), batch_size=5)
+
+    assert storage.record_results(exp, 0, results(range(5)), worker="w1") == 5
+    assert storage.record_results(exp, 0, results(range(5), offset=100), worker="w2") == 0
+    assert storage.record_results(exp, 0, results(range(3, 7), offset=100), worker="w2") == 2
+    assert storage.record_results(exp, 0, results([99]), worker="w2") == 0  # outside the generation
+
+    individuals = storage.get_individuals(exp, 0)
+    assert [ind.fitness for ind in individuals[:7]] == [0, 1, 2, 3, 4, 105, 106]
+    assert [ind.worker for ind in individuals[:7]] == ["w1"] * 5 + ["w2"] * 2
+    assert all(ind.evaluated_at is not None for ind in individuals[:7])
+    assert storage.get_generation(exp, 0).evaluations == 7
+    assert [ind.index for ind in storage.get_individuals(exp, 0, only_unevaluated=True)] == [
+        7,
+        8,
+        9,
+    ]
+
+
+def test_concurrent_duplicate_results_store_each_fitness_once(storage: SqlStorage) -> None:
+    exp = new_experiment(storage).id
+    storage.start_generation(exp, 0, seed=5, chromosomes=population(20), batch_size=5)
+    workers = [f"w{i}" for i in range(6)]
+    barrier = threading.Barrier(len(workers))
+
+    def deliver(worker: str) -> int:
+        barrier.wait()
+        return storage.record_results(exp, 0, results(range(20), offset=len(worker)), worker)
+
+    with ThreadPoolExecutor(len(workers)) as pool:
+        stored = list(pool.map(deliver, workers))
+    assert sum(stored) == 20
+    assert storage.get_generation(exp, 0).evaluations == 20
+    assert {t.state for t in storage.tasks_for_generation(exp, 0)} == {TaskState.DONE}
+
+
+def test_results_mark_tasks_done_once_all_their_individuals_are_evaluated(
+    storage: SqlStorage,
+) -> None:
+    exp = new_experiment(storage).id
+    storage.start_generation(exp, 0, seed=5, chromosomes=population(10), batch_size=4)
+    storage.record_results(exp, 0, results([0, 1, 2, 3, 4, 5]), worker="w1")
+
+    states = [t.state for t in storage.tasks_for_generation(exp, 0)]
+    assert states == [TaskState.DONE, TaskState.PENDING, TaskState.PENDING]
+    assert storage.tasks_for_generation(exp, 0)[0].worker == "w1"
+
+
+def test_results_for_a_missing_generation_raise_not_found(storage: SqlStorage) -> None:
+    exp = new_experiment(storage).id
+    with pytest.raises(NotFound, match="generation"):
+        storage.record_results(exp, 0, results(range(2)), worker="w1")
+
+
+def test_complete_generation_writes_stats_state_and_best_together(storage: SqlStorage) -> None:
+    exp = new_experiment(storage).id
+    storage.start_generation(exp, 0, seed=5, chromosomes=population(10), batch_size=4)
+    stats = GenerationStats.from_fitness(np.arange(10.0), wall_s=1.5)
+    with pytest.raises(IncompleteGeneration, match="10 unevaluated"):
+        storage.complete_generation(exp, 0, stats, {"rng": [1, 2]}, BestSoFar(9.0, 0, 9))
+
+    evaluate_all(storage, exp, 0)
+    done = storage.complete_generation(exp, 0, stats, {"rng": [1, 2]}, BestSoFar(9.0, 0, 9))
+    assert done.status == GenerationStatus.COMPLETE
+    assert (done.best, done.mean, done.min, done.wall_s) == (9.0, 4.5, 0.0, 1.5)
+    experiment = storage.get_experiment(exp)
+    assert experiment.ga_state == {"rng": [1, 2]}
+    assert experiment.current_generation == 1
+    assert (experiment.best_fitness, experiment.best_generation, experiment.best_individual) == (
+        9.0,
+        0,
+        9,
+    )
+    best = storage.best_individual(exp)
+    assert best is not None and best.index == 9 and best.fitness == 9.0
+
+    # Idempotent: a repeated call (e.g. after a crash) changes nothing.
+    other = GenerationStats(best=0, mean=0, min=0, std=0)
+    assert storage.complete_generation(exp, 0, other, {"rng": [0]}, None) == done
+    assert storage.get_experiment(exp).ga_state == {"rng": [1, 2]}
+    assert [g.generation for g in storage.generation_history(exp)] == [0]
+
+    storage.start_generation(exp, 1, seed=6, chromosomes=population(10), batch_size=4)
+    assert [g.status for g in storage.generation_history(exp)] == [
+        GenerationStatus.COMPLETE,
+        GenerationStatus.PENDING,
+    ]
+
+
+def test_best_individual_is_none_before_any_generation_completes(storage: SqlStorage) -> None:
+    exp = new_experiment(storage).id
+    assert storage.best_individual(exp) is None
+    assert storage.generation_history(exp) == ()
+
+
+# -- tasks and rejections ----------------------------------------------------------------------
+
+
+def test_dispatch_counts_attempts_once_per_job_and_expired_tasks_come_back(
+    storage: SqlStorage, clock: FakeClock
+) -> None:
+    exp = new_experiment(storage).id
+    storage.start_generation(exp, 0, seed=5, chromosomes=population(10), batch_size=4)
+    keys = [TaskKey(exp, 0, 0), TaskKey(exp, 0, 1)]
+    deadline = clock.now + timedelta(seconds=60)
+
+    assert storage.mark_dispatched(keys, "job-1", deadline) == 2
+    assert storage.mark_dispatched(keys, "job-1", deadline) == 0  # repeated call: no-op
+    assert storage.get_generation(exp, 0).status == GenerationStatus.EVALUATING
+    assert [t.batch for t in storage.pending_or_expired_tasks(exp, 0)] == [2]
+
+    later = deadline + timedelta(seconds=1)
+    assert [t.batch for t in storage.pending_or_expired_tasks(exp, 0, now=later)] == [0, 1, 2]
+    storage.record_results(exp, 0, results(range(4)), worker="w1")
+    assert [t.batch for t in storage.pending_or_expired_tasks(exp, 0, now=later)] == [1, 2]
+
+    assert storage.mark_dispatched(keys, "job-2", later + timedelta(seconds=60)) == 1  # 0 is done
+    by_batch = {t.batch: t for t in storage.tasks_for_generation(exp, 0)}
+    assert (by_batch[0].state, by_batch[0].attempts, by_batch[0].job_id) == (
+        TaskState.DONE,
+        1,
+        "job-1",
+    )
+    assert (by_batch[1].state, by_batch[1].attempts, by_batch[1].job_id) == (
+        TaskState.DISPATCHED,
+        2,
+        "job-2",
+    )
+    assert by_batch[1].deadline == later + timedelta(seconds=60)
+
+
+def test_rejected_results_are_counted_once_per_dispatch_attempt(
+    storage: SqlStorage, clock: FakeClock
+) -> None:
+    exp = new_experiment(storage).id
+    storage.start_generation(exp, 0, seed=5, chromosomes=population(10), batch_size=4)
+    storage.mark_dispatched([TaskKey(exp, 0, 1)], "job-1", clock.now + timedelta(seconds=5))
+
+    assert storage.record_rejected(exp, 0, 1, "fitness is NaN", worker="w1")
+    assert not storage.record_rejected(exp, 0, 1, "fitness is NaN", worker="w1")
+    storage.mark_dispatched([TaskKey(exp, 0, 1)], "job-2", clock.now + timedelta(seconds=5))
+    assert storage.record_rejected(exp, 0, 1, "wrong chromosome count")
+
+    assert storage.count_rejected(exp) == 2
+    assert storage.count_rejected(exp, generation=0) == 2
+    assert storage.count_rejected(exp, generation=1) == 0
+    rejected = storage.rejected_results(exp)
+    assert [(r.attempt, r.reason) for r in rejected] == [
+        (2, "wrong chromosome count"),
+        (1, "fitness is NaN"),
+    ]
+    with pytest.raises(NotFound):
+        storage.count_rejected("exp-missing")
+
+
+def test_writes_are_retried_as_a_whole_after_a_dropped_connection(storage: SqlStorage) -> None:
+    exp = new_experiment(storage).id
+    storage.start_generation(exp, 0, seed=5, chromosomes=population(10), batch_size=4)
+    dropped = OperationalError("UPDATE", {}, Exception("server closed the connection"))
+    dropped.connection_invalidated = True
+
+    # The task update runs after the individuals were written: the first attempt rolls back
+    # entirely and the retry writes everything again, exactly once.
+    with failing_statement(storage, "UPDATE evaluation_tasks", dropped) as hits:
+        stored = storage.record_results(exp, 0, results(range(4)), worker="w1")
+    assert hits[0] == 2
+    assert stored == 4
+    assert storage.get_generation(exp, 0).evaluations == 4
+    assert storage.tasks_for_generation(exp, 0)[0].state == TaskState.DONE
