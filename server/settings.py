@@ -17,24 +17,43 @@ from pydantic_settings import BaseSettings, SettingsConfigDict
 class Settings(BaseSettings):
     model_config = SettingsConfigDict(env_prefix="UMEVO_", extra="ignore")
 
-    data_dir: Path = Field(default=Path("data"), description="SQLite file and the API token live here")
-    database_url: str | None = Field(default=None, description="SQLAlchemy URL; default SQLite in data_dir")
+    data_dir: Path = Field(
+        default=Path("data"), description="SQLite file and the API token live here"
+    )
+    database_url: str | None = Field(
+        default=None, description="SQLAlchemy URL; default SQLite in data_dir"
+    )
     redis_url: str | None = Field(default=None, description="set to dispatch to RQ workers")
     queue: str = Field(default="umevo", description="RQ queue name")
-    workers: int = Field(default_factory=lambda: os.cpu_count() or 1, ge=0, le=256,
-                         description="local evaluation processes when redis_url is unset")
-    batch_size: int = Field(default=10, ge=1, le=10_000, description="chromosomes per evaluation job")
-    task_timeout_s: float = Field(default=6.0, gt=0, le=86_400,
-                                  description="minimum deadline of a dispatched job")
-    lease_ttl_s: float = Field(default=15.0, gt=0, le=3_600, description="coordinator lease per experiment")
+    workers: int = Field(
+        default_factory=lambda: os.cpu_count() or 1,
+        ge=0,
+        le=256,
+        description="local evaluation processes when redis_url is unset",
+    )
+    batch_size: int = Field(
+        default=10, ge=1, le=10_000, description="chromosomes per evaluation job"
+    )
+    task_timeout_s: float = Field(
+        default=6.0, gt=0, le=86_400, description="minimum deadline of a dispatched job"
+    )
+    lease_ttl_s: float = Field(
+        default=15.0, gt=0, le=3_600, description="coordinator lease per experiment"
+    )
     poll_interval_s: float = Field(default=0.05, gt=0, le=10, description="coordinator result poll")
     max_population: int = Field(default=2_000, ge=2, le=10_000)
     max_generations: int = Field(default=20_000, ge=1, le=20_000)
     max_copies: int = Field(default=32, ge=1, le=64)
     max_steps: int = Field(default=100_000, ge=1, le=100_000)
-    max_robot_steps: int = Field(default=10**12, ge=1, description="population*generations*copies*steps")
-    max_body_bytes: int = Field(default=1_000_000, ge=1_000, description="largest accepted request body")
-    api_token: str | None = Field(default=None, description="bearer token for writes; generated if unset")
+    max_robot_steps: int = Field(
+        default=10**12, ge=1, description="population*generations*copies*steps"
+    )
+    max_body_bytes: int = Field(
+        default=1_000_000, ge=1_000, description="largest accepted request body"
+    )
+    api_token: str | None = Field(
+        default=None, description="bearer token for writes; generated if unset"
+    )
     auth_reads: bool = Field(default=False, description="also require the token for reads")
     cors_origins: list[str] = Field(default_factory=list, description="CORS off unless listed")
     host: str = "127.0.0.1"

@@ -31,7 +31,6 @@ SEEK_C2 = 18
 N_PARAMS = 19
 
 
-
 class BehaviourParams(BaseModel):
     """Wheel speeds normalised to [-1, 1]; rates per second; thresholds on readings in [0, 1]."""
 

@@ -25,7 +25,7 @@ from core.sim.env import (
     EMPTY_BATTERY,
     RUNNING,
 )
-from core.sim.sensors import HIT_MOVING_OBSTACLE, HIT_NOTHING, sense
+from core.sim.sensors import HIT_MOVING_OBSTACLE, HIT_NOTHING, scratch_size, sense
 from core.um.utility import evaluate_utilities, write_abstract_variables
 
 _B11 = int(BehaviourId.STRAIGHT_WANDER)
@@ -126,7 +126,7 @@ def rollout(  # type: ignore[no-untyped-def]
     sensors = np.zeros(n_sensors)
     z = np.zeros(first_abstract + n_util)
     utilities = np.zeros(max(n_util, 1))
-    near = np.empty(128, dtype=np.int64)
+    near = np.empty(scratch_size(seg_start, circle_start, trajectories.shape[2]), dtype=np.int64)
 
     for r in range(n_robots):
         b = r // copies

@@ -47,6 +47,17 @@ class Obstacle(BaseModel):
             raise ValueError("an obstacle needs exactly one of 'polygon' or 'circle'")
         return self
 
+    def contains(self, x: float, y: float) -> bool:
+        """Whether the point lies inside the obstacle (even-odd rule for polygons)."""
+        if self.circle is not None:
+            cx, cy = self.circle.center
+            return math.hypot(x - cx, y - cy) < self.circle.radius
+        inside = False
+        for ax, ay, bx, by in self.segments():
+            if (ay > y) != (by > y) and x < ax + (y - ay) * (bx - ax) / (by - ay):
+                inside = not inside
+        return inside
+
     def segments(self) -> list[tuple[float, float, float, float]]:
         if self.polygon is None:
             return []
@@ -81,15 +92,35 @@ class Arena(BaseModel):
                         f"[0, {self.width_m}] x [0, {self.height_m}]; move it inside"
                     )
         compiled_segments, circles = _segments_and_circles(self)
-        starts = [("robot_starts", p) for p in self.robot_starts]
-        starts += [("moving_obstacle_starts", p) for p in self.moving_obstacle_starts]
-        for k, (field_name, (x, y, _)) in enumerate(starts):
+        starts = [("robot_starts", k, p) for k, p in enumerate(self.robot_starts)]
+        starts += [
+            ("moving_obstacle_starts", k, p) for k, p in enumerate(self.moving_obstacle_starts)
+        ]
+        for field_name, k, (x, y, _) in starts:
+            where = f"{field_name}[{k}] = ({x}, {y})"
+            if not (0.0 < x < self.width_m and 0.0 < y < self.height_m):
+                raise ValueError(f"{where} lies outside the arena; move it inside the walls")
+            if any(o.contains(x, y) for o in self.obstacles):
+                raise ValueError(f"{where} lies inside an obstacle; move it into free space")
             clearance = _clearance(x, y, compiled_segments, circles)
             if clearance < START_CLEARANCE_M:
                 raise ValueError(
-                    f"{field_name} pose ({x}, {y}) is {clearance:.3f} m from a wall or obstacle; "
-                    f"start poses need at least {START_CLEARANCE_M} m of clearance (entry {k})"
+                    f"{where} is {clearance:.3f} m from a wall or obstacle; start poses need "
+                    f"at least {START_CLEARANCE_M} m of clearance"
                 )
+        # Copies never meet each other, but every robot meets every moving obstacle.
+        movers = list(enumerate(self.moving_obstacle_starts))
+        others = [("robot_starts", k, p) for k, p in enumerate(self.robot_starts)]
+        others += [("moving_obstacle_starts", k, p) for k, p in movers]
+        for j, (mx, my, _) in movers:
+            for field_name, k, (x, y, _) in others:
+                if field_name == "moving_obstacle_starts" and k <= j:
+                    continue
+                if math.hypot(x - mx, y - my) < 2 * START_CLEARANCE_M:
+                    raise ValueError(
+                        f"moving_obstacle_starts[{j}] and {field_name}[{k}] are closer than "
+                        f"{2 * START_CLEARANCE_M} m: the robots would start in contact; move one"
+                    )
         return self
 
 

@@ -16,7 +16,7 @@ from numba import njit
 from core.sim import state as s
 from core.sim.drive import drive_step
 from core.sim.obstacles import moving_obstacle_trajectory
-from core.sim.sensors import HIT_MOVING_OBSTACLE, HIT_NOTHING, sense
+from core.sim.sensors import HIT_MOVING_OBSTACLE, HIT_NOTHING, scratch_size, sense
 from core.sim.world import World
 
 # Termination reasons, as stored per robot.
@@ -206,7 +206,7 @@ def _sense_only(  # type: ignore[no-untyped-def]
     circle_items,
     sensors,
 ):
-    near = np.empty(128, dtype=np.int64)
+    near = np.empty(scratch_size(seg_start, circle_start, trajectories.shape[2]), dtype=np.int64)
     n_sensors = sensor_poses.shape[0]
     for i in range(state.shape[0]):
         movers = trajectories[env_index[i // copies], t]
@@ -268,7 +268,7 @@ def _step_all(  # type: ignore[no-untyped-def]
     termination_step,
     distance,
 ):
-    near = np.empty(128, dtype=np.int64)
+    near = np.empty(scratch_size(seg_start, circle_start, trajectories.shape[2]), dtype=np.int64)
     n_sensors = sensor_poses.shape[0]
     for i in range(state.shape[0]):
         distance[i] = 0.0

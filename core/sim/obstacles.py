@@ -15,7 +15,7 @@ from core.behaviours.avoid import grazing
 from core.rng import STREAM_ENVIRONMENT, stream_keys
 from core.sim import state as s
 from core.sim.drive import drive_step
-from core.sim.sensors import HIT_NOTHING, sense
+from core.sim.sensors import HIT_NOTHING, scratch_size, sense
 from core.sim.world import N_FRONT_SENSORS, World
 
 
@@ -72,7 +72,7 @@ def _trajectory(  # type: ignore[no-untyped-def]
     memory = np.zeros((n, mem_cols.N_COLUMNS))
     positions = np.empty((n, 2))
     readings = np.zeros(sensor_poses.shape[0])
-    near = np.empty(128, dtype=np.int64)
+    near = np.empty(scratch_size(seg_start, circle_start, n), dtype=np.int64)
     for i in range(n):
         state[i, s.X] = starts[i, 0]
         state[i, s.Y] = starts[i, 1]

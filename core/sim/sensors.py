@@ -23,6 +23,16 @@ HIT_MOVING_OBSTACLE = 2
 
 
 @njit(cache=True)
+def scratch_size(seg_start: np.ndarray, circle_start: np.ndarray, n_movers: int) -> int:
+    """Length of the `near` scratch array `sense` needs: twice the most objects any cell lists."""
+    most = 0
+    for cell in range(seg_start.shape[0] - 1):
+        count = seg_start[cell + 1] - seg_start[cell] + circle_start[cell + 1] - circle_start[cell]
+        most = max(most, count)
+    return 2 * (most + n_movers)
+
+
+@njit(cache=True)
 def sense(
     x: float,
     y: float,
@@ -51,8 +61,8 @@ def sense(
     """Write the readings of the first n_sensors sensors to out; return a HIT_* code.
 
     movers holds the centres (x, y) of moving Khepera-like obstacles of radius body_radius;
-    mover skip_mover (or -1) is the sensing robot itself. near is int64 scratch space; half
-    of it bounds how many nearby objects are considered.
+    mover skip_mover (or -1) is the sensing robot itself. near is int64 scratch space of
+    `scratch_size` entries.
     """
     for j in range(n_sensors):
         out[j] = 0.0
@@ -72,7 +82,7 @@ def sense(
         )
         if d < body_radius:
             hit = HIT_WALL_OR_OBSTACLE
-        if d < reach and n_near < capacity:
+        if d < reach:
             near[n_near] = item
             n_near += 1
     for k in range(circle_start[cell], circle_start[cell + 1]):
@@ -80,7 +90,7 @@ def sense(
         d = math.hypot(x - circles[item, 0], y - circles[item, 1]) - circles[item, 2]
         if d < body_radius:
             hit = HIT_WALL_OR_OBSTACLE
-        if d < reach and n_near < capacity:
+        if d < reach:
             near[n_near] = n_seg + item
             n_near += 1
     for item in range(n_movers):
@@ -89,7 +99,7 @@ def sense(
         d = math.hypot(x - movers[item, 0], y - movers[item, 1]) - body_radius
         if d < body_radius and hit == HIT_NOTHING:
             hit = HIT_MOVING_OBSTACLE
-        if d < reach and n_near < capacity:
+        if d < reach:
             near[n_near] = n_seg + n_circle + item
             n_near += 1
     if n_near == 0:

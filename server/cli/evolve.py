@@ -15,7 +15,7 @@ from rich.table import Table
 
 from core.evaluation.evaluate import replay, world_for
 from core.evaluation.organiser import genome_layout
-from core.evolution import EvolutionResult, GenerationSummary, evolve
+from core.evolution import EvolutionResult, GenerationSummary
 from core.spec import ExperimentSpec
 from core.um.genome import render_abstract_variables, render_utilities
 
@@ -30,34 +30,86 @@ def load_spec(path: Path) -> ExperimentSpec:
     return ExperimentSpec.model_validate(data)
 
 
-def run_spec_file(path: Path, out_dir: Path, as_json: bool) -> int:
+def run_spec_file(path: Path, out_dir: Path, as_json: bool, workers: int | None = None) -> int:
+    """Store the experiment, drive it with the coordinator and local processes, summarise."""
+    from server.cli.service import open_storage
+    from server.coordinator import Coordinator
+    from server.coordinator.background import config_from
+    from server.execution.local import LocalExecutor
+    from server.settings import get_settings
+
     spec = load_spec(path)
+    settings = get_settings()
+    storage = open_storage(settings, migrate=False)
+    experiment = storage.create_experiment(spec.model_dump(mode="json"), spec.seed, spec.name)
     console = Console(stderr=as_json)
     started = time.perf_counter()
-    with Progress(
-        TextColumn("[bold]{task.description}"),
-        BarColumn(),
-        MofNCompleteColumn(),
-        TextColumn("best {task.fields[best]:.3f} m"),
-        TimeElapsedColumn(),
-        console=console,
-        disable=as_json,
-    ) as progress:
-        task = progress.add_task(spec.name, total=spec.ga.generations, best=0.0)
-
-        def advance(summary: GenerationSummary) -> None:
-            progress.update(
-                task, advance=1, best=max(summary.best, progress.tasks[0].fields["best"])
+    executor = LocalExecutor(settings.workers if workers is None else workers)
+    coordinator = Coordinator(storage, executor, config_from(settings))
+    try:
+        with Progress(
+            TextColumn("[bold]{task.description}"),
+            BarColumn(),
+            MofNCompleteColumn(),
+            TextColumn("best {task.fields[best]:.3f} m"),
+            TimeElapsedColumn(),
+            console=console,
+            disable=as_json,
+        ) as progress:
+            task = progress.add_task(
+                f"{spec.name} ({experiment.id})", total=spec.ga.generations, best=0.0
             )
-
-        result = evolve(spec, on_generation=advance)
+            while coordinator.step(only=experiment.id):
+                record = storage.get_experiment(experiment.id)
+                progress.update(
+                    task, completed=record.current_generation, best=record.best_fitness or 0.0
+                )
+    finally:
+        coordinator.release_all()
+        executor.close()
     wall_s = time.perf_counter() - started
+    result = stored_result(storage, experiment.id, spec)
     pictures = _write_pictures(result, out_dir)
     if as_json:
-        print(json.dumps(_summary_json(result, wall_s, pictures)))
+        print(
+            json.dumps(_summary_json(result, wall_s, pictures) | {"experiment_id": experiment.id})
+        )
     else:
         _print_summary(console, result, wall_s, pictures)
+        console.print(f"stored as experiment {experiment.id} in {settings.resolved_database_url()}")
     return 0
+
+
+def stored_result(storage: Any, experiment_id: str, spec: ExperimentSpec) -> EvolutionResult:
+    """Rebuild the run's history from the database: the numbers a user can query later."""
+    import numpy as np
+
+    from core.ga import GAState
+
+    history = []
+    for record in storage.generation_history(experiment_id):
+        individuals = storage.get_individuals(experiment_id, record.generation)
+        fitness = np.array([ind.fitness for ind in individuals], dtype=np.float64)
+        best = int(np.argmax(fitness))
+        shares = np.array(
+            [[ind.behaviour_share[c] for c in spec.organiser.behaviours] for ind in individuals]
+        )
+        history.append(
+            GenerationSummary(
+                generation=record.generation,
+                seed=record.seed,
+                best=float(fitness[best]),
+                mean=float(fitness.mean()),
+                min=float(fitness.min()),
+                std=float(fitness.std()),
+                best_index=best,
+                best_chromosome=np.array(individuals[best].chromosome),
+                behaviour_share=shares.mean(axis=0),
+            )
+        )
+    experiment = storage.get_experiment(experiment_id)
+    state = GAState.from_dict(experiment.ga_state)
+    return EvolutionResult(spec=spec, history=tuple(history), state=state)
 
 
 def _summary_json(result: EvolutionResult, wall_s: float, pictures: list[Path]) -> dict[str, Any]:

@@ -10,6 +10,9 @@ from pathlib import Path
 
 from pydantic import ValidationError
 
+from server.cli.remote import add_remote_commands
+from server.cli.service import add_service_commands
+
 
 def _bench(args: argparse.Namespace) -> int:
     from server.cli.bench import bench_evaluate, bench_sim
@@ -41,7 +44,9 @@ def _figures(args: argparse.Namespace) -> int:
 def _run(args: argparse.Namespace) -> int:
     from server.cli.evolve import run_spec_file
 
-    return run_spec_file(Path(args.spec), out_dir=Path(args.out), as_json=args.json)
+    return run_spec_file(
+        Path(args.spec), out_dir=Path(args.out), as_json=args.json, workers=args.workers
+    )
 
 
 def build_parser() -> argparse.ArgumentParser:
@@ -68,13 +73,20 @@ def build_parser() -> argparse.ArgumentParser:
     run.add_argument("spec", help="experiment spec, YAML or JSON")
     run.add_argument("--out", default="out", help="folder for the best individual's PNGs")
     run.add_argument("--json", action="store_true", help="print one JSON summary object")
+    run.add_argument(
+        "--workers", type=int, help="local evaluation processes (default UMEVO_WORKERS)"
+    )
     run.set_defaults(handler=_run)
 
     demo = sub.add_parser("demo", help="a small real experiment end to end (examples/demo.yaml)")
     demo.add_argument("--out", default="out/demo")
     demo.set_defaults(
-        handler=lambda a: _run(argparse.Namespace(spec=_demo_spec(), out=a.out, json=False))
+        handler=lambda a: _run(
+            argparse.Namespace(spec=_demo_spec(), out=a.out, json=False, workers=None)
+        )
     )
+    add_service_commands(sub)
+    add_remote_commands(sub)
     return parser
 
 

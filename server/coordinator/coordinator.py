@@ -101,7 +101,9 @@ class Coordinator:
         self._collect(self.config.poll_interval_s if busy else 0.0)
         return busy
 
-    def run_until_done(self, experiment_id: str, max_seconds: float | None = None) -> ExperimentRecord:
+    def run_until_done(
+        self, experiment_id: str, max_seconds: float | None = None
+    ) -> ExperimentRecord:
         """Drive one experiment until it completes, fails, is cancelled or is paused."""
         started = time.monotonic()
         while self.step(only=experiment_id):
@@ -192,7 +194,9 @@ class Coordinator:
         )
 
     def _timeout_s(self, spec: ExperimentSpec, task: TaskRecord) -> float:
-        robot_steps = (task.stop_index - task.first_index) * spec.evaluation.copies * spec.evaluation.steps
+        robot_steps = (
+            (task.stop_index - task.first_index) * spec.evaluation.copies * spec.evaluation.steps
+        )
         expected = robot_steps / self.config.assumed_robot_steps_per_s
         return max(self.config.task_timeout_s, 3.0 * expected)
 
@@ -212,7 +216,9 @@ class Coordinator:
         )
         active.state = state
         active.generation_started = time.perf_counter()
-        log.info("%s generation %d: best %.3f mean %.3f", experiment_id, g, fitness.max(), fitness.mean())
+        log.info(
+            "%s generation %d: best %.3f mean %.3f", experiment_id, g, fitness.max(), fitness.mean()
+        )
         if state.stopped:
             self._finish(experiment_id, ExperimentStatus.COMPLETED)
 
@@ -232,7 +238,10 @@ class Coordinator:
         except InvalidResult as error:
             worker = raw.get("worker") if isinstance(raw, dict) else None
             self.storage.record_rejected(
-                job.experiment_id, job.generation, job.batch, str(error),
+                job.experiment_id,
+                job.generation,
+                job.batch,
+                str(error),
                 worker=worker if isinstance(worker, str) else None,
             )
             log.warning("rejected a result for %s: %s", job.job_id(), error)
@@ -244,7 +253,9 @@ class Coordinator:
                 fitness=r.fitness,
                 copy_fitness=np.asarray(r.copy_fitness, dtype=np.float64),
                 termination={"reason": list(r.termination), "step": list(r.termination_step)},
-                behaviour_share=dict(zip(job.spec["organiser"]["behaviours"], r.behaviour_share, strict=True)),
+                behaviour_share=dict(
+                    zip(job.spec["organiser"]["behaviours"], r.behaviour_share, strict=True)
+                ),
             )
             for r in result.results
         ]
@@ -287,11 +298,15 @@ class Coordinator:
         deadline = datetime.now(UTC) + timedelta(seconds=self.config.task_timeout_s)
         from server.storage import TaskKey
 
-        self.storage.mark_dispatched([TaskKey(job.experiment_id, job.generation, job.batch)], attempt.job_id(), deadline)
+        self.storage.mark_dispatched(
+            [TaskKey(job.experiment_id, job.generation, job.batch)], attempt.job_id(), deadline
+        )
 
     # -- bookkeeping -----------------------------------------------------------------------
 
-    def _finish(self, experiment_id: str, status: ExperimentStatus, error: str | None = None) -> None:
+    def _finish(
+        self, experiment_id: str, status: ExperimentStatus, error: str | None = None
+    ) -> None:
         self.storage.set_status(experiment_id, status, error=error)
         self._drop(experiment_id)
 

@@ -51,21 +51,11 @@ def test_arena_rejects_start_touching_a_wall():
         _arena(((0.02, 0.5, 0.0),))
 
 
-@pytest.mark.xfail(
-    strict=True,
-    reason="Arena._geometry_is_consistent measures only the distance to polygon edges, so a "
-    "start deep inside a polygon (more than 3 cm from every edge) is accepted",
-)
 def test_arena_rejects_start_deep_inside_polygon():
     with pytest.raises(ValidationError):
         _arena(((0.5, 0.5, 0.0),), (BOX,))
 
 
-@pytest.mark.xfail(
-    strict=True,
-    reason="Arena._geometry_is_consistent does not check robot_starts lie inside "
-    "[0, width] x [0, height]; only their distance to the wall segments",
-)
 def test_arena_rejects_start_outside_the_walls():
     with pytest.raises(ValidationError):
         _arena(((1.5, 0.5, 0.0),))
@@ -122,3 +112,16 @@ def test_default_arena_loads():
 def test_env_refuses_more_copies_than_start_poses():
     with pytest.raises(ValueError, match="copies=9"):
         KheperaVectorEnv(World.build(), 1, 9, 10, 30.0)
+
+
+@pytest.mark.parametrize(
+    ("robot_start", "moving"),
+    [
+        ((0.1, 0.1, 0.0), ((0.5, 0.5, 0.0), (0.52, 0.5, 0.0))),
+        ((0.5, 0.5, 0.0), ((0.53, 0.5, 0.0),)),
+    ],
+    ids=["two-moving-overlap", "robot-on-moving"],
+)
+def test_arena_rejects_overlapping_start_poses(robot_start, moving):
+    with pytest.raises(ValidationError):
+        _arena((robot_start,), moving=moving)

@@ -66,13 +66,19 @@ def test_step_response_rises_in_about_100_ms_without_sustained_oscillation(left,
 def test_straight_run_distance(reference, duration_s):
     steps = round(duration_s / DT_S)
     env = single_robot_env(empty_arena(0.2, 1.5, side_m=3.0), steps=steps)
-    poses = drive_constant(env, reference, reference, steps)
-    distance = math.hypot(poses[-1, 0] - poses[0, 0], poses[-1, 1] - poses[0, 1])
+    start = env.reset(0).poses[0]
+    travelled = 0.0
+    for _ in range(steps):
+        obs = env.step(np.array([[reference, reference]]))
+        travelled += obs.distance_m[0]
+    end = obs.poses[0]
+    distance = math.hypot(end[0] - start[0], end[1] - start[1])
     v = reference * V_TOP
     # From rest the speed lags the reference by about one rise time (~100 ms).
     assert v * (duration_s - 0.2) <= distance <= v * duration_s
-    assert abs(poses[-1, 1] - poses[0, 1]) < 1e-12  # heading 0: no lateral drift
-    assert abs(poses[-1, 2]) < 1e-12
+    assert travelled == pytest.approx(distance, rel=1e-12)  # the reported path length
+    assert abs(end[1] - start[1]) < 1e-12  # heading 0: no lateral drift
+    assert abs(end[2]) < 1e-12
 
 
 @pytest.mark.parametrize(("left", "right"), [(0.3, -0.3), (-1.0, 1.0)])

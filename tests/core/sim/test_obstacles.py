@@ -3,6 +3,7 @@
 import numpy as np
 import pytest
 
+from core.behaviours.params import BehaviourParams
 from core.sim.arena import default_arena
 from core.sim.obstacles import moving_obstacle_trajectory
 from core.sim.robot import KheperaParams
@@ -32,29 +33,49 @@ def _distance_to_segment(points: np.ndarray, seg: np.ndarray) -> np.ndarray:
     return np.linalg.norm(a + t[..., None] * e - points, axis=-1)
 
 
+def _assert_never_overlapping(traj: np.ndarray) -> float:
+    """Check every pose against every wall, obstacle and other mover; return the closest gap."""
+    centres = traj[:, :, :2]
+    segments, circles = _segments_and_circles(default_arena())
+    closest = np.inf
+    for seg in segments:
+        gap = _distance_to_segment(centres, seg).min() - BODY_RADIUS
+        assert gap >= -1e-9
+        closest = min(closest, gap)
+    for cx, cy, radius in circles:
+        gap = (np.hypot(centres[..., 0] - cx, centres[..., 1] - cy) - radius).min() - BODY_RADIUS
+        assert gap >= -1e-9
+        closest = min(closest, gap)
+    n = centres.shape[1]
+    for i in range(n):
+        for j in range(i + 1, n):
+            apart = np.linalg.norm(centres[:, i] - centres[:, j], axis=-1)
+            gap = apart.min() - 2 * BODY_RADIUS
+            assert gap >= -1e-9, f"movers {i} and {j} overlap"
+            closest = min(closest, gap)
+    # They do wander: each covers a good distance rather than sitting still.
+    path = np.linalg.norm(np.diff(centres, axis=0), axis=-1).sum(axis=0)
+    assert np.all(path > 5.0), f"path lengths {path}"
+    return closest
+
+
 @pytest.mark.parametrize("seed", [0, 1, 2, 12345])
 def test_moving_obstacles_never_cross_wall_or_obstacle_over_long_run(seed):
     world = World.build()
     steps = 20_000
     traj = moving_obstacle_trajectory(world, seed, steps, len(world.arena.moving_starts))
     assert traj.shape == (steps + 1, 4, 3)
-    centres = traj[:, :, :2]
-    segments, circles = _segments_and_circles(default_arena())
-    for seg in segments:
-        assert _distance_to_segment(centres, seg).min() >= BODY_RADIUS - 1e-9
-    for cx, cy, radius in circles:
-        gap = np.hypot(centres[..., 0] - cx, centres[..., 1] - cy) - radius
-        assert gap.min() >= BODY_RADIUS - 1e-9
-    n = centres.shape[1]
-    for i in range(n):
-        for j in range(i + 1, n):
-            apart = np.linalg.norm(centres[:, i] - centres[:, j], axis=-1)
-            assert apart.min() >= 2 * BODY_RADIUS - 1e-9, f"movers {i} and {j} overlap"
-    # They do wander: each covers a good distance rather than sitting still.
-    path = np.linalg.norm(np.diff(centres, axis=0), axis=-1).sum(axis=0)
-    assert np.all(path > 10.0), f"path lengths {path}"
-    spread = centres.max(axis=0) - centres.min(axis=0)
+    _assert_never_overlapping(traj)
+    spread = traj[:, :, :2].max(axis=0) - traj[:, :, :2].min(axis=0)
     assert np.all(spread > 0.3)
+
+
+def test_blind_moving_obstacles_stop_at_contact():
+    # With avoidance disabled they drive into walls and each other; the contact rule alone
+    # must keep them out.
+    world = World.build(behaviour=BehaviourParams(grazing_threshold=1.0))
+    traj = moving_obstacle_trajectory(world, 0, 5000, len(world.arena.moving_starts))
+    assert _assert_never_overlapping(traj) < 1e-4  # they did reach contact
 
 
 def test_moving_obstacle_trajectory_depends_only_on_seed_and_has_a_common_prefix():

@@ -71,7 +71,7 @@ def test_rear_sensors_see_behind():
     radius = 0.02
     behind = Obstacle(circle=Circle(center=(0.5 - 0.024 - 0.015 - radius, 0.5), radius=radius))
     got = readings_at(empty_arena(0.5, 0.5, 0.0, obstacles=(behind,)))
-    assert got[6] > 0.0 and got[7] > 0.0
+    assert np.all(got[REAR] > 0.0)
     assert np.all(got[FRONT] == 0.0)
     assert got[6] == pytest.approx(got[7], abs=1e-12)  # symmetric about the heading
 
@@ -94,11 +94,6 @@ def _polygon_circle(cx: float, cy: float, radius: float, n: int = 32) -> Obstacl
     )
 
 
-@pytest.mark.xfail(
-    strict=True,
-    reason="sense() keeps at most 64 nearby segments/circles (env.py `near = np.empty(64)`) "
-    "and silently drops the rest, so an obstacle listed after them is invisible",
-)
 def test_reading_unaffected_by_many_nearby_segments():
     # A flat box face 15 mm ahead of sensors 2 and 3, plus two 32-gon pillars beside the
     # robot (out of the front sensors' view) that the arena lists first: 64 + 4 segments

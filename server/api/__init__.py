@@ -1,0 +1,1 @@
+"""The REST API: routes, their dependencies, response models and the services they call."""

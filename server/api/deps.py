@@ -1,0 +1,74 @@
+"""The shared dependencies of the routes, named once.
+
+Everything comes from ``app.state`` (set by :func:`server.app.create_app`'s lifespan), never
+from module globals, so each app (and each test) has its own storage and settings.
+"""
+
+from __future__ import annotations
+
+import hmac
+from typing import Annotated
+
+from fastapi import Depends, Request
+from fastapi.security import HTTPAuthorizationCredentials, HTTPBearer
+
+from server.api.token import DEFAULT_IDENTITY
+from server.errors import Unauthorized
+from server.settings import Settings
+from server.storage.base import Storage
+
+_bearer = HTTPBearer(
+    auto_error=False,
+    description="the server's token: UMEVO_API_TOKEN, or the file api-token in its data_dir",
+)
+
+
+def get_storage(request: Request) -> Storage:
+    storage: Storage | None = getattr(request.app.state, "storage", None)
+    if storage is None:
+        raise RuntimeError("the app has no storage; was it started (lifespan) via create_app?")
+    return storage
+
+
+def get_app_settings(request: Request) -> Settings:
+    settings: Settings = request.app.state.settings
+    return settings
+
+
+StorageDep = Annotated[Storage, Depends(get_storage)]
+SettingsDep = Annotated[Settings, Depends(get_app_settings)]
+Credentials = Annotated[HTTPAuthorizationCredentials | None, Depends(_bearer)]
+
+
+def _check_token(request: Request, credentials: HTTPAuthorizationCredentials | None) -> str:
+    expected: str = request.app.state.api_token
+    where = "UMEVO_API_TOKEN or the file api-token in the server's data_dir"
+    if credentials is None:
+        raise Unauthorized(
+            "this request needs the API token",
+            field="Authorization",
+            fix=f"send 'Authorization: Bearer <token>'; the token is in {where}",
+        )
+    if not hmac.compare_digest(credentials.credentials.encode(), expected.encode()):
+        raise Unauthorized(
+            "the bearer token is not valid for this server",
+            field="Authorization",
+            fix=f"send the server's token from {where}",
+        )
+    return DEFAULT_IDENTITY
+
+
+def require_writer(request: Request, credentials: Credentials) -> str:
+    """The identity of a valid token (401 otherwise); every write depends on it."""
+    return _check_token(request, credentials)
+
+
+def require_reader(request: Request, credentials: Credentials) -> str | None:
+    """Reads are open unless ``auth_reads``; then they need the token like writes."""
+    settings: Settings = request.app.state.settings
+    if not settings.auth_reads:
+        return None
+    return _check_token(request, credentials)
+
+
+Writer = Annotated[str, Depends(require_writer)]

@@ -1,0 +1,198 @@
+"""Response models of the REST API, built from storage records (never ORM rows)."""
+
+from __future__ import annotations
+
+from datetime import datetime
+from typing import Any, Literal
+
+from pydantic import BaseModel, Field
+
+from server.storage.records import (
+    ExperimentStatus,
+    GenerationRecord,
+    GenerationStatus,
+    IndividualRecord,
+)
+
+
+class BestSoFarOut(BaseModel):
+    fitness: float
+    generation: int
+    index: int
+
+
+class Timings(BaseModel):
+    created_at: datetime
+    updated_at: datetime
+    started_at: datetime | None
+    finished_at: datetime | None
+    elapsed_s: float | None = Field(description="started_at to finished_at (or to now)")
+
+
+class ExperimentSummary(BaseModel):
+    id: str
+    name: str
+    status: ExperimentStatus
+    created_at: datetime
+    current_generation: int = Field(description="completed generations = the next to run")
+    generations: int = Field(description="spec.ga.generations")
+    progress: float = Field(ge=0, le=1, description="current_generation / generations; "
+                            "1 once completed (a fitness threshold may stop a run early)")
+    best_fitness: float | None
+
+
+class ExperimentDetail(ExperimentSummary):
+    seed: int
+    owner: str | None
+    spec: dict[str, Any]
+    best: BestSoFarOut | None
+    timings: Timings
+    rejected_results: int = Field(description="worker results the coordinator refused")
+    error: str | None
+
+
+class ExperimentPageOut(BaseModel):
+    items: list[ExperimentSummary]
+    total: int
+    limit: int
+    offset: int
+
+
+class GenerationOut(BaseModel):
+    generation: int
+    seed: int = Field(description="the generation seed used by every evaluation in it")
+    status: GenerationStatus
+    size: int
+    evaluations: int
+    best: float | None
+    mean: float | None
+    min: float | None
+    std: float | None
+    started_at: datetime
+    finished_at: datetime | None
+    wall_s: float | None
+
+    @classmethod
+    def of(cls, record: GenerationRecord) -> GenerationOut:
+        return cls(
+            generation=record.generation,
+            seed=record.seed,
+            status=record.status,
+            size=record.size,
+            evaluations=record.evaluations,
+            best=record.best,
+            mean=record.mean,
+            min=record.min,
+            std=record.std,
+            started_at=record.started_at,
+            finished_at=record.finished_at,
+            wall_s=record.wall_s,
+        )
+
+
+class GenerationPage(BaseModel):
+    items: list[GenerationOut]
+    total: int
+    limit: int
+    offset: int
+
+
+class IndividualOut(BaseModel):
+    generation: int
+    index: int
+    fitness: float | None
+    copy_fitness: list[float] | None
+    termination: Any
+    behaviour_share: Any
+    chromosome: list[float] | None = Field(description="null when chromosomes=false")
+    evaluated_at: datetime | None
+    worker: str | None
+
+    @classmethod
+    def of(cls, record: IndividualRecord, *, chromosome: bool = True) -> IndividualOut:
+        return cls(
+            generation=record.generation,
+            index=record.index,
+            fitness=record.fitness,
+            copy_fitness=None if record.copy_fitness is None else record.copy_fitness.tolist(),
+            termination=record.termination,
+            behaviour_share=record.behaviour_share,
+            chromosome=record.chromosome.tolist() if chromosome else None,
+            evaluated_at=record.evaluated_at,
+            worker=record.worker,
+        )
+
+
+class IndividualPage(BaseModel):
+    items: list[IndividualOut]
+    total: int
+    limit: int
+    offset: int
+
+
+class BestOut(IndividualOut):
+    utilities: dict[str, str] = Field(description="utility polynomial per behaviour")
+    abstract_variables: dict[str, str] = Field(description="x(t) per utility behaviour")
+    layout: dict[str, Any] = Field(description="the genome layout: variables, monomials, genes")
+
+
+class CopyTrace(BaseModel):
+    copy_index: int
+    fitness: float
+    termination: str = Field(description="running (survived), collision, collision_moving, battery")
+    termination_step: int = Field(description="step it ended at; -1 = survived")
+    poses: list[list[float]] = Field(description="(samples + 1) x [x_m, y_m, heading_rad]")
+    active: list[int] = Field(description="index into behaviours per sample; -1 = terminated")
+    utilities: list[list[float]] = Field(description="per sample, one value per behaviour")
+    abstract: list[list[float]] = Field(description="per sample, one x per utility behaviour")
+    battery: list[float] = Field(description="charge in [0, 1] per pose sample")
+    sensors: list[list[float]] = Field(description="per sample, one reading per IR sensor")
+
+
+class ReplayOut(BaseModel):
+    experiment_id: str
+    generation: int
+    individual: int
+    generation_seed: int
+    steps: int
+    stride: int = Field(description="sample k is step k * stride")
+    dt_s: float
+    behaviours: list[str]
+    utility_behaviours: list[str]
+    fitness: float
+    stored_fitness: float | None
+    reproduces_stored_fitness: bool | None = Field(
+        description="the replayed fitness equals the stored one; null before it is evaluated"
+    )
+    behaviour_share: list[float]
+    copies: list[CopyTrace]
+    moving_obstacles: list[list[list[float]]] = Field(
+        description="per pose sample, [x_m, y_m, heading_rad] of each moving obstacle"
+    )
+
+
+class Check(BaseModel):
+    ok: bool
+    error: str | None = None
+
+
+class HealthOut(BaseModel):
+    status: Literal["ok", "unavailable"]
+    database: Check
+    redis: Check | None = Field(description="null when UMEVO_REDIS_URL is unset")
+
+
+class WorkerOut(BaseModel):
+    name: str
+    hostname: str | None
+    state: str
+    queues: list[str]
+    successful_job_count: int
+    failed_job_count: int
+    last_heartbeat: datetime | None
+
+
+class WorkersOut(BaseModel):
+    kind: Literal["local", "rq"]
+    processes: int | None = Field(description="local evaluation processes (kind=local)")
+    workers: list[WorkerOut]

@@ -1,0 +1,1 @@
+"""What the routes call: each function one storage or core operation, returning schemas."""

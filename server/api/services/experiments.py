@@ -1,0 +1,215 @@
+"""Submitting, listing and steering experiments."""
+
+from __future__ import annotations
+
+import hashlib
+import math
+from datetime import UTC, datetime
+from typing import Any, Literal
+
+from pydantic import ValidationError
+
+from core.spec import ExperimentSpec
+from server.api.schemas import (
+    BestSoFarOut,
+    ExperimentDetail,
+    ExperimentPageOut,
+    ExperimentSummary,
+    Timings,
+)
+from server.errors import ConflictError, ErrorItem, InvalidRequest
+from server.settings import Settings
+from server.storage.base import Storage
+from server.storage.errors import Conflict
+from server.storage.records import ExperimentRecord, ExperimentStatus
+
+MAX_PAGE = 200
+Action = Literal["cancel", "pause", "resume"]
+
+
+# -- submission --------------------------------------------------------------------------------
+
+
+def check_server_limits(spec: ExperimentSpec, settings: Settings) -> None:
+    """Raise :class:`InvalidRequest` listing every server limit the spec exceeds."""
+    ga, ev = spec.ga, spec.evaluation
+    checks = [
+        ("ga.population_size", ga.population_size, settings.max_population, "MAX_POPULATION"),
+        ("ga.generations", ga.generations, settings.max_generations, "MAX_GENERATIONS"),
+        ("evaluation.copies", ev.copies, settings.max_copies, "MAX_COPIES"),
+        ("evaluation.steps", ev.steps, settings.max_steps, "MAX_STEPS"),
+    ]
+    items = [
+        ErrorItem(
+            field=field,
+            message=f"{field}={value} exceeds the limit {limit}; lower it or raise "
+            f"UMEVO_{env} on the server",
+            value=value,
+            fix=f"lower {field} to at most {limit}, or raise UMEVO_{env}",
+        )
+        for field, value, limit, env in checks
+        if value > limit
+    ]
+    robot_steps = spec.robot_steps()
+    if robot_steps > settings.max_robot_steps:
+        items.append(
+            ErrorItem(
+                field="robot_steps",
+                message=(
+                    "ga.population_size*ga.generations*evaluation.copies*evaluation.steps="
+                    f"{robot_steps} robot-steps exceeds the limit {settings.max_robot_steps}; "
+                    "lower one of them or raise UMEVO_MAX_ROBOT_STEPS"
+                ),
+                value=robot_steps,
+                fix="lower the population, generations, copies or steps, or raise "
+                "UMEVO_MAX_ROBOT_STEPS",
+            )
+        )
+    if items:
+        raise InvalidRequest(items[0].message, items=items)
+
+
+def experiment_id_for(owner: str, idempotency_key: str) -> str:
+    """The deterministic id of an owner's idempotency key (the same key, the same id)."""
+    digest = hashlib.sha256(f"{owner}\n{idempotency_key}".encode()).hexdigest()
+    return f"exp-{digest[:24]}"
+
+
+def submit(
+    storage: Storage,
+    settings: Settings,
+    spec: ExperimentSpec,
+    owner: str,
+    idempotency_key: str | None,
+) -> ExperimentDetail:
+    """Store a validated spec as a queued experiment (or return the one its key created)."""
+    check_server_limits(spec, settings)
+    experiment_id = None if idempotency_key is None else experiment_id_for(owner, idempotency_key)
+    try:
+        record = storage.create_experiment(
+            spec.model_dump(mode="json"),
+            seed=spec.seed,
+            name=spec.name,
+            owner=owner,
+            experiment_id=experiment_id,
+        )
+    except Conflict as exc:
+        raise ConflictError(
+            f"Idempotency-Key {idempotency_key!r} was already used for a different spec "
+            f"(experiment {experiment_id})",
+            field="Idempotency-Key",
+            value=idempotency_key,
+            fix="use a new Idempotency-Key for a new experiment",
+        ) from exc
+    return detail(storage, record)
+
+
+# -- reading -----------------------------------------------------------------------------------
+
+
+def load_spec(record: ExperimentRecord) -> ExperimentSpec:
+    """The stored spec as the model (it was stored validated; a failure means a version skew)."""
+    try:
+        return ExperimentSpec.model_validate(record.spec)
+    except ValidationError as exc:
+        raise ConflictError(
+            f"the stored spec of experiment {record.id!r} no longer validates on this server "
+            f"version ({exc.error_count()} error(s))",
+            field="spec",
+            fix="run it with the umevo version that created it",
+        ) from exc
+
+
+def _generations(record: ExperimentRecord) -> int:
+    ga: Any = record.spec.get("ga") or {}
+    value = ga.get("generations") if isinstance(ga, dict) else None
+    return int(value) if isinstance(value, int) and value > 0 else 1
+
+
+def summary(record: ExperimentRecord) -> ExperimentSummary:
+    generations = _generations(record)
+    if record.status == ExperimentStatus.COMPLETED:
+        progress = 1.0
+    else:
+        progress = min(1.0, record.current_generation / generations)
+    return ExperimentSummary(
+        id=record.id,
+        name=record.name,
+        status=record.status,
+        created_at=record.created_at,
+        current_generation=record.current_generation,
+        generations=generations,
+        progress=progress,
+        best_fitness=record.best_fitness,
+    )
+
+
+def detail(storage: Storage, record: ExperimentRecord) -> ExperimentDetail:
+    best = None
+    if (
+        record.best_fitness is not None
+        and record.best_generation is not None
+        and record.best_individual is not None
+    ):
+        best = BestSoFarOut(
+            fitness=record.best_fitness,
+            generation=record.best_generation,
+            index=record.best_individual,
+        )
+    elapsed = None
+    if record.started_at is not None:
+        end = record.finished_at or datetime.now(UTC)
+        elapsed = max(0.0, (end - record.started_at).total_seconds())
+    return ExperimentDetail(
+        **summary(record).model_dump(),
+        seed=record.seed,
+        owner=record.owner,
+        spec=record.spec,
+        best=best,
+        timings=Timings(
+            created_at=record.created_at,
+            updated_at=record.updated_at,
+            started_at=record.started_at,
+            finished_at=record.finished_at,
+            elapsed_s=elapsed if elapsed is None or math.isfinite(elapsed) else None,
+        ),
+        rejected_results=storage.count_rejected(record.id),
+        error=record.error,
+    )
+
+
+def get(storage: Storage, experiment_id: str) -> ExperimentDetail:
+    return detail(storage, storage.get_experiment(experiment_id))
+
+
+def page(
+    storage: Storage, status: ExperimentStatus | None, limit: int, offset: int
+) -> ExperimentPageOut:
+    result = storage.list_experiments(status=status, limit=limit, offset=offset)
+    return ExperimentPageOut(
+        items=[summary(r) for r in result.items],
+        total=result.total,
+        limit=result.limit,
+        offset=result.offset,
+    )
+
+
+# -- steering ----------------------------------------------------------------------------------
+
+_TARGET = {
+    "cancel": ExperimentStatus.CANCELLED,
+    "pause": ExperimentStatus.PAUSED,
+    "resume": ExperimentStatus.RUNNING,
+}
+
+
+def steer(storage: Storage, experiment_id: str, action: Action) -> ExperimentDetail:
+    """Cancel, pause or resume; an invalid move raises ``InvalidTransition`` (409).
+
+    Resuming a queued experiment leaves it queued: the coordinator starts it in turn.
+    """
+    if action == "resume":
+        current = storage.get_experiment(experiment_id)
+        if current.status == ExperimentStatus.QUEUED:
+            return detail(storage, current)
+    return detail(storage, storage.set_status(experiment_id, _TARGET[action]))

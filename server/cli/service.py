@@ -1,0 +1,104 @@
+"""Service processes: `umevo db upgrade`, `serve`, `coordinator`, `worker`."""
+
+from __future__ import annotations
+
+import argparse
+import logging
+import signal
+import threading
+from typing import Any
+
+from server.settings import Settings, get_settings
+
+
+def open_storage(settings: Settings, migrate: bool) -> Any:
+    """The configured storage; migrate first when asked (the embedded default always does)."""
+    from server.storage import SqlStorage
+    from server.storage import migrate as migrations
+
+    url = settings.resolved_database_url()
+    if settings.database_url is None:
+        settings.data_dir.mkdir(parents=True, exist_ok=True)
+    if migrate or settings.database_url is None:
+        migrations.upgrade(url)
+    return SqlStorage.from_url(url)
+
+
+def _db_upgrade(args: argparse.Namespace) -> int:
+    from server.storage import migrate
+
+    settings = get_settings()
+    if settings.database_url is None:
+        settings.data_dir.mkdir(parents=True, exist_ok=True)
+    url = settings.resolved_database_url()
+    migrate.upgrade(url)
+    print(f"database at revision {migrate.current_revision(url)}")
+    return 0
+
+
+def _serve(args: argparse.Namespace) -> int:
+    import uvicorn
+
+    from server.app import create_app
+    from server.coordinator.background import BackgroundCoordinator
+
+    settings = get_settings()
+    factory = None if args.no_coordinator else BackgroundCoordinator
+    app = create_app(settings=settings, coordinator_factory=factory)
+    uvicorn.run(
+        app, host=args.host or settings.host, port=args.port or settings.port, log_level="info"
+    )
+    return 0
+
+
+def _coordinator(args: argparse.Namespace) -> int:
+    from server.coordinator import Coordinator
+    from server.coordinator.background import config_from, run_loop
+    from server.execution import make_executor
+
+    settings = get_settings()
+    storage = open_storage(settings, migrate=False)
+    executor = make_executor(settings.redis_url, settings.workers, queue=settings.queue)
+    coordinator = Coordinator(storage, executor, config_from(settings))
+    stop = threading.Event()
+    for sig in (signal.SIGINT, signal.SIGTERM):
+        signal.signal(sig, lambda *_: stop.set())
+    logging.info("coordinator %s started", coordinator.owner)
+    try:
+        run_loop(coordinator, stop)
+    finally:
+        executor.close()
+    return 0
+
+
+def _worker(args: argparse.Namespace) -> int:
+    from worker.worker import run_worker
+
+    settings = get_settings()
+    url = args.redis_url or settings.redis_url
+    if not url:
+        raise ValueError("a worker needs Redis: set UMEVO_REDIS_URL or pass --redis-url")
+    run_worker(url, queues=(settings.queue,), burst=args.burst, name=args.name)
+    return 0
+
+
+def add_service_commands(sub: Any) -> None:
+    db = sub.add_parser("db", help="database maintenance")
+    db_sub = db.add_subparsers(dest="db_command", required=True)
+    upgrade = db_sub.add_parser("upgrade", help="apply the Alembic migrations (UMEVO_DATABASE_URL)")
+    upgrade.set_defaults(handler=_db_upgrade)
+
+    serve = sub.add_parser("serve", help="the REST API with an embedded coordinator")
+    serve.add_argument("--host")
+    serve.add_argument("--port", type=int)
+    serve.add_argument("--no-coordinator", action="store_true", help="API only")
+    serve.set_defaults(handler=_serve)
+
+    coordinator = sub.add_parser("coordinator", help="a standalone coordinator process")
+    coordinator.set_defaults(handler=_coordinator)
+
+    worker = sub.add_parser("worker", help="an RQ worker evaluating chromosomes (needs only Redis)")
+    worker.add_argument("--redis-url", help="default: UMEVO_REDIS_URL")
+    worker.add_argument("--name")
+    worker.add_argument("--burst", action="store_true", help="exit when the queue is empty")
+    worker.set_defaults(handler=_worker)

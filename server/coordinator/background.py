@@ -1,0 +1,58 @@
+"""Run a coordinator loop in a thread (embedded in `umevo serve`) or in the foreground
+(`umevo coordinator`)."""
+
+from __future__ import annotations
+
+import logging
+import threading
+
+from server.coordinator.coordinator import Coordinator, CoordinatorConfig
+from server.execution import make_executor
+from server.settings import Settings
+from server.storage import Storage
+
+log = logging.getLogger(__name__)
+IDLE_WAIT_S = 0.25
+
+
+def config_from(settings: Settings) -> CoordinatorConfig:
+    return CoordinatorConfig(
+        batch_size=settings.batch_size,
+        task_timeout_s=settings.task_timeout_s,
+        lease_ttl_s=settings.lease_ttl_s,
+        poll_interval_s=settings.poll_interval_s,
+    )
+
+
+def run_loop(coordinator: Coordinator, stop: threading.Event) -> None:
+    """Step until stop is set; a failing step is logged and retried, never fatal."""
+    while not stop.is_set():
+        try:
+            busy = coordinator.step()
+        except Exception:  # the loop must survive a database blip; the step is idempotent
+            log.exception("coordinator step failed; retrying")
+            busy = False
+        if not busy:
+            stop.wait(IDLE_WAIT_S)
+    coordinator.release_all()
+
+
+class BackgroundCoordinator:
+    """A coordinator thread with its own executor; `stop()` ends both."""
+
+    def __init__(self, storage: Storage, settings: Settings) -> None:
+        self.executor = make_executor(settings.redis_url, settings.workers, queue=settings.queue)
+        self.coordinator = Coordinator(storage, self.executor, config_from(settings))
+        self._stop = threading.Event()
+        self._thread = threading.Thread(
+            target=run_loop,
+            args=(self.coordinator, self._stop),
+            name="umevo-coordinator",
+            daemon=True,
+        )
+        self._thread.start()
+
+    def stop(self, timeout_s: float = 10.0) -> None:
+        self._stop.set()
+        self._thread.join(timeout_s)
+        self.executor.close()

@@ -1,0 +1,366 @@
+"""Errors of the umevo service and the one place that maps them to HTTP responses.
+
+Routes raise; :func:`install_error_handlers` turns every error into the same JSON body,
+``{"code": "...", "detail": [{"field", "message", "value", "fix"}]}``::
+
+    UmevoError              400 (base; never raised as is)
+    ├── InvalidRequest      422 a request the server refuses (a spec above a server limit)
+    ├── Unauthorized        401 no or a wrong bearer token (adds WWW-Authenticate: Bearer)
+    ├── Forbidden           403 the token may not do this
+    ├── NotFoundError       404 no such experiment, generation or individual
+    ├── ConflictError       409 contradicts what is stored (idempotency key reused, bad transition)
+    ├── PayloadTooLarge     413 the request body exceeds UMEVO_MAX_BODY_BYTES
+    └── ServiceUnavailable  503 a backing service (Redis) cannot be reached
+
+Storage errors map too (``NotFound`` 404, ``InvalidTransition``/``Conflict`` 409, other
+``StorageError`` 422), and so does pydantic's ``RequestValidationError`` (422), each item naming
+the field, the value, the bound and the fix. Anything else is a bug: it is logged with its
+traceback and answered with a bare 500 that leaks nothing.
+"""
+
+from __future__ import annotations
+
+import json
+import logging
+import math
+import re
+from collections.abc import Mapping, Sequence
+from typing import Any
+
+from fastapi import FastAPI, Request
+from fastapi.exceptions import RequestValidationError
+from fastapi.responses import JSONResponse
+from pydantic import BaseModel, Field
+from starlette.exceptions import HTTPException as StarletteHTTPException
+
+from server.storage.errors import (
+    Conflict,
+    InvalidTransition,
+    NotFound,
+    StorageError,
+)
+
+log = logging.getLogger("umevo.api")
+
+_MAX_VALUE_CHARS = 200
+_FIELD_PREFIX = re.compile(r"^([A-Za-z_][\w.\[\]]*)=")
+
+
+class ErrorItem(BaseModel):
+    """One problem: which field, what was sent, what is wrong and how to fix it."""
+
+    field: str | None = Field(description="dotted path of the offending field, if any")
+    message: str = Field(description="what is wrong, naming the field, the value and the bound")
+    value: Any = Field(default=None, description="the value sent (omitted when large)")
+    fix: str | None = Field(default=None, description="what to do instead")
+
+
+class ErrorResponse(BaseModel):
+    """The body of every error response."""
+
+    code: str = Field(description="machine-readable kind, e.g. 'invalid_request', 'not_found'")
+    detail: list[ErrorItem]
+
+
+class UmevoError(Exception):
+    """Base of the service's errors; ``status_code`` and ``code`` say how it is answered."""
+
+    status_code = 400
+    code = "bad_request"
+
+    def __init__(
+        self,
+        message: str,
+        *,
+        field: str | None = None,
+        fix: str | None = None,
+        value: Any = None,
+        items: Sequence[ErrorItem] | None = None,
+    ) -> None:
+        super().__init__(message)
+        self.message = message
+        self.field = field
+        self.fix = fix
+        self.value = value
+        self.items = list(items) if items else []
+
+    @property
+    def headers(self) -> dict[str, str] | None:
+        return None
+
+    def detail(self) -> list[ErrorItem]:
+        if self.items:
+            return self.items
+        return [
+            ErrorItem(field=self.field, message=self.message, value=_json_safe(self.value),
+                      fix=self.fix)
+        ]
+
+
+class InvalidRequest(UmevoError):
+    status_code = 422
+    code = "invalid_request"
+
+
+class Unauthorized(UmevoError):
+    status_code = 401
+    code = "unauthorized"
+
+    @property
+    def headers(self) -> dict[str, str] | None:
+        return {"WWW-Authenticate": "Bearer"}
+
+
+class Forbidden(UmevoError):
+    status_code = 403
+    code = "forbidden"
+
+
+class NotFoundError(UmevoError):
+    status_code = 404
+    code = "not_found"
+
+
+class ConflictError(UmevoError):
+    status_code = 409
+    code = "conflict"
+
+
+class PayloadTooLarge(UmevoError):
+    status_code = 413
+    code = "payload_too_large"
+
+
+class ServiceUnavailable(UmevoError):
+    status_code = 503
+    code = "service_unavailable"
+
+
+def error_body(code: str, items: Sequence[ErrorItem]) -> dict[str, Any]:
+    return ErrorResponse(code=code, detail=list(items)).model_dump(mode="json")
+
+
+def error_response(
+    status_code: int, code: str, items: Sequence[ErrorItem], headers: Mapping[str, str] | None = None
+) -> JSONResponse:
+    return JSONResponse(error_body(code, items), status_code=status_code, headers=headers)
+
+
+# -- the handlers ------------------------------------------------------------------------------
+
+
+def install_error_handlers(app: FastAPI) -> None:
+    """Map every error the service can raise to one JSON shape (see the module docstring)."""
+    app.add_exception_handler(UmevoError, _umevo_error)
+    app.add_exception_handler(StorageError, _storage_error)
+    app.add_exception_handler(RequestValidationError, _validation_error)
+    app.add_exception_handler(StarletteHTTPException, _http_error)
+    app.add_exception_handler(Exception, _unexpected_error)
+
+
+async def _umevo_error(request: Request, exc: Exception) -> JSONResponse:
+    assert isinstance(exc, UmevoError)
+    return error_response(exc.status_code, exc.code, exc.detail(), exc.headers)
+
+
+async def _storage_error(request: Request, exc: Exception) -> JSONResponse:
+    message = str(exc)
+    if isinstance(exc, NotFound):
+        fix = "check the id; GET /experiments lists the experiments"
+        return error_response(404, "not_found", [ErrorItem(field=exc.kind, message=message,
+                                                           value=_json_safe(exc.key), fix=fix)])
+    if isinstance(exc, InvalidTransition):
+        hint = message.split(": ", 1)[1] if ": " in message else None
+        item = ErrorItem(field="status", message=message, value=exc.current, fix=hint)
+        return error_response(409, "invalid_transition", [item])
+    if isinstance(exc, Conflict):
+        return error_response(409, "conflict", [ErrorItem(field=None, message=message)])
+    return error_response(422, "invalid_request", [ErrorItem(field=None, message=message)])
+
+
+async def _validation_error(request: Request, exc: Exception) -> JSONResponse:
+    assert isinstance(exc, RequestValidationError)
+    items = describe_validation_errors(exc.errors())
+    return error_response(422, "invalid_request", items)
+
+
+async def _http_error(request: Request, exc: Exception) -> JSONResponse:
+    assert isinstance(exc, StarletteHTTPException)
+    if exc.status_code == 404:
+        message = f"no route {request.method} {request.url.path}"
+        fix = "see /docs or /openapi.json for the routes"
+    elif exc.status_code == 405:
+        message = f"{request.method} is not allowed on {request.url.path}"
+        fix = "see /docs or /openapi.json for the methods of each route"
+    else:
+        message, fix = str(exc.detail), None
+    code = {404: "not_found", 405: "method_not_allowed", 401: "unauthorized"}.get(
+        exc.status_code, "http_error"
+    )
+    return error_response(exc.status_code, code, [ErrorItem(field=None, message=message, fix=fix)],
+                          exc.headers)
+
+
+async def _unexpected_error(request: Request, exc: Exception) -> JSONResponse:
+    log.error("unhandled error on %s %s", request.method, request.url.path, exc_info=exc)
+    item = ErrorItem(
+        field=None,
+        message="internal server error; it has been logged",
+        fix="retry later, and report it if it persists",
+    )
+    return error_response(500, "internal_error", [item])
+
+
+# -- pydantic errors as messages that say what to do -------------------------------------------
+
+
+def describe_validation_errors(errors: Sequence[Mapping[str, Any]]) -> list[ErrorItem]:
+    """One :class:`ErrorItem` per pydantic error, naming the field, value, bound and fix."""
+    return [_describe(error) for error in errors]
+
+
+def _field_of(loc: Sequence[Any]) -> str | None:
+    parts = list(loc)
+    if parts and parts[0] in ("body", "query", "path", "header", "cookie"):
+        parts = parts[1:]
+    text = ""
+    for part in parts:
+        if isinstance(part, int):
+            text += f"[{part}]"
+        else:
+            text += f".{part}" if text else str(part)
+    return text or None
+
+
+def _describe(error: Mapping[str, Any]) -> ErrorItem:
+    kind = str(error.get("type", ""))
+    ctx: Mapping[str, Any] = error.get("ctx") or {}
+    value = error.get("input")
+    field = _field_of(error.get("loc", ()))
+    name = field or "the body"
+    shown = f"{name}={_short_repr(value)}"
+    message: str
+    fix: str | None
+
+    if kind == "value_error":
+        # Core validators already write "field=value problem; fix": keep their words, name
+        # the most specific field they mention and offer the part after "; " as the fix.
+        message = str(error.get("msg", "")).removeprefix("Value error, ")
+        match = _FIELD_PREFIX.match(message)
+        if match and (field is None or match.group(1).startswith(field)):
+            field = match.group(1)
+        elif field and not message.startswith(field):
+            message = f"{field}: {message}"
+        fix = message.partition("; ")[2] or None
+    elif kind in ("greater_than_equal", "greater_than", "less_than_equal", "less_than"):
+        message, fix = _bound_message(kind, shown, value, ctx)
+    elif kind in ("finite_number",):
+        message = f"{shown} is not a finite number"
+        fix = "give a finite number (NaN and Infinity are not accepted)"
+    elif kind == "extra_forbidden":
+        message = f"{name} is not a field here (value {_short_repr(value)})"
+        fix = (
+            f"remove {name}; server-managed fields such as status and id cannot be set, "
+            "see the ExperimentSpec schema in /openapi.json"
+        )
+    elif kind == "missing":
+        message = f"{name} is required but missing"
+        fix = f"add {name}"
+    elif kind == "json_invalid":
+        position = error.get("loc", ("body", "?"))[-1]
+        message = f"the body is not valid JSON ({ctx.get('error', 'decode error')} at position "\
+                  f"{position})"
+        fix = "send the spec as one JSON object with Content-Type: application/json"
+        field, value = None, None
+    elif kind in ("int_parsing", "int_type", "int_from_float"):
+        message = f"{shown} is not a whole number"
+        fix = f"give {name} as an integer"
+    elif kind in ("float_parsing", "float_type"):
+        message = f"{shown} is not a number"
+        fix = f"give {name} as a number"
+    elif kind in ("bool_parsing", "bool_type"):
+        message = f"{shown} is not a boolean"
+        fix = f"give {name} as true or false"
+    elif kind in ("string_type",):
+        message = f"{shown} is not a string"
+        fix = f"give {name} as a string"
+    elif kind in ("string_too_short", "string_too_long", "too_short", "too_long"):
+        message, fix = _length_message(kind, shown, name, ctx)
+    elif kind == "literal_error" or kind == "enum":
+        message = f"{shown} is not one of {ctx.get('expected')}"
+        fix = f"use one of {ctx.get('expected')}"
+    elif kind in ("model_type", "dict_type", "model_attributes_type"):
+        message = f"{name} must be a JSON object, not {_json_type(value)}"
+        fix = f"send {name} as a mapping of its fields"
+    elif kind in ("list_type", "tuple_type"):
+        message = f"{name} must be a JSON array, not {_json_type(value)}"
+        fix = f"send {name} as a list"
+    else:
+        message = f"{shown}: {error.get('msg', 'invalid')}"
+        fix = "see the schema in /openapi.json"
+    return ErrorItem(field=field, message=message, value=_json_safe(value), fix=fix)
+
+
+def _bound_message(
+    kind: str, shown: str, value: Any, ctx: Mapping[str, Any]
+) -> tuple[str, str]:
+    if isinstance(value, float) and not math.isfinite(value):
+        return f"{shown} is not a finite number", "give a finite number"
+    if kind == "greater_than_equal":
+        bound = ctx.get("ge")
+        return f"{shown} is below the minimum {bound}", f"raise it to at least {bound}"
+    if kind == "greater_than":
+        bound = ctx.get("gt")
+        return f"{shown} must be greater than {bound}", f"raise it above {bound}"
+    if kind == "less_than_equal":
+        bound = ctx.get("le")
+        return f"{shown} exceeds the limit {bound}", f"lower it to at most {bound}"
+    bound = ctx.get("lt")
+    return f"{shown} must be less than {bound}", f"lower it below {bound}"
+
+
+def _length_message(kind: str, shown: str, name: str, ctx: Mapping[str, Any]) -> tuple[str, str]:
+    unit = "characters" if kind.startswith("string") else "items"
+    if kind.endswith("too_short"):
+        bound = ctx.get("min_length")
+        return f"{shown} has fewer than {bound} {unit}", f"give {name} at least {bound} {unit}"
+    bound = ctx.get("max_length")
+    return f"{name} has more than {bound} {unit}", f"shorten {name} to at most {bound} {unit}"
+
+
+def _json_type(value: Any) -> str:
+    if value is None:
+        return "null"
+    if isinstance(value, bool):
+        return "a boolean"
+    if isinstance(value, int | float):
+        return "a number"
+    if isinstance(value, str):
+        return "a string"
+    if isinstance(value, list | tuple):
+        return "an array"
+    return type(value).__name__
+
+
+def _short_repr(value: Any) -> str:
+    if isinstance(value, float) and not math.isfinite(value):
+        return "NaN" if math.isnan(value) else ("Infinity" if value > 0 else "-Infinity")
+    if isinstance(value, str):
+        text = json.dumps(value, ensure_ascii=False)
+    else:
+        try:
+            text = json.dumps(value, allow_nan=False, default=repr)
+        except ValueError:
+            text = repr(value)
+    return text if len(text) <= _MAX_VALUE_CHARS else text[: _MAX_VALUE_CHARS - 3] + "..."
+
+
+def _json_safe(value: Any) -> Any:
+    """``value`` if it is small, finite JSON; a string for NaN/Infinity; None when too large."""
+    if isinstance(value, float) and not math.isfinite(value):
+        return _short_repr(value)
+    try:
+        text = json.dumps(value, allow_nan=False)
+    except (TypeError, ValueError):
+        return _short_repr(value)
+    return value if len(text) <= _MAX_VALUE_CHARS else None

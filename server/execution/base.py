@@ -1,0 +1,36 @@
+"""The executor interface: how the coordinator hands evaluation batches to workers.
+
+An executor moves messages; it does not judge them. ``poll`` returns what arrived exactly as it
+arrived (a decoded JSON value, or the raw bytes when they are not JSON or too large to decode),
+and the coordinator checks each one with ``server.execution.validate.validate_result``.
+Delivery is at least once: the same result may arrive twice, and a job may produce nothing
+(its worker died), so the coordinator keeps deadlines and dispatches again with
+``attempt + 1``.
+"""
+
+from __future__ import annotations
+
+from typing import Protocol
+
+from server.execution.messages import EvaluationJob
+
+
+class Executor(Protocol):
+    def submit(self, job: EvaluationJob) -> None:
+        """Queue ``job`` and return at once; resubmitting a job id still pending is a no-op."""
+        ...
+
+    def poll(self, timeout_s: float) -> list[object]:
+        """Raw results that arrived, waiting up to ``timeout_s`` for the first one.
+
+        Returns at once with ``[]`` when nothing is pending that could ever arrive.
+        """
+        ...
+
+    def queue_depth(self) -> int:
+        """Jobs submitted and not yet started (RQ) or not yet finished (local)."""
+        ...
+
+    def close(self) -> None:
+        """Release processes and connections; the executor is unusable afterwards."""
+        ...

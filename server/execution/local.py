@@ -1,0 +1,126 @@
+"""`LocalExecutor`: evaluation batches in a local process pool, or inline for one process.
+
+The pool uses the forkserver start method (spawn where there is none): workers start from a
+clean interpreter instead of forking a parent that may hold numba, threads or open sockets.
+"""
+
+from __future__ import annotations
+
+import logging
+import multiprocessing
+import time
+from collections import deque
+from concurrent.futures import FIRST_COMPLETED, Future, ProcessPoolExecutor, wait
+from concurrent.futures.process import BrokenProcessPool
+from typing import Any
+
+from server.execution.messages import BatchFailure, EvaluationJob
+from worker.jobs import run_job, worker_name
+
+log = logging.getLogger(__name__)
+
+
+class LocalExecutor:
+    """Runs ``worker.jobs.run_job`` in ``processes`` processes; 0 or 1 runs inline in ``poll``.
+
+    A job that raises is reported as a ``BatchFailure`` dict, which ``validate_result``
+    refuses with the error as its reason.
+    """
+
+    def __init__(self, processes: int) -> None:
+        if processes < 0:
+            raise ValueError(f"processes={processes} is negative; use 0 or 1 to run inline")
+        self.processes = processes
+        self._inline: deque[EvaluationJob] = deque()
+        self._futures: dict[str, tuple[EvaluationJob, Future[dict[str, Any]]]] = {}
+        self._pool: ProcessPoolExecutor | None = None
+        self._closed = False
+
+    def submit(self, job: EvaluationJob) -> None:
+        self._check_open()
+        job_id = job.job_id()
+        if self.processes <= 1:
+            if all(queued.job_id() != job_id for queued in self._inline):
+                self._inline.append(job)
+            return
+        if job_id in self._futures:
+            return
+        payload = job.model_dump(mode="json")
+        try:
+            future = self._get_pool().submit(_run_here, payload)
+        except BrokenProcessPool:
+            log.warning("the local process pool broke; starting a new one")
+            self._discard_pool()
+            future = self._get_pool().submit(_run_here, payload)
+        self._futures[job_id] = (job, future)
+
+    def poll(self, timeout_s: float) -> list[object]:
+        self._check_open()
+        if self.processes <= 1:
+            return self._run_one_inline()
+        if not self._futures:
+            return []
+        futures = [future for _, future in self._futures.values()]
+        wait(futures, timeout=max(timeout_s, 0.0), return_when=FIRST_COMPLETED)
+        arrived: list[object] = []
+        for job_id, (job, future) in list(self._futures.items()):
+            if future.done():
+                del self._futures[job_id]
+                arrived.append(_outcome(job, future))
+        return arrived
+
+    def queue_depth(self) -> int:
+        return len(self._inline) + sum(not f.done() for _, f in self._futures.values())
+
+    def close(self) -> None:
+        self._closed = True
+        self._inline.clear()
+        self._futures.clear()
+        self._discard_pool()
+
+    def __enter__(self) -> LocalExecutor:
+        return self
+
+    def __exit__(self, *exc: object) -> None:
+        self.close()
+
+    def _run_one_inline(self) -> list[object]:
+        if not self._inline:
+            return []
+        job = self._inline.popleft()
+        name = worker_name()
+        started = time.perf_counter()
+        try:
+            return [run_job(job.model_dump(mode="json"), name)]
+        except Exception as exc:
+            log.exception("batch %s failed after %.1f s", job.job_id(), time.perf_counter() - started)
+            return [BatchFailure.for_job(job, name, exc).model_dump(mode="json")]
+
+    def _get_pool(self) -> ProcessPoolExecutor:
+        if self._pool is None:
+            methods = multiprocessing.get_all_start_methods()
+            context = multiprocessing.get_context("forkserver" if "forkserver" in methods else "spawn")
+            self._pool = ProcessPoolExecutor(max_workers=self.processes, mp_context=context)
+        return self._pool
+
+    def _discard_pool(self) -> None:
+        if self._pool is not None:
+            self._pool.shutdown(wait=True, cancel_futures=True)
+            self._pool = None
+
+    def _check_open(self) -> None:
+        if self._closed:
+            raise RuntimeError("this LocalExecutor is closed; create a new one")
+
+
+def _run_here(job: dict[str, Any]) -> dict[str, Any]:
+    """``run_job`` in a pool process, named after that process."""
+    return run_job(job, worker_name())
+
+
+def _outcome(job: EvaluationJob, future: Future[dict[str, Any]]) -> object:
+    exc = future.exception()
+    if exc is None:
+        return future.result()
+    log.error("batch %s failed: %s: %s", job.job_id(), type(exc).__name__, exc)
+    return BatchFailure.for_job(job, f"local pool of {worker_name()}", exc).model_dump(mode="json")

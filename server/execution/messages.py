@@ -1,0 +1,166 @@
+"""The JSON messages that cross Redis between the coordinator and the workers.
+
+Every message is a frozen pydantic model that refuses unknown fields, non-finite numbers and
+unbounded sizes. Floats travel as JSON numbers written with Python's ``repr``, which
+round-trips every float64 exactly, so a chromosome and its fitness arrive bit-identical.
+
+- ``EvaluationJob``: coordinator -> worker, one batch of one generation.
+- ``BatchResult``: worker -> coordinator, one ``IndividualResult`` per chromosome.
+- ``BatchFailure``: worker -> coordinator, the batch could not be evaluated (the coordinator
+  treats it like an invalid result and dispatches the batch again).
+"""
+
+from __future__ import annotations
+
+from collections.abc import Sequence
+from typing import Annotated, Any
+
+import numpy as np
+from pydantic import BaseModel, ConfigDict, Field, StringConstraints, model_validator
+
+MAX_SEED = 2**63 - 1
+MAX_ID_LENGTH = 64  # server.storage.models.ID_LENGTH
+MAX_WORKER_LENGTH = 200  # server.storage.models.NAME_LENGTH
+MAX_GENERATION = 1_000_000
+MAX_ATTEMPT = 1_000
+MAX_INDIVIDUALS = 10_000  # GAConfig.population_size bound: indices and batches stay below it
+MAX_BATCH_ROWS = 10_000
+MAX_GENES = 10_000  # core.spec.MAX_GENES
+MAX_JOB_VALUES = 2_000_000  # genes per job: about 40 MB of JSON
+MAX_COPIES = 64  # EvaluationSpec.copies bound
+MAX_BEHAVIOURS = 64
+MAX_ERROR_LENGTH = 2_000
+
+ID_PATTERN = r"^[A-Za-z0-9][A-Za-z0-9_.:-]*$"  # safe inside Redis keys and RQ job ids
+
+ExperimentId = Annotated[
+    str, StringConstraints(min_length=1, max_length=MAX_ID_LENGTH, pattern=ID_PATTERN)
+]
+WorkerName = Annotated[str, StringConstraints(min_length=1, max_length=MAX_WORKER_LENGTH)]
+TerminationName = Annotated[str, StringConstraints(min_length=1, max_length=32)]
+
+
+class _Message(BaseModel):
+    model_config = ConfigDict(frozen=True, extra="forbid", allow_inf_nan=False)
+
+
+class BatchIds(_Message):
+    """Which batch of which generation a message is about."""
+
+    experiment_id: ExperimentId
+    generation: int = Field(ge=0, le=MAX_GENERATION)
+    batch: int = Field(ge=0, lt=MAX_INDIVIDUALS)
+    first_index: int = Field(ge=0, lt=MAX_INDIVIDUALS)
+    attempt: int = Field(ge=1, le=MAX_ATTEMPT, description="dispatch count of the batch")
+
+    def job_id(self) -> str:
+        """The RQ job id: deterministic, so a duplicate submission can be recognised."""
+        return f"umevo-{self.experiment_id}-g{self.generation}-b{self.batch}-a{self.attempt}"
+
+
+class EvaluationJob(BatchIds):
+    """Evaluate ``chromosomes`` (rows ``first_index``, ``first_index + 1``, ... of a generation)
+    under ``spec`` (an ``ExperimentSpec.model_dump(mode="json")``) and ``generation_seed``."""
+
+    spec: dict[str, Any]
+    generation_seed: int = Field(ge=0, le=MAX_SEED)
+    chromosomes: list[list[float]] = Field(min_length=1, max_length=MAX_BATCH_ROWS)
+
+    @model_validator(mode="after")
+    def _rectangular_and_bounded(self) -> EvaluationJob:
+        n_genes = len(self.chromosomes[0])
+        if not 1 <= n_genes <= MAX_GENES:
+            raise ValueError(f"chromosomes have {n_genes} genes; expected 1 to {MAX_GENES}")
+        for row, genes in enumerate(self.chromosomes):
+            if len(genes) != n_genes:
+                raise ValueError(
+                    f"chromosomes[{row}] has {len(genes)} genes, chromosomes[0] has {n_genes}; "
+                    "every row must have the same length"
+                )
+        rows = len(self.chromosomes)
+        if rows * n_genes > MAX_JOB_VALUES:
+            raise ValueError(
+                f"the batch holds {rows} x {n_genes} genes, above the limit {MAX_JOB_VALUES}; "
+                "split the generation into smaller batches"
+            )
+        if self.first_index + rows > MAX_INDIVIDUALS:
+            raise ValueError(
+                f"first_index={self.first_index} + {rows} chromosomes exceeds the "
+                f"{MAX_INDIVIDUALS} individuals a generation can have"
+            )
+        return self
+
+    @classmethod
+    def build(
+        cls,
+        *,
+        experiment_id: str,
+        generation: int,
+        batch: int,
+        first_index: int,
+        attempt: int,
+        spec: BaseModel,
+        generation_seed: int,
+        chromosomes: np.ndarray | Sequence[Sequence[float]],
+    ) -> EvaluationJob:
+        """A job from a validated ``ExperimentSpec`` and a float64 array (copied exactly)."""
+        rows = np.asarray(chromosomes, dtype=np.float64)
+        return cls(
+            experiment_id=experiment_id,
+            generation=generation,
+            batch=batch,
+            first_index=first_index,
+            attempt=attempt,
+            spec=spec.model_dump(mode="json"),
+            generation_seed=generation_seed,
+            chromosomes=rows.tolist(),
+        )
+
+    def chromosome_array(self) -> np.ndarray:
+        """The chromosomes as a (B, n_genes) float64 array."""
+        return np.asarray(self.chromosomes, dtype=np.float64)
+
+
+class IndividualResult(_Message):
+    """One chromosome's evaluation; ``index`` is its absolute index within the generation."""
+
+    index: int = Field(ge=0, lt=MAX_INDIVIDUALS)
+    fitness: float
+    copy_fitness: list[float] = Field(min_length=1, max_length=MAX_COPIES)
+    termination: list[TerminationName] = Field(min_length=1, max_length=MAX_COPIES)
+    termination_step: list[int] = Field(min_length=1, max_length=MAX_COPIES)
+    behaviour_share: list[float] = Field(min_length=1, max_length=MAX_BEHAVIOURS)
+
+
+class BatchResult(BatchIds):
+    """A worker's answer to one ``EvaluationJob``: one result per chromosome, in order."""
+
+    worker: WorkerName
+    elapsed_s: float = Field(ge=0.0, le=1e7, description="evaluation wall time, s")
+    results: list[IndividualResult] = Field(min_length=1, max_length=MAX_BATCH_ROWS)
+
+    def fitness(self) -> np.ndarray:
+        """Fitness of each result, in order: (B,) float64."""
+        return np.array([r.fitness for r in self.results], dtype=np.float64)
+
+
+class BatchFailure(BatchIds):
+    """A worker could not evaluate the batch; ``error`` says why (truncated)."""
+
+    worker: WorkerName
+    error: str = Field(max_length=MAX_ERROR_LENGTH)
+
+    @classmethod
+    def for_job(cls, job: EvaluationJob, worker: str, error: BaseException | str) -> BatchFailure:
+        text = error if isinstance(error, str) else f"{type(error).__name__}: {error}"
+        if len(text) > MAX_ERROR_LENGTH:
+            text = text[: MAX_ERROR_LENGTH - 3] + "..."
+        return cls(
+            experiment_id=job.experiment_id,
+            generation=job.generation,
+            batch=job.batch,
+            first_index=job.first_index,
+            attempt=job.attempt,
+            worker=worker[:MAX_WORKER_LENGTH],
+            error=text,
+        )

@@ -1,0 +1,130 @@
+"""`RQExecutor`: evaluation batches as RQ jobs on Redis, results back on one Redis list.
+
+Each batch is enqueued as ``worker.jobs.evaluate_batch`` with RQ's JSON serializer and the
+job's deterministic id. Workers (``worker.worker.UmevoWorker``) push each result onto
+``results_key``; ``poll`` pops them there, so the coordinator never polls individual jobs.
+"""
+
+from __future__ import annotations
+
+import json
+import logging
+from typing import Any
+
+from redis import Redis
+from rq import Queue
+from rq.exceptions import DuplicateJobError
+from rq.job import Job, JobStatus
+from rq.serializers import JSONSerializer
+
+from server.execution.messages import EvaluationJob
+from server.execution.validate import MAX_RESULT_BYTES
+
+EVALUATE_FUNCTION = "worker.jobs.evaluate_batch"  # by name: the server need not import workers
+RESULTS_KEY = "umevo:results"  # worker.jobs.RESULTS_KEY
+PENDING = frozenset({JobStatus.QUEUED, JobStatus.STARTED, JobStatus.DEFERRED, JobStatus.SCHEDULED})
+
+log = logging.getLogger(__name__)
+
+
+class RQExecutor:
+    """Submit to the RQ queue ``queue`` on ``redis_url``; poll ``results_key``.
+
+    ``job_timeout_s`` bounds one batch's run time on a worker, ``result_ttl_s`` how long RQ
+    keeps a finished job (its result also went to ``results_key``), ``failure_ttl_s`` how long
+    a failed one stays in the failed registry for inspection.
+    """
+
+    def __init__(
+        self,
+        redis_url: str,
+        queue: str = "umevo",
+        job_timeout_s: int = 1800,
+        result_ttl_s: int = 600,
+        failure_ttl_s: int = 86_400,
+        results_key: str = RESULTS_KEY,
+        max_batch: int = 1000,
+    ) -> None:
+        if results_key != RESULTS_KEY and not results_key.startswith(RESULTS_KEY + ":"):
+            raise ValueError(
+                f"results_key={results_key!r} must be {RESULTS_KEY!r} or start with "
+                f"'{RESULTS_KEY}:' (workers push nowhere else)"
+            )
+        self.connection = Redis.from_url(redis_url)
+        self.queue = Queue(queue, connection=self.connection, serializer=JSONSerializer)
+        self.job_timeout_s = job_timeout_s
+        self.result_ttl_s = result_ttl_s
+        self.failure_ttl_s = failure_ttl_s
+        self.results_key = results_key
+        self.max_batch = max_batch
+
+    def submit(self, job: EvaluationJob) -> None:
+        job_id = job.job_id()
+        try:
+            self._enqueue(job)
+            return
+        except DuplicateJobError:
+            pass
+        existing = self.queue.fetch_job(job_id)
+        status = existing.get_status(refresh=False) if existing is not None else None
+        if status in PENDING:
+            log.debug("job %s is already %s; not submitting it again", job_id, status)
+            return
+        # A finished or failed job with this id: replace it so the batch runs again.
+        if existing is not None:
+            existing.delete()
+        try:
+            self._enqueue(job)
+        except DuplicateJobError:
+            log.debug("job %s was submitted concurrently; keeping that copy", job_id)
+
+    def poll(self, timeout_s: float) -> list[object]:
+        raw: list[bytes] = []
+        if timeout_s > 0:
+            # BLPOP's timeout 0 means forever, hence the branch.
+            popped = self.connection.blpop([self.results_key], timeout=timeout_s)
+            if popped is None:
+                return []
+            raw.append(popped[1])
+        rest = self.connection.lpop(self.results_key, self.max_batch - len(raw))
+        if rest:
+            raw.extend(rest if isinstance(rest, list) else [rest])
+        return [_decode(item) for item in raw]
+
+    def queue_depth(self) -> int:
+        return self.queue.count
+
+    def close(self) -> None:
+        self.connection.close()
+
+    def __enter__(self) -> RQExecutor:
+        return self
+
+    def __exit__(self, *exc: object) -> None:
+        self.close()
+
+    def _enqueue(self, job: EvaluationJob) -> Job:
+        kwargs = {} if self.results_key == RESULTS_KEY else {"results_key": self.results_key}
+        return self.queue.enqueue_call(
+            EVALUATE_FUNCTION,
+            args=(job.model_dump(mode="json"),),
+            kwargs=kwargs,
+            timeout=self.job_timeout_s,
+            result_ttl=self.result_ttl_s,
+            failure_ttl=self.failure_ttl_s,
+            description=job.job_id(),  # RQ's default would repeat every chromosome
+            job_id=job.job_id(),
+            unique=True,
+        )
+
+
+def _decode(item: bytes) -> object:
+    """The JSON value in ``item``, or ``item`` itself when too large or not JSON (so that
+    ``validate_result`` names the problem)."""
+    if len(item) > MAX_RESULT_BYTES:
+        return item
+    try:
+        value: Any = json.loads(item)
+    except (ValueError, RecursionError):
+        return item
+    return value

@@ -1,0 +1,235 @@
+"""`validate_result`: the coordinator's gate for untrusted worker results.
+
+A worker can be buggy, stale or hostile, so its result is checked against the job it claims to
+answer before anything is stored: its size, its shape, its ids, and that its numbers are
+consistent with the spec (copies, fitness measure, termination names, behaviour shares).
+A result from an earlier *attempt* of the same batch is accepted: evaluation is a pure
+function of (spec, generation seed, chromosome), so a late answer is still the right answer.
+"""
+
+from __future__ import annotations
+
+import json
+import math
+from collections.abc import Mapping
+from dataclasses import dataclass
+from functools import lru_cache
+from typing import Any
+
+from pydantic import ValidationError
+
+from core.evaluation.organiser import genome_layout
+from core.sim.env import RUNNING, TERMINATION_NAMES
+from core.spec import ExperimentSpec
+from server.execution.errors import InvalidResult
+from server.execution.messages import (
+    BatchFailure,
+    BatchIds,
+    BatchResult,
+    EvaluationJob,
+    IndividualResult,
+)
+
+MAX_RESULT_BYTES = 64 * 1024 * 1024
+SUM_REL_TOL = 1e-9  # numpy's pairwise sum may differ from another summation order by ulps
+SHARE_TOL = 1e-6
+_ID_FIELDS = ("experiment_id", "generation", "batch", "first_index", "attempt")
+
+
+@dataclass(frozen=True)
+class Expectation:
+    """What a valid result of a job must look like, derived from its spec."""
+
+    copies: int
+    steps: int
+    fitness_measure: str
+    behaviours: tuple[str, ...]
+
+    @classmethod
+    def of(cls, job: EvaluationJob) -> Expectation:
+        return _expectation(json.dumps(job.spec, sort_keys=True))
+
+    def max_bytes(self, rows: int) -> int:
+        """A generous bound on the JSON size of a valid result with ``rows`` individuals."""
+        per_row = 512 + 128 * self.copies + 64 * len(self.behaviours)
+        return 4096 + rows * per_row
+
+
+@lru_cache(maxsize=32)
+def _expectation(spec_json: str) -> Expectation:
+    spec = ExperimentSpec.model_validate(json.loads(spec_json))
+    return Expectation(
+        copies=spec.evaluation.copies,
+        steps=spec.evaluation.steps,
+        fitness_measure=spec.evaluation.fitness_measure,
+        behaviours=genome_layout(spec.organiser).behaviours,
+    )
+
+
+def validate_result(
+    job: EvaluationJob, raw: object, max_bytes: int = MAX_RESULT_BYTES
+) -> BatchResult:
+    """The ``BatchResult`` in ``raw`` (a decoded JSON value, or JSON text as str/bytes) if it
+    is a valid answer to ``job``; raises ``InvalidResult(reason)`` otherwise."""
+    expected = Expectation.of(job)
+    limit = min(max_bytes, expected.max_bytes(len(job.chromosomes)))
+    data = _decode(raw, limit)
+    if not isinstance(data, Mapping):
+        raise InvalidResult(
+            f"the result is a JSON {_json_kind(data)}, not an object with the BatchResult fields"
+        )
+    if "error" in data:
+        raise InvalidResult(_failure_reason(data))
+    try:
+        result = BatchResult.model_validate(data, strict=True)
+    except ValidationError as exc:
+        raise InvalidResult(f"malformed result: {_describe(exc)}") from None
+    _check_ids(job, result)
+    if len(result.results) != len(job.chromosomes):
+        raise InvalidResult(
+            f"the result has {len(result.results)} individuals; the job sent "
+            f"{len(job.chromosomes)} chromosomes"
+        )
+    for position, individual in enumerate(result.results):
+        _check_individual(expected, job.first_index + position, position, individual)
+    return result
+
+
+def claimed_job_id(raw: object) -> str | None:
+    """The job id a raw result (or failure) says it answers, or None if it names none.
+
+    Only for finding the job to validate against: the claim itself proves nothing.
+    """
+    if not isinstance(raw, Mapping):
+        return None
+    try:
+        ids = BatchIds.model_validate({k: raw.get(k) for k in _ID_FIELDS}, strict=True)
+    except ValidationError:
+        return None
+    return ids.job_id()
+
+
+def _decode(raw: object, limit: int) -> object:
+    if isinstance(raw, bytes | bytearray | str):
+        size = len(raw.encode("utf-8", "surrogatepass") if isinstance(raw, str) else raw)
+        _check_size(size, limit)
+        try:
+            return json.loads(raw)
+        except (ValueError, RecursionError) as exc:
+            raise InvalidResult(f"the result is not valid JSON: {exc}") from None
+    try:
+        text = json.dumps(raw, separators=(",", ":"), ensure_ascii=False, allow_nan=True)
+    except (TypeError, ValueError, RecursionError) as exc:
+        raise InvalidResult(f"the result is not a JSON value: {exc}") from None
+    _check_size(len(text.encode("utf-8", "surrogatepass")), limit)
+    return raw
+
+
+def _check_size(size: int, limit: int) -> None:
+    if size > limit:
+        raise InvalidResult(
+            f"the result is {size} bytes of JSON, above the limit {limit} for this job"
+        )
+
+
+def _json_kind(value: object) -> str:
+    kinds: tuple[tuple[type | tuple[type, ...], str], ...] = (
+        (list, "array"),
+        (str, "string"),
+        (bool, "boolean"),
+        ((int, float), "number"),
+        (type(None), "null"),
+    )
+    return next((name for kind, name in kinds if isinstance(value, kind)), type(value).__name__)
+
+
+def _failure_reason(data: Mapping[str, Any]) -> str:
+    try:
+        failure = BatchFailure.model_validate(data, strict=True)
+    except ValidationError as exc:
+        return f"malformed failure report: {_describe(exc)}"
+    return f"worker {failure.worker!r} could not evaluate the batch: {failure.error}"
+
+
+def _describe(exc: ValidationError, limit: int = 3) -> str:
+    parts = []
+    for error in exc.errors()[:limit]:
+        where = ".".join(str(p) for p in error["loc"]) or "(top level)"
+        got = repr(error.get("input"))
+        if len(got) > 40:
+            got = got[:37] + "..."
+        parts.append(f"{where}: {error['msg']} (got {got})")
+    more = exc.error_count() - limit
+    return "; ".join(parts) + (f"; and {more} more" if more > 0 else "")
+
+
+def _check_ids(job: EvaluationJob, result: BatchResult) -> None:
+    for field in ("experiment_id", "generation", "batch", "first_index"):
+        got, want = getattr(result, field), getattr(job, field)
+        if got != want:
+            raise InvalidResult(
+                f"{field}={got!r} does not match the job's {field}={want!r}; "
+                "the result answers another job"
+            )
+
+
+def _check_individual(
+    expected: Expectation, index: int, position: int, r: IndividualResult
+) -> None:
+    where = f"results[{position}]"
+    if r.index != index:
+        raise InvalidResult(
+            f"{where}.index={r.index}; expected first_index + {position} = {index} "
+            "(one result per chromosome, in order)"
+        )
+    copies = expected.copies
+    for name, values in (
+        ("copy_fitness", r.copy_fitness),
+        ("termination", r.termination),
+        ("termination_step", r.termination_step),
+    ):
+        if len(values) != copies:
+            raise InvalidResult(
+                f"{where}.{name} has {len(values)} entries; the spec evaluates {copies} copies"
+            )
+    if r.fitness < 0 or any(v < 0 for v in r.copy_fitness):
+        raise InvalidResult(
+            f"{where} has negative fitness ({r.fitness!r}, copies {r.copy_fitness!r}); "
+            "fitness is distance travelled, never below 0"
+        )
+    if expected.fitness_measure == "min":
+        combined = min(r.copy_fitness)
+        consistent = r.fitness == combined
+    else:
+        combined = math.fsum(r.copy_fitness)
+        consistent = math.isclose(r.fitness, combined, rel_tol=SUM_REL_TOL, abs_tol=1e-12)
+    if not consistent:
+        raise InvalidResult(
+            f"{where}.fitness={r.fitness!r} is not the {expected.fitness_measure} "
+            f"{combined!r} of its copy_fitness"
+        )
+    running = TERMINATION_NAMES[RUNNING]
+    known = set(TERMINATION_NAMES.values())
+    for copy, (name, step) in enumerate(zip(r.termination, r.termination_step, strict=True)):
+        if name not in known:
+            raise InvalidResult(
+                f"{where}.termination[{copy}]={name!r} is not one of {sorted(known)}"
+            )
+        valid_step = step == -1 if name == running else 1 <= step <= expected.steps
+        if not valid_step:
+            raise InvalidResult(
+                f"{where}.termination_step[{copy}]={step} does not fit termination {name!r} "
+                f"(-1 when running, else 1..{expected.steps})"
+            )
+    share = r.behaviour_share
+    if len(share) != len(expected.behaviours):
+        raise InvalidResult(
+            f"{where}.behaviour_share has {len(share)} entries; the organiser has "
+            f"{len(expected.behaviours)} behaviours {list(expected.behaviours)}"
+        )
+    if any(not -SHARE_TOL <= v <= 1 + SHARE_TOL for v in share) or not math.isclose(
+        math.fsum(share), 1.0, abs_tol=SHARE_TOL
+    ):
+        raise InvalidResult(
+            f"{where}.behaviour_share={share!r} is not a distribution (each in [0, 1], sum 1)"
+        )

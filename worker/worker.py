@@ -1,0 +1,152 @@
+"""`UmevoWorker`: an RQ worker that only ever runs ``worker.jobs.evaluate_batch``.
+
+Anyone who can write to Redis can plant a job, so the worker trusts nothing in a job hash:
+
+- it reads jobs with RQ's JSON serializer only, so a pickled payload is never unpickled;
+- before forking a work horse it checks the job: its function must be in
+  ``ALLOWED_FUNCTIONS``, called with one JSON object (and at most ``results_key``), with no
+  callbacks (RQ would import and call them) and no webhooks. A refused job is logged and moved
+  to the failed registry without running anything;
+- a job hash RQ cannot even restore is logged and marked failed, and the worker carries on.
+
+Workers need only a Redis URL, never database credentials.
+"""
+
+from __future__ import annotations
+
+import logging
+from collections.abc import Sequence
+from typing import Any
+
+from redis import Redis
+from rq import Queue, Worker
+from rq.exceptions import DeserializationError
+from rq.job import Job, JobStatus
+from rq.registry import FailedJobRegistry
+from rq.serializers import JSONSerializer
+from rq.utils import current_timestamp, now
+
+import worker.jobs  # noqa: F401 - imported before forking, so work horses start warm
+
+ALLOWED_FUNCTIONS = frozenset({"worker.jobs.evaluate_batch"})
+ALLOWED_KWARGS = frozenset({"results_key"})
+FAILURE_TTL_S = 7 * 86_400
+
+log = logging.getLogger(__name__)
+
+
+def refusal(job: Job) -> str | None:
+    """Why ``job`` must not run, or None if it may."""
+    try:
+        func_name, instance, args, kwargs = job.func_name, job.instance, job.args, job.kwargs
+    except DeserializationError:
+        return "its payload is not valid JSON (a pickled or corrupt job); nothing was run"
+    if func_name not in ALLOWED_FUNCTIONS:
+        return f"function {func_name!r} is not in the allowlist {sorted(ALLOWED_FUNCTIONS)}"
+    if instance is not None:
+        return "it calls a method on an instance; only module-level functions run"
+    if len(args) != 1 or not isinstance(args[0], dict):
+        return "it must be called with exactly one JSON object (the EvaluationJob)"
+    if not isinstance(kwargs, dict) or set(kwargs) - ALLOWED_KWARGS:
+        return f"it passes keyword arguments other than {sorted(ALLOWED_KWARGS)}"
+    callbacks = [
+        job._success_callback_name,
+        job._failure_callback_name,
+        job._stopped_callback_name,
+    ]
+    if any(callbacks):
+        return f"it names callbacks {[c for c in callbacks if c]}; callbacks are not allowed"
+    if job.webhooks:
+        return "it names webhooks; webhooks are not allowed"
+    if job.repeats_left:
+        return "it asks to be repeated; evaluation jobs run once"
+    return None
+
+
+class UmevoWorker(Worker):
+    """A forking RQ worker with the JSON serializer that refuses everything but the allowlist."""
+
+    def __init__(
+        self,
+        queues: str | Queue | Sequence[str] | Sequence[Queue],
+        serializer: object = None,
+        **kwargs: Any,
+    ) -> None:
+        if serializer not in (None, "json", "rq.serializers.JSONSerializer", JSONSerializer):
+            raise ValueError(
+                f"UmevoWorker reads jobs with the JSON serializer only, not {serializer!r}; "
+                "drop --serializer or pass 'json'"
+            )
+        listed: list[str | Queue] = [queues] if isinstance(queues, str | Queue) else [*queues]
+        if listed and isinstance(listed[0], Queue):
+            kwargs.setdefault("connection", listed[0].connection)
+        # Rebuild the queues by name so none keeps another serializer.
+        names = [q.name if isinstance(q, Queue) else q for q in listed]
+        super().__init__(names, serializer=JSONSerializer, **kwargs)
+
+    def execute_job(self, job: Job, queue: Queue) -> None:
+        reason = refusal(job)
+        if reason is None:
+            super().execute_job(job, queue)
+        else:
+            self._refuse(job, queue, reason)
+
+    def dequeue_job_and_maintain_ttl(
+        self, timeout: int | None, max_idle_time: int | None = None
+    ) -> tuple[Job, Queue] | None:
+        while True:
+            try:
+                return super().dequeue_job_and_maintain_ttl(timeout, max_idle_time)
+            except Exception as exc:
+                # RQ attaches the job id and queue to a fetch error; anything else is not ours.
+                job_id, queue = getattr(exc, "job_id", None), getattr(exc, "queue", None)
+                if not isinstance(job_id, str) or not isinstance(queue, Queue):
+                    raise
+                self._discard_unreadable(job_id, queue, exc)
+
+    def _refuse(self, job: Job, queue: Queue, reason: str) -> None:
+        self.log.error(
+            "Worker %s: refused job %s from %s: %s", self.name, job.id, queue.name, reason
+        )
+        # Planted fields must not survive into the failure path: no retries, no webhooks.
+        job.retries_left = None
+        job.webhooks = []
+        job.origin = queue.name
+        job.failure_ttl = FAILURE_TTL_S
+        job.ended_at = now()
+        self.connection.lrem(queue.intermediate_queue_key, 1, job.id)
+        self.handle_job_failure(
+            job,
+            queue,
+            started_job_registry=queue.started_job_registry,
+            exc_string=f"UmevoWorker refused job {job.id}: {reason}",
+        )
+
+    def _discard_unreadable(self, job_id: str, queue: Queue, exc: BaseException) -> None:
+        self.log.error(
+            "Worker %s: job %s from %s cannot be read (%s: %s); marking it failed",
+            self.name,
+            job_id,
+            queue.name,
+            type(exc).__name__,
+            exc,
+        )
+        registry = FailedJobRegistry(queue.name, connection=self.connection)
+        with self.connection.pipeline() as pipe:
+            pipe.lrem(queue.intermediate_queue_key, 1, job_id)
+            pipe.hset(Job.key_for(job_id), "status", JobStatus.FAILED.value)
+            pipe.zadd(registry.key, {job_id: current_timestamp() + FAILURE_TTL_S})
+            pipe.execute()
+
+
+def run_worker(
+    redis_url: str,
+    queues: Sequence[str] = ("umevo",),
+    burst: bool = False,
+    name: str | None = None,
+) -> bool:
+    """Work on ``queues`` until stopped (or until they are empty, with ``burst``); returns
+    whether any job was processed."""
+    connection = Redis.from_url(redis_url)
+    umevo_worker = UmevoWorker(list(queues), name=name, connection=connection)
+    return umevo_worker.work(burst=burst, logging_level="INFO")
