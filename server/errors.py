@@ -15,7 +15,8 @@ Routes raise; :func:`install_error_handlers` turns every error into the same JSO
 Storage errors map too (``NotFound`` 404, ``InvalidTransition``/``Conflict`` 409, other
 ``StorageError`` 422), and so does pydantic's ``RequestValidationError`` (422), each item naming
 the field, the value, the bound and the fix. Anything else is a bug: it is logged with its
-traceback and answered with a bare 500 that leaks nothing.
+traceback and answered with a bare 500 that leaks nothing. The short names (no ``Error``
+suffix) read as HTTP statuses, hence ``noqa: N818``.
 """
 
 from __future__ import annotations
@@ -92,17 +93,18 @@ class UmevoError(Exception):
         if self.items:
             return self.items
         return [
-            ErrorItem(field=self.field, message=self.message, value=_json_safe(self.value),
-                      fix=self.fix)
+            ErrorItem(
+                field=self.field, message=self.message, value=_json_safe(self.value), fix=self.fix
+            )
         ]
 
 
-class InvalidRequest(UmevoError):
+class InvalidRequest(UmevoError):  # noqa: N818
     status_code = 422
     code = "invalid_request"
 
 
-class Unauthorized(UmevoError):
+class Unauthorized(UmevoError):  # noqa: N818
     status_code = 401
     code = "unauthorized"
 
@@ -111,7 +113,7 @@ class Unauthorized(UmevoError):
         return {"WWW-Authenticate": "Bearer"}
 
 
-class Forbidden(UmevoError):
+class Forbidden(UmevoError):  # noqa: N818
     status_code = 403
     code = "forbidden"
 
@@ -126,12 +128,12 @@ class ConflictError(UmevoError):
     code = "conflict"
 
 
-class PayloadTooLarge(UmevoError):
+class PayloadTooLarge(UmevoError):  # noqa: N818
     status_code = 413
     code = "payload_too_large"
 
 
-class ServiceUnavailable(UmevoError):
+class ServiceUnavailable(UmevoError):  # noqa: N818
     status_code = 503
     code = "service_unavailable"
 
@@ -141,7 +143,10 @@ def error_body(code: str, items: Sequence[ErrorItem]) -> dict[str, Any]:
 
 
 def error_response(
-    status_code: int, code: str, items: Sequence[ErrorItem], headers: Mapping[str, str] | None = None
+    status_code: int,
+    code: str,
+    items: Sequence[ErrorItem],
+    headers: Mapping[str, str] | None = None,
 ) -> JSONResponse:
     return JSONResponse(error_body(code, items), status_code=status_code, headers=headers)
 
@@ -167,8 +172,11 @@ async def _storage_error(request: Request, exc: Exception) -> JSONResponse:
     message = str(exc)
     if isinstance(exc, NotFound):
         fix = "check the id; GET /experiments lists the experiments"
-        return error_response(404, "not_found", [ErrorItem(field=exc.kind, message=message,
-                                                           value=_json_safe(exc.key), fix=fix)])
+        return error_response(
+            404,
+            "not_found",
+            [ErrorItem(field=exc.kind, message=message, value=_json_safe(exc.key), fix=fix)],
+        )
     if isinstance(exc, InvalidTransition):
         hint = message.split(": ", 1)[1] if ": " in message else None
         item = ErrorItem(field="status", message=message, value=exc.current, fix=hint)
@@ -197,8 +205,9 @@ async def _http_error(request: Request, exc: Exception) -> JSONResponse:
     code = {404: "not_found", 405: "method_not_allowed", 401: "unauthorized"}.get(
         exc.status_code, "http_error"
     )
-    return error_response(exc.status_code, code, [ErrorItem(field=None, message=message, fix=fix)],
-                          exc.headers)
+    return error_response(
+        exc.status_code, code, [ErrorItem(field=None, message=message, fix=fix)], exc.headers
+    )
 
 
 async def _unexpected_error(request: Request, exc: Exception) -> JSONResponse:
@@ -234,14 +243,8 @@ def _field_of(loc: Sequence[Any]) -> str | None:
 
 def _describe(error: Mapping[str, Any]) -> ErrorItem:
     kind = str(error.get("type", ""))
-    ctx: Mapping[str, Any] = error.get("ctx") or {}
     value = error.get("input")
     field = _field_of(error.get("loc", ()))
-    name = field or "the body"
-    shown = f"{name}={_short_repr(value)}"
-    message: str
-    fix: str | None
-
     if kind == "value_error":
         # Core validators already write "field=value problem; fix": keep their words, name
         # the most specific field they mention and offer the part after "; " as the fix.
@@ -252,58 +255,60 @@ def _describe(error: Mapping[str, Any]) -> ErrorItem:
         elif field and not message.startswith(field):
             message = f"{field}: {message}"
         fix = message.partition("; ")[2] or None
-    elif kind in ("greater_than_equal", "greater_than", "less_than_equal", "less_than"):
-        message, fix = _bound_message(kind, shown, value, ctx)
-    elif kind in ("finite_number",):
-        message = f"{shown} is not a finite number"
-        fix = "give a finite number (NaN and Infinity are not accepted)"
-    elif kind == "extra_forbidden":
-        message = f"{name} is not a field here (value {_short_repr(value)})"
-        fix = (
-            f"remove {name}; server-managed fields such as status and id cannot be set, "
-            "see the ExperimentSpec schema in /openapi.json"
-        )
-    elif kind == "missing":
-        message = f"{name} is required but missing"
-        fix = f"add {name}"
-    elif kind == "json_invalid":
-        position = error.get("loc", ("body", "?"))[-1]
-        message = f"the body is not valid JSON ({ctx.get('error', 'decode error')} at position "\
-                  f"{position})"
+        return ErrorItem(field=field, message=message, value=_json_safe(value), fix=fix)
+    if kind == "json_invalid":
+        ctx = error.get("ctx") or {}
+        position = tuple(error.get("loc", ()))[-1:] or ("?",)
+        problem = f"the body is not valid JSON ({ctx.get('error', 'decode error')} at "
+        problem += f"position {position[0]})"
         fix = "send the spec as one JSON object with Content-Type: application/json"
-        field, value = None, None
-    elif kind in ("int_parsing", "int_type", "int_from_float"):
-        message = f"{shown} is not a whole number"
-        fix = f"give {name} as an integer"
-    elif kind in ("float_parsing", "float_type"):
-        message = f"{shown} is not a number"
-        fix = f"give {name} as a number"
-    elif kind in ("bool_parsing", "bool_type"):
-        message = f"{shown} is not a boolean"
-        fix = f"give {name} as true or false"
-    elif kind in ("string_type",):
-        message = f"{shown} is not a string"
-        fix = f"give {name} as a string"
-    elif kind in ("string_too_short", "string_too_long", "too_short", "too_long"):
-        message, fix = _length_message(kind, shown, name, ctx)
-    elif kind == "literal_error" or kind == "enum":
-        message = f"{shown} is not one of {ctx.get('expected')}"
-        fix = f"use one of {ctx.get('expected')}"
-    elif kind in ("model_type", "dict_type", "model_attributes_type"):
-        message = f"{name} must be a JSON object, not {_json_type(value)}"
-        fix = f"send {name} as a mapping of its fields"
-    elif kind in ("list_type", "tuple_type"):
-        message = f"{name} must be a JSON array, not {_json_type(value)}"
-        fix = f"send {name} as a list"
-    else:
-        message = f"{shown}: {error.get('msg', 'invalid')}"
-        fix = "see the schema in /openapi.json"
-    return ErrorItem(field=field, message=message, value=_json_safe(value), fix=fix)
+        return ErrorItem(field=None, message=f"{problem}; {fix}", value=None, fix=fix)
+    problem, fix = _problem_and_fix(kind, field or "the body", value, error)
+    return ErrorItem(field=field, message=f"{problem}; {fix}", value=_json_safe(value), fix=fix)
 
 
-def _bound_message(
-    kind: str, shown: str, value: Any, ctx: Mapping[str, Any]
-) -> tuple[str, str]:
+def _problem_and_fix(kind: str, name: str, value: Any, error: Mapping[str, Any]) -> tuple[str, str]:
+    ctx: Mapping[str, Any] = error.get("ctx") or {}
+    shown = f"{name}={_short_repr(value)}"
+    if kind in ("greater_than_equal", "greater_than", "less_than_equal", "less_than"):
+        return _bound_message(kind, shown, value, ctx)
+    if kind in ("string_too_short", "string_too_long", "too_short", "too_long"):
+        return _length_message(kind, shown, name, ctx)
+    if kind == "finite_number":
+        return f"{shown} is not a finite number", "give a finite number (no NaN or Infinity)"
+    if kind == "extra_forbidden":
+        return (
+            f"{shown} is not a spec field",
+            f"remove {name}: server-managed fields such as status cannot be set, and "
+            "/openapi.json lists the ExperimentSpec fields",
+        )
+    if kind == "missing":
+        return f"{name} is required but missing", f"add {name}"
+    if kind in ("literal_error", "enum"):
+        return f"{shown} is not one of {ctx.get('expected')}", f"use {ctx.get('expected')}"
+    if kind in ("model_type", "dict_type", "model_attributes_type"):
+        return (
+            f"{name} must be a JSON object, not {_json_type(value)}",
+            f"send {name} as a mapping of its fields",
+        )
+    wanted = {
+        "int_parsing": "a whole number",
+        "int_type": "a whole number",
+        "int_from_float": "a whole number",
+        "float_parsing": "a number",
+        "float_type": "a number",
+        "bool_parsing": "true or false",
+        "bool_type": "true or false",
+        "string_type": "a string",
+        "list_type": "a JSON array",
+        "tuple_type": "a JSON array",
+    }.get(kind)
+    if wanted is not None:
+        return f"{shown} is not {wanted}", f"give {name} as {wanted}"
+    return f"{shown}: {error.get('msg', 'invalid')}", "see the schema in /openapi.json"
+
+
+def _bound_message(kind: str, shown: str, value: Any, ctx: Mapping[str, Any]) -> tuple[str, str]:
     if isinstance(value, float) and not math.isfinite(value):
         return f"{shown} is not a finite number", "give a finite number"
     if kind == "greater_than_equal":

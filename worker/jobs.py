@@ -21,13 +21,16 @@ from core.evaluation.evaluate import evaluate
 from core.spec import ExperimentSpec
 from server.execution.messages import (
     MAX_WORKER_LENGTH,
+    RESULTS_KEY,
     BatchFailure,
     BatchResult,
     EvaluationJob,
     IndividualResult,
+    check_results_key,
 )
 
-RESULTS_KEY = "umevo:results"
+__all__ = ["RESULTS_KEY", "evaluate_batch", "run_job", "worker_name"]
+
 RESULTS_TTL_S = 86_400  # an unread results list expires a day after its last push
 
 log = logging.getLogger(__name__)
@@ -46,11 +49,7 @@ def run_job(job: dict[str, Any], worker_name: str) -> dict[str, Any]:
 def evaluate_batch(job: dict[str, Any], results_key: str = RESULTS_KEY) -> dict[str, Any]:
     """The RQ job: ``run_job``, then push the result (or a ``BatchFailure``) onto
     ``results_key`` over the current RQ job's connection. Outside RQ nothing is pushed."""
-    if results_key != RESULTS_KEY and not results_key.startswith(RESULTS_KEY + ":"):
-        raise ValueError(
-            f"results_key={results_key!r} must be {RESULTS_KEY!r} or start with "
-            f"'{RESULTS_KEY}:'; a job may not write elsewhere in Redis"
-        )
+    check_results_key(results_key)
     request = EvaluationJob.model_validate(job)  # unparseable: nothing to report the failure to
     name = worker_name()
     try:

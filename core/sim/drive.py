@@ -2,7 +2,8 @@
 
 The controller samples once per step (eq. 5) and holds its voltages for the step; with the
 voltages held, eqs. (1)-(3) are linear first-order ODEs in v and phi-dot, solved exactly, so
-the 20 ms step needs no sub-stepping to stay stable (derivation in docs/MODEL.md).
+the 20 ms step needs no sub-stepping to stay stable; the pose follows the arc of the step-mean
+speeds (derivation and accuracy in docs/MODEL.md).
 """
 
 from __future__ import annotations

@@ -7,9 +7,11 @@ from module globals, so each app (and each test) has its own storage and setting
 from __future__ import annotations
 
 import hmac
-from typing import Annotated
+import json
+from typing import Annotated, Any
 
 from fastapi import Depends, Request
+from fastapi.exceptions import RequestValidationError
 from fastapi.security import HTTPAuthorizationCredentials, HTTPBearer
 
 from server.api.token import DEFAULT_IDENTITY
@@ -72,3 +74,50 @@ def require_reader(request: Request, credentials: Credentials) -> str | None:
 
 
 Writer = Annotated[str, Depends(require_writer)]
+
+
+# -- request bodies ----------------------------------------------------------------------------
+
+
+class _NonFinite:
+    def __init__(self, literal: str) -> None:
+        self.literal = literal
+
+
+def _non_finite_paths(value: object, path: tuple[str | int, ...] = ()) -> list[tuple[Any, ...]]:
+    if isinstance(value, _NonFinite):
+        return [(*path, value.literal)]
+    if isinstance(value, dict):
+        return [p for k, v in value.items() for p in _non_finite_paths(v, (*path, k))]
+    if isinstance(value, list):
+        return [p for i, v in enumerate(value) for p in _non_finite_paths(v, (*path, i))]
+    return []
+
+
+async def finite_json_body(request: Request) -> None:
+    """Refuse NaN / Infinity in a JSON body (Python's parser accepts them; JSON does not).
+
+    Runs before the body model is validated, so the error names where the literal is.
+    """
+    body = await request.body()
+    try:
+        parsed = json.loads(body, parse_constant=_NonFinite)
+    except ValueError:
+        return  # not JSON: the body model's validation reports it
+    found = _non_finite_paths(parsed)
+    if found:
+        raise RequestValidationError(
+            [
+                {
+                    "type": "finite_number",
+                    "loc": ("body", *path[:-1]),
+                    "msg": "Input should be a finite number",
+                    "input": float(path[-1].replace("Infinity", "inf")),
+                }
+                for path in found
+            ]
+        )
+
+
+FiniteBody = Depends(finite_json_body)
+"""Use as ``_: Annotated[None, FiniteBody]`` after the auth parameter."""

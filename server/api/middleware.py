@@ -58,8 +58,7 @@ class BodySizeLimit:
             fix="send a smaller body, or raise UMEVO_MAX_BODY_BYTES on the server",
         )
         item = ErrorItem(field=None, message=error.message, value=None, fix=error.fix)
-        response = error_response(error.status_code, error.code, [item],
-                                  {"Connection": "close"})
+        response = error_response(error.status_code, error.code, [item], {"Connection": "close"})
         await response(scope, receive, send)
 
 

@@ -36,8 +36,12 @@ class ExperimentSummary(BaseModel):
     created_at: datetime
     current_generation: int = Field(description="completed generations = the next to run")
     generations: int = Field(description="spec.ga.generations")
-    progress: float = Field(ge=0, le=1, description="current_generation / generations; "
-                            "1 once completed (a fitness threshold may stop a run early)")
+    progress: float = Field(
+        ge=0,
+        le=1,
+        description="current_generation / generations; "
+        "1 once completed (a fitness threshold may stop a run early)",
+    )
     best_fitness: float | None
 
 

@@ -50,12 +50,16 @@ def ensure_token(data_dir: Path) -> str:
             ) from None
         mode = stat.S_IMODE(path.stat().st_mode)
         if mode & 0o077:
-            log.warning("API token file %s is readable by others (mode %o); chmod 600 it",
-                        path, mode)
+            log.warning(
+                "API token file %s is readable by others (mode %o); chmod 600 it", path, mode
+            )
         log.info("API token: read from %s", path)
         return stored
     with os.fdopen(fd, "w") as handle:
         handle.write(token + "\n")
-    log.warning("API token: generated and stored in %s (mode 0600); clients send it as "
-                "'Authorization: Bearer <token>'", path)
+    log.warning(
+        "API token: generated and stored in %s (mode 0600); clients send it as "
+        "'Authorization: Bearer <token>'",
+        path,
+    )
     return token

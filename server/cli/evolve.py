@@ -8,6 +8,7 @@ import time
 from pathlib import Path
 from typing import Any
 
+import numpy as np
 import yaml
 from rich.console import Console
 from rich.progress import BarColumn, MofNCompleteColumn, Progress, TextColumn, TimeElapsedColumn
@@ -18,6 +19,8 @@ from core.evaluation.organiser import genome_layout
 from core.evolution import EvolutionResult, GenerationSummary
 from core.spec import ExperimentSpec
 from core.um.genome import render_abstract_variables, render_utilities
+
+DOMINANT_TERMS = 6
 
 
 def load_spec(path: Path) -> ExperimentSpec:
@@ -82,8 +85,6 @@ def run_spec_file(path: Path, out_dir: Path, as_json: bool, workers: int | None 
 
 def stored_result(storage: Any, experiment_id: str, spec: ExperimentSpec) -> EvolutionResult:
     """Rebuild the run's history from the database: the numbers a user can query later."""
-    import numpy as np
-
     from core.ga import GAState
 
     history = []
@@ -156,7 +157,11 @@ def _print_summary(
     console.print(
         f"best fitness {best.best:.3f} m in generation {best.generation}; {wall_s:.1f} s wall"
     )
-    for text in render_utilities(layout, best.best_chromosome, precision=2, min_abs=0.5).values():
+    console.print(f"dominant terms of the best organiser (largest {DOMINANT_TERMS} per utility):")
+    for code in layout.utility_behaviours:
+        coefficients = np.abs(best.best_chromosome[layout.gene_slice(code)][: layout.n_monomials])
+        threshold = float(np.sort(coefficients)[-min(DOMINANT_TERMS, len(coefficients))])
+        text = render_utilities(layout, best.best_chromosome, precision=2, min_abs=threshold)[code]
         console.print(f"  {text}")
     for text in render_abstract_variables(layout, best.best_chromosome).values():
         console.print(f"  {text}")

@@ -10,12 +10,13 @@ when their deadline passes; late or duplicated results are ignored by the storag
 from __future__ import annotations
 
 import logging
-import math
 import socket
 import time
 import uuid
+from collections.abc import Sequence
 from dataclasses import dataclass, field
 from datetime import UTC, datetime, timedelta
+from typing import Any
 
 import numpy as np
 from pydantic import ValidationError
@@ -26,14 +27,16 @@ from core.ga import ask as ga_ask
 from core.rng import generation_seed
 from core.spec import ExperimentSpec
 from server.execution.base import Executor
-from server.execution.messages import BatchResult, EvaluationJob
-from server.execution.validate import InvalidResult, validate_result
+from server.execution.messages import BatchIds, BatchResult, EvaluationJob
+from server.execution.validate import InvalidResult, claimed_job_id, validate_result
 from server.storage import (
     BestSoFar,
     EvaluationRecord,
     ExperimentRecord,
     ExperimentStatus,
+    GenerationRecord,
     GenerationStats,
+    IndividualRecord,
     NotFound,
     Storage,
     TaskRecord,
@@ -48,6 +51,7 @@ class CoordinatorConfig:
     task_timeout_s: float = 6.0  # the least time a job gets before it is re-dispatched
     lease_ttl_s: float = 15.0
     poll_interval_s: float = 0.05
+    max_attempts: int = 5  # dispatches of one batch before the experiment is failed
     assumed_robot_steps_per_s: float = 1.0e6  # per worker, to stretch deadlines of big jobs
 
 
@@ -118,22 +122,22 @@ class Coordinator:
     # -- one experiment --------------------------------------------------------------------
 
     def _advance(self, experiment: ExperimentRecord) -> bool:
-        active = self._active.get(experiment.id) or self._load(experiment)
+        active = self._active.get(experiment.id)
+        if active is None or active.state.generation != experiment.current_generation:
+            active = self._load(experiment)  # first sight, or another coordinator moved it on
         if active is None:
             return False
         if experiment.status == ExperimentStatus.QUEUED:
             self.storage.set_status(experiment.id, ExperimentStatus.RUNNING)
-        state = active.state
-        if state.stopped:
-            self._finish(experiment.id, ExperimentStatus.COMPLETED)
-            return False
-        g = state.generation
-        generation = self._ensure_generation(experiment.id, active, g)
-        if generation.evaluations >= generation.size:
+        # Finishing a generation flows straight into starting the next: no idle poll between.
+        while not active.state.stopped:
+            g = active.state.generation
+            generation = self._ensure_generation(experiment.id, active, g)
+            if generation.evaluations < generation.size:
+                return self._dispatch(experiment.id, active, g)
             self._complete_generation(experiment.id, active, g)
-            return True
-        self._dispatch(experiment.id, active, g)
-        return True
+        self._finish(experiment.id, ExperimentStatus.COMPLETED)
+        return False
 
     def _load(self, experiment: ExperimentRecord) -> _Active | None:
         try:
@@ -150,7 +154,7 @@ class Coordinator:
         self._active[experiment.id] = active
         return active
 
-    def _ensure_generation(self, experiment_id: str, active: _Active, g: int):  # type: ignore[no-untyped-def]
+    def _ensure_generation(self, experiment_id: str, active: _Active, g: int) -> GenerationRecord:
         try:
             return self.storage.get_generation(experiment_id, g)
         except NotFound:
@@ -164,11 +168,22 @@ class Coordinator:
                 self.config.batch_size,
             )
 
-    def _dispatch(self, experiment_id: str, active: _Active, g: int) -> None:
+    def _dispatch(self, experiment_id: str, active: _Active, g: int) -> bool:
+        """Send out pending and overdue batches; False if the experiment had to be failed."""
         now = datetime.now(UTC)
         tasks = self.storage.pending_or_expired_tasks(experiment_id, g, now)
         if not tasks:
-            return
+            return True
+        worn_out = [t for t in tasks if t.attempts >= self.config.max_attempts]
+        if worn_out:
+            task = worn_out[0]
+            self._finish(
+                experiment_id,
+                ExperimentStatus.FAILED,
+                f"batch {task.batch} of generation {g} failed {task.attempts} times; see "
+                "the rejected results of this experiment and the worker logs",
+            )
+            return False
         generation = self.storage.get_generation(experiment_id, g)
         spec_json = active.spec.model_dump(mode="json")
         individuals = self.storage.get_individuals(experiment_id, g)
@@ -179,8 +194,15 @@ class Coordinator:
             self.executor.submit(job)
             self.storage.mark_dispatched([task.key], job.job_id(), deadline)
             log.debug("dispatched %s until %s", job.job_id(), deadline.isoformat())
+        return True
 
-    def _job_for(self, task: TaskRecord, spec_json: dict, seed: int, individuals) -> EvaluationJob:  # type: ignore[no-untyped-def, type-arg]
+    def _job_for(
+        self,
+        task: TaskRecord,
+        spec_json: dict[str, Any],
+        seed: int,
+        individuals: Sequence[IndividualRecord],
+    ) -> EvaluationJob:
         rows = [ind.chromosome.tolist() for ind in individuals[task.first_index : task.stop_index]]
         return EvaluationJob(
             experiment_id=task.experiment_id,
@@ -265,42 +287,52 @@ class Coordinator:
             log.warning("result for a generation that does not exist: %s", job.job_id())
 
     def _job_of(self, raw: object) -> EvaluationJob | None:
-        """The job a raw result claims to answer, from memory or rebuilt from storage."""
-        if not isinstance(raw, dict):
-            return None
-        try:
-            key = EvaluationJob.key_of(raw)
-        except (KeyError, TypeError, ValueError):
+        """The job a raw result claims to answer, from memory or rebuilt from storage.
+
+        The claim only selects what to validate against; validation decides.
+        """
+        key = claimed_job_id(raw)
+        if key is None:
             return None
         job = self._jobs.get(key)
         if job is not None:
             return job
-        experiment_id, generation, batch, attempt = EvaluationJob.parse_key(key)
+        assert isinstance(raw, dict)
+        ids = BatchIds.model_validate({name: raw.get(name) for name in BatchIds.model_fields})
         try:
-            experiment = self.storage.get_experiment(experiment_id)
+            experiment = self.storage.get_experiment(ids.experiment_id)
             spec = ExperimentSpec.model_validate(experiment.spec)
-            record = self.storage.get_generation(experiment_id, generation)
-            tasks = self.storage.tasks_for_generation(experiment_id, generation)
+            record = self.storage.get_generation(ids.experiment_id, ids.generation)
+            tasks = self.storage.tasks_for_generation(ids.experiment_id, ids.generation)
         except (NotFound, ValidationError):
             return None
-        task = next((t for t in tasks if t.batch == batch), None)
+        task = next((t for t in tasks if t.batch == ids.batch), None)
         if task is None:
             return None
-        individuals = self.storage.get_individuals(experiment_id, generation)
+        individuals = self.storage.get_individuals(ids.experiment_id, ids.generation)
         job = self._job_for(task, spec.model_dump(mode="json"), record.seed, individuals)
-        return job.model_copy(update={"attempt": attempt})
+        return job.model_copy(update={"attempt": ids.attempt})
 
     def _redispatch_now(self, job: EvaluationJob) -> None:
-        """A rejected batch goes out again at once, as a new attempt."""
-        attempt = job.model_copy(update={"attempt": job.attempt + 1})
-        self._jobs[attempt.job_id()] = attempt
-        self.executor.submit(attempt)
-        deadline = datetime.now(UTC) + timedelta(seconds=self.config.task_timeout_s)
-        from server.storage import TaskKey
-
-        self.storage.mark_dispatched(
-            [TaskKey(job.experiment_id, job.generation, job.batch)], attempt.job_id(), deadline
+        """A rejected batch goes out again at once, as a new attempt (bounded by max_attempts)."""
+        task = next(
+            (
+                t
+                for t in self.storage.tasks_for_generation(job.experiment_id, job.generation)
+                if t.batch == job.batch
+            ),
+            None,
         )
+        if task is None or task.attempts >= self.config.max_attempts or task.job_id != job.job_id():
+            return  # the deadline path (or a newer attempt already out) takes care of it
+        active = self._active.get(job.experiment_id)
+        if active is None:
+            return
+        retry = job.model_copy(update={"attempt": task.attempts + 1})
+        deadline = datetime.now(UTC) + timedelta(seconds=self._timeout_s(active.spec, task))
+        self._jobs[retry.job_id()] = retry
+        self.executor.submit(retry)
+        self.storage.mark_dispatched([task.key], retry.job_id(), deadline)
 
     # -- bookkeeping -----------------------------------------------------------------------
 
@@ -314,7 +346,3 @@ class Coordinator:
         self._active.pop(experiment_id, None)
         self.storage.release_lease(experiment_id, self.owner)
         self._jobs = {k: j for k, j in self._jobs.items() if j.experiment_id != experiment_id}
-
-
-def _finite(value: float) -> bool:
-    return math.isfinite(value)

@@ -23,7 +23,8 @@ class Executor(Protocol):
     def poll(self, timeout_s: float) -> list[object]:
         """Raw results that arrived, waiting up to ``timeout_s`` for the first one.
 
-        Returns at once with ``[]`` when nothing is pending that could ever arrive.
+        ``LocalExecutor`` returns ``[]`` at once when nothing is in flight; ``RQExecutor``
+        always waits, since any worker may still answer.
         """
         ...
 

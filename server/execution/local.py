@@ -8,6 +8,8 @@ from __future__ import annotations
 
 import logging
 import multiprocessing
+import os
+import socket
 import time
 from collections import deque
 from concurrent.futures import FIRST_COMPLETED, Future, ProcessPoolExecutor, wait
@@ -15,7 +17,6 @@ from concurrent.futures.process import BrokenProcessPool
 from typing import Any
 
 from server.execution.messages import BatchFailure, EvaluationJob
-from worker.jobs import run_job, worker_name
 
 log = logging.getLogger(__name__)
 
@@ -87,19 +88,25 @@ class LocalExecutor:
     def _run_one_inline(self) -> list[object]:
         if not self._inline:
             return []
+        from worker.jobs import run_job, worker_name  # late: worker.jobs imports this package
+
         job = self._inline.popleft()
         name = worker_name()
         started = time.perf_counter()
         try:
             return [run_job(job.model_dump(mode="json"), name)]
         except Exception as exc:
-            log.exception("batch %s failed after %.1f s", job.job_id(), time.perf_counter() - started)
+            log.exception(
+                "batch %s failed after %.1f s", job.job_id(), time.perf_counter() - started
+            )
             return [BatchFailure.for_job(job, name, exc).model_dump(mode="json")]
 
     def _get_pool(self) -> ProcessPoolExecutor:
         if self._pool is None:
             methods = multiprocessing.get_all_start_methods()
-            context = multiprocessing.get_context("forkserver" if "forkserver" in methods else "spawn")
+            context = multiprocessing.get_context(
+                "forkserver" if "forkserver" in methods else "spawn"
+            )
             self._pool = ProcessPoolExecutor(max_workers=self.processes, mp_context=context)
         return self._pool
 
@@ -115,6 +122,8 @@ class LocalExecutor:
 
 def _run_here(job: dict[str, Any]) -> dict[str, Any]:
     """``run_job`` in a pool process, named after that process."""
+    from worker.jobs import run_job, worker_name  # late: worker.jobs imports this package
+
     return run_job(job, worker_name())
 
 
@@ -123,4 +132,6 @@ def _outcome(job: EvaluationJob, future: Future[dict[str, Any]]) -> object:
     if exc is None:
         return future.result()
     log.error("batch %s failed: %s: %s", job.job_id(), type(exc).__name__, exc)
-    return BatchFailure.for_job(job, f"local pool of {worker_name()}", exc).model_dump(mode="json")
+    return BatchFailure.for_job(
+        job, f"local pool of {socket.gethostname()}:{os.getpid()}", exc
+    ).model_dump(mode="json")

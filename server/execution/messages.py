@@ -30,6 +30,7 @@ MAX_JOB_VALUES = 2_000_000  # genes per job: about 40 MB of JSON
 MAX_COPIES = 64  # EvaluationSpec.copies bound
 MAX_BEHAVIOURS = 64
 MAX_ERROR_LENGTH = 2_000
+RESULTS_KEY = "umevo:results"  # the Redis list workers push results onto
 
 ID_PATTERN = r"^[A-Za-z0-9][A-Za-z0-9_.:-]*$"  # safe inside Redis keys and RQ job ids
 
@@ -164,3 +165,13 @@ class BatchFailure(BatchIds):
             worker=worker[:MAX_WORKER_LENGTH],
             error=text,
         )
+
+
+def check_results_key(results_key: str) -> str:
+    """``results_key`` if it is ``RESULTS_KEY`` or below it (``umevo:results:...``)."""
+    if results_key != RESULTS_KEY and not results_key.startswith(RESULTS_KEY + ":"):
+        raise ValueError(
+            f"results_key={results_key!r} must be {RESULTS_KEY!r} or start with "
+            f"'{RESULTS_KEY}:'; results go nowhere else in Redis"
+        )
+    return results_key

@@ -17,11 +17,10 @@ from rq.exceptions import DuplicateJobError
 from rq.job import Job, JobStatus
 from rq.serializers import JSONSerializer
 
-from server.execution.messages import EvaluationJob
+from server.execution.messages import RESULTS_KEY, EvaluationJob, check_results_key
 from server.execution.validate import MAX_RESULT_BYTES
 
 EVALUATE_FUNCTION = "worker.jobs.evaluate_batch"  # by name: the server need not import workers
-RESULTS_KEY = "umevo:results"  # worker.jobs.RESULTS_KEY
 PENDING = frozenset({JobStatus.QUEUED, JobStatus.STARTED, JobStatus.DEFERRED, JobStatus.SCHEDULED})
 
 log = logging.getLogger(__name__)
@@ -45,11 +44,7 @@ class RQExecutor:
         results_key: str = RESULTS_KEY,
         max_batch: int = 1000,
     ) -> None:
-        if results_key != RESULTS_KEY and not results_key.startswith(RESULTS_KEY + ":"):
-            raise ValueError(
-                f"results_key={results_key!r} must be {RESULTS_KEY!r} or start with "
-                f"'{RESULTS_KEY}:' (workers push nowhere else)"
-            )
+        check_results_key(results_key)
         self.connection = Redis.from_url(redis_url)
         self.queue = Queue(queue, connection=self.connection, serializer=JSONSerializer)
         self.job_timeout_s = job_timeout_s
@@ -79,7 +74,7 @@ class RQExecutor:
             log.debug("job %s was submitted concurrently; keeping that copy", job_id)
 
     def poll(self, timeout_s: float) -> list[object]:
-        raw: list[bytes] = []
+        raw: list[bytes | str] = []
         if timeout_s > 0:
             # BLPOP's timeout 0 means forever, hence the branch.
             popped = self.connection.blpop([self.results_key], timeout=timeout_s)
@@ -118,7 +113,7 @@ class RQExecutor:
         )
 
 
-def _decode(item: bytes) -> object:
+def _decode(item: bytes | str) -> object:
     """The JSON value in ``item``, or ``item`` itself when too large or not JSON (so that
     ``validate_result`` names the problem)."""
     if len(item) > MAX_RESULT_BYTES:

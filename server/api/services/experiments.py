@@ -3,7 +3,6 @@
 from __future__ import annotations
 
 import hashlib
-import math
 from datetime import UTC, datetime
 from typing import Any, Literal
 
@@ -171,7 +170,7 @@ def detail(storage: Storage, record: ExperimentRecord) -> ExperimentDetail:
             updated_at=record.updated_at,
             started_at=record.started_at,
             finished_at=record.finished_at,
-            elapsed_s=elapsed if elapsed is None or math.isfinite(elapsed) else None,
+            elapsed_s=elapsed,
         ),
         rejected_results=storage.count_rejected(record.id),
         error=record.error,

@@ -10,6 +10,7 @@ from __future__ import annotations
 
 import math
 from functools import lru_cache
+from typing import Any
 
 import numpy as np
 
@@ -213,9 +214,9 @@ def choose_stride(trace: Trace, stride: int | None) -> int:
     return stride
 
 
-def _rounded(array: np.ndarray) -> list:  # type: ignore[type-arg]
-    values: list = np.round(array, _DECIMALS).tolist()  # type: ignore[type-arg]
-    return values
+def _rounded(array: np.ndarray) -> Any:
+    """Nested lists of floats rounded to micro-units (metres, radians, charge)."""
+    return np.round(array, _DECIMALS).tolist()
 
 
 def replay_out(

@@ -1,0 +1,105 @@
+"""Experiments: submit, list, read, cancel, pause and resume."""
+
+from __future__ import annotations
+
+from typing import Annotated
+
+from fastapi import APIRouter, Depends, Header, Path, Query, Response
+
+from core.spec import ExperimentSpec
+from server.api.deps import FiniteBody, SettingsDep, StorageDep, Writer, require_reader
+from server.api.schemas import ExperimentDetail, ExperimentPageOut
+from server.api.services import experiments as service
+from server.errors import ErrorResponse
+from server.storage.records import ExperimentStatus
+
+router = APIRouter(
+    prefix="/experiments", tags=["experiments"], dependencies=[Depends(require_reader)]
+)
+
+ExperimentId = Annotated[str, Path(min_length=1, max_length=64, description="e.g. exp-1a2b3c")]
+_READ_ERRORS: dict[int | str, dict[str, object]] = {
+    401: {"model": ErrorResponse, "description": "token missing or wrong (auth_reads)"},
+    404: {"model": ErrorResponse, "description": "no such experiment"},
+    422: {"model": ErrorResponse, "description": "invalid parameters"},
+}
+_WRITE_ERRORS: dict[int | str, dict[str, object]] = {
+    **_READ_ERRORS,
+    401: {"model": ErrorResponse, "description": "token missing or wrong"},
+    409: {"model": ErrorResponse, "description": "the status change is not allowed"},
+}
+
+
+@router.post(
+    "",
+    status_code=201,
+    response_model=ExperimentDetail,
+    responses={
+        401: {"model": ErrorResponse, "description": "token missing or wrong"},
+        409: {"model": ErrorResponse, "description": "Idempotency-Key reused for another spec"},
+        413: {"model": ErrorResponse, "description": "body above UMEVO_MAX_BODY_BYTES"},
+        422: {"model": ErrorResponse, "description": "invalid spec or above a server limit"},
+    },
+)
+def submit_experiment(
+    spec: ExperimentSpec,
+    storage: StorageDep,
+    settings: SettingsDep,
+    owner: Writer,
+    _finite: Annotated[None, FiniteBody],  # after Writer: a stranger gets 401, not a 422
+    response: Response,
+    idempotency_key: Annotated[
+        str | None,
+        Header(
+            alias="Idempotency-Key",
+            min_length=1,
+            max_length=200,
+            description="retrying a POST with the same key returns the same experiment",
+        ),
+    ] = None,
+) -> ExperimentDetail:
+    """Queue an experiment; the body is the spec, validated and checked against server limits."""
+    created = service.submit(storage, settings, spec, owner, idempotency_key)
+    response.headers["Location"] = f"/experiments/{created.id}"
+    return created
+
+
+@router.get("", response_model=ExperimentPageOut, responses=_READ_ERRORS)
+def list_experiments(
+    storage: StorageDep,
+    status: ExperimentStatus | None = None,
+    limit: Annotated[int, Query(ge=1, le=service.MAX_PAGE)] = 50,
+    offset: Annotated[int, Query(ge=0, le=10**9)] = 0,
+) -> ExperimentPageOut:
+    """Experiments, newest first; ``total`` counts all matches."""
+    return service.page(storage, status, limit, offset)
+
+
+@router.get("/{experiment_id}", response_model=ExperimentDetail, responses=_READ_ERRORS)
+def get_experiment(experiment_id: ExperimentId, storage: StorageDep) -> ExperimentDetail:
+    """Spec, status, progress, best so far, timings and rejected results of one experiment."""
+    return service.get(storage, experiment_id)
+
+
+@router.post("/{experiment_id}/cancel", response_model=ExperimentDetail, responses=_WRITE_ERRORS)
+def cancel_experiment(
+    experiment_id: ExperimentId, storage: StorageDep, _: Writer
+) -> ExperimentDetail:
+    """Stop for good (final); stored results stay."""
+    return service.steer(storage, experiment_id, "cancel")
+
+
+@router.post("/{experiment_id}/pause", response_model=ExperimentDetail, responses=_WRITE_ERRORS)
+def pause_experiment(
+    experiment_id: ExperimentId, storage: StorageDep, _: Writer
+) -> ExperimentDetail:
+    """Stop after the current generation until resumed."""
+    return service.steer(storage, experiment_id, "pause")
+
+
+@router.post("/{experiment_id}/resume", response_model=ExperimentDetail, responses=_WRITE_ERRORS)
+def resume_experiment(
+    experiment_id: ExperimentId, storage: StorageDep, _: Writer
+) -> ExperimentDetail:
+    """Continue a paused experiment (a queued one stays queued)."""
+    return service.steer(storage, experiment_id, "resume")

@@ -1,0 +1,59 @@
+"""Service health, workers and Prometheus metrics."""
+
+from __future__ import annotations
+
+from fastapi import APIRouter, Depends, Request, Response
+from fastapi.responses import PlainTextResponse
+
+from server.api.deps import SettingsDep, StorageDep, require_reader
+from server.api.schemas import HealthOut, WorkersOut
+from server.api.services import system as service
+from server.errors import ErrorResponse
+
+router = APIRouter(tags=["system"])
+
+
+class PrometheusResponse(PlainTextResponse):
+    media_type = "text/plain; version=0.0.4"
+
+
+@router.get(
+    "/health",
+    response_model=HealthOut,
+    responses={503: {"model": HealthOut, "description": "the database or Redis is unreachable"}},
+)
+def health(storage: StorageDep, settings: SettingsDep, response: Response) -> HealthOut:
+    """Whether the database (and Redis, when configured) answer; open without a token."""
+    result = service.health(storage, settings)
+    if result.status != "ok":
+        response.status_code = 503
+    return result
+
+
+@router.get(
+    "/workers",
+    response_model=WorkersOut,
+    dependencies=[Depends(require_reader)],
+    responses={
+        401: {"model": ErrorResponse, "description": "token missing or wrong (auth_reads)"},
+        503: {"model": ErrorResponse, "description": "Redis is unreachable"},
+    },
+)
+def workers(settings: SettingsDep) -> WorkersOut:
+    """Live RQ workers, or the embedded local process pool."""
+    return service.workers(settings)
+
+
+@router.get(
+    "/metrics",
+    response_class=PrometheusResponse,
+    dependencies=[Depends(require_reader)],
+    responses={
+        200: {"content": {"text/plain": {}}, "description": "Prometheus text format 0.0.4"},
+        401: {"model": ErrorResponse, "description": "token missing or wrong (auth_reads)"},
+    },
+)
+def metrics(request: Request, storage: StorageDep, settings: SettingsDep) -> PrometheusResponse:
+    """Experiments by status, evaluations, throughput, queue depth and live workers."""
+    cache: service.MetricsCache = request.app.state.metrics_cache
+    return PrometheusResponse(service.metrics_text(storage, settings, cache))

@@ -1,0 +1,102 @@
+"""The FastAPI app factory; nothing is built at import time.
+
+``uvicorn --factory server.app:create_app`` serves it with settings from ``UMEVO_*``. The
+lifespan builds the storage (migrating an embedded SQLite database first; for Postgres the
+operator runs ``umevo db upgrade``), resolves the API token and starts the coordinator, and
+undoes all of it on shutdown.
+"""
+
+from __future__ import annotations
+
+import logging
+from collections.abc import AsyncIterator, Callable
+from contextlib import asynccontextmanager
+from typing import Any
+
+from fastapi import FastAPI
+from fastapi.middleware.cors import CORSMiddleware
+
+from server.api.middleware import BodySizeLimit
+from server.api.routes import experiments, results, system
+from server.api.services.system import MetricsCache
+from server.api.token import ensure_token
+from server.errors import install_error_handlers
+from server.settings import Settings, get_settings
+from server.storage import SqlStorage, migrate
+from server.storage.base import Storage
+
+log = logging.getLogger("umevo.api")
+
+CoordinatorFactory = Callable[[Storage, Settings], Any]
+
+
+def create_app(
+    settings: Settings | None = None,
+    storage: Storage | None = None,
+    coordinator_factory: CoordinatorFactory | None = None,
+) -> FastAPI:
+    """The umevo REST API.
+
+    ``storage`` overrides the one built from ``settings`` (and is then not closed on
+    shutdown); ``coordinator_factory(storage, settings)`` is called at startup and must return
+    an object whose ``.stop()`` is called at shutdown.
+    """
+    settings = settings or get_settings()
+
+    @asynccontextmanager
+    async def lifespan(app: FastAPI) -> AsyncIterator[None]:
+        owned = storage is None
+        app.state.storage = storage if storage is not None else _build_storage(settings)
+        app.state.api_token = settings.api_token or ensure_token(settings.data_dir)
+        coordinator = None
+        try:
+            if coordinator_factory is not None:
+                coordinator = coordinator_factory(app.state.storage, settings)
+            yield
+        finally:
+            if coordinator is not None:
+                coordinator.stop()
+            if owned:
+                close = getattr(app.state.storage, "close", None)
+                if callable(close):
+                    close()
+            app.state.storage = None
+
+    app = FastAPI(
+        title="umevo",
+        summary="Distributed evolution of utility-manifold behavioural organisers",
+        version="0.1.0",
+        lifespan=lifespan,
+    )
+    app.state.settings = settings
+    app.state.storage = None
+    app.state.metrics_cache = MetricsCache()
+    install_error_handlers(app)
+    app.include_router(experiments.router)
+    app.include_router(results.router)
+    app.include_router(system.router)
+    # Added last = outermost: CORS headers reach even the body-limit's 413.
+    app.add_middleware(BodySizeLimit, max_bytes=settings.max_body_bytes)
+    if settings.cors_origins:
+        app.add_middleware(
+            CORSMiddleware,
+            allow_origins=settings.cors_origins,
+            allow_methods=["GET", "POST"],
+            allow_headers=["Authorization", "Content-Type", "Idempotency-Key"],
+        )
+    return app
+
+
+def _build_storage(settings: Settings) -> SqlStorage:
+    url = settings.resolved_database_url()
+    if settings.database_url is None:
+        # The embedded SQLite database lives in data_dir and is kept migrated by the server.
+        settings.data_dir.mkdir(parents=True, exist_ok=True)
+        migrate.upgrade(url)
+    log.info(
+        "storage: %s",
+        "SQLite in " + str(settings.data_dir)
+        if settings.database_url is None
+        else "database at UMEVO_DATABASE_URL",
+    )
+    return SqlStorage.from_url(url)

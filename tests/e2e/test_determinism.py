@@ -1,0 +1,106 @@
+"""The determinism contract, end to end: every chromosome and fitness value the service
+stores equals an in-process reference run, whatever the executor, process count, batch size
+or database, and after a coordinator crash and resume."""
+
+from __future__ import annotations
+
+import os
+import signal
+import subprocess
+import sys
+import time
+import uuid
+from pathlib import Path
+
+import pytest
+
+from server.coordinator import Coordinator, CoordinatorConfig
+from server.execution.local import LocalExecutor
+from server.execution.rq_executor import RQExecutor
+from server.storage import ExperimentStatus, SqlStorage, migrate
+from tests.e2e.support import SPEC, assert_same_run, reference_run, stored_run
+
+REPO_ROOT = Path(__file__).resolve().parents[2]
+
+
+@pytest.fixture(scope="module")
+def reference():
+    return reference_run()
+
+
+def _storage(url: str) -> SqlStorage:
+    migrate.upgrade(url)
+    return SqlStorage.from_url(url)
+
+
+@pytest.mark.parametrize(("processes", "batch_size"), [(1, 3), (2, 8), (2, 3)])
+def test_local_executor_stores_the_reference_run(
+    reference, empty_database_url, processes, batch_size
+):
+    storage = _storage(empty_database_url)
+    experiment = storage.create_experiment(SPEC, SPEC["seed"], SPEC["name"])
+    with LocalExecutor(processes) as executor:
+        coordinator = Coordinator(storage, executor, CoordinatorConfig(batch_size=batch_size))
+        final = coordinator.run_until_done(experiment.id, max_seconds=120)
+    assert final.status == ExperimentStatus.COMPLETED
+    assert_same_run(stored_run(storage, experiment.id), reference)
+    assert final.current_generation == SPEC["ga"]["generations"]
+
+
+def test_resume_after_coordinator_crash_gives_the_reference_run(reference, tmp_path):
+    storage = _storage(f"sqlite:///{tmp_path / 'db.sqlite'}")
+    experiment = storage.create_experiment(SPEC, SPEC["seed"], SPEC["name"])
+    config = CoordinatorConfig(batch_size=3, lease_ttl_s=0.3)
+    for crash_after in (3, 5, 2):  # steps before each simulated crash
+        with LocalExecutor(1) as executor:
+            doomed = Coordinator(storage, executor, config, owner=f"doomed-{crash_after}")
+            for _ in range(crash_after):
+                doomed.step(only=experiment.id)
+        # The crashed coordinator never releases its lease: the next one waits for expiry.
+        time.sleep(0.35)
+    with LocalExecutor(1) as executor:
+        survivor = Coordinator(storage, executor, config, owner="survivor")
+        final = survivor.run_until_done(experiment.id, max_seconds=120)
+    assert final.status == ExperimentStatus.COMPLETED
+    stored = stored_run(storage, experiment.id)
+    assert_same_run(stored, reference)
+    assert [len(f) for _, f in stored] == [SPEC["ga"]["population_size"]] * SPEC["ga"][
+        "generations"
+    ]
+
+
+def _start_worker(redis_url: str, queue: str, name: str) -> subprocess.Popen[bytes]:
+    env = os.environ | {"UMEVO_REDIS_URL": redis_url, "UMEVO_QUEUE": queue}
+    env.pop("UMEVO_DATABASE_URL", None)  # workers need only Redis
+    return subprocess.Popen(
+        [sys.executable, "-m", "server.cli.main", "worker", "--name", name],
+        cwd=REPO_ROOT,
+        env=env,
+        stdout=subprocess.DEVNULL,
+        stderr=subprocess.DEVNULL,
+        start_new_session=True,
+    )
+
+
+@pytest.mark.redis
+@pytest.mark.parametrize(("workers", "batch_size"), [(1, 8), (2, 3)])
+def test_rq_workers_store_the_reference_run(
+    reference, backend, empty_database_url, redis_url, workers, batch_size
+):
+    storage = _storage(empty_database_url)
+    experiment = storage.create_experiment(SPEC, SPEC["seed"], SPEC["name"])
+    queue = f"umevo-test-{uuid.uuid4().hex[:8]}"
+    results_key = f"umevo:results:{queue}"
+    procs = [_start_worker(redis_url, queue, f"{queue}-w{k}") for k in range(workers)]
+    try:
+        with RQExecutor(redis_url, queue=queue, results_key=results_key) as executor:
+            coordinator = Coordinator(storage, executor, CoordinatorConfig(batch_size=batch_size))
+            final = coordinator.run_until_done(experiment.id, max_seconds=180)
+            executor.connection.delete(results_key)
+    finally:
+        for proc in procs:
+            os.killpg(proc.pid, signal.SIGTERM)
+        for proc in procs:
+            proc.wait(timeout=30)
+    assert final.status == ExperimentStatus.COMPLETED
+    assert_same_run(stored_run(storage, experiment.id), reference)

@@ -1,0 +1,95 @@
+"""`umevo submit | status | watch | results` against the API through a TestClient."""
+
+from __future__ import annotations
+
+import argparse
+import json
+from pathlib import Path
+
+import pytest
+import yaml
+from fastapi.testclient import TestClient
+
+from server.cli import remote
+from tests.server.api.conftest import AUTH, Seeded, tiny_spec
+
+
+def run_cli(argv: list[str]) -> int:
+    parser = argparse.ArgumentParser(prog="umevo")
+    remote.add_remote_commands(parser.add_subparsers(dest="command", required=True))
+    args = parser.parse_args(argv)
+    return int(args.handler(args))
+
+
+@pytest.fixture
+def api(client: TestClient, monkeypatch: pytest.MonkeyPatch) -> TestClient:
+    client.headers.update(AUTH)
+    monkeypatch.setattr(remote, "make_client", lambda args: remote.ApiClient(client))
+    return client
+
+
+def test_submit_yaml_prints_the_id(
+    api: TestClient, tmp_path: Path, capsys: pytest.CaptureFixture[str]
+) -> None:
+    path = tmp_path / "spec.yaml"
+    path.write_text(yaml.safe_dump(tiny_spec()))
+    assert run_cli(["submit", str(path)]) == 0
+    experiment_id = capsys.readouterr().out.strip()
+    assert api.get(f"/experiments/{experiment_id}").json()["name"] == "tiny"
+
+
+def test_submit_shows_field_and_fix_of_a_refused_spec(
+    api: TestClient, tmp_path: Path, capsys: pytest.CaptureFixture[str]
+) -> None:
+    path = tmp_path / "spec.json"
+    path.write_text(json.dumps(tiny_spec(ga={"generations": 10**9})))
+    assert run_cli(["submit", str(path)]) == 2
+    err = capsys.readouterr().err
+    assert "ga.generations" in err and "1000000000" in err and "20000" in err
+    assert api.get("/experiments").json()["total"] == 0
+
+
+def test_submit_missing_file_is_explained(
+    api: TestClient, tmp_path: Path, capsys: pytest.CaptureFixture[str]
+) -> None:
+    assert run_cli(["submit", str(tmp_path / "nope.yaml")]) == 2
+    assert "no spec file" in capsys.readouterr().err
+
+
+def test_status_lists_and_shows(
+    api: TestClient, seeded: Seeded, capsys: pytest.CaptureFixture[str]
+) -> None:
+    assert run_cli(["status"]) == 0
+    assert seeded.experiment_id in capsys.readouterr().out
+    assert run_cli(["status", seeded.experiment_id, "--json"]) == 0
+    shown = json.loads(capsys.readouterr().out)
+    assert shown["current_generation"] == 1
+
+
+def test_results_json_has_generations_and_best(
+    api: TestClient, seeded: Seeded, capsys: pytest.CaptureFixture[str]
+) -> None:
+    assert run_cli(["results", seeded.experiment_id, "--json"]) == 0
+    out = json.loads(capsys.readouterr().out)
+    assert len(out["generations"]) == 1
+    assert out["best"]["index"] == seeded.best_index
+    assert run_cli(["results", seeded.experiment_id]) == 0
+    assert "U[B1.1] =" in capsys.readouterr().out
+
+
+def test_watch_ends_with_the_experiment(
+    api: TestClient, seeded: Seeded, capsys: pytest.CaptureFixture[str]
+) -> None:
+    api.post(f"/experiments/{seeded.experiment_id}/cancel")
+    assert run_cli(["watch", seeded.experiment_id, "--interval", "0.01"]) == 1
+    assert "cancelled" in capsys.readouterr().out
+
+
+def test_unknown_experiment_and_unreachable_server(
+    api: TestClient, monkeypatch: pytest.MonkeyPatch, capsys: pytest.CaptureFixture[str]
+) -> None:
+    assert run_cli(["status", "exp-missing"]) == 2
+    assert "not found" in capsys.readouterr().err
+    monkeypatch.undo()  # the real client, aimed at a closed port
+    assert run_cli(["status", "--server", "http://127.0.0.1:1", "--token", "x"]) == 3
+    assert "cannot reach the umevo server" in capsys.readouterr().err

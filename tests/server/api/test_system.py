@@ -1,0 +1,173 @@
+"""Health, workers, metrics, OpenAPI, CORS, the coordinator hook and the 500 handler."""
+
+from __future__ import annotations
+
+import re
+from collections.abc import Callable
+from pathlib import Path
+from typing import Any
+
+import pytest
+from fastapi.testclient import TestClient
+
+from server.app import create_app
+from server.settings import Settings
+from server.storage import SqlStorage, migrate, sqlite_url_for
+from tests.server.api.conftest import AUTH, TOKEN, Seeded, submit
+
+UNREACHABLE_REDIS = "redis://127.0.0.1:1/0"
+
+
+def test_health_ok(client: TestClient) -> None:
+    response = client.get("/health")
+    assert response.status_code == 200
+    assert response.json() == {
+        "status": "ok",
+        "database": {"ok": True, "error": None},
+        "redis": None,
+    }
+
+
+def test_health_503_names_unreachable_redis(make_client: Callable[..., TestClient]) -> None:
+    client = make_client(redis_url=UNREACHABLE_REDIS)
+    response = client.get("/health")
+    assert response.status_code == 503
+    body = response.json()
+    assert body["status"] == "unavailable"
+    assert body["database"]["ok"] is True
+    assert body["redis"]["ok"] is False and "unreachable" in body["redis"]["error"]
+
+
+def test_workers_local_pool(client: TestClient) -> None:
+    assert client.get("/workers").json() == {"kind": "local", "processes": 2, "workers": []}
+
+
+def test_workers_503_without_redis(make_client: Callable[..., TestClient]) -> None:
+    response = make_client(redis_url=UNREACHABLE_REDIS).get("/workers")
+    assert response.status_code == 503
+    assert "UMEVO_REDIS_URL" in response.json()["detail"][0]["fix"]
+
+
+def _metric(text: str, name: str) -> float:
+    match = re.search(rf"^{re.escape(name)} (\S+)$", text, re.MULTILINE)
+    assert match, name
+    return float(match.group(1))
+
+
+def test_metrics_in_prometheus_format(client: TestClient, seeded: Seeded) -> None:
+    submit(client)
+    response = client.get("/metrics")
+    assert response.status_code == 200
+    assert response.headers["content-type"].startswith("text/plain; version=0.0.4")
+    text = response.text
+    assert _metric(text, 'umevo_experiments{status="queued"}') == 2
+    assert _metric(text, 'umevo_experiments{status="failed"}') == 0
+    assert _metric(text, "umevo_evaluations_total") == 4
+    assert _metric(text, "umevo_evaluations_per_second") == pytest.approx(4 / 60, rel=1e-5)
+    assert _metric(text, "umevo_queue_depth") == 0
+    assert _metric(text, "umevo_live_workers") == 2
+    for name in [
+        "umevo_experiments",
+        "umevo_evaluations_total",
+        "umevo_evaluations_per_second",
+        "umevo_queue_depth",
+        "umevo_live_workers",
+    ]:
+        assert f"# TYPE {name} " in text
+
+
+def test_openapi_lists_every_route_with_documented_responses(client: TestClient) -> None:
+    schema = client.get("/openapi.json").json()
+    paths = schema["paths"]
+    expected = {
+        ("post", "/experiments"),
+        ("get", "/experiments"),
+        ("get", "/experiments/{experiment_id}"),
+        ("post", "/experiments/{experiment_id}/cancel"),
+        ("post", "/experiments/{experiment_id}/pause"),
+        ("post", "/experiments/{experiment_id}/resume"),
+        ("get", "/experiments/{experiment_id}/generations"),
+        ("get", "/experiments/{experiment_id}/generations/{generation}/individuals"),
+        ("get", "/experiments/{experiment_id}/best"),
+        ("get", "/experiments/{experiment_id}/replay"),
+        ("get", "/experiments/{experiment_id}/replay/arena.png"),
+        ("get", "/health"),
+        ("get", "/workers"),
+        ("get", "/metrics"),
+    }
+    listed = {(method, path) for path, item in paths.items() for method in item}
+    assert listed == expected
+    for method, path in expected:
+        status = "201" if (method, path) == ("post", "/experiments") else "200"
+        assert paths[path][method]["responses"][status]["content"], (method, path)
+    body = paths["/experiments"]["post"]["requestBody"]["content"]["application/json"]["schema"]
+    assert body["$ref"].endswith("/ExperimentSpec")
+    assert "ErrorResponse" in schema["components"]["schemas"]
+    assert (
+        "image/png"
+        in paths["/experiments/{experiment_id}/replay/arena.png"]["get"]["responses"]["200"][
+            "content"
+        ]
+    )
+    assert schema["components"]["securitySchemes"]["HTTPBearer"]["scheme"] == "bearer"
+
+
+def test_cors_only_when_origins_are_set(
+    make_client: Callable[..., TestClient], tmp_path: Path
+) -> None:
+    origin = {"Origin": "https://lab.example"}
+    plain = make_client()
+    assert "access-control-allow-origin" not in plain.get("/health", headers=origin).headers
+    with TestClient(
+        create_app(
+            Settings(data_dir=tmp_path / "c", api_token=TOKEN, cors_origins=["https://lab.example"])
+        )
+    ) as client:
+        response = client.get("/health", headers=origin)
+        assert response.headers["access-control-allow-origin"] == "https://lab.example"
+
+
+def test_coordinator_is_started_and_stopped(tmp_path: Path) -> None:
+    calls: list[Any] = []
+
+    class Coordinator:
+        def stop(self) -> None:
+            calls.append("stop")
+
+    def factory(storage: Any, settings: Settings) -> Coordinator:
+        calls.append(("start", type(storage).__name__, settings.data_dir))
+        return Coordinator()
+
+    settings = Settings(data_dir=tmp_path, api_token=TOKEN)
+    with TestClient(create_app(settings, coordinator_factory=factory)) as client:
+        assert calls == [("start", "SqlStorage", tmp_path)]
+        assert client.get("/health").status_code == 200
+    assert calls[-1] == "stop"
+
+
+def test_given_storage_is_used(tmp_path: Path) -> None:
+    url = sqlite_url_for(tmp_path)
+    migrate.upgrade(url)
+    storage = SqlStorage.from_url(url)
+    storage.create_experiment({"name": "outside"}, seed=1, name="outside")
+    settings = Settings(data_dir=tmp_path / "unused", api_token=TOKEN)
+    with TestClient(create_app(settings, storage=storage)) as client:
+        assert client.get("/experiments").json()["items"][0]["name"] == "outside"
+    assert storage.list_experiments().total == 1  # still open: the app did not own it
+
+
+def test_unexpected_error_is_500_without_internals(tmp_path: Path) -> None:
+    url = sqlite_url_for(tmp_path)
+    migrate.upgrade(url)
+
+    class Broken(SqlStorage):
+        def list_experiments(self, **kwargs: Any) -> Any:
+            raise RuntimeError("secret connection string postgres://u:pw@db")
+
+    settings = Settings(data_dir=tmp_path, api_token=TOKEN)
+    app = create_app(settings, storage=Broken.from_url(url))
+    with TestClient(app, raise_server_exceptions=False) as client:
+        response = client.get("/experiments", headers=AUTH)
+    assert response.status_code == 500
+    assert response.json()["code"] == "internal_error"
+    assert "secret" not in response.text and "pw" not in response.text

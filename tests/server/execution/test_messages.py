@@ -1,0 +1,120 @@
+"""The JSON messages: exact float64 round trips, deterministic job ids, refused bad jobs."""
+
+from __future__ import annotations
+
+import json
+
+import numpy as np
+import pytest
+from pydantic import ValidationError
+
+from core.evaluation.evaluate import evaluate
+from server.execution.messages import MAX_BATCH_ROWS, BatchResult, EvaluationJob
+from tests.worker.support import GENERATION_SEED, chromosomes, make_job, tiny_spec
+from worker.jobs import run_job
+
+AWKWARD_FLOATS = [
+    0.1 + 0.2,
+    -0.0,
+    5e-324,  # the smallest subnormal
+    2.2250738585072014e-308,
+    1.7976931348623157e308,
+    np.nextafter(1.0, 2.0),
+    -np.nextafter(0.0, 1.0),
+    1 / 3,
+    123456789.12345679,
+]
+
+
+def bits(values: object) -> np.ndarray:
+    return np.asarray(values, dtype=np.float64).view(np.uint64)
+
+
+def awkward_job() -> EvaluationJob:
+    spec = tiny_spec()
+    rows = chromosomes(spec, 3, seed=5)
+    rows[0, : len(AWKWARD_FLOATS)] = AWKWARD_FLOATS
+    return make_job(spec, rows)
+
+
+@pytest.mark.parametrize("codec", ["pydantic", "json"])
+def test_job_round_trip_is_bit_exact(codec: str) -> None:
+    job = awkward_job()
+    if codec == "pydantic":
+        back = EvaluationJob.model_validate_json(job.model_dump_json())
+    else:
+        back = EvaluationJob.model_validate(json.loads(json.dumps(job.model_dump(mode="json"))))
+    assert back == job
+    np.testing.assert_array_equal(bits(back.chromosomes), bits(job.chromosomes))
+
+
+def test_build_copies_the_array_exactly() -> None:
+    spec = tiny_spec()
+    rows = chromosomes(spec, 4)
+    job = make_job(spec, rows)
+    np.testing.assert_array_equal(bits(job.chromosome_array()), bits(rows))
+
+
+def test_result_round_trip_is_bit_exact() -> None:
+    spec = tiny_spec()
+    rows = chromosomes(spec, 4)
+    direct = evaluate(spec, rows, GENERATION_SEED)
+    raw = run_job(make_job(spec, rows).model_dump(mode="json"), "test")
+    back = BatchResult.model_validate(json.loads(json.dumps(raw)))
+    assert back.fitness().any(), "the tiny spec should earn some fitness"
+    np.testing.assert_array_equal(bits(back.fitness()), bits(direct.fitness))
+    np.testing.assert_array_equal(
+        bits([r.copy_fitness for r in back.results]), bits(direct.copy_fitness)
+    )
+    np.testing.assert_array_equal(
+        bits([r.behaviour_share for r in back.results]), bits(direct.behaviour_share)
+    )
+
+
+def test_job_id_is_deterministic_and_names_the_attempt() -> None:
+    spec = tiny_spec()
+    rows = chromosomes(spec, 2)
+    first = make_job(spec, rows, experiment_id="exp-a", generation=3, batch=2, attempt=1)
+    again = make_job(spec, rows, experiment_id="exp-a", generation=3, batch=2, attempt=1)
+    retry = make_job(spec, rows, experiment_id="exp-a", generation=3, batch=2, attempt=2)
+    assert first.job_id() == again.job_id() == "umevo-exp-a-g3-b2-a1"
+    assert retry.job_id() == "umevo-exp-a-g3-b2-a2"
+
+
+def _job_dict(**changes: object) -> dict[str, object]:
+    data: dict[str, object] = {
+        "experiment_id": "exp-a",
+        "generation": 0,
+        "batch": 0,
+        "first_index": 0,
+        "attempt": 1,
+        "spec": tiny_spec().model_dump(mode="json"),
+        "generation_seed": 1,
+        "chromosomes": [[0.5, -0.5], [0.25, 0.0]],
+    }
+    data.update(changes)
+    return data
+
+
+@pytest.mark.parametrize(
+    "changes",
+    [
+        pytest.param({"extra": 1}, id="unknown field"),
+        pytest.param({"generation": -1}, id="negative generation"),
+        pytest.param({"attempt": 0}, id="attempt zero"),
+        pytest.param({"first_index": -3}, id="negative first_index"),
+        pytest.param({"experiment_id": ""}, id="empty experiment id"),
+        pytest.param({"experiment_id": "exp a*"}, id="experiment id unsafe in a Redis key"),
+        pytest.param({"experiment_id": "e" * 65}, id="experiment id too long"),
+        pytest.param({"generation_seed": 2**63}, id="seed too large"),
+        pytest.param({"chromosomes": []}, id="no chromosomes"),
+        pytest.param({"chromosomes": [[0.1, 0.2], [0.3]]}, id="ragged chromosomes"),
+        pytest.param({"chromosomes": [[float("nan"), 0.0]]}, id="NaN gene"),
+        pytest.param({"chromosomes": [[float("inf"), 0.0]]}, id="infinite gene"),
+        pytest.param({"chromosomes": [[0.0]] * (MAX_BATCH_ROWS + 1)}, id="too many rows"),
+        pytest.param({"chromosomes": [[0.0] * 1001] * 2000}, id="too many genes in all"),
+    ],
+)
+def test_job_refuses_malformed_fields(changes: dict[str, object]) -> None:
+    with pytest.raises(ValidationError):
+        EvaluationJob.model_validate(_job_dict(**changes))

@@ -1,0 +1,137 @@
+"""`RQExecutor` with a real `UmevoWorker` (a burst-mode subprocess) on a real Redis."""
+
+from __future__ import annotations
+
+import os
+import time
+
+import pytest
+from rq import Queue
+from rq.job import JobStatus
+from rq.serializers import JSONSerializer
+
+from core.evaluation.evaluate import evaluate
+from server.execution.errors import InvalidResult
+from server.execution.messages import BatchResult
+from server.execution.rq_executor import EVALUATE_FUNCTION, RQExecutor
+from server.execution.validate import claimed_job_id, validate_result
+from tests.worker.support import (
+    GENERATION_SEED,
+    RedisSandbox,
+    assert_bit_identical,
+    chromosomes,
+    make_job,
+    run_worker_process,
+    tiny_spec,
+)
+from worker import jobs as worker_jobs
+
+pytestmark = pytest.mark.redis
+
+
+@pytest.fixture
+def executor(redis_sandbox: RedisSandbox) -> RQExecutor:
+    return RQExecutor(
+        redis_sandbox.url, queue=redis_sandbox.queue, results_key=redis_sandbox.results_key
+    )
+
+
+def test_worker_results_are_bit_identical_to_direct_evaluate(
+    redis_sandbox: RedisSandbox, executor: RQExecutor
+) -> None:
+    spec = tiny_spec()
+    rows = chromosomes(spec, 6)
+    direct = evaluate(spec, rows, GENERATION_SEED)
+    assert direct.fitness.any()
+    jobs = [
+        make_job(spec, rows[:4], experiment_id=redis_sandbox.experiment_id, batch=0),
+        make_job(spec, rows[4:], experiment_id=redis_sandbox.experiment_id, batch=1, first_index=4),
+    ]
+    for job in jobs:
+        executor.submit(job)
+    executor.submit(jobs[0])  # still queued: not a second copy
+    assert executor.queue_depth() == 2
+
+    worker = run_worker_process(redis_sandbox)
+    assert worker.returncode == 0, worker.stderr
+
+    by_id = {job.job_id(): job for job in jobs}
+    results: list[BatchResult] = []
+    deadline = time.monotonic() + 10
+    while len(results) < len(jobs) and time.monotonic() < deadline:
+        for raw in executor.poll(timeout_s=1.0):
+            job_id = claimed_job_id(raw)
+            assert job_id is not None
+            results.append(validate_result(by_id[job_id], raw))
+    assert len(results) == 2, worker.stderr
+    assert executor.queue_depth() == 0
+
+    assert_bit_identical(results, direct)
+    for batch in results:  # hostname:pid of the worker's work horse, not this process
+        _host, pid = batch.worker.rsplit(":", 1)
+        assert pid.isdigit() and int(pid) != os.getpid()
+
+    queue = Queue(
+        redis_sandbox.queue, connection=redis_sandbox.connection, serializer=JSONSerializer
+    )
+    for job in jobs:
+        rq_job = queue.fetch_job(job.job_id())
+        assert rq_job is not None
+        assert rq_job.get_status() == JobStatus.FINISHED
+        assert rq_job.func_name == EVALUATE_FUNCTION
+
+
+def test_a_finished_job_can_be_submitted_again(
+    redis_sandbox: RedisSandbox, executor: RQExecutor
+) -> None:
+    spec = tiny_spec()
+    job = make_job(spec, chromosomes(spec, 1), experiment_id=redis_sandbox.experiment_id)
+    executor.submit(job)
+    rq_job = executor.queue.fetch_job(job.job_id())
+    assert rq_job is not None
+    executor.queue.remove(rq_job)
+    rq_job.set_status(JobStatus.FINISHED)
+    assert executor.queue_depth() == 0
+    executor.submit(job)
+    assert executor.queue_depth() == 1
+
+
+def test_poll_waits_up_to_the_timeout(executor: RQExecutor) -> None:
+    started = time.monotonic()
+    assert executor.poll(timeout_s=0.2) == []
+    assert 0.15 <= time.monotonic() - started < 2.0
+    started = time.monotonic()
+    assert executor.poll(timeout_s=0) == []
+    assert time.monotonic() - started < 0.5
+
+
+def test_poll_drains_what_arrived_and_passes_garbage_through(
+    redis_sandbox: RedisSandbox, executor: RQExecutor
+) -> None:
+    redis_sandbox.connection.rpush(redis_sandbox.results_key, b'{"a": 1}', b"not json", b"[1, 2]")
+    arrived = executor.poll(timeout_s=1.0)
+    assert arrived == [{"a": 1}, b"not json", [1, 2]]
+    spec = tiny_spec()
+    job = make_job(spec, chromosomes(spec, 1))
+    for raw in arrived:
+        with pytest.raises(InvalidResult):
+            validate_result(job, raw)
+
+
+def test_poll_bounds_how_many_it_drains(redis_sandbox: RedisSandbox) -> None:
+    small = RQExecutor(
+        redis_sandbox.url,
+        queue=redis_sandbox.queue,
+        results_key=redis_sandbox.results_key,
+        max_batch=3,
+    )
+    redis_sandbox.connection.rpush(redis_sandbox.results_key, *[b"{}"] * 5)
+    assert len(small.poll(timeout_s=1.0)) == 3
+    assert len(small.poll(timeout_s=1.0)) == 2
+    small.close()
+
+
+def test_results_key_must_stay_under_umevo_results(redis_sandbox: RedisSandbox) -> None:
+    assert worker_jobs.RESULTS_KEY == "umevo:results"
+    with pytest.raises(ValueError, match="results_key"):
+        RQExecutor(redis_sandbox.url, results_key="rq:queue:default")
