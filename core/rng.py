@@ -23,7 +23,7 @@ _MIX1 = uint64(0xBF58476D1CE4E5B9)
 _MIX2 = uint64(0x94D049BB133111EB)
 
 
-@njit(cache=True, inline="always")
+@njit(cache=True, inline="always", error_model="numpy")
 def uniform(key: np.uint64, counter: int) -> float:
     """The counter-th draw, uniform on [0, 1), of the stream with this key."""
     z = key + _GOLDEN * uint64(counter + 1)

@@ -15,6 +15,7 @@ import socket
 import time
 from typing import Any
 
+import numpy as np
 from rq import get_current_job
 
 from core.evaluation.evaluate import evaluate
@@ -76,7 +77,7 @@ def _evaluate(request: EvaluationJob, worker_name: str) -> dict[str, Any]:
             termination_step=result.termination_step[b].tolist(),
             behaviour_share=result.behaviour_share[b].tolist(),
         )
-        for b in range(len(request.chromosomes))
+        for b in range(request.n_chromosomes)
     ]
     return BatchResult(
         experiment_id=request.experiment_id,
@@ -99,3 +100,11 @@ def _push(results_key: str, message: dict[str, Any]) -> None:
         pipe.expire(results_key, RESULTS_TTL_S)
         pipe.execute()
     log.debug("pushed the result of %s onto %s", current.id, results_key)
+
+
+def warm_up() -> None:
+    """Load (or compile) the simulator's kernels now, so the first job pays nothing extra."""
+    from core.evaluation.organiser import genome_layout
+
+    spec = ExperimentSpec.model_validate({"evaluation": {"copies": 1, "steps": 2}})
+    evaluate(spec, np.zeros((1, genome_layout(spec.organiser).n_genes)), 0)

@@ -3,11 +3,16 @@
 Anyone who can write to Redis can plant a job, so the worker trusts nothing in a job hash:
 
 - it reads jobs with RQ's JSON serializer only, so a pickled payload is never unpickled;
-- before forking a work horse it checks the job: its function must be in
+- before running a job it checks it: its function must be in
   ``ALLOWED_FUNCTIONS``, called with one JSON object (and at most ``results_key``), with no
   callbacks (RQ would import and call them) and no webhooks. A refused job is logged and moved
   to the failed registry without running anything;
 - a job hash RQ cannot even restore is logged and marked failed, and the worker carries on.
+
+Jobs run inside the worker process (as RQ's SimpleWorker does), not in a forked work horse:
+a fork per job would reload numba's compiled kernels every time, about 300 ms a job, while
+the warm worker process keeps them loaded. A crash takes the worker down; the coordinator
+re-dispatches its batch after the deadline.
 
 Workers need only a Redis URL, never database credentials.
 """
@@ -19,18 +24,19 @@ from collections.abc import Sequence
 from typing import Any
 
 from redis import Redis
-from rq import Queue, Worker
+from rq import Queue, SimpleWorker, Worker
 from rq.exceptions import DeserializationError
 from rq.job import Job, JobStatus
 from rq.registry import FailedJobRegistry
 from rq.serializers import JSONSerializer
 from rq.utils import current_timestamp, now
 
-import worker.jobs  # noqa: F401 - imported before forking, so work horses start warm
+import worker.jobs
 
 ALLOWED_FUNCTIONS = frozenset({"worker.jobs.evaluate_batch"})
 ALLOWED_KWARGS = frozenset({"results_key"})
 FAILURE_TTL_S = 7 * 86_400
+PUBSUB_WAKE_S = 1.0
 
 log = logging.getLogger(__name__)
 
@@ -64,7 +70,7 @@ def refusal(job: Job) -> str | None:
 
 
 class UmevoWorker(Worker):
-    """A forking RQ worker with the JSON serializer that refuses everything but the allowlist."""
+    """An in-process RQ worker with the JSON serializer that refuses all but the allowlist."""
 
     def __init__(
         self,
@@ -87,9 +93,23 @@ class UmevoWorker(Worker):
     def execute_job(self, job: Job, queue: Queue) -> None:
         reason = refusal(job)
         if reason is None:
-            super().execute_job(job, queue)
+            SimpleWorker.execute_job(self, job, queue)  # type: ignore[arg-type]
         else:
             self._refuse(job, queue, reason)
+
+    def subscribe(self) -> None:
+        """RQ's own, but its listener thread wakes every second rather than every minute:
+        on shutdown RQ closes the pubsub connection, which waits for that wake-up (a worker
+        otherwise took up to 60 s to stop on SIGTERM)."""
+        self.log.info("Worker %s: subscribing to channel %s", self.name, self.pubsub_channel_name)
+        self.pubsub = self.connection.pubsub()
+        self.pubsub.subscribe(**{self.pubsub_channel_name: self.handle_payload})
+        self.pubsub_thread = self.pubsub.run_in_thread(
+            sleep_time=PUBSUB_WAKE_S, daemon=True, exception_handler=self._pubsub_exception_handler
+        )
+
+    def get_heartbeat_ttl(self, job: Job, working_time: float = 0.0) -> int:
+        return SimpleWorker.get_heartbeat_ttl(self, job, working_time)  # type: ignore[arg-type]
 
     def dequeue_job_and_maintain_ttl(
         self, timeout: int | None, max_idle_time: int | None = None
@@ -148,5 +168,6 @@ def run_worker(
     """Work on ``queues`` until stopped (or until they are empty, with ``burst``); returns
     whether any job was processed."""
     connection = Redis.from_url(redis_url)
+    worker.jobs.warm_up()
     umevo_worker = UmevoWorker(list(queues), name=name, connection=connection)
     return umevo_worker.work(burst=burst, logging_level="INFO")

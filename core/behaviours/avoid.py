@@ -14,14 +14,14 @@ from core.behaviours import params as p
 from core.rng import uniform
 
 
-@njit(cache=True, inline="always")
+@njit(cache=True, inline="always", error_model="numpy")
 def _left_right(sensors: np.ndarray) -> tuple[float, float]:
     left = max(sensors[0], max(sensors[1], sensors[2]))
     right = max(sensors[3], max(sensors[4], sensors[5]))
     return left, right
 
 
-@njit(cache=True)
+@njit(cache=True, error_model="numpy")
 def rotate_away_stop(sensors: np.ndarray, bp: np.ndarray) -> tuple[float, float]:
     """B2.1: turn in place away from the more excited side; stop once the front is clear."""
     left, right = _left_right(sensors)
@@ -33,7 +33,7 @@ def rotate_away_stop(sensors: np.ndarray, bp: np.ndarray) -> tuple[float, float]
     return -speed, speed
 
 
-@njit(cache=True)
+@njit(cache=True, error_model="numpy")
 def rotate_away_recede(sensors: np.ndarray, bp: np.ndarray) -> tuple[float, float]:
     """B2.2: as B2.1, but full speed back from an obstacle ahead, full speed on from one behind."""
     front = max(sensors[2], sensors[3])
@@ -45,7 +45,7 @@ def rotate_away_recede(sensors: np.ndarray, bp: np.ndarray) -> tuple[float, floa
     return rotate_away_stop(sensors, bp)
 
 
-@njit(cache=True)
+@njit(cache=True, error_model="numpy")
 def grazing(
     sensors: np.ndarray, mem: np.ndarray, key: np.uint64, bp: np.ndarray
 ) -> tuple[float, float]:

@@ -12,13 +12,13 @@ from core.behaviours import params as p
 from core.rng import uniform
 
 
-@njit(cache=True)
+@njit(cache=True, error_model="numpy")
 def straight_wander(bp: np.ndarray) -> tuple[float, float]:
     """B1.1: both motors at the wander speed."""
     return bp[p.WANDER_SPEED], bp[p.WANDER_SPEED]
 
 
-@njit(cache=True)
+@njit(cache=True, error_model="numpy")
 def drunkards_walk(
     t_s: float, mem: np.ndarray, key: np.uint64, bp: np.ndarray
 ) -> tuple[float, float]:
@@ -42,13 +42,13 @@ def drunkards_walk(
     return -direction * bp[p.TURN_SPEED], direction * bp[p.TURN_SPEED]
 
 
-@njit(cache=True, inline="always")
+@njit(cache=True, inline="always", error_model="numpy")
 def _draw(mem: np.ndarray, key: np.uint64) -> float:
     value = uniform(key, int(mem[m.DRAWS]))
     mem[m.DRAWS] += 1.0
     return value
 
 
-@njit(cache=True, inline="always")
+@njit(cache=True, inline="always", error_model="numpy")
 def _run_duration(mem: np.ndarray, key: np.uint64, bp: np.ndarray) -> float:
     return bp[p.RUN_MIN_S] + (bp[p.RUN_MAX_S] - bp[p.RUN_MIN_S]) * _draw(mem, key)

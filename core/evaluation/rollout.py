@@ -38,7 +38,7 @@ _B32 = int(BehaviourId.DELAYED_LINEAR_CHARGING)
 _B41 = int(BehaviourId.ROTATIONAL_SCOUTING)
 
 
-@njit(cache=True)
+@njit(cache=True, error_model="numpy")
 def behaviour_command(  # type: ignore[no-untyped-def]
     behaviour_id, t_s, sensors, memory, key, energy, dt_s, bp
 ):
@@ -67,7 +67,7 @@ def behaviour_command(  # type: ignore[no-untyped-def]
     return left, right, energy, False
 
 
-@njit(cache=True)
+@njit(cache=True, error_model="numpy")
 def rollout(  # type: ignore[no-untyped-def]
     # organiser, per individual b: coefficients[b] (n_util, n_mono), abstract[b] (n_util, 3)
     coefficients,

@@ -1,6 +1,7 @@
 """A hand-written wander-and-avoid controller for driving the bare simulator (benchmarks,
-tests, examples): cruise ahead, turn away from what the front sensors see, flee from what
-the rear sensors see."""
+tests, examples): cruise ahead; turn in place away from what the four forward sensors see;
+drive on, briskly, away from what the side and rear sensors see (moving obstacles do not
+see the robots, so the way to survive one coming from the side or behind is to leave)."""
 
 from __future__ import annotations
 
@@ -8,24 +9,30 @@ import numpy as np
 from numba import njit
 
 
-@njit(cache=True)
+@njit(cache=True, error_model="numpy")
 def wander_and_avoid(
-    sensors: np.ndarray, cruise: np.ndarray, out: np.ndarray, threshold: float = 0.02
+    sensors: np.ndarray,
+    cruise: np.ndarray,
+    out: np.ndarray,
+    threshold: float = 0.01,
+    flee_speed: float = 0.4,
+    turn_speed: float = 0.3,
 ) -> np.ndarray:
     """Write (left, right) references into out (n, 2) from readings (n, 8); cruise (n,)."""
     for i in range(sensors.shape[0]):
         s = sensors[i]
-        left = max(s[0], max(s[1], s[2]))
-        right = max(s[3], max(s[4], s[5]))
+        front_left = max(s[1], s[2])
+        front_right = max(s[3], s[4])
+        side = max(s[0], s[5])
         rear = max(s[6], s[7])
         turn = 0.0
-        if max(left, right) > threshold:
-            turn = -0.3 if left >= right else 0.3
         forward = cruise[i]
-        if rear > threshold:
-            forward = 0.5
-        elif turn != 0.0:
+        if max(front_left, front_right) > threshold:
+            turn = -turn_speed if front_left >= front_right else turn_speed
             forward = -0.1
+        elif side > threshold or rear > threshold:
+            forward = flee_speed
+            turn = -0.1 if s[0] >= s[5] else 0.1
         out[i, 0] = forward - turn
         out[i, 1] = forward + turn
     return out

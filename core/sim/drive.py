@@ -17,7 +17,7 @@ from core.sim import robot as r
 from core.sim import state as s
 
 
-@njit(cache=True, inline="always")
+@njit(cache=True, inline="always", error_model="numpy")
 def wheel_speeds(speed: float, turn_rate: float, half_base: float, wheel_radius: float):  # type: ignore[no-untyped-def]
     """Angular speeds (rad/s) of the left and right wheels for body speeds v and phi-dot."""
     left = (speed - turn_rate * half_base) / wheel_radius
@@ -25,7 +25,7 @@ def wheel_speeds(speed: float, turn_rate: float, half_base: float, wheel_radius:
     return left, right
 
 
-@njit(cache=True)
+@njit(cache=True, error_model="numpy")
 def drive_step(
     state: np.ndarray, i: int, ref_left: float, ref_right: float, dv: np.ndarray
 ) -> float:

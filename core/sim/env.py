@@ -183,7 +183,7 @@ class KheperaVectorEnv:
         )
 
 
-@njit(cache=True)
+@njit(cache=True, error_model="numpy")
 def _sense_only(  # type: ignore[no-untyped-def]
     state,
     t,
@@ -237,7 +237,7 @@ def _sense_only(  # type: ignore[no-untyped-def]
         )
 
 
-@njit(cache=True)
+@njit(cache=True, error_model="numpy")
 def _step_all(  # type: ignore[no-untyped-def]
     state,
     refs,

@@ -9,7 +9,7 @@ from numba import njit
 NO_HIT = math.inf
 
 
-@njit(cache=True, inline="always")
+@njit(cache=True, inline="always", error_model="numpy")
 def point_segment_distance(
     px: float, py: float, ax: float, ay: float, bx: float, by: float
 ) -> float:
@@ -26,7 +26,7 @@ def point_segment_distance(
     return math.sqrt(dx * dx + dy * dy)
 
 
-@njit(cache=True, inline="always")
+@njit(cache=True, inline="always", error_model="numpy")
 def ray_segment(
     px: float, py: float, ux: float, uy: float, ax: float, ay: float, bx: float, by: float
 ) -> float:
@@ -45,7 +45,7 @@ def ray_segment(
     return t
 
 
-@njit(cache=True, inline="always")
+@njit(cache=True, inline="always", error_model="numpy")
 def ray_circle(
     px: float, py: float, ux: float, uy: float, cx: float, cy: float, radius: float
 ) -> float:

@@ -44,7 +44,7 @@ def moving_obstacle_trajectory(
     return out
 
 
-@njit(cache=True)
+@njit(cache=True, error_model="numpy")
 def _trajectory(  # type: ignore[no-untyped-def]
     starts,
     keys,

@@ -22,7 +22,7 @@ HIT_WALL_OR_OBSTACLE = 1
 HIT_MOVING_OBSTACLE = 2
 
 
-@njit(cache=True)
+@njit(cache=True, error_model="numpy")
 def scratch_size(seg_start: np.ndarray, circle_start: np.ndarray, n_movers: int) -> int:
     """Length of the `near` scratch array `sense` needs: twice the most objects any cell lists."""
     most = 0
@@ -32,7 +32,7 @@ def scratch_size(seg_start: np.ndarray, circle_start: np.ndarray, n_movers: int)
     return 2 * (most + n_movers)
 
 
-@njit(cache=True)
+@njit(cache=True, error_model="numpy")
 def sense(
     x: float,
     y: float,

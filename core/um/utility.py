@@ -18,7 +18,7 @@ FloatArray = npt.NDArray[np.float64]
 IntArray = npt.NDArray[np.int64]
 
 
-@njit(cache=True)
+@njit(cache=True, error_model="numpy")
 def abstract_variable(b1: float, b2: float, b3: float, t_s: float) -> float:
     """Eq. 9 while behaviour i is active: b1 + b2 * exp(-|b3| * t_s), t_s seconds since start.
 
@@ -27,7 +27,7 @@ def abstract_variable(b1: float, b2: float, b3: float, t_s: float) -> float:
     return b1 + b2 * math.exp(-abs(b3) * t_s)
 
 
-@njit(cache=True)
+@njit(cache=True, error_model="numpy")
 def write_abstract_variables(
     b: FloatArray, active_slot: int, t_active_s: float, z: FloatArray, first_index: int
 ) -> None:
@@ -43,7 +43,7 @@ def write_abstract_variables(
             z[first_index + u] = 0.0
 
 
-@njit(cache=True)
+@njit(cache=True, error_model="numpy")
 def evaluate_utilities(
     z: FloatArray, monomial_vars: IntArray, coefficients: FloatArray, out: FloatArray
 ) -> None:

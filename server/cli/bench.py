@@ -77,22 +77,18 @@ def bench_sim(
 
 
 def wander_avoid_chromosome(spec: ExperimentSpec) -> np.ndarray:
-    """A hand-set organiser for the basic quartet: wander unless something is near."""
+    """A hand-set organiser for the basic quartet: wander (B1.1) unless the six front
+    sensors sum above 1/30, then rotate away (B2.1); never scout or charge."""
     layout = genome_layout(spec.organiser)
     genes = np.zeros(layout.n_genes)
-    names = layout.monomial_names
+    forward = {f"S{k}" for k in range(6)}
     for gene in layout.genes:
         if gene.kind != "coefficient":
             continue
-        if gene.behaviour.startswith("B1") and gene.monomial == "1":
-            genes[gene.index] = 0.2
-        elif gene.behaviour.startswith("B2") and gene.monomial in {f"S{k}" for k in range(6)}:
-            genes[gene.index] = 20.0
-        elif gene.behaviour.startswith("B2") and gene.monomial == "1":
-            genes[gene.index] = -0.1
-        elif gene.kind == "coefficient":
-            genes[gene.index] = -1.0 if gene.monomial == "1" else 0.0
-    del names
+        if gene.monomial == "1":
+            genes[gene.index] = {"B1.1": 0.5, "B2.1": 0.45}.get(gene.behaviour, -1.0)
+        elif gene.behaviour == "B2.1" and gene.monomial in forward:
+            genes[gene.index] = 1.5
     return genes
 
 

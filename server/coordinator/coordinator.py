@@ -13,7 +13,7 @@ import logging
 import socket
 import time
 import uuid
-from collections.abc import Sequence
+from collections.abc import Callable, Sequence
 from dataclasses import dataclass, field
 from datetime import UTC, datetime, timedelta
 from typing import Any
@@ -76,13 +76,16 @@ class Coordinator:
         executor: Executor,
         config: CoordinatorConfig | None = None,
         owner: str | None = None,
+        on_event: Callable[[str, EvaluationJob], None] | None = None,
     ) -> None:
+        """on_event, if given, hears "submitted" and "stored" for every job (for benchmarks)."""
         self.storage = storage
         self.executor = executor
         self.config = config or CoordinatorConfig()
         self.owner = owner or f"{socket.gethostname()}:{uuid.uuid4().hex[:8]}"
         self._active: dict[str, _Active] = {}
         self._jobs: dict[str, EvaluationJob] = {}
+        self._on_event = on_event
 
     # -- the loop --------------------------------------------------------------------------
 
@@ -192,6 +195,7 @@ class Coordinator:
             deadline = now + timedelta(seconds=self._timeout_s(active.spec, task))
             self._jobs[job.job_id()] = job
             self.executor.submit(job)
+            self._event("submitted", job)
             self.storage.mark_dispatched([task.key], job.job_id(), deadline)
             log.debug("dispatched %s until %s", job.job_id(), deadline.isoformat())
         return True
@@ -203,8 +207,8 @@ class Coordinator:
         seed: int,
         individuals: Sequence[IndividualRecord],
     ) -> EvaluationJob:
-        rows = [ind.chromosome.tolist() for ind in individuals[task.first_index : task.stop_index]]
-        return EvaluationJob(
+        rows = np.array([ind.chromosome for ind in individuals[task.first_index : task.stop_index]])
+        return EvaluationJob.build(
             experiment_id=task.experiment_id,
             generation=task.generation,
             batch=task.batch,
@@ -285,6 +289,12 @@ class Coordinator:
             self.storage.record_results(job.experiment_id, job.generation, records, result.worker)
         except NotFound:
             log.warning("result for a generation that does not exist: %s", job.job_id())
+            return
+        self._event("stored", job)
+
+    def _event(self, name: str, job: EvaluationJob) -> None:
+        if self._on_event is not None:
+            self._on_event(name, job)
 
     def _job_of(self, raw: object) -> EvaluationJob | None:
         """The job a raw result claims to answer, from memory or rebuilt from storage.

@@ -46,7 +46,7 @@ class LocalExecutor:
             return
         if job_id in self._futures:
             return
-        payload = job.model_dump(mode="json")
+        payload = job.to_json_dict()
         try:
             future = self._get_pool().submit(_run_here, payload)
         except BrokenProcessPool:
@@ -94,7 +94,7 @@ class LocalExecutor:
         name = worker_name()
         started = time.perf_counter()
         try:
-            return [run_job(job.model_dump(mode="json"), name)]
+            return [run_job(job.to_json_dict(), name)]
         except Exception as exc:
             log.exception(
                 "batch %s failed after %.1f s", job.job_id(), time.perf_counter() - started

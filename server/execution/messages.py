@@ -1,8 +1,10 @@
 """The JSON messages that cross Redis between the coordinator and the workers.
 
 Every message is a frozen pydantic model that refuses unknown fields, non-finite numbers and
-unbounded sizes. Floats travel as JSON numbers written with Python's ``repr``, which
-round-trips every float64 exactly, so a chromosome and its fitness arrive bit-identical.
+unbounded sizes. Results' floats travel as JSON numbers written with Python's ``repr``, which
+round-trips every float64 exactly. Chromosomes travel as one base64 string of little-endian
+float64 bytes with its shape (`Chromosomes`): exact too, a third of the size of decimal text,
+and cheap for RQ, which zlib-compresses every job (decimal text cost ~25 ms per 50-row job).
 
 - ``EvaluationJob``: coordinator -> worker, one batch of one generation.
 - ``BatchResult``: worker -> coordinator, one ``IndividualResult`` per chromosome.
@@ -12,6 +14,8 @@ round-trips every float64 exactly, so a chromosome and its fitness arrive bit-id
 
 from __future__ import annotations
 
+import base64
+import binascii
 from collections.abc import Sequence
 from typing import Annotated, Any
 
@@ -59,31 +63,70 @@ class BatchIds(_Message):
         return f"umevo-{self.experiment_id}-g{self.generation}-b{self.batch}-a{self.attempt}"
 
 
+class Chromosomes(_Message):
+    """A (rows, genes) float64 matrix as base64 of its little-endian bytes: a JSON value."""
+
+    shape: tuple[int, int]
+    data: str = Field(max_length=4 * (MAX_JOB_VALUES * 8 + 2) // 3 + 4)
+
+    @model_validator(mode="after")
+    def _consistent(self) -> Chromosomes:
+        rows, n_genes = self.shape
+        if not 1 <= rows <= MAX_BATCH_ROWS:
+            raise ValueError(f"chromosomes has {rows} rows; expected 1 to {MAX_BATCH_ROWS}")
+        if not 1 <= n_genes <= MAX_GENES:
+            raise ValueError(f"chromosomes have {n_genes} genes; expected 1 to {MAX_GENES}")
+        if rows * n_genes > MAX_JOB_VALUES:
+            raise ValueError(
+                f"the batch holds {rows} x {n_genes} genes, above the limit {MAX_JOB_VALUES}; "
+                "split the generation into smaller batches"
+            )
+        array = self._decode()
+        if array.size != rows * n_genes:
+            raise ValueError(
+                f"chromosomes data holds {array.size} values, its shape says {rows} x {n_genes}"
+            )
+        if not np.all(np.isfinite(array)):
+            raise ValueError("chromosomes must be finite (no NaN or infinity)")
+        return self
+
+    def _decode(self) -> np.ndarray:
+        try:
+            raw = base64.b64decode(self.data, validate=True)
+        except (binascii.Error, ValueError):
+            raise ValueError("chromosomes data is not valid base64") from None
+        if len(raw) % 8:
+            raise ValueError("chromosomes data is not a whole number of float64 values")
+        return np.frombuffer(raw, dtype="<f8")
+
+    @classmethod
+    def of(cls, array: np.ndarray | Sequence[Sequence[float]]) -> Chromosomes:
+        rows = np.ascontiguousarray(array, dtype="<f8")
+        if rows.ndim != 2:
+            raise ValueError(f"chromosomes must be a 2-d array, not {rows.ndim}-d")
+        data = base64.b64encode(rows.tobytes()).decode("ascii")
+        return cls(shape=(int(rows.shape[0]), int(rows.shape[1])), data=data)
+
+    def array(self) -> np.ndarray:
+        """The (rows, genes) float64 array, bit-identical to what was encoded."""
+        return self._decode().reshape(self.shape).astype(np.float64)
+
+    @property
+    def rows(self) -> int:
+        return self.shape[0]
+
+
 class EvaluationJob(BatchIds):
     """Evaluate ``chromosomes`` (rows ``first_index``, ``first_index + 1``, ... of a generation)
     under ``spec`` (an ``ExperimentSpec.model_dump(mode="json")``) and ``generation_seed``."""
 
     spec: dict[str, Any]
     generation_seed: int = Field(ge=0, le=MAX_SEED)
-    chromosomes: list[list[float]] = Field(min_length=1, max_length=MAX_BATCH_ROWS)
+    chromosomes: Chromosomes
 
     @model_validator(mode="after")
-    def _rectangular_and_bounded(self) -> EvaluationJob:
-        n_genes = len(self.chromosomes[0])
-        if not 1 <= n_genes <= MAX_GENES:
-            raise ValueError(f"chromosomes have {n_genes} genes; expected 1 to {MAX_GENES}")
-        for row, genes in enumerate(self.chromosomes):
-            if len(genes) != n_genes:
-                raise ValueError(
-                    f"chromosomes[{row}] has {len(genes)} genes, chromosomes[0] has {n_genes}; "
-                    "every row must have the same length"
-                )
-        rows = len(self.chromosomes)
-        if rows * n_genes > MAX_JOB_VALUES:
-            raise ValueError(
-                f"the batch holds {rows} x {n_genes} genes, above the limit {MAX_JOB_VALUES}; "
-                "split the generation into smaller batches"
-            )
+    def _fits_a_generation(self) -> EvaluationJob:
+        rows = self.chromosomes.rows
         if self.first_index + rows > MAX_INDIVIDUALS:
             raise ValueError(
                 f"first_index={self.first_index} + {rows} chromosomes exceeds the "
@@ -100,26 +143,35 @@ class EvaluationJob(BatchIds):
         batch: int,
         first_index: int,
         attempt: int,
-        spec: BaseModel,
+        spec: BaseModel | dict[str, Any],
         generation_seed: int,
         chromosomes: np.ndarray | Sequence[Sequence[float]],
     ) -> EvaluationJob:
-        """A job from a validated ``ExperimentSpec`` and a float64 array (copied exactly)."""
-        rows = np.asarray(chromosomes, dtype=np.float64)
+        """A job from a validated ``ExperimentSpec`` (or its JSON dict) and a float64 array."""
         return cls(
             experiment_id=experiment_id,
             generation=generation,
             batch=batch,
             first_index=first_index,
             attempt=attempt,
-            spec=spec.model_dump(mode="json"),
+            spec=spec.model_dump(mode="json") if isinstance(spec, BaseModel) else spec,
             generation_seed=generation_seed,
-            chromosomes=rows.tolist(),
+            chromosomes=Chromosomes.of(chromosomes),
         )
+
+    def to_json_dict(self) -> dict[str, Any]:
+        """The job as plain JSON values, as `model_dump(mode="json")` gives, more cheaply."""
+        out = {name: getattr(self, name) for name in type(self).model_fields}
+        out["chromosomes"] = {"shape": list(self.chromosomes.shape), "data": self.chromosomes.data}
+        return out
+
+    @property
+    def n_chromosomes(self) -> int:
+        return self.chromosomes.rows
 
     def chromosome_array(self) -> np.ndarray:
         """The chromosomes as a (B, n_genes) float64 array."""
-        return np.asarray(self.chromosomes, dtype=np.float64)
+        return self.chromosomes.array()
 
 
 class IndividualResult(_Message):

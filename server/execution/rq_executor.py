@@ -102,7 +102,7 @@ class RQExecutor:
         kwargs = {} if self.results_key == RESULTS_KEY else {"results_key": self.results_key}
         return self.queue.enqueue_call(
             EVALUATE_FUNCTION,
-            args=(job.model_dump(mode="json"),),
+            args=(job.to_json_dict(),),
             kwargs=kwargs,
             timeout=self.job_timeout_s,
             result_ttl=self.result_ttl_s,

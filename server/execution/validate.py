@@ -72,7 +72,7 @@ def validate_result(
     """The ``BatchResult`` in ``raw`` (a decoded JSON value, or JSON text as str/bytes) if it
     is a valid answer to ``job``; raises ``InvalidResult(reason)`` otherwise."""
     expected = Expectation.of(job)
-    limit = min(max_bytes, expected.max_bytes(len(job.chromosomes)))
+    limit = min(max_bytes, expected.max_bytes(job.n_chromosomes))
     data = _decode(raw, limit)
     if not isinstance(data, Mapping):
         raise InvalidResult(
@@ -85,10 +85,10 @@ def validate_result(
     except ValidationError as exc:
         raise InvalidResult(f"malformed result: {_describe(exc)}") from None
     _check_ids(job, result)
-    if len(result.results) != len(job.chromosomes):
+    if len(result.results) != job.n_chromosomes:
         raise InvalidResult(
             f"the result has {len(result.results)} individuals; the job sent "
-            f"{len(job.chromosomes)} chromosomes"
+            f"{job.n_chromosomes} chromosomes"
         )
     for position, individual in enumerate(result.results):
         _check_individual(expected, job.first_index + position, position, individual)

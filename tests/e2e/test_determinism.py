@@ -69,38 +69,49 @@ def test_resume_after_coordinator_crash_gives_the_reference_run(reference, tmp_p
     ]
 
 
-def _start_worker(redis_url: str, queue: str, name: str) -> subprocess.Popen[bytes]:
+def _start_worker(redis_url: str, queue: str, name: str, log: Path) -> subprocess.Popen[bytes]:
     env = os.environ | {"UMEVO_REDIS_URL": redis_url, "UMEVO_QUEUE": queue}
     env.pop("UMEVO_DATABASE_URL", None)  # workers need only Redis
-    return subprocess.Popen(
-        [sys.executable, "-m", "server.cli.main", "worker", "--name", name],
-        cwd=REPO_ROOT,
-        env=env,
-        stdout=subprocess.DEVNULL,
-        stderr=subprocess.DEVNULL,
-        start_new_session=True,
-    )
+    with log.open("wb") as out:
+        return subprocess.Popen(
+            [sys.executable, "-m", "server.cli.main", "worker", "--name", name],
+            cwd=REPO_ROOT,
+            env=env,
+            stdout=out,
+            stderr=subprocess.STDOUT,
+            start_new_session=True,
+        )
+
+
+def _stop_workers(procs: list[subprocess.Popen[bytes]], logs: list[Path]) -> None:
+    for proc in procs:
+        os.killpg(proc.pid, signal.SIGTERM)
+    for proc, log in zip(procs, logs, strict=True):
+        try:
+            proc.wait(timeout=30)
+        except subprocess.TimeoutExpired:
+            os.killpg(proc.pid, signal.SIGKILL)
+            proc.wait()
+            pytest.fail(f"worker did not stop on SIGTERM; its log:\n{log.read_text()[-3000:]}")
 
 
 @pytest.mark.redis
 @pytest.mark.parametrize(("workers", "batch_size"), [(1, 8), (2, 3)])
 def test_rq_workers_store_the_reference_run(
-    reference, backend, empty_database_url, redis_url, workers, batch_size
+    reference, backend, empty_database_url, redis_url, workers, batch_size, tmp_path
 ):
     storage = _storage(empty_database_url)
     experiment = storage.create_experiment(SPEC, SPEC["seed"], SPEC["name"])
     queue = f"umevo-test-{uuid.uuid4().hex[:8]}"
     results_key = f"umevo:results:{queue}"
-    procs = [_start_worker(redis_url, queue, f"{queue}-w{k}") for k in range(workers)]
+    logs = [tmp_path / f"worker-{k}.log" for k in range(workers)]
+    procs = [_start_worker(redis_url, queue, f"{queue}-w{k}", logs[k]) for k in range(workers)]
     try:
         with RQExecutor(redis_url, queue=queue, results_key=results_key) as executor:
             coordinator = Coordinator(storage, executor, CoordinatorConfig(batch_size=batch_size))
             final = coordinator.run_until_done(experiment.id, max_seconds=180)
             executor.connection.delete(results_key)
     finally:
-        for proc in procs:
-            os.killpg(proc.pid, signal.SIGTERM)
-        for proc in procs:
-            proc.wait(timeout=30)
+        _stop_workers(procs, logs)
     assert final.status == ExperimentStatus.COMPLETED
     assert_same_run(stored_run(storage, experiment.id), reference)

@@ -45,7 +45,7 @@ def test_job_round_trip_is_bit_exact(codec: str) -> None:
     else:
         back = EvaluationJob.model_validate(json.loads(json.dumps(job.model_dump(mode="json"))))
     assert back == job
-    np.testing.assert_array_equal(bits(back.chromosomes), bits(job.chromosomes))
+    np.testing.assert_array_equal(bits(back.chromosome_array()), bits(job.chromosome_array()))
 
 
 def test_build_copies_the_array_exactly() -> None:
