@@ -3,8 +3,12 @@
 
     python benchmarks/service_overhead.py [--workers 2] [--generations 4] [--batch-size 10] [--json]
 
-Reports the parallel efficiency (serial time / (workers x wall)), the latency from the last
-stored result of a generation to the first job of the next, and the overhead per job. Needs
+Two workloads: "gen", a real GA run through the coordinator and storage (its random early
+generations die young, so each generation is short: the hardest case for overhead), and
+"longlived", the same paper-size generation of a hand-made organiser whose robots live long,
+sent through the RQ executor with no GA (the steady state of a converged run). Reports the
+parallel efficiency (serial time / (workers x wall)), the latency from the last stored result
+of a generation to the first job of the next, and the overhead per job. Needs
 Redis (UMEVO_TEST_REDIS_URL, default redis://127.0.0.1:6379/0); uses a temporary SQLite
 database unless --database-url is given. Generation 0 warms the workers and is not counted.
 """
@@ -48,7 +52,7 @@ def main() -> int:
     parser.add_argument("--database-url")
     parser.add_argument("--json", action="store_true")
     args = parser.parse_args()
-    figures = measure(args)
+    figures = measure(args) | measure_longlived(args)
     if args.json:
         print(json.dumps(figures))
     else:
@@ -139,6 +143,71 @@ def measure(args: argparse.Namespace) -> dict[str, Any]:
         "overhead_ms_per_job": 1000 * (busy - sum(serial)) / n_jobs,
         "jobs_per_generation": n_jobs / args.generations,
         "total_wall_s": total_wall,
+    }
+
+
+def measure_longlived(args: argparse.Namespace) -> dict[str, Any]:
+    from server.cli.bench import wander_avoid_chromosome
+
+    spec = ExperimentSpec.model_validate({"evaluation": {"copies": 5, "steps": 2000}})
+    base = wander_avoid_chromosome(spec)
+    population = base + np.random.default_rng(0).normal(0.0, 0.01, size=(100, base.size))
+    queue = f"umevo-bench-{uuid.uuid4().hex[:8]}"
+    results_key = f"umevo:results:{queue}"
+    env = os.environ | {"UMEVO_REDIS_URL": args.redis_url, "UMEVO_QUEUE": queue}
+    workers = [
+        subprocess.Popen(
+            [sys.executable, "-m", "server.cli.main", "worker", "--name", f"{queue}-{k}"],
+            cwd=REPO,
+            env=env,
+            stdout=subprocess.DEVNULL,
+            stderr=subprocess.DEVNULL,
+            start_new_session=True,
+        )
+        for k in range(args.workers)
+    ]
+    serial, wall = [], []
+    try:
+        with RQExecutor(args.redis_url, queue=queue, results_key=results_key) as executor:
+            for g in range(args.generations + 1):
+                jobs = [
+                    EvaluationJob.build(
+                        experiment_id=f"exp-bench-{queue[-8:]}",
+                        generation=g,
+                        batch=b,
+                        first_index=first,
+                        attempt=1,
+                        spec=spec,
+                        generation_seed=100 + g,
+                        chromosomes=population[first : first + args.batch_size],
+                    )
+                    for b, first in enumerate(range(0, len(population), args.batch_size))
+                ]
+                t0 = time.perf_counter()
+                for job in jobs:
+                    executor.submit(job)
+                received = 0
+                while received < len(jobs):
+                    received += len(executor.poll(5.0))
+                if g > 0:  # generation 0 warms the workers
+                    wall.append(time.perf_counter() - t0)
+            executor.connection.delete(results_key)
+    finally:
+        for proc in workers:
+            os.killpg(proc.pid, signal.SIGTERM)
+        for proc in workers:
+            proc.wait(timeout=60)
+    for g in range(1, args.generations + 1):
+        t0 = time.perf_counter()
+        evaluate(spec, population, 100 + g)
+        serial.append(time.perf_counter() - t0)
+    n_jobs = -(-len(population) // args.batch_size)
+    busy = args.workers * sum(wall)
+    return {
+        "longlived_serial_s_per_generation": float(np.mean(serial)),
+        "longlived_wall_s_per_generation": float(np.mean(wall)),
+        "longlived_parallel_efficiency": sum(serial) / busy,
+        "longlived_overhead_ms_per_job": 1000 * (busy - sum(serial)) / (n_jobs * args.generations),
     }
 
 

@@ -52,6 +52,7 @@ class CoordinatorConfig:
     lease_ttl_s: float = 15.0
     poll_interval_s: float = 0.05
     max_attempts: int = 5  # dispatches of one batch before the experiment is failed
+    check_interval_s: float = 0.25  # look at storage this often even without new results
     assumed_robot_steps_per_s: float = 1.0e6  # per worker, to stretch deadlines of big jobs
 
 
@@ -65,6 +66,9 @@ class _Active:
     spec: ExperimentSpec
     state: GAState
     generation_started: float = field(default_factory=time.perf_counter)
+    dirty: bool = True  # results arrived since the last look at storage
+    next_check: float = 0.0  # monotonic time of the next look even without results
+    lease_renew_at: float = 0.0  # monotonic time at which to extend the lease
 
 
 class Coordinator:
@@ -86,26 +90,59 @@ class Coordinator:
         self._active: dict[str, _Active] = {}
         self._jobs: dict[str, EvaluationJob] = {}
         self._on_event = on_event
+        self._waiting: list[str] = []
+        self._next_scan = 0.0
 
     # -- the loop --------------------------------------------------------------------------
 
     def step(self, only: str | None = None) -> bool:
-        """One round over the experiments that need work; True while any remains active."""
-        experiments = (
-            [self.storage.get_experiment(only)]
-            if only is not None
-            else list(self.storage.experiments_needing_work(self.owner))
-        )
+        """One round over the experiments that need work; True while any remains active.
+
+        An experiment is looked at in storage when results for it arrived, or every
+        `check_interval_s` (for deadlines, pause and cancel); the lease is extended at a
+        third of its time to live. Between those the round only waits for results.
+        """
+        now = time.monotonic()
+        if only is not None:
+            candidates = [only]
+        else:
+            if now >= self._next_scan:
+                self._waiting = [e.id for e in self.storage.experiments_needing_work(self.owner)]
+                self._next_scan = now + self.config.check_interval_s
+            candidates = list(dict.fromkeys([*self._active, *self._waiting]))
         busy = False
-        for experiment in experiments:
-            if experiment.status not in (ExperimentStatus.QUEUED, ExperimentStatus.RUNNING):
-                self._drop(experiment.id)
+        for experiment_id in candidates:
+            active = self._active.get(experiment_id)
+            if active is not None and not active.dirty and now < active.next_check:
+                busy = True
                 continue
-            if not self.storage.acquire_lease(experiment.id, self.owner, self.config.lease_ttl_s):
-                self._active.pop(experiment.id, None)
-                continue
-            busy |= self._advance(experiment)
+            busy |= self._look_at(experiment_id, now)
         self._collect(self.config.poll_interval_s if busy else 0.0)
+        return busy
+
+    def _look_at(self, experiment_id: str, now: float) -> bool:
+        try:
+            experiment = self.storage.get_experiment(experiment_id)
+        except NotFound:
+            self._active.pop(experiment_id, None)
+            return False
+        if experiment.status not in (ExperimentStatus.QUEUED, ExperimentStatus.RUNNING):
+            self._drop(experiment.id)
+            return False
+        active = self._active.get(experiment_id)
+        renew = active is None or now >= active.lease_renew_at
+        if renew and not self.storage.acquire_lease(
+            experiment.id, self.owner, self.config.lease_ttl_s
+        ):
+            self._active.pop(experiment.id, None)
+            return False
+        busy = self._advance(experiment)
+        active = self._active.get(experiment_id)
+        if active is not None:
+            if active.lease_renew_at <= now:
+                active.lease_renew_at = now + self.config.lease_ttl_s / 3
+            active.dirty = False
+            active.next_check = now + self.config.check_interval_s
         return busy
 
     def run_until_done(
@@ -290,6 +327,9 @@ class Coordinator:
         except NotFound:
             log.warning("result for a generation that does not exist: %s", job.job_id())
             return
+        active = self._active.get(job.experiment_id)
+        if active is not None:
+            active.dirty = True
         self._event("stored", job)
 
     def _event(self, name: str, job: EvaluationJob) -> None:

@@ -24,6 +24,7 @@ EVALUATE_FUNCTION = "worker.jobs.evaluate_batch"  # by name: the server need not
 PENDING = frozenset({JobStatus.QUEUED, JobStatus.STARTED, JobStatus.DEFERRED, JobStatus.SCHEDULED})
 
 log = logging.getLogger(__name__)
+MAX_POLL_S = 10.0  # longest single blocking wait for results
 
 
 class RQExecutor:
@@ -45,7 +46,10 @@ class RQExecutor:
         max_batch: int = 1000,
     ) -> None:
         check_results_key(results_key)
-        self.connection = Redis.from_url(redis_url)
+        # redis-py's default 5 s socket timeout would cut a blocking poll short.
+        self.connection = Redis.from_url(
+            redis_url, socket_timeout=MAX_POLL_S + 10.0, socket_connect_timeout=5.0
+        )
         self.queue = Queue(queue, connection=self.connection, serializer=JSONSerializer)
         self.job_timeout_s = job_timeout_s
         self.result_ttl_s = result_ttl_s
@@ -77,7 +81,7 @@ class RQExecutor:
         raw: list[bytes | str] = []
         if timeout_s > 0:
             # BLPOP's timeout 0 means forever, hence the branch.
-            popped = self.connection.blpop([self.results_key], timeout=timeout_s)
+            popped = self.connection.blpop([self.results_key], timeout=min(timeout_s, MAX_POLL_S))
             if popped is None:
                 return []
             raw.append(popped[1])
