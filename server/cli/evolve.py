@@ -136,7 +136,8 @@ def _write_pictures(result: EvolutionResult, out_dir: Path) -> list[Path]:
     arena_png = out_dir / "best-arena.png"
     timeline_png = out_dir / "best-timeline.png"
     arena_png.write_bytes(render_replay(world, trace))
-    timeline_png.write_bytes(render_timeline(trace))
+    labels = [f"x[{code}]" for code in genome_layout(result.spec.organiser).utility_behaviours]
+    timeline_png.write_bytes(render_timeline(trace, abstract_labels=labels))
     return [arena_png, timeline_png]
 
 

@@ -33,3 +33,22 @@ def redis_url() -> Iterator[str]:
 def backend(request: pytest.FixtureRequest) -> str:
     name: str = request.param
     return name
+
+
+@pytest.fixture
+def empty_database_url_postgres(postgres_admin, tmp_path):  # noqa: F811
+    """A fresh, empty Postgres database (dropped afterwards)."""
+    import uuid
+
+    from sqlalchemy import make_url, text
+
+    from tests.server.storage.conftest import POSTGRES_URL
+
+    name = f"umevo_test_{uuid.uuid4().hex[:16]}"
+    with postgres_admin.connect() as connection:
+        connection.execute(text(f'CREATE DATABASE "{name}"'))
+    try:
+        yield make_url(POSTGRES_URL).set(database=name).render_as_string(hide_password=False)
+    finally:
+        with postgres_admin.connect() as connection:
+            connection.execute(text(f'DROP DATABASE IF EXISTS "{name}" WITH (FORCE)'))
