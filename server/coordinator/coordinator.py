@@ -10,6 +10,7 @@ when their deadline passes; late or duplicated results are ignored by the storag
 from __future__ import annotations
 
 import logging
+import math
 import socket
 import time
 import uuid
@@ -47,7 +48,7 @@ log = logging.getLogger(__name__)
 
 @dataclass(frozen=True)
 class CoordinatorConfig:
-    batch_size: int = 10
+    batch_size: int | None = None  # chromosomes per job; None: one job per worker available
     task_timeout_s: float = 6.0  # the least time a job gets before it is re-dispatched
     lease_ttl_s: float = 15.0
     poll_interval_s: float = 0.05
@@ -205,8 +206,15 @@ class Coordinator:
                 g,
                 generation_seed(active.spec.seed, g),
                 population,
-                self.config.batch_size,
+                self._batch_size(len(population)),
             )
+
+    def _batch_size(self, population: int) -> int:
+        """The configured size, or an even split over the workers there are now (fewer, larger
+        jobs cost less overhead; the results are the same for every split)."""
+        if self.config.batch_size is not None:
+            return self.config.batch_size
+        return max(1, math.ceil(population / self.executor.parallelism()))
 
     def _dispatch(self, experiment_id: str, active: _Active, g: int) -> bool:
         """Send out pending and overdue batches; False if the experiment had to be failed."""

@@ -32,6 +32,10 @@ class Executor(Protocol):
         """Jobs submitted and not yet started (RQ) or not yet finished (local)."""
         ...
 
+    def parallelism(self) -> int:
+        """How many jobs can run at once now (local processes, live RQ workers); at least 1."""
+        ...
+
     def close(self) -> None:
         """Release processes and connections; the executor is unusable afterwards."""
         ...

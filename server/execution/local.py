@@ -70,6 +70,9 @@ class LocalExecutor:
                 arrived.append(_outcome(job, future))
         return arrived
 
+    def parallelism(self) -> int:
+        return max(1, self.processes)
+
     def queue_depth(self) -> int:
         return len(self._inline) + sum(not f.done() for _, f in self._futures.values())
 

@@ -12,7 +12,7 @@ import logging
 from typing import Any
 
 from redis import Redis
-from rq import Queue
+from rq import Queue, Worker
 from rq.exceptions import DuplicateJobError
 from rq.job import Job, JobStatus
 from rq.serializers import JSONSerializer
@@ -25,13 +25,15 @@ PENDING = frozenset({JobStatus.QUEUED, JobStatus.STARTED, JobStatus.DEFERRED, Jo
 
 log = logging.getLogger(__name__)
 MAX_POLL_S = 10.0  # longest single blocking wait for results
+PARALLELISM_WITHOUT_WORKERS = 4
 
 
 class RQExecutor:
     """Submit to the RQ queue ``queue`` on ``redis_url``; poll ``results_key``.
 
     ``job_timeout_s`` bounds one batch's run time on a worker, ``result_ttl_s`` how long RQ
-    keeps a finished job (its result also went to ``results_key``), ``failure_ttl_s`` how long
+    keeps a finished job (default 0: its result went to ``results_key``, and storing it again
+    costs the worker a compression and a write per job), ``failure_ttl_s`` how long
     a failed one stays in the failed registry for inspection.
     """
 
@@ -40,7 +42,7 @@ class RQExecutor:
         redis_url: str,
         queue: str = "umevo",
         job_timeout_s: int = 1800,
-        result_ttl_s: int = 600,
+        result_ttl_s: int = 0,
         failure_ttl_s: int = 86_400,
         results_key: str = RESULTS_KEY,
         max_batch: int = 1000,
@@ -92,6 +94,10 @@ class RQExecutor:
 
     def queue_depth(self) -> int:
         return self.queue.count
+
+    def parallelism(self) -> int:
+        # With no live worker yet, guess a few, so work stays splittable when they arrive.
+        return Worker.count(queue=self.queue) or PARALLELISM_WITHOUT_WORKERS
 
     def close(self) -> None:
         self.connection.close()

@@ -13,7 +13,7 @@ from rq.serializers import JSONSerializer
 from core.evaluation.evaluate import evaluate
 from server.execution.errors import InvalidResult
 from server.execution.messages import BatchResult
-from server.execution.rq_executor import EVALUATE_FUNCTION, RQExecutor
+from server.execution.rq_executor import RQExecutor
 from server.execution.validate import claimed_job_id, validate_result
 from tests.worker.support import (
     GENERATION_SEED,
@@ -75,10 +75,8 @@ def test_worker_results_are_bit_identical_to_direct_evaluate(
         redis_sandbox.queue, connection=redis_sandbox.connection, serializer=JSONSerializer
     )
     for job in jobs:
-        rq_job = queue.fetch_job(job.job_id())
-        assert rq_job is not None
-        assert rq_job.get_status() == JobStatus.FINISHED
-        assert rq_job.func_name == EVALUATE_FUNCTION
+        # result_ttl 0: the result went to the results list, RQ keeps nothing of the job.
+        assert queue.fetch_job(job.job_id()) is None
 
 
 def test_a_finished_job_can_be_submitted_again(
