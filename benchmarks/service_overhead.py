@@ -101,8 +101,12 @@ def measure(args: argparse.Namespace) -> dict[str, Any]:
                 config = CoordinatorConfig(batch_size=args.batch_size, poll_interval_s=0.01)
                 coordinator = Coordinator(storage, executor, config, on_event=record)
                 started = time.perf_counter()
+                cpu_started = time.process_time()
+                redis_cpu_started = _redis_cpu_s(executor)
                 final = coordinator.run_until_done(experiment.id, max_seconds=1800)
                 total_wall = time.perf_counter() - started
+                coordinator_cpu = time.process_time() - cpu_started
+                redis_cpu = _redis_cpu_s(executor) - redis_cpu_started
                 executor.connection.delete(results_key)
         finally:
             for proc in workers:
@@ -143,7 +147,14 @@ def measure(args: argparse.Namespace) -> dict[str, Any]:
         "overhead_ms_per_job": 1000 * (busy - sum(serial)) / n_jobs,
         "jobs_per_generation": n_jobs / args.generations,
         "total_wall_s": total_wall,
+        "coordinator_cpu_share_of_wall": coordinator_cpu / total_wall,
+        "redis_cpu_share_of_wall": redis_cpu / total_wall,
     }
+
+
+def _redis_cpu_s(executor: RQExecutor) -> float:
+    info = executor.connection.info("cpu")
+    return float(info["used_cpu_sys"]) + float(info["used_cpu_user"])
 
 
 def measure_longlived(args: argparse.Namespace) -> dict[str, Any]:

@@ -20,6 +20,7 @@ from server.api.middleware import BodySizeLimit
 from server.api.routes import experiments, results, system
 from server.api.services.system import MetricsCache
 from server.api.token import ensure_token
+from server.dashboard import install_dashboard
 from server.errors import install_error_handlers
 from server.settings import Settings, get_settings
 from server.storage import SqlStorage, migrate
@@ -75,6 +76,7 @@ def create_app(
     app.include_router(experiments.router)
     app.include_router(results.router)
     app.include_router(system.router)
+    install_dashboard(app)  # GET / and /dashboard/*: static files calling the routes above
     # Added last = outermost: CORS headers reach even the body-limit's 413.
     app.add_middleware(BodySizeLimit, max_bytes=settings.max_body_bytes)
     if settings.cors_origins:

@@ -200,3 +200,39 @@ class WorkersOut(BaseModel):
     kind: Literal["local", "rq"]
     processes: int | None = Field(description="local evaluation processes (kind=local)")
     workers: list[WorkerOut]
+
+
+class CircleOut(BaseModel):
+    center: tuple[float, float]
+    radius: float
+
+
+class ObstacleOut(BaseModel):
+    polygon: list[tuple[float, float]] | None = Field(description="closed polygon, metres")
+    circle: CircleOut | None
+
+
+class ArenaOut(BaseModel):
+    """The resolved arena of an experiment and what a drawing of its robots needs."""
+
+    name: str
+    description: str
+    width_m: float
+    height_m: float
+    obstacles: list[ObstacleOut] = Field(description="stationary; the walls are the bounds")
+    robot_starts: list[tuple[float, float, float]] = Field(description="(x_m, y_m, heading_deg)")
+    moving_obstacle_starts: list[tuple[float, float, float]] = Field(
+        description="(x_m, y_m, heading_deg)"
+    )
+    body_radius_m: float = Field(description="of the robots and of the moving obstacles")
+    sensor_poses: list[tuple[float, float, float]] = Field(
+        description="IR sensors in the robot frame: (x_m forward, y_m left, heading_rad)"
+    )
+    sensor_range_m: float
+    sensor_aperture_rad: float
+    moving_obstacle_sensors: int = Field(description="moving obstacles carry the first n sensors")
+
+
+class SpecCheckOut(BaseModel):
+    spec: dict[str, Any] = Field(description="the validated spec with its defaults filled in")
+    robot_steps: int = Field(description="population x generations x copies x steps")

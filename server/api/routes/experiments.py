@@ -4,12 +4,14 @@ from __future__ import annotations
 
 from typing import Annotated
 
-from fastapi import APIRouter, Depends, Header, Path, Query, Response
+from fastapi import APIRouter, Depends, Header, Path, Query, Request, Response
+from fastapi.concurrency import run_in_threadpool
 
 from core.spec import ExperimentSpec
 from server.api.deps import FiniteBody, SettingsDep, StorageDep, Writer, require_reader
-from server.api.schemas import ExperimentDetail, ExperimentPageOut
+from server.api.schemas import ExperimentDetail, ExperimentPageOut, SpecCheckOut
 from server.api.services import experiments as service
+from server.api.services import spec_text
 from server.errors import ErrorResponse
 from server.storage.records import ExperimentStatus
 
@@ -62,6 +64,34 @@ def submit_experiment(
     created = service.submit(storage, settings, spec, owner, idempotency_key)
     response.headers["Location"] = f"/experiments/{created.id}"
     return created
+
+
+@router.post(
+    "/validate",
+    response_model=SpecCheckOut,
+    responses={
+        401: {"model": ErrorResponse, "description": "token missing or wrong (auth_reads)"},
+        413: {"model": ErrorResponse, "description": "body above UMEVO_MAX_BODY_BYTES"},
+        422: {"model": ErrorResponse, "description": "not YAML/JSON, invalid, or above a limit"},
+    },
+    openapi_extra={
+        "requestBody": {
+            "required": True,
+            "content": {
+                "application/yaml": {"schema": {"type": "string"}},
+                "application/json": {"schema": {"type": "object"}},
+                "text/plain": {"schema": {"type": "string"}},
+            },
+        }
+    },
+)
+async def validate_spec(request: Request, settings: SettingsDep) -> SpecCheckOut:
+    """Check a spec given as YAML or JSON text, as a submission would; stores nothing.
+
+    The answer is the spec with its defaults filled in, ready to POST to /experiments.
+    """
+    body = await request.body()
+    return await run_in_threadpool(spec_text.check_spec_text, body, settings)
 
 
 @router.get("", response_model=ExperimentPageOut, responses=_READ_ERRORS)

@@ -8,7 +8,7 @@ from fastapi import APIRouter, Depends, Path, Query, Response
 
 from server.api.deps import StorageDep, require_reader
 from server.api.routes.experiments import ExperimentId
-from server.api.schemas import BestOut, GenerationPage, IndividualPage, ReplayOut
+from server.api.schemas import ArenaOut, BestOut, GenerationPage, IndividualPage, ReplayOut
 from server.api.services import results as service
 from server.errors import ErrorResponse
 
@@ -64,6 +64,12 @@ def list_individuals(
 def get_best(experiment_id: ExperimentId, storage: StorageDep) -> BestOut:
     """The best individual so far with its utility polynomials and the genome layout."""
     return service.best(storage, experiment_id)
+
+
+@router.get("/arena", response_model=ArenaOut, responses=_ERRORS)
+def get_arena(experiment_id: ExperimentId, storage: StorageDep) -> ArenaOut:
+    """The resolved arena (bounds, obstacles, starts) and the robot's body and IR geometry."""
+    return service.arena(storage, experiment_id)
 
 
 @router.get("/replay", response_model=ReplayOut, responses=_ERRORS)

@@ -17,15 +17,19 @@ import numpy as np
 from core.evaluation.evaluate import Trace, replay, world_for
 from core.evaluation.organiser import genome_layout
 from core.sim.env import TERMINATION_NAMES
+from core.sim.world import N_FRONT_SENSORS
 from core.spec import ExperimentSpec
 from core.um.genome import render_abstract_variables, render_utilities
 from server.api.schemas import (
+    ArenaOut,
     BestOut,
+    CircleOut,
     CopyTrace,
     GenerationOut,
     GenerationPage,
     IndividualOut,
     IndividualPage,
+    ObstacleOut,
     ReplayOut,
 )
 from server.api.services.experiments import load_spec
@@ -106,6 +110,39 @@ def _best_or_404(storage: Storage, record: ExperimentRecord) -> IndividualRecord
             fix=f"wait for its first generation; GET /experiments/{record.id} shows progress",
         )
     return individual
+
+
+# -- the arena --------------------------------------------------------------------------------
+
+
+def arena(storage: Storage, experiment_id: str) -> ArenaOut:
+    """The experiment's resolved arena with the robot's body and sensor geometry."""
+    spec = load_spec(storage.get_experiment(experiment_id))
+    world = world_for(spec)
+    resolved = world.arena.arena
+    robot = world.robot
+    return ArenaOut(
+        name=resolved.name,
+        description=resolved.description,
+        width_m=resolved.width_m,
+        height_m=resolved.height_m,
+        obstacles=[
+            ObstacleOut(
+                polygon=None if o.polygon is None else list(o.polygon),
+                circle=None
+                if o.circle is None
+                else CircleOut(center=o.circle.center, radius=o.circle.radius),
+            )
+            for o in resolved.obstacles
+        ],
+        robot_starts=list(resolved.robot_starts),
+        moving_obstacle_starts=list(resolved.moving_obstacle_starts),
+        body_radius_m=robot.body_radius_m,
+        sensor_poses=[(float(x), float(y), float(h)) for x, y, h in world.sensor_poses],
+        sensor_range_m=robot.sensor_range_m,
+        sensor_aperture_rad=robot.sensor_aperture_rad,
+        moving_obstacle_sensors=N_FRONT_SENSORS,
+    )
 
 
 # -- replays -----------------------------------------------------------------------------------

@@ -1,0 +1,27 @@
+// Behaviour colours and names; the same as core/render/replay.py (BEHAVIOUR_COLOURS) and
+// core/behaviours/registry.py, so the dashboard and the PNGs agree.
+
+export const BEHAVIOURS = {
+  "B1.1": { name: "straight-line wandering", colour: "#1f77b4" },
+  "B1.2": { name: "drunkard's walk", colour: "#6baed6" },
+  "B2.1": { name: "rotate away and stop", colour: "#d62728" },
+  "B2.2": { name: "rotate away and recede", colour: "#ff7f0e" },
+  "B2.3": { name: "grazing", colour: "#8c564b" },
+  "B3.1": { name: "exponential charging", colour: "#2ca02c" },
+  "B3.2": { name: "delayed linear charging", colour: "#98df8a" },
+  "B4.1": { name: "rotational scouting", colour: "#9467bd" },
+  "B4.2": { name: "seeking scouting", colour: "#c5b0d5" },
+};
+
+export const colourOf = (code) => BEHAVIOURS[code]?.colour || "#777777";
+export const nameOf = (code) => BEHAVIOURS[code]?.name || code;
+
+export const SERIES = { best: "#1f77b4", mean: "#ff7f0e", min: "#7f7f7f" };
+
+/** n distinguishable colours (golden-angle hues), for comparing experiments. */
+export function palette(n) {
+  const fixed = ["#1f77b4", "#d62728", "#2ca02c", "#9467bd", "#ff7f0e", "#8c564b",
+                 "#e377c2", "#17becf", "#bcbd22", "#7f7f7f"];
+  return Array.from({ length: n }, (_, k) =>
+    k < fixed.length ? fixed[k] : `hsl(${Math.round((k * 137.508) % 360)} 60% 42%)`);
+}
