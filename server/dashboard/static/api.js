@@ -33,6 +33,7 @@ export class ApiError extends Error {
     const first = detail[0]?.message || (typeof body === "string" && body) || `HTTP ${status}`;
     super(first);
     this.status = status;
+    this.body = body;
     this.code = body?.code || "http_error";
     this.detail = detail.length ? detail : [{ field: null, message: first, fix: null }];
   }

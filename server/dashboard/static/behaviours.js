@@ -1,6 +1,8 @@
 // Behaviour colours and names; the same as core/render/replay.py (BEHAVIOUR_COLOURS) and
 // core/behaviours/registry.py, so the dashboard and the PNGs agree.
 
+import { h } from "./dom.js";
+
 export const BEHAVIOURS = {
   "B1.1": { name: "straight-line wandering", colour: "#1f77b4" },
   "B1.2": { name: "drunkard's walk", colour: "#6baed6" },
@@ -24,4 +26,24 @@ export function palette(n) {
                  "#e377c2", "#17becf", "#bcbd22", "#7f7f7f"];
   return Array.from({ length: n }, (_, k) =>
     k < fixed.length ? fixed[k] : `hsl(${Math.round((k * 137.508) % 360)} 60% 42%)`);
+}
+
+/** A stacked bar of {code: share} (fractions of steps), with the shares as its tooltip. */
+export function shareBar(share, { legend = false } = {}) {
+  const entries = Object.entries(share || {}).filter(([, v]) => v > 0);
+  const text = entries.map(([code, v]) => `${code} ${(100 * v).toFixed(1)} %`).join(", ");
+  const bar = h("span", { class: "share-bar", title: text || "no steps", "data-share": text },
+    entries.map(([code, v]) => h("span", {
+      class: "share-part", title: `${code} ${nameOf(code)}: ${(100 * v).toFixed(1)} %`,
+      style: { width: `${100 * v}%`, background: colourOf(code) },
+    })));
+  if (!legend) return bar;
+  return h("span", { class: "share" }, bar, h("span", { class: "share-text small" }, text));
+}
+
+/** A legend of behaviour codes with their colours and names. */
+export function behaviourLegend(codes) {
+  return h("ul", { class: "legend-list" }, codes.map((code) =>
+    h("li", {}, h("span", { class: "swatch", style: { background: colourOf(code) } }),
+      h("code", {}, code), " ", nameOf(code))));
 }

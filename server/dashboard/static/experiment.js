@@ -1,0 +1,223 @@
+// #/experiments/<id> : live fitness curves, the generations, the best individual's utility
+// polynomials, the individuals of a chosen generation, and pause / resume / cancel.
+
+import { api, poll } from "./api.js";
+import { SERIES, shareBar } from "./behaviours.js";
+import { colourOf, nameOf } from "./behaviours.js";
+import { lineChart } from "./chart.js";
+import {
+  applyWriteState, dateTime, duration, errorBox, FINAL, h, num, progressBar, replace, setAllowed,
+  statusBadge, table, writeButton,
+} from "./dom.js";
+
+const POLL_MS = 1500;
+const INDIVIDUALS_PAGE = 200;
+
+export function mount(root, id) {
+  const path = `/experiments/${encodeURIComponent(id)}`;
+  let exp = null;
+  let gens = [];
+  let best = null;
+  let bestKey = "";
+  let chosen = null; // generation whose individuals are shown
+
+  const title = h("h1", {}, id);
+  const badge = h("span");
+  const notice = h("div", { id: "notice" });
+  const act = (action) => async () => {
+    replace(notice);
+    try {
+      exp = await api(`${path}/${action}`, { method: "POST" });
+      renderHead();
+      if (!FINAL.has(exp.status) && stopped) restart();
+    } catch (error) {
+      replace(notice, errorBox(error, { title: `Could not ${action} the experiment` }));
+    }
+  };
+  const pause = writeButton("Pause", act("pause"), { cls: "btn-pause", allowed: false });
+  const resume = writeButton("Resume", act("resume"), { cls: "btn-resume", allowed: false });
+  const cancel = writeButton("Cancel", act("cancel"), { cls: "btn-cancel danger", allowed: false });
+  cancel.id = "cancel";
+  pause.id = "pause";
+  resume.id = "resume";
+  const links = h("span", { class: "links" });
+  const stats = h("div", { class: "cards", id: "stats" });
+  const chart = h("div", { class: "chart-box", id: "fitness-chart" });
+  const genBox = h("div", { id: "generations" });
+  const bestBox = h("div", { id: "best" });
+  const indBox = h("div", { id: "individuals" });
+  const specBox = h("pre", { class: "spec" });
+
+  replace(
+    root,
+    h("p", { class: "crumbs" }, h("a", { href: "#/" }, "Experiments"), " / ", id),
+    h("div", { class: "page-head" }, title, badge, h("span", { class: "spacer" }), pause, resume, cancel),
+    notice,
+    links,
+    stats,
+    h("section", { class: "panel" }, h("h2", {}, "Fitness per generation"), chart),
+    h("div", { class: "columns" },
+      h("section", { class: "panel" }, h("h2", {}, "Generations"),
+        h("p", { class: "muted small" }, "Click a generation to list its individuals."), genBox),
+      h("section", { class: "panel" }, h("h2", {}, "Best individual"), bestBox)),
+    h("section", { class: "panel", id: "individuals-panel" }, indBox),
+    h("details", { class: "panel" }, h("summary", {}, "Spec (with defaults filled in)"), specBox),
+  );
+
+  function renderHead() {
+    title.textContent = exp.name;
+    replace(badge, statusBadge(exp.status));
+    setAllowed(pause, ["queued", "running"].includes(exp.status));
+    setAllowed(resume, exp.status === "paused");
+    setAllowed(cancel, !FINAL.has(exp.status));
+    const t = exp.timings;
+    const card = (label, value, note) => h("div", { class: "card" },
+      h("div", { class: "card-value" }, value), h("div", { class: "card-label" }, label),
+      note ? h("div", { class: "card-note" }, note) : null);
+    replace(stats,
+      h("div", { class: "card wide" },
+        progressBar(exp.progress, `${exp.current_generation} / ${exp.generations} generations`),
+        h("div", { class: "card-label" }, "progress")),
+      card("best fitness (m)", num(exp.best_fitness),
+        exp.best ? `generation ${exp.best.generation}, individual ${exp.best.index}` : "none yet"),
+      card("elapsed", duration(t.elapsed_s), t.started_at ? `started ${dateTime(t.started_at)}` : "not started"),
+      card("seed", String(exp.seed), exp.owner ? `owner ${exp.owner}` : ""),
+      card("rejected results", String(exp.rejected_results), "worker results refused"),
+    );
+    if (exp.error) stats.append(errorBox({ message: exp.error }, { title: "The experiment failed" }));
+    replace(links,
+      exp.best ? h("a", { class: "button", href: `#/replay/${encodeURIComponent(id)}`, id: "replay-best" }, "Replay the best") : null,
+      exp.best ? h("a", { class: "button", href: `${path}/replay/arena.png`, target: "_blank", rel: "noopener" }, "Trails (PNG)") : null,
+      h("a", { class: "button", href: `#/study?ids=${encodeURIComponent(id)}` }, "Compare in a study"));
+    specBox.textContent = JSON.stringify(exp.spec, null, 2);
+    applyWriteState(root);
+  }
+
+  function renderChart() {
+    const done = gens.filter((g) => g.status === "complete");
+    const series = ["best", "mean", "min"].map((key) => ({
+      label: key, colour: SERIES[key], points: done.map((g) => [g.generation, g[key]]),
+      dash: key === "min" ? "4 3" : null,
+    }));
+    const xRange = [0, Math.max(1, (exp?.generations || 1) - 1)];
+    replace(chart, lineChart({ series, xRange, height: 300 }));
+  }
+
+  function renderGenerations() {
+    const rows = [...gens].reverse().map((g) => h("tr", {
+      class: ["clickable", chosen === g.generation && "chosen"],
+      "data-generation": g.generation,
+      onclick: () => showIndividuals(g.generation, 0),
+    },
+    h("td", { class: "num" }, String(g.generation)),
+    h("td", { class: "num" }, num(g.best)),
+    h("td", { class: "num" }, num(g.mean)),
+    h("td", { class: "num" }, num(g.min)),
+    h("td", { class: "num" }, num(g.std)),
+    h("td", { class: "num" }, `${g.evaluations} / ${g.size}`),
+    h("td", { class: "num" }, g.wall_s === null ? g.status : `${g.wall_s.toFixed(2)} s`),
+    h("td", {}, g.status === "complete" ? h("a", {
+      href: `#/replay/${encodeURIComponent(id)}?generation=${g.generation}`,
+      onclick: (e) => e.stopPropagation(), class: "small",
+    }, "replay fittest") : null)));
+    replace(genBox, gens.length
+      ? h("div", { class: "scroll" }, table(["gen", "best", "mean", "min", "std", "evaluated", "wall", ""], rows,
+          { class: "data compact", id: "generation-table" }))
+      : h("p", { class: "muted" }, exp && exp.status === "queued" ? "Queued: waiting for a coordinator." : "No generation yet."));
+  }
+
+  function renderBest() {
+    if (!best) {
+      replace(bestBox, h("p", { class: "muted" }, "No generation has completed yet."));
+      return;
+    }
+    const termination = best.termination || {};
+    const reasons = termination.reason || [];
+    const copies = (best.copy_fitness || []).map((f, c) =>
+      h("li", {}, `copy ${c}: ${num(f)} m, ${reasons[c] === "running" ? "survived" : reasons[c] || "?"}`
+        + (termination.step?.[c] >= 0 ? ` at step ${termination.step[c]}` : "")));
+    const poly = (obj, cls) => Object.entries(obj || {}).map(([code, text]) => h("div", { class: cls },
+      h("div", { class: "poly-head" }, h("span", { class: "swatch", style: { background: colourOf(code) } }),
+        h("code", {}, code), " ", nameOf(code)),
+      h("pre", { class: "poly" }, text)));
+    replace(bestBox,
+      h("p", {}, h("strong", { class: "big", id: "best-fitness" }, `${num(best.fitness)} m`),
+        ` generation ${best.generation}, individual ${best.index} `,
+        h("a", { href: `#/replay/${encodeURIComponent(id)}?generation=${best.generation}&individual=${best.index}` }, "replay")),
+      h("div", {}, h("span", { class: "muted" }, "behaviour usage "), shareBar(best.behaviour_share, { legend: true })),
+      h("ul", { class: "plain small" }, copies),
+      h("h3", {}, "Utility polynomials"),
+      h("p", { class: "muted small" }, "S0…S7: IR readings, E: battery, x[B]: abstract variables; "
+        + "the behaviour with the highest utility runs."),
+      h("div", { id: "utilities" }, poly(best.utilities, "utility")),
+      Object.keys(best.abstract_variables || {}).length ? h("h3", {}, "Abstract variables") : null,
+      poly(best.abstract_variables, "abstract"),
+    );
+  }
+
+  async function showIndividuals(generation, offset) {
+    chosen = generation;
+    renderGenerations();
+    replace(indBox, h("h2", {}, `Generation ${generation}: individuals`), h("p", { class: "muted" }, "loading…"));
+    try {
+      const page = await api(`${path}/generations/${generation}/individuals?chromosomes=false&limit=${INDIVIDUALS_PAGE}&offset=${offset}`);
+      const rows = page.items.map((ind) => h("tr", {},
+        h("td", { class: "num" }, String(ind.index)),
+        h("td", { class: "num" }, num(ind.fitness)),
+        h("td", { class: "num small" }, (ind.copy_fitness || []).map((f) => num(f, 2)).join(" ")),
+        h("td", { class: "small" }, (ind.termination?.reason || []).join(" ")),
+        h("td", {}, shareBar(ind.behaviour_share)),
+        h("td", { class: "small muted" }, ind.worker || ""),
+        h("td", {}, h("a", {
+          href: `#/replay/${encodeURIComponent(id)}?generation=${generation}&individual=${ind.index}`, class: "small",
+        }, "replay"))));
+      const more = offset + page.items.length < page.total;
+      replace(indBox,
+        h("h2", {}, `Generation ${generation}: individuals ${offset}–${offset + page.items.length - 1} of ${page.total}`),
+        h("div", { class: "scroll tall" }, table(["#", "fitness", "per copy", "termination", "behaviour usage", "worker", ""],
+          rows, { class: "data compact", id: "individual-table" })),
+        h("p", {},
+          offset > 0 ? h("button", { type: "button", onclick: () => showIndividuals(generation, Math.max(0, offset - INDIVIDUALS_PAGE)) }, "Previous") : null,
+          more ? h("button", { type: "button", onclick: () => showIndividuals(generation, offset + INDIVIDUALS_PAGE) }, "Next") : null));
+    } catch (error) {
+      replace(indBox, errorBox(error, { title: `Could not list generation ${generation}` }));
+    }
+  }
+
+  const refresh = async (signal) => {
+    try {
+      exp = await api(path, { signal });
+    } catch (error) {
+      if (error.name === "AbortError") throw error;
+      replace(notice, errorBox(error, { title: "Could not load the experiment" }));
+      return error.status !== 404;
+    }
+    const open = gens.findIndex((g) => g.status !== "complete");
+    const offset = open < 0 ? gens.length : open;
+    const page = await api(`${path}/generations?offset=${offset}&limit=20000`, { signal });
+    gens = gens.slice(0, offset).concat(page.items);
+    const key = exp.best ? `${exp.best.generation}/${exp.best.index}` : "";
+    if (key && key !== bestKey) {
+      best = await api(`${path}/best`, { signal });
+      bestKey = key;
+    }
+    renderHead();
+    renderChart();
+    renderGenerations();
+    renderBest();
+    return !FINAL.has(exp.status);
+  };
+
+  let stopped = false;
+  let stop = null;
+  const restart = () => {
+    stopped = false;
+    stop = poll(async (signal) => {
+      const again = await refresh(signal);
+      stopped = !again;
+      return again;
+    }, POLL_MS);
+  };
+  restart();
+  return () => stop();
+}

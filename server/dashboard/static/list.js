@@ -1,0 +1,130 @@
+// #/ : every experiment with its status, progress and best fitness; the workers in use.
+
+import { api, parseMetrics, poll } from "./api.js";
+import { dateTime, errorBox, h, num, progressBar, replace, statusBadge, table } from "./dom.js";
+
+const STATUSES = ["", "queued", "running", "paused", "completed", "cancelled", "failed"];
+const PAGE = 200;
+
+export function mount(root) {
+  const selected = new Set();
+  let items = [];
+  let total = 0;
+  const filter = { status: "", text: "" };
+
+  const summary = h("div", { class: "cards", id: "summary" });
+  const body = h("div", { id: "experiments" });
+  const compare = h("a", { class: "button", id: "compare", href: "#/study" }, "Compare selected");
+  const statusSelect = h(
+    "select",
+    { id: "status-filter", "aria-label": "status", onchange: (e) => { filter.status = e.target.value; refreshNow(); } },
+    STATUSES.map((st) => h("option", { value: st }, st || "any status")),
+  );
+  const search = h("input", {
+    type: "search", id: "name-filter", placeholder: "filter by name or id", "aria-label": "filter",
+    oninput: (e) => { filter.text = e.target.value.trim().toLowerCase(); render(); },
+  });
+  replace(
+    root,
+    h("div", { class: "page-head" },
+      h("h1", {}, "Experiments"),
+      h("span", { class: "spacer" }),
+      h("a", { class: "button primary", href: "#/submit" }, "New experiment")),
+    summary,
+    h("div", { class: "toolbar" }, statusSelect, search, h("span", { class: "spacer" }), compare),
+    body,
+  );
+
+  function updateCompare() {
+    compare.textContent = selected.size ? `Compare selected (${selected.size})` : "Compare in a study";
+    compare.href = `#/study?ids=${[...selected].map(encodeURIComponent).join(",")}`;
+  }
+
+  function render() {
+    const shown = items.filter((e) => !filter.text || e.name.toLowerCase().includes(filter.text)
+      || e.id.toLowerCase().includes(filter.text));
+    if (!items.length) {
+      replace(body, h("p", { class: "empty" }, "No experiments yet. ",
+        h("a", { href: "#/submit" }, "Submit one"), " or run ", h("code", {}, "umevo submit SPEC"), "."));
+      return;
+    }
+    const rows = shown.map((e) => h("tr", { "data-id": e.id, class: `row-${e.status}` },
+      h("td", {}, h("input", {
+        type: "checkbox", "aria-label": `select ${e.name}`, checked: selected.has(e.id),
+        onchange: (ev) => { if (ev.target.checked) selected.add(e.id); else selected.delete(e.id); updateCompare(); },
+      })),
+      h("td", {}, h("a", { href: `#/experiments/${encodeURIComponent(e.id)}`, class: "exp-link" }, e.name),
+        h("div", { class: "muted small" }, e.id)),
+      h("td", {}, statusBadge(e.status)),
+      h("td", { class: "progress-cell" }, progressBar(e.progress, `${e.current_generation} / ${e.generations}`)),
+      h("td", { class: "num" }, num(e.best_fitness)),
+      h("td", { class: "muted" }, dateTime(e.created_at)),
+      h("td", {}, e.best_fitness === null ? null
+        : h("a", { href: `#/replay/${encodeURIComponent(e.id)}`, class: "small" }, "replay best")),
+    ));
+    replace(body,
+      table(["", "name", "status", "progress (generations)", "best fitness (m)", "created", ""], rows,
+            { class: "data", id: "experiment-table" }),
+      total > items.length ? h("p", { class: "muted" }, `showing the newest ${items.length} of ${total}`) : null);
+  }
+
+  function renderSummary(workersInfo, metrics) {
+    // Counts over all experiments come from /metrics; the listed page may be filtered.
+    const counts = {};
+    for (const st of STATUSES.slice(1)) {
+      const value = metrics?.[`umevo_experiments{status="${st}"}`];
+      if (value !== undefined) counts[st] = value;
+    }
+    if (!metrics) for (const e of items) counts[e.status] = (counts[e.status] || 0) + 1;
+    const all = Object.values(counts).reduce((a, b) => a + b, 0);
+    let workerText = "–";
+    let workerNote = "";
+    if (workersInfo?.kind === "rq") {
+      const busy = workersInfo.workers.filter((w) => w.state === "busy").length;
+      workerText = `${busy} of ${workersInfo.workers.length} busy`;
+      workerNote = "RQ workers";
+    } else if (workersInfo?.kind === "local") {
+      // The local pool has no per-process state: it is all in use while anything runs.
+      const busy = counts.running ? workersInfo.processes : 0;
+      workerText = `${busy} of ${workersInfo.processes} busy`;
+      workerNote = "local evaluation processes";
+    } else if (workersInfo instanceof Error) {
+      workerText = "unavailable";
+      workerNote = workersInfo.message;
+    }
+    const rate = metrics?.umevo_evaluations_per_second;
+    const queue = metrics?.umevo_queue_depth;
+    const card = (label, value, note, id) => h("div", { class: "card", id },
+      h("div", { class: "card-value" }, value), h("div", { class: "card-label" }, label),
+      note ? h("div", { class: "card-note" }, note) : null);
+    replace(summary,
+      card("experiments", String(all), STATUSES.filter((st) => counts[st]).map((st) => `${counts[st]} ${st}`).join(", ")),
+      card("running", String(counts.running || 0), counts.queued ? `${counts.queued} queued` : ""),
+      h("a", { href: "#/workers", class: "card-link" }, card("workers", workerText, workerNote, "workers-card")),
+      card("evaluations / s", rate === undefined ? "–" : num(rate, 1),
+        queue === undefined ? "last minute" : `last minute; ${queue} jobs queued`));
+  }
+
+  const refresh = async (signal) => {
+    const query = new URLSearchParams({ limit: String(PAGE) });
+    if (filter.status) query.set("status", filter.status);
+    try {
+      const page = await api(`/experiments?${query}`, { signal });
+      items = page.items;
+      total = page.total;
+      render();
+    } catch (error) {
+      if (error.name === "AbortError") throw error;
+      replace(body, errorBox(error, { title: "Could not list the experiments" }));
+    }
+    const [workersInfo, metrics] = await Promise.all([
+      api("/workers", { signal }).catch((e) => (e.name === "AbortError" ? Promise.reject(e) : e)),
+      api("/metrics", { signal }).then(parseMetrics).catch((e) => (e.name === "AbortError" ? Promise.reject(e) : null)),
+    ]);
+    renderSummary(workersInfo, metrics);
+  };
+  let stop = poll(refresh, 2000);
+  const refreshNow = () => { stop(); stop = poll(refresh, 2000); };
+  updateCompare();
+  return () => stop();
+}
