@@ -3,9 +3,9 @@
     python benchmarks/recovery_time.py [--repeats 3] [--json]
 
 A worker is killed just after it takes a batch; a second worker is warm. Recovery time is
-from the kill to the moment that batch's results are stored by the other worker. What controls it: the batch's
-deadline (UMEVO_TASK_TIMEOUT_S, default 6 s, stretched for big batches) plus the
-coordinator's check interval (0.25 s). Target: under 10 s. Needs Redis.
+from the kill to the moment that batch's results are stored by the other worker. What
+controls it: the batch's deadline (UMEVO_TASK_TIMEOUT_S, default 6 s, stretched for big
+batches) plus the coordinator's check interval (0.25 s). Target: under 10 s. Needs Redis.
 """
 
 from __future__ import annotations
