@@ -87,20 +87,7 @@ def rollout(  # type: ignore[no-untyped-def]
     # world
     dv,
     bp,
-    sensor_poses,
-    ray_dirs,
-    sensor_range,
-    body_radius,
-    reach,
-    segments,
-    circles,
-    cell_size,
-    nx,
-    ny,
-    seg_start,
-    seg_items,
-    circle_start,
-    circle_items,
+    geometry,
     # outputs per robot
     fitness,
     reason,
@@ -116,7 +103,7 @@ def rollout(  # type: ignore[no-untyped-def]
     trace_sensors,
 ):
     n_robots = keys.shape[0]
-    n_sensors = sensor_poses.shape[0]
+    n_sensors = geometry[0].shape[0]
     n_available = behaviour_ids.shape[0]
     n_util = coefficients.shape[1]
     first_abstract = n_sensors + 1
@@ -126,7 +113,7 @@ def rollout(  # type: ignore[no-untyped-def]
     sensors = np.zeros(n_sensors)
     z = np.zeros(first_abstract + n_util)
     utilities = np.zeros(max(n_util, 1))
-    near = np.empty(scratch_size(seg_start, circle_start, trajectories.shape[2]), dtype=np.int64)
+    near = np.empty(scratch_size(geometry, trajectories.shape[2]), dtype=np.int64)
 
     for r in range(n_robots):
         b = r // copies
@@ -153,20 +140,7 @@ def rollout(  # type: ignore[no-untyped-def]
             state[0, s.Y],
             state[0, s.HEADING],
             n_sensors,
-            sensor_poses,
-            ray_dirs,
-            sensor_range,
-            body_radius,
-            reach,
-            segments,
-            circles,
-            cell_size,
-            nx,
-            ny,
-            seg_start,
-            seg_items,
-            circle_start,
-            circle_items,
+            geometry,
             traj[0],
             traj.shape[1],
             -1,
@@ -228,20 +202,7 @@ def rollout(  # type: ignore[no-untyped-def]
                 state[0, s.Y],
                 state[0, s.HEADING],
                 n_sensors,
-                sensor_poses,
-                ray_dirs,
-                sensor_range,
-                body_radius,
-                reach,
-                segments,
-                circles,
-                cell_size,
-                nx,
-                ny,
-                seg_start,
-                seg_items,
-                circle_start,
-                circle_items,
+                geometry,
                 movers,
                 movers.shape[0],
                 -1,

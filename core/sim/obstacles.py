@@ -33,12 +33,7 @@ def moving_obstacle_trajectory(
             steps,
             world.drive,
             world.behaviour,
-            world.sensor_poses,
-            world.ray_dirs,
-            world.robot.sensor_range_m,
-            world.robot.body_radius_m,
-            world.reach_m,
-            *world.geometry_args(),
+            world.geometry,
             out,
         )
     return out
@@ -51,28 +46,15 @@ def _trajectory(  # type: ignore[no-untyped-def]
     steps,
     dv,
     bp,
-    sensor_poses,
-    ray_dirs,
-    sensor_range,
-    body_radius,
-    reach,
-    segments,
-    circles,
-    cell_size,
-    nx,
-    ny,
-    seg_start,
-    seg_items,
-    circle_start,
-    circle_items,
+    geometry,
     out,
 ):
     n = starts.shape[0]
     state = np.zeros((n, s.N_COLUMNS))
     memory = np.zeros((n, mem_cols.N_COLUMNS))
     positions = np.empty((n, 2))
-    readings = np.zeros(sensor_poses.shape[0])
-    near = np.empty(scratch_size(seg_start, circle_start, n), dtype=np.int64)
+    readings = np.zeros(geometry[0].shape[0])
+    near = np.empty(scratch_size(geometry, n), dtype=np.int64)
     for i in range(n):
         state[i, s.X] = starts[i, 0]
         state[i, s.Y] = starts[i, 1]
@@ -89,20 +71,7 @@ def _trajectory(  # type: ignore[no-untyped-def]
                 state[i, s.Y],
                 state[i, s.HEADING],
                 N_FRONT_SENSORS,
-                sensor_poses,
-                ray_dirs,
-                sensor_range,
-                body_radius,
-                reach,
-                segments,
-                circles,
-                cell_size,
-                nx,
-                ny,
-                seg_start,
-                seg_items,
-                circle_start,
-                circle_items,
+                geometry,
                 positions,
                 n,
                 i,
@@ -118,20 +87,7 @@ def _trajectory(  # type: ignore[no-untyped-def]
                 state[i, s.Y],
                 state[i, s.HEADING],
                 0,
-                sensor_poses,
-                ray_dirs,
-                sensor_range,
-                body_radius,
-                reach,
-                segments,
-                circles,
-                cell_size,
-                nx,
-                ny,
-                seg_start,
-                seg_items,
-                circle_start,
-                circle_items,
+                geometry,
                 positions,
                 n,
                 i,

@@ -10,6 +10,7 @@ the robot's reach, are ray-cast at all.
 from __future__ import annotations
 
 import math
+from typing import Any
 
 import numpy as np
 from numba import njit
@@ -23,8 +24,10 @@ HIT_MOVING_OBSTACLE = 2
 
 
 @njit(cache=True, error_model="numpy")
-def scratch_size(seg_start: np.ndarray, circle_start: np.ndarray, n_movers: int) -> int:
+def scratch_size(geometry: tuple[Any, ...], n_movers: int) -> int:
     """Length of the `near` scratch array `sense` needs: twice the most objects any cell lists."""
+    seg_start = geometry[10]
+    circle_start = geometry[12]
     most = 0
     for cell in range(seg_start.shape[0] - 1):
         count = seg_start[cell + 1] - seg_start[cell] + circle_start[cell + 1] - circle_start[cell]
@@ -38,20 +41,7 @@ def sense(
     y: float,
     heading: float,
     n_sensors: int,
-    sensor_poses: np.ndarray,
-    ray_dirs: np.ndarray,
-    sensor_range: float,
-    body_radius: float,
-    reach: float,
-    segments: np.ndarray,
-    circles: np.ndarray,
-    cell_size: float,
-    nx: int,
-    ny: int,
-    seg_start: np.ndarray,
-    seg_items: np.ndarray,
-    circle_start: np.ndarray,
-    circle_items: np.ndarray,
+    geometry: tuple[Any, ...],
     movers: np.ndarray,
     n_movers: int,
     skip_mover: int,
@@ -62,8 +52,24 @@ def sense(
 
     movers holds the centres (x, y) of moving Khepera-like obstacles of radius body_radius;
     mover skip_mover (or -1) is the sensing robot itself. near is int64 scratch space of
-    `scratch_size` entries.
+    `scratch_size` entries. geometry is `World.geometry` (robot sensors and indexed arena).
     """
+    (
+        sensor_poses,
+        ray_dirs,
+        sensor_range,
+        body_radius,
+        reach,
+        segments,
+        circles,
+        cell_size,
+        nx,
+        ny,
+        seg_start,
+        seg_items,
+        circle_start,
+        circle_items,
+    ) = geometry
     for j in range(n_sensors):
         out[j] = 0.0
     ix = min(nx - 1, max(0, int(x / cell_size)))

@@ -52,10 +52,17 @@ class World:
             reach_m=reach,
         )
 
-    def geometry_args(self) -> tuple[Any, ...]:
-        """The arena arrays in the order `core.sim.sensors.sense` takes them."""
+    @property
+    def geometry(self) -> tuple[Any, ...]:
+        """Sensors and indexed arena in the order `core.sim.sensors.sense` unpacks them."""
         a = self.arena
+        r = self.robot
         return (
+            self.sensor_poses,
+            self.ray_dirs,
+            r.sensor_range_m,
+            r.body_radius_m,
+            self.reach_m,
             a.segments,
             a.circles,
             a.cell_size_m,

@@ -1,0 +1,169 @@
+// #/study?ids=a,b,... : several experiments side by side, e.g. the 16 behaviour combinations:
+// best-fitness curves overlaid and one small chart each, and a table of their final best
+// fitness and the best individual's behaviour usage.
+
+import { api, poll } from "./api.js";
+import { palette, SERIES, shareBar } from "./behaviours.js";
+import { lineChart } from "./chart.js";
+import { errorBox, FINAL, h, num, replace, statusBadge, table } from "./dom.js";
+
+const POLL_MS = 3000;
+const MAX_PICK = 200;
+
+export function mount(root, _arg, query) {
+  const selected = new Set((query.get("ids") || "").split(",").map((x) => x.trim()).filter(Boolean));
+  const data = new Map(); // id -> {exp, gens, best, error}
+  let all = [];
+  let filterText = "";
+  let sortKey = "best";
+
+  const picker = h("div", { class: "picker", id: "study-picker" });
+  const overlay = h("div", { class: "chart-box", id: "study-overlay" });
+  const grid = h("div", { class: "small-multiples", id: "study-grid" });
+  const summary = h("div", { id: "study-table" });
+  const search = h("input", {
+    type: "search", placeholder: "filter by name, id or behaviour", "aria-label": "filter",
+    oninput: (e) => { filterText = e.target.value.trim().toLowerCase(); renderPicker(); },
+  });
+  replace(root,
+    h("div", { class: "page-head" }, h("h1", {}, "Study"), h("span", { class: "spacer" }),
+      h("span", { class: "muted" }, "compare experiments, e.g. one per behaviour combination")),
+    h("details", { class: "panel", open: selected.size === 0 },
+      h("summary", {}, "Choose experiments"),
+      h("div", { class: "toolbar" }, search,
+        h("button", { type: "button", onclick: () => { for (const e of visible()) selected.add(e.id); changed(); } }, "Add all shown"),
+        h("button", { type: "button", onclick: () => { selected.clear(); changed(); } }, "Clear")),
+      picker),
+    h("section", { class: "panel" }, h("h2", {}, "Best fitness per generation"), overlay),
+    h("section", { class: "panel" }, h("h2", {}, "One chart each (same scale)"), grid),
+    h("section", { class: "panel" }, h("h2", {}, "Final best fitness and behaviour usage"), summary));
+
+  const behavioursOf = (exp) => (exp?.spec?.organiser?.behaviours || []).join(" ");
+  const visible = () => all.filter((e) => !filterText || e.name.toLowerCase().includes(filterText)
+    || e.id.includes(filterText) || behavioursOf(data.get(e.id)?.exp).toLowerCase().includes(filterText));
+
+  function changed() {
+    const ids = [...selected];
+    const hash = `#/study${ids.length ? `?ids=${ids.map(encodeURIComponent).join(",")}` : ""}`;
+    window.history.replaceState(null, "", hash); // no hashchange: the view stays mounted
+    renderPicker();
+    restart();
+  }
+
+  function renderPicker() {
+    const shown = visible();
+    replace(picker, shown.length ? h("ul", { class: "pick-list" }, shown.map((e) => h("li", {},
+      h("label", {}, h("input", {
+        type: "checkbox", checked: selected.has(e.id), "data-id": e.id,
+        onchange: (ev) => { if (ev.target.checked) selected.add(e.id); else selected.delete(e.id); changed(); },
+      }), " ", e.name, " ", h("span", { class: "muted small" }, `${e.id} · ${e.status} · best ${num(e.best_fitness)}`)))))
+      : h("p", { class: "muted" }, "No experiments match."));
+  }
+
+  function render() {
+    const ids = [...selected].filter((id) => data.has(id));
+    const colours = palette(ids.length);
+    const colourOf = new Map(ids.map((id, k) => [id, colours[k]]));
+    const nameOf = (id) => data.get(id).exp?.name || id;
+    if (!ids.length) {
+      const hint = h("p", { class: "muted" }, "Choose experiments above, or tick them in the ",
+        h("a", { href: "#/" }, "experiment list"), " and press Compare.");
+      replace(overlay, hint);
+      replace(grid);
+      replace(summary);
+      return;
+    }
+    const curves = ids.map((id) => ({
+      label: nameOf(id), colour: colourOf.get(id),
+      points: (data.get(id).gens || []).filter((g) => g.status === "complete").map((g) => [g.generation, g.best]),
+    }));
+    replace(overlay, lineChart({ series: curves, height: 320, legend: ids.length <= 8 }));
+    // one shared y range so the small charts compare at a glance
+    const values = ids.flatMap((id) => (data.get(id).gens || []).flatMap((g) => [g.best, g.mean]))
+      .filter(Number.isFinite);
+    const yRange = values.length ? [Math.min(0, ...values), Math.max(...values) * 1.05 || 1] : [0, 1];
+    const longest = Math.max(1, ...ids.map((id) => (data.get(id).exp?.generations || 1) - 1));
+    replace(grid, ids.map((id) => {
+      const d = data.get(id);
+      const done = (d.gens || []).filter((g) => g.status === "complete");
+      return h("div", { class: "multiple", "data-id": id },
+        h("a", { href: `#/experiments/${encodeURIComponent(id)}`, class: "multiple-title" },
+          h("span", { class: "swatch", style: { background: colourOf.get(id) } }), nameOf(id)),
+        d.error ? errorBox(d.error) : lineChart({
+          series: [
+            { label: "best", colour: colourOf.get(id), points: done.map((g) => [g.generation, g.best]) },
+            { label: "mean", colour: SERIES.mean, points: done.map((g) => [g.generation, g.mean]), dash: "3 2", width: 1.2 },
+          ],
+          width: 360, height: 200, yRange, xRange: [0, longest], legend: false, yLabel: "fitness",
+        }));
+    }));
+
+    const rows = ids.map((id) => {
+      const d = data.get(id);
+      const done = (d.gens || []).filter((g) => g.status === "complete");
+      const lastGen = done[done.length - 1];
+      return { id, d, lastGen, best: d.exp?.best_fitness ?? null, name: nameOf(id),
+               behaviours: behavioursOf(d.exp) };
+    });
+    const order = {
+      best: (a, b) => (b.best ?? -Infinity) - (a.best ?? -Infinity),
+      name: (a, b) => a.name.localeCompare(b.name),
+      behaviours: (a, b) => a.behaviours.localeCompare(b.behaviours),
+    }[sortKey];
+    rows.sort(order);
+    const head = [["name", "name"], ["behaviours", "behaviours"], ["status", null], ["generations", null],
+      ["final best (m)", "best"], ["found in", null], ["last mean", null], ["best individual's behaviour usage", null]]
+      .map(([label, key]) => key ? h("button", { type: "button", class: ["link", sortKey === key && "sorted"],
+        onclick: () => { sortKey = key; render(); } }, label) : label);
+    replace(summary, table(head, rows.map((r) => h("tr", { "data-id": r.id },
+      h("td", {}, h("span", { class: "swatch", style: { background: colourOf.get(r.id) } }),
+        h("a", { href: `#/experiments/${encodeURIComponent(r.id)}` }, r.name)),
+      h("td", {}, h("code", { class: "small" }, r.behaviours)),
+      h("td", {}, r.d.exp ? statusBadge(r.d.exp.status) : r.d.error ? "error" : "…"),
+      h("td", { class: "num" }, r.d.exp ? `${r.d.exp.current_generation} / ${r.d.exp.generations}` : "–"),
+      h("td", { class: "num best" }, num(r.best)),
+      h("td", { class: "num" }, r.d.exp?.best ? `gen ${r.d.exp.best.generation}` : "–"),
+      h("td", { class: "num" }, num(r.lastGen?.mean)),
+      h("td", {}, r.d.best ? shareBar(r.d.best.behaviour_share, { legend: true }) : "–")))),
+    { class: "data", id: "study-summary" }));
+  }
+
+  async function load(id, signal) {
+    const d = data.get(id) || { gens: [] };
+    if (d.exp && FINAL.has(d.exp.status) && d.loadedFinal) return d;
+    try {
+      const exp = await api(`/experiments/${encodeURIComponent(id)}`, { signal });
+      const page = await api(`/experiments/${encodeURIComponent(id)}/generations?limit=20000`, { signal });
+      let best = d.best || null;
+      if (exp.best && (!best || best.generation !== exp.best.generation || best.index !== exp.best.index)) {
+        best = await api(`/experiments/${encodeURIComponent(id)}/best`, { signal });
+      }
+      return { exp, gens: page.items, best, error: null, loadedFinal: FINAL.has(exp.status) };
+    } catch (error) {
+      if (error.name === "AbortError") throw error;
+      return { ...d, error };
+    }
+  }
+
+  let cycle = 0;
+  const refresh = async (signal) => {
+    if (cycle++ % 5 === 0) { // the list of candidates changes slowly
+      try {
+        all = (await api(`/experiments?limit=${MAX_PICK}`, { signal })).items;
+      } catch (error) {
+        if (error.name === "AbortError") throw error;
+        replace(picker, errorBox(error, { title: "Could not list the experiments" }));
+      }
+      renderPicker();
+    }
+    const ids = [...selected];
+    const results = await Promise.all(ids.map((id) => load(id, signal)));
+    ids.forEach((id, k) => data.set(id, results[k]));
+    render();
+    return true; // finished experiments are not fetched again (load), so this stays cheap
+  };
+
+  let stop = poll(refresh, POLL_MS);
+  const restart = () => { stop(); stop = poll(refresh, POLL_MS); };
+  return () => stop();
+}
