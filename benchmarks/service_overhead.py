@@ -61,6 +61,21 @@ def main() -> int:
     return 0
 
 
+def _start_workers(redis_url: str, queue: str, n: int) -> list[subprocess.Popen[bytes]]:
+    env = os.environ | {"UMEVO_REDIS_URL": redis_url, "UMEVO_QUEUE": queue}
+    return [
+        subprocess.Popen(
+            [sys.executable, "-m", "server.cli.main", "worker", "--name", f"{queue}-{k}"],
+            cwd=REPO,
+            env=env,
+            stdout=subprocess.DEVNULL,
+            stderr=subprocess.DEVNULL,
+            start_new_session=True,
+        )
+        for k in range(n)
+    ]
+
+
 def measure(args: argparse.Namespace) -> dict[str, Any]:
     spec_json = {
         "name": "service-overhead",
@@ -76,18 +91,7 @@ def measure(args: argparse.Namespace) -> dict[str, Any]:
         experiment = storage.create_experiment(spec.model_dump(mode="json"), spec.seed, spec.name)
         queue = f"umevo-bench-{uuid.uuid4().hex[:8]}"
         results_key = f"umevo:results:{queue}"
-        env = os.environ | {"UMEVO_REDIS_URL": args.redis_url, "UMEVO_QUEUE": queue}
-        workers = [
-            subprocess.Popen(
-                [sys.executable, "-m", "server.cli.main", "worker", "--name", f"{queue}-{k}"],
-                cwd=REPO,
-                env=env,
-                stdout=subprocess.DEVNULL,
-                stderr=subprocess.DEVNULL,
-                start_new_session=True,
-            )
-            for k in range(args.workers)
-        ]
+        workers = _start_workers(args.redis_url, queue, args.workers)
         events: dict[tuple[str, int], list[float]] = defaultdict(list)
         jobs_per_generation: dict[int, int] = defaultdict(int)
 
@@ -165,18 +169,7 @@ def measure_longlived(args: argparse.Namespace) -> dict[str, Any]:
     population = base + np.random.default_rng(0).normal(0.0, 0.01, size=(100, base.size))
     queue = f"umevo-bench-{uuid.uuid4().hex[:8]}"
     results_key = f"umevo:results:{queue}"
-    env = os.environ | {"UMEVO_REDIS_URL": args.redis_url, "UMEVO_QUEUE": queue}
-    workers = [
-        subprocess.Popen(
-            [sys.executable, "-m", "server.cli.main", "worker", "--name", f"{queue}-{k}"],
-            cwd=REPO,
-            env=env,
-            stdout=subprocess.DEVNULL,
-            stderr=subprocess.DEVNULL,
-            start_new_session=True,
-        )
-        for k in range(args.workers)
-    ]
+    workers = _start_workers(args.redis_url, queue, args.workers)
     serial, wall = [], []
     try:
         with RQExecutor(args.redis_url, queue=queue, results_key=results_key) as executor:

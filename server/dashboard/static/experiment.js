@@ -2,8 +2,7 @@
 // polynomials, the individuals of a chosen generation, and pause / resume / cancel.
 
 import { api, poll } from "./api.js";
-import { SERIES, shareBar } from "./behaviours.js";
-import { colourOf, nameOf } from "./behaviours.js";
+import { colourOf, nameOf, SERIES, shareBar } from "./behaviours.js";
 import { lineChart } from "./chart.js";
 import {
   applyWriteState, dateTime, duration, errorBox, FINAL, h, num, progressBar, replace, setAllowed,
@@ -18,7 +17,8 @@ export function mount(root, id) {
   let exp = null;
   let gens = [];
   let best = null;
-  let bestKey = "";
+  let bestKey = null;
+  let lastSignature = null;
   let chosen = null; // generation whose individuals are shown
 
   const title = h("h1", {}, id);
@@ -44,6 +44,7 @@ export function mount(root, id) {
   const stats = h("div", { class: "cards", id: "stats" });
   const chart = h("div", { class: "chart-box", id: "fitness-chart" });
   const genBox = h("div", { id: "generations" });
+  const genScroll = h("div", { class: "scroll" }); // kept across polls: its scroll position stays
   const bestBox = h("div", { id: "best" });
   const indBox = h("div", { id: "individuals" });
   const specBox = h("pre", { class: "spec" });
@@ -120,10 +121,13 @@ export function mount(root, id) {
       href: `#/replay/${encodeURIComponent(id)}?generation=${g.generation}`,
       onclick: (e) => e.stopPropagation(), class: "small",
     }, "replay fittest") : null)));
-    replace(genBox, gens.length
-      ? h("div", { class: "scroll" }, table(["gen", "best", "mean", "min", "std", "evaluated", "wall", ""], rows,
-          { class: "data compact", id: "generation-table" }))
-      : h("p", { class: "muted" }, exp && exp.status === "queued" ? "Queued: waiting for a coordinator." : "No generation yet."));
+    if (gens.length) {
+      replace(genScroll, table(["gen", "best", "mean", "min", "std", "evaluated", "wall", ""], rows,
+        { class: "data compact", id: "generation-table" }));
+      if (genScroll.parentNode !== genBox) replace(genBox, genScroll);
+      return;
+    }
+    replace(genBox, h("p", { class: "muted" }, exp && exp.status === "queued" ? "Queued: waiting for a coordinator." : "No generation yet."));
   }
 
   function renderBest() {
@@ -197,14 +201,19 @@ export function mount(root, id) {
     const page = await api(`${path}/generations?offset=${offset}&limit=20000`, { signal });
     gens = gens.slice(0, offset).concat(page.items);
     const key = exp.best ? `${exp.best.generation}/${exp.best.index}` : "";
-    if (key && key !== bestKey) {
-      best = await api(`${path}/best`, { signal });
+    if (key !== bestKey) {
+      best = key ? await api(`${path}/best`, { signal }) : null;
       bestKey = key;
+      renderBest();
     }
-    renderHead();
-    renderChart();
-    renderGenerations();
-    renderBest();
+    const last = gens[gens.length - 1];
+    const signature = `${exp.timings.updated_at}|${exp.status}|${gens.length}|${last?.evaluations}|${last?.status}`;
+    if (signature !== lastSignature) { // re-draw only on news: keeps hover readouts and selections
+      lastSignature = signature;
+      renderHead();
+      renderChart();
+      renderGenerations();
+    }
     return !FINAL.has(exp.status);
   };
 

@@ -47,6 +47,7 @@ export function mount(root, _arg, query) {
     const hash = `#/study${ids.length ? `?ids=${ids.map(encodeURIComponent).join(",")}` : ""}`;
     window.history.replaceState(null, "", hash); // no hashchange: the view stays mounted
     renderPicker();
+    lastSignature = null;
     restart();
   }
 
@@ -146,6 +147,7 @@ export function mount(root, _arg, query) {
   }
 
   let cycle = 0;
+  let lastSignature = null;
   const refresh = async (signal) => {
     if (cycle++ % 5 === 0) { // the list of candidates changes slowly
       try {
@@ -159,7 +161,14 @@ export function mount(root, _arg, query) {
     const ids = [...selected];
     const results = await Promise.all(ids.map((id) => load(id, signal)));
     ids.forEach((id, k) => data.set(id, results[k]));
-    render();
+    const signature = ids.map((id) => {
+      const d = data.get(id);
+      return `${id}:${d.exp?.timings?.updated_at}:${d.gens?.length}:${d.error?.message || ""}`;
+    }).join("|");
+    if (signature !== lastSignature) { // re-draw only on news (keeps hover readouts alive)
+      lastSignature = signature;
+      render();
+    }
     return true; // finished experiments are not fetched again (load), so this stays cheap
   };
 
