@@ -139,7 +139,22 @@ class ServiceUnavailable(UmevoError):  # noqa: N818
 
 
 def error_body(code: str, items: Sequence[ErrorItem]) -> dict[str, Any]:
-    return ErrorResponse(code=code, detail=list(items)).model_dump(mode="json")
+    # Errors quote what the client sent, which may hold lone surrogates that UTF-8 cannot
+    # carry, or NaN that JSON cannot: escape those rather than fail the error response.
+    safe = [ErrorItem.model_validate(_printable(item.model_dump())) for item in items]
+    return ErrorResponse(code=code, detail=safe).model_dump(mode="json")
+
+
+def _printable(value: Any) -> Any:
+    if isinstance(value, str):
+        return value.encode("utf-8", "backslashreplace").decode("utf-8")
+    if isinstance(value, dict):
+        return {_printable(k): _printable(v) for k, v in value.items()}
+    if isinstance(value, list | tuple):
+        return [_printable(v) for v in value]
+    if isinstance(value, float) and not math.isfinite(value):
+        return repr(value)
+    return value
 
 
 def error_response(

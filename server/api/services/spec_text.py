@@ -66,8 +66,9 @@ def parse_spec_text(body: bytes) -> Any:
         ) from exc
     if not text.strip():
         raise InvalidRequest(f"the body is empty; {_FIX}", fix=_FIX)
-    loader = _SpecLoader(text)
+    loader = None
     try:
+        loader = _SpecLoader(text)  # it refuses unprintable characters as soon as it is built
         return loader.get_single_data()
     except yaml.YAMLError as exc:
         mark = getattr(exc, "problem_mark", None)
@@ -79,7 +80,8 @@ def parse_spec_text(body: bytes) -> Any:
             fix=_FIX,
         ) from exc
     finally:
-        loader.dispose()
+        if loader is not None:
+            loader.dispose()
 
 
 _Found = list[tuple[tuple[str | int, ...], float]]
