@@ -91,6 +91,8 @@ def test_openapi_lists_every_route_with_documented_responses(client: TestClient)
         ("get", "/experiments/{experiment_id}/best"),
         ("get", "/experiments/{experiment_id}/replay"),
         ("get", "/experiments/{experiment_id}/replay/arena.png"),
+        ("get", "/experiments/{experiment_id}/arena"),
+        ("post", "/experiments/validate"),
         ("get", "/health"),
         ("get", "/workers"),
         ("get", "/metrics"),
