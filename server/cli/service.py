@@ -3,8 +3,8 @@
 from __future__ import annotations
 
 import argparse
-import logging
 import signal
+import sys
 import threading
 from typing import Any
 
@@ -63,7 +63,7 @@ def _coordinator(args: argparse.Namespace) -> int:
     stop = threading.Event()
     for sig in (signal.SIGINT, signal.SIGTERM):
         signal.signal(sig, lambda *_: stop.set())
-    logging.info("coordinator %s started", coordinator.owner)
+    print(f"umevo coordinator {coordinator.owner} started", file=sys.stderr, flush=True)
     try:
         run_loop(coordinator, stop)
     finally:

@@ -46,6 +46,7 @@ class Cluster:
     """Workers, a coordinator thread and the storage of one experiment."""
 
     tmp: Path
+    storage_url: str
     redis: Redis
     queue: str
     storage: SqlStorage
@@ -112,7 +113,14 @@ def cluster(tmp_path: Path) -> Iterator[Cluster]:
     storage = SqlStorage.from_url(url)
     experiment = storage.create_experiment(FAULT_SPEC, FAULT_SPEC["seed"], FAULT_SPEC["name"])
     queue = f"umevo-fault-{uuid.uuid4().hex[:8]}"
-    c = Cluster(tmp=tmp_path, redis=redis, queue=queue, storage=storage, experiment=experiment)
+    c = Cluster(
+        tmp=tmp_path,
+        storage_url=url,
+        redis=redis,
+        queue=queue,
+        storage=storage,
+        experiment=experiment,
+    )
     try:
         yield c
     finally:
