@@ -9,6 +9,7 @@ when their deadline passes; late or duplicated results are ignored by the storag
 
 from __future__ import annotations
 
+import dataclasses
 import logging
 import math
 import socket
@@ -190,10 +191,22 @@ class Coordinator:
         if experiment.ga_state is None:
             state = initial_state(spec.ga, n_genes, spec.seed)
         else:
-            state = GAState.from_dict(experiment.ga_state)
+            state = self._stored_state(experiment.id, experiment.ga_state)
         active = _Active(spec=spec, state=state)
         self._active[experiment.id] = active
         return active
+
+    def _stored_state(self, experiment_id: str, data: dict[str, Any]) -> GAState:
+        """The GA state as stored, its parents filled in from the last complete generation."""
+        state = GAState.from_dict(data)
+        if state.parents is None and state.generation > 0:
+            individuals = self.storage.get_individuals(experiment_id, state.generation - 1)
+            state = dataclasses.replace(
+                state,
+                parents=np.array([ind.chromosome for ind in individuals]),
+                parent_fitness=np.array([ind.fitness for ind in individuals], dtype=np.float64),
+            )
+        return state
 
     def _ensure_generation(self, experiment_id: str, active: _Active, g: int) -> GenerationRecord:
         try:
@@ -282,8 +295,10 @@ class Coordinator:
         if experiment.best_fitness is None or fitness[best_index] > experiment.best_fitness:
             best = BestSoFar(float(fitness[best_index]), g, best_index)
         wall_s = time.perf_counter() - active.generation_started
+        # The parents are this generation's stored individuals: keep the state small.
+        stored_state = dataclasses.replace(state, parents=None, parent_fitness=None).to_dict()
         self.storage.complete_generation(
-            experiment_id, g, GenerationStats.from_fitness(fitness, wall_s), state.to_dict(), best
+            experiment_id, g, GenerationStats.from_fitness(fitness, wall_s), stored_state, best
         )
         active.state = state
         active.generation_started = time.perf_counter()

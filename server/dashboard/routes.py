@@ -2,6 +2,7 @@
 
 from __future__ import annotations
 
+import logging
 import os
 from pathlib import Path
 
@@ -10,6 +11,7 @@ from fastapi.responses import FileResponse, Response
 from fastapi.staticfiles import StaticFiles
 from starlette.types import Scope
 
+log = logging.getLogger("umevo.api")
 STATIC_DIR = Path(__file__).resolve().parent / "static"
 PREFIX = "/dashboard"
 
@@ -55,10 +57,13 @@ class DashboardFiles(StaticFiles):
 def install_dashboard(app: FastAPI) -> None:
     """Serve the dashboard page at ``/`` and its static files under ``/dashboard``."""
     if not (STATIC_DIR / "index.html").is_file():
-        raise RuntimeError(
-            f"the dashboard's files are missing from {STATIC_DIR}; reinstall umevo with its "
-            "package data (server/dashboard/static/*)"
+        # A broken install keeps its API; only the dashboard is missing, and the log says why.
+        log.error(
+            "the dashboard's files are missing from %s; reinstall umevo with its package data "
+            "(server/dashboard/static/*). Serving the API without the dashboard.",
+            STATIC_DIR,
         )
+        return
     app.mount(PREFIX, DashboardFiles(directory=STATIC_DIR), name="dashboard")
 
     @app.get("/", include_in_schema=False)

@@ -18,7 +18,19 @@ export const BEHAVIOURS = {
 export const colourOf = (code) => BEHAVIOURS[code]?.colour || "#777777";
 export const nameOf = (code) => BEHAVIOURS[code]?.name || code;
 
-export const SERIES = { best: "#1f77b4", mean: "#ff7f0e", min: "#7f7f7f" };
+const ENDINGS = {
+  battery: "battery depleted",
+  collision: "collided",
+  collision_moving: "hit a moving obstacle",
+};
+
+/** How a copy's evaluation ended, in words. */
+export function outcome(reason, step) {
+  if (reason === "running" || reason === undefined) return "survived";
+  return `${ENDINGS[reason] || reason}${step >= 0 ? ` at step ${step}` : ""}`;
+}
+
+export const SERIES = { best: "#1f77b4", bestSoFar: "#0b2f55", mean: "#ff7f0e", min: "#a0a0a0" };
 
 /** n distinguishable colours (golden-angle hues), for comparing experiments. */
 export function palette(n) {

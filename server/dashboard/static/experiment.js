@@ -2,7 +2,7 @@
 // polynomials, the individuals of a chosen generation, and pause / resume / cancel.
 
 import { api, poll } from "./api.js";
-import { colourOf, nameOf, SERIES, shareBar } from "./behaviours.js";
+import { colourOf, nameOf, outcome, SERIES, shareBar } from "./behaviours.js";
 import { lineChart } from "./chart.js";
 import {
   applyWriteState, dateTime, duration, errorBox, FINAL, h, num, progressBar, replace, setAllowed,
@@ -11,6 +11,7 @@ import {
 
 const POLL_MS = 1500;
 const INDIVIDUALS_PAGE = 200;
+const TABLE_ROWS = 300; // newest generations listed until 'show all'
 
 export function mount(root, id) {
   const path = `/experiments/${encodeURIComponent(id)}`;
@@ -45,6 +46,9 @@ export function mount(root, id) {
   const chart = h("div", { class: "chart-box", id: "fitness-chart" });
   const genBox = h("div", { id: "generations" });
   const genScroll = h("div", { class: "scroll" }); // kept across polls: its scroll position stays
+  let showAll = false;
+  const genMore = h("button", { type: "button", class: "link small", hidden: true,
+    onclick: () => { showAll = true; renderGenerations(); } });
   const bestBox = h("div", { id: "best" });
   const indBox = h("div", { id: "individuals" });
   const specBox = h("pre", { class: "spec" });
@@ -96,16 +100,24 @@ export function mount(root, id) {
 
   function renderChart() {
     const done = gens.filter((g) => g.status === "complete");
-    const series = ["best", "mean", "min"].map((key) => ({
-      label: key, colour: SERIES[key], points: done.map((g) => [g.generation, g[key]]),
-      dash: key === "min" ? "4 3" : null,
-    }));
-    const xRange = [0, Math.max(1, (exp?.generations || 1) - 1)];
-    replace(chart, lineChart({ series, xRange, height: 300 }));
+    let top = -Infinity;
+    const series = [
+      { label: "best so far", colour: SERIES.bestSoFar, width: 1.6, dash: "6 3",
+        points: done.map((g) => [g.generation, (top = Math.max(top, g.best ?? -Infinity))]) },
+      { label: "best", colour: SERIES.best, points: done.map((g) => [g.generation, g.best]), width: 2.2 },
+      { label: "mean", colour: SERIES.mean, points: done.map((g) => [g.generation, g.mean]) },
+      { label: "min", colour: SERIES.min, points: done.map((g) => [g.generation, g.min]), width: 1.2 },
+    ];
+    // The x axis grows with the run (with some room ahead) up to the spec's generations.
+    const total = Math.max(1, (exp?.generations || 1) - 1);
+    const reached = done.length ? done[done.length - 1].generation : 0;
+    const xRange = [0, Math.min(total, Math.max(9, Math.ceil(reached * 1.15)))];
+    replace(chart, lineChart({ series, xRange, width: Math.max(480, chart.clientWidth || 900), height: 300 }));
   }
 
   function renderGenerations() {
-    const rows = [...gens].reverse().map((g) => h("tr", {
+    const newest = showAll ? [...gens].reverse() : gens.slice(-TABLE_ROWS).reverse();
+    const rows = newest.map((g) => h("tr", {
       class: ["clickable", chosen === g.generation && "chosen"],
       "data-generation": g.generation,
       onclick: () => showIndividuals(g.generation, 0),
@@ -124,7 +136,9 @@ export function mount(root, id) {
     if (gens.length) {
       replace(genScroll, table(["gen", "best", "mean", "min", "std", "evaluated", "wall", ""], rows,
         { class: "data compact", id: "generation-table" }));
-      if (genScroll.parentNode !== genBox) replace(genBox, genScroll);
+      if (genScroll.parentNode !== genBox) replace(genBox, genScroll, genMore);
+      genMore.hidden = showAll || gens.length <= TABLE_ROWS;
+      genMore.textContent = `Show all ${gens.length} generations`;
       return;
     }
     replace(genBox, h("p", { class: "muted" }, exp && exp.status === "queued" ? "Queued: waiting for a coordinator." : "No generation yet."));
@@ -138,8 +152,7 @@ export function mount(root, id) {
     const termination = best.termination || {};
     const reasons = termination.reason || [];
     const copies = (best.copy_fitness || []).map((f, c) =>
-      h("li", {}, `copy ${c}: ${num(f)} m, ${reasons[c] === "running" ? "survived" : reasons[c] || "?"}`
-        + (termination.step?.[c] >= 0 ? ` at step ${termination.step[c]}` : "")));
+      h("li", {}, `copy ${c}: ${num(f)} m, ${outcome(reasons[c], termination.step?.[c])}`));
     const poly = (obj, cls) => Object.entries(obj || {}).map(([code, text]) => h("div", { class: cls },
       h("div", { class: "poly-head" }, h("span", { class: "swatch", style: { background: colourOf(code) } }),
         h("code", {}, code), " ", nameOf(code)),
@@ -169,7 +182,7 @@ export function mount(root, id) {
         h("td", { class: "num" }, String(ind.index)),
         h("td", { class: "num" }, num(ind.fitness)),
         h("td", { class: "num small" }, (ind.copy_fitness || []).map((f) => num(f, 2)).join(" ")),
-        h("td", { class: "small" }, (ind.termination?.reason || []).join(" ")),
+        h("td", { class: "small" }, (ind.termination?.reason || []).map((r) => outcome(r)).join(", ")),
         h("td", {}, shareBar(ind.behaviour_share)),
         h("td", { class: "small muted" }, ind.worker || ""),
         h("td", {}, h("a", {
@@ -228,5 +241,15 @@ export function mount(root, id) {
     }, POLL_MS);
   };
   restart();
-  return () => stop();
+  let lastWidth = chart.clientWidth;
+  const onResize = () => {
+    if (Math.abs(chart.clientWidth - lastWidth) < 40 || !exp) return;
+    lastWidth = chart.clientWidth;
+    renderChart();
+  };
+  window.addEventListener("resize", onResize);
+  return () => {
+    stop();
+    window.removeEventListener("resize", onResize);
+  };
 }

@@ -4,7 +4,7 @@
 // and scrub; a timeline of behaviours, utilities and battery under it.
 
 import { api } from "./api.js";
-import { behaviourLegend, colourOf, nameOf } from "./behaviours.js";
+import { behaviourLegend, colourOf, nameOf, outcome } from "./behaviours.js";
 import { errorBox, h, num, pct, replace, s } from "./dom.js";
 
 const ARENA_PX = 640;
@@ -84,7 +84,8 @@ class Player {
     this.renderTimeline();
     this.show(0);
     this.onKey = (event) => {
-      if (event.target.matches?.("input:not([type=range]), textarea, select")) return;
+      // keys typed into a control (or a focused button's own space) are not shortcuts
+      if (event.target.closest?.("input, textarea, select, button, a")) return;
       if (event.key === " ") { event.preventDefault(); this.toggle(); }
       else if (event.key === "ArrowRight") this.seek(this.frame + 1);
       else if (event.key === "ArrowLeft") this.seek(this.frame - 1);
@@ -115,7 +116,7 @@ class Player {
     this.copyRows = t.copies.map((c, k) => h("tr", {
       class: "clickable", "data-copy": k, onclick: () => this.choose(k),
     }, h("td", {}, `copy ${k}`), h("td", { class: "num" }, num(c.fitness)),
-    h("td", {}, c.termination === "running" ? "survived" : c.termination.replace("_", " ")),
+    h("td", {}, outcome(c.termination)),
     h("td", { class: "num" }, c.termination_step < 0 ? "–" : String(c.termination_step))));
     this.side = {
       active: h("div", { class: "active-behaviour", id: "active-behaviour" }),
@@ -279,6 +280,7 @@ class Player {
   show(frame) {
     this.frame = frame;
     this.scrub.value = String(frame);
+    if (!this.playing) this.playButton.textContent = frame >= this.frames - 1 ? "Replay" : "Play";
     const t = this.trace;
     const step = frame * t.stride;
     this.counter.dataset.frame = String(frame);

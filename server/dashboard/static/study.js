@@ -8,6 +8,12 @@ import { lineChart } from "./chart.js";
 import { errorBox, FINAL, h, num, replace, statusBadge, table } from "./dom.js";
 
 const POLL_MS = 3000;
+const CURVES = { best: "best per generation", bestSoFar: "best so far", mean: "mean" };
+const TITLES = {
+  best: "Best fitness per generation",
+  bestSoFar: "Best fitness so far",
+  mean: "Mean fitness per generation",
+};
 const MAX_PICK = 200;
 
 export function mount(root, _arg, query) {
@@ -16,6 +22,20 @@ export function mount(root, _arg, query) {
   let all = [];
   let filterText = "";
   let sortKey = "best";
+  let curve = "best";
+
+  /** [[generation, value]] of the chosen curve over the completed generations. */
+  const curveOf = (gens) => {
+    let top = -Infinity;
+    return gens.filter((g) => g.status === "complete").map((g) => {
+      if (curve === "bestSoFar") top = Math.max(top, g.best ?? -Infinity);
+      return [g.generation, curve === "bestSoFar" ? top : g[curve]];
+    });
+  };
+  const curveSelect = h("select", { id: "study-curve", "aria-label": "curve",
+    onchange: (e) => { curve = e.target.value; curveTitle.textContent = TITLES[curve]; render(); } },
+  Object.entries(CURVES).map(([value, label]) => h("option", { value }, label)));
+  const curveTitle = h("h2", {}, TITLES[curve]);
 
   const picker = h("div", { class: "picker", id: "study-picker" });
   const overlay = h("div", { class: "chart-box", id: "study-overlay" });
@@ -34,7 +54,8 @@ export function mount(root, _arg, query) {
         h("button", { type: "button", onclick: () => { for (const e of visible()) selected.add(e.id); changed(); } }, "Add all shown"),
         h("button", { type: "button", onclick: () => { selected.clear(); changed(); } }, "Clear")),
       picker),
-    h("section", { class: "panel" }, h("h2", {}, "Best fitness per generation"), overlay),
+    h("section", { class: "panel" },
+      h("div", { class: "page-head" }, curveTitle, h("span", { class: "spacer" }), curveSelect), overlay),
     h("section", { class: "panel" }, h("h2", {}, "One chart each (same scale)"), grid),
     h("section", { class: "panel" }, h("h2", {}, "Final best fitness and behaviour usage"), summary));
 
@@ -75,10 +96,10 @@ export function mount(root, _arg, query) {
       return;
     }
     const curves = ids.map((id) => ({
-      label: nameOf(id), colour: colourOf.get(id),
-      points: (data.get(id).gens || []).filter((g) => g.status === "complete").map((g) => [g.generation, g.best]),
+      label: nameOf(id), colour: colourOf.get(id), points: curveOf(data.get(id).gens || []),
     }));
-    replace(overlay, lineChart({ series: curves, height: 320, legend: ids.length <= 8 }));
+    replace(overlay, lineChart({ series: curves, width: Math.max(480, overlay.clientWidth || 900), height: 320,
+                                 legend: ids.length <= 8 }));
     // one shared y range so the small charts compare at a glance
     const values = ids.flatMap((id) => (data.get(id).gens || []).flatMap((g) => [g.best, g.mean]))
       .filter(Number.isFinite);
@@ -92,10 +113,10 @@ export function mount(root, _arg, query) {
           h("span", { class: "swatch", style: { background: colourOf.get(id) } }), nameOf(id)),
         d.error ? errorBox(d.error) : lineChart({
           series: [
-            { label: "best", colour: colourOf.get(id), points: done.map((g) => [g.generation, g.best]) },
+            { label: CURVES[curve], colour: colourOf.get(id), points: curveOf(done) },
             { label: "mean", colour: SERIES.mean, points: done.map((g) => [g.generation, g.mean]), dash: "3 2", width: 1.2 },
           ],
-          width: 360, height: 200, yRange, xRange: [0, longest], legend: false, yLabel: "fitness",
+          width: 320, height: 190, yRange, xRange: [0, longest], legend: false, yLabel: "fitness",
         }));
     }));
 
@@ -125,7 +146,7 @@ export function mount(root, _arg, query) {
       h("td", { class: "num best" }, num(r.best)),
       h("td", { class: "num" }, r.d.exp?.best ? `gen ${r.d.exp.best.generation}` : "–"),
       h("td", { class: "num" }, num(r.lastGen?.mean)),
-      h("td", {}, r.d.best ? shareBar(r.d.best.behaviour_share, { legend: true }) : "–")))),
+      h("td", {}, r.d.best ? shareBar(r.d.best.behaviour_share, { legend: true }) : "–"))),
     { class: "data", id: "study-summary" }));
   }
 
@@ -174,5 +195,15 @@ export function mount(root, _arg, query) {
 
   let stop = poll(refresh, POLL_MS);
   const restart = () => { stop(); stop = poll(refresh, POLL_MS); };
-  return () => stop();
+  let lastWidth = overlay.clientWidth;
+  const onResize = () => {
+    if (Math.abs(overlay.clientWidth - lastWidth) < 40) return;
+    lastWidth = overlay.clientWidth;
+    render();
+  };
+  window.addEventListener("resize", onResize);
+  return () => {
+    stop();
+    window.removeEventListener("resize", onResize);
+  };
 }

@@ -33,7 +33,7 @@ export function mount(root) {
     }
     if (info.kind === "local") {
       replace(body, h("p", { id: "local-workers" },
-        h("strong", {}, `${info.processes} local evaluation processes`),
+        h("strong", {}, `${info.processes} local evaluation process${info.processes === 1 ? "" : "es"}`),
         " in the server (no RQ: UMEVO_REDIS_URL is unset). Set it and run ",
         h("code", {}, "umevo worker"), " on other machines to distribute the evaluations."));
       return true;
