@@ -20,10 +20,13 @@ Workers need only a Redis URL, never database credentials.
 from __future__ import annotations
 
 import logging
+import time
 from collections.abc import Sequence
 from typing import Any
 
 from redis import Redis
+from redis.exceptions import ConnectionError as RedisConnectionError
+from redis.exceptions import TimeoutError as RedisTimeoutError
 from rq import Queue, SimpleWorker, Worker
 from rq.exceptions import DeserializationError
 from rq.job import Job, JobStatus
@@ -37,6 +40,7 @@ ALLOWED_FUNCTIONS = frozenset({"worker.jobs.evaluate_batch"})
 ALLOWED_KWARGS = frozenset({"results_key"})
 FAILURE_TTL_S = 7 * 86_400
 PUBSUB_WAKE_S = 1.0
+RECONNECT_S = 1.0  # how often a worker that lost Redis tries again
 
 log = logging.getLogger(__name__)
 
@@ -164,10 +168,28 @@ def run_worker(
     queues: Sequence[str] = ("umevo",),
     burst: bool = False,
     name: str | None = None,
+    reconnect_s: float = RECONNECT_S,
 ) -> bool:
     """Work on ``queues`` until stopped (or until they are empty, with ``burst``); returns
-    whether any job was processed."""
-    connection = Redis.from_url(redis_url)
+    whether any job was processed.
+
+    Losing Redis (a restart, a cut link) does not end the worker: it reconnects every
+    ``reconnect_s`` seconds and registers again (under a fresh name if its old registration
+    is still alive); the coordinator re-dispatches whatever was lost with Redis.
+    """
     worker.jobs.warm_up()
-    umevo_worker = UmevoWorker(list(queues), name=name, connection=connection)
-    return umevo_worker.work(burst=burst, logging_level="INFO")
+    attempt = 0
+    while True:
+        connection = Redis.from_url(redis_url)
+        this_name = name if attempt == 0 or name is None else f"{name}-{attempt}"
+        try:
+            umevo_worker = UmevoWorker(list(queues), name=this_name, connection=connection)
+            return umevo_worker.work(burst=burst, logging_level="INFO")
+        except (RedisConnectionError, RedisTimeoutError) as exc:
+            log.warning(
+                "lost Redis at %s (%s); reconnecting in %.1f s", redis_url, exc, reconnect_s
+            )
+        finally:
+            connection.close()
+        attempt += 1
+        time.sleep(reconnect_s)

@@ -6,13 +6,16 @@ from __future__ import annotations
 import os
 import random
 import signal
+import socket
 import subprocess
 import sys
 import time
+from pathlib import Path
 
+import httpx
 import pytest
 
-from server.storage import ExperimentStatus
+from server.storage import ExperimentStatus, SqlStorage
 from tests.e2e.support import assert_same_run, reference_run, stored_run
 from tests.reliability.conftest import FAULT_SPEC, REDIS_URL, Cluster
 
@@ -20,6 +23,12 @@ pytestmark = pytest.mark.redis
 
 REPO = os.path.dirname(os.path.dirname(os.path.dirname(os.path.abspath(__file__))))
 LONGER_SPEC = FAULT_SPEC | {"ga": {"population_size": 8, "generations": 12}}
+
+
+def _free_port() -> int:
+    with socket.socket() as s:
+        s.bind(("127.0.0.1", 0))
+        return int(s.getsockname()[1])
 
 
 def _coordinator(cluster: Cluster, name: str) -> subprocess.Popen[bytes]:
@@ -113,3 +122,74 @@ def test_two_coordinators_at_once_and_the_holder_killed(cluster):
                 os.killpg(proc.pid, signal.SIGTERM)
                 proc.wait(timeout=30)
     assert_same_run(stored_run(cluster.storage, experiment.id), reference_run(LONGER_SPEC))
+
+
+def _serve(tmp: Path, port: int, name: str) -> subprocess.Popen[bytes]:
+    env = os.environ | {
+        "UMEVO_DATA_DIR": str(tmp / "data"),
+        "UMEVO_API_TOKEN": "kill-token",
+        "UMEVO_WORKERS": "2",
+        "UMEVO_LEASE_TTL_S": "1",
+        "UMEVO_BATCH_SIZE": "2",
+    }
+    for variable in ("UMEVO_DATABASE_URL", "UMEVO_REDIS_URL"):
+        env.pop(variable, None)  # the embedded default: SQLite and local processes
+    log = (tmp / f"{name}.log").open("wb")
+    return subprocess.Popen(
+        [sys.executable, "-m", "server.cli.main", "serve", "--port", str(port)],
+        cwd=REPO,
+        env=env,
+        stdout=log,
+        stderr=subprocess.STDOUT,
+        start_new_session=True,
+    )
+
+
+def test_killed_server_restarts_and_finishes_the_undisturbed_run(tmp_path):
+    port = _free_port()
+    base = f"http://127.0.0.1:{port}"
+    auth = {"Authorization": "Bearer kill-token"}
+
+    def up() -> bool:
+        try:
+            return httpx.get(f"{base}/health", timeout=1).status_code == 200
+        except httpx.HTTPError:
+            return False
+
+    def wait(condition, timeout_s: float, what: str) -> None:
+        deadline = time.monotonic() + timeout_s
+        while not condition():
+            assert time.monotonic() < deadline, f"timed out waiting for {what}"
+            time.sleep(0.05)
+
+    server = _serve(tmp_path, port, "serve-0")
+    try:
+        wait(up, 60, "the server to start")
+        created = httpx.post(f"{base}/experiments", json=LONGER_SPEC, headers=auth, timeout=10)
+        assert created.status_code == 201, created.text
+        experiment_id = created.json()["id"]
+
+        def generation() -> int:
+            return httpx.get(f"{base}/experiments/{experiment_id}", timeout=5).json()[
+                "current_generation"
+            ]
+
+        wait(lambda: generation() >= 2, 60, "progress")
+        os.killpg(server.pid, signal.SIGKILL)  # the API, its coordinator and its pool at once
+        server.wait()
+        server = _serve(tmp_path, port, "serve-1")
+        wait(up, 60, "the server to restart")
+        wait(
+            lambda: (
+                httpx.get(f"{base}/experiments/{experiment_id}", timeout=5).json()["status"]
+                == "completed"
+            ),
+            120,
+            "the run to complete after the restart",
+        )
+    finally:
+        if server.poll() is None:
+            os.killpg(server.pid, signal.SIGTERM)
+            server.wait(timeout=30)
+    storage = SqlStorage.from_url(f"sqlite:///{tmp_path / 'data' / 'umevo.sqlite'}")
+    assert_same_run(stored_run(storage, experiment_id), reference_run(LONGER_SPEC))
