@@ -42,6 +42,7 @@ from server.storage import (
     NotFound,
     Storage,
     TaskRecord,
+    TaskState,
 )
 
 log = logging.getLogger(__name__)
@@ -232,7 +233,11 @@ class Coordinator:
     def _dispatch(self, experiment_id: str, active: _Active, g: int) -> bool:
         """Send out pending and overdue batches; False if the experiment had to be failed."""
         now = datetime.now(UTC)
-        tasks = self.storage.pending_or_expired_tasks(experiment_id, g, now)
+        tasks = [
+            task
+            for task in self.storage.pending_or_expired_tasks(experiment_id, g, now)
+            if not self._still_queued(task, active.spec, now)
+        ]
         if not tasks:
             return True
         worn_out = [t for t in tasks if t.attempts >= self.config.max_attempts]
@@ -257,6 +262,16 @@ class Coordinator:
             self.storage.mark_dispatched([task.key], job.job_id(), deadline)
             log.debug("dispatched %s until %s", job.job_id(), deadline.isoformat())
         return True
+
+    def _still_queued(self, task: TaskRecord, spec: ExperimentSpec, now: datetime) -> bool:
+        """An overdue batch whose job has not even started waits in a backlog, not lost:
+        give it a new deadline instead of sending a duplicate (and spending an attempt)."""
+        if task.job_id is None or task.state != TaskState.DISPATCHED:
+            return False
+        if not self.executor.is_waiting(task.job_id):
+            return False
+        deadline = now + timedelta(seconds=self._timeout_s(spec, task))
+        return self.storage.extend_deadline(task.key, task.job_id, deadline)
 
     def _job_for(
         self,

@@ -32,6 +32,10 @@ class Executor(Protocol):
         """Jobs submitted and not yet started (RQ) or not yet finished (local)."""
         ...
 
+    def is_waiting(self, job_id: str) -> bool:
+        """Whether the job is still queued, not started: overdue only because of a backlog."""
+        ...
+
     def parallelism(self) -> int:
         """How many jobs can run at once now (local processes, live RQ workers); at least 1."""
         ...

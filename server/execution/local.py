@@ -70,6 +70,12 @@ class LocalExecutor:
                 arrived.append(_outcome(job, future))
         return arrived
 
+    def is_waiting(self, job_id: str) -> bool:
+        if any(job.job_id() == job_id for job in self._inline):
+            return True
+        entry = self._futures.get(job_id)
+        return entry is not None and not entry[1].running() and not entry[1].done()
+
     def parallelism(self) -> int:
         return max(1, self.processes)
 

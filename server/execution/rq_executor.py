@@ -95,6 +95,11 @@ class RQExecutor:
     def queue_depth(self) -> int:
         return self.queue.count
 
+    def is_waiting(self, job_id: str) -> bool:
+        # In the queue's own list, not merely "queued": a job a dying worker had already
+        # taken sits in RQ's intermediate list with that status, and must be sent again.
+        return self.connection.lpos(self.queue.key, job_id) is not None
+
     def parallelism(self) -> int:
         # With no live worker yet, guess a few, so work stays splittable when they arrive.
         return Worker.count(queue=self.queue) or PARALLELISM_WITHOUT_WORKERS

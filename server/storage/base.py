@@ -213,6 +213,11 @@ class Storage(abc.ABC):
         generation becomes ``evaluating``.
         """
 
+    @abc.abstractmethod
+    def extend_deadline(self, key: TaskKey, job_id: str, deadline: datetime) -> bool:
+        """Move the deadline of the task if it still waits on job ``job_id`` (a job that is
+        queued but not started yet); False, and no change, otherwise."""
+
     # -- rejected worker results ---------------------------------------------------------------
 
     @abc.abstractmethod

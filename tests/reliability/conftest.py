@@ -130,3 +130,7 @@ def cluster(tmp_path: Path) -> Iterator[Cluster]:
         alive = [n for n, p in c.workers.items() if p.poll() is None]
         _stop_workers([c.workers[n] for n in alive], [c.logs[n] for n in alive])
         redis.flushdb()
+
+
+from tests.e2e.conftest import empty_database_url_postgres  # noqa: E402, F401
+from tests.server.storage.conftest import postgres_admin  # noqa: E402, F401

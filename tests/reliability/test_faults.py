@@ -6,6 +6,7 @@ from __future__ import annotations
 import json
 import os
 import signal
+import time
 
 import pytest
 
@@ -154,3 +155,20 @@ def test_malformed_results_are_rejected_counted_and_never_stored(cluster, undist
     assert final.status == ExperimentStatus.COMPLETED
     assert_same_run(stored_run(cluster.storage, cluster.experiment.id), undisturbed)
     assert cluster.storage.count_rejected(cluster.experiment.id) >= 1
+
+
+def test_a_backlog_is_waited_for_not_redispatched(cluster, undisturbed):
+    """Jobs that sit in the queue past their deadline (no worker free yet: a busy weekend
+    of experiments) get a new deadline, not a duplicate; no attempt is spent on them."""
+    cluster.run_coordinator(
+        CoordinatorConfig(batch_size=2, task_timeout_s=0.3, check_interval_s=0.05)
+    )
+    cluster.wait_for(
+        lambda: cluster.redis.llen(f"rq:queue:{cluster.queue}") > 0, 30, "queued jobs", 0.01
+    )
+    time.sleep(1.5)  # five deadlines pass while the jobs wait for a worker
+    cluster.start_worker("late")
+    final = cluster.finish()
+    assert final.status == ExperimentStatus.COMPLETED
+    assert_same_run(stored_run(cluster.storage, cluster.experiment.id), undisturbed)
+    assert _attempts(cluster)[:4] == [1, 1, 1, 1], "waiting jobs were sent again"

@@ -101,6 +101,25 @@ class TasksMixin(SqlBase):
                 )
         return count
 
+    @retrying
+    def extend_deadline(self, key: TaskKey, job_id: str, deadline: datetime) -> bool:
+        deadline = codec.check_aware(deadline, "deadline")
+        with self._write() as session:
+            return bool(
+                rows_changed(
+                    session,
+                    update(TaskRow)
+                    .where(
+                        TaskRow.experiment_id == key.experiment_id,
+                        TaskRow.generation == key.generation,
+                        TaskRow.batch == key.batch,
+                        TaskRow.state == TaskState.DISPATCHED.value,
+                        TaskRow.job_id == job_id,
+                    )
+                    .values(deadline=deadline),
+                )
+            )
+
     # -- rejected worker results ---------------------------------------------------------------
 
     @retrying

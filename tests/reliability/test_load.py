@@ -1,0 +1,186 @@
+"""Load: 50 concurrent clients of mixed reads and writes against a real `umevo serve` while an
+experiment runs, on SQLite and on Postgres. No request may fail, latencies are reported, and
+the running experiment still ends exactly as an undisturbed run.
+
+`UMEVO_LOAD_SECONDS` sets the duration (default 30); run with `-s` to see the figures.
+"""
+
+from __future__ import annotations
+
+import json
+import os
+import random
+import signal
+import subprocess
+import sys
+import threading
+import time
+from pathlib import Path
+
+import httpx
+import numpy as np
+import pytest
+
+from server.storage import SqlStorage, migrate
+from tests.e2e.support import assert_same_run, reference_run, stored_run
+from tests.reliability.test_processes import LONGER_SPEC, REPO, _free_port
+
+CLIENTS = 50
+SECONDS = float(os.environ.get("UMEVO_LOAD_SECONDS", "30"))
+TOKEN = "load-token"
+AUTH = {"Authorization": f"Bearer {TOKEN}"}
+# Each client's own experiment is cancelled at once; its budget only has to outlast that.
+TINY = {
+    "name": "load-tiny",
+    "ga": {"population_size": 2, "generations": 10_000},
+    "evaluation": {"steps": 10, "copies": 1},
+}
+
+
+def _serve(tmp: Path, port: int, database_url: str | None) -> subprocess.Popen[bytes]:
+    env = os.environ | {
+        "UMEVO_DATA_DIR": str(tmp / "data"),
+        "UMEVO_API_TOKEN": TOKEN,
+        "UMEVO_WORKERS": "1",
+        "UMEVO_BATCH_SIZE": "2",
+    }
+    env.pop("UMEVO_REDIS_URL", None)
+    env.pop("UMEVO_DATABASE_URL", None)
+    if database_url is not None:
+        env["UMEVO_DATABASE_URL"] = database_url
+    log = (tmp / "serve.log").open("wb")
+    return subprocess.Popen(
+        [sys.executable, "-m", "server.cli.main", "serve", "--port", str(port)],
+        cwd=REPO,
+        env=env,
+        stdout=log,
+        stderr=subprocess.STDOUT,
+        start_new_session=True,
+    )
+
+
+def _client(
+    base: str,
+    experiment_id: str,
+    seed: int,
+    stop: threading.Event,
+    latencies: list[float],
+    failures: list[str],
+) -> None:
+    """Reads of the running experiment and of the lists; writes that make no new work: a
+    retried POST with the client's idempotency key, and re-cancelling its own experiment."""
+    rng = random.Random(seed)
+    key = {"Idempotency-Key": f"load-client-{seed}"}
+    with httpx.Client(base_url=base, timeout=30) as http:
+        own = http.post("/experiments", json=TINY | {"seed": seed}, headers=AUTH | key)
+        if own.status_code != 201:
+            failures.append(f"creating the client's experiment: {own.status_code} {own.text[:200]}")
+            return
+        own_id = own.json()["id"]
+        cancelled = http.post(f"/experiments/{own_id}/cancel", headers=AUTH)
+        if cancelled.status_code != 200:
+            failures.append(
+                f"cancelling its experiment: {cancelled.status_code} {cancelled.text[:300]}"
+            )
+            return
+        while not stop.is_set():
+            roll = rng.random()
+            started = time.perf_counter()
+            expected = (200, 201)
+            try:
+                if roll < 0.30:
+                    response = http.get(f"/experiments/{experiment_id}")
+                elif roll < 0.50:
+                    response = http.get("/experiments", params={"limit": 20})
+                elif roll < 0.65:
+                    response = http.get(f"/experiments/{experiment_id}/generations")
+                elif roll < 0.72:
+                    response = http.get("/health")
+                elif roll < 0.77:
+                    response = http.get("/metrics")
+                elif roll < 0.87:
+                    response = http.post(
+                        "/experiments", json=TINY | {"seed": seed}, headers=AUTH | key
+                    )
+                elif roll < 0.95:
+                    response = http.post(f"/experiments/{own_id}/cancel", headers=AUTH)
+                else:
+                    response = http.post("/experiments", json=TINY | {"seed": -1}, headers=AUTH)
+                    expected = (422,)  # a refusal, asked for
+                if response.status_code not in expected:
+                    failures.append(
+                        f"{response.request.method} {response.request.url}: "
+                        f"{response.status_code} {response.text[:200]}"
+                    )
+            except httpx.HTTPError as exc:
+                failures.append(f"{type(exc).__name__}: {exc}")
+                continue
+            latencies.append(time.perf_counter() - started)
+
+
+@pytest.mark.parametrize("backend", ["sqlite", "postgres"])
+def test_fifty_clients_get_no_errors_and_the_run_is_undisturbed(backend, tmp_path, request, capsys):
+    database_url = None
+    if backend == "postgres":
+        database_url = request.getfixturevalue("empty_database_url_postgres")
+        migrate.upgrade(database_url)
+    port = _free_port()
+    base = f"http://127.0.0.1:{port}"
+    server = _serve(tmp_path, port, database_url)
+    stop = threading.Event()
+    latencies: list[float] = []
+    failures: list[str] = []
+    try:
+        deadline = time.monotonic() + 60
+        while True:
+            try:
+                if httpx.get(f"{base}/health", timeout=1).status_code == 200:
+                    break
+            except httpx.HTTPError:
+                pass
+            assert time.monotonic() < deadline, "the server did not start"
+            time.sleep(0.1)
+        created = httpx.post(f"{base}/experiments", json=LONGER_SPEC, headers=AUTH, timeout=10)
+        assert created.status_code == 201, created.text
+        experiment_id = created.json()["id"]
+        threads = [
+            threading.Thread(
+                target=_client, args=(base, experiment_id, k, stop, latencies, failures)
+            )
+            for k in range(CLIENTS)
+        ]
+        for thread in threads:
+            thread.start()
+        time.sleep(SECONDS)
+        stop.set()
+        for thread in threads:
+            thread.join(60)
+        deadline = time.monotonic() + 180
+        while (
+            httpx.get(f"{base}/experiments/{experiment_id}", timeout=10).json()["status"]
+            != "completed"
+        ):
+            assert time.monotonic() < deadline, "the experiment did not finish"
+            time.sleep(0.2)
+    finally:
+        stop.set()
+        if server.poll() is None:
+            os.killpg(server.pid, signal.SIGTERM)
+            server.wait(timeout=30)
+    assert not failures, f"{len(failures)} failed requests, e.g. {failures[:3]}"
+    assert len(latencies) > CLIENTS
+    ms = np.array(latencies) * 1000
+    figures = {
+        "backend": backend,
+        "clients": CLIENTS,
+        "seconds": SECONDS,
+        "requests": len(ms),
+        "requests_per_s": len(ms) / SECONDS,
+        "p50_ms": float(np.percentile(ms, 50)),
+        "p99_ms": float(np.percentile(ms, 99)),
+        "errors": len(failures),
+    }
+    with capsys.disabled():
+        print(f"\nload: {json.dumps(figures)}")
+    url = database_url or f"sqlite:///{tmp_path / 'data' / 'umevo.sqlite'}"
+    assert_same_run(stored_run(SqlStorage.from_url(url), experiment_id), reference_run(LONGER_SPEC))
