@@ -460,6 +460,28 @@ def test_dispatch_counts_attempts_once_per_job_and_expired_tasks_come_back(
     assert by_batch[1].deadline == later + timedelta(seconds=60)
 
 
+def test_extend_deadline_moves_only_the_deadline_of_the_same_job(
+    storage: SqlStorage, clock: FakeClock
+) -> None:
+    exp = new_experiment(storage).id
+    storage.start_generation(exp, 0, seed=5, chromosomes=population(4), batch_size=4)
+    key = TaskKey(exp, 0, 0)
+    first = clock.now + timedelta(seconds=5)
+    storage.mark_dispatched([key], "job-1", first)
+    later = first + timedelta(seconds=30)
+
+    assert storage.extend_deadline(key, "job-1", later) is True
+    (task,) = storage.tasks_for_generation(exp, 0)
+    assert (task.deadline, task.attempts, task.job_id) == (later, 1, "job-1")
+    assert not storage.pending_or_expired_tasks(exp, 0, now=first + timedelta(seconds=1))
+
+    assert storage.extend_deadline(key, "job-0", later + timedelta(hours=1)) is False  # stale id
+    storage.record_results(exp, 0, results(range(4)), worker="w1")
+    assert storage.extend_deadline(key, "job-1", later + timedelta(hours=1)) is False  # done
+    (task,) = storage.tasks_for_generation(exp, 0)
+    assert task.deadline == later
+
+
 def test_rejected_results_are_counted_once_per_dispatch_attempt(
     storage: SqlStorage, clock: FakeClock
 ) -> None:
