@@ -9,7 +9,11 @@ import pytest
 from redis import Redis
 from redis.exceptions import RedisError
 
-from tests.server.storage.conftest import empty_database_url, postgres_admin  # noqa: F401
+from tests.server.storage.conftest import (  # noqa: F401
+    empty_database_url,
+    fresh_postgres_database,
+    postgres_admin,
+)
 
 REDIS_URL = os.environ.get("UMEVO_TEST_REDIS_URL", "redis://127.0.0.1:6379/0")
 
@@ -36,19 +40,7 @@ def backend(request: pytest.FixtureRequest) -> str:
 
 
 @pytest.fixture
-def empty_database_url_postgres(postgres_admin, tmp_path):  # noqa: F811
+def empty_database_url_postgres(postgres_admin):  # noqa: F811
     """A fresh, empty Postgres database (dropped afterwards)."""
-    import uuid
-
-    from sqlalchemy import make_url, text
-
-    from tests.server.storage.conftest import POSTGRES_URL
-
-    name = f"umevo_test_{uuid.uuid4().hex[:16]}"
-    with postgres_admin.connect() as connection:
-        connection.execute(text(f'CREATE DATABASE "{name}"'))
-    try:
-        yield make_url(POSTGRES_URL).set(database=name).render_as_string(hide_password=False)
-    finally:
-        with postgres_admin.connect() as connection:
-            connection.execute(text(f'DROP DATABASE IF EXISTS "{name}" WITH (FORCE)'))
+    with fresh_postgres_database(postgres_admin) as url:
+        yield url

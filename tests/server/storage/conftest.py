@@ -11,6 +11,7 @@ from __future__ import annotations
 import os
 import uuid
 from collections.abc import Iterator
+from contextlib import contextmanager
 from datetime import UTC, datetime, timedelta
 from pathlib import Path
 
@@ -84,6 +85,13 @@ def empty_database_url(
         yield sqlite_url_for(tmp_path / "data")
         return
     admin: Engine = request.getfixturevalue("postgres_admin")
+    with fresh_postgres_database(admin) as url:
+        yield url
+
+
+@contextmanager
+def fresh_postgres_database(admin: Engine) -> Iterator[str]:
+    """The URL of a new, empty Postgres database, dropped on exit."""
     name = f"umevo_test_{uuid.uuid4().hex[:16]}"
     with admin.connect() as connection:
         connection.execute(text(f'CREATE DATABASE "{name}"'))
