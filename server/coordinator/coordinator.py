@@ -39,6 +39,7 @@ from server.storage import (
     GenerationRecord,
     GenerationStats,
     IndividualRecord,
+    InvalidTransition,
     NotFound,
     Storage,
     TaskRecord,
@@ -139,7 +140,11 @@ class Coordinator:
         ):
             self._active.pop(experiment.id, None)
             return False
-        busy = self._advance(experiment)
+        try:
+            busy = self._advance(experiment)
+        except InvalidTransition:  # paused or cancelled by a user while we worked on it
+            self._drop(experiment.id)
+            return False
         active = self._active.get(experiment_id)
         if active is not None:
             if active.lease_renew_at <= now:

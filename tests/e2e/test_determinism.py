@@ -115,3 +115,26 @@ def test_rq_workers_store_the_reference_run(
         _stop_workers(procs, logs)
     assert final.status == ExperimentStatus.COMPLETED
     assert_same_run(stored_run(storage, experiment.id), reference)
+
+
+def test_pause_and_resume_give_the_reference_run_and_cancel_stops(reference, tmp_path):
+    storage = _storage(f"sqlite:///{tmp_path / 'db.sqlite'}")
+    paused = storage.create_experiment(SPEC, SPEC["seed"], "paused")
+    cancelled = storage.create_experiment(SPEC, SPEC["seed"], "cancelled")
+    with LocalExecutor(1) as executor:
+        coordinator = Coordinator(storage, executor, CoordinatorConfig(batch_size=3))
+        for _ in range(4):
+            coordinator.step()
+        storage.set_status(paused.id, ExperimentStatus.PAUSED)
+        storage.set_status(cancelled.id, ExperimentStatus.CANCELLED)
+        at_cancel = storage.get_experiment(cancelled.id).current_generation
+        for _ in range(20):
+            coordinator.step()  # neither may advance now
+        assert storage.get_experiment(paused.id).status == ExperimentStatus.PAUSED
+        assert storage.get_experiment(cancelled.id).current_generation == at_cancel
+        storage.set_status(paused.id, ExperimentStatus.RUNNING)
+        final = coordinator.run_until_done(paused.id, max_seconds=120)
+    assert final.status == ExperimentStatus.COMPLETED
+    assert_same_run(stored_run(storage, paused.id), reference)
+    assert storage.get_experiment(cancelled.id).status == ExperimentStatus.CANCELLED
+    assert at_cancel < SPEC["ga"]["generations"]
