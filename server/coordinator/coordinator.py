@@ -259,14 +259,17 @@ class Coordinator:
         spec_json = active.spec.model_dump(mode="json")
         individuals = self.storage.get_individuals(experiment_id, g)
         for task in tasks:
-            job = self._job_for(task, spec_json, generation.seed, individuals)
-            deadline = now + timedelta(seconds=self._timeout_s(active.spec, task))
-            self._jobs[job.job_id()] = job
-            self.executor.submit(job)
-            self._event("submitted", job)
-            self.storage.mark_dispatched([task.key], job.job_id(), deadline)
-            log.debug("dispatched %s until %s", job.job_id(), deadline.isoformat())
+            self._send(self._job_for(task, spec_json, generation.seed, individuals), task, active)
         return True
+
+    def _send(self, job: EvaluationJob, task: TaskRecord, active: _Active) -> None:
+        """Submit the job and record in storage that the task waits on it until a deadline."""
+        deadline = datetime.now(UTC) + timedelta(seconds=self._timeout_s(active.spec, task))
+        self._jobs[job.job_id()] = job
+        self.executor.submit(job)
+        self._event("submitted", job)
+        self.storage.mark_dispatched([task.key], job.job_id(), deadline)
+        log.debug("dispatched %s until %s", job.job_id(), deadline.isoformat())
 
     def _still_queued(self, task: TaskRecord, spec: ExperimentSpec, now: datetime) -> bool:
         """An overdue batch whose job has not even started waits in a backlog, not lost:
@@ -322,6 +325,9 @@ class Coordinator:
         )
         active.state = state
         active.generation_started = time.perf_counter()
+        # Jobs of finished generations need not stay in memory (each holds its chromosomes);
+        # a late result for one is checked against a job rebuilt from storage.
+        self._forget_jobs(experiment_id, through_generation=g)
         log.info(
             "%s generation %d: best %.3f mean %.3f", experiment_id, g, fitness.max(), fitness.mean()
         )
@@ -421,11 +427,7 @@ class Coordinator:
         active = self._active.get(job.experiment_id)
         if active is None:
             return
-        retry = job.model_copy(update={"attempt": task.attempts + 1})
-        deadline = datetime.now(UTC) + timedelta(seconds=self._timeout_s(active.spec, task))
-        self._jobs[retry.job_id()] = retry
-        self.executor.submit(retry)
-        self.storage.mark_dispatched([task.key], retry.job_id(), deadline)
+        self._send(job.model_copy(update={"attempt": task.attempts + 1}), task, active)
 
     # -- bookkeeping -----------------------------------------------------------------------
 
@@ -438,4 +440,13 @@ class Coordinator:
     def _drop(self, experiment_id: str) -> None:
         self._active.pop(experiment_id, None)
         self.storage.release_lease(experiment_id, self.owner)
-        self._jobs = {k: j for k, j in self._jobs.items() if j.experiment_id != experiment_id}
+        self._forget_jobs(experiment_id)
+
+    def _forget_jobs(self, experiment_id: str, through_generation: int | None = None) -> None:
+        """Drop remembered jobs of the experiment (only up to a generation, if given)."""
+        last = math.inf if through_generation is None else through_generation
+        self._jobs = {
+            k: j
+            for k, j in self._jobs.items()
+            if j.experiment_id != experiment_id or j.generation > last
+        }
