@@ -167,8 +167,11 @@ def test_a_backlog_is_waited_for_not_redispatched(cluster, undisturbed):
         lambda: cluster.redis.llen(f"rq:queue:{cluster.queue}") > 0, 30, "queued jobs", 0.01
     )
     time.sleep(1.5)  # five deadlines pass while the jobs wait for a worker
+    waited = cluster.storage.tasks_for_generation(cluster.experiment.id, 0)
+    assert [t.attempts for t in waited] == [1] * len(waited), "waiting jobs were sent again"
+    # (Once a worker runs them, a job that starts and then overruns 0.3 s may be re-sent:
+    # that is the deadline doing its job, so only the waiting phase is checked.)
     cluster.start_worker("late")
     final = cluster.finish()
     assert final.status == ExperimentStatus.COMPLETED
     assert_same_run(stored_run(cluster.storage, cluster.experiment.id), undisturbed)
-    assert _attempts(cluster)[:4] == [1, 1, 1, 1], "waiting jobs were sent again"
