@@ -3,7 +3,8 @@
 ``uvicorn --factory server.app:create_app`` serves it with settings from ``UMEVO_*``. The
 lifespan builds the storage (migrating an embedded SQLite database first; for Postgres the
 operator runs ``umevo db upgrade``), resolves the API token and starts the coordinator, and
-undoes all of it on shutdown.
+undoes all of it on shutdown. A ``UMEVO_API_TOKENS_FILE`` is read and checked when the app is
+created, so a bad one stops the server before it serves anything.
 """
 
 from __future__ import annotations
@@ -19,7 +20,7 @@ from fastapi.middleware.cors import CORSMiddleware
 from server.api.middleware import BodySizeLimit
 from server.api.routes import experiments, results, system
 from server.api.services.system import MetricsCache
-from server.api.token import ensure_token
+from server.api.token import TokenTable, UserToken, ensure_token, load_tokens_file
 from server.dashboard import install_dashboard
 from server.errors import install_error_handlers
 from server.settings import Settings, get_settings
@@ -43,12 +44,17 @@ def create_app(
     an object whose ``.stop()`` is called at shutdown.
     """
     settings = settings or get_settings()
+    users: list[UserToken] = []
+    if settings.api_tokens_file is not None:
+        users = load_tokens_file(settings.api_tokens_file)  # TokensFileError names the line
+        log.info("API tokens: %d user(s) from %s", len(users), settings.api_tokens_file)
 
     @asynccontextmanager
     async def lifespan(app: FastAPI) -> AsyncIterator[None]:
         owned = storage is None
-        app.state.storage = storage if storage is not None else _build_storage(settings)
         app.state.api_token = settings.api_token or ensure_token(settings.data_dir)
+        app.state.tokens = TokenTable(app.state.api_token, users)
+        app.state.storage = storage if storage is not None else _build_storage(settings)
         coordinator = None
         try:
             if coordinator_factory is not None:

@@ -54,6 +54,11 @@ class Settings(BaseSettings):
     api_token: str | None = Field(
         default=None, description="bearer token for writes; generated if unset"
     )
+    api_tokens_file: Path | None = Field(
+        default=None,
+        description="per-user tokens: lines 'USER: sha256:HEX' (docs/API.md); the api_token "
+        "stays the administrator's",
+    )
     auth_reads: bool = Field(default=False, description="also require the token for reads")
     cors_origins: list[str] = Field(default_factory=list, description="CORS off unless listed")
     host: str = "127.0.0.1"
@@ -63,6 +68,11 @@ class Settings(BaseSettings):
     @classmethod
     def _no_blank_url(cls, value: str | None) -> str | None:
         return value or None
+
+    @field_validator("api_tokens_file", mode="before")
+    @classmethod
+    def _no_blank_path(cls, value: object) -> object:
+        return None if isinstance(value, str) and not value.strip() else value
 
     def resolved_database_url(self) -> str:
         from server.storage import sqlite_url_for

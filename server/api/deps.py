@@ -6,7 +6,6 @@ from module globals, so each app (and each test) has its own storage and setting
 
 from __future__ import annotations
 
-import hmac
 import json
 from typing import Annotated, Any
 
@@ -14,14 +13,15 @@ from fastapi import Depends, Request
 from fastapi.exceptions import RequestValidationError
 from fastapi.security import HTTPAuthorizationCredentials, HTTPBearer
 
-from server.api.token import DEFAULT_IDENTITY
+from server.api.token import TokenTable
 from server.errors import Unauthorized
 from server.settings import Settings
 from server.storage.base import Storage
 
 _bearer = HTTPBearer(
     auto_error=False,
-    description="the server's token: UMEVO_API_TOKEN, or the file api-token in its data_dir",
+    description="the server's token (UMEVO_API_TOKEN, or the file api-token in its data_dir: "
+    "the administrator), or a user's own token from UMEVO_API_TOKENS_FILE",
 )
 
 
@@ -43,30 +43,38 @@ Credentials = Annotated[HTTPAuthorizationCredentials | None, Depends(_bearer)]
 
 
 def _check_token(request: Request, credentials: HTTPAuthorizationCredentials | None) -> str:
-    expected: str = request.app.state.api_token
-    where = "UMEVO_API_TOKEN or the file api-token in the server's data_dir"
+    tokens: TokenTable = request.app.state.tokens
+    server_token = "UMEVO_API_TOKEN or the file api-token in the server's data_dir"
+    where = f"the token is in {server_token}"
+    if tokens.per_user:
+        where = f"use your own token (from the server's operator) or the one in {server_token}"
     if credentials is None:
         raise Unauthorized(
             "this request needs the API token",
             field="Authorization",
-            fix=f"send 'Authorization: Bearer <token>'; the token is in {where}",
+            fix=f"send 'Authorization: Bearer <token>'; {where}",
         )
-    if not hmac.compare_digest(credentials.credentials.encode(), expected.encode()):
+    identity = tokens.identify(credentials.credentials)
+    if identity is None:
         raise Unauthorized(
             "the bearer token is not valid for this server",
             field="Authorization",
-            fix=f"send the server's token from {where}",
+            fix=f"send a token this server knows; {where}",
         )
-    return DEFAULT_IDENTITY
+    return identity
 
 
 def require_writer(request: Request, credentials: Credentials) -> str:
-    """The identity of a valid token (401 otherwise); every write depends on it."""
+    """The identity of a valid token (401 otherwise); every write depends on it.
+
+    ``"default"`` (:data:`server.api.token.ADMIN_IDENTITY`) for the server's own token, else
+    the user's name from ``UMEVO_API_TOKENS_FILE``.
+    """
     return _check_token(request, credentials)
 
 
 def require_reader(request: Request, credentials: Credentials) -> str | None:
-    """Reads are open unless ``auth_reads``; then they need the token like writes."""
+    """Reads are open unless ``auth_reads``; then they need a valid token (any user's)."""
     settings: Settings = request.app.state.settings
     if not settings.auth_reads:
         return None

@@ -12,6 +12,7 @@ from pydantic import ValidationError
 
 from server.cli.remote import add_remote_commands
 from server.cli.service import add_service_commands
+from server.cli.tokens import add_token_commands
 
 
 def _bench(args: argparse.Namespace) -> int:
@@ -87,6 +88,7 @@ def build_parser() -> argparse.ArgumentParser:
     )
     add_service_commands(sub)
     add_remote_commands(sub)
+    add_token_commands(sub)
     return parser
 
 

@@ -28,6 +28,10 @@ _READ_ERRORS: dict[int | str, dict[str, object]] = {
 _WRITE_ERRORS: dict[int | str, dict[str, object]] = {
     **_READ_ERRORS,
     401: {"model": ErrorResponse, "description": "token missing or wrong"},
+    403: {
+        "model": ErrorResponse,
+        "description": "the token's user does not own the experiment (per-user tokens)",
+    },
     409: {"model": ErrorResponse, "description": "the status change is not allowed"},
 }
 
@@ -113,23 +117,23 @@ def get_experiment(experiment_id: ExperimentId, storage: StorageDep) -> Experime
 
 @router.post("/{experiment_id}/cancel", response_model=ExperimentDetail, responses=_WRITE_ERRORS)
 def cancel_experiment(
-    experiment_id: ExperimentId, storage: StorageDep, _: Writer
+    experiment_id: ExperimentId, storage: StorageDep, actor: Writer
 ) -> ExperimentDetail:
-    """Stop for good (final); stored results stay."""
-    return service.steer(storage, experiment_id, "cancel")
+    """Stop for good (final); stored results stay. Its owner or the administrator only."""
+    return service.steer(storage, experiment_id, "cancel", actor)
 
 
 @router.post("/{experiment_id}/pause", response_model=ExperimentDetail, responses=_WRITE_ERRORS)
 def pause_experiment(
-    experiment_id: ExperimentId, storage: StorageDep, _: Writer
+    experiment_id: ExperimentId, storage: StorageDep, actor: Writer
 ) -> ExperimentDetail:
-    """Stop after the current generation until resumed."""
-    return service.steer(storage, experiment_id, "pause")
+    """Stop after the current generation until resumed. Its owner or the administrator only."""
+    return service.steer(storage, experiment_id, "pause", actor)
 
 
 @router.post("/{experiment_id}/resume", response_model=ExperimentDetail, responses=_WRITE_ERRORS)
 def resume_experiment(
-    experiment_id: ExperimentId, storage: StorageDep, _: Writer
+    experiment_id: ExperimentId, storage: StorageDep, actor: Writer
 ) -> ExperimentDetail:
-    """Continue a paused experiment (a queued one stays queued)."""
-    return service.steer(storage, experiment_id, "resume")
+    """Continue a paused experiment (a queued one stays queued). Owner or administrator only."""
+    return service.steer(storage, experiment_id, "resume", actor)

@@ -16,7 +16,8 @@ from server.api.schemas import (
     ExperimentSummary,
     Timings,
 )
-from server.errors import ConflictError, ErrorItem, InvalidRequest
+from server.api.token import is_admin
+from server.errors import ConflictError, ErrorItem, Forbidden, InvalidRequest
 from server.settings import Settings
 from server.storage.base import Storage
 from server.storage.errors import Conflict
@@ -202,13 +203,27 @@ _TARGET = {
 }
 
 
-def steer(storage: Storage, experiment_id: str, action: Action) -> ExperimentDetail:
+def check_owner(record: ExperimentRecord, actor: str, action: str) -> None:
+    """Raise :class:`Forbidden` (403) unless ``actor`` owns the experiment or is the admin."""
+    if is_admin(actor) or record.owner == actor:
+        return
+    owner = repr(record.owner) if record.owner else "no user"
+    raise Forbidden(
+        f"experiment {record.id!r} belongs to {owner}; {actor!r} may not {action} it",
+        field="Authorization",
+        value=actor,
+        fix=f"{action} it with its owner's token or the server's administrator token",
+    )
+
+
+def steer(storage: Storage, experiment_id: str, action: Action, actor: str) -> ExperimentDetail:
     """Cancel, pause or resume; an invalid move raises ``InvalidTransition`` (409).
 
-    Resuming a queued experiment leaves it queued: the coordinator starts it in turn.
+    Only the experiment's owner or the administrator may steer it (403 otherwise, nothing
+    changed). Resuming a queued experiment leaves it queued: the coordinator starts it in turn.
     """
-    if action == "resume":
-        current = storage.get_experiment(experiment_id)
-        if current.status == ExperimentStatus.QUEUED:
-            return detail(storage, current)
+    current = storage.get_experiment(experiment_id)
+    check_owner(current, actor, action)
+    if action == "resume" and current.status == ExperimentStatus.QUEUED:
+        return detail(storage, current)
     return detail(storage, storage.set_status(experiment_id, _TARGET[action]))
