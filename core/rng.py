@@ -17,6 +17,8 @@ from numba import njit, uint64
 STREAM_ENVIRONMENT = 0x454E56  # moving obstacles of a generation ("ENV")
 STREAM_ROBOT = 0x524F42  # behaviour randomness of an evaluated robot ("ROB")
 STREAM_GENERATION = 0x47454E  # per-generation evaluation seeds ("GEN")
+STREAM_VALIDATION = 0x56414C  # fresh environments for validating evolved organisers ("VAL")
+STREAM_BASELINE = 0x524E44  # random organisers of a study's baseline ("RND")
 
 _GOLDEN = uint64(0x9E3779B97F4A7C15)
 _MIX1 = uint64(0xBF58476D1CE4E5B9)
@@ -56,5 +58,17 @@ def generation_seed(experiment_seed: int, generation: int) -> int:
     """The evaluation seed of one generation: moving-obstacle noise shared by its individuals."""
     sequence = np.random.SeedSequence(
         entropy=experiment_seed, spawn_key=(STREAM_GENERATION, generation)
+    )
+    return int(sequence.generate_state(1, dtype=np.uint64)[0] >> np.uint64(1))
+
+
+def validation_seed(study_seed: int, episode: int) -> int:
+    """The seed of validation episode k: moving-obstacle noise no evolution ever saw.
+
+    Generation seeds come from the GEN stream of an experiment's seed; these come from the VAL
+    stream, so no generation of any run shares an environment with a validation episode.
+    """
+    sequence = np.random.SeedSequence(
+        entropy=study_seed, spawn_key=(STREAM_VALIDATION, episode)
     )
     return int(sequence.generate_state(1, dtype=np.uint64)[0] >> np.uint64(1))

@@ -12,6 +12,7 @@ from pydantic import ValidationError
 
 from server.cli.remote import add_remote_commands
 from server.cli.service import add_service_commands
+from server.cli.study import add_study_command
 from server.cli.tokens import add_token_commands
 
 
@@ -88,6 +89,7 @@ def build_parser() -> argparse.ArgumentParser:
     )
     add_service_commands(sub)
     add_remote_commands(sub)
+    add_study_command(sub)
     add_token_commands(sub)
     return parser
 

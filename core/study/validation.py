@@ -1,0 +1,67 @@
+"""Validation: organisers evaluated on fresh environments that no evolution ever saw.
+
+Each episode is one call of `core.evaluation.evaluate` with a validation seed
+(`core.rng.validation_seed`), so a validated organiser meets new moving-obstacle noise with
+exactly the code that evolved it. All organisers of a study share the same episodes (common
+random numbers), which makes their comparison fairer.
+"""
+
+from __future__ import annotations
+
+from dataclasses import dataclass
+
+import numpy as np
+
+from core.evaluation.evaluate import evaluate
+from core.rng import validation_seed
+from core.sim.env import RUNNING
+from core.spec import ExperimentSpec
+
+
+@dataclass(frozen=True)
+class Validation:
+    """Per organiser b, episode k and copy c."""
+
+    copy_fitness: np.ndarray  # (B, K, N_e) metres travelled in the task behaviour
+    termination: np.ndarray  # (B, K, N_e) int8 codes, RUNNING = survived to the end
+    behaviour_share: np.ndarray  # (B, K, n_available)
+    behaviours: tuple[str, ...]
+
+    @property
+    def measure_i(self) -> np.ndarray:
+        """(B,) fitness measure I (sum over copies, eq. 10), mean over episodes."""
+        return np.asarray(self.copy_fitness.sum(axis=2).mean(axis=1))
+
+    @property
+    def measure_ii(self) -> np.ndarray:
+        """(B,) fitness measure II (minimum over copies, eq. 11), mean over episodes."""
+        return np.asarray(self.copy_fitness.min(axis=2).mean(axis=1))
+
+    @property
+    def survival(self) -> np.ndarray:
+        """(B,) share of robots that ran to the end of their evaluation."""
+        return np.asarray((self.termination == RUNNING).mean(axis=(1, 2)))
+
+    def termination_share(self, code: int) -> np.ndarray:
+        return np.asarray((self.termination == code).mean(axis=(1, 2)))
+
+    @property
+    def mean_share(self) -> np.ndarray:
+        """(B, n_available) share of executed steps per behaviour, mean over episodes."""
+        return np.asarray(self.behaviour_share.mean(axis=1))
+
+
+def validation_seeds(study_seed: int, episodes: int) -> list[int]:
+    return [validation_seed(study_seed, k) for k in range(episodes)]
+
+
+def validate(spec: ExperimentSpec, chromosomes: np.ndarray, seeds: list[int]) -> Validation:
+    """Evaluate chromosomes (B, n_genes) under `spec` in every episode of `seeds`."""
+    genes = np.atleast_2d(np.asarray(chromosomes, dtype=np.float64))
+    results = [evaluate(spec, genes, seed) for seed in seeds]
+    return Validation(
+        copy_fitness=np.stack([r.copy_fitness for r in results], axis=1),
+        termination=np.stack([r.termination for r in results], axis=1),
+        behaviour_share=np.stack([r.behaviour_share for r in results], axis=1),
+        behaviours=results[0].behaviours,
+    )

@@ -1,0 +1,155 @@
+"""`umevo study paper`: run the paper's study through the service and write its report.
+
+Without ``--server`` the service is embedded in this process (SQLite in ``--data-dir`` and
+local processes, or RQ workers when UMEVO_REDIS_URL is set); with it, every run is submitted
+to that server and evaluated by its workers. Runs are submitted idempotently, so an
+interrupted study continues where it stopped when run again against the same database.
+"""
+
+from __future__ import annotations
+
+import argparse
+import datetime as dt
+import difflib
+import json
+import os
+import platform
+import sys
+import tempfile
+import time
+from collections.abc import Iterator
+from contextlib import contextmanager
+from pathlib import Path
+from typing import Any
+
+from rich.console import Console
+from rich.progress import BarColumn, MofNCompleteColumn, Progress, TextColumn, TimeElapsedColumn
+
+from core.study.plan import BUDGETS, study_plan
+from server.cli.remote import DEFAULT_SERVER, ApiClient, RemoteError, make_client
+from server.study.report import DATA, REPORT, write_report
+from server.study.runner import StudyError, embedded_client, run_study
+
+PROVENANCE = "provenance.json"
+COMPARED = (REPORT, DATA)
+
+
+@contextmanager
+def _client(args: argparse.Namespace) -> Iterator[ApiClient]:
+    if args.server:
+        yield make_client(args)
+        return
+    with embedded_client(Path(args.data_dir) if args.data_dir else None) as client:
+        yield client
+
+
+def _run(args: argparse.Namespace, out_dir: Path, console: Console) -> float:
+    """Run (or pick up) every experiment of the study and write the report; wall seconds."""
+    from server.study.numbers import study_numbers
+
+    budget = BUDGETS[args.budget]
+    runs = study_plan(budget)
+    started = time.perf_counter()
+    console.print(
+        f"study paper, {budget.name} budget: {len(runs)} experiments on "
+        f"{args.server or 'an embedded server'}"
+    )
+    with _client(args) as client, Progress(
+        TextColumn("[bold]generations"),
+        BarColumn(),
+        MofNCompleteColumn(),
+        TextColumn("{task.fields[runs]} runs done"),
+        TimeElapsedColumn(),
+        console=console,
+    ) as progress:  # fmt: skip
+        task = progress.add_task("study", total=None, runs=0)
+
+        def report(done: int, total: int, runs_done: int) -> None:
+            progress.update(task, completed=done, total=total, runs=runs_done)
+
+        results = run_study(client, runs, report)
+    console.print("computing validation, baselines and the analysis")
+    numbers = study_numbers(budget, results)
+    wall_s = time.perf_counter() - started
+    written = write_report(numbers, out_dir)
+    (out_dir / PROVENANCE).write_text(
+        json.dumps(
+            {
+                "command": f"umevo study paper --budget {budget.name}",
+                "server": args.server or "embedded",
+                "finished_at": dt.datetime.now(dt.UTC).isoformat(timespec="seconds"),
+                "wall_s": round(wall_s, 1),
+                "machine": {"cores": os.cpu_count(), "python": platform.python_version()},
+            },
+            indent=1,
+        )
+        + "\n"
+    )
+    for path in written[:2]:
+        console.print(f"wrote {path}")
+    console.print(f"and {len(written) - 2} figures in {out_dir / 'figures'}; {wall_s:.0f} s")
+    return wall_s
+
+
+def _differences(expected_dir: Path, actual_dir: Path) -> list[str]:
+    problems = []
+    for name in COMPARED:
+        expected, actual = expected_dir / name, actual_dir / name
+        if not expected.is_file():
+            problems.append(f"{expected} does not exist")
+            continue
+        a, b = expected.read_text().splitlines(), actual.read_text().splitlines()
+        if a != b:
+            diff = difflib.unified_diff(a, b, str(expected), "regenerated", lineterm="", n=0)
+            problems.append("\n".join(list(diff)[:40]))
+    return problems
+
+
+def _study(args: argparse.Namespace) -> int:
+    console = Console(stderr=True)
+    out_dir = Path(args.out or f"docs/results/{args.budget}")
+    try:
+        if not args.check:
+            _run(args, out_dir, console)
+            return 0
+        with tempfile.TemporaryDirectory(prefix="umevo-study-") as tmp:
+            _run(args, Path(tmp), console)
+            problems = _differences(out_dir, Path(tmp))
+    except (StudyError, RemoteError) as exc:
+        print(f"umevo: {exc}", file=sys.stderr)
+        return getattr(exc, "exit_code", 1)
+    if problems:
+        print(f"umevo: the regenerated report differs from {out_dir}:", file=sys.stderr)
+        for problem in problems:
+            print(problem, file=sys.stderr)
+        print(
+            f"If the change is intended, run 'umevo study paper --budget {args.budget}' and "
+            "commit the new report.",
+            file=sys.stderr,
+        )
+        return 1
+    console.print(f"{out_dir}: {', '.join(COMPARED)} regenerate identically")
+    return 0
+
+
+def add_study_command(sub: Any) -> None:
+    study = sub.add_parser(
+        "study", help="run the paper's study through the service and write its report"
+    )
+    study.add_argument("which", choices=["paper"], help="the study to run")
+    study.add_argument("--budget", choices=sorted(BUDGETS), default="reduced")
+    study.add_argument(
+        "--server",
+        default=None,
+        help=f"a running umevo server (e.g. {DEFAULT_SERVER}); default: embed one here",
+    )
+    study.add_argument("--token", default=None, help="API token for --server")
+    study.add_argument("--data-dir", default=None, help="embedded server's data dir")
+    study.add_argument("--out", default=None, help="report folder (default docs/results/BUDGET)")
+    study.add_argument(
+        "--check",
+        action="store_true",
+        help="regenerate into a temporary folder and fail if README.md or data.json differ "
+        "from --out",
+    )
+    study.set_defaults(handler=_study)

@@ -1,0 +1,1 @@
+"""`umevo study`: the paper's study run through the service, and its report."""

@@ -1,0 +1,219 @@
+"""Every number of the study report, computed from the stored runs (and nothing else).
+
+`study_numbers` turns the runs read back from the server into one JSON-able mapping (the
+report's data.json) plus the traces its figures draw. Validation, baselines and the analysis
+of the evolved organiser re-evaluate chromosomes with `core`: pure functions of the stored
+chromosomes and the study's validation seed.
+"""
+
+from __future__ import annotations
+
+from collections import defaultdict
+from collections.abc import Mapping
+from dataclasses import asdict, dataclass
+from typing import Any
+
+import numpy as np
+
+from core.evaluation.evaluate import Trace, evaluate, replay
+from core.evaluation.organiser import genome_layout
+from core.rng import generation_seed
+from core.sim.env import BATTERY_DEPLETED, COLLIDED_MOVING_OBSTACLE, COLLIDED_WALL_OR_OBSTACLE
+from core.spec import ExperimentSpec
+from core.study import analysis
+from core.study.baselines import HandCodedRule, hand_coded_chromosome, random_chromosomes
+from core.study.plan import (
+    FAMILIES,
+    QUARTET,
+    Budget,
+    combination_code,
+    family_of,
+    generality_combinations,
+    scaling_configs,
+)
+from core.study.validation import Validation, validate, validation_seeds
+from server.study.runner import RunResult
+
+#: Entropy of the validation episodes and the random baseline; never an experiment's seed.
+STUDY_SEED = 2004
+ANALYSIS_EPISODES = 4
+
+
+@dataclass(frozen=True)
+class StudyNumbers:
+    data: dict[str, Any]  # JSON-able: data.json
+    curves: dict[str, dict[str, analysis.Band]]  # config -> {"best"|"mean": band over seeds}
+    traces: list[Trace]  # the analysed organiser on the first validation episodes
+    analysed: RunResult
+
+
+def _validation_summary(v: Validation, b: int) -> dict[str, Any]:
+    share = v.mean_share[b]
+    return {
+        "measure_i": float(v.measure_i[b]),
+        "measure_ii": float(v.measure_ii[b]),
+        "survival": float(v.survival[b]),
+        "collision": float(v.termination_share(COLLIDED_WALL_OR_OBSTACLE)[b]),
+        "collision_moving": float(v.termination_share(COLLIDED_MOVING_OBSTACLE)[b]),
+        "battery": float(v.termination_share(BATTERY_DEPLETED)[b]),
+        "family_share": {
+            f: float(sum(s for c, s in zip(v.behaviours, share, strict=True) if family_of(c) == f))
+            for f in FAMILIES
+        },
+    }
+
+
+def _stats(values: list[float]) -> dict[str, float]:
+    mean, sd = analysis.mean_sd(values)
+    return {"mean": mean, "sd": sd}
+
+
+def study_numbers(budget: Budget, results: Mapping[str, RunResult]) -> StudyNumbers:
+    seeds = validation_seeds(STUDY_SEED, budget.validation_episodes)
+    by_config: dict[str, list[RunResult]] = defaultdict(list)
+    for result in results.values():
+        by_config[result.run.config].append(result)
+
+    runs: dict[str, Any] = {}
+    configs: dict[str, Any] = {}
+    curves: dict[str, dict[str, analysis.Band]] = {}
+    for config, members in by_config.items():
+        members.sort(key=lambda r: r.run.seed)
+        spec = members[0].run.spec
+        layout = genome_layout(spec.organiser)
+        bests = np.stack([r.best_chromosome for r in members])
+        hand = hand_coded_chromosome(layout)
+        validation = validate(spec, np.vstack([bests, hand[None]]), seeds)
+        hand_numbers = _validation_summary(validation, len(members))
+        threshold_key = "measure_ii" if members[0].run.measure == "II" else "measure_i"
+        threshold = hand_numbers[threshold_key]
+        for b, r in enumerate(members):
+            replayed = evaluate(r.run.spec, r.best_chromosome[None], r.best_generation_seed)
+            runs[r.run.key] = {
+                "experiment_id": r.experiment_id,
+                "seed": r.run.seed,
+                "generations": int(r.best.size),
+                "evaluations": r.evaluations,
+                "best_fitness": r.best_fitness,
+                "best_generation": r.best_generation,
+                "best_index": r.best_index,
+                "final_generation_best": float(r.best[-1]),
+                "final_generation_mean": float(r.mean[-1]),
+                "best_survival": float(np.mean([t == "running" for t in r.best_termination])),
+                "replay_reproduces_stored_fitness": bool(replayed.fitness[0] == r.best_fitness),
+                "generations_to_hand_coded": analysis.generations_to(r.best, threshold),
+                "generations_to_half_hand_coded": analysis.generations_to(r.best, threshold / 2),
+                "validation": _validation_summary(validation, b),
+            }
+        keyed = [runs[r.run.key] for r in members]
+        configs[config] = {
+            "group": members[0].run.group,
+            "behaviours": list(members[0].run.behaviours),
+            "degree": members[0].run.degree,
+            "measure": members[0].run.measure,
+            "genes": layout.n_genes,
+            "seeds": [r.run.seed for r in members],
+            "runs": [r.run.key for r in members],
+            "best_fitness": _stats([k["best_fitness"] for k in keyed]),
+            "validation_i": _stats([k["validation"]["measure_i"] for k in keyed]),
+            "validation_ii": _stats([k["validation"]["measure_ii"] for k in keyed]),
+            "survival": _stats([k["validation"]["survival"] for k in keyed]),
+            "family_share": {
+                f: float(np.mean([k["validation"]["family_share"][f] for k in keyed]))
+                for f in FAMILIES
+            },
+            "generations_to_hand_coded": [k["generations_to_hand_coded"] for k in keyed],
+            "generations_to_half_hand_coded": [k["generations_to_half_hand_coded"] for k in keyed],
+            "beats_hand_coded": sum(
+                k["validation"][threshold_key] > hand_numbers[threshold_key] for k in keyed
+            ),
+            "hand_coded": hand_numbers,
+        }
+        curves[config] = {
+            "best": analysis.band([r.best for r in members]),
+            "mean": analysis.band([r.mean for r in members]),
+        }
+
+    data: dict[str, Any] = {
+        "budget": budget.describe(),
+        "study_seed": STUDY_SEED,
+        "validation_episodes": len(seeds),
+        "hand_coded_rule": asdict(HandCodedRule()),
+        "runs": runs,
+        "configs": configs,
+        "random_baseline": _random_baseline(budget, results, seeds),
+        "generality": [
+            f"generality/{combination_code(c)}"
+            for c in generality_combinations()
+            if f"generality/{combination_code(c)}" in configs
+        ],
+        "scaling": [
+            {"label": label, "config": config, "behaviours": n, "degree": p}
+            for label, config, n, p in scaling_configs()
+            if config in configs
+        ],
+        "totals": {
+            "runs": len(results),
+            "evaluations": sum(r.evaluations for r in results.values()),
+            "robot_steps_budget": sum(r.run.spec.robot_steps() for r in results.values()),
+        },
+    }
+    analysed = _analysed_run(results, runs)
+    traces = [
+        replay(analysed.run.spec, analysed.best_chromosome, s) for s in seeds[:ANALYSIS_EPISODES]
+    ]
+    data["analysis"] = _analysis(analysed, traces)
+    return StudyNumbers(data=data, curves=curves, traces=traces, analysed=analysed)
+
+
+def _random_baseline(
+    budget: Budget, results: Mapping[str, RunResult], seeds: list[int]
+) -> dict[str, Any]:
+    """Random organisers of the quartet: their mean, and the best of them picked on the
+    environment of generation 0 of basic/I/seed-1 (one generation of random search), both
+    validated."""
+    basic = next(r for r in results.values() if r.run.key == "basic/I/seed-1")
+    spec: ExperimentSpec = basic.run.spec
+    layout = genome_layout(spec.organiser)
+    chromosomes = random_chromosomes(layout, spec.ga, budget.random_organisers, STUDY_SEED)
+    first_environment = generation_seed(spec.seed, 0)
+    picked = int(np.argmax(evaluate(spec, chromosomes, first_environment).fitness))
+    validation = validate(spec, chromosomes, seeds)
+    return {
+        "organisers": budget.random_organisers,
+        "mean": {
+            "measure_i": float(validation.measure_i.mean()),
+            "measure_ii": float(validation.measure_ii.mean()),
+            "survival": float(validation.survival.mean()),
+        },
+        "picked": _validation_summary(validation, picked),
+    }
+
+
+def _analysed_run(results: Mapping[str, RunResult], runs: Mapping[str, Any]) -> RunResult:
+    """The basic measure-I run whose best organiser validated best."""
+    basic = [r for r in results.values() if r.run.group == "basic" and r.run.measure == "I"]
+    return max(basic, key=lambda r: (runs[r.run.key]["validation"]["measure_i"], -r.run.seed))
+
+
+def _analysis(run: RunResult, traces: list[Trace]) -> dict[str, Any]:
+    layout = genome_layout(run.run.spec.organiser)
+    codes = list(layout.behaviours)
+    from core.um.genome import render_abstract_variables
+
+    return {
+        "run": run.run.key,
+        "experiment_id": run.experiment_id,
+        "episodes": len(traces),
+        "utilities_recomputed_match": all(
+            analysis.utilities_match_trace(layout, run.best_chromosome, t) for t in traces
+        ),
+        "behaviour_use": [asdict(u) for u in analysis.behaviour_use(traces, codes)],
+        "switches": [asdict(s) for s in analysis.switches(traces, codes)[:10]],
+        "dominant_terms": {
+            code: [asdict(t) for t in terms]
+            for code, terms in analysis.dominant_terms(layout, run.best_chromosome, traces).items()
+        },
+        "abstract_variables": render_abstract_variables(layout, run.best_chromosome),
+        "quartet": list(QUARTET),
+    }
