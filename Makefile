@@ -4,7 +4,7 @@ VENV := .venv
 BIN := $(VENV)/bin
 STAMP := $(VENV)/.installed
 
-.PHONY: test demo lint typecheck bench clean
+.PHONY: test demo study lint typecheck bench clean
 
 $(BIN)/python:
 	$(PYTHON) -m venv $(VENV)
@@ -21,6 +21,9 @@ test: $(STAMP)
 
 demo: $(STAMP)
 	$(BIN)/umevo demo
+
+study: $(STAMP)
+	$(BIN)/umevo study paper --budget $(or $(BUDGET),reduced)
 
 lint: $(STAMP)
 	$(BIN)/ruff check .

@@ -5,6 +5,7 @@ from __future__ import annotations
 from collections.abc import Mapping, Sequence
 
 import numpy as np
+from matplotlib import colormaps
 from matplotlib.axes import Axes
 
 from core.render.arena import new_figure, png_bytes
@@ -17,28 +18,32 @@ BARS_SIZE_IN = (9.0, 4.5)
 def render_fitness_curves(
     panels: Mapping[str, Mapping[str, Band]],
     ylabel: str = "fitness (m)",
-    references: Mapping[str, float] | None = None,
+    references: Mapping[str, Mapping[str, float]] | None = None,
+    bands: bool = True,
 ) -> bytes:
     """One panel per title; per label a line (mean over seeds) and its band (lowest..highest).
 
-    references draws horizontal dashed lines (e.g. a baseline's validation fitness).
+    references[title] draws horizontal lines in that panel (e.g. a baseline's validation
+    fitness); bands=False draws the lines only (for many curves in one panel).
     """
     fig = new_figure(CURVES_SIZE_IN)
     axes = fig.subplots(1, len(panels), squeeze=False)[0]
     for ax, (title, curves) in zip(axes, panels.items(), strict=True):
         assert isinstance(ax, Axes)
+        palette = colormaps["tab20"] if len(curves) > 10 else None
         for k, (label, curve) in enumerate(curves.items()):
             x = np.arange(curve.mean.size)
-            colour = f"C{k % 10}"
+            colour = palette(k % 20) if palette is not None else f"C{k % 10}"
             ax.plot(x, curve.mean, color=colour, lw=1.4, label=label)
-            ax.fill_between(x, curve.low, curve.high, color=colour, alpha=0.18, lw=0)
-        for k, (label, value) in enumerate((references or {}).items()):
+            if bands:
+                ax.fill_between(x, curve.low, curve.high, color=colour, alpha=0.18, lw=0)
+        for k, (label, value) in enumerate((references or {}).get(title, {}).items()):
             ax.axhline(value, color="0.3", ls=("--", ":", "-.")[k % 3], lw=1.0, label=label)
         ax.set_title(title)
         ax.set_xlabel("generation")
         ax.set_ylabel(ylabel)
         ax.grid(alpha=0.3)
-        ax.legend(fontsize=7)
+        ax.legend(fontsize=7, ncols=2 if len(curves) > 8 else 1)
     return png_bytes(fig)
 
 

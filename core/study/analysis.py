@@ -9,7 +9,6 @@ from dataclasses import dataclass
 import numpy as np
 
 from core.evaluation.evaluate import Trace
-from core.sim.env import RUNNING
 from core.um.genome import GenomeLayout, split
 from core.um.utility import utilities_reference
 
@@ -56,6 +55,7 @@ class BehaviourUse:
     front: float  # mean sum of the six front readings while active
     rear: float  # mean sum of the two rear readings while active
     activations: int  # times it was switched on
+    battery_on_entry: float  # median battery level at the steps it was switched on
 
 
 @dataclass(frozen=True)
@@ -75,7 +75,7 @@ def _executed(trace: Trace, copy: int) -> int:
 
 def behaviour_use(traces: Sequence[Trace], behaviours: Sequence[str]) -> list[BehaviourUse]:
     """Per behaviour: share of steps, and the state it was chosen in, over every copy."""
-    active, battery, front, rear, starts = [], [], [], [], []
+    active, battery, front, rear, starts, entry_battery = [], [], [], [], [], []
     for trace in traces:
         for c in range(trace.active.shape[0]):
             n = _executed(trace, c)
@@ -84,10 +84,12 @@ def behaviour_use(traces: Sequence[Trace], behaviours: Sequence[str]) -> list[Be
             battery.append(trace.battery[c, :n])
             front.append(trace.sensors[c, :n, FRONT].sum(axis=1))
             rear.append(trace.sensors[c, :n, REAR].sum(axis=1))
-            starts.append(a[np.r_[True, a[1:] != a[:-1]]] if n else a)
+            entries = np.r_[True, a[1:] != a[:-1]] if n else np.zeros(0, dtype=bool)
+            starts.append(a[entries])
+            entry_battery.append(trace.battery[c, :n][entries])
     a_all = np.concatenate(active)
     b_all, f_all, r_all = np.concatenate(battery), np.concatenate(front), np.concatenate(rear)
-    s_all = np.concatenate(starts)
+    s_all, e_all = np.concatenate(starts), np.concatenate(entry_battery)
     total = max(a_all.size, 1)
     out = []
     for k, code in enumerate(behaviours):
@@ -101,6 +103,9 @@ def behaviour_use(traces: Sequence[Trace], behaviours: Sequence[str]) -> list[Be
                 front=float(f_all[mask].mean()) if used else float("nan"),
                 rear=float(r_all[mask].mean()) if used else float("nan"),
                 activations=int((s_all == k).sum()),
+                battery_on_entry=float(np.median(e_all[s_all == k]))
+                if (s_all == k).any()
+                else float("nan"),
             )
         )
     return out
@@ -178,7 +183,3 @@ def utilities_match_trace(layout: GenomeLayout, chromosome: np.ndarray, trace: T
     recomputed = utilities_reference(z, layout.monomial_exponents, coefficients)
     slots = [layout.behaviours.index(c) for c in layout.utility_behaviours]
     return bool(np.allclose(recomputed, trace.utilities[0, :n][:, slots], rtol=1e-9, atol=1e-9))
-
-
-def survived(termination: np.ndarray) -> float:
-    return float((np.asarray(termination) == RUNNING).mean())

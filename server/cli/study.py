@@ -79,6 +79,7 @@ def _run(args: argparse.Namespace, out_dir: Path, console: Console) -> float:
                 "server": args.server or "embedded",
                 "finished_at": dt.datetime.now(dt.UTC).isoformat(timespec="seconds"),
                 "wall_s": round(wall_s, 1),
+                "experiments_span_s": _span_s(results.values()),
                 "machine": {"cores": os.cpu_count(), "python": platform.python_version()},
             },
             indent=1,
@@ -89,6 +90,16 @@ def _run(args: argparse.Namespace, out_dir: Path, console: Console) -> float:
         console.print(f"wrote {path}")
     console.print(f"and {len(written) - 2} figures in {out_dir / 'figures'}; {wall_s:.0f} s")
     return wall_s
+
+
+def _span_s(results: Any) -> float | None:
+    """From the first experiment's start to the last one's end, as the server recorded them:
+    what the study's runs took, even when this command only picked up finished runs."""
+    starts = [dt.datetime.fromisoformat(r.started_at) for r in results if r.started_at]
+    ends = [dt.datetime.fromisoformat(r.finished_at) for r in results if r.finished_at]
+    if not starts or not ends:
+        return None
+    return round((max(ends) - min(starts)).total_seconds(), 1)
 
 
 def _differences(expected_dir: Path, actual_dir: Path) -> list[str]:

@@ -14,10 +14,12 @@ from core.evaluation.evaluate import world_for
 from core.evaluation.organiser import genome_layout
 from core.render.replay import render_replay, render_timeline
 from core.render.study import render_bars, render_fitness_curves
-from core.study.plan import FAMILIES, QUARTET, combination_code
+from core.study.plan import FAMILIES, combination_code
 from server.study.numbers import StudyNumbers
 
 REPORT = "README.md"
+MEASURE_I_PANEL = "trained with measure I (sum over copies)"
+MEASURE_II_PANEL = "trained with measure II (worst copy)"
 DATA = "data.json"
 FIGURES = "figures"
 
@@ -41,22 +43,26 @@ def write_report(numbers: StudyNumbers, out_dir: Path) -> list[Path]:
 def render_figures(numbers: StudyNumbers) -> dict[str, bytes]:
     data, curves = numbers.data, numbers.curves
     configs = data["configs"]
-    quartet = f"generality/{combination_code(QUARTET)}"
     basic_i, basic_ii = "basic/I", "basic/II"
     hand = configs[basic_i]["hand_coded"]
     figures = {
         "basic-fitness.png": render_fitness_curves(
             {
-                "trained with measure I (sum over copies)": {
+                MEASURE_I_PANEL: {
                     "best": curves[basic_i]["best"],
                     "mean": curves[basic_i]["mean"],
                 },
-                "trained with measure II (worst copy)": {
+                MEASURE_II_PANEL: {
                     "best": curves[basic_ii]["best"],
                     "mean": curves[basic_ii]["mean"],
                 },
             },
-            references={"hand-coded, measure I": hand["measure_i"]},
+            references={
+                MEASURE_I_PANEL: {"hand-coded (validation I)": hand["measure_i"]},
+                MEASURE_II_PANEL: {
+                    "hand-coded (validation II)": configs[basic_ii]["hand_coded"]["measure_ii"]
+                },
+            },
         ),
         "generality-fitness.png": render_fitness_curves(
             {
@@ -64,7 +70,8 @@ def render_figures(numbers: StudyNumbers) -> dict[str, bytes]:
                     combination_code(tuple(configs[c]["behaviours"])): curves[c]["best"]
                     for c in data["generality"]
                 }
-            }
+            },
+            bands=False,
         ),
         "generality-validation.png": render_bars(
             [combination_code(tuple(configs[c]["behaviours"])) for c in data["generality"]],
@@ -106,7 +113,6 @@ def render_figures(numbers: StudyNumbers) -> dict[str, bytes]:
     labels = [f"x[{code}]" for code in genome_layout(spec.organiser).utility_behaviours]
     longest = int((trace.active >= 0).sum(axis=1).argmax())
     figures["best-timeline.png"] = render_timeline(trace, copy=longest, abstract_labels=labels)
-    del quartet
     return figures
 
 
@@ -114,7 +120,7 @@ def render_figures(numbers: StudyNumbers) -> dict[str, bytes]:
 
 
 def _f(value: float | None, digits: int = 2) -> str:
-    return "-" if value is None else f"{value:.{digits}f}"
+    return "-" if value is None or value != value else f"{value:.{digits}f}"  # None, NaN: "-"
 
 
 def _pct(value: float) -> str:
@@ -123,6 +129,10 @@ def _pct(value: float) -> str:
 
 def _ms(stats: dict[str, float], digits: int = 2) -> str:
     return f"{stats['mean']:.{digits}f} ± {stats['sd']:.{digits}f}"
+
+
+def _pct_ms(stats: dict[str, float]) -> str:
+    return f"{100 * stats['mean']:.0f} ± {100 * stats['sd']:.0f} %"
 
 
 def _gens(values: list[int | None], limit: int) -> str:
@@ -199,7 +209,7 @@ def render_markdown(data: dict[str, Any]) -> str:
     add("![fitness curves of the basic runs](figures/basic-fitness.png)\n")
     add(
         f"Lines: mean over {n_seeds} seeds; bands: lowest to highest seed. The dashed line is "
-        "the hand-coded organiser's validation fitness (measure I).\n"
+        "the hand-coded organiser's validation fitness on the same measure.\n"
     )
     rows = []
     for cfg in (basic_i, basic_ii):
@@ -271,6 +281,7 @@ def render_markdown(data: dict[str, Any]) -> str:
                 "behaviour",
                 "share of steps",
                 "switched on",
+                "battery when switched on (median)",
                 "battery",
                 "front sensors (sum)",
                 "rear sensors (sum)",
@@ -280,6 +291,7 @@ def render_markdown(data: dict[str, Any]) -> str:
                     u["code"],
                     _pct(u["share"]),
                     str(u["activations"]),
+                    _f(u["battery_on_entry"]),
                     _f(u["battery"]),
                     _f(u["front"], 3),
                     _f(u["rear"], 3),
@@ -334,14 +346,14 @@ def render_markdown(data: dict[str, Any]) -> str:
                     "measure I (sum)",
                     _ms(basic_i["validation_i"]),
                     _ms(basic_i["validation_ii"]),
-                    _ms(basic_i["survival"]),
+                    _pct_ms(basic_i["survival"]),
                     f"{basic_i['beats_hand_coded']} of {n_seeds} (on I)",
                 ],
                 [
                     "measure II (min)",
                     _ms(basic_ii["validation_i"]),
                     _ms(basic_ii["validation_ii"]),
-                    _ms(basic_ii["survival"]),
+                    _pct_ms(basic_ii["survival"]),
                     f"{basic_ii['beats_hand_coded']} of {n_seeds} (on II)",
                 ],
             ],
@@ -371,7 +383,7 @@ def render_markdown(data: dict[str, Any]) -> str:
                 _ms(c["best_fitness"]),
                 _ms(c["validation_i"]),
                 _f(c["hand_coded"]["measure_i"]),
-                _ms(c["survival"]),
+                _pct_ms(c["survival"]),
                 " / ".join(_pct(share[f]) for f in FAMILIES),
                 _gens(c["generations_to_half_hand_coded"], g_gens),
                 _gens(c["generations_to_hand_coded"], g_gens),
@@ -412,7 +424,7 @@ def render_markdown(data: dict[str, Any]) -> str:
                 str(c["genes"]),
                 _ms(c["best_fitness"]),
                 _ms(c["validation_i"]),
-                _ms(c["survival"]),
+                _pct_ms(c["survival"]),
                 _gens(c["generations_to_half_hand_coded"], g_gens),
                 _gens(c["generations_to_hand_coded"], g_gens),
             ]
@@ -445,44 +457,83 @@ def render_markdown(data: dict[str, Any]) -> str:
 # -- the written parts: sentences chosen and filled from the numbers ----------------------------
 
 
+USED = 0.01  # a behaviour running less than 1 % of the steps counts as unused
+
+
+def _by_family(use: list[dict[str, Any]]) -> dict[str, dict[str, Any]]:
+    """The first behaviour of each family in the analysis (the quartet has one of each)."""
+    out: dict[str, dict[str, Any]] = {}
+    for u in use:
+        out.setdefault(FAMILIES[int(u["code"][1]) - 1], u)
+    return out
+
+
 def _behaviour_story(a: dict[str, Any]) -> str:
-    use = {u["code"]: u for u in a["behaviour_use"]}
+    use = _by_family(a["behaviour_use"])
+    task, avoid, charge, scout = (use.get(f) for f in FAMILIES)
     lines = []
-    charge = next((u for c, u in use.items() if c.startswith("B3")), None)
-    task = next((u for c, u in use.items() if c.startswith("B1")), None)
-    avoid = next((u for c, u in use.items() if c.startswith("B2")), None)
-    scout = next((u for c, u in use.items() if c.startswith("B4")), None)
     if task is not None:
         lines.append(f"The task behaviour {task['code']} runs {_pct(task['share'])} of the time.")
-    if charge is not None and charge["share"] > 0:
+    if charge is not None and charge["share"] >= USED:
         lines.append(
             f"Charging ({charge['code']}) takes {_pct(charge['share'])} of the steps and is "
-            f"switched on {charge['activations']} times; the battery averages "
-            f"{_f(charge['battery'])} while it charges against "
-            f"{_f(task['battery']) if task else '-'} during the task: the organiser charges "
-            "when the battery is lower, although charging earns nothing."
+            f"switched on {charge['activations']} times, at a median battery level of "
+            f"{_f(charge['battery_on_entry'])} against {_f(task['battery']) if task else '-'} "
+            "on average during the task"
+            + (
+                ": the organiser charges when the battery is low, although charging earns nothing."
+                if task is not None and charge["battery_on_entry"] < task["battery"]
+                else ", so charging is not tied to a low battery."
+            )
         )
     elif charge is not None:
-        lines.append("The organiser never charges: its robots end when the battery runs out.")
+        lines.append(
+            "The organiser (almost) never charges: its robots end when the battery runs out."
+        )
     if avoid is not None:
-        if avoid["share"] > 0 and task is not None and avoid["front"] > task["front"]:
+        if avoid["share"] >= USED and task is not None and avoid["front"] > 2 * task["front"]:
             lines.append(
                 f"Avoidance ({avoid['code']}) is chosen with the front sensors at "
                 f"{_f(avoid['front'], 3)} on average against {_f(task['front'], 3)} during the "
                 "task: it is used when something is ahead."
             )
-        elif avoid["share"] > 0:
+        elif avoid["share"] >= USED:
             lines.append(
                 f"Avoidance ({avoid['code']}) runs {_pct(avoid['share'])} of the time, but not "
-                "more when something is ahead than otherwise: it is not used as avoidance."
+                "markedly more when something is ahead: it is not used as avoidance."
             )
         else:
-            lines.append(f"Avoidance ({avoid['code']}) is never chosen.")
+            lines.append(f"Avoidance ({avoid['code']}) is (almost) never chosen.")
     if scout is not None:
-        lines.append(
-            f"Scouting ({scout['code']}) runs {_pct(scout['share'])} of the time"
-            + ("." if scout["share"] > 0 else ": the GA found no use for it.")
-        )
+        if scout["share"] < USED:
+            lines.append(
+                f"Scouting ({scout['code']}) runs {_pct(scout['share'])} of the time: the GA "
+                "found no use for it."
+            )
+        elif task is not None and scout["rear"] > 2 * task["rear"]:
+            lines.append(
+                f"Scouting ({scout['code']}) runs {_pct(scout['share'])} of the time, chosen "
+                f"with the rear sensors at {_f(scout['rear'], 3)} on average against "
+                f"{_f(task['rear'], 3)} during the task: when something is behind the robot, "
+                "which is what the paper meant scouting for."
+            )
+        else:
+            lines.append(
+                f"Scouting ({scout['code']}) runs {_pct(scout['share'])} of the time, not tied "
+                "to anything seen behind the robot."
+            )
+    top = a["switches"][0] if a["switches"] else None
+    if top is not None:
+        pair = [
+            s for s in a["switches"] if {s["source"], s["target"]} == {top["source"], top["target"]}
+        ]
+        if sum(s["count"] for s in pair) > 0.5 * sum(s["count"] for s in a["switches"]):
+            lines.append(
+                f"Most switches go back and forth between {top['source']} and {top['target']} "
+                f"({sum(s['count'] for s in pair)} times in {a['episodes']} episodes): the "
+                "organiser alternates the two, often step by step, which blends their wheel "
+                "commands into a new motion that neither behaviour has on its own."
+            )
     return " ".join(lines)
 
 
@@ -491,11 +542,11 @@ def _measure_story(basic_i: dict[str, Any], basic_ii: dict[str, Any]) -> str:
     ii_survives = basic_ii["survival"]["mean"] > basic_i["survival"]["mean"]
     text = (
         "Training on the worst copy (measure II) "
-        + ("did" if ii_better_worst else "did not")
-        + " give a better worst copy on fresh environments than training on the sum "
+        + ("gave" if ii_better_worst else "did not give")
+        + " a better worst copy on fresh environments than training on the sum "
         f"({_f(basic_ii['validation_ii']['mean'])} against "
         f"{_f(basic_i['validation_ii']['mean'])} m), and its robots survived "
-        + ("more" if ii_survives else "less")
+        + ("more" if ii_survives else "less or as")
         + f" often ({_pct(basic_ii['survival']['mean'])} against "
         f"{_pct(basic_i['survival']['mean'])})."
     )
@@ -503,30 +554,46 @@ def _measure_story(basic_i: dict[str, Any], basic_ii: dict[str, Any]) -> str:
         text += (
             " On the sum it scores lower "
             f"({_f(basic_ii['validation_i']['mean'])} against "
-            f"{_f(basic_i['validation_i']['mean'])} m): a weaker, noisier selection signal, "
-            "since one unlucky copy decides an individual's fitness."
+            f"{_f(basic_i['validation_i']['mean'])} m)."
         )
+    else:
+        text += (
+            " It scores as well or better on the sum too "
+            f"({_f(basic_ii['validation_i']['mean'])} against "
+            f"{_f(basic_i['validation_i']['mean'])} m)."
+        )
+    spread = basic_ii["validation_i"]["sd"] > basic_i["validation_i"]["sd"]
+    text += (
+        " Its spread over seeds is "
+        + ("larger" if spread else "not larger")
+        + ", as one would expect if a single unlucky copy deciding an individual's fitness "
+        "made selection noisier."
+        if spread
+        else " Its spread over seeds is not larger."
+    )
     return text
 
 
 def _generality_story(data: dict[str, Any]) -> str:
     configs = data["configs"]
+    random_mean = data["random_baseline"]["mean"]["measure_i"]
     rows = [(configs[c]["validation_i"]["mean"], c) for c in data["generality"]]
     best_value, best = max(rows)
     worst_value, worst = min(rows)
+    learnt = sum(v > 2 * random_mean for v, _ in rows)
     beats = sum(
         configs[c]["validation_i"]["mean"] > configs[c]["hand_coded"]["measure_i"]
         for c in data["generality"]
     )
-    charging = sum(configs[c]["family_share"]["charge"] > 0.005 for c in data["generality"])
+    charging = sum(configs[c]["family_share"]["charge"] >= USED for c in data["generality"])
     best_code = combination_code(tuple(configs[best]["behaviours"]))
     worst_code = combination_code(tuple(configs[worst]["behaviours"]))
     return (
-        f"Every one of the {len(rows)} combinations evolved an organiser that earns fitness; "
-        f"validated, the best combination is `{best_code}` "
-        f"({_f(best_value)} m) and the weakest `{worst_code}` "
-        f"({_f(worst_value)} m). On average over seeds the evolved organiser beats the "
-        f"hand-coded one for that combination in {beats} of {len(rows)} combinations, and "
+        f"In {learnt} of the {len(rows)} combinations the evolved organisers travel, validated, "
+        f"more than twice as far as random quartet utilities ({_f(random_mean)} m). The best "
+        f"combination is `{best_code}` ({_f(best_value)} m), the weakest `{worst_code}` "
+        f"({_f(worst_value)} m). Averaged over seeds the evolved organiser beats the "
+        f"hand-coded one for its combination in {beats} of {len(rows)} combinations, and it "
         f"charges in {charging} of {len(rows)}."
     )
 
@@ -537,7 +604,17 @@ def _scaling_story(data: dict[str, Any]) -> str:
     for row in data["scaling"]:
         c = configs[row["config"]]
         parts.append(f"{row['label']}: {_f(c['validation_i']['mean'])} m ({c['genes']} genes)")
-    return "Validation fitness by organiser size: " + "; ".join(parts) + "."
+    text = "Validation fitness by organiser size: " + "; ".join(parts) + "."
+    by_size = [
+        configs[r["config"]]["validation_i"]["mean"] for r in data["scaling"] if r["degree"] == 2
+    ]
+    if len(by_size) >= 2:
+        text += (
+            " More behaviours at once "
+            + ("did not hurt" if by_size[-1] >= by_size[0] else "cost fitness")
+            + " at this budget."
+        )
+    return text
 
 
 def _results_text(data: dict[str, Any]) -> str:
@@ -547,54 +624,118 @@ def _results_text(data: dict[str, Any]) -> str:
     rnd = data["random_baseline"]
     n = len(basic_i["runs"])
     share = basic_i["family_share"]
-    first = [data["runs"][k]["final_generation_mean"] for k in basic_i["runs"]]
-    mean_first = sum(first) / len(first)
-    verdict = "above" if basic_i["validation_i"]["mean"] > hand["measure_i"] else "below"
-    return (
+    last = [data["runs"][k]["final_generation_mean"] for k in basic_i["runs"]]
+    evolved = basic_i["validation_i"]["mean"]
+    versus_hand = "above" if evolved > hand["measure_i"] else "below"
+    versus_random = "above" if evolved > rnd["picked"]["measure_i"] else "not above"
+    text = (
         f"**Basic runs.** Over {n} seeds the UM method evolved organisers for the quartet whose "
         f"best travels {_ms(basic_i['validation_i'])} m in the task behaviour on fresh "
-        f"environments (measure I), {verdict} the hand-coded organiser's "
-        f"{_f(hand['measure_i'])} m and far above random utilities "
-        f"({_f(rnd['mean']['measure_i'])} m on average; {_f(rnd['picked']['measure_i'])} m for "
-        "the best of one random generation). The population mean of the last generation "
-        f"reached {_f(mean_first)} m. Only the task behaviour earned fitness, yet the evolved "
-        f"organisers spend {_pct(share['charge'])} of their time charging and "
-        f"{_pct(share['avoid'])} avoiding: the GA discovered on its own when the auxiliary "
-        "behaviours pay. Their robots survive "
-        f"{_pct(basic_i['survival']['mean'])} of evaluations to the end; most of the rest are "
-        "struck by moving obstacles, which in this model do not see the robot and are the "
-        "main cause of death for every organiser, hand-coded ones included.\n\n"
-        f"**Generality.** {_generality_story(data)}\n\n"
-        f"**Scaling.** {_scaling_story(data)}"
+        f"environments (measure I): {versus_hand} the hand-coded organiser's "
+        f"{_f(hand['measure_i'])} m, and {versus_random} the best of one generation of random "
+        f"utilities ({_f(rnd['picked']['measure_i'])} m; {_f(rnd['mean']['measure_i'])} m for "
+        "the average random organiser). The population mean of the last generation was "
+        f"{_f(sum(last) / len(last))} m. "
     )
+    auxiliary = [
+        f"{_pct(share[f])} of their time {verb}"
+        for f, verb in (("charge", "charging"), ("avoid", "avoiding"), ("scout", "scouting"))
+    ]
+    text += (
+        "Only the task behaviour earned fitness; the evolved organisers spend "
+        + ", ".join(auxiliary)
+        + "."
+    )
+    if share["charge"] >= USED:
+        text += (
+            " Charging, which earns nothing, was discovered by the GA on its own, as the UM "
+            "method promises."
+        )
+    else:
+        text += " At this budget the GA did not discover charging."
+    cause = _main_cause(data)
+    text += (
+        f" Their robots survive {_pct(basic_i['survival']['mean'])} of evaluations to the end; "
+        f"the most common end is {cause}. The hand-coded "
+        f"organiser's robots survive {_pct(hand['survival'])}, and "
+        f"{_pct(hand['collision_moving'])} of them are struck by moving obstacles, which in "
+        "this model do not see the robot."
+    )
+    return (
+        text
+        + f"\n\n**Generality.** {_generality_story(data)}\n\n**Scaling.** {_scaling_story(data)}"
+    )
+
+
+def _main_cause(data: dict[str, Any]) -> str:
+    """The commonest end of the basic measure-I organisers' robots, with its share."""
+    keys = data["configs"]["basic/I"]["runs"]
+    shares = {
+        label: sum(data["runs"][k]["validation"][cause] for k in keys) / len(keys)
+        for cause, label in (
+            ("collision_moving", "a moving obstacle"),
+            ("collision", "a wall or stationary obstacle"),
+            ("battery", "an empty battery"),
+        )
+    }
+    label = max(shares, key=lambda k: shares[k])
+    return f"{label} ({_pct(shares[label])} of robots)"
 
 
 def _conclusion_text(data: dict[str, Any]) -> str:
     configs = data["configs"]
     basic_i = configs["basic/I"]
     hand = basic_i["hand_coded"]
+    share = basic_i["family_share"]
+    discovered = [
+        name
+        for name, family in (("charging", "charge"), ("avoidance", "avoid"), ("scouting", "scout"))
+        if share[family] >= USED
+    ]
+    if discovered:
+        listed = ", ".join(discovered[:-1]) + (" and " if len(discovered) > 1 else "")
+        found = "and the GA put " + listed + discovered[-1] + " to use on its own"
+    else:
+        found = "but the GA put no auxiliary behaviour to use"
+    text = (
+        "The utility manifold method evolved organisers of four behaviours for the simulated "
+        f"Khepera with fitness for the task behaviour only, {found}. "
+    )
     if basic_i["validation_i"]["mean"] > hand["measure_i"]:
-        headline = (
-            "The utility manifold method organised four behaviours for the simulated Khepera "
-            "without any fitness for the auxiliary ones, and its organisers outperform a "
-            "hand-coded rule on environments they never saw."
+        text += (
+            "On environments they never saw, its organisers outperform a hand-coded rule of "
+            "battery and front-sensor thresholds. "
         )
     else:
-        headline = (
-            "The utility manifold method organised four behaviours for the simulated Khepera "
-            "without any fitness for the auxiliary ones, discovering charging and avoidance, "
-            "but at this budget its organisers do not reach a hand-coded rule of battery and "
-            "front-sensor thresholds on environments they never saw."
+        text += (
+            "On environments they never saw, its organisers do not reach a hand-coded rule of "
+            "battery and front-sensor thresholds at this budget: the method finds working "
+            "organisers without a designer, not yet better ones than a designer's. "
         )
-    return (
-        headline
-        + " It did so for every combination of behaviour versions tried, which supports the "
-        "paper's claim of generality: the organiser never needs to know how a behaviour is "
-        "implemented. What did not work as well: survival stays limited because moving "
-        "obstacles hit robots from blind angles, and no evolved organiser made scouting "
-        "(B4.x) pay. Training on the worst copy (measure II) gives a noisier signal. Larger "
-        "organisers (more behaviours, higher degree) search a larger space with the same "
-        "budget; the scaling table shows what that costs. Every number here regenerates from "
-        "one command (`umevo study paper`), and each comes from an experiment stored by the "
-        "service."
+    generality = data["generality"]
+    random_mean = data["random_baseline"]["mean"]["measure_i"]
+    learnt = sum(configs[c]["validation_i"]["mean"] > 2 * random_mean for c in generality)
+    text += (
+        f"The method worked in {learnt} of {len(generality)} combinations of behaviour versions "
+        + (
+            "without any change, which supports the paper's claim of generality. "
+            if learnt == len(generality)
+            else "without any change. "
+        )
     )
+    weak = []
+    if basic_i["survival"]["mean"] < 0.5:
+        cause = _main_cause(data)
+        weak.append(
+            f"fewer than half of the evolved organisers' robots survive an evaluation "
+            f"({_pct(basic_i['survival']['mean'])}); most often they end by {cause}"
+        )
+    if share["scout"] < USED:
+        weak.append("no evolved organiser made scouting (B4.x) pay")
+    if weak:
+        text += "What did not work: " + "; ".join(weak) + ". "
+    text += (
+        "Every number here regenerates from one command (`umevo study paper`), and each "
+        "comes from an experiment stored by the service."
+    )
+    return text

@@ -44,6 +44,8 @@ class RunResult:
     best_chromosome: np.ndarray
     best_copy_fitness: np.ndarray
     best_termination: tuple[str, ...]
+    started_at: str | None  # ISO times the server recorded: provenance, not part of the numbers
+    finished_at: str | None
 
 
 Progress = Callable[[int, int, int], None]  # (generations done, generations in all, runs done)
@@ -93,6 +95,7 @@ def wait_all(
 
 def fetch(client: ApiClient, run: StudyRun, experiment_id: str) -> RunResult:
     """The stored history and best individual of a completed run."""
+    experiment = client.experiment(experiment_id)
     generations = client.generations(experiment_id)["items"]
     best = client.best(experiment_id)
     if best is None or not generations:
@@ -113,6 +116,8 @@ def fetch(client: ApiClient, run: StudyRun, experiment_id: str) -> RunResult:
         best_chromosome=np.array(best["chromosome"], dtype=np.float64),
         best_copy_fitness=np.array(best["copy_fitness"], dtype=np.float64),
         best_termination=tuple(best["termination"]),
+        started_at=experiment["timings"]["started_at"],
+        finished_at=experiment["timings"]["finished_at"],
     )
 
 
