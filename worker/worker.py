@@ -112,6 +112,16 @@ class UmevoWorker(Worker):
             sleep_time=PUBSUB_WAKE_S, daemon=True, exception_handler=self._pubsub_exception_handler
         )
 
+    def heartbeat(self, timeout: int | None = None, pipeline: Any = None) -> None:
+        """RQ's own, its three commands sent in one round trip when RQ passes no pipeline
+        (it beats several times per job: before and after each dequeue, and after each job)."""
+        if pipeline is not None:
+            super().heartbeat(timeout, pipeline=pipeline)
+            return
+        with self.connection.pipeline() as pipe:
+            super().heartbeat(timeout, pipeline=pipe)
+            pipe.execute()
+
     def get_heartbeat_ttl(self, job: Job, working_time: float = 0.0) -> int:
         return SimpleWorker.get_heartbeat_ttl(self, job, working_time)  # type: ignore[arg-type]
 
@@ -179,12 +189,19 @@ def run_worker(
     """
     worker.jobs.warm_up()
     attempt = 0
+    processed = False
     while True:
         connection = Redis.from_url(redis_url)
         this_name = name if attempt == 0 or name is None else f"{name}-{attempt}"
         try:
             umevo_worker = UmevoWorker(list(queues), name=this_name, connection=connection)
-            return umevo_worker.work(burst=burst, logging_level="INFO")
+            processed |= umevo_worker.work(burst=burst, logging_level="INFO")
+            # RQ's loop also *returns* (rather than raising) on a Redis timeout or an
+            # unexpected error, e.g. after a long network partition: only a stop request or
+            # an emptied burst queue may end the worker.
+            if burst or umevo_worker._stop_requested:
+                return processed
+            log.warning("the work loop ended without a stop request; reconnecting")
         except (RedisConnectionError, RedisTimeoutError) as exc:
             log.warning(
                 "lost Redis at %s (%s); reconnecting in %.1f s", redis_url, exc, reconnect_s

@@ -251,3 +251,28 @@ def test_refusal_allows_the_genuine_call() -> None:
 def test_worker_refuses_other_serializers(serializer: str) -> None:
     with pytest.raises(ValueError, match="JSON serializer only"):
         UmevoWorker(["umevo"], connection=Redis(), serializer=serializer)
+
+
+def test_run_worker_reconnects_when_rqs_loop_returns_without_a_stop_request(
+    monkeypatch: pytest.MonkeyPatch,
+) -> None:
+    """RQ's work loop returns (instead of raising) on a Redis timeout, as after a long network
+    partition; the worker must reconnect then, and end only on a stop request."""
+    import worker.worker as module
+
+    loops: list[str] = []
+
+    class FakeWorker:
+        def __init__(self, queues: list[str], name: str | None, connection: Any) -> None:
+            self._stop_requested = False
+            self.name = name
+
+        def work(self, burst: bool, logging_level: str) -> bool:
+            loops.append(str(self.name))
+            self._stop_requested = len(loops) == 3  # SIGTERM arrives during the third loop
+            return len(loops) == 2  # only the second loop processed a job
+
+    monkeypatch.setattr(module, "UmevoWorker", FakeWorker)
+    monkeypatch.setattr(module.worker.jobs, "warm_up", lambda: None)
+    assert module.run_worker("redis://127.0.0.1:1/0", name="w", reconnect_s=0.0) is True
+    assert loops == ["w", "w-1", "w-2"]
