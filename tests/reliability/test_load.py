@@ -10,9 +10,7 @@ from __future__ import annotations
 import json
 import os
 import random
-import signal
 import subprocess
-import sys
 import threading
 import time
 from pathlib import Path
@@ -23,7 +21,9 @@ import pytest
 
 from server.storage import SqlStorage, migrate
 from tests.e2e.support import assert_same_run, reference_run, stored_run
-from tests.reliability.test_processes import LONGER_SPEC, REPO, _free_port
+from tests.reliability.test_processes import LONGER_SPEC
+from tests.serving import free_port, start_serve, wait_until_serving
+from tests.serving import stop as stop_serving
 
 CLIENTS = 50
 SECONDS = float(os.environ.get("UMEVO_LOAD_SECONDS", "30"))
@@ -38,25 +38,10 @@ TINY = {
 
 
 def _serve(tmp: Path, port: int, database_url: str | None) -> subprocess.Popen[bytes]:
-    env = os.environ | {
-        "UMEVO_DATA_DIR": str(tmp / "data"),
-        "UMEVO_API_TOKEN": TOKEN,
-        "UMEVO_WORKERS": "1",
-        "UMEVO_BATCH_SIZE": "2",
-    }
-    env.pop("UMEVO_REDIS_URL", None)
-    env.pop("UMEVO_DATABASE_URL", None)
+    env = {"UMEVO_API_TOKEN": TOKEN, "UMEVO_WORKERS": "1", "UMEVO_BATCH_SIZE": "2"}
     if database_url is not None:
         env["UMEVO_DATABASE_URL"] = database_url
-    log = (tmp / "serve.log").open("wb")
-    return subprocess.Popen(
-        [sys.executable, "-m", "server.cli.main", "serve", "--port", str(port)],
-        cwd=REPO,
-        env=env,
-        stdout=log,
-        stderr=subprocess.STDOUT,
-        start_new_session=True,
-    )
+    return start_serve(tmp / "data", port, tmp / "serve.log", env)
 
 
 def _client(
@@ -86,7 +71,7 @@ def _client(
         while not stop.is_set():
             roll = rng.random()
             started = time.perf_counter()
-            expected = (200, 201)
+            expected: tuple[int, ...] = (200, 201)
             try:
                 if roll < 0.30:
                     response = http.get(f"/experiments/{experiment_id}")
@@ -124,22 +109,14 @@ def test_fifty_clients_get_no_errors_and_the_run_is_undisturbed(backend, tmp_pat
     if backend == "postgres":
         database_url = request.getfixturevalue("empty_database_url_postgres")
         migrate.upgrade(database_url)
-    port = _free_port()
+    port = free_port()
     base = f"http://127.0.0.1:{port}"
     server = _serve(tmp_path, port, database_url)
     stop = threading.Event()
     latencies: list[float] = []
     failures: list[str] = []
     try:
-        deadline = time.monotonic() + 60
-        while True:
-            try:
-                if httpx.get(f"{base}/health", timeout=1).status_code == 200:
-                    break
-            except httpx.HTTPError:
-                pass
-            assert time.monotonic() < deadline, "the server did not start"
-            time.sleep(0.1)
+        wait_until_serving(base, server, tmp_path / "serve.log")
         created = httpx.post(f"{base}/experiments", json=LONGER_SPEC, headers=AUTH, timeout=10)
         assert created.status_code == 201, created.text
         experiment_id = created.json()["id"]
@@ -164,9 +141,7 @@ def test_fifty_clients_get_no_errors_and_the_run_is_undisturbed(backend, tmp_pat
             time.sleep(0.2)
     finally:
         stop.set()
-        if server.poll() is None:
-            os.killpg(server.pid, signal.SIGTERM)
-            server.wait(timeout=30)
+        stop_serving(server)
     assert not failures, f"{len(failures)} failed requests, e.g. {failures[:3]}"
     assert len(latencies) > CLIENTS
     ms = np.array(latencies) * 1000

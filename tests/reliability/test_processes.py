@@ -6,7 +6,6 @@ from __future__ import annotations
 import os
 import random
 import signal
-import socket
 import subprocess
 import sys
 import time
@@ -18,17 +17,11 @@ import pytest
 from server.storage import ExperimentStatus, SqlStorage
 from tests.e2e.support import assert_same_run, reference_run, stored_run
 from tests.reliability.conftest import FAULT_SPEC, REDIS_URL, Cluster
+from tests.serving import REPO, free_port, start_serve
 
 pytestmark = pytest.mark.redis
 
-REPO = os.path.dirname(os.path.dirname(os.path.dirname(os.path.abspath(__file__))))
 LONGER_SPEC = FAULT_SPEC | {"ga": {"population_size": 8, "generations": 12}}
-
-
-def _free_port() -> int:
-    with socket.socket() as s:
-        s.bind(("127.0.0.1", 0))
-        return int(s.getsockname()[1])
 
 
 def _coordinator(cluster: Cluster, name: str) -> subprocess.Popen[bytes]:
@@ -125,28 +118,17 @@ def test_two_coordinators_at_once_and_the_holder_killed(cluster):
 
 
 def _serve(tmp: Path, port: int, name: str) -> subprocess.Popen[bytes]:
-    env = os.environ | {
-        "UMEVO_DATA_DIR": str(tmp / "data"),
+    env = {
         "UMEVO_API_TOKEN": "kill-token",
         "UMEVO_WORKERS": "2",
         "UMEVO_LEASE_TTL_S": "1",
         "UMEVO_BATCH_SIZE": "2",
     }
-    for variable in ("UMEVO_DATABASE_URL", "UMEVO_REDIS_URL"):
-        env.pop(variable, None)  # the embedded default: SQLite and local processes
-    log = (tmp / f"{name}.log").open("wb")
-    return subprocess.Popen(
-        [sys.executable, "-m", "server.cli.main", "serve", "--port", str(port)],
-        cwd=REPO,
-        env=env,
-        stdout=log,
-        stderr=subprocess.STDOUT,
-        start_new_session=True,
-    )
+    return start_serve(tmp / "data", port, tmp / f"{name}.log", env)
 
 
 def test_killed_server_restarts_and_finishes_the_undisturbed_run(tmp_path):
-    port = _free_port()
+    port = free_port()
     base = f"http://127.0.0.1:{port}"
     auth = {"Authorization": "Bearer kill-token"}
 

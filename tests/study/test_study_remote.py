@@ -4,12 +4,6 @@
 from __future__ import annotations
 
 import json
-import os
-import signal
-import socket
-import subprocess
-import sys
-import time
 from collections.abc import Iterator
 from pathlib import Path
 
@@ -19,8 +13,8 @@ import pytest
 from core.study import plan
 from server.cli.main import main
 from server.study.report import DATA, REPORT
+from tests.serving import free_port, start_serve, stop, wait_until_serving
 
-REPO = Path(__file__).resolve().parents[2]
 TOKEN = "study-token"
 TINY = plan.Budget(
     name="reduced",
@@ -39,47 +33,19 @@ TINY = plan.Budget(
 pytestmark = pytest.mark.slow
 
 
-def _free_port() -> int:
-    with socket.socket() as s:
-        s.bind(("127.0.0.1", 0))
-        return int(s.getsockname()[1])
-
-
 @pytest.fixture
 def server(tmp_path: Path) -> Iterator[str]:
-    port = _free_port()
-    env = os.environ | {
-        "UMEVO_DATA_DIR": str(tmp_path / "server"),
-        "UMEVO_API_TOKEN": TOKEN,
-        "UMEVO_WORKERS": "2",
-    }
-    for variable in ("UMEVO_DATABASE_URL", "UMEVO_REDIS_URL"):
-        env.pop(variable, None)
-    log = (tmp_path / "serve.log").open("wb")
-    process = subprocess.Popen(
-        [sys.executable, "-m", "server.cli.main", "serve", "--port", str(port)],
-        cwd=REPO,
-        env=env,
-        stdout=log,
-        stderr=subprocess.STDOUT,
-        start_new_session=True,
+    port = free_port()
+    log = tmp_path / "serve.log"
+    process = start_serve(
+        tmp_path / "server", port, log, {"UMEVO_API_TOKEN": TOKEN, "UMEVO_WORKERS": "2"}
     )
     url = f"http://127.0.0.1:{port}"
-    deadline = time.monotonic() + 60
-    while True:
-        try:
-            if httpx.get(f"{url}/health", timeout=1).status_code == 200:
-                break
-        except httpx.HTTPError:
-            pass
-        assert process.poll() is None, f"umevo serve exited: {(tmp_path / 'serve.log').read_text()}"
-        assert time.monotonic() < deadline, "timed out waiting for umevo serve to start"
-        time.sleep(0.1)
     try:
+        wait_until_serving(url, process, log)
         yield url
     finally:
-        os.killpg(process.pid, signal.SIGTERM)
-        process.wait(timeout=30)
+        stop(process)
 
 
 def test_study_through_a_remote_server_stores_every_run_there_and_reuses_them(
@@ -111,6 +77,6 @@ def test_study_through_a_remote_server_stores_every_run_there_and_reuses_them(
 def test_study_reports_an_unreachable_server_with_exit_code_3(
     capsys: pytest.CaptureFixture[str],
 ) -> None:
-    url = f"http://127.0.0.1:{_free_port()}"
+    url = f"http://127.0.0.1:{free_port()}"
     assert main(["study", "paper", "--server", url, "--token", TOKEN]) == 3
     assert "cannot reach the umevo server" in capsys.readouterr().err
