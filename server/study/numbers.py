@@ -170,9 +170,12 @@ def _random_baseline(
     budget: Budget, results: Mapping[str, RunResult], seeds: list[int]
 ) -> dict[str, Any]:
     """Random organisers of the quartet: their mean, and the best of them picked on the
-    environment of generation 0 of basic/I/seed-1 (one generation of random search), both
-    validated."""
-    basic = next(r for r in results.values() if r.run.key == "basic/I/seed-1")
+    environment of generation 0 of the first basic measure-I run (one generation of random
+    search), both validated."""
+    basic = min(
+        (r for r in results.values() if r.run.group == "basic" and r.run.measure == "I"),
+        key=lambda r: r.run.seed,
+    )
     spec: ExperimentSpec = basic.run.spec
     layout = genome_layout(spec.organiser)
     chromosomes = random_chromosomes(layout, spec.ga, budget.random_organisers, STUDY_SEED)
