@@ -482,8 +482,9 @@ def _behaviour_story(a: dict[str, Any]) -> str:
             "on average during the task"
             + (
                 ": the organiser charges when the battery is low, although charging earns nothing."
-                if task is not None and charge["battery_on_entry"] < task["battery"]
-                else ", so charging is not tied to a low battery."
+                if task is not None and charge["battery_on_entry"] < task["battery"] - 0.1
+                else ": it tops the battery up in short bursts at almost any level rather "
+                "than waiting for it to run low, although charging earns nothing."
             )
         )
     elif charge is not None:
@@ -510,7 +511,15 @@ def _behaviour_story(a: dict[str, Any]) -> str:
                 f"Scouting ({scout['code']}) runs {_pct(scout['share'])} of the time: the GA "
                 "found no use for it."
             )
-        elif task is not None and scout["rear"] > 2 * task["rear"]:
+        elif task is not None and scout["front"] > 2 * task["front"] + 0.01:
+            lines.append(
+                f"Scouting ({scout['code']}) runs {_pct(scout['share'])} of the time, chosen "
+                f"with the front sensors at {_f(scout['front'], 3)} on average against "
+                f"{_f(task['front'], 3)} during the task: the GA uses scouting's rotation on "
+                "the spot to turn away from what is ahead, as an avoidance behaviour of its "
+                "own making."
+            )
+        elif task is not None and scout["rear"] > 2 * task["rear"] + 0.01:
             lines.append(
                 f"Scouting ({scout['code']}) runs {_pct(scout['share'])} of the time, chosen "
                 f"with the rear sensors at {_f(scout['rear'], 3)} on average against "
@@ -531,8 +540,8 @@ def _behaviour_story(a: dict[str, Any]) -> str:
             lines.append(
                 f"Most switches go back and forth between {top['source']} and {top['target']} "
                 f"({sum(s['count'] for s in pair)} times in {a['episodes']} episodes): the "
-                "organiser alternates the two, often step by step, which blends their wheel "
-                "commands into a new motion that neither behaviour has on its own."
+                "organiser alternates the two, often step by step, mixing their effects into "
+                "something neither behaviour does on its own."
             )
     return " ".join(lines)
 
