@@ -1,16 +1,42 @@
-"""Service overhead: paper-size generations (100 x 5 x 2000) through RQ with real
-`umevo worker` processes, against the same evaluations in one process.
+"""Service overhead: paper-size generations (100 x 5 x 2000) of a real GA run through the
+coordinator, storage and RQ with real `umevo worker` processes, against the same evaluations
+in one process.
 
-    python benchmarks/service_overhead.py [--workers 2] [--generations 4] [--batch-size 10] [--json]
+    python benchmarks/service_overhead.py [--workers 2] [--generations 64] [--window 8]
+        [--batch-size auto|N] [--database-url URL] [--serial-repeats 2] [--json]
 
-Two workloads: "gen", a real GA run through the coordinator and storage (its random early
-generations die young, so each generation is short: the hardest case for overhead), and
-"longlived", the same paper-size generation of a hand-made organiser whose robots live long,
-sent through the RQ executor with no GA (the steady state of a converged run). Reports the
-parallel efficiency (serial time / (workers x wall)), the latency from the last stored result
-of a generation to the first job of the next, and the overhead per job. Needs
-Redis (UMEVO_TEST_REDIS_URL, default redis://127.0.0.1:6379/0); uses a temporary SQLite
-database unless --database-url is given. Generation 0 warms the workers and is not counted.
+One run of `--generations` generations (after generation 0, which warms the workers and is
+not counted) is measured over two windows of `--window` generations:
+
+- "early-ga": generations 1.. of a fresh run. Random organisers die young, so a generation
+  is little work (~0.1 s in one process): the hardest case for overhead.
+- "evolved": the last generations, whose evolved organisers live much longer (the mean
+  robot life is printed), as in the steady state of a real run.
+
+Figures per window:
+
+- parallel efficiency = serial / (workers x wall). "serial" is the CPU time `evaluate` takes
+  for the window's populations in this process (best of `--serial-repeats`, after the
+  workers have stopped); "wall" runs from the last stored result of the generation before
+  the window to the last stored result of its last generation, so it includes everything the
+  service does between generations (GA step, storage, dispatch). Also printed: the efficiency inside
+  generations (first job sent to last result stored, gaps left out), and the efficiency of
+  the cores that other processes on the machine left free (serial / (cores x wall - their
+  CPU)): on a shared machine, what the service would reach on its own, roughly.
+- between generations: from the last stored result of a generation to the first job of the
+  next.
+- overhead per job = (workers x wall - serial) / jobs: all lost capacity, per job.
+- where the cores' time went, per generation: the workers' CPU (of which `serial` is the
+  useful part), the coordinator's (this process), Redis's, other processes on the machine
+  (with --database-url, the database server's CPU is among them), and idle, from /proc and
+  Redis INFO at the window's ends. They add up to cores x wall. On a busy machine the same
+  evaluation costs more CPU time while others run, so "workers beyond serial" is noisy (it
+  can even come out negative).
+
+Targets: parallel efficiency >= 0.9 and under 50 ms between generations, on each window.
+Needs Redis (UMEVO_TEST_REDIS_URL, default redis://127.0.0.1:6379/0); uses a temporary
+SQLite database unless --database-url is given. Every fitness the service stored is checked
+against the in-process evaluation, bit for bit.
 """
 
 from __future__ import annotations
@@ -25,6 +51,7 @@ import tempfile
 import time
 import uuid
 from collections import defaultdict
+from dataclasses import dataclass, field
 from pathlib import Path
 from typing import Any
 
@@ -33,6 +60,8 @@ import numpy as np
 REPO = Path(__file__).resolve().parents[1]
 sys.path.insert(0, str(REPO))
 
+from redis import Redis  # noqa: E402
+
 from core.evaluation.evaluate import evaluate  # noqa: E402
 from core.spec import ExperimentSpec  # noqa: E402
 from server.coordinator import Coordinator, CoordinatorConfig  # noqa: E402
@@ -40,25 +69,97 @@ from server.execution.messages import EvaluationJob  # noqa: E402
 from server.execution.rq_executor import RQExecutor  # noqa: E402
 from server.storage import SqlStorage, migrate, sqlite_url_for  # noqa: E402
 
+TARGET_EFFICIENCY = 0.9
+TARGET_BETWEEN_MS = 50.0
+CLOCK_TICK_S = 1.0 / os.sysconf("SC_CLK_TCK")
+
 
 def main() -> int:
     parser = argparse.ArgumentParser(description=__doc__.splitlines()[0])
     parser.add_argument("--workers", type=int, default=2)
-    parser.add_argument("--generations", type=int, default=4)
-    parser.add_argument("--batch-size", type=int, default=50)
+    parser.add_argument("--generations", type=int, default=64, help="measured, after gen 0")
+    parser.add_argument("--window", type=int, default=8, help="generations per workload")
+    parser.add_argument(
+        "--batch-size", default="auto", help="chromosomes per job, or auto (the default)"
+    )
+    parser.add_argument("--serial-repeats", type=int, default=2)
     parser.add_argument(
         "--redis-url", default=os.environ.get("UMEVO_TEST_REDIS_URL", "redis://127.0.0.1:6379/0")
     )
     parser.add_argument("--database-url")
     parser.add_argument("--json", action="store_true")
     args = parser.parse_args()
-    figures = measure(args) | measure_longlived(args)
+    if not 1 <= args.window <= args.generations // 2:
+        parser.error("--window must be between 1 and half of --generations")
+    figures = measure(args)
     if args.json:
         print(json.dumps(figures))
     else:
-        for key, value in figures.items():
-            print(f"{key:>36}  {value:,.4f}" if isinstance(value, float) else f"{key:>36}  {value}")
+        print_report(figures)
     return 0
+
+
+@dataclass
+class Sample:
+    """Cumulative clocks at one instant (seconds)."""
+
+    wall: float
+    coordinator_cpu: float
+    workers_cpu: float
+    redis_cpu: float
+    machine_busy: float
+    machine_idle: float
+
+
+@dataclass
+class Recorder:
+    """Timestamps of the coordinator's events, and clock samples at chosen generations' ends."""
+
+    worker_pids: list[int]
+    redis: Redis
+    sample_at: set[int]
+    submitted: dict[int, list[float]] = field(default_factory=lambda: defaultdict(list))
+    stored: dict[int, list[float]] = field(default_factory=lambda: defaultdict(list))
+    samples: dict[int, Sample] = field(default_factory=dict)
+
+    def __call__(self, name: str, job: EvaluationJob) -> None:
+        now = time.perf_counter()
+        g = job.generation
+        if name == "submitted":
+            self.submitted[g].append(now)
+            return
+        self.stored[g].append(now)
+        if g in self.sample_at and len(self.stored[g]) == len(self.submitted[g]):
+            self.samples[g] = self.sample(now)
+
+    def sample(self, wall: float) -> Sample:
+        busy, idle = _machine_s()
+        info = self.redis.info("cpu")
+        return Sample(
+            wall=wall,
+            coordinator_cpu=time.process_time(),
+            workers_cpu=sum(_process_cpu_s(pid) for pid in self.worker_pids),
+            redis_cpu=float(info["used_cpu_sys"]) + float(info["used_cpu_user"]),
+            machine_busy=busy,
+            machine_idle=idle,
+        )
+
+    def end(self, g: int) -> float:
+        return max(self.stored[g])
+
+
+def _process_cpu_s(pid: int) -> float:
+    """User + system CPU of a process and its waited-for children (from /proc/PID/stat)."""
+    fields = Path(f"/proc/{pid}/stat").read_text().rsplit(")", 1)[1].split()
+    return sum(int(v) for v in fields[11:15]) * CLOCK_TICK_S
+
+
+def _machine_s() -> tuple[float, float]:
+    """Busy and idle CPU time of all cores since boot (from /proc/stat)."""
+    values = [int(v) for v in Path("/proc/stat").read_text().splitlines()[0].split()[1:]]
+    user, nice, system, idle, iowait, irq, softirq, steal = values[:8]
+    busy = user + nice + system + irq + softirq + steal
+    return busy * CLOCK_TICK_S, (idle + iowait) * CLOCK_TICK_S
 
 
 def _start_workers(redis_url: str, queue: str, n: int) -> list[subprocess.Popen[bytes]]:
@@ -76,11 +177,24 @@ def _start_workers(redis_url: str, queue: str, n: int) -> list[subprocess.Popen[
     ]
 
 
+def _stop(workers: list[subprocess.Popen[bytes]]) -> None:
+    for proc in workers:
+        os.killpg(proc.pid, signal.SIGTERM)
+    for proc in workers:
+        proc.wait(timeout=60)
+
+
 def measure(args: argparse.Namespace) -> dict[str, Any]:
+    generations = args.generations
+    windows = {
+        "early-ga": (1, args.window),
+        "evolved": (generations - args.window + 1, generations),
+    }
+    batch_size = None if args.batch_size == "auto" else int(args.batch_size)
     spec_json = {
         "name": "service-overhead",
         "seed": 11,
-        "ga": {"population_size": 100, "generations": args.generations + 1},
+        "ga": {"population_size": 100, "generations": generations + 1},
         "evaluation": {"copies": 5, "steps": 2000},
     }
     spec = ExperimentSpec.model_validate(spec_json)
@@ -92,127 +206,181 @@ def measure(args: argparse.Namespace) -> dict[str, Any]:
         queue = f"umevo-bench-{uuid.uuid4().hex[:8]}"
         results_key = f"umevo:results:{queue}"
         workers = _start_workers(args.redis_url, queue, args.workers)
-        events: dict[tuple[str, int], list[float]] = defaultdict(list)
-        jobs_per_generation: dict[int, int] = defaultdict(int)
-
-        def record(name: str, job: EvaluationJob) -> None:
-            events[(name, job.generation)].append(time.perf_counter())
-            if name == "submitted":
-                jobs_per_generation[job.generation] += 1
-
+        recorder = Recorder(
+            worker_pids=[p.pid for p in workers],
+            redis=Redis.from_url(args.redis_url),
+            sample_at={g for a, b in windows.values() for g in (a - 1, b)},
+        )
         try:
             with RQExecutor(args.redis_url, queue=queue, results_key=results_key) as executor:
-                config = CoordinatorConfig(batch_size=args.batch_size, poll_interval_s=0.01)
-                coordinator = Coordinator(storage, executor, config, on_event=record)
-                started = time.perf_counter()
-                cpu_started = time.process_time()
-                redis_cpu_started = _redis_cpu_s(executor)
+                config = CoordinatorConfig(batch_size=batch_size, poll_interval_s=0.01)
+                coordinator = Coordinator(storage, executor, config, on_event=recorder)
+                started, cpu_started = time.perf_counter(), time.process_time()
                 final = coordinator.run_until_done(experiment.id, max_seconds=1800)
                 total_wall = time.perf_counter() - started
                 coordinator_cpu = time.process_time() - cpu_started
-                redis_cpu = _redis_cpu_s(executor) - redis_cpu_started
                 executor.connection.delete(results_key)
         finally:
-            for proc in workers:
-                os.killpg(proc.pid, signal.SIGTERM)
-            for proc in workers:
-                proc.wait(timeout=60)
+            _stop(workers)
         assert final.status == "completed", final.status
-        if os.environ.get("UMEVO_BENCH_TIMELINE"):
-            for g in range(args.generations + 1):
-                t0 = min(events[("submitted", g)])
-                subs = [round(1000 * (x - t0), 1) for x in events[("submitted", g)]]
-                stor = [round(1000 * (x - t0), 1) for x in events[("stored", g)]]
-                who = sorted({i.worker for i in storage.get_individuals(experiment.id, g)})
-                print(f"g{g}: submitted {subs} stored {stor} workers {who}", file=sys.stderr)
 
-        serial, wall, latency = [], [], []
-        for g in range(1, args.generations + 1):
+        populations = {}
+        for g in range(1, generations + 1):
             individuals = storage.get_individuals(experiment.id, g)
-            population = np.array([i.chromosome for i in individuals])
-            seed = storage.get_generation(experiment.id, g).seed
-            t0 = time.perf_counter()
-            evaluate(spec, population, seed)
-            serial.append(time.perf_counter() - t0)
-            wall.append(max(events[("stored", g)]) - min(events[("submitted", g)]))
-            latency.append(min(events[("submitted", g)]) - max(events[("stored", g - 1)]))
-        n_jobs = sum(jobs_per_generation[g] for g in range(1, args.generations + 1))
-        busy = args.workers * sum(wall)
-    return {
+            populations[g] = (
+                np.array([i.chromosome for i in individuals]),
+                np.array([i.fitness for i in individuals], dtype=np.float64),
+                storage.get_generation(experiment.id, g).seed,
+                float(np.mean([_life(i.termination, spec) for i in individuals])),
+            )
+    serial = _serial_times(spec, populations, windows, args.serial_repeats)
+    figures: dict[str, Any] = {
         "benchmark": "service_overhead",
         "workers": args.workers,
         "batch_size": args.batch_size,
-        "generations_measured": args.generations,
-        "serial_s_per_generation": float(np.mean(serial)),
-        "wall_s_per_generation": float(np.mean(wall)),
-        "parallel_efficiency": sum(serial) / busy,
-        "between_generations_ms_mean": 1000 * float(np.mean(latency)),
-        "between_generations_ms_max": 1000 * float(np.max(latency)),
-        "overhead_ms_per_job": 1000 * (busy - sum(serial)) / n_jobs,
-        "jobs_per_generation": n_jobs / args.generations,
+        "database": "sqlite" if args.database_url is None else url.split(":", 1)[0],
+        "generations": generations,
         "total_wall_s": total_wall,
         "coordinator_cpu_share_of_wall": coordinator_cpu / total_wall,
-        "redis_cpu_share_of_wall": redis_cpu / total_wall,
+        "targets": {"parallel_efficiency": TARGET_EFFICIENCY, "between_ms": TARGET_BETWEEN_MS},
+        "workloads": {},
     }
+    for name, (a, b) in windows.items():
+        figures["workloads"][name] = _window(recorder, serial, populations, a, b, args.workers)
+    figures["targets_met"] = all(w["targets_met"] for w in figures["workloads"].values())
+    return figures
 
 
-def _redis_cpu_s(executor: RQExecutor) -> float:
-    info = executor.connection.info("cpu")
-    return float(info["used_cpu_sys"]) + float(info["used_cpu_user"])
+def _life(termination: dict[str, Any] | None, spec: ExperimentSpec) -> float:
+    """Mean steps its robots lived (a survivor's step is -1: it lived all of them)."""
+    steps = [] if termination is None else termination["step"]
+    return float(np.mean([spec.evaluation.steps if s < 0 else s for s in steps]))
 
 
-def measure_longlived(args: argparse.Namespace) -> dict[str, Any]:
-    from server.cli.bench import wander_avoid_chromosome
+def _serial_times(
+    spec: ExperimentSpec,
+    populations: dict[int, tuple[np.ndarray, np.ndarray, int, float]],
+    windows: dict[str, tuple[int, int]],
+    repeats: int,
+) -> dict[int, float]:
+    """Best-of-`repeats` CPU time of evaluating each window generation in this process (one
+    thread), with every fitness checked bit for bit against what the service stored."""
+    evaluate(spec, populations[1][0][:1], 0)  # load the compiled kernels first
+    times: dict[int, float] = {}
+    for a, b in windows.values():
+        for g in range(a, b + 1):
+            chromosomes, stored, seed, _ = populations[g]
+            best = np.inf
+            for _ in range(max(1, repeats)):
+                t0 = time.process_time()  # CPU time: what other processes take is not counted
+                result = evaluate(spec, chromosomes, seed)
+                best = min(best, time.process_time() - t0)
+                assert result.fitness.tobytes() == stored.tobytes(), f"generation {g} differs"
+            times[g] = best
+    return times
 
-    spec = ExperimentSpec.model_validate({"evaluation": {"copies": 5, "steps": 2000}})
-    base = wander_avoid_chromosome(spec)
-    population = base + np.random.default_rng(0).normal(0.0, 0.01, size=(100, base.size))
-    queue = f"umevo-bench-{uuid.uuid4().hex[:8]}"
-    results_key = f"umevo:results:{queue}"
-    workers = _start_workers(args.redis_url, queue, args.workers)
-    serial, wall = [], []
-    try:
-        with RQExecutor(args.redis_url, queue=queue, results_key=results_key) as executor:
-            for g in range(args.generations + 1):
-                jobs = [
-                    EvaluationJob.build(
-                        experiment_id=f"exp-bench-{queue[-8:]}",
-                        generation=g,
-                        batch=b,
-                        first_index=first,
-                        attempt=1,
-                        spec=spec,
-                        generation_seed=100 + g,
-                        chromosomes=population[first : first + args.batch_size],
-                    )
-                    for b, first in enumerate(range(0, len(population), args.batch_size))
-                ]
-                t0 = time.perf_counter()
-                for job in jobs:
-                    executor.submit(job)
-                received = 0
-                while received < len(jobs):
-                    received += len(executor.poll(5.0))
-                if g > 0:  # generation 0 warms the workers
-                    wall.append(time.perf_counter() - t0)
-            executor.connection.delete(results_key)
-    finally:
-        for proc in workers:
-            os.killpg(proc.pid, signal.SIGTERM)
-        for proc in workers:
-            proc.wait(timeout=60)
-    for g in range(1, args.generations + 1):
-        t0 = time.perf_counter()
-        evaluate(spec, population, 100 + g)
-        serial.append(time.perf_counter() - t0)
-    n_jobs = -(-len(population) // args.batch_size)
-    busy = args.workers * sum(wall)
-    return {
-        "longlived_serial_s_per_generation": float(np.mean(serial)),
-        "longlived_wall_s_per_generation": float(np.mean(wall)),
-        "longlived_parallel_efficiency": sum(serial) / busy,
-        "longlived_overhead_ms_per_job": 1000 * (busy - sum(serial)) / (n_jobs * args.generations),
+
+def _window(
+    rec: Recorder,
+    serial_times: dict[int, float],
+    populations: dict[int, tuple[np.ndarray, np.ndarray, int, float]],
+    a: int,
+    b: int,
+    workers: int,
+) -> dict[str, Any]:
+    n = b - a + 1
+    serial = sum(serial_times[g] for g in range(a, b + 1))
+    wall = rec.end(b) - rec.end(a - 1)
+    inside = sum(rec.end(g) - min(rec.submitted[g]) for g in range(a, b + 1))
+    between = [1000 * (min(rec.submitted[g]) - rec.end(g - 1)) for g in range(a, b + 1)]
+    jobs = sum(len(rec.submitted[g]) for g in range(a, b + 1))
+    efficiency = serial / (workers * wall)
+    out: dict[str, Any] = {
+        "generations": [a, b],
+        "mean_robot_life_steps": float(np.mean([populations[g][3] for g in range(a, b + 1)])),
+        "serial_s_per_generation": serial / n,
+        "wall_s_per_generation": wall / n,
+        "parallel_efficiency": efficiency,
+        "parallel_efficiency_within_generations": serial / (workers * inside),
+        "between_generations_ms_mean": float(np.mean(between)),
+        "between_generations_ms_max": float(np.max(between)),
+        "jobs_per_generation": jobs / n,
+        "overhead_ms_per_job": 1000 * (workers * wall - serial) / jobs,
+        "targets_met": bool(efficiency >= TARGET_EFFICIENCY and max(between) < TARGET_BETWEEN_MS),
     }
+    start, end = rec.samples.get(a - 1), rec.samples.get(b)
+    if start is not None and end is not None:
+        cores = os.cpu_count() or 1
+
+        def per_gen_ms(seconds: float) -> float:
+            return 1000 * seconds / n
+
+        workers_cpu = end.workers_cpu - start.workers_cpu
+        coordinator = end.coordinator_cpu - start.coordinator_cpu
+        redis_cpu = end.redis_cpu - start.redis_cpu
+        busy = end.machine_busy - start.machine_busy
+        out["cores_ms_per_generation"] = {
+            "capacity (cores x wall)": per_gen_ms(cores * (end.wall - start.wall)),
+            "serial evaluation (useful)": per_gen_ms(serial),
+            "workers beyond serial": per_gen_ms(workers_cpu - serial),
+            "coordinator": per_gen_ms(coordinator),
+            "redis": per_gen_ms(redis_cpu),
+            "other processes": per_gen_ms(busy - workers_cpu - coordinator - redis_cpu),
+            "idle": per_gen_ms(end.machine_idle - start.machine_idle),
+        }
+        out["worker_cpu_beyond_serial_ms_per_job"] = 1000 * (workers_cpu - serial) / jobs
+        # What the efficiency would be had the service had the machine to itself (roughly:
+        # other processes also preempt workers unevenly).
+        available = cores * (end.wall - start.wall) - (busy - workers_cpu - coordinator - redis_cpu)
+        out["parallel_efficiency_of_available_cores"] = serial / available
+    return out
+
+
+def print_report(figures: dict[str, Any]) -> None:
+    print(
+        f"service overhead: {figures['workers']} workers, batch size {figures['batch_size']}, "
+        f"{figures['database']}, {figures['generations']} generations in "
+        f"{figures['total_wall_s']:.1f} s (coordinator CPU "
+        f"{100 * figures['coordinator_cpu_share_of_wall']:.0f} % of a core)"
+    )
+    for name, w in figures["workloads"].items():
+        a, b = w["generations"]
+        print(
+            f"\n{name}: generations {a}-{b}, robots live {w['mean_robot_life_steps']:.0f} "
+            "steps on average"
+        )
+        rows = [
+            ("serial (one process)", f"{w['serial_s_per_generation']:.3f} s/generation"),
+            ("through the service", f"{w['wall_s_per_generation']:.3f} s/generation"),
+            ("parallel efficiency", f"{w['parallel_efficiency']:.3f}"),
+            ("  inside generations", f"{w['parallel_efficiency_within_generations']:.3f}"),
+            (
+                "  of the cores not taken",
+                f"{w.get('parallel_efficiency_of_available_cores', float('nan')):.3f} "
+                "(by other processes on the machine)",
+            ),
+            (
+                "between generations",
+                f"{w['between_generations_ms_mean']:.1f} ms mean, "
+                f"{w['between_generations_ms_max']:.1f} ms max",
+            ),
+            ("jobs per generation", f"{w['jobs_per_generation']:.1f}"),
+            ("overhead per job", f"{w['overhead_ms_per_job']:.1f} ms"),
+        ]
+        if "worker_cpu_beyond_serial_ms_per_job" in w:
+            rows.append(
+                ("  of it workers' CPU", f"{w['worker_cpu_beyond_serial_ms_per_job']:.1f} ms")
+            )
+        for label, value in rows:
+            print(f"  {label:28s} {value}")
+        for label, value in w.get("cores_ms_per_generation", {}).items():
+            print(f"    {label:26s} {value:7.1f} ms/generation")
+        met = "met" if w["targets_met"] else "NOT met"
+        print(
+            f"  target: efficiency >= {TARGET_EFFICIENCY} and < {TARGET_BETWEEN_MS:.0f} ms "
+            f"between generations: {met}"
+        )
+    print(f"\nall targets met: {'yes' if figures['targets_met'] else 'no'}")
 
 
 if __name__ == "__main__":

@@ -68,7 +68,5 @@ def validation_seed(study_seed: int, episode: int) -> int:
     Generation seeds come from the GEN stream of an experiment's seed; these come from the VAL
     stream, so no generation of any run shares an environment with a validation episode.
     """
-    sequence = np.random.SeedSequence(
-        entropy=study_seed, spawn_key=(STREAM_VALIDATION, episode)
-    )
+    sequence = np.random.SeedSequence(entropy=study_seed, spawn_key=(STREAM_VALIDATION, episode))
     return int(sequence.generate_state(1, dtype=np.uint64)[0] >> np.uint64(1))

@@ -13,24 +13,30 @@ import logging
 import os
 import socket
 import time
+from functools import lru_cache
 from typing import Any
 
 import numpy as np
 from rq import get_current_job
 
-from core.evaluation.evaluate import evaluate
+from core.evaluation.evaluate import evaluate, prepare
+from core.rng import generation_seed
 from core.spec import ExperimentSpec
 from server.execution.messages import (
     MAX_WORKER_LENGTH,
     RESULTS_KEY,
     BatchFailure,
-    BatchResult,
     EvaluationJob,
-    IndividualResult,
     check_results_key,
 )
 
-__all__ = ["RESULTS_KEY", "evaluate_batch", "run_job", "worker_name"]
+__all__ = [
+    "RESULTS_KEY",
+    "evaluate_batch",
+    "prepare_next_generation",
+    "run_job",
+    "worker_name",
+]
 
 RESULTS_TTL_S = 86_400  # an unread results list expires a day after its last push
 
@@ -55,48 +61,96 @@ def evaluate_batch(job: dict[str, Any], results_key: str = RESULTS_KEY) -> dict[
     name = worker_name()
     try:
         message = _evaluate(request, name)
+        text = _encode(message)
     except Exception as exc:
-        _push(results_key, BatchFailure.for_job(request, name, exc).model_dump(mode="json"))
+        failure = BatchFailure.for_job(request, name, exc).model_dump(mode="json")
+        _push(results_key, _encode(failure))
         raise
-    _push(results_key, message)
+    _push(results_key, text)
+    _expect_next_generation(request)
     return message
 
 
+# The spec and evaluation seed the next generation of the last job's run will most likely
+# use, so that an idle worker can prepare for it (see `prepare_next_generation`).
+_upcoming: list[tuple[ExperimentSpec, int]] = []
+
+
+def _expect_next_generation(request: EvaluationJob) -> None:
+    spec = _spec(request.spec)
+    _upcoming[:] = [(spec, generation_seed(spec.seed, request.generation + 1))]
+
+
+def prepare_next_generation() -> bool:
+    """Compute ahead what the jobs of the next generation of the last job's run share: its
+    moving obstacles' trajectory (~3 ms, otherwise paid at the start of each generation on
+    every worker). For a worker with nothing queued: a job that arrives meanwhile waits at
+    most that long and needs the same anyway. Only a cache is warmed, so a wrong guess costs
+    nothing but the time. True if there was something to prepare."""
+    if not _upcoming:
+        return False
+    spec, seed = _upcoming.pop()
+    prepare(spec, seed)
+    return True
+
+
 def _evaluate(request: EvaluationJob, worker_name: str) -> dict[str, Any]:
-    spec = ExperimentSpec.model_validate(request.spec)
+    """The ``BatchResult`` of the job as its JSON dict, built directly: what
+    ``BatchResult(...).model_dump(mode="json")`` gives, for a fraction of the cost. The
+    coordinator validates it as ``BatchResult`` (and tests check the two agree)."""
+    spec = _spec(request.spec)
     started = time.perf_counter()
     result = evaluate(spec, request.chromosome_array(), request.generation_seed)
     elapsed_s = time.perf_counter() - started
     names = result.termination_names()
+    fitness = result.fitness.tolist()
+    copy_fitness = result.copy_fitness.tolist()
+    steps = result.termination_step.tolist()
+    shares = result.behaviour_share.tolist()
     individuals = [
-        IndividualResult(
-            index=request.first_index + b,
-            fitness=float(result.fitness[b]),
-            copy_fitness=result.copy_fitness[b].tolist(),
-            termination=names[b],
-            termination_step=result.termination_step[b].tolist(),
-            behaviour_share=result.behaviour_share[b].tolist(),
-        )
+        {
+            "index": request.first_index + b,
+            "fitness": fitness[b],
+            "copy_fitness": copy_fitness[b],
+            "termination": names[b],
+            "termination_step": steps[b],
+            "behaviour_share": shares[b],
+        }
         for b in range(request.n_chromosomes)
     ]
-    return BatchResult(
-        experiment_id=request.experiment_id,
-        generation=request.generation,
-        batch=request.batch,
-        first_index=request.first_index,
-        attempt=request.attempt,
-        worker=worker_name,
-        elapsed_s=elapsed_s,
-        results=individuals,
-    ).model_dump(mode="json")
+    return {
+        "experiment_id": request.experiment_id,
+        "generation": request.generation,
+        "batch": request.batch,
+        "first_index": request.first_index,
+        "attempt": request.attempt,
+        "worker": worker_name,
+        "elapsed_s": elapsed_s,
+        "results": individuals,
+    }
 
 
-def _push(results_key: str, message: dict[str, Any]) -> None:
+@lru_cache(maxsize=8)
+def _spec_of(spec_json: str) -> ExperimentSpec:
+    return ExperimentSpec.model_validate_json(spec_json)
+
+
+def _spec(spec: dict[str, Any]) -> ExperimentSpec:
+    """The validated spec, once per distinct spec (every job of a run carries the same)."""
+    return _spec_of(json.dumps(spec, sort_keys=True))
+
+
+def _encode(message: dict[str, Any]) -> str:
+    """JSON text; NaN or infinity raise ValueError (a result must be finite)."""
+    return json.dumps(message, separators=(",", ":"), allow_nan=False)
+
+
+def _push(results_key: str, text: str) -> None:
     current = get_current_job()
     if current is None:
         return
     with current.connection.pipeline() as pipe:
-        pipe.rpush(results_key, json.dumps(message, separators=(",", ":")))
+        pipe.rpush(results_key, text)
         pipe.expire(results_key, RESULTS_TTL_S)
         pipe.execute()
     log.debug("pushed the result of %s onto %s", current.id, results_key)

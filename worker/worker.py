@@ -112,6 +112,13 @@ class UmevoWorker(Worker):
             sleep_time=PUBSUB_WAKE_S, daemon=True, exception_handler=self._pubsub_exception_handler
         )
 
+    def request_stop(self, signum: Any, frame: Any) -> None:
+        """RQ's own, but it marks the stop request even for an idle worker (RQ marks it only
+        for a busy one, and raises StopRequested out of an idle one's wait), so that
+        `run_worker` can tell a SIGTERM from a work loop that ended by itself."""
+        self._stop_requested = True
+        super().request_stop(signum, frame)
+
     def heartbeat(self, timeout: int | None = None, pipeline: Any = None) -> None:
         """RQ's own, its three commands sent in one round trip when RQ passes no pipeline
         (it beats several times per job: before and after each dequeue, and after each job)."""
@@ -128,6 +135,9 @@ class UmevoWorker(Worker):
     def dequeue_job_and_maintain_ttl(
         self, timeout: int | None, max_idle_time: int | None = None
     ) -> tuple[Job, Queue] | None:
+        # About to wait for work: prepare what the next generation's jobs will need.
+        if all(queue.count == 0 for queue in self.queues):
+            worker.jobs.prepare_next_generation()
         while True:
             try:
                 return super().dequeue_job_and_maintain_ttl(timeout, max_idle_time)

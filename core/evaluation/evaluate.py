@@ -72,6 +72,12 @@ def _trajectory(spec: ExperimentSpec, generation_seed: int) -> np.ndarray:
     return traj
 
 
+def prepare(spec: ExperimentSpec, generation_seed: int) -> None:
+    """Compute now what every `evaluate` call of this generation shares (the world and the
+    moving obstacles' trajectory, cached per process), e.g. while waiting for work."""
+    _trajectory(spec, int(generation_seed))
+
+
 def evaluate(
     spec: ExperimentSpec, chromosomes: np.ndarray, generation_seed: int
 ) -> EvaluationResult:

@@ -5,6 +5,11 @@ Every step reads what it needs from storage and writes idempotently, so the loop
 killed at any point and resumed by any coordinator (a lease in the database makes sure only
 one advances an experiment at a time). Jobs lost by Redis or a dead worker are re-dispatched
 when their deadline passes; late or duplicated results are ignored by the storage.
+
+Storage is the truth, read sparingly: a result is validated and stored (one write) and
+counted in memory; the experiment is looked at again when the count says its generation is
+complete, or every `check_interval_s`. A generation's chromosomes are read once, as arrays,
+for both its dispatch and its `tell`; its tasks are marked dispatched in one transaction.
 """
 
 from __future__ import annotations
@@ -33,12 +38,13 @@ from server.execution.messages import BatchIds, BatchResult, EvaluationJob
 from server.execution.validate import InvalidResult, claimed_job_id, validate_result
 from server.storage import (
     BestSoFar,
+    Dispatch,
     EvaluationRecord,
     ExperimentRecord,
     ExperimentStatus,
     GenerationRecord,
     GenerationStats,
-    IndividualRecord,
+    IncompleteGeneration,
     InvalidTransition,
     NotFound,
     Storage,
@@ -69,10 +75,21 @@ class _Active:
 
     spec: ExperimentSpec
     state: GAState
+    spec_json: dict[str, Any] = field(default_factory=dict)  # spec.model_dump(mode="json")
     generation_started: float = field(default_factory=time.perf_counter)
-    dirty: bool = True  # results arrived since the last look at storage
     next_check: float = 0.0  # monotonic time of the next look even without results
     lease_renew_at: float = 0.0  # monotonic time at which to extend the lease
+    # Of the generation under evaluation, as last read from storage plus what this
+    # coordinator stored since: when evaluated reaches size, it is time for a look.
+    counted_generation: int = -1
+    evaluated: int = 0
+    size: int = 0
+    # The chromosomes of one generation as read from storage (immutable once stored).
+    chromosomes_generation: int = -1
+    chromosomes: np.ndarray | None = None
+
+    def looks_complete(self) -> bool:
+        return self.counted_generation == self.state.generation and self.evaluated >= self.size
 
 
 class Coordinator:
@@ -102,9 +119,10 @@ class Coordinator:
     def step(self, only: str | None = None) -> bool:
         """One round over the experiments that need work; True while any remains active.
 
-        An experiment is looked at in storage when results for it arrived, or every
-        `check_interval_s` (for deadlines, pause and cancel); the lease is extended at a
-        third of its time to live. Between those the round only waits for results.
+        An experiment is looked at in storage when its results so far complete the
+        generation, or every `check_interval_s` (for deadlines, pause and cancel); the lease
+        is extended at a third of its time to live. Between those the round only stores
+        results as they arrive.
         """
         now = time.monotonic()
         if only is not None:
@@ -117,7 +135,7 @@ class Coordinator:
         busy = False
         for experiment_id in candidates:
             active = self._active.get(experiment_id)
-            if active is not None and not active.dirty and now < active.next_check:
+            if active is not None and now < active.next_check and not active.looks_complete():
                 busy = True
                 continue
             busy |= self._look_at(experiment_id, now)
@@ -149,7 +167,6 @@ class Coordinator:
         if active is not None:
             if active.lease_renew_at <= now:
                 active.lease_renew_at = now + self.config.lease_ttl_s / 3
-            active.dirty = False
             active.next_check = now + self.config.check_interval_s
         return busy
 
@@ -178,12 +195,26 @@ class Coordinator:
         if experiment.status == ExperimentStatus.QUEUED:
             self.storage.set_status(experiment.id, ExperimentStatus.RUNNING)
         # Finishing a generation flows straight into starting the next: no idle poll between.
+        best = experiment.best_fitness
+        just_completed = False
         while not active.state.stopped:
             g = active.state.generation
-            generation = self._ensure_generation(experiment.id, active, g)
+            if active.looks_complete():
+                # Every result of g is stored, as far as this coordinator counted: complete
+                # it without reading it first (complete_generation checks for itself).
+                try:
+                    best = self._complete_generation(experiment.id, active, g, best)
+                    just_completed = True
+                    continue
+                except IncompleteGeneration:
+                    active.counted_generation = -1  # miscounted: read the generation instead
+            generation = self._ensure_generation(experiment.id, active, g, just_completed)
+            active.counted_generation = g
+            active.evaluated, active.size = generation.evaluations, generation.size
             if generation.evaluations < generation.size:
-                return self._dispatch(experiment.id, active, g)
-            self._complete_generation(experiment.id, active, g)
+                return self._dispatch(experiment.id, active, generation)
+            best = self._complete_generation(experiment.id, active, g, best)
+            just_completed = True
         self._finish(experiment.id, ExperimentStatus.COMPLETED)
         return False
 
@@ -198,7 +229,7 @@ class Coordinator:
             state = initial_state(spec.ga, n_genes, spec.seed)
         else:
             state = self._stored_state(experiment.id, experiment.ga_state)
-        active = _Active(spec=spec, state=state)
+        active = _Active(spec=spec, state=state, spec_json=spec.model_dump(mode="json"))
         self._active[experiment.id] = active
         return active
 
@@ -206,27 +237,43 @@ class Coordinator:
         """The GA state as stored, its parents filled in from the last complete generation."""
         state = GAState.from_dict(data)
         if state.parents is None and state.generation > 0:
-            individuals = self.storage.get_individuals(experiment_id, state.generation - 1)
+            previous = state.generation - 1
             state = dataclasses.replace(
                 state,
-                parents=np.array([ind.chromosome for ind in individuals]),
-                parent_fitness=np.array([ind.fitness for ind in individuals], dtype=np.float64),
+                parents=self.storage.get_chromosomes(experiment_id, previous),
+                parent_fitness=self.storage.get_fitness(experiment_id, previous),
             )
         return state
 
-    def _ensure_generation(self, experiment_id: str, active: _Active, g: int) -> GenerationRecord:
-        try:
-            return self.storage.get_generation(experiment_id, g)
-        except NotFound:
-            population = ga_ask(active.spec.ga, active.state)
-            active.generation_started = time.perf_counter()
-            return self.storage.start_generation(
-                experiment_id,
-                g,
-                generation_seed(active.spec.seed, g),
-                population,
-                self._batch_size(len(population)),
-            )
+    def _ensure_generation(
+        self, experiment_id: str, active: _Active, g: int, is_new: bool = False
+    ) -> GenerationRecord:
+        """The stored generation g, started from the GA's `ask` if it does not exist yet.
+
+        ``is_new``: the previous generation was completed just now, so g is not expected to
+        exist; `start_generation` still returns the stored one if it does.
+        """
+        if not is_new:
+            try:
+                return self.storage.get_generation(experiment_id, g)
+            except NotFound:
+                pass
+        population = ga_ask(active.spec.ga, active.state)
+        active.generation_started = time.perf_counter()
+        return self.storage.start_generation(
+            experiment_id,
+            g,
+            generation_seed(active.spec.seed, g),
+            population,
+            self._batch_size(len(population)),
+        )
+
+    def _chromosomes(self, experiment_id: str, active: _Active, g: int) -> np.ndarray:
+        """Generation g's stored chromosomes, read once per generation (they never change)."""
+        if active.chromosomes is None or active.chromosomes_generation != g:
+            active.chromosomes = self.storage.get_chromosomes(experiment_id, g)
+            active.chromosomes_generation = g
+        return active.chromosomes
 
     def _batch_size(self, population: int) -> int:
         """The configured size, or an even split over the workers there are now (fewer, larger
@@ -235,8 +282,9 @@ class Coordinator:
             return self.config.batch_size
         return max(1, math.ceil(population / self.executor.parallelism()))
 
-    def _dispatch(self, experiment_id: str, active: _Active, g: int) -> bool:
+    def _dispatch(self, experiment_id: str, active: _Active, generation: GenerationRecord) -> bool:
         """Send out pending and overdue batches; False if the experiment had to be failed."""
+        g = generation.generation
         now = datetime.now(UTC)
         tasks = [
             task
@@ -255,21 +303,29 @@ class Coordinator:
                 "the rejected results of this experiment and the worker logs",
             )
             return False
-        generation = self.storage.get_generation(experiment_id, g)
-        spec_json = active.spec.model_dump(mode="json")
-        individuals = self.storage.get_individuals(experiment_id, g)
-        for task in tasks:
-            self._send(self._job_for(task, spec_json, generation.seed, individuals), task, active)
+        chromosomes = self._chromosomes(experiment_id, active, g)
+        self._send(
+            [
+                (self._job_for(task, active.spec_json, generation.seed, chromosomes), task)
+                for task in tasks
+            ],
+            active,
+        )
         return True
 
-    def _send(self, job: EvaluationJob, task: TaskRecord, active: _Active) -> None:
-        """Submit the job and record in storage that the task waits on it until a deadline."""
-        deadline = datetime.now(UTC) + timedelta(seconds=self._timeout_s(active.spec, task))
-        self._jobs[job.job_id()] = job
-        self.executor.submit(job)
-        self._event("submitted", job)
-        self.storage.mark_dispatched([task.key], job.job_id(), deadline)
-        log.debug("dispatched %s until %s", job.job_id(), deadline.isoformat())
+    def _send(self, jobs: Sequence[tuple[EvaluationJob, TaskRecord]], active: _Active) -> None:
+        """Submit the jobs, then record in storage, in one transaction, that each task waits
+        on its job until a deadline. A crash in between costs at most a duplicate run: the
+        task stays due and goes out again, and a result is stored whichever job brings it."""
+        dispatches = []
+        for job, task in jobs:
+            deadline = datetime.now(UTC) + timedelta(seconds=self._timeout_s(active.spec, task))
+            self._jobs[job.job_id()] = job
+            self.executor.submit(job)
+            self._event("submitted", job)
+            dispatches.append(Dispatch(task.key, job.job_id(), deadline))
+            log.debug("dispatched %s until %s", job.job_id(), deadline.isoformat())
+        self.storage.mark_jobs_dispatched(dispatches)
 
     def _still_queued(self, task: TaskRecord, spec: ExperimentSpec, now: datetime) -> bool:
         """An overdue batch whose job has not even started waits in a backlog, not lost:
@@ -282,13 +338,9 @@ class Coordinator:
         return self.storage.extend_deadline(task.key, task.job_id, deadline)
 
     def _job_for(
-        self,
-        task: TaskRecord,
-        spec_json: dict[str, Any],
-        seed: int,
-        individuals: Sequence[IndividualRecord],
+        self, task: TaskRecord, spec_json: dict[str, Any], seed: int, chromosomes: np.ndarray
     ) -> EvaluationJob:
-        rows = np.array([ind.chromosome for ind in individuals[task.first_index : task.stop_index]])
+        rows = chromosomes[task.first_index : task.stop_index]
         return EvaluationJob.build(
             experiment_id=task.experiment_id,
             generation=task.generation,
@@ -307,15 +359,17 @@ class Coordinator:
         expected = robot_steps / self.config.assumed_robot_steps_per_s
         return max(self.config.task_timeout_s, 3.0 * expected)
 
-    def _complete_generation(self, experiment_id: str, active: _Active, g: int) -> None:
-        individuals = self.storage.get_individuals(experiment_id, g)
-        population = np.array([ind.chromosome for ind in individuals])
-        fitness = np.array([ind.fitness for ind in individuals], dtype=np.float64)
+    def _complete_generation(
+        self, experiment_id: str, active: _Active, g: int, best_so_far: float | None
+    ) -> float | None:
+        """Tell the GA generation g's fitness and store its completion; the best fitness of
+        the experiment afterwards."""
+        population = self._chromosomes(experiment_id, active, g)
+        fitness = self.storage.get_fitness(experiment_id, g)
         state = tell(active.spec.ga, active.state, population, fitness)
-        experiment = self.storage.get_experiment(experiment_id)
         best_index = int(np.argmax(fitness))
         best = None
-        if experiment.best_fitness is None or fitness[best_index] > experiment.best_fitness:
+        if best_so_far is None or fitness[best_index] > best_so_far:
             best = BestSoFar(float(fitness[best_index]), g, best_index)
         wall_s = time.perf_counter() - active.generation_started
         # The parents are this generation's stored individuals: keep the state small.
@@ -333,6 +387,7 @@ class Coordinator:
         )
         if state.stopped:
             self._finish(experiment_id, ExperimentStatus.COMPLETED)
+        return best.fitness if best is not None else best_so_far
 
     # -- results ---------------------------------------------------------------------------
 
@@ -372,13 +427,15 @@ class Coordinator:
             for r in result.results
         ]
         try:
-            self.storage.record_results(job.experiment_id, job.generation, records, result.worker)
+            stored = self.storage.record_results(
+                job.experiment_id, job.generation, records, result.worker
+            )
         except NotFound:
             log.warning("result for a generation that does not exist: %s", job.job_id())
             return
         active = self._active.get(job.experiment_id)
-        if active is not None:
-            active.dirty = True
+        if active is not None and active.counted_generation == job.generation:
+            active.evaluated += stored
         self._event("stored", job)
 
     def _event(self, name: str, job: EvaluationJob) -> None:
@@ -408,8 +465,8 @@ class Coordinator:
         task = next((t for t in tasks if t.batch == ids.batch), None)
         if task is None:
             return None
-        individuals = self.storage.get_individuals(ids.experiment_id, ids.generation)
-        job = self._job_for(task, spec.model_dump(mode="json"), record.seed, individuals)
+        chromosomes = self.storage.get_chromosomes(ids.experiment_id, ids.generation)
+        job = self._job_for(task, spec.model_dump(mode="json"), record.seed, chromosomes)
         return job.model_copy(update={"attempt": ids.attempt})
 
     def _redispatch_now(self, job: EvaluationJob) -> None:
@@ -427,7 +484,7 @@ class Coordinator:
         active = self._active.get(job.experiment_id)
         if active is None:
             return
-        self._send(job.model_copy(update={"attempt": task.attempts + 1}), task, active)
+        self._send([(job.model_copy(update={"attempt": task.attempts + 1}), task)], active)
 
     # -- bookkeeping -----------------------------------------------------------------------
 

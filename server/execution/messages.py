@@ -3,8 +3,8 @@
 Every message is a frozen pydantic model that refuses unknown fields, non-finite numbers and
 unbounded sizes. Results' floats travel as JSON numbers written with Python's ``repr``, which
 round-trips every float64 exactly. Chromosomes travel as one base64 string of little-endian
-float64 bytes with its shape (`Chromosomes`): exact too, a third of the size of decimal text,
-and cheap for RQ, which zlib-compresses every job (decimal text cost ~25 ms per 50-row job).
+float64 bytes with its shape (`Chromosomes`): exact too, and a third of the size of decimal
+text.
 
 - ``EvaluationJob``: coordinator -> worker, one batch of one generation.
 - ``BatchResult``: worker -> coordinator, one ``IndividualResult`` per chromosome.
@@ -20,7 +20,15 @@ from collections.abc import Sequence
 from typing import Annotated, Any
 
 import numpy as np
-from pydantic import BaseModel, ConfigDict, Field, StringConstraints, model_validator
+from pydantic import (
+    BaseModel,
+    ConfigDict,
+    Field,
+    ModelWrapValidatorHandler,
+    PrivateAttr,
+    StringConstraints,
+    model_validator,
+)
 
 MAX_SEED = 2**63 - 1
 MAX_ID_LENGTH = 64  # server.storage.models.ID_LENGTH
@@ -63,32 +71,61 @@ class BatchIds(_Message):
         return f"umevo-{self.experiment_id}-g{self.generation}-b{self.batch}-a{self.attempt}"
 
 
+_MAX_DATA_LENGTH = 4 * (MAX_JOB_VALUES * 8 + 2) // 3 + 4
+
+
+def _check_matrix(shape: tuple[int, int], values: np.ndarray) -> None:
+    """Raise ValueError unless ``values`` (flat float64) fill a finite matrix of ``shape``
+    within the message bounds."""
+    rows, n_genes = shape
+    if not 1 <= rows <= MAX_BATCH_ROWS:
+        raise ValueError(f"chromosomes has {rows} rows; expected 1 to {MAX_BATCH_ROWS}")
+    if not 1 <= n_genes <= MAX_GENES:
+        raise ValueError(f"chromosomes have {n_genes} genes; expected 1 to {MAX_GENES}")
+    if rows * n_genes > MAX_JOB_VALUES:
+        raise ValueError(
+            f"the batch holds {rows} x {n_genes} genes, above the limit {MAX_JOB_VALUES}; "
+            "split the generation into smaller batches"
+        )
+    if values.size != rows * n_genes:
+        raise ValueError(
+            f"chromosomes data holds {values.size} values, its shape says {rows} x {n_genes}"
+        )
+    if not np.all(np.isfinite(values)):
+        raise ValueError("chromosomes must be finite (no NaN or infinity)")
+
+
+class _Decoded:
+    """A cache of `Chromosomes.data` decoded; never part of a message's equality."""
+
+    __slots__ = ("values",)
+
+    def __init__(self) -> None:
+        self.values: np.ndarray | None = None
+
+    def __eq__(self, other: object) -> bool:
+        return isinstance(other, _Decoded)
+
+    __hash__ = object.__hash__
+
+
 class Chromosomes(_Message):
     """A (rows, genes) float64 matrix as base64 of its little-endian bytes: a JSON value."""
 
     shape: tuple[int, int]
-    data: str = Field(max_length=4 * (MAX_JOB_VALUES * 8 + 2) // 3 + 4)
+    data: str = Field(max_length=_MAX_DATA_LENGTH)
+    _decoded: _Decoded = PrivateAttr(default_factory=lambda: _Decoded())
 
-    @model_validator(mode="after")
-    def _consistent(self) -> Chromosomes:
-        rows, n_genes = self.shape
-        if not 1 <= rows <= MAX_BATCH_ROWS:
-            raise ValueError(f"chromosomes has {rows} rows; expected 1 to {MAX_BATCH_ROWS}")
-        if not 1 <= n_genes <= MAX_GENES:
-            raise ValueError(f"chromosomes have {n_genes} genes; expected 1 to {MAX_GENES}")
-        if rows * n_genes > MAX_JOB_VALUES:
-            raise ValueError(
-                f"the batch holds {rows} x {n_genes} genes, above the limit {MAX_JOB_VALUES}; "
-                "split the generation into smaller batches"
-            )
-        array = self._decode()
-        if array.size != rows * n_genes:
-            raise ValueError(
-                f"chromosomes data holds {array.size} values, its shape says {rows} x {n_genes}"
-            )
-        if not np.all(np.isfinite(array)):
-            raise ValueError("chromosomes must be finite (no NaN or infinity)")
-        return self
+    @model_validator(mode="wrap")
+    @classmethod
+    def _consistent(cls, data: Any, handler: ModelWrapValidatorHandler[Chromosomes]) -> Chromosomes:
+        if isinstance(data, Chromosomes):
+            return data  # checked when it was made (`of` or validation): not decoded again
+        chromosomes = handler(data)
+        values = chromosomes._decode()
+        _check_matrix(chromosomes.shape, values)
+        chromosomes._decoded.values = values  # decoded once: `array` need not decode again
+        return chromosomes
 
     def _decode(self) -> np.ndarray:
         try:
@@ -101,15 +138,24 @@ class Chromosomes(_Message):
 
     @classmethod
     def of(cls, array: np.ndarray | Sequence[Sequence[float]]) -> Chromosomes:
+        """The message for a float64 matrix; the matrix is checked as the validator checks
+        a received message, without encoding and decoding it twice."""
         rows = np.ascontiguousarray(array, dtype="<f8")
         if rows.ndim != 2:
             raise ValueError(f"chromosomes must be a 2-d array, not {rows.ndim}-d")
+        shape = (int(rows.shape[0]), int(rows.shape[1]))
+        _check_matrix(shape, rows.ravel())
         data = base64.b64encode(rows.tobytes()).decode("ascii")
-        return cls(shape=(int(rows.shape[0]), int(rows.shape[1])), data=data)
+        if len(data) > _MAX_DATA_LENGTH:  # unreachable below MAX_JOB_VALUES; keep the bound
+            raise ValueError(f"chromosomes data has {len(data)} characters")
+        return cls.model_construct(shape=shape, data=data)
 
     def array(self) -> np.ndarray:
         """The (rows, genes) float64 array, bit-identical to what was encoded."""
-        return self._decode().reshape(self.shape).astype(np.float64)
+        values = self._decoded.values
+        if values is None:
+            values = self._decode()
+        return values.reshape(self.shape).astype(np.float64)
 
     @property
     def rows(self) -> int:

@@ -3,6 +3,10 @@
 Each batch is enqueued as ``worker.jobs.evaluate_batch`` with RQ's JSON serializer and the
 job's deterministic id. Workers (``worker.worker.UmevoWorker``) push each result onto
 ``results_key``; ``poll`` pops them there, so the coordinator never polls individual jobs.
+
+Jobs are stored as `UncompressedJob`: RQ zlib-compresses every job's data, which cost the
+coordinator ~4.5 ms per 50-chromosome job to save a quarter of its ~150 kB of base64
+floats; uncompressed, it is the same JSON, which every RQ worker reads as it is.
 """
 
 from __future__ import annotations
@@ -26,6 +30,24 @@ PENDING = frozenset({JobStatus.QUEUED, JobStatus.STARTED, JobStatus.DEFERRED, Jo
 log = logging.getLogger(__name__)
 MAX_POLL_S = 10.0  # longest single blocking wait for results
 PARALLELISM_WITHOUT_WORKERS = 4
+
+
+class UncompressedJob(Job):
+    """An RQ job whose data (the serializer's JSON text) is stored as is, not zlib-compressed.
+
+    RQ's ``Job.restore`` falls back to the stored bytes when they are not zlib data (JSON
+    never is: its first byte cannot start a zlib stream), so any worker reads these jobs.
+    """
+
+    def to_dict(self, include_meta: bool = True, include_result: bool = True) -> dict[str, Any]:
+        data = self.data
+        self._data = b""  # RQ's to_dict compresses self.data: give it nothing to compress
+        try:
+            obj: dict[str, Any] = super().to_dict(include_meta, include_result)
+        finally:
+            self._data = data
+        obj["data"] = data
+        return obj
 
 
 class RQExecutor:
@@ -52,7 +74,9 @@ class RQExecutor:
         self.connection = Redis.from_url(
             redis_url, socket_timeout=MAX_POLL_S + 10.0, socket_connect_timeout=5.0
         )
-        self.queue = Queue(queue, connection=self.connection, serializer=JSONSerializer)
+        self.queue = Queue(
+            queue, connection=self.connection, serializer=JSONSerializer, job_class=UncompressedJob
+        )
         self.job_timeout_s = job_timeout_s
         self.result_ttl_s = result_ttl_s
         self.failure_ttl_s = failure_ttl_s

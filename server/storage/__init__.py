@@ -22,6 +22,7 @@ from server.storage.errors import (
 )
 from server.storage.records import (
     BestSoFar,
+    Dispatch,
     EvaluationRecord,
     ExperimentPage,
     ExperimentRecord,
@@ -41,6 +42,7 @@ from server.storage.sql import SqlStorage
 __all__ = [
     "BestSoFar",
     "Conflict",
+    "Dispatch",
     "EvaluationRecord",
     "ExperimentPage",
     "ExperimentRecord",

@@ -14,10 +14,12 @@ import numpy.typing as npt
 
 from server.storage.records import (
     BestSoFar,
+    Dispatch,
     EvaluationRecord,
     ExperimentPage,
     ExperimentRecord,
     ExperimentStatus,
+    FloatArray,
     GenerationRecord,
     GenerationStats,
     IndividualRecord,
@@ -174,6 +176,18 @@ class Storage(abc.ABC):
         """Individuals of the generation ordered by index (an empty tuple if it has none)."""
 
     @abc.abstractmethod
+    def get_chromosomes(self, experiment_id: str, generation: int) -> FloatArray:
+        """The generation's chromosomes as one read-only ``(n_individuals, n_genes)`` float64
+        array in index order: the values ``get_individuals`` returns, bit for bit, without a
+        record per individual. ``NotFound`` if the generation does not exist."""
+
+    @abc.abstractmethod
+    def get_fitness(self, experiment_id: str, generation: int) -> FloatArray:
+        """The generation's fitness as a read-only ``(n_individuals,)`` float64 array in index
+        order, NaN where an individual has none yet. ``NotFound`` if the generation does not
+        exist."""
+
+    @abc.abstractmethod
     def record_results(
         self,
         experiment_id: str,
@@ -212,6 +226,11 @@ class Storage(abc.ABC):
         (so repeating the call is a no-op); returns the number of tasks changed. The
         generation becomes ``evaluating``.
         """
+
+    @abc.abstractmethod
+    def mark_jobs_dispatched(self, dispatches: Sequence[Dispatch]) -> int:
+        """``mark_dispatched`` for many tasks, each with its own job and deadline, in one
+        transaction; the same rules per task. Returns the number of tasks changed."""
 
     @abc.abstractmethod
     def extend_deadline(self, key: TaskKey, job_id: str, deadline: datetime) -> bool:

@@ -5,7 +5,9 @@ from __future__ import annotations
 import json
 import math
 import secrets
+from collections.abc import Mapping, Sequence
 from datetime import UTC, datetime
+from typing import Any
 
 import numpy as np
 import numpy.typing as npt
@@ -55,6 +57,24 @@ def chromosomes_to_rows(chromosomes: npt.ArrayLike) -> list[bytes]:
         )
     little = np.ascontiguousarray(array, dtype=_LITTLE_F8)
     return [row.tobytes() for row in little]
+
+
+def rows_to_chromosomes(rows: Sequence[bytes]) -> FloatArray:
+    """The read-only (n, n_genes) float64 array of rows stored by ``chromosomes_to_rows``."""
+    if not rows:
+        array = np.zeros((0, 0))
+    else:
+        flat = np.frombuffer(b"".join(rows), dtype=_LITTLE_F8)
+        array = flat.reshape(len(rows), -1).astype(np.float64, copy=False)
+    array.flags.writeable = False
+    return array
+
+
+def fitness_array(values: Sequence[float | None]) -> FloatArray:
+    """A read-only float64 array of stored fitness values, NaN for None (not evaluated)."""
+    array = np.array([math.nan if v is None else v for v in values], dtype=np.float64)
+    array.flags.writeable = False
+    return array
 
 
 def floats_to_bytes(values: npt.ArrayLike | None) -> bytes | None:
@@ -158,21 +178,38 @@ def experiment_record(row: ExperimentRow) -> ExperimentRecord:
     )
 
 
-def generation_record(row: GenerationRow) -> GenerationRecord:
+def generation_record(row: GenerationRow | Mapping[Any, Any]) -> GenerationRecord:
+    """The record of an ORM row or of a Core result row's ``_mapping``."""
+    if isinstance(row, GenerationRow):
+        return GenerationRecord(
+            experiment_id=row.experiment_id,
+            generation=row.generation,
+            seed=row.seed,
+            status=GenerationStatus(row.status),
+            size=row.size,
+            evaluations=row.evaluations,
+            best=row.best,
+            mean=row.mean,
+            min=row.min,
+            std=row.std,
+            started_at=row.started_at,
+            finished_at=row.finished_at,
+            wall_s=row.wall_s,
+        )
     return GenerationRecord(
-        experiment_id=row.experiment_id,
-        generation=row.generation,
-        seed=row.seed,
-        status=GenerationStatus(row.status),
-        size=row.size,
-        evaluations=row.evaluations,
-        best=row.best,
-        mean=row.mean,
-        min=row.min,
-        std=row.std,
-        started_at=row.started_at,
-        finished_at=row.finished_at,
-        wall_s=row.wall_s,
+        experiment_id=row["experiment_id"],
+        generation=row["generation"],
+        seed=row["seed"],
+        status=GenerationStatus(row["status"]),
+        size=row["size"],
+        evaluations=row["evaluations"],
+        best=row["best"],
+        mean=row["mean"],
+        min=row["min"],
+        std=row["std"],
+        started_at=row["started_at"],
+        finished_at=row["finished_at"],
+        wall_s=row["wall_s"],
     )
 
 
@@ -193,18 +230,32 @@ def individual_record(row: IndividualRow) -> IndividualRecord:
     )
 
 
-def task_record(row: TaskRow) -> TaskRecord:
+def task_record(row: TaskRow | Mapping[Any, Any]) -> TaskRecord:
+    """The record of an ORM row or of a Core result row's ``_mapping``."""
+    if isinstance(row, TaskRow):
+        return TaskRecord(
+            experiment_id=row.experiment_id,
+            generation=row.generation,
+            batch=row.batch,
+            first_index=row.first_index,
+            stop_index=row.stop_index,
+            state=TaskState(row.state),
+            attempts=row.attempts,
+            deadline=row.deadline,
+            worker=row.worker,
+            job_id=row.job_id,
+        )
     return TaskRecord(
-        experiment_id=row.experiment_id,
-        generation=row.generation,
-        batch=row.batch,
-        first_index=row.first_index,
-        stop_index=row.stop_index,
-        state=TaskState(row.state),
-        attempts=row.attempts,
-        deadline=row.deadline,
-        worker=row.worker,
-        job_id=row.job_id,
+        experiment_id=row["experiment_id"],
+        generation=row["generation"],
+        batch=row["batch"],
+        first_index=row["first_index"],
+        stop_index=row["stop_index"],
+        state=TaskState(row["state"]),
+        attempts=row["attempts"],
+        deadline=row["deadline"],
+        worker=row["worker"],
+        job_id=row["job_id"],
     )
 
 

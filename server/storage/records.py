@@ -187,6 +187,16 @@ class TaskKey:
     batch: int
 
 
+@dataclass(frozen=True, slots=True, order=True)
+class Dispatch:
+    """Job ``job_id`` was sent for the task ``key`` and is due by ``deadline`` (see
+    ``Storage.mark_jobs_dispatched``)."""
+
+    key: TaskKey
+    job_id: str
+    deadline: datetime
+
+
 @dataclass(frozen=True, slots=True)
 class TaskRecord:
     """One batch of a generation: individuals ``first_index <= i < stop_index``."""

@@ -7,7 +7,7 @@ from contextlib import contextmanager
 from datetime import datetime
 from typing import Any
 
-from sqlalchemy import Engine, func, or_, select
+from sqlalchemy import Engine, or_
 from sqlalchemy.dialects.postgresql import insert as pg_insert
 from sqlalchemy.dialects.sqlite import insert as sqlite_insert
 from sqlalchemy.orm import Session, sessionmaker
@@ -20,7 +20,6 @@ from server.storage.models import (
     Base,
     ExperimentRow,
     GenerationRow,
-    IndividualRow,
 )
 
 MAX_PAGE = 1000
@@ -100,19 +99,6 @@ def generation_row(
     if row is None:
         raise NotFound("generation", f"{experiment_id}/{generation}")
     return row
-
-
-def count_unevaluated(session: Session, experiment_id: str, generation: int) -> int:
-    return (
-        session.scalar(
-            select(func.count()).where(
-                IndividualRow.experiment_id == experiment_id,
-                IndividualRow.generation == generation,
-                IndividualRow.fitness.is_(None),
-            )
-        )
-        or 0
-    )
 
 
 def lease_available(owner: str, now: datetime) -> Any:

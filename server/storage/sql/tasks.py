@@ -6,15 +6,18 @@ from collections.abc import Sequence
 from datetime import datetime
 from typing import Any
 
-from sqlalchemy import and_, func, or_, select, update
+from sqlalchemy import BindParameter, Table, and_, bindparam, func, or_, select, update
 
 from server.storage import codec
+from server.storage.errors import NotFound
 from server.storage.models import (
     NAME_LENGTH,
+    Base,
     RejectedRow,
     TaskRow,
 )
 from server.storage.records import (
+    Dispatch,
     GenerationStatus,
     RejectedResult,
     TaskKey,
@@ -26,11 +29,20 @@ from server.storage.sql._base import (
     SqlBase,
     check_page,
     experiment_row,
-    generation_row,
     rows_changed,
 )
 
 MAX_REASON_LENGTH = 4000
+_TASKS: Table = Base.metadata.tables["evaluation_tasks"]
+_GENERATIONS: Table = Base.metadata.tables["generations"]
+_OF_GENERATION = (
+    _GENERATIONS.c.experiment_id == bindparam("b_experiment_id"),
+    _GENERATIONS.c.generation == bindparam("b_generation"),
+)
+_LOCK_GENERATION_STATUS = select(_GENERATIONS.c.status).where(*_OF_GENERATION).with_for_update()
+_EVALUATING = (
+    update(_GENERATIONS).where(*_OF_GENERATION).values(status=GenerationStatus.EVALUATING.value)
+)
 
 
 class TasksMixin(SqlBase):
@@ -51,55 +63,80 @@ class TasksMixin(SqlBase):
             experiment_id,
             generation,
             or_(
-                TaskRow.state == TaskState.PENDING.value,
-                and_(TaskRow.state == TaskState.DISPATCHED.value, TaskRow.deadline < at),
+                _TASKS.c.state == TaskState.PENDING.value,
+                and_(_TASKS.c.state == TaskState.DISPATCHED.value, _TASKS.c.deadline < at),
             ),
         )
 
     def _tasks(self, experiment_id: str, generation: int, *criteria: Any) -> tuple[TaskRecord, ...]:
+        query = (
+            select(_TASKS)
+            .where(_TASKS.c.experiment_id == experiment_id, _TASKS.c.generation == generation)
+            .where(*criteria)
+            .order_by(_TASKS.c.batch)
+        )
         with self._read() as session:
-            rows = session.scalars(
-                select(TaskRow)
-                .where(
-                    TaskRow.experiment_id == experiment_id,
-                    TaskRow.generation == generation,
-                    *criteria,
-                )
-                .order_by(TaskRow.batch)
+            rows = session.connection().execute(query)
+            return tuple(codec.task_record(row._mapping) for row in rows)
+
+    def mark_dispatched(self, keys: Sequence[TaskKey], job_id: str, deadline: datetime) -> int:
+        return self.mark_jobs_dispatched([Dispatch(key, job_id, deadline) for key in keys])
+
+    def mark_jobs_dispatched(self, dispatches: Sequence[Dispatch]) -> int:
+        checked = {
+            Dispatch(
+                d.key,
+                codec.check_text(d.job_id, "job_id", NAME_LENGTH),
+                codec.check_aware(d.deadline, "deadline"),
             )
-            return tuple(codec.task_record(row) for row in rows)
+            for d in dispatches
+        }
+        params: list[dict[str, Any]] = [
+            {
+                "b_experiment_id": d.key.experiment_id,
+                "b_generation": d.key.generation,
+                "b_batch": d.key.batch,
+                "b_job_id": d.job_id,
+                "b_deadline": d.deadline,
+            }
+            for d in sorted(checked)  # lock order: by task key
+        ]
+        if not params:
+            return 0
+        generations = sorted({(d.key.experiment_id, d.key.generation) for d in checked})
+        return self._mark_jobs_dispatched(generations, params)
 
     @retrying
-    def mark_dispatched(self, keys: Sequence[TaskKey], job_id: str, deadline: datetime) -> int:
-        codec.check_text(job_id, "job_id", NAME_LENGTH)
-        deadline = codec.check_aware(deadline, "deadline")
-        count = 0
+    def _mark_jobs_dispatched(
+        self, generations: list[tuple[str, int]], params: list[dict[str, Any]]
+    ) -> int:
         with self._write() as session:
-            generations = sorted({(key.experiment_id, key.generation) for key in keys})
+            connection = session.connection()
             for experiment_id, generation in generations:  # lock order: generation, then tasks
-                row = generation_row(session, experiment_id, generation, lock=True)
-                if row.status == GenerationStatus.PENDING.value:
-                    row.status = GenerationStatus.EVALUATING.value
-            session.flush()
-            for key in sorted(set(keys)):
-                count += rows_changed(
-                    session,
-                    update(TaskRow)
-                    .where(
-                        TaskRow.experiment_id == key.experiment_id,
-                        TaskRow.generation == key.generation,
-                        TaskRow.batch == key.batch,
-                        TaskRow.state != TaskState.DONE.value,
-                        or_(TaskRow.job_id.is_(None), TaskRow.job_id != job_id),
-                    )
-                    .values(
-                        state=TaskState.DISPATCHED.value,
-                        attempts=TaskRow.attempts + 1,
-                        job_id=job_id,
-                        deadline=deadline,
-                    ),
+                key = {"b_experiment_id": experiment_id, "b_generation": generation}
+                status = connection.execute(_LOCK_GENERATION_STATUS, key).scalar()
+                if status is None:
+                    raise NotFound("generation", f"{experiment_id}/{generation}")
+                if status == GenerationStatus.PENDING.value:
+                    connection.execute(_EVALUATING, key)
+            job_id: BindParameter[str] = bindparam("b_job_id")
+            statement = (
+                update(_TASKS)
+                .where(
+                    _TASKS.c.experiment_id == bindparam("b_experiment_id"),
+                    _TASKS.c.generation == bindparam("b_generation"),
+                    _TASKS.c.batch == bindparam("b_batch"),
+                    _TASKS.c.state != TaskState.DONE.value,
+                    or_(_TASKS.c.job_id.is_(None), _TASKS.c.job_id != job_id),
                 )
-        return count
+                .values(
+                    state=TaskState.DISPATCHED.value,
+                    attempts=_TASKS.c.attempts + 1,
+                    job_id=job_id,
+                    deadline=bindparam("b_deadline"),
+                )
+            )
+            return int(connection.execute(statement, params).rowcount)
 
     @retrying
     def extend_deadline(self, key: TaskKey, job_id: str, deadline: datetime) -> bool:

@@ -2,18 +2,19 @@
 
 from __future__ import annotations
 
+import json
 import os
 import time
 
 import pytest
 from rq import Queue
-from rq.job import JobStatus
+from rq.job import Job, JobStatus
 from rq.serializers import JSONSerializer
 
 from core.evaluation.evaluate import evaluate
 from server.execution.errors import InvalidResult
-from server.execution.messages import BatchResult
-from server.execution.rq_executor import RQExecutor
+from server.execution.messages import BatchResult, EvaluationJob
+from server.execution.rq_executor import EVALUATE_FUNCTION, RQExecutor
 from server.execution.validate import claimed_job_id, validate_result
 from tests.worker.support import (
     GENERATION_SEED,
@@ -25,6 +26,7 @@ from tests.worker.support import (
     tiny_spec,
 )
 from worker import jobs as worker_jobs
+from worker.worker import refusal
 
 pytestmark = pytest.mark.redis
 
@@ -77,6 +79,24 @@ def test_worker_results_are_bit_identical_to_direct_evaluate(
     for job in jobs:
         # result_ttl 0: the result went to the results list, RQ keeps nothing of the job.
         assert queue.fetch_job(job.job_id()) is None
+
+
+def test_jobs_are_stored_as_plain_json_that_rq_and_the_worker_read(
+    redis_sandbox: RedisSandbox, executor: RQExecutor
+) -> None:
+    spec = tiny_spec()
+    job = make_job(spec, chromosomes(spec, 3), experiment_id=redis_sandbox.experiment_id)
+    executor.submit(job)
+    data = redis_sandbox.connection.hget(Job.key_for(job.job_id()), "data")
+    assert data is not None
+    function, instance, args, kwargs = json.loads(data)  # not zlib-compressed
+    assert (function, instance) == (EVALUATE_FUNCTION, None)
+    assert EvaluationJob.model_validate(args[0]) == job
+    assert kwargs == {"results_key": redis_sandbox.results_key}
+
+    plain = Job.fetch(job.job_id(), connection=redis_sandbox.connection, serializer=JSONSerializer)
+    assert refusal(plain) is None  # what UmevoWorker checks before running it
+    assert EvaluationJob.model_validate(plain.args[0]) == job
 
 
 def test_a_finished_job_can_be_submitted_again(

@@ -18,6 +18,7 @@ from sqlalchemy.exc import OperationalError
 from server.storage import (
     BestSoFar,
     Conflict,
+    Dispatch,
     EvaluationRecord,
     ExperimentRecord,
     ExperimentStatus,
@@ -265,6 +266,37 @@ def test_chromosome_round_trip_is_bit_exact(storage: SqlStorage) -> None:
     assert not individuals[0].chromosome.flags.writeable
 
 
+def test_generation_arrays_are_what_get_individuals_returns(storage: SqlStorage) -> None:
+    exp = new_experiment(storage).id
+    chromosomes = population(10, n_genes=4, seed=3)
+    chromosomes[0, 1] = -0.0
+    storage.start_generation(exp, 0, seed=5, chromosomes=chromosomes, batch_size=4)
+    fitness = storage.get_fitness(exp, 0)
+    assert fitness.shape == (10,) and np.isnan(fitness).all()
+
+    storage.record_results(exp, 0, results([7, 2], offset=0.25), worker="w")
+    stored = storage.get_chromosomes(exp, 0)
+    fitness = storage.get_fitness(exp, 0)
+    individuals = storage.get_individuals(exp, 0)
+    assert stored.dtype == np.float64 and stored.shape == (10, 4)
+    assert stored.tobytes() == np.vstack([i.chromosome for i in individuals]).tobytes()
+    assert np.signbit(stored[0, 1])
+    expected = [np.nan if i.fitness is None else i.fitness for i in individuals]
+    np.testing.assert_array_equal(fitness, expected)  # NaN where not evaluated
+    assert fitness[7] == 7.25 and fitness[2] == 2.25
+    assert not stored.flags.writeable and not fitness.flags.writeable
+
+
+def test_generation_arrays_of_a_missing_generation_raise_not_found(storage: SqlStorage) -> None:
+    exp = new_experiment(storage).id
+    storage.start_generation(exp, 0, seed=5, chromosomes=population(10), batch_size=4)
+    for read in (storage.get_chromosomes, storage.get_fitness):
+        with pytest.raises(NotFound):
+            read(exp, 1)
+        with pytest.raises(NotFound):
+            read("exp-missing", 0)
+
+
 def test_start_generation_creates_individuals_and_tasks_in_batches(storage: SqlStorage) -> None:
     exp = new_experiment(storage).id
     generation = storage.start_generation(exp, 0, seed=5, chromosomes=population(10), batch_size=4)
@@ -458,6 +490,50 @@ def test_dispatch_counts_attempts_once_per_job_and_expired_tasks_come_back(
         "job-2",
     )
     assert by_batch[1].deadline == later + timedelta(seconds=60)
+
+
+def test_jobs_dispatched_together_get_their_own_job_and_deadline(
+    storage: SqlStorage, clock: FakeClock
+) -> None:
+    exp = new_experiment(storage).id
+    storage.start_generation(exp, 0, seed=5, chromosomes=population(10), batch_size=4)
+    soon, later = clock.now + timedelta(seconds=30), clock.now + timedelta(seconds=90)
+    dispatches = [
+        Dispatch(TaskKey(exp, 0, 0), "job-a", soon),
+        Dispatch(TaskKey(exp, 0, 2), "job-c", later),
+    ]
+
+    assert storage.mark_jobs_dispatched(dispatches) == 2
+    assert storage.mark_jobs_dispatched(dispatches) == 0  # repeated call: no-op
+    assert storage.mark_jobs_dispatched([]) == 0
+    assert storage.get_generation(exp, 0).status == GenerationStatus.EVALUATING
+    by_batch = {t.batch: t for t in storage.tasks_for_generation(exp, 0)}
+    assert [(by_batch[b].state, by_batch[b].attempts) for b in (0, 1, 2)] == [
+        (TaskState.DISPATCHED, 1),
+        (TaskState.PENDING, 0),
+        (TaskState.DISPATCHED, 1),
+    ]
+    assert (by_batch[0].job_id, by_batch[0].deadline) == ("job-a", soon)
+    assert (by_batch[2].job_id, by_batch[2].deadline) == ("job-c", later)
+    assert [t.batch for t in storage.pending_or_expired_tasks(exp, 0, now=soon)] == [1]
+    after = soon + timedelta(seconds=1)
+    assert [t.batch for t in storage.pending_or_expired_tasks(exp, 0, now=after)] == [0, 1]
+
+    storage.record_results(exp, 0, results(range(4)), worker="w1")  # batch 0 is done
+    redispatch = [
+        Dispatch(TaskKey(exp, 0, 0), "job-a2", later),
+        Dispatch(TaskKey(exp, 0, 1), "job-b", later),
+    ]
+    assert storage.mark_jobs_dispatched(redispatch) == 1
+    by_batch = {t.batch: t for t in storage.tasks_for_generation(exp, 0)}
+    assert (by_batch[0].state, by_batch[0].job_id) == (TaskState.DONE, "job-a")
+    assert (by_batch[1].attempts, by_batch[1].job_id) == (1, "job-b")
+    with pytest.raises(NotFound):
+        storage.mark_jobs_dispatched([Dispatch(TaskKey(exp, 1, 0), "job-x", later)])
+    with pytest.raises(InvalidArgument):
+        storage.mark_jobs_dispatched(
+            [Dispatch(TaskKey(exp, 0, 1), "job-y", later.replace(tzinfo=None))]
+        )
 
 
 def test_extend_deadline_moves_only_the_deadline_of_the_same_job(

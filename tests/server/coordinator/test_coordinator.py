@@ -1,0 +1,64 @@
+"""How the coordinator uses storage: one look per generation, not one per result, and no
+record per individual; with the run still bit-identical to the reference."""
+
+from __future__ import annotations
+
+from collections import Counter
+from typing import Any
+
+import pytest
+
+from server.coordinator import Coordinator, CoordinatorConfig
+from server.execution.local import LocalExecutor
+from server.storage import ExperimentStatus, SqlStorage, migrate
+from tests.e2e.support import SPEC, assert_same_run, reference_run, stored_run
+
+
+class CountingStorage(SqlStorage):
+    """SqlStorage that counts the calls made to it while counting is on."""
+
+    counting = False
+    calls: Counter[str]
+
+    def __getattribute__(self, name: str) -> Any:
+        attribute = super().__getattribute__(name)
+        if name.startswith("_") or not callable(attribute) or not self.counting:
+            return attribute
+
+        def counted(*args: Any, **kwargs: Any) -> Any:
+            self.calls[name] += 1
+            return attribute(*args, **kwargs)
+
+        return counted
+
+
+@pytest.mark.parametrize("batch_size", [3, 8])
+def test_a_generation_costs_one_look_at_storage_whatever_the_number_of_jobs(
+    tmp_path: Any, batch_size: int
+) -> None:
+    url = f"sqlite:///{tmp_path / 'db.sqlite'}"
+    migrate.upgrade(url)
+    storage = CountingStorage.from_url(url)
+    storage.calls = Counter()
+    experiment = storage.create_experiment(SPEC, SPEC["seed"], SPEC["name"])
+    generations = SPEC["ga"]["generations"]
+    jobs = generations * -(-SPEC["ga"]["population_size"] // batch_size)
+    # No looks on a timer: only results that complete a generation make the coordinator look.
+    config = CoordinatorConfig(batch_size=batch_size, check_interval_s=3600)
+    with LocalExecutor(1) as executor:
+        storage.counting = True
+        final = Coordinator(storage, executor, config).run_until_done(experiment.id, 120)
+        storage.counting = False
+    assert final.status == ExperimentStatus.COMPLETED
+    calls = storage.calls
+    assert calls["record_results"] == jobs
+    assert calls["mark_jobs_dispatched"] == generations  # one transaction per generation
+    assert calls["start_generation"] == generations
+    assert calls["complete_generation"] == generations
+    assert calls["get_chromosomes"] == generations  # read once, for dispatch and for tell
+    assert calls["get_fitness"] == generations
+    assert calls["get_individuals"] == 0  # no record per individual
+    assert calls["get_experiment"] <= generations + 2  # first look, one per generation, end
+    assert calls["get_generation"] <= 1  # only on first sight
+    assert calls["pending_or_expired_tasks"] == generations
+    assert_same_run(stored_run(storage, experiment.id), reference_run())
