@@ -31,8 +31,11 @@ class Settings(BaseSettings):
         le=256,
         description="local evaluation processes when redis_url is unset",
     )
-    batch_size: int = Field(
-        default=10, ge=1, le=10_000, description="chromosomes per evaluation job"
+    batch_size: int | None = Field(
+        default=None,
+        ge=1,
+        le=10_000,
+        description="chromosomes per evaluation job; unset: population / live workers",
     )
     task_timeout_s: float = Field(
         default=6.0, gt=0, le=86_400, description="minimum deadline of a dispatched job"
