@@ -5,7 +5,7 @@ from __future__ import annotations
 import json
 import math
 import secrets
-from collections.abc import Mapping, Sequence
+from collections.abc import Callable, Mapping, Sequence
 from datetime import UTC, datetime
 from typing import Any
 
@@ -178,38 +178,30 @@ def experiment_record(row: ExperimentRow) -> ExperimentRecord:
     )
 
 
+def _reader(row: Any, orm_class: type) -> Callable[[str], Any]:
+    """Read a field by name from an ORM row or from a Core result row's ``_mapping``."""
+    if isinstance(row, orm_class):
+        return lambda name: getattr(row, name)
+    return lambda name: row[name]
+
+
 def generation_record(row: GenerationRow | Mapping[Any, Any]) -> GenerationRecord:
     """The record of an ORM row or of a Core result row's ``_mapping``."""
-    if isinstance(row, GenerationRow):
-        return GenerationRecord(
-            experiment_id=row.experiment_id,
-            generation=row.generation,
-            seed=row.seed,
-            status=GenerationStatus(row.status),
-            size=row.size,
-            evaluations=row.evaluations,
-            best=row.best,
-            mean=row.mean,
-            min=row.min,
-            std=row.std,
-            started_at=row.started_at,
-            finished_at=row.finished_at,
-            wall_s=row.wall_s,
-        )
+    get = _reader(row, GenerationRow)
     return GenerationRecord(
-        experiment_id=row["experiment_id"],
-        generation=row["generation"],
-        seed=row["seed"],
-        status=GenerationStatus(row["status"]),
-        size=row["size"],
-        evaluations=row["evaluations"],
-        best=row["best"],
-        mean=row["mean"],
-        min=row["min"],
-        std=row["std"],
-        started_at=row["started_at"],
-        finished_at=row["finished_at"],
-        wall_s=row["wall_s"],
+        experiment_id=get("experiment_id"),
+        generation=get("generation"),
+        seed=get("seed"),
+        status=GenerationStatus(get("status")),
+        size=get("size"),
+        evaluations=get("evaluations"),
+        best=get("best"),
+        mean=get("mean"),
+        min=get("min"),
+        std=get("std"),
+        started_at=get("started_at"),
+        finished_at=get("finished_at"),
+        wall_s=get("wall_s"),
     )
 
 
@@ -232,30 +224,18 @@ def individual_record(row: IndividualRow) -> IndividualRecord:
 
 def task_record(row: TaskRow | Mapping[Any, Any]) -> TaskRecord:
     """The record of an ORM row or of a Core result row's ``_mapping``."""
-    if isinstance(row, TaskRow):
-        return TaskRecord(
-            experiment_id=row.experiment_id,
-            generation=row.generation,
-            batch=row.batch,
-            first_index=row.first_index,
-            stop_index=row.stop_index,
-            state=TaskState(row.state),
-            attempts=row.attempts,
-            deadline=row.deadline,
-            worker=row.worker,
-            job_id=row.job_id,
-        )
+    get = _reader(row, TaskRow)
     return TaskRecord(
-        experiment_id=row["experiment_id"],
-        generation=row["generation"],
-        batch=row["batch"],
-        first_index=row["first_index"],
-        stop_index=row["stop_index"],
-        state=TaskState(row["state"]),
-        attempts=row["attempts"],
-        deadline=row["deadline"],
-        worker=row["worker"],
-        job_id=row["job_id"],
+        experiment_id=get("experiment_id"),
+        generation=get("generation"),
+        batch=get("batch"),
+        first_index=get("first_index"),
+        stop_index=get("stop_index"),
+        state=TaskState(get("state")),
+        attempts=get("attempts"),
+        deadline=get("deadline"),
+        worker=get("worker"),
+        job_id=get("job_id"),
     )
 
 
