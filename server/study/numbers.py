@@ -32,6 +32,7 @@ from core.study.plan import (
     scaling_configs,
 )
 from core.study.validation import Validation, validate, validation_seeds
+from core.um.genome import render_abstract_variables
 from server.study.runner import RunResult
 
 #: Entropy of the validation episodes and the random baseline; never an experiment's seed.
@@ -202,8 +203,6 @@ def _analysed_run(results: Mapping[str, RunResult], runs: Mapping[str, Any]) -> 
 def _analysis(run: RunResult, traces: list[Trace]) -> dict[str, Any]:
     layout = genome_layout(run.run.spec.organiser)
     codes = list(layout.behaviours)
-    from core.um.genome import render_abstract_variables
-
     return {
         "run": run.run.key,
         "experiment_id": run.experiment_id,
