@@ -24,6 +24,7 @@ import uvicorn
 from server.app import create_app
 from server.coordinator.background import BackgroundCoordinator
 from server.settings import Settings
+from tests.services import service_missing
 
 TOKEN = "dashboard-test-token"
 AUTH = {"Authorization": f"Bearer {TOKEN}"}
@@ -43,12 +44,6 @@ TINY: dict[str, Any] = {
     "ga": {"population_size": 6, "generations": 30},
     "evaluation": {"steps": 150, "copies": 2},
 }
-
-
-def _missing(reason: str) -> None:
-    if os.environ.get("CI") == "true":
-        pytest.fail(f"{reason}. CI=true, so this test must run, not skip.")
-    pytest.skip(reason)
 
 
 @dataclass
@@ -115,9 +110,11 @@ def browser() -> Iterator[Any]:
     try:
         from playwright.sync_api import sync_playwright
     except ImportError:
-        _missing("the playwright package is not installed; pip install playwright")
+        service_missing("the playwright package is not installed; pip install playwright")
     if shutil.which(CHROMIUM) is None and not Path(CHROMIUM).is_file():
-        _missing(f"Chromium is not at {CHROMIUM}; apt-get install chromium (or set UMEVO_CHROMIUM)")
+        service_missing(
+            f"Chromium is not at {CHROMIUM}; apt-get install chromium (or set UMEVO_CHROMIUM)"
+        )
     with sync_playwright() as playwright:
         instance = playwright.chromium.launch(
             executable_path=CHROMIUM, args=CHROMIUM_ARGS, headless=True

@@ -14,14 +14,9 @@ from tests.server.storage.conftest import (  # noqa: F401
     fresh_postgres_database,
     postgres_admin,
 )
+from tests.services import service_missing
 
 REDIS_URL = os.environ.get("UMEVO_TEST_REDIS_URL", "redis://127.0.0.1:6379/0")
-
-
-def _missing(reason: str) -> None:
-    if os.environ.get("CI") == "true":
-        pytest.fail(f"{reason}. CI=true, so this test must run, not skip.")
-    pytest.skip(reason)
 
 
 @pytest.fixture
@@ -29,7 +24,7 @@ def redis_url() -> Iterator[str]:
     try:
         Redis.from_url(REDIS_URL, socket_timeout=2).ping()
     except RedisError as exc:
-        _missing(f"Redis is not reachable at {REDIS_URL} ({exc}); start it")
+        service_missing(f"Redis is not reachable at {REDIS_URL} ({exc}); start it")
     yield REDIS_URL
 
 

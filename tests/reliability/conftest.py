@@ -23,6 +23,7 @@ from server.coordinator import Coordinator, CoordinatorConfig
 from server.execution.rq_executor import RQExecutor
 from server.storage import ExperimentRecord, SqlStorage, migrate
 from tests.e2e.test_determinism import _start_worker, _stop_workers
+from tests.services import service_missing
 
 # A Redis database of its own, so FLUSHDB here cannot touch other tests' keys.
 REDIS_URL = os.environ.get("UMEVO_TEST_FAULT_REDIS_URL", "redis://127.0.0.1:6379/7")
@@ -33,12 +34,6 @@ FAULT_SPEC: dict[str, Any] = {
     "ga": {"population_size": 8, "generations": 3},
     "evaluation": {"copies": 2, "steps": 1500, "battery_life_s": 1e6},
 }
-
-
-def _missing(reason: str) -> None:
-    if os.environ.get("CI") == "true":
-        pytest.fail(f"{reason}. CI=true, so this test must run, not skip.")
-    pytest.skip(reason)
 
 
 @dataclass
@@ -107,7 +102,7 @@ def cluster(tmp_path: Path) -> Iterator[Cluster]:
     try:
         redis.ping()
     except RedisError as exc:
-        _missing(f"Redis is not reachable at {REDIS_URL} ({exc}); start it")
+        service_missing(f"Redis is not reachable at {REDIS_URL} ({exc}); start it")
     url = f"sqlite:///{tmp_path / 'faults.sqlite'}"
     migrate.upgrade(url)
     storage = SqlStorage.from_url(url)

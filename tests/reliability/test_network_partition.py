@@ -49,6 +49,7 @@ from server.settings import Settings
 from server.storage import ExperimentRecord, ExperimentStatus, SqlStorage, migrate
 from tests.e2e.support import assert_same_run, reference_run, stored_run
 from tests.e2e.test_determinism import REPO_ROOT, _start_worker, _stop_workers
+from tests.services import service_missing
 
 pytestmark = pytest.mark.redis
 
@@ -70,12 +71,6 @@ REJOIN_SPEC: dict[str, Any] = {
 }
 CONFIG = CoordinatorConfig(batch_size=2, task_timeout_s=2.0, check_interval_s=0.05)
 JOB_ID = re.compile(r"^umevo-(?P<experiment>.+)-g(?P<generation>\d+)-b(?P<batch>\d+)-a\d+$")
-
-
-def _missing(reason: str) -> None:
-    if os.environ.get("CI") == "true":
-        pytest.fail(f"{reason}. CI=true, so this test must run, not skip.")
-    pytest.skip(reason)
 
 
 def _ip(*args: str) -> subprocess.CompletedProcess[str]:
@@ -132,14 +127,14 @@ def _unused_subnet() -> tuple[str, str]:
 @pytest.fixture
 def link() -> Iterator[Link]:
     if shutil.which("ip") is None:
-        _missing("`ip` (iproute2) is not installed, so no network namespace can be made")
+        service_missing("`ip` (iproute2) is not installed, so no network namespace can be made")
     tag = uuid.uuid4().hex[:6]
     netns, host_if, peer_if = f"umevo-np-{tag}", f"uvh{tag}", f"uvp{tag}"
     added = _ip("netns", "add", netns)
     if added.returncode != 0:
         error = added.stderr.strip()
         if os.geteuid() != 0 or "not permitted" in error or "Permission denied" in error:
-            _missing(
+            service_missing(
                 f"`ip netns add` is not permitted here ({error}); the test needs root or "
                 "CAP_NET_ADMIN to make a network namespace"
             )
@@ -257,7 +252,7 @@ KEEPS_CLIENTS, DROPS_SILENT_CLIENTS = 300, 1
 def partition(request: pytest.FixtureRequest, link: Link, tmp_path: Path) -> Iterator[Partition]:
     tcp_keepalive_s = int(request.param)
     if shutil.which("redis-server") is None:
-        _missing("redis-server is not installed, so the test cannot run a Redis of its own")
+        service_missing("redis-server is not installed, so the test cannot run a Redis of its own")
     url = f"sqlite:///{tmp_path / 'partition.sqlite'}"
     migrate.upgrade(url)
     port = _free_port()

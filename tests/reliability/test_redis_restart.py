@@ -4,7 +4,6 @@ undisturbed one. Uses a private redis-server on a free port, so the shared one i
 
 from __future__ import annotations
 
-import os
 import shutil
 import socket
 import subprocess
@@ -24,6 +23,7 @@ from server.storage import ExperimentStatus, SqlStorage, migrate
 from tests.e2e.support import assert_same_run, reference_run, stored_run
 from tests.e2e.test_determinism import _start_worker, _stop_workers
 from tests.reliability.conftest import FAULT_SPEC
+from tests.services import service_missing
 
 pytestmark = pytest.mark.redis
 SPEC = FAULT_SPEC | {"ga": {"population_size": 8, "generations": 8}}
@@ -83,9 +83,7 @@ class PrivateRedis:
 def private_redis(tmp_path: Path) -> Iterator[PrivateRedis]:
     if shutil.which("redis-server") is None:
         reason = "redis-server is not installed, so Redis cannot be restarted by the test"
-        if os.environ.get("CI") == "true":
-            pytest.fail(f"{reason}. CI=true, so this test must run.")
-        pytest.skip(reason)
+        service_missing(reason)
     server = PrivateRedis(tmp_path)
     server.start()
     yield server

@@ -22,6 +22,7 @@ from core.evaluation.evaluate import EvaluationResult
 from core.evaluation.organiser import genome_layout
 from core.spec import ExperimentSpec
 from server.execution.messages import RESULTS_KEY, BatchResult, EvaluationJob
+from tests.services import service_missing
 
 REPO_ROOT = Path(__file__).resolve().parents[2]
 REDIS_URL = os.environ.get("UMEVO_TEST_REDIS_URL", "redis://127.0.0.1:6379/0")
@@ -119,9 +120,7 @@ def open_sandbox() -> Iterator[RedisSandbox]:
             f"Redis is not reachable at {REDIS_URL} ({exc}); start it "
             "(e.g. `redis-server`) or set UMEVO_TEST_REDIS_URL"
         )
-        if os.environ.get("CI") == "true":
-            pytest.fail(message + "; CI must not pass by skipping the Redis tests")
-        pytest.skip(message)
+        service_missing(message)
     sandbox = RedisSandbox(REDIS_URL, connection, uuid.uuid4().hex[:12])
     try:
         yield sandbox

@@ -23,6 +23,7 @@ from sqlalchemy.pool import NullPool
 
 from server.storage import SqlStorage, sqlite_url_for
 from server.storage.migrate import upgrade
+from tests.services import service_missing
 
 POSTGRES_URL = os.environ.get(
     "UMEVO_TEST_POSTGRES_URL", "postgresql+psycopg://postgres@127.0.0.1:5432/test"
@@ -63,9 +64,7 @@ def postgres_admin() -> Iterator[Engine]:
             f"PostgreSQL is not reachable at {where} ({exc.orig}); start it or point "
             "UMEVO_TEST_POSTGRES_URL at a server"
         )
-        if os.environ.get("CI") == "true":
-            pytest.fail(f"{reason}. CI=true, so the postgres tests must run, not skip.")
-        pytest.skip(reason)
+        service_missing(reason)
     yield engine
     engine.dispose()
 
