@@ -22,6 +22,10 @@ from tests.serving import REPO, free_port, start_serve
 pytestmark = pytest.mark.redis
 
 LONGER_SPEC = FAULT_SPEC | {"ga": {"population_size": 8, "generations": 12}}
+# Three kills must all land mid-run, after at least one generation each and a random pause of
+# up to 0.3 s: generations take only tens of milliseconds, so the run needs room for that.
+KILLED_GENERATIONS = 40
+KILLED_SPEC = FAULT_SPEC | {"ga": {"population_size": 8, "generations": KILLED_GENERATIONS}}
 
 
 def _coordinator(cluster: Cluster, name: str) -> subprocess.Popen[bytes]:
@@ -54,7 +58,7 @@ def _wait_completed(cluster: Cluster, experiment_id: str, timeout_s: float = 120
 
 
 def test_coordinator_killed_at_random_points_resumes_to_the_undisturbed_result(cluster):
-    experiment = cluster.storage.create_experiment(LONGER_SPEC, LONGER_SPEC["seed"], "killed")
+    experiment = cluster.storage.create_experiment(KILLED_SPEC, KILLED_SPEC["seed"], "killed")
     cluster.start_worker("w1")
     cluster.start_worker("w2")
     rng = random.Random(7)
@@ -79,10 +83,12 @@ def test_coordinator_killed_at_random_points_resumes_to_the_undisturbed_result(c
     finally:
         os.killpg(survivor.pid, signal.SIGTERM)
         survivor.wait(timeout=30)
-    assert all(0 < g < 12 for g in progress_at_kills), progress_at_kills  # killed mid-run
+    killed_mid_run = all(0 < g < KILLED_GENERATIONS for g in progress_at_kills)
+    assert killed_mid_run, progress_at_kills
     stored = stored_run(cluster.storage, experiment.id)
-    assert_same_run(stored, reference_run(LONGER_SPEC))
-    assert [len(f) for _, f in stored] == [8] * 12  # one row per generation and individual
+    assert_same_run(stored, reference_run(KILLED_SPEC))
+    # exactly one row per generation and individual
+    assert [len(f) for _, f in stored] == [8] * KILLED_GENERATIONS
 
 
 def test_two_coordinators_at_once_and_the_holder_killed(cluster):
