@@ -20,7 +20,7 @@ Workers need only a Redis URL, never database credentials.
 from __future__ import annotations
 
 import logging
-import time
+import threading
 from collections.abc import Sequence
 from typing import Any
 
@@ -28,7 +28,7 @@ from redis import Redis
 from redis.exceptions import ConnectionError as RedisConnectionError
 from redis.exceptions import TimeoutError as RedisTimeoutError
 from rq import Queue, SimpleWorker, Worker
-from rq.exceptions import DeserializationError
+from rq.exceptions import DeserializationError, StopRequested
 from rq.job import Job, JobStatus
 from rq.registry import FailedJobRegistry
 from rq.serializers import JSONSerializer
@@ -112,11 +112,18 @@ class UmevoWorker(Worker):
             sleep_time=PUBSUB_WAKE_S, daemon=True, exception_handler=self._pubsub_exception_handler
         )
 
+    #: Set by `run_worker`: the stop request of the whole process, shared by the successive
+    #: workers of its reconnect loop (RQ's signal handlers stay bound to the first of them).
+    stop_event: threading.Event | None = None
+
     def request_stop(self, signum: Any, frame: Any) -> None:
-        """RQ's own, but it marks the stop request even for an idle worker (RQ marks it only
-        for a busy one, and raises StopRequested out of an idle one's wait), so that
-        `run_worker` can tell a SIGTERM from a work loop that ended by itself."""
+        """RQ's own, but it also records the stop request for the process, even for an idle
+        worker (RQ records it only for a busy one, and raises StopRequested out of an idle
+        one's wait), so that `run_worker` can tell a SIGTERM from a work loop that ended by
+        itself, whichever worker's handler caught the signal."""
         self._stop_requested = True
+        if self.stop_event is not None:
+            self.stop_event.set()
         super().request_stop(signum, frame)
 
     def heartbeat(self, timeout: int | None = None, pipeline: Any = None) -> None:
@@ -198,25 +205,34 @@ def run_worker(
     is still alive); the coordinator re-dispatches whatever was lost with Redis.
     """
     worker.jobs.warm_up()
+    stop = threading.Event()
     attempt = 0
     processed = False
-    while True:
+    while not stop.is_set():
         connection = Redis.from_url(redis_url)
         this_name = name if attempt == 0 or name is None else f"{name}-{attempt}"
         try:
             umevo_worker = UmevoWorker(list(queues), name=this_name, connection=connection)
+            umevo_worker.stop_event = stop
             processed |= umevo_worker.work(burst=burst, logging_level="INFO")
             # RQ's loop also *returns* (rather than raising) on a Redis timeout or an
             # unexpected error, e.g. after a long network partition: only a stop request or
             # an emptied burst queue may end the worker.
-            if burst or umevo_worker._stop_requested:
+            if burst:
                 return processed
-            log.warning("the work loop ended without a stop request; reconnecting")
+            if not stop.is_set():
+                log.warning("the work loop ended without a stop request; reconnecting")
         except (RedisConnectionError, RedisTimeoutError) as exc:
             log.warning(
                 "lost Redis at %s (%s); reconnecting in %.1f s", redis_url, exc, reconnect_s
             )
+        except StopRequested:  # a SIGTERM caught outside RQ's own loop
+            stop.set()
         finally:
             connection.close()
         attempt += 1
-        time.sleep(reconnect_s)
+        try:
+            stop.wait(reconnect_s)
+        except StopRequested:
+            stop.set()
+    return processed

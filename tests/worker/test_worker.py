@@ -10,7 +10,9 @@ from __future__ import annotations
 import json
 import os
 import pickle
+import signal
 import subprocess
+import threading
 from collections.abc import Iterator
 from dataclasses import dataclass
 from pathlib import Path
@@ -257,22 +259,45 @@ def test_run_worker_reconnects_when_rqs_loop_returns_without_a_stop_request(
     monkeypatch: pytest.MonkeyPatch,
 ) -> None:
     """RQ's work loop returns (instead of raising) on a Redis timeout, as after a long network
-    partition; the worker must reconnect then, and end only on a stop request."""
+    partition; the worker must reconnect then, and end only on a stop request, even one that
+    reached an earlier worker of the loop (RQ's signal handlers stay bound to the first)."""
     import worker.worker as module
 
-    loops: list[str] = []
+    workers: list[Any] = []
 
     class FakeWorker:
+        stop_event: threading.Event | None = None
+
         def __init__(self, queues: list[str], name: str | None, connection: Any) -> None:
-            self._stop_requested = False
             self.name = name
+            workers.append(self)
 
         def work(self, burst: bool, logging_level: str) -> bool:
-            loops.append(str(self.name))
-            self._stop_requested = len(loops) == 3  # SIGTERM arrives during the third loop
-            return len(loops) == 2  # only the second loop processed a job
+            if len(workers) == 3:  # SIGTERM arrives, handled by the first worker's handler
+                first = workers[0].stop_event
+                assert first is not None
+                first.set()
+            return len(workers) == 2  # only the second loop processed a job
 
     monkeypatch.setattr(module, "UmevoWorker", FakeWorker)
     monkeypatch.setattr(module.worker.jobs, "warm_up", lambda: None)
     assert module.run_worker("redis://127.0.0.1:1/0", name="w", reconnect_s=0.0) is True
-    assert loops == ["w", "w-1", "w-2"]
+    assert [w.name for w in workers] == ["w", "w-1", "w-2"]
+
+
+def test_a_stop_request_to_an_idle_worker_is_recorded_for_the_process(
+    redis_sandbox: RedisSandbox,
+) -> None:
+    from rq.exceptions import StopRequested
+
+    from worker.worker import UmevoWorker
+
+    idle = UmevoWorker(
+        [redis_sandbox.queue],
+        name=f"idle-{redis_sandbox.token}",
+        connection=redis_sandbox.connection,
+    )
+    idle.stop_event = threading.Event()
+    with pytest.raises(StopRequested):  # RQ's way of leaving an idle worker's wait
+        idle.request_stop(signal.SIGTERM, None)
+    assert idle.stop_event.is_set()
