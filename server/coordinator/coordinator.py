@@ -46,10 +46,13 @@ from server.storage import (
     GenerationStats,
     IncompleteGeneration,
     InvalidTransition,
+    NextGeneration,
     NotFound,
     Storage,
+    TaskKey,
     TaskRecord,
     TaskState,
+    batch_bounds,
 )
 
 log = logging.getLogger(__name__)
@@ -84,12 +87,46 @@ class _Active:
     counted_generation: int = -1
     evaluated: int = 0
     size: int = 0
+    # The fitness this coordinator stored for that generation (NaN where it stored none); None
+    # once a result was only partly stored (another copy came first): then storage is read.
+    fitness: np.ndarray | None = None
     # The chromosomes of one generation as read from storage (immutable once stored).
     chromosomes_generation: int = -1
     chromosomes: np.ndarray | None = None
 
     def looks_complete(self) -> bool:
         return self.counted_generation == self.state.generation and self.evaluated >= self.size
+
+    def count(self, generation: int, evaluated: int, size: int) -> None:
+        """Start counting the results of a generation from what storage holds of it."""
+        self.counted_generation, self.evaluated, self.size = generation, evaluated, size
+        self.fitness = np.full(size, np.nan)
+
+    def stored_fitness(self) -> np.ndarray | None:
+        """The counted generation's fitness if this coordinator stored every value of it."""
+        if self.fitness is None or np.isnan(self.fitness).any():
+            return None
+        fitness = self.fitness.copy()
+        fitness.flags.writeable = False
+        return fitness
+
+
+@dataclass(frozen=True)
+class _Told:
+    """Generation ``generation`` told to the GA: the new state, and what completing it stores
+    (`Storage.complete_generation`'s stats, GA state and best, in that order)."""
+
+    generation: int
+    state: GAState
+    completion: tuple[GenerationStats, dict[str, Any], BestSoFar | None]
+    best_so_far: float | None
+    fitness: np.ndarray
+
+    @property
+    def best_fitness(self) -> float | None:
+        """The experiment's best fitness once this generation is stored."""
+        best = self.completion[2]
+        return best.fitness if best is not None else self.best_so_far
 
 
 class Coordinator:
@@ -201,16 +238,19 @@ class Coordinator:
             g = active.state.generation
             if active.looks_complete():
                 # Every result of g is stored, as far as this coordinator counted: complete
-                # it without reading it first (complete_generation checks for itself).
+                # it without reading it first (storage checks for itself), and start and
+                # dispatch g + 1 in the same transaction.
                 try:
-                    best = self._complete_generation(experiment.id, active, g, best)
-                    just_completed = True
-                    continue
+                    dispatched, best = self._complete_and_start(experiment.id, active, g, best)
                 except IncompleteGeneration:
                     active.counted_generation = -1  # miscounted: read the generation instead
+                else:
+                    if dispatched:
+                        return True
+                    just_completed = False  # g + 1 existed (or none follows): read it
+                    continue
             generation = self._ensure_generation(experiment.id, active, g, just_completed)
-            active.counted_generation = g
-            active.evaluated, active.size = generation.evaluations, generation.size
+            active.count(g, generation.evaluations, generation.size)
             if generation.evaluations < generation.size:
                 return self._dispatch(experiment.id, active, generation)
             best = self._complete_generation(experiment.id, active, g, best)
@@ -318,14 +358,20 @@ class Coordinator:
         on its job until a deadline. A crash in between costs at most a duplicate run: the
         task stays due and goes out again, and a result is stored whichever job brings it."""
         dispatches = []
-        for job, task in jobs:
-            deadline = datetime.now(UTC) + timedelta(seconds=self._timeout_s(active.spec, task))
+        for job, _task in jobs:
             self._jobs[job.job_id()] = job
             self.executor.submit(job)
             self._event("submitted", job)
-            dispatches.append(Dispatch(task.key, job.job_id(), deadline))
-            log.debug("dispatched %s until %s", job.job_id(), deadline.isoformat())
+            dispatches.append(self._dispatch_of(job, active.spec))
         self.storage.mark_jobs_dispatched(dispatches)
+
+    def _dispatch_of(self, job: EvaluationJob, spec: ExperimentSpec) -> Dispatch:
+        """The job's task, its id and its deadline: the job's expected run time from now."""
+        deadline = datetime.now(UTC) + timedelta(seconds=self._timeout_s(spec, job.n_chromosomes))
+        log.debug("dispatching %s until %s", job.job_id(), deadline.isoformat())
+        return Dispatch(
+            TaskKey(job.experiment_id, job.generation, job.batch), job.job_id(), deadline
+        )
 
     def _still_queued(self, task: TaskRecord, spec: ExperimentSpec, now: datetime) -> bool:
         """An overdue batch whose job has not even started waits in a backlog, not lost:
@@ -334,8 +380,10 @@ class Coordinator:
             return False
         if not self.executor.is_waiting(task.job_id):
             return False
-        deadline = now + timedelta(seconds=self._timeout_s(spec, task))
-        return self.storage.extend_deadline(task.key, task.job_id, deadline)
+        timeout_s = self._timeout_s(spec, task.stop_index - task.first_index)
+        return self.storage.extend_deadline(
+            task.key, task.job_id, now + timedelta(seconds=timeout_s)
+        )
 
     def _job_for(
         self, task: TaskRecord, spec_json: dict[str, Any], seed: int, chromosomes: np.ndarray
@@ -352,10 +400,8 @@ class Coordinator:
             chromosomes=rows,
         )
 
-    def _timeout_s(self, spec: ExperimentSpec, task: TaskRecord) -> float:
-        robot_steps = (
-            (task.stop_index - task.first_index) * spec.evaluation.copies * spec.evaluation.steps
-        )
+    def _timeout_s(self, spec: ExperimentSpec, chromosomes: int) -> float:
+        robot_steps = chromosomes * spec.evaluation.copies * spec.evaluation.steps
         expected = robot_steps / self.config.assumed_robot_steps_per_s
         return max(self.config.task_timeout_s, 3.0 * expected)
 
@@ -364,8 +410,75 @@ class Coordinator:
     ) -> float | None:
         """Tell the GA generation g's fitness and store its completion; the best fitness of
         the experiment afterwards."""
+        told = self._tell(experiment_id, active, g, best_so_far)
+        self.storage.complete_generation(experiment_id, g, *told.completion)
+        self._completed(experiment_id, active, told)
+        return told.best_fitness
+
+    def _complete_and_start(
+        self, experiment_id: str, active: _Active, g: int, best_so_far: float | None
+    ) -> tuple[bool, float | None]:
+        """Complete generation g and, unless the run stops there, start generation g + 1 with
+        its jobs marked dispatched, in one storage transaction; then submit the jobs.
+
+        Returns whether g + 1 was started and dispatched here (not if the run stopped, or if
+        g + 1 already existed in storage: it is dispatched from there), and the best fitness
+        of the experiment afterwards.
+
+        The jobs are recorded as dispatched before they are submitted: a crash in between
+        leaves tasks waiting on jobs that do not exist, which their deadline recovers.
+        """
+        told = self._tell(experiment_id, active, g, best_so_far)
+        if told.state.stopped:
+            self.storage.complete_generation(experiment_id, g, *told.completion)
+            self._completed(experiment_id, active, told)
+            return False, told.best_fitness
+        population = ga_ask(active.spec.ga, told.state)
+        batch_size = self._batch_size(len(population))
+        seed = generation_seed(active.spec.seed, g + 1)
+        jobs = [
+            EvaluationJob.build(
+                experiment_id=experiment_id,
+                generation=g + 1,
+                batch=batch,
+                first_index=first,
+                attempt=1,
+                spec=active.spec_json,
+                generation_seed=seed,
+                chromosomes=population[first:stop],
+            )
+            for batch, (first, stop) in enumerate(batch_bounds(len(population), batch_size))
+        ]
+        dispatches = tuple(self._dispatch_of(job, active.spec) for job in jobs)
+        started = self.storage.complete_and_start_generation(
+            experiment_id,
+            g,
+            *told.completion,
+            NextGeneration(seed, population, batch_size, dispatches),
+        )
+        self._completed(experiment_id, active, told)
+        if started is None:
+            return False, told.best_fitness
+        population.flags.writeable = False
+        active.chromosomes, active.chromosomes_generation = population, g + 1
+        active.count(g + 1, 0, started.size)
+        for job in jobs:
+            self._jobs[job.job_id()] = job
+            self.executor.submit(job)
+            self._event("submitted", job)
+        # The workers have what they need: tidy storage now, not inside the next commit.
+        self.storage.checkpoint()
+        return True, told.best_fitness
+
+    def _tell(
+        self, experiment_id: str, active: _Active, g: int, best_so_far: float | None
+    ) -> _Told:
+        """The GA told generation g's fitness (as this coordinator stored it, or as read from
+        storage), and what its completion stores."""
         population = self._chromosomes(experiment_id, active, g)
-        fitness = self.storage.get_fitness(experiment_id, g)
+        fitness = active.stored_fitness() if active.counted_generation == g else None
+        if fitness is None:
+            fitness = self.storage.get_fitness(experiment_id, g)
         state = tell(active.spec.ga, active.state, population, fitness)
         best_index = int(np.argmax(fitness))
         best = None
@@ -374,20 +487,25 @@ class Coordinator:
         wall_s = time.perf_counter() - active.generation_started
         # The parents are this generation's stored individuals: keep the state small.
         stored_state = dataclasses.replace(state, parents=None, parent_fitness=None).to_dict()
-        self.storage.complete_generation(
-            experiment_id, g, GenerationStats.from_fitness(fitness, wall_s), stored_state, best
-        )
-        active.state = state
+        stats = GenerationStats.from_fitness(fitness, wall_s)
+        return _Told(g, state, (stats, stored_state, best), best_so_far, fitness)
+
+    def _completed(self, experiment_id: str, active: _Active, told: _Told) -> None:
+        """Generation ``told.generation`` is stored complete: move on in memory."""
+        active.state = told.state
         active.generation_started = time.perf_counter()
         # Jobs of finished generations need not stay in memory (each holds its chromosomes);
         # a late result for one is checked against a job rebuilt from storage.
-        self._forget_jobs(experiment_id, through_generation=g)
+        self._forget_jobs(experiment_id, through_generation=told.generation)
         log.info(
-            "%s generation %d: best %.3f mean %.3f", experiment_id, g, fitness.max(), fitness.mean()
+            "%s generation %d: best %.3f mean %.3f",
+            experiment_id,
+            told.generation,
+            told.fitness.max(),
+            told.fitness.mean(),
         )
-        if state.stopped:
+        if told.state.stopped:
             self._finish(experiment_id, ExperimentStatus.COMPLETED)
-        return best.fitness if best is not None else best_so_far
 
     # -- results ---------------------------------------------------------------------------
 
@@ -436,6 +554,12 @@ class Coordinator:
         active = self._active.get(job.experiment_id)
         if active is not None and active.counted_generation == job.generation:
             active.evaluated += stored
+            if active.fitness is not None:
+                if stored == len({r.index for r in records}):
+                    for r in records:
+                        active.fitness[r.index] = r.fitness
+                else:  # some values were stored by another copy: storage knows which
+                    active.fitness = None
         self._event("stored", job)
 
     def _event(self, name: str, job: EvaluationJob) -> None:

@@ -31,10 +31,12 @@ from server.storage.records import (
     GenerationStats,
     GenerationStatus,
     IndividualRecord,
+    NextGeneration,
     RejectedResult,
     TaskKey,
     TaskRecord,
     TaskState,
+    batch_bounds,
 )
 from server.storage.retry import retrying
 from server.storage.sql import SqlStorage
@@ -55,6 +57,7 @@ __all__ = [
     "InvalidArgument",
     "InvalidTransition",
     "MigrationError",
+    "NextGeneration",
     "NotFound",
     "RejectedResult",
     "SqlStorage",
@@ -63,6 +66,7 @@ __all__ = [
     "TaskKey",
     "TaskRecord",
     "TaskState",
+    "batch_bounds",
     "create_engine_for",
     "retrying",
     "sqlite_url_for",

@@ -24,6 +24,7 @@ from server.storage.records import (
     GenerationStats,
     IndividualRecord,
     JSONValue,
+    NextGeneration,
     RejectedResult,
     TaskKey,
     TaskRecord,
@@ -118,6 +119,13 @@ class Storage(abc.ABC):
         Oldest first. The caller must still ``acquire_lease`` before working on one.
         """
 
+    @abc.abstractmethod
+    def checkpoint(self) -> None:
+        """Do now, when nothing waits on it, the upkeep that would otherwise fall inside some
+        later commit: for SQLite, a passive checkpoint of the write-ahead log into the
+        database file (it copies what other writers committed too, and waits for no reader).
+        Nothing for other backends. Safe to call at any time from any process."""
+
     # -- generations ---------------------------------------------------------------------------
 
     @abc.abstractmethod
@@ -159,6 +167,25 @@ class Storage(abc.ABC):
         generation + 1`` (never lowered) and, if given, the best individual so far. Raises
         ``IncompleteGeneration`` while an individual has no fitness. Completing an already
         complete generation changes nothing and returns it.
+        """
+
+    @abc.abstractmethod
+    def complete_and_start_generation(
+        self,
+        experiment_id: str,
+        generation: int,
+        stats: GenerationStats,
+        ga_state: Mapping[str, JSONValue],
+        best: BestSoFar | None,
+        next_generation: NextGeneration,
+    ) -> GenerationRecord | None:
+        """``complete_generation(generation)``, then ``start_generation(generation + 1)`` with
+        every new task marked dispatched to its job (as ``mark_jobs_dispatched`` would), all
+        in one transaction: the boundary between two generations in one write.
+
+        Returns the new generation (``evaluating``). If generation + 1 already exists, only
+        the completion is written and None is returned: its stored tasks are the truth, and
+        the caller dispatches them as usual. Raises what the two calls raise, writing nothing.
         """
 
     # -- individuals ---------------------------------------------------------------------------

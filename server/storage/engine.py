@@ -1,7 +1,8 @@
 """Building SQLAlchemy engines for the two supported backends (nothing is built at import time).
 
 SQLite (the default, one file ``umevo.sqlite`` in the data directory) gets, on every
-connection: WAL journal mode, foreign keys on, a busy timeout, and SQLAlchemy-controlled
+connection: WAL journal mode, foreign keys on, a busy timeout, checkpoints left to
+`Storage.checkpoint` (with a large automatic one as a backstop), and SQLAlchemy-controlled
 transactions (``BEGIN`` for reads, ``BEGIN IMMEDIATE`` for writes, so a writer takes the lock
 up front instead of failing halfway). Postgres is reached through ``postgresql+psycopg://``.
 """
@@ -20,6 +21,10 @@ from server.storage.errors import InvalidArgument
 SQLITE_FILENAME = "umevo.sqlite"
 #: How long a SQLite connection waits for another writer before giving up.
 SQLITE_BUSY_TIMEOUT_MS = 10_000
+#: WAL size (pages) at which a commit checkpoints by itself. Far above what a run writes
+#: between two `Storage.checkpoint` calls, so commits rarely pay for a checkpoint: only a
+#: backstop for processes that never call it.
+SQLITE_AUTOCHECKPOINT_PAGES = 16_384
 #: Execution option marking a connection whose transactions write (SQLite: BEGIN IMMEDIATE).
 WRITE_OPTION = "umevo_write"
 
@@ -89,6 +94,7 @@ def _install_sqlite_hooks(engine: Engine, *, foreign_keys: bool, wal: bool) -> N
             if wal:
                 cursor.execute("PRAGMA journal_mode = WAL")
                 cursor.execute("PRAGMA synchronous = NORMAL")
+                cursor.execute(f"PRAGMA wal_autocheckpoint = {SQLITE_AUTOCHECKPOINT_PAGES}")
         finally:
             cursor.close()
 

@@ -198,6 +198,28 @@ class Dispatch:
 
 
 @dataclass(frozen=True, slots=True)
+class NextGeneration:
+    """The generation that `Storage.complete_and_start_generation` starts: its seed and
+    chromosomes, split into tasks of ``batch_size`` individuals, and, for each task in batch
+    order, the job (its first attempt) already sent for it. ``dispatches[i].key`` must be
+    task ``i`` of the new generation."""
+
+    seed: int
+    chromosomes: npt.ArrayLike
+    batch_size: int
+    dispatches: tuple[Dispatch, ...]
+
+
+def batch_bounds(n_individuals: int, batch_size: int) -> list[tuple[int, int]]:
+    """``(first_index, stop_index)`` of each task: consecutive batches of ``batch_size``
+    individuals, the last one possibly smaller."""
+    return [
+        (first, min(first + batch_size, n_individuals))
+        for first in range(0, n_individuals, batch_size)
+    ]
+
+
+@dataclass(frozen=True, slots=True)
 class TaskRecord:
     """One batch of a generation: individuals ``first_index <= i < stop_index``."""
 

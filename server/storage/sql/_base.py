@@ -57,6 +57,17 @@ class SqlBase:
         with self._writer.begin() as session:
             yield session
 
+    def checkpoint(self) -> None:
+        if self._engine.dialect.name != "sqlite":
+            return
+        # On the DBAPI connection: SQLite refuses a checkpoint inside the transaction that
+        # SQLAlchemy would begin first (and it needs none).
+        connection = self._engine.raw_connection()
+        try:
+            connection.cursor().execute("PRAGMA wal_checkpoint(PASSIVE)").close()
+        finally:
+            connection.close()
+
     def _now(self) -> datetime:
         return codec.check_aware(self._clock(), "clock()")
 

@@ -4,10 +4,11 @@ from __future__ import annotations
 
 import dataclasses
 from collections.abc import Mapping, Sequence
+from dataclasses import dataclass
 from typing import Any
 
 import numpy.typing as npt
-from sqlalchemy import Table, bindparam, exists, func, select, update
+from sqlalchemy import Connection, Table, bindparam, exists, func, select, update
 
 from server.storage import codec
 from server.storage.errors import Conflict, IncompleteGeneration, InvalidArgument, NotFound
@@ -19,6 +20,7 @@ from server.storage.models import (
 )
 from server.storage.records import (
     BestSoFar,
+    Dispatch,
     EvaluationRecord,
     ExperimentStatus,
     FloatArray,
@@ -27,7 +29,10 @@ from server.storage.records import (
     GenerationStatus,
     IndividualRecord,
     JSONValue,
+    NextGeneration,
+    TaskKey,
     TaskState,
+    batch_bounds,
 )
 from server.storage.retry import retrying
 from server.storage.sql._base import (
@@ -112,24 +117,12 @@ class GenerationsMixin(SqlBase):
         batch_size: int,
     ) -> GenerationRecord:
         check_index(generation, "generation")
-        if batch_size < 1:
-            raise InvalidArgument(f"batch_size={batch_size} must be at least 1")
-        rows = codec.chromosomes_to_rows(chromosomes)  # validate and encode outside the lock
-        bounds = [
-            (first, min(first + batch_size, len(rows))) for first in range(0, len(rows), batch_size)
-        ]
-        return self._start_generation(
-            experiment_id, generation, codec.check_seed(seed), rows, bounds
-        )
+        start = _checked_start(seed, chromosomes, batch_size)
+        return self._start_generation(experiment_id, generation, start)
 
     @retrying
     def _start_generation(
-        self,
-        experiment_id: str,
-        generation: int,
-        seed: int,
-        rows: list[bytes],
-        bounds: list[tuple[int, int]],
+        self, experiment_id: str, generation: int, start: _Start
     ) -> GenerationRecord:
         key = {"b_experiment_id": experiment_id, "b_generation": generation}
         with self._write() as session:
@@ -140,64 +133,89 @@ class GenerationsMixin(SqlBase):
             existing = connection.execute(_SELECT_GENERATION, key).first()
             if existing is not None:
                 return codec.generation_record(existing._mapping)
-            if ExperimentStatus(experiment.status).is_final:
-                raise Conflict(
-                    f"experiment {experiment_id!r} is {experiment.status}; "
-                    "no new generation can start"
+            return self._insert_generation(
+                connection, experiment.status, experiment.current_generation, key, start
+            )
+
+    def _insert_generation(
+        self,
+        connection: Connection,
+        experiment_status: str,
+        current_generation: int,
+        key: dict[str, Any],
+        start: _Start,
+    ) -> GenerationRecord:
+        """Insert a generation that does not exist yet, its individuals and its tasks (already
+        dispatched if ``start.dispatches``), under the experiment's lock."""
+        experiment_id, generation = key["b_experiment_id"], key["b_generation"]
+        if ExperimentStatus(experiment_status).is_final:
+            raise Conflict(
+                f"experiment {experiment_id!r} is {experiment_status}; no new generation can start"
+            )
+        if generation != current_generation:
+            raise Conflict(
+                f"cannot start generation {generation} of experiment {experiment_id!r}: "
+                f"{current_generation} generation(s) are complete, so the next "
+                f"one is {current_generation}"
+            )
+        status = GenerationStatus.EVALUATING if start.dispatches else GenerationStatus.PENDING
+        record = GenerationRecord(
+            experiment_id=experiment_id,
+            generation=generation,
+            seed=start.seed,
+            status=status,
+            size=len(start.rows),
+            evaluations=0,
+            best=None,
+            mean=None,
+            min=None,
+            std=None,
+            started_at=self._now(),
+            finished_at=None,
+            wall_s=None,
+        )
+        connection.execute(
+            _GENERATIONS.insert(),
+            {
+                "experiment_id": experiment_id,
+                "generation": generation,
+                "seed": start.seed,
+                "status": status.value,
+                "size": record.size,
+                "evaluations": 0,
+                "started_at": record.started_at,
+            },
+        )
+        ids = {"experiment_id": experiment_id, "generation": generation}
+        connection.execute(
+            _INDIVIDUALS.insert(),
+            [{**ids, "index": i, "chromosome": data} for i, data in enumerate(start.rows)],
+        )
+        tasks = [
+            {
+                **ids,
+                "batch": batch,
+                "first_index": first,
+                "stop_index": stop,
+                "state": TaskState.PENDING.value,
+                "attempts": 0,
+            }
+            for batch, (first, stop) in enumerate(start.bounds)
+        ]
+        for task, dispatch in zip(tasks, start.dispatches, strict=False):
+            if dispatch.key != TaskKey(experiment_id, generation, task["batch"]):
+                raise InvalidArgument(
+                    f"dispatch {dispatch.key} is not for task {task['batch']} of generation "
+                    f"{generation} of experiment {experiment_id!r}; give one per task, in order"
                 )
-            if generation != experiment.current_generation:
-                raise Conflict(
-                    f"cannot start generation {generation} of experiment {experiment_id!r}: "
-                    f"{experiment.current_generation} generation(s) are complete, so the next "
-                    f"one is {experiment.current_generation}"
-                )
-            record = GenerationRecord(
-                experiment_id=experiment_id,
-                generation=generation,
-                seed=seed,
-                status=GenerationStatus.PENDING,
-                size=len(rows),
-                evaluations=0,
-                best=None,
-                mean=None,
-                min=None,
-                std=None,
-                started_at=self._now(),
-                finished_at=None,
-                wall_s=None,
-            )
-            connection.execute(
-                _GENERATIONS.insert(),
-                {
-                    "experiment_id": experiment_id,
-                    "generation": generation,
-                    "seed": seed,
-                    "status": record.status.value,
-                    "size": record.size,
-                    "evaluations": 0,
-                    "started_at": record.started_at,
-                },
-            )
-            ids = {"experiment_id": experiment_id, "generation": generation}
-            connection.execute(
-                _INDIVIDUALS.insert(),
-                [{**ids, "index": i, "chromosome": data} for i, data in enumerate(rows)],
-            )
-            connection.execute(
-                _TASKS.insert(),
-                [
-                    {
-                        **ids,
-                        "batch": batch,
-                        "first_index": first,
-                        "stop_index": stop,
-                        "state": TaskState.PENDING.value,
-                        "attempts": 0,
-                    }
-                    for batch, (first, stop) in enumerate(bounds)
-                ],
-            )
-            return record
+            task |= {
+                "state": TaskState.DISPATCHED.value,
+                "attempts": 1,
+                "job_id": dispatch.job_id,
+                "deadline": dispatch.deadline,
+            }
+        connection.execute(_TASKS.insert(), tasks)
+        return record
 
     @retrying
     def get_generation(self, experiment_id: str, generation: int) -> GenerationRecord:
@@ -223,25 +241,12 @@ class GenerationsMixin(SqlBase):
         ga_state: Mapping[str, JSONValue],
         best: BestSoFar | None,
     ) -> GenerationRecord:
-        for field in ("best", "mean", "min", "std"):
-            codec.check_finite(getattr(stats, field), f"stats.{field}")
-        if stats.wall_s is not None:
-            codec.check_finite(stats.wall_s, "stats.wall_s")
-        if best is not None:
-            codec.check_finite(best.fitness, "best.fitness")
-        if not isinstance(ga_state, Mapping):
-            raise InvalidArgument(f"ga_state must be a mapping, not {type(ga_state).__name__}")
-        state_json = codec.to_json(dict(ga_state), "ga_state")
-        return self._complete_generation(experiment_id, generation, stats, state_json, best)
+        completion = _checked_completion(stats, ga_state, best)
+        return self._complete_generation(experiment_id, generation, completion)
 
     @retrying
     def _complete_generation(
-        self,
-        experiment_id: str,
-        generation: int,
-        stats: GenerationStats,
-        ga_state_json: str,
-        best: BestSoFar | None,
+        self, experiment_id: str, generation: int, completion: _Completion
     ) -> GenerationRecord:
         key = {"b_experiment_id": experiment_id, "b_generation": generation}
         with self._write() as session:
@@ -249,55 +254,103 @@ class GenerationsMixin(SqlBase):
             experiment = connection.execute(_LOCK_EXPERIMENT, key).first()
             if experiment is None:
                 raise NotFound("experiment", experiment_id)
-            row = connection.execute(_SELECT_GENERATION.with_for_update(), key).first()
-            if row is None:
-                raise NotFound("generation", f"{experiment_id}/{generation}")
-            stored = codec.generation_record(row._mapping)
-            if stored.status == GenerationStatus.COMPLETE:
-                return stored
-            missing = connection.execute(_COUNT_UNEVALUATED, key).scalar_one()
-            if missing:
-                raise IncompleteGeneration(experiment_id, generation, missing)
-            now = self._now()
-            wall_s = (
-                stats.wall_s
-                if stats.wall_s is not None
-                else (now - stored.started_at).total_seconds()
+            return self._complete(connection, experiment, key, completion)
+
+    def complete_and_start_generation(
+        self,
+        experiment_id: str,
+        generation: int,
+        stats: GenerationStats,
+        ga_state: Mapping[str, JSONValue],
+        best: BestSoFar | None,
+        next_generation: NextGeneration,
+    ) -> GenerationRecord | None:
+        check_index(generation, "generation")
+        completion = _checked_completion(stats, ga_state, best)
+        start = _checked_start(
+            next_generation.seed,
+            next_generation.chromosomes,
+            next_generation.batch_size,
+            tuple(next_generation.dispatches),
+        )
+        return self._complete_and_start(experiment_id, generation, completion, start)
+
+    @retrying
+    def _complete_and_start(
+        self, experiment_id: str, generation: int, completion: _Completion, start: _Start
+    ) -> GenerationRecord | None:
+        key = {"b_experiment_id": experiment_id, "b_generation": generation}
+        next_key = {**key, "b_generation": generation + 1}
+        with self._write() as session:
+            connection = session.connection()
+            experiment = connection.execute(_LOCK_EXPERIMENT, key).first()
+            if experiment is None:
+                raise NotFound("experiment", experiment_id)
+            self._complete(connection, experiment, key, completion)
+            if connection.execute(_SELECT_GENERATION, next_key).first() is not None:
+                return None
+            current_generation = max(experiment.current_generation, generation + 1)
+            return self._insert_generation(
+                connection, experiment.status, current_generation, next_key, start
             )
-            done = {
-                "status": GenerationStatus.COMPLETE.value,
-                "best": stats.best,
-                "mean": stats.mean,
-                "min": stats.min,
-                "std": stats.std,
-                "finished_at": now,
-                "wall_s": wall_s,
+
+    def _complete(
+        self,
+        connection: Connection,
+        experiment: Any,
+        key: dict[str, Any],
+        completion: _Completion,
+    ) -> GenerationRecord:
+        """Complete the generation under the experiment's lock (nothing if it already is)."""
+        experiment_id, generation = key["b_experiment_id"], key["b_generation"]
+        row = connection.execute(_SELECT_GENERATION.with_for_update(), key).first()
+        if row is None:
+            raise NotFound("generation", f"{experiment_id}/{generation}")
+        stored = codec.generation_record(row._mapping)
+        if stored.status == GenerationStatus.COMPLETE:
+            return stored
+        missing = connection.execute(_COUNT_UNEVALUATED, key).scalar_one()
+        if missing:
+            raise IncompleteGeneration(experiment_id, generation, missing)
+        stats, best = completion.stats, completion.best
+        now = self._now()
+        wall_s = (
+            stats.wall_s if stats.wall_s is not None else (now - stored.started_at).total_seconds()
+        )
+        done = {
+            "status": GenerationStatus.COMPLETE.value,
+            "best": stats.best,
+            "mean": stats.mean,
+            "min": stats.min,
+            "std": stats.std,
+            "finished_at": now,
+            "wall_s": wall_s,
+        }
+        connection.execute(update(_GENERATIONS).where(*_OF_GENERATION).values(**done), key)
+        advanced = {
+            "ga_state": completion.ga_state_json,
+            "current_generation": max(experiment.current_generation, generation + 1),
+            "updated_at": now,
+        }
+        if best is not None:
+            advanced |= {
+                "best_fitness": best.fitness,
+                "best_generation": best.generation,
+                "best_individual": best.index,
             }
-            connection.execute(update(_GENERATIONS).where(*_OF_GENERATION).values(**done), key)
-            advanced = {
-                "ga_state": ga_state_json,
-                "current_generation": max(experiment.current_generation, generation + 1),
-                "updated_at": now,
-            }
-            if best is not None:
-                advanced |= {
-                    "best_fitness": best.fitness,
-                    "best_generation": best.generation,
-                    "best_individual": best.index,
-                }
-            connection.execute(
-                update(_EXPERIMENTS).where(_EXPERIMENTS.c.id == experiment_id).values(**advanced)
-            )
-            return dataclasses.replace(
-                stored,
-                status=GenerationStatus.COMPLETE,
-                best=stats.best,
-                mean=stats.mean,
-                min=stats.min,
-                std=stats.std,
-                finished_at=now,
-                wall_s=wall_s,
-            )
+        connection.execute(
+            update(_EXPERIMENTS).where(_EXPERIMENTS.c.id == experiment_id).values(**advanced)
+        )
+        return dataclasses.replace(
+            stored,
+            status=GenerationStatus.COMPLETE,
+            best=stats.best,
+            mean=stats.mean,
+            min=stats.min,
+            std=stats.std,
+            finished_at=now,
+            wall_s=wall_s,
+        )
 
     # -- individuals ---------------------------------------------------------------------------
 
@@ -418,3 +471,61 @@ class GenerationsMixin(SqlBase):
                 (experiment_id, experiment.best_generation, experiment.best_individual),
             )
             return None if row is None else codec.individual_record(row)
+
+
+@dataclass(frozen=True, slots=True)
+class _Start:
+    """A new generation, checked and encoded outside the transaction."""
+
+    seed: int
+    rows: list[bytes]
+    bounds: list[tuple[int, int]]
+    dispatches: tuple[Dispatch, ...] = ()
+
+
+def _checked_start(
+    seed: int,
+    chromosomes: npt.ArrayLike,
+    batch_size: int,
+    dispatches: tuple[Dispatch, ...] = (),
+) -> _Start:
+    if batch_size < 1:
+        raise InvalidArgument(f"batch_size={batch_size} must be at least 1")
+    rows = codec.chromosomes_to_rows(chromosomes)
+    bounds = batch_bounds(len(rows), batch_size)
+    if dispatches and len(dispatches) != len(bounds):
+        raise InvalidArgument(
+            f"{len(dispatches)} dispatches for {len(bounds)} tasks; give one per task, in order"
+        )
+    checked = tuple(
+        Dispatch(
+            d.key,
+            codec.check_text(d.job_id, "job_id", NAME_LENGTH),
+            codec.check_aware(d.deadline, "deadline"),
+        )
+        for d in dispatches
+    )
+    return _Start(codec.check_seed(seed), rows, bounds, checked)
+
+
+@dataclass(frozen=True, slots=True)
+class _Completion:
+    """A generation's completion, checked and encoded outside the transaction."""
+
+    stats: GenerationStats
+    ga_state_json: str
+    best: BestSoFar | None
+
+
+def _checked_completion(
+    stats: GenerationStats, ga_state: Mapping[str, JSONValue], best: BestSoFar | None
+) -> _Completion:
+    for field in ("best", "mean", "min", "std"):
+        codec.check_finite(getattr(stats, field), f"stats.{field}")
+    if stats.wall_s is not None:
+        codec.check_finite(stats.wall_s, "stats.wall_s")
+    if best is not None:
+        codec.check_finite(best.fitness, "best.fitness")
+    if not isinstance(ga_state, Mapping):
+        raise InvalidArgument(f"ga_state must be a mapping, not {type(ga_state).__name__}")
+    return _Completion(stats, codec.to_json(dict(ga_state), "ga_state"), best)

@@ -1,5 +1,6 @@
-"""How the coordinator uses storage: one look per generation, not one per result, and no
-record per individual; with the run still bit-identical to the reference."""
+"""How the coordinator uses storage: one look and one write per generation boundary, not one
+per result, no reads of what it stored itself, and no record per individual; with the run
+still bit-identical to the reference."""
 
 from __future__ import annotations
 
@@ -33,7 +34,7 @@ class CountingStorage(SqlStorage):
 
 
 @pytest.mark.parametrize("batch_size", [3, 8])
-def test_a_generation_costs_one_look_at_storage_whatever_the_number_of_jobs(
+def test_a_generation_boundary_costs_one_look_and_one_write_whatever_the_number_of_jobs(
     tmp_path: Any, batch_size: int
 ) -> None:
     url = f"sqlite:///{tmp_path / 'db.sqlite'}"
@@ -52,13 +53,18 @@ def test_a_generation_costs_one_look_at_storage_whatever_the_number_of_jobs(
     assert final.status == ExperimentStatus.COMPLETED
     calls = storage.calls
     assert calls["record_results"] == jobs
-    assert calls["mark_jobs_dispatched"] == generations  # one transaction per generation
-    assert calls["start_generation"] == generations
-    assert calls["complete_generation"] == generations
-    assert calls["get_chromosomes"] == generations  # read once, for dispatch and for tell
-    assert calls["get_fitness"] == generations
+    # Generation 0 starts on its own; each later boundary is one transaction that completes
+    # a generation and starts the next with its jobs dispatched; the last completes alone.
+    assert calls["start_generation"] == 1
+    assert calls["mark_jobs_dispatched"] == 1
+    assert calls["pending_or_expired_tasks"] == 1
+    assert calls["complete_and_start_generation"] == generations - 1
+    assert calls["complete_generation"] == 1
+    # What the coordinator stored itself is not read back: the chromosomes of generation 0
+    # once (it dispatches them from storage), no fitness at all.
+    assert calls["get_chromosomes"] == 1
+    assert calls["get_fitness"] == 0
     assert calls["get_individuals"] == 0  # no record per individual
     assert calls["get_experiment"] <= generations + 2  # first look, one per generation, end
     assert calls["get_generation"] <= 1  # only on first sight
-    assert calls["pending_or_expired_tasks"] == generations
     assert_same_run(stored_run(storage, experiment.id), reference_run())

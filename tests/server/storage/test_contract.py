@@ -27,6 +27,7 @@ from server.storage import (
     IncompleteGeneration,
     InvalidArgument,
     InvalidTransition,
+    NextGeneration,
     NotFound,
     SqlStorage,
     TaskKey,
@@ -448,6 +449,107 @@ def test_complete_generation_writes_stats_state_and_best_together(storage: SqlSt
         GenerationStatus.COMPLETE,
         GenerationStatus.PENDING,
     ]
+
+
+def _next_generation(
+    experiment_id: str, clock: FakeClock, n: int = 10, batch_size: int = 4, generation: int = 1
+) -> NextGeneration:
+    batches = -(-n // batch_size)
+    dispatches = tuple(
+        Dispatch(
+            TaskKey(experiment_id, generation, b),
+            f"job-{generation}-{b}",
+            clock.now + timedelta(seconds=10 + b),
+        )
+        for b in range(batches)
+    )
+    return NextGeneration(7, population(n, seed=3), batch_size, dispatches)
+
+
+def test_complete_and_start_writes_the_boundary_with_the_new_tasks_dispatched(
+    storage: SqlStorage, clock: FakeClock
+) -> None:
+    exp = new_experiment(storage).id
+    storage.start_generation(exp, 0, seed=5, chromosomes=population(10), batch_size=4)
+    evaluate_all(storage, exp, 0)
+    stats = GenerationStats.from_fitness(np.arange(10.0), wall_s=1.5)
+    upcoming = _next_generation(exp, clock)
+
+    started = storage.complete_and_start_generation(
+        exp, 0, stats, {"rng": [3]}, BestSoFar(9.0, 0, 9), upcoming
+    )
+
+    assert started is not None
+    assert (started.generation, started.seed, started.size) == (1, 7, 10)
+    assert started.status == GenerationStatus.EVALUATING
+    assert storage.get_generation(exp, 1) == started
+    done = storage.get_generation(exp, 0)
+    assert done.status == GenerationStatus.COMPLETE and done.best == 9.0 and done.wall_s == 1.5
+    experiment = storage.get_experiment(exp)
+    assert experiment.current_generation == 1 and experiment.ga_state == {"rng": [3]}
+    assert experiment.best_fitness == 9.0
+    np.testing.assert_array_equal(storage.get_chromosomes(exp, 1), population(10, seed=3))
+    tasks = storage.tasks_for_generation(exp, 1)
+    assert [(t.first_index, t.stop_index) for t in tasks] == [(0, 4), (4, 8), (8, 10)]
+    assert [(t.state, t.attempts, t.job_id) for t in tasks] == [
+        (TaskState.DISPATCHED, 1, f"job-1-{b}") for b in range(3)
+    ]
+    assert [t.deadline for t in tasks] == [d.deadline for d in upcoming.dispatches]
+    # Nothing is due until the deadlines pass; then the tasks come back as any dispatch does.
+    assert storage.pending_or_expired_tasks(exp, 1, clock.now) == ()
+    later = clock.now + timedelta(seconds=60)
+    assert len(storage.pending_or_expired_tasks(exp, 1, later)) == 3
+
+
+def test_complete_and_start_leaves_an_existing_next_generation_as_stored(
+    storage: SqlStorage, clock: FakeClock
+) -> None:
+    exp = new_experiment(storage).id
+    storage.start_generation(exp, 0, seed=5, chromosomes=population(10), batch_size=4)
+    evaluate_all(storage, exp, 0)
+    stats = GenerationStats.from_fitness(np.arange(10.0))
+    storage.complete_generation(exp, 0, stats, {"rng": [1]}, None)
+    storage.start_generation(exp, 1, seed=6, chromosomes=population(10, seed=9), batch_size=5)
+
+    again = storage.complete_and_start_generation(
+        exp, 0, stats, {"rng": [2]}, None, _next_generation(exp, clock)
+    )
+
+    assert again is None
+    assert storage.get_generation(exp, 1).seed == 6
+    np.testing.assert_array_equal(storage.get_chromosomes(exp, 1), population(10, seed=9))
+    tasks = storage.tasks_for_generation(exp, 1)
+    assert [(t.state, t.attempts, t.job_id) for t in tasks] == [(TaskState.PENDING, 0, None)] * 2
+    assert storage.get_experiment(exp).ga_state == {"rng": [1]}  # completion was already stored
+
+
+def test_complete_and_start_writes_nothing_when_any_part_fails(
+    storage: SqlStorage, clock: FakeClock
+) -> None:
+    exp = new_experiment(storage).id
+    storage.start_generation(exp, 0, seed=5, chromosomes=population(10), batch_size=4)
+    stats = GenerationStats.from_fitness(np.arange(10.0))
+    upcoming = _next_generation(exp, clock)
+    with pytest.raises(IncompleteGeneration):
+        storage.complete_and_start_generation(exp, 0, stats, {}, None, upcoming)
+    evaluate_all(storage, exp, 0)
+    wrong_count = dataclasses.replace(upcoming, dispatches=upcoming.dispatches[:2])
+    with pytest.raises(InvalidArgument, match="2 dispatches for 3 tasks"):
+        storage.complete_and_start_generation(exp, 0, stats, {}, None, wrong_count)
+    swapped = dataclasses.replace(upcoming, dispatches=upcoming.dispatches[::-1])
+    with pytest.raises(InvalidArgument, match="one per task, in order"):
+        storage.complete_and_start_generation(exp, 0, stats, {}, None, swapped)
+    with (
+        failing_statement(storage, "INSERT INTO evaluation_tasks", RuntimeError("crash")),
+        pytest.raises(RuntimeError, match="crash"),
+    ):
+        storage.complete_and_start_generation(exp, 0, stats, {}, None, upcoming)
+
+    assert storage.get_generation(exp, 0).status != GenerationStatus.COMPLETE
+    assert storage.get_experiment(exp).current_generation == 0
+    with pytest.raises(NotFound):
+        storage.get_generation(exp, 1)
+    assert storage.complete_and_start_generation(exp, 0, stats, {}, None, upcoming) is not None
 
 
 def test_best_individual_is_none_before_any_generation_completes(storage: SqlStorage) -> None:
