@@ -90,6 +90,7 @@ class _Active:
     # The fitness this coordinator stored for that generation (NaN where it stored none); None
     # once a result was only partly stored (another copy came first): then storage is read.
     fitness: np.ndarray | None = None
+    tidied_generation: int = -1  # the generation during which storage was last checkpointed
     # The chromosomes of one generation as read from storage (immutable once stored).
     chromosomes_generation: int = -1
     chromosomes: np.ndarray | None = None
@@ -98,9 +99,11 @@ class _Active:
         return self.counted_generation == self.state.generation and self.evaluated >= self.size
 
     def count(self, generation: int, evaluated: int, size: int) -> None:
-        """Start counting the results of a generation from what storage holds of it."""
+        """Count the results of a generation from what storage holds of it now (the fitness
+        stored so far is kept if it is the generation already counted)."""
+        if generation != self.counted_generation:
+            self.fitness = np.full(size, np.nan)
         self.counted_generation, self.evaluated, self.size = generation, evaluated, size
-        self.fitness = np.full(size, np.nan)
 
     def stored_fitness(self) -> np.ndarray | None:
         """The counted generation's fitness if this coordinator stored every value of it."""
@@ -466,8 +469,8 @@ class Coordinator:
             self._jobs[job.job_id()] = job
             self.executor.submit(job)
             self._event("submitted", job)
-        # The workers have what they need: tidy storage now, not inside the next commit.
-        self.storage.checkpoint()
+        if len(jobs) == 1:  # no result will leave the generation waiting: tidy now
+            self._tidy(active, g + 1)
         return True, told.best_fitness
 
     def _tell(
@@ -560,7 +563,17 @@ class Coordinator:
                         active.fitness[r.index] = r.fitness
                 else:  # some values were stored by another copy: storage knows which
                     active.fitness = None
+            if active.evaluated < active.size:
+                self._tidy(active, job.generation)
         self._event("stored", job)
+
+    def _tidy(self, active: _Active, generation: int) -> None:
+        """Let storage do its upkeep (`Storage.checkpoint`) once per generation, at a quiet
+        moment: when a result has freed its worker's core while others still compute, rather
+        than inside the commits between two generations, when every worker waits."""
+        if active.tidied_generation != generation:
+            active.tidied_generation = generation
+            self.storage.checkpoint()
 
     def _event(self, name: str, job: EvaluationJob) -> None:
         if self._on_event is not None:

@@ -13,6 +13,7 @@ from __future__ import annotations
 
 import json
 import logging
+import time
 from typing import Any
 
 from redis import Redis
@@ -30,6 +31,7 @@ PENDING = frozenset({JobStatus.QUEUED, JobStatus.STARTED, JobStatus.DEFERRED, Jo
 log = logging.getLogger(__name__)
 MAX_POLL_S = 10.0  # longest single blocking wait for results
 PARALLELISM_WITHOUT_WORKERS = 4
+PARALLELISM_TTL_S = 2.0
 
 
 class UncompressedJob(Job):
@@ -82,6 +84,7 @@ class RQExecutor:
         self.failure_ttl_s = failure_ttl_s
         self.results_key = results_key
         self.max_batch = max_batch
+        self._parallelism: tuple[int, float] | None = None  # (count, monotonic expiry)
 
     def submit(self, job: EvaluationJob) -> None:
         job_id = job.job_id()
@@ -125,8 +128,19 @@ class RQExecutor:
         return self.connection.lpos(self.queue.key, job_id) is not None
 
     def parallelism(self) -> int:
-        # With no live worker yet, guess a few, so work stays splittable when they arrive.
-        return Worker.count(queue=self.queue) or PARALLELISM_WITHOUT_WORKERS
+        # Counted at most every PARALLELISM_TTL_S: the count sizes batches (any size gives the
+        # same results), and asking Redis at every generation costs a round trip on the path
+        # between two generations. With no live worker yet, guess a few, so work stays
+        # splittable when they arrive.
+        now = time.monotonic()
+        if self._parallelism is not None and now < self._parallelism[1]:
+            return self._parallelism[0]
+        count = Worker.count(queue=self.queue)
+        if not count:
+            self._parallelism = None  # until workers register, look each time
+            return PARALLELISM_WITHOUT_WORKERS
+        self._parallelism = (count, now + PARALLELISM_TTL_S)
+        return count
 
     def close(self) -> None:
         self.connection.close()

@@ -4,15 +4,21 @@ still bit-identical to the reference."""
 
 from __future__ import annotations
 
+import math
 from collections import Counter
 from typing import Any
 
 import pytest
 
+from core.evaluation.organiser import genome_layout
+from core.ga import ask, initial_state, tell
+from core.spec import ExperimentSpec
 from server.coordinator import Coordinator, CoordinatorConfig
 from server.execution.local import LocalExecutor
+from server.execution.messages import EvaluationJob
 from server.storage import ExperimentStatus, SqlStorage, migrate
 from tests.e2e.support import SPEC, assert_same_run, reference_run, stored_run
+from worker.jobs import run_job
 
 
 class CountingStorage(SqlStorage):
@@ -68,3 +74,67 @@ def test_a_generation_boundary_costs_one_look_and_one_write_whatever_the_number_
     assert calls["get_experiment"] <= generations + 2  # first look, one per generation, end
     assert calls["get_generation"] <= 1  # only on first sight
     assert_same_run(stored_run(storage, experiment.id), reference_run())
+
+
+class DisagreeingDuplicates:
+    """An executor that runs each job in this process and delivers every batch 0 twice: first
+    with each copy's fitness halved (a worker that lies plausibly), then as computed."""
+
+    def __init__(self) -> None:
+        self.outbox: list[object] = []
+
+    def submit(self, job: EvaluationJob) -> None:
+        honest = run_job(job.to_json_dict(), "honest:1")
+        if job.batch == 0:
+            lied = [
+                {
+                    **r,
+                    "copy_fitness": [c / 2 for c in r["copy_fitness"]],
+                    "fitness": math.fsum(c / 2 for c in r["copy_fitness"]),
+                }
+                for r in honest["results"]
+            ]
+            self.outbox.append({**honest, "worker": "liar:1", "results": lied})
+        self.outbox.append(honest)
+
+    def poll(self, timeout_s: float) -> list[object]:
+        delivered, self.outbox = self.outbox, []
+        return delivered
+
+    def queue_depth(self) -> int:
+        return len(self.outbox)
+
+    def is_waiting(self, job_id: str) -> bool:
+        return False
+
+    def parallelism(self) -> int:
+        return 2
+
+    def close(self) -> None:
+        pass
+
+
+def test_the_ga_is_told_the_fitness_storage_kept_when_duplicates_disagree(tmp_path: Any) -> None:
+    url = f"sqlite:///{tmp_path / 'db.sqlite'}"
+    migrate.upgrade(url)
+    storage = SqlStorage.from_url(url)
+    experiment = storage.create_experiment(SPEC, SPEC["seed"], SPEC["name"])
+
+    final = Coordinator(storage, DisagreeingDuplicates()).run_until_done(experiment.id, 120)
+
+    assert final.status == ExperimentStatus.COMPLETED
+    # The first copy to arrive is stored (the halved one); the coordinator must not tell the
+    # GA the later copy it saw: every stored generation follows from the stored one before.
+    spec = ExperimentSpec.model_validate(SPEC)
+    state = initial_state(spec.ga, genome_layout(spec.organiser).n_genes, spec.seed)
+    run = stored_run(storage, experiment.id)
+    assert len(run) == SPEC["ga"]["generations"]
+    for g, (chromosomes, fitness) in enumerate(run):
+        assert chromosomes.tobytes() == ask(spec.ga, state).tobytes(), f"generation {g}"
+        assert {i.worker for i in storage.get_individuals(experiment.id, g)} == {
+            "liar:1",
+            "honest:1",
+        }
+        state = tell(spec.ga, state, chromosomes, fitness)
+    reference = reference_run()
+    assert run[0][1].tobytes() != reference[0][1].tobytes()  # the lie was stored, and used
