@@ -58,7 +58,8 @@ class RQExecutor:
     ``job_timeout_s`` bounds one batch's run time on a worker, ``result_ttl_s`` how long RQ
     keeps a finished job (default 0: its result went to ``results_key``, and storing it again
     costs the worker a compression and a write per job), ``failure_ttl_s`` how long
-    a failed one stays in the failed registry for inspection.
+    a failed one stays in the failed registry for inspection, ``parallelism_ttl_s`` how long
+    a count of live workers is reused.
     """
 
     def __init__(
@@ -70,6 +71,7 @@ class RQExecutor:
         failure_ttl_s: int = 86_400,
         results_key: str = RESULTS_KEY,
         max_batch: int = 1000,
+        parallelism_ttl_s: float = PARALLELISM_TTL_S,
     ) -> None:
         check_results_key(results_key)
         # redis-py's default 5 s socket timeout would cut a blocking poll short.
@@ -84,6 +86,7 @@ class RQExecutor:
         self.failure_ttl_s = failure_ttl_s
         self.results_key = results_key
         self.max_batch = max_batch
+        self.parallelism_ttl_s = parallelism_ttl_s
         self._parallelism: tuple[int, float] | None = None  # (count, monotonic expiry)
 
     def submit(self, job: EvaluationJob) -> None:
@@ -128,7 +131,7 @@ class RQExecutor:
         return self.connection.lpos(self.queue.key, job_id) is not None
 
     def parallelism(self) -> int:
-        # Counted at most every PARALLELISM_TTL_S: the count sizes batches (any size gives the
+        # Counted at most every parallelism_ttl_s: the count sizes batches (any size gives the
         # same results), and asking Redis at every generation costs a round trip on the path
         # between two generations. With no live worker yet, guess a few, so work stays
         # splittable when they arrive.
@@ -139,7 +142,7 @@ class RQExecutor:
         if not count:
             self._parallelism = None  # until workers register, look each time
             return PARALLELISM_WITHOUT_WORKERS
-        self._parallelism = (count, now + PARALLELISM_TTL_S)
+        self._parallelism = (count, now + self.parallelism_ttl_s)
         return count
 
     def close(self) -> None:

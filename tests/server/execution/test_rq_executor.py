@@ -7,14 +7,18 @@ import os
 import time
 
 import pytest
-from rq import Queue
+from rq import Queue, Worker
 from rq.job import Job, JobStatus
 from rq.serializers import JSONSerializer
 
 from core.evaluation.evaluate import evaluate
 from server.execution.errors import InvalidResult
 from server.execution.messages import BatchResult, EvaluationJob
-from server.execution.rq_executor import EVALUATE_FUNCTION, RQExecutor
+from server.execution.rq_executor import (
+    EVALUATE_FUNCTION,
+    PARALLELISM_WITHOUT_WORKERS,
+    RQExecutor,
+)
 from server.execution.validate import claimed_job_id, validate_result
 from tests.worker.support import (
     GENERATION_SEED,
@@ -153,3 +157,31 @@ def test_results_key_must_stay_under_umevo_results(redis_sandbox: RedisSandbox) 
     assert worker_jobs.RESULTS_KEY == "umevo:results"
     with pytest.raises(ValueError, match="results_key"):
         RQExecutor(redis_sandbox.url, results_key="rq:queue:default")
+
+
+def test_parallelism_counts_live_workers_and_reuses_the_count_for_its_ttl(
+    redis_sandbox: RedisSandbox,
+) -> None:
+    def executor(ttl_s: float) -> RQExecutor:
+        return RQExecutor(redis_sandbox.url, queue=redis_sandbox.queue, parallelism_ttl_s=ttl_s)
+
+    cached = executor(3600.0)
+    # No worker yet: a guess, looked up again next time rather than kept.
+    assert cached.parallelism() == PARALLELISM_WITHOUT_WORKERS
+    workers = [
+        Worker(
+            [redis_sandbox.queue],
+            connection=redis_sandbox.connection,
+            name=f"w{k}-{redis_sandbox.token}",
+        )
+        for k in range(2)
+    ]
+    workers[0].register_birth()
+    try:
+        assert cached.parallelism() == 1
+        workers[1].register_birth()
+        assert cached.parallelism() == 1  # within its time to live: the count is reused
+        assert executor(0.0).parallelism() == 2
+    finally:
+        for worker in workers:
+            worker.register_death()
