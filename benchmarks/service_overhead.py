@@ -67,6 +67,7 @@ from core.spec import ExperimentSpec  # noqa: E402
 from server.coordinator import Coordinator, CoordinatorConfig  # noqa: E402
 from server.execution.messages import EvaluationJob  # noqa: E402
 from server.execution.rq_executor import RQExecutor  # noqa: E402
+from server.heap import freeze_startup_heap  # noqa: E402
 from server.storage import SqlStorage, migrate, sqlite_url_for  # noqa: E402
 
 TARGET_EFFICIENCY = 0.9
@@ -215,6 +216,7 @@ def measure(args: argparse.Namespace) -> dict[str, Any]:
             with RQExecutor(args.redis_url, queue=queue, results_key=results_key) as executor:
                 config = CoordinatorConfig(batch_size=batch_size, poll_interval_s=0.01)
                 coordinator = Coordinator(storage, executor, config, on_event=recorder)
+                freeze_startup_heap()  # as `umevo serve` and `umevo coordinator` do
                 started, cpu_started = time.perf_counter(), time.process_time()
                 final = coordinator.run_until_done(experiment.id, max_seconds=1800)
                 total_wall = time.perf_counter() - started

@@ -35,6 +35,7 @@ from rq.serializers import JSONSerializer
 from rq.utils import current_timestamp, now
 
 import worker.jobs
+from server.heap import freeze_startup_heap
 
 ALLOWED_FUNCTIONS = frozenset({"worker.jobs.evaluate_batch"})
 ALLOWED_KWARGS = frozenset({"results_key"})
@@ -205,6 +206,7 @@ def run_worker(
     is still alive); the coordinator re-dispatches whatever was lost with Redis.
     """
     worker.jobs.warm_up()
+    freeze_startup_heap()
     stop = threading.Event()
     attempt = 0
     processed = False

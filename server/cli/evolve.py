@@ -39,6 +39,7 @@ def run_spec_file(path: Path, out_dir: Path, as_json: bool, workers: int | None 
     from server.coordinator import Coordinator
     from server.coordinator.background import config_from
     from server.execution.local import LocalExecutor
+    from server.heap import freeze_startup_heap
     from server.settings import get_settings
 
     spec = load_spec(path)
@@ -49,6 +50,7 @@ def run_spec_file(path: Path, out_dir: Path, as_json: bool, workers: int | None 
     started = time.perf_counter()
     executor = LocalExecutor(settings.workers if workers is None else workers)
     coordinator = Coordinator(storage, executor, config_from(settings))
+    freeze_startup_heap()
     try:
         with Progress(
             TextColumn("[bold]{task.description}"),

@@ -8,6 +8,7 @@ import sys
 import threading
 from typing import Any
 
+from server.heap import freeze_startup_heap
 from server.settings import Settings, get_settings
 
 
@@ -45,6 +46,7 @@ def _serve(args: argparse.Namespace) -> int:
     settings = get_settings()
     factory = None if args.no_coordinator else BackgroundCoordinator
     app = create_app(settings=settings, coordinator_factory=factory)
+    freeze_startup_heap()
     uvicorn.run(
         app, host=args.host or settings.host, port=args.port or settings.port, log_level="info"
     )
@@ -63,6 +65,7 @@ def _coordinator(args: argparse.Namespace) -> int:
     stop = threading.Event()
     for sig in (signal.SIGINT, signal.SIGTERM):
         signal.signal(sig, lambda *_: stop.set())
+    freeze_startup_heap()
     print(f"umevo coordinator {coordinator.owner} started", file=sys.stderr, flush=True)
     try:
         run_loop(coordinator, stop)
