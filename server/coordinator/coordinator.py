@@ -21,6 +21,7 @@ import socket
 import time
 import uuid
 from collections.abc import Callable, Sequence
+from concurrent.futures import Future, ThreadPoolExecutor
 from dataclasses import dataclass, field
 from datetime import UTC, datetime, timedelta
 from typing import Any
@@ -67,6 +68,7 @@ class CoordinatorConfig:
     max_attempts: int = 5  # dispatches of one batch before the experiment is failed
     check_interval_s: float = 0.25  # look at storage this often even without new results
     assumed_robot_steps_per_s: float = 1.0e6  # per worker, to stretch deadlines of big jobs
+    upkeep_interval_s: float = 1.0  # storage checkpoints at most this often
 
 
 @dataclass
@@ -153,6 +155,11 @@ class Coordinator:
         self._on_event = on_event
         self._waiting: list[str] = []
         self._next_scan = 0.0
+        # Storage upkeep runs on its own thread (SQLite's checkpoint holds no GIL while it
+        # copies and syncs), one at a time.
+        self._upkeep = ThreadPoolExecutor(max_workers=1, thread_name_prefix="umevo-upkeep")
+        self._upkeep_running: Future[None] | None = None
+        self._upkeep_due = 0.0  # monotonic time from which the next upkeep may start
 
     # -- the loop --------------------------------------------------------------------------
 
@@ -221,8 +228,11 @@ class Coordinator:
         return self.storage.get_experiment(experiment_id)
 
     def release_all(self) -> None:
+        """Give up every experiment (their leases are released) and finish storage upkeep."""
         for experiment_id in list(self._active):
             self._drop(experiment_id)
+        self._upkeep.shutdown(wait=True)
+        self._upkeep = ThreadPoolExecutor(max_workers=1, thread_name_prefix="umevo-upkeep")
 
     # -- one experiment --------------------------------------------------------------------
 
@@ -568,12 +578,24 @@ class Coordinator:
         self._event("stored", job)
 
     def _tidy(self, active: _Active, generation: int) -> None:
-        """Let storage do its upkeep (`Storage.checkpoint`) once per generation, at a quiet
-        moment: when a result has freed its worker's core while others still compute, rather
-        than inside the commits between two generations, when every worker waits."""
-        if active.tidied_generation != generation:
-            active.tidied_generation = generation
+        """Start storage's upkeep (`Storage.checkpoint`) in the background, at a quiet moment:
+        when a result has freed its worker's core while others still compute, rather than
+        inside the commits between two generations, when every worker waits. At most once
+        per generation and per `upkeep_interval_s` (each checkpoint syncs the files, so fewer,
+        larger ones cost less), and never while the previous one still runs."""
+        now = time.monotonic()
+        if active.tidied_generation == generation or now < self._upkeep_due:
+            return
+        active.tidied_generation = generation
+        if self._upkeep_running is None or self._upkeep_running.done():
+            self._upkeep_due = now + self.config.upkeep_interval_s
+            self._upkeep_running = self._upkeep.submit(self._checkpoint)
+
+    def _checkpoint(self) -> None:
+        try:
             self.storage.checkpoint()
+        except Exception:  # upkeep only: the next generation tries again
+            log.warning("storage checkpoint failed", exc_info=True)
 
     def _event(self, name: str, job: EvaluationJob) -> None:
         if self._on_event is not None:

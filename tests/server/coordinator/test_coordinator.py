@@ -50,11 +50,14 @@ def test_a_generation_boundary_costs_one_look_and_one_write_whatever_the_number_
     experiment = storage.create_experiment(SPEC, SPEC["seed"], SPEC["name"])
     generations = SPEC["ga"]["generations"]
     jobs = generations * -(-SPEC["ga"]["population_size"] // batch_size)
-    # No looks on a timer: only results that complete a generation make the coordinator look.
-    config = CoordinatorConfig(batch_size=batch_size, check_interval_s=3600)
+    # No looks on a timer: only results that complete a generation make the coordinator look;
+    # and storage upkeep once, at the first result that leaves a generation waiting.
+    config = CoordinatorConfig(batch_size=batch_size, check_interval_s=3600, upkeep_interval_s=3600)
     with LocalExecutor(1) as executor:
         storage.counting = True
-        final = Coordinator(storage, executor, config).run_until_done(experiment.id, 120)
+        coordinator = Coordinator(storage, executor, config)
+        final = coordinator.run_until_done(experiment.id, 120)
+        coordinator.release_all()  # waits for the upkeep thread
         storage.counting = False
     assert final.status == ExperimentStatus.COMPLETED
     calls = storage.calls
@@ -73,6 +76,7 @@ def test_a_generation_boundary_costs_one_look_and_one_write_whatever_the_number_
     assert calls["get_individuals"] == 0  # no record per individual
     assert calls["get_experiment"] <= generations + 2  # first look, one per generation, end
     assert calls["get_generation"] <= 1  # only on first sight
+    assert calls["checkpoint"] == 1
     assert_same_run(stored_run(storage, experiment.id), reference_run())
 
 

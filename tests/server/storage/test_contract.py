@@ -3,16 +3,18 @@
 from __future__ import annotations
 
 import dataclasses
+import sqlite3
 import threading
 from collections.abc import Iterator
 from concurrent.futures import ThreadPoolExecutor
 from contextlib import contextmanager
 from datetime import UTC, timedelta
+from pathlib import Path
 from typing import Any
 
 import numpy as np
 import pytest
-from sqlalchemy import event
+from sqlalchemy import event, make_url
 from sqlalchemy.exc import OperationalError
 
 from server.storage import (
@@ -698,3 +700,24 @@ def test_writes_are_retried_as_a_whole_after_a_dropped_connection(storage: SqlSt
     assert stored == 4
     assert storage.get_generation(exp, 0).evaluations == 4
     assert storage.tasks_for_generation(exp, 0)[0].state == TaskState.DONE
+
+
+def test_checkpoint_moves_committed_writes_into_the_database_file(
+    storage: SqlStorage, database_url: str, tmp_path: Any
+) -> None:
+    exp = new_experiment(storage).id
+    storage.start_generation(exp, 0, seed=5, chromosomes=population(10), batch_size=4)
+
+    storage.checkpoint()
+
+    assert storage.get_generation(exp, 0).size == 10
+    if storage.engine.dialect.name != "sqlite":
+        return  # nothing to do elsewhere; the call must still be harmless
+    # The database file on its own, without its write-ahead log, now holds the generation.
+    database = make_url(database_url).database
+    assert database is not None
+    alone = tmp_path / "alone.sqlite"
+    alone.write_bytes(Path(database).read_bytes())
+    with sqlite3.connect(alone) as connection:
+        rows = connection.execute("SELECT size FROM generations WHERE experiment_id = ?", (exp,))
+        assert rows.fetchall() == [(10,)]
