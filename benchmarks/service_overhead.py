@@ -19,10 +19,12 @@ Figures per window:
   for the window's populations in this process (best of `--serial-repeats`, after the
   workers have stopped); "wall" runs from the last stored result of the generation before
   the window to the last stored result of its last generation, so it includes everything the
-  service does between generations (GA step, storage, dispatch). Also printed: the efficiency inside
-  generations (first job sent to last result stored, gaps left out), and the efficiency of
-  the cores that other processes on the machine left free (serial / (cores x wall - their
-  CPU)): on a shared machine, what the service would reach on its own, roughly.
+  service does between generations (GA step, storage, dispatch). Also printed: the efficiency
+  inside generations (first job sent to last result stored, gaps left out), the median of the
+  generations' own efficiencies (a burst of other work on a shared machine spoils one or two
+  generations of a window, not the median), and the efficiency of the cores that other
+  processes on the machine left free (serial / (cores x wall - their CPU)): on a shared
+  machine, what the service would reach on its own, roughly.
 - between generations: from the last stored result of a generation to the first job of the
   next.
 - overhead per job = (workers x wall - serial) / jobs: all lost capacity, per job.
@@ -297,6 +299,9 @@ def _window(
     between = [1000 * (min(rec.submitted[g]) - rec.end(g - 1)) for g in range(a, b + 1)]
     jobs = sum(len(rec.submitted[g]) for g in range(a, b + 1))
     efficiency = serial / (workers * wall)
+    per_generation = [
+        serial_times[g] / (workers * (rec.end(g) - rec.end(g - 1))) for g in range(a, b + 1)
+    ]
     out: dict[str, Any] = {
         "generations": [a, b],
         "mean_robot_life_steps": float(np.mean([populations[g][3] for g in range(a, b + 1)])),
@@ -304,6 +309,7 @@ def _window(
         "wall_s_per_generation": wall / n,
         "parallel_efficiency": efficiency,
         "parallel_efficiency_within_generations": serial / (workers * inside),
+        "parallel_efficiency_median_generation": float(np.median(per_generation)),
         "between_generations_ms_mean": float(np.mean(between)),
         "between_generations_ms_max": float(np.max(between)),
         "jobs_per_generation": jobs / n,
@@ -356,6 +362,10 @@ def print_report(figures: dict[str, Any]) -> None:
             ("through the service", f"{w['wall_s_per_generation']:.3f} s/generation"),
             ("parallel efficiency", f"{w['parallel_efficiency']:.3f}"),
             ("  inside generations", f"{w['parallel_efficiency_within_generations']:.3f}"),
+            (
+                "  median generation",
+                f"{w['parallel_efficiency_median_generation']:.3f} (robust to a burst of noise)",
+            ),
             (
                 "  of the cores not taken",
                 f"{w.get('parallel_efficiency_of_available_cores', float('nan')):.3f} "
