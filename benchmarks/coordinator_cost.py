@@ -12,7 +12,8 @@ boundary's storage, building jobs. No Redis, no worker processes: the figure is 
 busy machine, where `service_overhead.py`'s end-to-end efficiency is not.
 
 Figures: CPU and wall milliseconds per generation (best of `--repeats` runs), and per
-generation the storage calls by name with their time. Uses a temporary SQLite database unless
+generation the storage calls by name with their time, and each call's median, 90th
+percentile and longest. Uses a temporary SQLite database unless
 `--database-url` is given (each repeat creates its own experiment there).
 """
 
@@ -25,9 +26,11 @@ import math
 import sys
 import tempfile
 import time
-from collections import Counter
+from collections import defaultdict
 from pathlib import Path
 from typing import Any
+
+import numpy as np
 
 REPO = Path(__file__).resolve().parents[1]
 sys.path.insert(0, str(REPO))
@@ -110,8 +113,7 @@ class TimedStorage(SqlStorage):
             try:
                 return attribute(*args, **kwargs)
             finally:
-                self.seconds[name] += time.perf_counter() - started
-                self.calls[name] += 1
+                self.durations[name].append(time.perf_counter() - started)
 
         return timed
 
@@ -157,7 +159,7 @@ def measure(url: str, generations: int) -> dict[str, Any]:
         }
     )
     storage = TimedStorage.from_url(url)
-    storage.seconds, storage.calls = Counter(), Counter()
+    storage.durations = defaultdict(list)
     experiment = storage.create_experiment(spec.model_dump(mode="json"), spec.seed, spec.name)
     coordinator = Coordinator(storage, InstantResults(), CoordinatorConfig(poll_interval_s=0.0))
     freeze_startup_heap()  # as the service's processes do
@@ -174,10 +176,13 @@ def measure(url: str, generations: int) -> dict[str, Any]:
         "wall_ms_per_generation": 1000 * wall / generations,
         "storage_per_generation": {
             name: {
-                "calls": storage.calls[name] / generations,
-                "ms": 1000 * storage.seconds[name] / generations,
+                "calls": len(durations) / generations,
+                "ms": 1000 * sum(durations) / generations,
+                "p50_ms": 1000 * float(np.percentile(durations, 50)),
+                "p90_ms": 1000 * float(np.percentile(durations, 90)),
+                "max_ms": 1000 * max(durations),
             }
-            for name in sorted(storage.calls, key=lambda n: -storage.seconds[n])
+            for name, durations in sorted(storage.durations.items(), key=lambda kv: -sum(kv[1]))
         },
     }
 
@@ -193,9 +198,12 @@ def print_report(figures: dict[str, Any]) -> None:
         f"{figures['wall_ms_per_generation']:.2f} ms wall per generation "
         f"(best of {figures['repeats']}: {runs} ms CPU)"
     )
-    print("  storage per generation:")
+    print("  storage per generation, and each call's p50 / p90 / max:")
     for name, row in figures["storage_per_generation"].items():
-        print(f"    {name:32s} {row['calls']:5.2f} calls {row['ms']:7.2f} ms")
+        print(
+            f"    {name:30s} {row['calls']:5.2f} calls {row['ms']:6.2f} ms   "
+            f"{row['p50_ms']:5.2f} / {row['p90_ms']:5.2f} / {row['max_ms']:5.2f} ms"
+        )
 
 
 if __name__ == "__main__":

@@ -27,6 +27,9 @@ Figures per window:
   machine, what the service would reach on its own, roughly.
 - between generations: from the last stored result of a generation to the first job of the
   next.
+- the coordinator's garbage collections over the whole run: how many, their total and the
+  longest pause (a full collection lands wherever allocation triggers it, often between two
+  generations).
 - overhead per job = (workers x wall - serial) / jobs: all lost capacity, per job.
 - where the cores' time went, per generation: the workers' CPU (of which `serial` is the
   useful part), the coordinator's (this process), Redis's, other processes on the machine
@@ -44,6 +47,7 @@ against the in-process evaluation, bit for bit.
 from __future__ import annotations
 
 import argparse
+import gc
 import json
 import os
 import signal
@@ -151,6 +155,34 @@ class Recorder:
         return max(self.stored[g])
 
 
+class GarbageCollections:
+    """Times this process's garbage collections while the block runs (gc.callbacks)."""
+
+    def __init__(self) -> None:
+        self.durations: list[float] = []
+        self._started = 0.0
+
+    def _callback(self, phase: str, info: dict[str, Any]) -> None:
+        if phase == "start":
+            self._started = time.perf_counter()
+        else:
+            self.durations.append(time.perf_counter() - self._started)
+
+    def __enter__(self) -> GarbageCollections:
+        gc.callbacks.append(self._callback)
+        return self
+
+    def __exit__(self, *exc: object) -> None:
+        gc.callbacks.remove(self._callback)
+
+    def figures(self) -> dict[str, Any]:
+        return {
+            "collections": len(self.durations),
+            "total_ms": 1000 * sum(self.durations),
+            "longest_ms": 1000 * max(self.durations, default=0.0),
+        }
+
+
 def _process_cpu_s(pid: int) -> float:
     """User + system CPU of a process and its waited-for children (from /proc/PID/stat)."""
     fields = Path(f"/proc/{pid}/stat").read_text().rsplit(")", 1)[1].split()
@@ -220,7 +252,8 @@ def measure(args: argparse.Namespace) -> dict[str, Any]:
                 coordinator = Coordinator(storage, executor, config, on_event=recorder)
                 freeze_startup_heap()  # as `umevo serve` and `umevo coordinator` do
                 started, cpu_started = time.perf_counter(), time.process_time()
-                final = coordinator.run_until_done(experiment.id, max_seconds=1800)
+                with GarbageCollections() as collections:
+                    final = coordinator.run_until_done(experiment.id, max_seconds=1800)
                 total_wall = time.perf_counter() - started
                 coordinator_cpu = time.process_time() - cpu_started
                 executor.connection.delete(results_key)
@@ -246,6 +279,7 @@ def measure(args: argparse.Namespace) -> dict[str, Any]:
         "generations": generations,
         "total_wall_s": total_wall,
         "coordinator_cpu_share_of_wall": coordinator_cpu / total_wall,
+        "coordinator_gc": collections.figures(),
         "targets": {"parallel_efficiency": TARGET_EFFICIENCY, "between_ms": TARGET_BETWEEN_MS},
         "workloads": {},
     }
@@ -350,6 +384,11 @@ def print_report(figures: dict[str, Any]) -> None:
         f"{figures['database']}, {figures['generations']} generations in "
         f"{figures['total_wall_s']:.1f} s (coordinator CPU "
         f"{100 * figures['coordinator_cpu_share_of_wall']:.0f} % of a core)"
+    )
+    gc_figures = figures["coordinator_gc"]
+    print(
+        f"coordinator garbage collection: {gc_figures['collections']} collections, "
+        f"{gc_figures['total_ms']:.1f} ms in all, the longest {gc_figures['longest_ms']:.1f} ms"
     )
     for name, w in figures["workloads"].items():
         a, b = w["generations"]
