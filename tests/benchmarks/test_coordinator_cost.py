@@ -1,0 +1,31 @@
+"""`benchmarks/coordinator_cost.py` runs and reports what it promises (no timing is judged)."""
+
+from __future__ import annotations
+
+import json
+import subprocess
+import sys
+from pathlib import Path
+
+SCRIPT = Path(__file__).resolve().parents[2] / "benchmarks" / "coordinator_cost.py"
+
+
+def test_the_coordinator_cost_benchmark_reports_one_boundary_write_per_generation() -> None:
+    done = subprocess.run(
+        [sys.executable, str(SCRIPT), "--generations", "4", "--repeats", "1", "--json"],
+        capture_output=True,
+        text=True,
+        timeout=120,
+        check=False,
+    )
+    assert done.returncode == 0, done.stderr
+    figures = json.loads(done.stdout)
+    assert figures["benchmark"] == "coordinator_cost" and figures["generations"] == 4
+    assert figures["cpu_ms_per_generation"] > 0
+    storage = figures["storage_per_generation"]
+    # Generation 0 starts alone; the 3 boundaries after it are one write each.
+    assert storage["complete_and_start_generation"]["calls"] == 3 / 4
+    assert storage["record_results"]["calls"] == 2  # one result per worker and generation
+    assert "get_fitness" not in storage
+    row = storage["record_results"]
+    assert 0 < row["p50_ms"] <= row["p90_ms"] <= row["max_ms"]
