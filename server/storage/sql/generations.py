@@ -356,24 +356,20 @@ class GenerationsMixin(SqlBase):
 
     @retrying
     def get_chromosomes(self, experiment_id: str, generation: int) -> FloatArray:
-        query = (
-            select(_INDIVIDUALS.c.chromosome)
-            .where(
-                _INDIVIDUALS.c.experiment_id == experiment_id,
-                _INDIVIDUALS.c.generation == generation,
-            )
-            .order_by(_INDIVIDUALS.c["index"])
-        )
-        with self._read() as session:
-            rows = session.connection().execute(query).scalars().all()
-            if not rows:
-                generation_row(session, experiment_id, generation)  # NotFound if missing
+        rows = self._column_in_index_order(_INDIVIDUALS.c.chromosome, experiment_id, generation)
         return codec.rows_to_chromosomes(rows)
 
     @retrying
     def get_fitness(self, experiment_id: str, generation: int) -> FloatArray:
+        values = self._column_in_index_order(_INDIVIDUALS.c.fitness, experiment_id, generation)
+        return codec.fitness_array(values)
+
+    def _column_in_index_order(
+        self, column: Any, experiment_id: str, generation: int
+    ) -> Sequence[Any]:
+        """One column of the generation's individuals, by index; NotFound if it is missing."""
         query = (
-            select(_INDIVIDUALS.c.fitness)
+            select(column)
             .where(
                 _INDIVIDUALS.c.experiment_id == experiment_id,
                 _INDIVIDUALS.c.generation == generation,
@@ -384,7 +380,7 @@ class GenerationsMixin(SqlBase):
             values = session.connection().execute(query).scalars().all()
             if not values:
                 generation_row(session, experiment_id, generation)  # NotFound if missing
-        return codec.fitness_array(values)
+        return values
 
     @retrying
     def get_individuals(
