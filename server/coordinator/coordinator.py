@@ -8,8 +8,11 @@ when their deadline passes; late or duplicated results are ignored by the storag
 
 Storage is the truth, read sparingly: a result is validated and stored (one write) and
 counted in memory; the experiment is looked at again when the count says its generation is
-complete, or every `check_interval_s`. A generation's chromosomes are read once, as arrays,
-for both its dispatch and its `tell`; its tasks are marked dispatched in one transaction.
+complete, or every `check_interval_s`. The boundary between two generations is one write:
+completing g and starting g + 1 with its tasks marked dispatched, before its jobs are
+submitted. What the coordinator stored itself (chromosomes from `ask`, fitness it stored
+every value of) is not read back. Storage upkeep (SQLite checkpoints) runs on a thread of
+its own, while workers compute.
 """
 
 from __future__ import annotations
@@ -93,7 +96,8 @@ class _Active:
     # once a result was only partly stored (another copy came first): then storage is read.
     fitness: np.ndarray | None = None
     tidied_generation: int = -1  # the generation during which storage was last checkpointed
-    # The chromosomes of one generation as read from storage (immutable once stored).
+    # The chromosomes of one generation as stored (immutable once stored): read once, or kept
+    # from `ask` when this coordinator stored them.
     chromosomes_generation: int = -1
     chromosomes: np.ndarray | None = None
 
