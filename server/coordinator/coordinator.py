@@ -362,20 +362,17 @@ class Coordinator:
             return False
         chromosomes = self._chromosomes(experiment_id, active, g)
         self._send(
-            [
-                (self._job_for(task, active.spec_json, generation.seed, chromosomes), task)
-                for task in tasks
-            ],
+            [self._job_for(task, active.spec_json, generation.seed, chromosomes) for task in tasks],
             active,
         )
         return True
 
-    def _send(self, jobs: Sequence[tuple[EvaluationJob, TaskRecord]], active: _Active) -> None:
+    def _send(self, jobs: Sequence[EvaluationJob], active: _Active) -> None:
         """Submit the jobs, then record in storage, in one transaction, that each task waits
         on its job until a deadline. A crash in between costs at most a duplicate run: the
         task stays due and goes out again, and a result is stored whichever job brings it."""
         dispatches = []
-        for job, _task in jobs:
+        for job in jobs:
             self._jobs[job.job_id()] = job
             self.executor.submit(job)
             self._event("submitted", job)
@@ -647,7 +644,7 @@ class Coordinator:
         active = self._active.get(job.experiment_id)
         if active is None:
             return
-        self._send([(job.model_copy(update={"attempt": task.attempts + 1}), task)], active)
+        self._send([job.model_copy(update={"attempt": task.attempts + 1})], active)
 
     # -- bookkeeping -----------------------------------------------------------------------
 

@@ -3,7 +3,8 @@
 from __future__ import annotations
 
 import dataclasses
-from collections.abc import Mapping, Sequence
+from collections.abc import Iterator, Mapping, Sequence
+from contextlib import contextmanager
 from dataclasses import dataclass
 from typing import Any
 
@@ -120,16 +121,23 @@ class GenerationsMixin(SqlBase):
         start = _checked_start(seed, chromosomes, batch_size)
         return self._start_generation(experiment_id, generation, start)
 
+    @contextmanager
+    def _locked_experiment(self, key: dict[str, Any]) -> Iterator[tuple[Connection, Any]]:
+        """A write transaction holding the lock on the experiment of ``key``, and its status
+        and completed-generation count; NotFound if there is no such experiment."""
+        with self._write() as session:
+            connection = session.connection()
+            experiment = connection.execute(_LOCK_EXPERIMENT, key).first()
+            if experiment is None:
+                raise NotFound("experiment", key["b_experiment_id"])
+            yield connection, experiment
+
     @retrying
     def _start_generation(
         self, experiment_id: str, generation: int, start: _Start
     ) -> GenerationRecord:
         key = {"b_experiment_id": experiment_id, "b_generation": generation}
-        with self._write() as session:
-            connection = session.connection()
-            experiment = connection.execute(_LOCK_EXPERIMENT, key).first()
-            if experiment is None:
-                raise NotFound("experiment", experiment_id)
+        with self._locked_experiment(key) as (connection, experiment):
             existing = connection.execute(_SELECT_GENERATION, key).first()
             if existing is not None:
                 return codec.generation_record(existing._mapping)
@@ -249,11 +257,7 @@ class GenerationsMixin(SqlBase):
         self, experiment_id: str, generation: int, completion: _Completion
     ) -> GenerationRecord:
         key = {"b_experiment_id": experiment_id, "b_generation": generation}
-        with self._write() as session:
-            connection = session.connection()
-            experiment = connection.execute(_LOCK_EXPERIMENT, key).first()
-            if experiment is None:
-                raise NotFound("experiment", experiment_id)
+        with self._locked_experiment(key) as (connection, experiment):
             return self._complete(connection, experiment, key, completion)
 
     def complete_and_start_generation(
@@ -281,11 +285,7 @@ class GenerationsMixin(SqlBase):
     ) -> GenerationRecord | None:
         key = {"b_experiment_id": experiment_id, "b_generation": generation}
         next_key = {**key, "b_generation": generation + 1}
-        with self._write() as session:
-            connection = session.connection()
-            experiment = connection.execute(_LOCK_EXPERIMENT, key).first()
-            if experiment is None:
-                raise NotFound("experiment", experiment_id)
+        with self._locked_experiment(key) as (connection, experiment):
             self._complete(connection, experiment, key, completion)
             if connection.execute(_SELECT_GENERATION, next_key).first() is not None:
                 return None
