@@ -13,112 +13,36 @@ import json
 import os
 import sys
 import time
-from collections.abc import Callable, Mapping
+from collections.abc import Callable
 from pathlib import Path
 from typing import Any
 
-import httpx
 import yaml
 from rich.console import Console
 from rich.progress import BarColumn, MofNCompleteColumn, Progress, TextColumn, TimeElapsedColumn
 from rich.table import Table
 
-DEFAULT_SERVER = "http://127.0.0.1:8000"
-FINAL_STATUSES = ("completed", "cancelled", "failed")
-TIMEOUT_S = 30.0
+from server.client import DEFAULT_SERVER, FINAL_STATUSES, Client, ClientError, ServerUnreachable
 
 
 class RemoteError(Exception):
-    """A request the server refused or could not answer; ``exit_code`` is the CLI's status."""
+    """A mistake the CLI finds before asking the server; ``exit_code`` is the CLI's status."""
 
-    def __init__(self, message: str, exit_code: int = 2, status_code: int | None = None) -> None:
+    def __init__(self, message: str, exit_code: int = 2) -> None:
         super().__init__(message)
         self.exit_code = exit_code
-        self.status_code = status_code
 
 
-class ApiClient:
-    """The few calls the CLI needs, over any ``httpx.Client`` (a test passes a TestClient)."""
-
-    def __init__(self, http: httpx.Client) -> None:
-        self.http = http
-
-    def _call(self, method: str, path: str, **kwargs: Any) -> Any:
-        try:
-            response = self.http.request(method, path, **kwargs)
-        except httpx.TransportError as exc:
-            raise RemoteError(
-                f"cannot reach the umevo server at {self.http.base_url} ({exc}); is it "
-                "running? Pass --server or set UMEVO_SERVER",
-                exit_code=3,
-            ) from exc
-        if response.is_error:
-            raise RemoteError(describe_error(response), status_code=response.status_code)
-        return response.json()
-
-    def submit(self, spec: Mapping[str, Any], idempotency_key: str | None = None) -> Any:
-        headers = {"Idempotency-Key": idempotency_key} if idempotency_key else {}
-        return self._call("POST", "/experiments", json=dict(spec), headers=headers)
-
-    def experiment(self, experiment_id: str) -> Any:
-        return self._call("GET", f"/experiments/{experiment_id}")
-
-    def experiments(self, limit: int = 50) -> Any:
-        return self._call("GET", "/experiments", params={"limit": limit})
-
-    def generations(self, experiment_id: str) -> Any:
-        return self._call("GET", f"/experiments/{experiment_id}/generations")
-
-    def best(self, experiment_id: str) -> Any | None:
-        try:
-            return self._call("GET", f"/experiments/{experiment_id}/best")
-        except RemoteError as exc:
-            if exc.status_code == 404:  # the experiment exists (read first) but has no best yet
-                return None
-            raise
+def cli_failure(exc: ClientError) -> tuple[str, int]:
+    """What the CLI prints for an error of the client, and its exit code."""
+    if isinstance(exc, ServerUnreachable):
+        return f"{exc} Pass --server or set UMEVO_SERVER", 3
+    return str(exc), 2
 
 
-def describe_error(response: httpx.Response) -> str:
-    """The server's error body as lines 'field: message (fix: ...)'."""
-    try:
-        body = response.json()
-        items = body["detail"]
-    except (ValueError, KeyError, TypeError):
-        return f"the server answered {response.status_code}: {response.text[:500]}"
-    if not isinstance(items, list):
-        return f"the server answered {response.status_code}: {items}"
-    lines = [f"the server refused the request ({response.status_code} {body.get('code', '')}):"]
-    for item in items:
-        field = item.get("field")
-        message = item.get("message", "")
-        lines.append(f"  {field}: {message}" if field else f"  {message}")
-        fix = item.get("fix")
-        if fix and fix not in message:
-            lines.append(f"    fix: {fix}")
-    return "\n".join(lines)
-
-
-# -- configuration -----------------------------------------------------------------------------
-
-
-def resolve_token(explicit: str | None) -> str | None:
-    if explicit:
-        return explicit
-    if env := os.environ.get("UMEVO_API_TOKEN"):
-        return env
-    from server.api.token import read_token_file
-    from server.settings import get_settings
-
-    return read_token_file(get_settings().data_dir)
-
-
-def make_client(args: argparse.Namespace) -> ApiClient:
+def make_client(args: argparse.Namespace) -> Client:
     """The client for ``args.server`` / ``args.token`` (tests replace this function)."""
-    headers = {}
-    token = resolve_token(args.token)
-    if token:
-        headers["Authorization"] = f"Bearer {token}"
-    return ApiClient(httpx.Client(base_url=args.server, headers=headers, timeout=TIMEOUT_S))
+    return Client(args.server, args.token)
 
 
 def load_spec_file(path: Path) -> dict[str, Any]:
@@ -137,7 +61,7 @@ def load_spec_file(path: Path) -> dict[str, Any]:
 # -- commands ----------------------------------------------------------------------------------
 
 
-def _submit(args: argparse.Namespace, client: ApiClient, console: Console) -> int:
+def _submit(args: argparse.Namespace, client: Client, console: Console) -> int:
     spec = load_spec_file(Path(args.spec))
     try:
         created = client.submit(spec, args.idempotency_key)
@@ -153,7 +77,7 @@ def _fmt(value: Any, spec: str = ".3f") -> str:
     return "-" if value is None else format(value, spec)
 
 
-def _status(args: argparse.Namespace, client: ApiClient, console: Console) -> int:
+def _status(args: argparse.Namespace, client: Client, console: Console) -> int:
     if args.id is None:
         page = client.experiments()
         if args.json:
@@ -195,7 +119,7 @@ def _status(args: argparse.Namespace, client: ApiClient, console: Console) -> in
     return 0
 
 
-def _watch(args: argparse.Namespace, client: ApiClient, console: Console) -> int:
+def _watch(args: argparse.Namespace, client: Client, console: Console) -> int:
     experiment = client.experiment(args.id)
     with Progress(
         TextColumn("[bold]{task.description}"),
@@ -230,7 +154,7 @@ def _watch(args: argparse.Namespace, client: ApiClient, console: Console) -> int
     return 0 if status == "completed" else 1
 
 
-def _results(args: argparse.Namespace, client: ApiClient, console: Console) -> int:
+def _results(args: argparse.Namespace, client: Client, console: Console) -> int:
     experiment = client.experiment(args.id)
     generations = client.generations(args.id)
     best = client.best(args.id)
@@ -276,7 +200,7 @@ def _results(args: argparse.Namespace, client: ApiClient, console: Console) -> i
 
 # -- wiring ------------------------------------------------------------------------------------
 
-Command = Callable[[argparse.Namespace, ApiClient, Console], int]
+Command = Callable[[argparse.Namespace, Client, Console], int]
 
 
 def _handler(command: Command) -> Callable[[argparse.Namespace], int]:
@@ -287,6 +211,10 @@ def _handler(command: Command) -> Callable[[argparse.Namespace], int]:
         except RemoteError as exc:
             print(f"umevo: {exc}", file=sys.stderr)
             return exc.exit_code
+        except ClientError as exc:
+            message, code = cli_failure(exc)
+            print(f"umevo: {message}", file=sys.stderr)
+            return code
         except KeyboardInterrupt:
             return 130
 

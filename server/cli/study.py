@@ -26,7 +26,8 @@ from rich.console import Console
 from rich.progress import BarColumn, MofNCompleteColumn, Progress, TextColumn, TimeElapsedColumn
 
 from core.study.plan import BUDGETS, study_plan
-from server.cli.remote import DEFAULT_SERVER, ApiClient, RemoteError, make_client
+from server.cli.remote import RemoteError, cli_failure, make_client
+from server.client import DEFAULT_SERVER, Client, ClientError
 from server.study.report import DATA, REPORT, write_report
 from server.study.runner import StudyError, embedded_client, run_study
 
@@ -35,7 +36,7 @@ COMPARED = (REPORT, DATA)
 
 
 @contextmanager
-def _client(args: argparse.Namespace) -> Iterator[ApiClient]:
+def _client(args: argparse.Namespace) -> Iterator[Client]:
     if args.server:
         yield make_client(args)
         return
@@ -129,6 +130,10 @@ def _study(args: argparse.Namespace) -> int:
     except (StudyError, RemoteError) as exc:
         print(f"umevo: {exc}", file=sys.stderr)
         return getattr(exc, "exit_code", 1)
+    except ClientError as exc:
+        message, code = cli_failure(exc)
+        print(f"umevo: {message}", file=sys.stderr)
+        return code
     if problems:
         print(f"umevo: the regenerated report differs from {out_dir}:", file=sys.stderr)
         for problem in problems:

@@ -1,6 +1,6 @@
 """Submit a study's runs to a umevo server, wait for them, and read back what was stored.
 
-Everything goes through the REST API (`server.cli.remote.ApiClient`): the same calls a user
+Everything goes through the REST API (`server.client.Client`): the same calls a user
 makes, whether the server is remote (`--server URL`) or embedded in this process. Each run is
 submitted with an Idempotency-Key derived from its key and spec, so running the study again
 (after a crash, or on Monday) picks up the same experiments instead of starting new ones.
@@ -18,7 +18,7 @@ from typing import Any
 import numpy as np
 
 from core.study.plan import StudyRun
-from server.cli.remote import FINAL_STATUSES, ApiClient
+from server.client import FINAL_STATUSES, Client
 
 POLL_INTERVAL_S = 1.0
 
@@ -51,7 +51,7 @@ class RunResult:
 Progress = Callable[[int, int, int], None]  # (generations done, generations in all, runs done)
 
 
-def submit_all(client: ApiClient, runs: Sequence[StudyRun]) -> dict[str, str]:
+def submit_all(client: Client, runs: Sequence[StudyRun]) -> dict[str, str]:
     """Submit every run (idempotently); returns run key -> experiment id."""
     ids = {}
     for run in runs:
@@ -61,7 +61,7 @@ def submit_all(client: ApiClient, runs: Sequence[StudyRun]) -> dict[str, str]:
 
 
 def wait_all(
-    client: ApiClient,
+    client: Client,
     runs: Sequence[StudyRun],
     ids: dict[str, str],
     progress: Progress | None = None,
@@ -93,7 +93,7 @@ def wait_all(
         time.sleep(poll_interval_s)
 
 
-def fetch(client: ApiClient, run: StudyRun, experiment_id: str) -> RunResult:
+def fetch(client: Client, run: StudyRun, experiment_id: str) -> RunResult:
     """The stored history and best individual of a completed run."""
     experiment = client.experiment(experiment_id)
     generations = client.generations(experiment_id)["items"]
@@ -122,7 +122,7 @@ def fetch(client: ApiClient, run: StudyRun, experiment_id: str) -> RunResult:
 
 
 def run_study(
-    client: ApiClient, runs: Sequence[StudyRun], progress: Progress | None = None
+    client: Client, runs: Sequence[StudyRun], progress: Progress | None = None
 ) -> dict[str, RunResult]:
     ids = submit_all(client, runs)
     wait_all(client, runs, ids, progress)
@@ -130,7 +130,7 @@ def run_study(
 
 
 @contextmanager
-def embedded_client(data_dir: Path | None = None) -> Iterator[ApiClient]:
+def embedded_client(data_dir: Path | None = None) -> Iterator[Client]:
     """An in-process umevo server (API + coordinator + executor) and a client of it.
 
     It is `umevo serve` without a socket: the configured storage (SQLite in data_dir by
@@ -149,4 +149,4 @@ def embedded_client(data_dir: Path | None = None) -> Iterator[ApiClient]:
     with TestClient(app, base_url="http://umevo.embedded") as http:
         token: Any = app.state.api_token
         http.headers["Authorization"] = f"Bearer {token}"
-        yield ApiClient(http)
+        yield Client(http)

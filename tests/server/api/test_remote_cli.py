@@ -11,6 +11,7 @@ import yaml
 from fastapi.testclient import TestClient
 
 from server.cli import remote
+from server.client import Client
 from tests.server.api.conftest import AUTH, Seeded, tiny_spec
 
 
@@ -24,7 +25,7 @@ def run_cli(argv: list[str]) -> int:
 @pytest.fixture
 def api(client: TestClient, monkeypatch: pytest.MonkeyPatch) -> TestClient:
     client.headers.update(AUTH)
-    monkeypatch.setattr(remote, "make_client", lambda args: remote.ApiClient(client))
+    monkeypatch.setattr(remote, "make_client", lambda args: Client(client))
     return client
 
 
