@@ -14,6 +14,7 @@ from core.behaviours.params import BehaviourParams
 from core.behaviours.registry import BEHAVIOURS, behaviour
 from core.ga.config import GAConfig
 from core.sim.arena import Arena, default_arena
+from core.text import Line
 
 MAX_GENES = 10_000
 MAX_SEED = 2**63 - 1
@@ -88,7 +89,7 @@ class ExperimentSpec(BaseModel):
     """One experiment. Every chromosome and fitness value is a pure function of this spec."""
 
     model_config = ConfigDict(frozen=True, extra="forbid")
-    name: str = Field(default="experiment", min_length=1, max_length=120)
+    name: Line = Field(default="experiment", min_length=1, max_length=120)
     seed: int = Field(default=0, ge=0, le=MAX_SEED)
     organiser: OrganiserSpec = Field(default_factory=OrganiserSpec)
     evaluation: EvaluationSpec = Field(default_factory=EvaluationSpec)

@@ -20,6 +20,7 @@ from fastapi.middleware.cors import CORSMiddleware
 from server.api.middleware import BodySizeLimit
 from server.api.routes import experiments, results, system
 from server.api.services.system import MetricsCache
+from server.api.text_guard import RefuseUnstorableInput
 from server.api.token import TokenTable, UserToken, ensure_token, load_tokens_file
 from server.dashboard import install_dashboard
 from server.errors import install_error_handlers
@@ -83,6 +84,8 @@ def create_app(
     app.include_router(results.router)
     app.include_router(system.router)
     install_dashboard(app)  # GET / and /dashboard/*: static files calling the routes above
+    # Inside the body limit, which bounds what it buffers.
+    app.add_middleware(RefuseUnstorableInput)
     # Added last = outermost: CORS headers reach even the body-limit's 413.
     app.add_middleware(BodySizeLimit, max_bytes=settings.max_body_bytes)
     if settings.cors_origins:

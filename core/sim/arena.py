@@ -17,6 +17,7 @@ import numpy as np
 from pydantic import BaseModel, ConfigDict, Field, model_validator
 
 from core.sim.geometry import point_segment_distance
+from core.text import Line, Text
 
 MAX_OBSTACLES = 64
 MAX_POLYGON_VERTICES = 32
@@ -69,8 +70,8 @@ class Arena(BaseModel):
     """A rectangular walled arena (origin at the lower-left corner), no periodic boundaries."""
 
     model_config = ConfigDict(frozen=True, extra="forbid")
-    name: str = Field(default="custom", max_length=80)
-    description: str = Field(default="", max_length=2000)
+    name: Line = Field(default="custom", max_length=80)
+    description: Text = Field(default="", max_length=2000)
     width_m: float = Field(gt=0.2, le=MAX_ARENA_SIDE_M)
     height_m: float = Field(gt=0.2, le=MAX_ARENA_SIDE_M)
     obstacles: tuple[Obstacle, ...] = Field(default=(), max_length=MAX_OBSTACLES)

@@ -9,11 +9,13 @@ the spec model, finite numbers, and the server's limits. Nothing is stored.
 from __future__ import annotations
 
 import math
+import sys
 from typing import Any
 
 import yaml
 from pydantic import ValidationError
 from yaml.composer import ComposerError
+from yaml.constructor import ConstructorError
 
 from core.spec import ExperimentSpec
 from server.api.schemas import SpecCheckOut
@@ -54,6 +56,23 @@ class _SpecLoader(yaml.SafeLoader):
             return super().compose_node(parent, index)
         finally:
             self._depth -= 1
+
+    def construct_yaml_int(self, node: Any) -> int:
+        # Python refuses to convert integers past its digit limit with a bare ValueError.
+        limit = sys.get_int_max_str_digits()
+        digits = sum(ch.isdigit() for ch in str(node.value))
+        if limit and digits > limit:
+            raise ConstructorError(
+                None,
+                None,
+                f"an integer of {digits} digits, above the {limit} digits any field could accept",
+                node.start_mark,
+            )
+        value: int = super().construct_yaml_int(node)
+        return value
+
+
+_SpecLoader.add_constructor("tag:yaml.org,2002:int", _SpecLoader.construct_yaml_int)
 
 
 def parse_spec_text(body: bytes) -> Any:
