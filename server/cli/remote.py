@@ -22,7 +22,15 @@ from rich.console import Console
 from rich.progress import BarColumn, MofNCompleteColumn, Progress, TextColumn, TimeElapsedColumn
 from rich.table import Table
 
-from server.client import DEFAULT_SERVER, FINAL_STATUSES, Client, ClientError, ServerUnreachable
+from server.client import (
+    DEFAULT_SERVER,
+    FINAL_STATUSES,
+    Client,
+    ClientError,
+    ServerUnreachable,
+    Unauthorized,
+)
+from server.client.client import find_token, local_token_file
 
 
 class RemoteError(Exception):
@@ -33,11 +41,40 @@ class RemoteError(Exception):
         self.exit_code = exit_code
 
 
-def cli_failure(exc: ClientError) -> tuple[str, int]:
-    """What the CLI prints for an error of the client, and its exit code."""
+def cli_failure(exc: ClientError, explicit_token: str | None = None) -> tuple[str, int]:
+    """What the CLI prints for an error of the client, and its exit code.
+
+    A 401 names the CLI's ways to give the token (``--token``, ``UMEVO_API_TOKEN``, the token
+    file of a local server), not the HTTP header the server's fix speaks of.
+    """
     if isinstance(exc, ServerUnreachable):
         return f"{exc} Pass --server or set UMEVO_SERVER", 3
+    if isinstance(exc, Unauthorized):
+        return _token_advice(exc, explicit_token), 2
     return str(exc), 2
+
+
+def _token_advice(exc: Unauthorized, explicit_token: str | None) -> str:
+    _, source = find_token(explicit_token)
+    path = local_token_file()
+    where = (
+        "'umevo serve' writes the token to <data_dir>/api-token, which the CLI reads from "
+        f"{path} (set UMEVO_DATA_DIR to the server's data dir if it is elsewhere)"
+    )
+    if source is None:
+        head = "this command needs the server's API token, and none was given"
+        ways = f"pass --token TOKEN or set UMEVO_API_TOKEN; {where}"
+    else:
+        shown = "--token" if explicit_token else source
+        head = f"the server does not know the API token from {shown}"
+        ways = f"pass the server's token with --token TOKEN or UMEVO_API_TOKEN; {where}"
+    lines = [
+        f"the server refused the request ({exc.status} {exc.code}): {head}",
+        f"  fix: {ways}",
+    ]
+    if exc.fix and "your own token" in exc.fix:
+        lines.append("  (the server has per-user tokens: its operator gives you yours)")
+    return "\n".join(lines)
 
 
 def make_client(args: argparse.Namespace) -> Client:
@@ -212,7 +249,7 @@ def _handler(command: Command) -> Callable[[argparse.Namespace], int]:
             print(f"umevo: {exc}", file=sys.stderr)
             return exc.exit_code
         except ClientError as exc:
-            message, code = cli_failure(exc)
+            message, code = cli_failure(exc, args.token)
             print(f"umevo: {message}", file=sys.stderr)
             return code
         except KeyboardInterrupt:

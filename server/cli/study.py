@@ -131,7 +131,7 @@ def _study(args: argparse.Namespace) -> int:
         print(f"umevo: {exc}", file=sys.stderr)
         return getattr(exc, "exit_code", 1)
     except ClientError as exc:
-        message, code = cli_failure(exc)
+        message, code = cli_failure(exc, args.token)
         print(f"umevo: {message}", file=sys.stderr)
         return code
     if problems:

@@ -13,27 +13,42 @@ from __future__ import annotations
 
 import os
 from collections.abc import Mapping
+from pathlib import Path
 from typing import Any
 
 import httpx
 
+from server.api.token import read_token_file, token_path
 from server.client.errors import NotFound, ServerUnreachable, api_error
+from server.settings import get_settings
 
 DEFAULT_SERVER = "http://127.0.0.1:8000"
 FINAL_STATUSES = ("completed", "cancelled", "failed")
 TIMEOUT_S = 30.0
 
 
-def resolve_token(explicit: str | None = None) -> str | None:
-    """``explicit``, else ``UMEVO_API_TOKEN``, else the token file of a local server's data_dir."""
+def find_token(explicit: str | None = None) -> tuple[str | None, str | None]:
+    """The token to send and where it came from: ``explicit`` ('the token argument'), else
+    ``UMEVO_API_TOKEN``, else the file ``<data_dir>/api-token`` that a local ``umevo serve``
+    wrote (its path); ``(None, None)`` when there is none."""
     if explicit:
-        return explicit
+        return explicit, "the token argument"
     if env := os.environ.get("UMEVO_API_TOKEN"):
-        return env
-    from server.api.token import read_token_file
-    from server.settings import get_settings
+        return env, "UMEVO_API_TOKEN"
+    path = local_token_file()
+    token = read_token_file(path.parent)
+    return (token, str(path)) if token else (None, None)
 
-    return read_token_file(get_settings().data_dir)
+
+def resolve_token(explicit: str | None = None) -> str | None:
+    """The token :func:`find_token` finds, or None."""
+    return find_token(explicit)[0]
+
+
+def local_token_file() -> Path:
+    """The absolute path of the token file of a server on this machine with these settings:
+    ``<UMEVO_DATA_DIR, default ./data>/api-token``."""
+    return token_path(get_settings().data_dir).resolve()
 
 
 class Client:
