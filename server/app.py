@@ -17,9 +17,9 @@ from typing import Any
 from fastapi import FastAPI
 from fastapi.middleware.cors import CORSMiddleware
 
+from server.api.metrics import install_metrics
 from server.api.middleware import BodySizeLimit
 from server.api.routes import experiments, results, system
-from server.api.services.system import MetricsCache
 from server.api.text_guard import RefuseUnstorableInput
 from server.api.token import TokenTable, UserToken, ensure_token, load_tokens_file
 from server.dashboard import install_dashboard
@@ -78,7 +78,6 @@ def create_app(
     )
     app.state.settings = settings
     app.state.storage = None
-    app.state.metrics_cache = MetricsCache()
     install_error_handlers(app)
     app.include_router(experiments.router)
     app.include_router(results.router)
@@ -95,6 +94,7 @@ def create_app(
             allow_methods=["GET", "POST"],
             allow_headers=["Authorization", "Content-Type", "Idempotency-Key"],
         )
+    install_metrics(app, settings)  # outermost of all: counts and times every answer
     return app
 
 

@@ -5,6 +5,7 @@ from __future__ import annotations
 from fastapi import APIRouter, Depends, Request, Response
 from fastapi.responses import PlainTextResponse
 
+from server.api import metrics as app_metrics
 from server.api.deps import SettingsDep, StorageDep, require_reader
 from server.api.schemas import HealthOut, WorkersOut
 from server.api.services import system as service
@@ -14,7 +15,7 @@ router = APIRouter(tags=["system"])
 
 
 class PrometheusResponse(PlainTextResponse):
-    media_type = "text/plain; version=0.0.4"
+    media_type = app_metrics.CONTENT_TYPE
 
 
 @router.get(
@@ -53,7 +54,7 @@ def workers(settings: SettingsDep) -> WorkersOut:
         401: {"model": ErrorResponse, "description": "token missing or wrong (auth_reads)"},
     },
 )
-def metrics(request: Request, storage: StorageDep, settings: SettingsDep) -> PrometheusResponse:
-    """Experiments by status, evaluations, throughput, queue depth and live workers."""
-    cache: service.MetricsCache = request.app.state.metrics_cache
-    return PrometheusResponse(service.metrics_text(storage, settings, cache))
+def metrics(request: Request) -> PrometheusResponse:
+    """Experiments by status, evaluations, throughput, rejected results, queue depth, live
+    workers, HTTP requests per route and the process's own metrics."""
+    return PrometheusResponse(app_metrics.exposition(request.app.state.metrics))

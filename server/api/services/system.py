@@ -1,26 +1,21 @@
-"""Health, workers and Prometheus metrics of the service."""
+"""Health and workers of the service (its Prometheus metrics: :mod:`server.api.metrics`)."""
 
 from __future__ import annotations
 
 import logging
-import threading
 from collections.abc import Iterator
 from contextlib import contextmanager
-from dataclasses import dataclass, field
-from datetime import UTC, datetime, timedelta
+from datetime import UTC, datetime
 from typing import Any
 
 from server.api.schemas import Check, HealthOut, WorkerOut, WorkersOut
 from server.errors import ServiceUnavailable
 from server.settings import Settings
 from server.storage.base import Storage
-from server.storage.records import ExperimentRecord, ExperimentStatus
 
 log = logging.getLogger("umevo.api")
 
 REDIS_TIMEOUT_S = 1.0
-RATE_WINDOW_S = 60.0
-_SCAN_PAGE = 200
 
 
 @contextmanager
@@ -104,103 +99,3 @@ def _rq_workers(client: Any) -> list[WorkerOut]:
 
 def _aware(moment: datetime) -> datetime:
     return moment if moment.tzinfo is not None else moment.replace(tzinfo=UTC)
-
-
-# -- metrics -----------------------------------------------------------------------------------
-
-
-@dataclass
-class MetricsCache:
-    """Evaluation counts of experiments that can no longer change (final for over a window).
-
-    Without it every scrape would read the whole generation history of every experiment.
-    """
-
-    evaluations: dict[str, int] = field(default_factory=dict)
-    lock: threading.Lock = field(default_factory=threading.Lock)
-
-
-def _evaluations(
-    storage: Storage, record: ExperimentRecord, since: datetime, cache: MetricsCache
-) -> tuple[int, int]:
-    """(all evaluations, evaluations in generations completed after ``since``)."""
-    with cache.lock:
-        cached = cache.evaluations.get(record.id)
-    if cached is not None:
-        return cached, 0
-    total = recent = 0
-    for generation in storage.generation_history(record.id):
-        total += generation.evaluations
-        if generation.finished_at is not None and generation.finished_at >= since:
-            recent += generation.evaluations
-    settled = record.finished_at is not None and record.finished_at < since
-    if record.status.is_final and settled:
-        with cache.lock:
-            cache.evaluations[record.id] = total
-    return total, recent
-
-
-def metrics_text(storage: Storage, settings: Settings, cache: MetricsCache) -> str:
-    """The service's metrics in the Prometheus text exposition format (version 0.0.4)."""
-    now = datetime.now(UTC)
-    since = now - timedelta(seconds=RATE_WINDOW_S)
-    lines = [
-        "# HELP umevo_experiments Experiments by status.",
-        "# TYPE umevo_experiments gauge",
-    ]
-    for status in ExperimentStatus:
-        count = storage.list_experiments(status=status, limit=1).total
-        lines.append(f'umevo_experiments{{status="{status.value}"}} {count}')
-    total = recent = 0
-    offset = 0
-    while True:
-        page = storage.list_experiments(limit=_SCAN_PAGE, offset=offset)
-        for record in page.items:
-            all_, last = _evaluations(storage, record, since, cache)
-            total += all_
-            recent += last
-        offset += len(page.items)
-        if not page.items or offset >= page.total:
-            break
-    lines += [
-        "# HELP umevo_evaluations_total Individuals evaluated, over all experiments.",
-        "# TYPE umevo_evaluations_total counter",
-        f"umevo_evaluations_total {total}",
-        "# HELP umevo_evaluations_per_second Evaluations per second in generations completed "
-        "during the last minute.",
-        "# TYPE umevo_evaluations_per_second gauge",
-        f"umevo_evaluations_per_second {recent / RATE_WINDOW_S:.6g}",
-    ]
-    lines += _dispatch_metrics(settings)
-    return "\n".join(lines) + "\n"
-
-
-def _dispatch_metrics(settings: Settings) -> list[str]:
-    depth, live = 0, settings.workers
-    up: int | None = None
-    if settings.redis_url:
-        try:
-            from rq import Queue, Worker
-
-            with redis_connection(settings.redis_url) as client:
-                depth = int(Queue(settings.queue, connection=client).count)
-                live = len(Worker.all(connection=client))
-            up = 1
-        except Exception as exc:
-            log.warning("metrics: redis unreachable", exc_info=exc)
-            depth, live, up = 0, 0, 0
-    lines = [
-        "# HELP umevo_queue_depth Evaluation jobs waiting in the RQ queue (0 without Redis).",
-        "# TYPE umevo_queue_depth gauge",
-        f"umevo_queue_depth {depth}",
-        "# HELP umevo_live_workers RQ workers alive, or local evaluation processes.",
-        "# TYPE umevo_live_workers gauge",
-        f"umevo_live_workers {live}",
-    ]
-    if up is not None:
-        lines += [
-            "# HELP umevo_redis_up 1 when Redis answered this scrape.",
-            "# TYPE umevo_redis_up gauge",
-            f"umevo_redis_up {up}",
-        ]
-    return lines

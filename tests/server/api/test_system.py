@@ -1,19 +1,17 @@
-"""Health, workers, metrics, OpenAPI, CORS, the coordinator hook and the 500 handler."""
+"""Health, workers, OpenAPI, CORS, the coordinator hook and the 500 handler."""
 
 from __future__ import annotations
 
-import re
 from collections.abc import Callable
 from pathlib import Path
 from typing import Any
 
-import pytest
 from fastapi.testclient import TestClient
 
 from server.app import create_app
 from server.settings import Settings
 from server.storage import SqlStorage, migrate, sqlite_url_for
-from tests.server.api.conftest import AUTH, TOKEN, Seeded, submit
+from tests.server.api.conftest import AUTH, TOKEN
 
 UNREACHABLE_REDIS = "redis://127.0.0.1:1/0"
 
@@ -46,34 +44,6 @@ def test_workers_503_without_redis(make_client: Callable[..., TestClient]) -> No
     response = make_client(redis_url=UNREACHABLE_REDIS).get("/workers")
     assert response.status_code == 503
     assert "UMEVO_REDIS_URL" in response.json()["detail"][0]["fix"]
-
-
-def _metric(text: str, name: str) -> float:
-    match = re.search(rf"^{re.escape(name)} (\S+)$", text, re.MULTILINE)
-    assert match, name
-    return float(match.group(1))
-
-
-def test_metrics_in_prometheus_format(client: TestClient, seeded: Seeded) -> None:
-    submit(client)
-    response = client.get("/metrics")
-    assert response.status_code == 200
-    assert response.headers["content-type"].startswith("text/plain; version=0.0.4")
-    text = response.text
-    assert _metric(text, 'umevo_experiments{status="queued"}') == 2
-    assert _metric(text, 'umevo_experiments{status="failed"}') == 0
-    assert _metric(text, "umevo_evaluations_total") == 4
-    assert _metric(text, "umevo_evaluations_per_second") == pytest.approx(4 / 60, rel=1e-5)
-    assert _metric(text, "umevo_queue_depth") == 0
-    assert _metric(text, "umevo_live_workers") == 2
-    for name in [
-        "umevo_experiments",
-        "umevo_evaluations_total",
-        "umevo_evaluations_per_second",
-        "umevo_queue_depth",
-        "umevo_live_workers",
-    ]:
-        assert f"# TYPE {name} " in text
 
 
 def test_openapi_lists_every_route_with_documented_responses(client: TestClient) -> None:

@@ -1,0 +1,164 @@
+"""Metrics read at scrape time: experiments and evaluations from storage, dispatch from Redis.
+
+Each collector answers ``collect()`` with fresh values every time Prometheus scrapes
+``GET /metrics``; nothing here counts events as they happen.
+"""
+
+from __future__ import annotations
+
+import logging
+import threading
+from collections.abc import Callable, Iterable
+from dataclasses import dataclass, field
+from datetime import UTC, datetime, timedelta
+
+from prometheus_client.core import CounterMetricFamily, GaugeMetricFamily
+from prometheus_client.metrics_core import Metric
+
+from server.api.services.system import redis_connection
+from server.settings import Settings
+from server.storage.base import Storage
+from server.storage.records import ExperimentRecord, ExperimentStatus
+
+log = logging.getLogger("umevo.api")
+
+RATE_WINDOW_S = 60.0
+_SCAN_PAGE = 200
+
+
+@dataclass(frozen=True)
+class Tally:
+    """What one experiment contributed: all its evaluations, those of generations completed
+    in the rate window, and its rejected worker results."""
+
+    evaluations: int
+    recent: int
+    rejected: int
+
+
+@dataclass
+class SettledCache:
+    """Tallies of experiments that can no longer change (final for over a rate window).
+
+    Without it every scrape would read the whole generation history of every experiment.
+    """
+
+    tallies: dict[str, Tally] = field(default_factory=dict)
+    lock: threading.Lock = field(default_factory=threading.Lock)
+
+
+class ExperimentCollector:
+    """``umevo_experiments{status}``, ``umevo_evaluations_total``,
+    ``umevo_evaluations_per_second`` and ``umevo_rejected_results_total``."""
+
+    def __init__(self, storage: Callable[[], Storage | None]) -> None:
+        self._storage = storage
+        self._cache = SettledCache()
+
+    def describe(self) -> Iterable[Metric]:
+        return _experiment_families()
+
+    def collect(self) -> Iterable[Metric]:
+        storage = self._storage()
+        if storage is None:  # not started (lifespan) yet: nothing to read
+            return []
+        experiments, evaluations, rate, rejected = _experiment_families()
+        for status in ExperimentStatus:
+            count = storage.list_experiments(status=status, limit=1).total
+            experiments.add_metric([status.value], count)
+        since = datetime.now(UTC) - timedelta(seconds=RATE_WINDOW_S)
+        total = recent = refused = 0
+        for record in _all_experiments(storage):
+            tally = self._tally(storage, record, since)
+            total += tally.evaluations
+            recent += tally.recent
+            refused += tally.rejected
+        evaluations.add_metric([], total)
+        rate.add_metric([], recent / RATE_WINDOW_S)
+        rejected.add_metric([], refused)
+        return [experiments, evaluations, rate, rejected]
+
+    def _tally(self, storage: Storage, record: ExperimentRecord, since: datetime) -> Tally:
+        with self._cache.lock:
+            cached = self._cache.tallies.get(record.id)
+        if cached is not None:
+            return cached
+        total = recent = 0
+        for generation in storage.generation_history(record.id):
+            total += generation.evaluations
+            if generation.finished_at is not None and generation.finished_at >= since:
+                recent += generation.evaluations
+        tally = Tally(total, recent, storage.count_rejected(record.id))
+        settled = record.finished_at is not None and record.finished_at < since
+        if record.status.is_final and settled:
+            with self._cache.lock:
+                self._cache.tallies[record.id] = Tally(total, 0, tally.rejected)
+        return tally
+
+
+def _experiment_families() -> tuple[
+    GaugeMetricFamily, CounterMetricFamily, GaugeMetricFamily, CounterMetricFamily
+]:
+    return (
+        GaugeMetricFamily("umevo_experiments", "Experiments by status.", labels=["status"]),
+        CounterMetricFamily("umevo_evaluations", "Individuals evaluated, over all experiments."),
+        GaugeMetricFamily(
+            "umevo_evaluations_per_second",
+            "Evaluations per second in generations completed during the last minute.",
+        ),
+        CounterMetricFamily(
+            "umevo_rejected_results",
+            "Worker results the coordinator refused, over all experiments.",
+        ),
+    )
+
+
+def _all_experiments(storage: Storage) -> Iterable[ExperimentRecord]:
+    offset = 0
+    while True:
+        page = storage.list_experiments(limit=_SCAN_PAGE, offset=offset)
+        yield from page.items
+        offset += len(page.items)
+        if not page.items or offset >= page.total:
+            return
+
+
+class DispatchCollector:
+    """``umevo_queue_depth``, ``umevo_live_workers`` and, with Redis, ``umevo_redis_up``."""
+
+    def __init__(self, settings: Settings) -> None:
+        self._settings = settings
+
+    def describe(self) -> Iterable[Metric]:
+        return _dispatch_families(redis=bool(self._settings.redis_url))
+
+    def collect(self) -> Iterable[Metric]:
+        settings = self._settings
+        depth, live, up = 0, settings.workers, 0
+        if settings.redis_url:
+            try:
+                from rq import Queue, Worker
+
+                with redis_connection(settings.redis_url) as client:
+                    depth = int(Queue(settings.queue, connection=client).count)
+                    live = len(Worker.all(connection=client))
+                up = 1
+            except Exception as exc:
+                log.warning("metrics: redis unreachable", exc_info=exc)
+                depth, live = 0, 0
+        families = _dispatch_families(redis=bool(settings.redis_url))
+        for family, value in zip(families, (depth, live, up), strict=False):
+            family.add_metric([], value)
+        return families
+
+
+def _dispatch_families(*, redis: bool) -> list[GaugeMetricFamily]:
+    families = [
+        GaugeMetricFamily(
+            "umevo_queue_depth", "Evaluation jobs waiting in the RQ queue (0 without Redis)."
+        ),
+        GaugeMetricFamily("umevo_live_workers", "RQ workers alive, or local evaluation processes."),
+    ]
+    if redis:
+        families.append(GaugeMetricFamily("umevo_redis_up", "1 when Redis answered this scrape."))
+    return families
