@@ -1,4 +1,6 @@
-// #/ : every experiment with its status, progress and best fitness; the workers in use.
+// #/?status=&page= : the experiments, a page of 200 at a time (the API's largest page), with
+// their status, progress and best fitness; the workers in use. The status filter and the page
+// are kept in the URL hash, so a page is linkable and Back returns to it.
 
 import { api, parseMetrics, poll } from "./api.js";
 import { dateTime, errorBox, h, num, progressBar, replace, statusBadge, table } from "./dom.js";
@@ -6,20 +8,37 @@ import { dateTime, errorBox, h, num, progressBar, replace, statusBadge, table } 
 const STATUSES = ["", "queued", "running", "paused", "completed", "cancelled", "failed"];
 const PAGE = 200;
 
-export function mount(root) {
+/** The number of pages for `total` items (at least 1) and the 1-based page `offset` is on. */
+export function pageOf(offset, total, size = PAGE) {
+  return { page: Math.floor(offset / size) + 1, pages: Math.max(1, Math.ceil(total / size)) };
+}
+
+export function mount(root, _arg, query) {
   const selected = new Set();
   let items = [];
   let total = 0;
-  const filter = { status: "", text: "" };
+  const wanted = query?.get("status") || "";
+  const filter = { status: STATUSES.includes(wanted) ? wanted : "", text: "" };
+  let offset = Math.max(0, (Number.parseInt(query?.get("page") || "1", 10) || 1) - 1) * PAGE;
 
   const summary = h("div", { class: "cards", id: "summary" });
   const body = h("div", { id: "experiments" });
-  const compare = h("a", { class: "button", id: "compare", href: "#/study" }, "Compare selected");
+  const compare = h("a", { class: "button", id: "compare", href: "#/compare" }, "Compare specs");
+  const study = h("a", { class: "button", id: "study", href: "#/study" }, "Study curves");
   const statusSelect = h(
     "select",
-    { id: "status-filter", "aria-label": "status", onchange: (e) => { filter.status = e.target.value; refreshNow(); } },
-    STATUSES.map((st) => h("option", { value: st }, st || "any status")),
+    { id: "status-filter", "aria-label": "status", onchange: (e) => { filter.status = e.target.value; goTo(0); } },
+    STATUSES.map((st) => h("option", { value: st, selected: st === filter.status }, st || "any status")),
   );
+  // the same pager above and below the (up to 200-row) table; ids on the top one
+  const pagers = ["", "-bottom"].map((suffix) => {
+    const info = h("span", { class: "page-info", id: suffix ? null : "page-info" });
+    const prev = h("button", { type: "button", id: suffix ? null : "page-prev",
+      onclick: () => goTo(offset - PAGE) }, "← Newer");
+    const next = h("button", { type: "button", id: suffix ? null : "page-next",
+      onclick: () => goTo(offset + PAGE) }, "Older →");
+    return { info, prev, next, box: h("div", { class: "pager", id: `pager${suffix}` }, prev, info, next) };
+  });
   const search = h("input", {
     type: "search", id: "name-filter", placeholder: "filter by name or id", "aria-label": "filter",
     oninput: (e) => { filter.text = e.target.value.trim().toLowerCase(); render(); },
@@ -31,18 +50,57 @@ export function mount(root) {
       h("span", { class: "spacer" }),
       h("a", { class: "button primary", href: "#/submit" }, "New experiment")),
     summary,
-    h("div", { class: "toolbar" }, statusSelect, search, h("span", { class: "spacer" }), compare),
+    h("div", { class: "toolbar" }, statusSelect, search, pagers[0].box, h("span", { class: "spacer" }),
+      compare, study),
     body,
+    pagers[1].box,
   );
 
   function updateCompare() {
-    compare.textContent = selected.size ? `Compare selected (${selected.size})` : "Compare in a study";
-    compare.href = `#/study?ids=${[...selected].map(encodeURIComponent).join(",")}`;
+    const ids = [...selected].map(encodeURIComponent).join(",");
+    const count = selected.size ? ` (${selected.size})` : "";
+    compare.textContent = `Compare specs${count}`;
+    compare.href = `#/compare${ids ? `?ids=${ids}` : ""}`;
+    compare.title = "the spec fields in which the selected experiments differ, and best fitness against one";
+    study.textContent = `Study curves${count}`;
+    study.href = `#/study${ids ? `?ids=${ids}` : ""}`;
+  }
+
+  /** Show the page starting at `to` (clamped), keeping the status filter; the hash follows. */
+  function goTo(to) {
+    offset = Math.max(0, Math.min(to, (pageOf(0, total).pages - 1) * PAGE));
+    const params = new URLSearchParams();
+    if (filter.status) params.set("status", filter.status);
+    if (offset) params.set("page", String(pageOf(offset, total).page));
+    const text = params.toString();
+    window.history.replaceState(null, "", `#/${text ? `?${text}` : ""}`); // no remount
+    refreshNow();
+  }
+
+  function renderPager() {
+    const { page, pages } = pageOf(offset, total);
+    for (const one of pagers) {
+      one.box.hidden = pages <= 1 && offset === 0;
+      one.info.textContent = items.length
+        ? `page ${page} of ${pages} · ${offset + 1}–${offset + items.length} of ${total}`
+        : `page ${page} of ${pages}`;
+      one.prev.disabled = offset === 0;
+      one.next.disabled = offset + PAGE >= total;
+    }
   }
 
   function render() {
     const shown = items.filter((e) => !filter.text || e.name.toLowerCase().includes(filter.text)
       || e.id.toLowerCase().includes(filter.text));
+    renderPager();
+    if (!items.length && offset > 0 && total > 0) { // the page emptied (e.g. a filter): go back
+      goTo(offset); // clamps to the last page there is
+      return;
+    }
+    if (!items.length && filter.status) {
+      replace(body, h("p", { class: "empty" }, `No ${filter.status} experiments.`));
+      return;
+    }
     if (!items.length) {
       replace(body, h("p", { class: "empty" }, "No experiments yet. ",
         h("a", { href: "#/submit" }, "Submit one"), " or run ", h("code", {}, "umevo submit SPEC"), "."));
@@ -65,7 +123,8 @@ export function mount(root) {
     replace(body,
       table(["", "name", "status", "progress (generations)", "best fitness (m)", "created", ""], rows,
             { class: "data", id: "experiment-table" }),
-      total > items.length ? h("p", { class: "muted" }, `showing the newest ${items.length} of ${total}`) : null);
+      shown.length < items.length
+        ? h("p", { class: "muted" }, `${shown.length} of this page's ${items.length} match the filter`) : null);
   }
 
   function renderSummary(workersInfo, metrics) {
@@ -106,7 +165,7 @@ export function mount(root) {
   }
 
   const refresh = async (signal) => {
-    const query = new URLSearchParams({ limit: String(PAGE) });
+    const query = new URLSearchParams({ limit: String(PAGE), offset: String(offset) });
     if (filter.status) query.set("status", filter.status);
     try {
       const page = await api(`/experiments?${query}`, { signal });
