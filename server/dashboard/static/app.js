@@ -3,9 +3,11 @@
 // Routes: #/ (experiments), #/experiments/<id>, #/replay/<id>?generation=&individual=,
 // #/study?ids=a,b, #/submit, #/workers. Each view's mount(root, arg, query) returns a cleanup
 // function that stops its polling.
+// Also #/compare?ids=a,b&x=field (the spec fields the experiments differ in).
 
 import { api, ApiError, canWrite, getToken, poll, setToken, TOKEN_EVENT } from "./api.js";
 import { applyWriteState, errorBox, h, replace } from "./dom.js";
+import * as compare from "./compare.js";
 import * as experiment from "./experiment.js";
 import * as list from "./list.js";
 import * as replay from "./replay.js";
@@ -19,6 +21,7 @@ const ROUTES = [
   [/^\/experiments\/([^/]+)$/, "list", experiment],
   [/^\/replay\/([^/]+)$/, "list", replay],
   [/^\/study$/, "study", study],
+  [/^\/compare$/, "compare", compare],
   [/^\/submit$/, "submit", submit],
   [/^\/workers$/, "workers", workers],
 ];
