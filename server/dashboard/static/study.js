@@ -1,11 +1,13 @@
 // #/study?ids=a,b,... : several experiments side by side, e.g. the 16 behaviour combinations:
-// best-fitness curves overlaid and one small chart each, and a table of their final best
-// fitness and the best individual's behaviour usage.
+// one small chart per experiment on a shared scale (small multiples; all curves in one chart
+// folded below them), and a table of their final best fitness and the best individual's
+// behaviour usage.
 
 import { api, poll } from "./api.js";
 import { palette, SERIES, shareBar } from "./behaviours.js";
 import { lineChart } from "./chart.js";
 import { errorBox, FINAL, h, num, replace, statusBadge, table } from "./dom.js";
+import { idsOf, idsQuery, pickList } from "./picker.js";
 
 const POLL_MS = 3000;
 const CURVES = { best: "best per generation", bestSoFar: "best so far", mean: "mean" };
@@ -17,7 +19,7 @@ const TITLES = {
 const MAX_PICK = 200;
 
 export function mount(root, _arg, query) {
-  const selected = new Set((query.get("ids") || "").split(",").map((x) => x.trim()).filter(Boolean));
+  const selected = new Set(idsOf(query));
   const data = new Map(); // id -> {exp, gens, best, error}
   let all = [];
   let filterText = "";
@@ -36,6 +38,9 @@ export function mount(root, _arg, query) {
     onchange: (e) => { curve = e.target.value; curveTitle.textContent = TITLES[curve]; render(); } },
   Object.entries(CURVES).map(([value, label]) => h("option", { value }, label)));
   const curveTitle = h("h2", {}, TITLES[curve]);
+  const compareLink = h("a", { class: "button", id: "study-compare",
+    title: "the spec fields in which these experiments differ" }, "Compare their specs");
+  const gridNote = h("span", { class: "muted small", id: "study-grid-note" });
 
   const picker = h("div", { class: "picker", id: "study-picker" });
   const overlay = h("div", { class: "chart-box", id: "study-overlay" });
@@ -47,7 +52,7 @@ export function mount(root, _arg, query) {
   });
   replace(root,
     h("div", { class: "page-head" }, h("h1", {}, "Study"), h("span", { class: "spacer" }),
-      h("span", { class: "muted" }, "compare experiments, e.g. one per behaviour combination")),
+      h("span", { class: "muted" }, "compare experiments, e.g. one per behaviour combination"), compareLink),
     h("details", { class: "panel", open: selected.size === 0 },
       h("summary", {}, "Choose experiments"),
       h("div", { class: "toolbar" }, search,
@@ -55,9 +60,12 @@ export function mount(root, _arg, query) {
         h("button", { type: "button", onclick: () => { selected.clear(); changed(); } }, "Clear")),
       picker),
     h("section", { class: "panel" },
-      h("div", { class: "page-head" }, curveTitle, h("span", { class: "spacer" }), curveSelect), overlay),
-    h("section", { class: "panel" }, h("h2", {}, "One chart each (same scale)"), grid),
+      h("div", { class: "page-head" }, curveTitle, gridNote, h("span", { class: "spacer" }), curveSelect), grid,
+      h("details", { class: "overlay", id: "study-overlay-box" }, h("summary", {}, "All curves in one chart"),
+        overlay)),
     h("section", { class: "panel" }, h("h2", {}, "Final best fitness and behaviour usage"), summary));
+
+  compareLink.href = `#/compare${idsQuery([...selected])}`;
 
   const behavioursOf = (exp) => (exp?.spec?.organiser?.behaviours || []).join(" ");
   const visible = () => all.filter((e) => !filterText || e.name.toLowerCase().includes(filterText)
@@ -65,21 +73,19 @@ export function mount(root, _arg, query) {
 
   function changed() {
     const ids = [...selected];
-    const hash = `#/study${ids.length ? `?ids=${ids.map(encodeURIComponent).join(",")}` : ""}`;
-    window.history.replaceState(null, "", hash); // no hashchange: the view stays mounted
+    window.history.replaceState(null, "", `#/study${idsQuery(ids)}`); // no hashchange: the view stays mounted
+    compareLink.href = `#/compare${idsQuery(ids)}`;
     renderPicker();
     lastSignature = null;
     restart();
   }
 
   function renderPicker() {
-    const shown = visible();
-    replace(picker, shown.length ? h("ul", { class: "pick-list" }, shown.map((e) => h("li", {},
-      h("label", {}, h("input", {
-        type: "checkbox", checked: selected.has(e.id), "data-id": e.id,
-        onchange: (ev) => { if (ev.target.checked) selected.add(e.id); else selected.delete(e.id); changed(); },
-      }), " ", e.name, " ", h("span", { class: "muted small" }, `${e.id} · ${e.status} · best ${num(e.best_fitness)}`)))))
-      : h("p", { class: "muted" }, "No experiments match."));
+    replace(picker, pickList(visible(), selected, (id, checked) => {
+      if (checked) selected.add(id);
+      else selected.delete(id);
+      changed();
+    }));
   }
 
   function render() {
@@ -89,9 +95,10 @@ export function mount(root, _arg, query) {
     const nameOf = (id) => data.get(id).exp?.name || id;
     if (!ids.length) {
       const hint = h("p", { class: "muted" }, "Choose experiments above, or tick them in the ",
-        h("a", { href: "#/" }, "experiment list"), " and press Compare.");
-      replace(overlay, hint);
-      replace(grid);
+        h("a", { href: "#/" }, "experiment list"), " and press Study curves.");
+      replace(grid, hint);
+      replace(overlay);
+      gridNote.textContent = "";
       replace(summary);
       return;
     }
@@ -105,17 +112,23 @@ export function mount(root, _arg, query) {
       .filter(Number.isFinite);
     const yRange = values.length ? [Math.min(0, ...values), Math.max(...values) * 1.05 || 1] : [0, 1];
     const longest = Math.max(1, ...ids.map((id) => (data.get(id).exp?.generations || 1) - 1));
+    gridNote.textContent = curve === "mean" ? "one chart per experiment, all on the same scale"
+      : "one chart per experiment, all on the same scale; dashed: the mean";
     replace(grid, ids.map((id) => {
       const d = data.get(id);
       const done = (d.gens || []).filter((g) => g.status === "complete");
       return h("div", { class: "multiple", "data-id": id },
-        h("a", { href: `#/experiments/${encodeURIComponent(id)}`, class: "multiple-title" },
-          h("span", { class: "swatch", style: { background: colourOf.get(id) } }), nameOf(id)),
+        h("div", { class: "multiple-head" },
+          h("a", { href: `#/experiments/${encodeURIComponent(id)}`, class: "multiple-title" },
+            h("span", { class: "swatch", style: { background: colourOf.get(id) } }), nameOf(id)),
+          h("span", { class: "multiple-best muted small" },
+            d.exp ? `best ${num(d.exp.best_fitness)} · ${d.exp.current_generation}/${d.exp.generations} gen` : "")),
         d.error ? errorBox(d.error) : lineChart({
           series: [
             { label: CURVES[curve], colour: colourOf.get(id), points: curveOf(done) },
-            { label: "mean", colour: SERIES.mean, points: done.map((g) => [g.generation, g.mean]), dash: "3 2", width: 1.2 },
-          ],
+            curve === "mean" ? null
+              : { label: "mean", colour: SERIES.mean, points: done.map((g) => [g.generation, g.mean]), dash: "3 2", width: 1.2 },
+          ].filter(Boolean),
           width: 320, height: 190, yRange, xRange: [0, longest], legend: false, yLabel: "fitness",
         }));
     }));
