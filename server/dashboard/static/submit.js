@@ -1,9 +1,39 @@
 // #/submit : a spec as YAML or JSON, checked by the server (POST /experiments/validate) and
 // submitted as JSON (POST /experiments). Each error is listed under the editor and marked on
-// the line of the field it names.
+// the line of the field it names. While the text is edited the estimated compute (robot-steps
+// and CPU core-hours, from the same validate call) is shown before anything runs.
 
 import { api, ApiError, canWrite, newKey, TOKEN_EVENT } from "./api.js";
-import { applyWriteState, errorBox, h, replace, writeButton } from "./dom.js";
+import { applyWriteState, duration, errorBox, h, replace, writeButton } from "./dom.js";
+
+/** How long the text must rest before its estimate is asked for. */
+const ESTIMATE_DELAY_MS = 400;
+
+/** A core-hours figure with two significant digits ("0.0042", "1.3", "120"). */
+function hours(value) {
+  if (value >= 100) return Math.round(value).toLocaleString();
+  return String(Number(value.toPrecision(2)));
+}
+
+/**
+ * The estimate of a validate answer, as the parts of one sentence. `cpu_core_hours` and
+ * `robot_steps_per_core_s` come from servers that measure their speed; without them (an older
+ * server) only the robot-steps are shown.
+ */
+export function estimateParts(checked) {
+  const parts = [h("strong", { class: "estimate-steps" }, checked.robot_steps.toLocaleString()), " robot-steps"];
+  const coreHours = checked.cpu_core_hours;
+  if (typeof coreHours === "number" && Number.isFinite(coreHours)) {
+    parts.push(" ≈ ", h("strong", { class: "estimate-hours" }, hours(coreHours)), " CPU core-hours",
+      ` (${duration(coreHours * 3600)} on one core`);
+    const rate = checked.robot_steps_per_core_s;
+    if (typeof rate === "number" && Number.isFinite(rate) && rate > 0) {
+      parts.push(`, at ${Math.round(rate).toLocaleString()} robot-steps per core-second`);
+    }
+    parts.push(")");
+  }
+  return parts;
+}
 
 const EXAMPLES = {
   "small (YAML)": `# A small experiment: seconds on one core.
@@ -57,7 +87,7 @@ export function mount(root) {
   let key = newKey(); // one Idempotency-Key per text: a double click submits once
   const editor = h("textarea", {
     id: "spec-text", spellcheck: "false", wrap: "off", "aria-label": "spec (YAML or JSON)",
-    oninput: () => { key = newKey(); clearMarks(); renderGutter(); },
+    oninput: () => { key = newKey(); clearMarks(); renderGutter(); scheduleEstimate(); },
     onscroll: () => { gutter.scrollTop = editor.scrollTop; },
   });
   editor.value = EXAMPLES["small (YAML)"];
@@ -65,6 +95,7 @@ export function mount(root) {
   const errors = h("div", { id: "spec-errors" });
   const result = h("div", { id: "spec-result" });
   const status = h("span", { id: "spec-status", class: "muted" });
+  const estimate = h("div", { id: "spec-estimate", class: "estimate", "aria-live": "polite" });
   const validate = h("button", { type: "button", id: "validate", onclick: () => check() }, "Validate");
   const submit = writeButton("Submit", () => send(), { cls: "primary" });
   submit.id = "submit";
@@ -77,6 +108,7 @@ export function mount(root) {
       key = newKey();
       clearMarks();
       renderGutter();
+      scheduleEstimate();
     },
   }, h("option", { value: "" }, "Load an example…"), Object.keys(EXAMPLES).map((name) => h("option", { value: name }, name)));
   const tokenNote = h("p", { class: "muted small", id: "token-note" });
@@ -132,6 +164,41 @@ export function mount(root) {
         item.fix ? h("div", { class: "fix" }, "Fix: ", item.fix) : null)))));
   }
 
+  // The estimate follows the text: one validate call once typing pauses; a newer text's call
+  // replaces an older one still on its way, so a stale answer is never shown.
+  let estimateTimer = null;
+  let estimateCall = null;
+  function scheduleEstimate() {
+    window.clearTimeout(estimateTimer);
+    estimate.classList.add("stale");
+    estimateTimer = window.setTimeout(estimateNow, ESTIMATE_DELAY_MS);
+  }
+  function showEstimate(checked) {
+    replace(estimate, h("span", { class: "muted" }, "Estimated compute: "), estimateParts(checked),
+      ` — ${checked.spec.ga.population_size} × ${checked.spec.ga.generations} × `
+      + `${checked.spec.evaluation.copies} × ${checked.spec.evaluation.steps} `
+      + "(population × generations × copies × steps).");
+    estimate.classList.remove("stale");
+  }
+  async function estimateNow() {
+    estimateCall?.abort();
+    const call = new AbortController();
+    estimateCall = call;
+    try {
+      showEstimate(await api("/experiments/validate", { method: "POST", body: editor.value,
+                                                         contentType: "application/yaml", signal: call.signal }));
+    } catch (error) {
+      if (error.name === "AbortError") return;
+      const first = error instanceof ApiError ? error.detail[0] : { message: String(error.message || error) };
+      replace(estimate, h("span", { class: "muted" }, "No estimate: "),
+        first.field ? h("code", {}, first.field) : null, first.field ? " " : null, first.message,
+        h("span", { class: "muted" }, " (Validate lists every error)"));
+      estimate.classList.remove("stale");
+    } finally {
+      if (estimateCall === call) estimateCall = null;
+    }
+  }
+
   async function check() {
     clearMarks();
     replace(result);
@@ -141,8 +208,7 @@ export function mount(root) {
       renderGutter();
       status.textContent = "";
       replace(result, h("div", { class: "ok-box" },
-        h("strong", {}, "Valid. "),
-        `${checked.robot_steps.toLocaleString()} robot-steps (population × generations × copies × steps).`,
+        h("strong", {}, "Valid. "), estimateParts(checked), ".",
         h("details", {}, h("summary", {}, "the spec with its defaults"),
           h("pre", { class: "spec" }, JSON.stringify(checked.spec, null, 2)))));
       return checked;
@@ -174,11 +240,17 @@ export function mount(root) {
     h("p", { class: "muted" }, "Paste a spec as YAML or JSON (the fields and their defaults are in the README; "
       + "unknown fields are refused). The server checks it, including its limits, before anything is stored."),
     h("div", { class: "editor" }, gutter, editor),
+    estimate,
     h("div", { class: "toolbar" }, validate, submit, status),
     tokenNote,
     errors,
     result);
   renderGutter();
   applyWriteState(root);
-  return () => window.removeEventListener(TOKEN_EVENT, noteToken);
+  estimateNow();
+  return () => {
+    window.removeEventListener(TOKEN_EVENT, noteToken);
+    window.clearTimeout(estimateTimer);
+    estimateCall?.abort();
+  };
 }
