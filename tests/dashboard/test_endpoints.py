@@ -68,7 +68,8 @@ def test_every_module_import_and_page_reference_names_a_shipped_file():
         imports = re.findall(
             r'^import [^;]*? from "\./([\w.-]+)";', module.read_text(), re.MULTILINE | re.DOTALL
         )
-        assert imports or module.name in ("api.js",), f"{module.name} imports nothing?"
+        pure = ("api.js", "specdiff.js")  # modules that need no other
+        assert imports or module.name in pure, f"{module.name} imports nothing?"
         referenced.update(imports)
     missing = sorted(name for name in referenced if not (STATIC_DIR / name).is_file())
     assert not missing, f"referenced but not in {STATIC_DIR}: {missing}"
