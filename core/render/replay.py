@@ -1,16 +1,15 @@
-"""Drawings of one replayed evaluation: trails in the arena (paper Fig. 5) and time series."""
+"""The arena drawing of one replayed evaluation: every copy's trail (paper Fig. 5).
+
+The same evaluation over time is `core.render.timeline`.
+"""
 
 from __future__ import annotations
 
-from collections.abc import Sequence
-
 import numpy as np
-from matplotlib.axes import Axes
 from matplotlib.collections import LineCollection
 from matplotlib.lines import Line2D
 from matplotlib.patches import Patch
 
-from core.behaviours.registry import BEHAVIOURS
 from core.evaluation.evaluate import Trace
 from core.render.arena import (
     WALL_COLOUR,
@@ -20,24 +19,12 @@ from core.render.arena import (
     new_figure,
     png_bytes,
 )
+from core.render.colours import BEHAVIOUR_COLOURS, behaviour_label
 from core.sim.env import BATTERY_DEPLETED, COLLIDED_MOVING_OBSTACLE, COLLIDED_WALL_OR_OBSTACLE
 from core.sim.world import World
 
 REPLAY_SIZE_IN = (8.0, 6.0)
-TIMELINE_SIZE_IN = (8.0, 7.0)
 
-# One fixed colour per behaviour code, hue by family, so every figure agrees.
-BEHAVIOUR_COLOURS: dict[str, str] = {
-    "B1.1": "#1f77b4",
-    "B1.2": "#6baed6",
-    "B2.1": "#d62728",
-    "B2.2": "#ff7f0e",
-    "B2.3": "#8c564b",
-    "B3.1": "#2ca02c",
-    "B3.2": "#98df8a",
-    "B4.1": "#9467bd",
-    "B4.2": "#c5b0d5",
-}
 MOVING_TRAIL_COLOUR = "#9a9a9a"
 
 
@@ -45,10 +32,6 @@ def executed_steps(trace: Trace, copy: int) -> int:
     """Steps copy ran before it terminated (all T if it survived)."""
     step = int(trace.result.termination_step[0, copy])
     return trace.active.shape[1] if step < 0 else step
-
-
-def behaviour_label(code: str) -> str:
-    return f"{code} {BEHAVIOURS[code].name}"
 
 
 def render_replay(world: World, trace: Trace, title: str | None = None) -> bytes:
@@ -100,97 +83,4 @@ def render_replay(world: World, trace: Trace, title: str | None = None) -> bytes
     ax.set_title(
         title if title is not None else f"replay: {len(trace.poses)} copies, fitness {fitness:.3f}"
     )
-    return png_bytes(fig)
-
-
-def _runs(mask: np.ndarray) -> list[tuple[int, int]]:
-    """(start, length) of each run of True in a 1-D boolean array."""
-    edges = np.diff(np.concatenate([[0], mask.astype(np.int8), [0]]))
-    starts = np.flatnonzero(edges == 1)
-    stops = np.flatnonzero(edges == -1)
-    return [(int(a), int(b - a)) for a, b in zip(starts, stops, strict=True)]
-
-
-def render_timeline(
-    trace: Trace, copy: int = 0, abstract_labels: Sequence[str] | None = None
-) -> bytes:
-    """PNG of one copy over time (s): active behaviour, utilities, battery and abstract variables.
-
-    abstract_labels names the abstract variables (default x0, x1, ...); e.g.
-    [f"x[{b}]" for b in genome_layout(spec.organiser).utility_behaviours].
-    """
-    if not 0 <= copy < trace.poses.shape[0]:
-        raise ValueError(f"copy={copy} is out of range; the trace has {trace.poses.shape[0]}")
-    codes = trace.result.behaviours
-    dt = trace.dt_s
-    n = executed_steps(trace, copy)
-    t_steps = np.arange(n) * dt
-    fig = new_figure(TIMELINE_SIZE_IN)
-    band, util, energy = fig.subplots(3, 1, sharex=True, height_ratios=(1.0, 2.0, 1.6))
-    assert isinstance(band, Axes) and isinstance(util, Axes) and isinstance(energy, Axes)
-
-    active = trace.active[copy, :n]
-    for k, code in enumerate(codes):
-        spans = [(a * dt, length * dt) for a, length in _runs(active == k)]
-        band.broken_barh(spans, (k - 0.4, 0.8), facecolors=BEHAVIOUR_COLOURS[code])
-    band.set_yticks(range(len(codes)), codes)
-    band.set_ylim(-0.6, len(codes) - 0.4)
-    band.invert_yaxis()
-    band.set_ylabel("active")
-    reason = int(trace.result.termination[0, copy])
-    outcome = {
-        BATTERY_DEPLETED: "battery depleted",
-        COLLIDED_WALL_OR_OBSTACLE: "collision",
-        COLLIDED_MOVING_OBSTACLE: "collision with a moving obstacle",
-    }.get(reason, "survived")
-    band.set_title(f"copy {copy}: {outcome} after {n * dt:.2f} s")
-
-    for k, code in enumerate(codes):
-        util.plot(
-            t_steps,
-            trace.utilities[copy, :n, k],
-            color=BEHAVIOUR_COLOURS[code],
-            lw=1.2,
-            label=behaviour_label(code),
-        )
-    util.set_ylabel("utility")
-    fig.legend(handles=util.get_lines(), loc="outside right upper", fontsize=8)
-
-    energy.plot(
-        np.arange(n + 1) * dt,
-        trace.battery[copy, : n + 1],
-        color="black",
-        lw=1.5,
-        label="battery E",
-    )
-    energy.set_ylim(-0.05, 1.05)
-    energy.set_ylabel("battery E")
-    energy.set_xlabel("time (s)")
-    lines = energy.get_lines()
-    n_abstract = trace.abstract.shape[2]
-    labels = (
-        list(abstract_labels)
-        if abstract_labels is not None
-        else [f"x{k}" for k in range(n_abstract)]
-    )
-    if len(labels) != n_abstract:
-        raise ValueError(f"abstract_labels has {len(labels)} names for {n_abstract} variables")
-    if n_abstract:
-        twin = energy.twinx()
-        for k, label in enumerate(labels):
-            twin.plot(
-                t_steps,
-                trace.abstract[copy, :n, k],
-                ls="--",
-                lw=1.0,
-                color=f"C{k % 10}",
-                label=label,
-            )
-        twin.set_ylabel("abstract variables")
-        # Keep the battery line above the abstract variables' axes.
-        energy.set_zorder(twin.get_zorder() + 1)
-        energy.patch.set_visible(False)
-        lines = [*lines, *twin.get_lines()]
-    fig.legend(handles=lines, loc="outside right lower", fontsize=8)
-    energy.set_xlim(0.0, max(trace.active.shape[1] * dt, dt))
     return png_bytes(fig)

@@ -12,8 +12,9 @@ from typing import Any
 
 from core.evaluation.evaluate import world_for
 from core.evaluation.organiser import genome_layout
-from core.render.replay import render_replay, render_timeline
+from core.render.replay import render_replay
 from core.render.study import render_bars, render_fitness_curves
+from core.render.timeline import render_timeline
 from core.study.plan import FAMILIES, combination_code
 from server.study.numbers import StudyNumbers
 
@@ -110,9 +111,13 @@ def render_figures(numbers: StudyNumbers) -> dict[str, bytes]:
     figures["best-arena.png"] = render_replay(
         world, trace, title=f"{numbers.analysed.run.key}: best organiser, validation episode 1"
     )
-    labels = [f"x[{code}]" for code in genome_layout(spec.organiser).utility_behaviours]
     longest = int((trace.active >= 0).sum(axis=1).argmax())
-    figures["best-timeline.png"] = render_timeline(trace, copy=longest, abstract_labels=labels)
+    figures["best-timeline.png"] = render_timeline(
+        trace,
+        copy=longest,
+        abstract_behaviours=genome_layout(spec.organiser).utility_behaviours,
+        arena=world.arena.arena,
+    )
     return figures
 
 

@@ -86,7 +86,7 @@ def test_no_module_loads_anything_from_another_origin():
 
 def test_behaviour_colours_and_names_match_the_png_renderer_and_the_registry():
     from core.behaviours.registry import BEHAVIOURS
-    from core.render.replay import BEHAVIOUR_COLOURS
+    from core.render.colours import BEHAVIOUR_COLOURS
 
     text = (STATIC_DIR / "behaviours.js").read_text()
     found = {

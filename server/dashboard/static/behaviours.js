@@ -1,4 +1,4 @@
-// Behaviour colours and names; the same as core/render/replay.py (BEHAVIOUR_COLOURS) and
+// Behaviour colours and names; the same as core/render/colours.py (BEHAVIOUR_COLOURS) and
 // core/behaviours/registry.py, so the dashboard and the PNGs agree.
 
 import { h } from "./dom.js";

@@ -19,8 +19,10 @@ from core.render import (
     step_response,
 )
 from core.render.arena import ARENA_SIZE_IN, ROBOT_SIZE_IN, sensor_triangles, size_px
+from core.render.colours import BEHAVIOUR_COLOURS
 from core.render.figures import STEP_RESPONSE_SIZE_IN
-from core.render.replay import BEHAVIOUR_COLOURS, REPLAY_SIZE_IN, TIMELINE_SIZE_IN
+from core.render.replay import REPLAY_SIZE_IN
+from core.render.timeline import TIMELINE_SIZE_IN
 from core.sim.world import World
 from core.spec import ExperimentSpec
 
@@ -92,12 +94,12 @@ def test_timeline_renders_each_copy(tiny_replay):
     assert png_size(render_timeline(trace, copy=1)) == size_px(TIMELINE_SIZE_IN)
 
 
-def test_timeline_refuses_a_missing_copy_and_wrong_labels(tiny_replay):
+def test_timeline_refuses_a_missing_copy_and_wrong_abstract_behaviours(tiny_replay):
     _, trace = tiny_replay
     with pytest.raises(ValueError, match="copy=2"):
         render_timeline(trace, copy=2)
-    with pytest.raises(ValueError, match="abstract_labels"):
-        render_timeline(trace, abstract_labels=["only one", "two", "three", "four"])
+    with pytest.raises(ValueError, match="abstract_behaviours has 4 codes for 3"):
+        render_timeline(trace, abstract_behaviours=["B1.1", "B2.1", "B3.1", "B4.1"])
 
 
 def test_step_response_rises_to_its_reference():
