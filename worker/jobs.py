@@ -1,19 +1,16 @@
-"""RQ job functions: module-level, JSON in and JSON out, thin wrappers over `core` calls.
+"""RQ job functions: module-level, JSON in and JSON out, a thin wrapper over the batch.
 
-``evaluate_batch`` is the only function a ``UmevoWorker`` runs. Besides returning its result
-(which RQ stores on the job), it pushes the result JSON onto a Redis list, ``RESULTS_KEY``,
-so the coordinator collects every batch with one blocking pop instead of polling each job.
-``run_job`` is the same computation without Redis, for the local executor and tests.
+``evaluate_batch`` is the only function a ``UmevoWorker`` runs: the computation of
+``server.execution.batch`` (which the local executor runs too), and besides returning its
+result (which RQ stores on the job), a push of the result JSON onto a Redis list,
+``RESULTS_KEY``, so the coordinator collects every batch with one blocking pop instead of
+polling each job.
 """
 
 from __future__ import annotations
 
 import json
 import logging
-import os
-import socket
-import time
-from functools import lru_cache
 from typing import Any
 
 import numpy as np
@@ -22,45 +19,30 @@ from rq import get_current_job
 from core.evaluation.evaluate import evaluate, prepare
 from core.rng import generation_seed
 from core.spec import ExperimentSpec
+from server.execution.batch import evaluate_job, job_spec, worker_name
 from server.execution.messages import (
-    MAX_WORKER_LENGTH,
     RESULTS_KEY,
     BatchFailure,
     EvaluationJob,
     check_results_key,
 )
 
-__all__ = [
-    "RESULTS_KEY",
-    "evaluate_batch",
-    "prepare_next_generation",
-    "run_job",
-    "worker_name",
-]
+__all__ = ["RESULTS_KEY", "evaluate_batch", "prepare_next_generation", "warm_up"]
 
 RESULTS_TTL_S = 86_400  # an unread results list expires a day after its last push
 
 log = logging.getLogger(__name__)
 
 
-def worker_name() -> str:
-    """``hostname:pid`` of this process, as recorded with each result."""
-    return f"{socket.gethostname()}:{os.getpid()}"[:MAX_WORKER_LENGTH]
-
-
-def run_job(job: dict[str, Any], worker_name: str) -> dict[str, Any]:
-    """Evaluate an ``EvaluationJob`` dict; returns its ``BatchResult`` as a JSON dict."""
-    return _evaluate(EvaluationJob.model_validate(job), worker_name)
-
-
 def evaluate_batch(job: dict[str, Any], results_key: str = RESULTS_KEY) -> dict[str, Any]:
-    """The RQ job: ``run_job``, then push the result (or a ``BatchFailure``) onto
-    ``results_key`` over the current RQ job's connection. Outside RQ nothing is pushed."""
+    """The RQ job: ``server.execution.batch.evaluate_job``, then push the result (or a
+    ``BatchFailure``) onto ``results_key`` over the current RQ job's connection. Outside RQ
+    nothing is pushed."""
     check_results_key(results_key)
     request = EvaluationJob.model_validate(job)  # unparseable: nothing to report the failure to
     name = worker_name()
     try:
-        message = _evaluate(request, name)
+        message = evaluate_job(request, name)
         text = _encode(message)
     except Exception as exc:
         failure = BatchFailure.for_job(request, name, exc).model_dump(mode="json")
@@ -77,7 +59,7 @@ _upcoming: list[tuple[ExperimentSpec, int]] = []
 
 
 def _expect_next_generation(request: EvaluationJob) -> None:
-    spec = _spec(request.spec)
+    spec = job_spec(request)
     _upcoming[:] = [(spec, generation_seed(spec.seed, request.generation + 1))]
 
 
@@ -92,52 +74,6 @@ def prepare_next_generation() -> bool:
     spec, seed = _upcoming.pop()
     prepare(spec, seed)
     return True
-
-
-def _evaluate(request: EvaluationJob, worker_name: str) -> dict[str, Any]:
-    """The ``BatchResult`` of the job as its JSON dict, built directly: what
-    ``BatchResult(...).model_dump(mode="json")`` gives, for a fraction of the cost. The
-    coordinator validates it as ``BatchResult`` (and tests check the two agree)."""
-    spec = _spec(request.spec)
-    started = time.perf_counter()
-    result = evaluate(spec, request.chromosome_array(), request.generation_seed)
-    elapsed_s = time.perf_counter() - started
-    names = result.termination_names()
-    fitness = result.fitness.tolist()
-    copy_fitness = result.copy_fitness.tolist()
-    steps = result.termination_step.tolist()
-    shares = result.behaviour_share.tolist()
-    individuals = [
-        {
-            "index": request.first_index + b,
-            "fitness": fitness[b],
-            "copy_fitness": copy_fitness[b],
-            "termination": names[b],
-            "termination_step": steps[b],
-            "behaviour_share": shares[b],
-        }
-        for b in range(request.n_chromosomes)
-    ]
-    return {
-        "experiment_id": request.experiment_id,
-        "generation": request.generation,
-        "batch": request.batch,
-        "first_index": request.first_index,
-        "attempt": request.attempt,
-        "worker": worker_name,
-        "elapsed_s": elapsed_s,
-        "results": individuals,
-    }
-
-
-@lru_cache(maxsize=8)
-def _spec_of(spec_json: str) -> ExperimentSpec:
-    return ExperimentSpec.model_validate_json(spec_json)
-
-
-def _spec(spec: dict[str, Any]) -> ExperimentSpec:
-    """The validated spec, once per distinct spec (every job of a run carries the same)."""
-    return _spec_of(json.dumps(spec, sort_keys=True))
 
 
 def _encode(message: dict[str, Any]) -> str:

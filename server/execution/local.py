@@ -16,13 +16,15 @@ from concurrent.futures import FIRST_COMPLETED, Future, ProcessPoolExecutor, wai
 from concurrent.futures.process import BrokenProcessPool
 from typing import Any
 
+from server.execution.batch import run_job, worker_name
 from server.execution.messages import BatchFailure, EvaluationJob
 
 log = logging.getLogger(__name__)
 
 
 class LocalExecutor:
-    """Runs ``worker.jobs.run_job`` in ``processes`` processes; 0 or 1 runs inline in ``poll``.
+    """Runs ``server.execution.batch.run_job`` in ``processes`` processes; 0 or 1 runs inline
+    in ``poll``.
 
     A job that raises is reported as a ``BatchFailure`` dict, which ``validate_result``
     refuses with the error as its reason.
@@ -97,8 +99,6 @@ class LocalExecutor:
     def _run_one_inline(self) -> list[object]:
         if not self._inline:
             return []
-        from worker.jobs import run_job, worker_name  # late: worker.jobs imports this package
-
         job = self._inline.popleft()
         name = worker_name()
         started = time.perf_counter()
@@ -131,8 +131,6 @@ class LocalExecutor:
 
 def _run_here(job: dict[str, Any]) -> dict[str, Any]:
     """``run_job`` in a pool process, named after that process."""
-    from worker.jobs import run_job, worker_name  # late: worker.jobs imports this package
-
     return run_job(job, worker_name())
 
 

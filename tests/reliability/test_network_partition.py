@@ -320,7 +320,7 @@ def partition(request: pytest.FixtureRequest, link: Link, tmp_path: Path) -> Ite
 
 
 def _worker_field(proc: subprocess.Popen[bytes]) -> str:
-    """What a worker process records with each result (``worker.jobs.worker_name``)."""
+    """What a worker process records with each result (``server.execution.batch.worker_name``)."""
     return f"{socket.gethostname()}:{proc.pid}"[:MAX_WORKER_LENGTH]
 
 

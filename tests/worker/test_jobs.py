@@ -1,9 +1,8 @@
-"""`worker.jobs` without Redis: the result it builds, the failures it refuses to send, and the
-preparation of the next generation while idle."""
+"""`worker.jobs` without Redis: the result it builds (the batch of `server.execution.batch`),
+the failures it refuses to send, and the preparation of the next generation while idle."""
 
 from __future__ import annotations
 
-import json
 from typing import Any
 
 import numpy as np
@@ -11,35 +10,30 @@ import pytest
 
 from core.evaluation import evaluate as evaluation
 from core.rng import generation_seed
-from server.execution.messages import BatchResult
-from server.execution.validate import validate_result
+from server.execution import batch
 from tests.worker.support import chromosomes, make_job, tiny_spec
 from worker import jobs
 
 
-def test_the_result_dict_is_exactly_the_batch_result_models_dump() -> None:
+def test_the_rq_job_returns_the_shared_batch_computation() -> None:
     spec = tiny_spec()
     job = make_job(spec, chromosomes(spec, 3), first_index=5)
-    message = jobs.run_job(job.to_json_dict(), "host:1")
-
-    parsed = BatchResult.model_validate(message, strict=True)
-    assert parsed.model_dump(mode="json") == message
-    assert json.dumps(parsed.model_dump(mode="json")) == json.dumps(message)  # same key order
-    assert validate_result(job, json.dumps(message)) == parsed
-    assert [r["index"] for r in message["results"]] == [5, 6, 7]
+    via_rq = jobs.evaluate_batch(job.to_json_dict())  # outside RQ: nothing pushed
+    direct = batch.run_job(job.to_json_dict(), via_rq["worker"])
+    assert {**via_rq, "elapsed_s": 0.0} == {**direct, "elapsed_s": 0.0}
 
 
 def test_a_result_with_a_non_finite_number_is_never_sent(monkeypatch: pytest.MonkeyPatch) -> None:
     spec = tiny_spec()
     job = make_job(spec, chromosomes(spec, 2))
-    real = jobs.evaluate
+    real = batch.evaluate
 
     def broken(*args: Any) -> Any:
         result = real(*args)
         result.fitness[0] = np.nan
         return result
 
-    monkeypatch.setattr(jobs, "evaluate", broken)
+    monkeypatch.setattr(batch, "evaluate", broken)
     with pytest.raises(ValueError, match="not JSON compliant"):
         jobs.evaluate_batch(job.to_json_dict())  # outside RQ: raises, pushes nothing
 

@@ -14,11 +14,11 @@ from core.evaluation.organiser import genome_layout
 from core.ga import ask, initial_state, tell
 from core.spec import ExperimentSpec
 from server.coordinator import Coordinator, CoordinatorConfig
+from server.execution.batch import run_job
 from server.execution.local import LocalExecutor
 from server.execution.messages import EvaluationJob
 from server.storage import ExperimentStatus, SqlStorage, migrate
 from tests.e2e.support import SPEC, assert_same_run, reference_run, stored_run
-from worker.jobs import run_job
 
 
 class CountingStorage(SqlStorage):

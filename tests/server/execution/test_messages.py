@@ -9,9 +9,9 @@ import pytest
 from pydantic import ValidationError
 
 from core.evaluation.evaluate import evaluate
+from server.execution.batch import run_job
 from server.execution.messages import MAX_BATCH_ROWS, BatchResult, EvaluationJob
 from tests.worker.support import GENERATION_SEED, chromosomes, make_job, tiny_spec
-from worker.jobs import run_job
 
 AWKWARD_FLOATS = [
     0.1 + 0.2,

@@ -9,11 +9,11 @@ from typing import Any
 
 import pytest
 
+from server.execution.batch import run_job
 from server.execution.errors import InvalidResult
 from server.execution.messages import BatchFailure, EvaluationJob
 from server.execution.validate import claimed_job_id, validate_result
 from tests.worker.support import chromosomes, make_job, tiny_spec
-from worker.jobs import run_job
 
 Raw = dict[str, Any]
 

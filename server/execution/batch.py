@@ -1,0 +1,78 @@
+"""One evaluation batch, computed: an ``EvaluationJob`` dict in, its ``BatchResult`` dict out.
+
+The computation both executors share, below both: the local executor calls :func:`run_job`
+in its processes (or inline), and the RQ job ``worker.jobs.evaluate_batch`` wraps it with the
+push of the result onto Redis. Each result is a pure function of the job (spec, chromosomes,
+generation seed), whichever ran it.
+"""
+
+from __future__ import annotations
+
+import json
+import os
+import socket
+import time
+from functools import lru_cache
+from typing import Any
+
+from core.evaluation.evaluate import evaluate
+from core.spec import ExperimentSpec
+from server.execution.messages import MAX_WORKER_LENGTH, EvaluationJob
+
+__all__ = ["evaluate_job", "job_spec", "run_job", "worker_name"]
+
+
+def worker_name() -> str:
+    """``hostname:pid`` of this process, as recorded with each result."""
+    return f"{socket.gethostname()}:{os.getpid()}"[:MAX_WORKER_LENGTH]
+
+
+def run_job(job: dict[str, Any], worker_name: str) -> dict[str, Any]:
+    """Evaluate an ``EvaluationJob`` dict; returns its ``BatchResult`` as a JSON dict."""
+    return evaluate_job(EvaluationJob.model_validate(job), worker_name)
+
+
+def evaluate_job(request: EvaluationJob, worker_name: str) -> dict[str, Any]:
+    """The ``BatchResult`` of the job as its JSON dict, built directly: what
+    ``BatchResult(...).model_dump(mode="json")`` gives, for a fraction of the cost. The
+    coordinator validates it as ``BatchResult`` (and tests check the two agree)."""
+    spec = job_spec(request)
+    started = time.perf_counter()
+    result = evaluate(spec, request.chromosome_array(), request.generation_seed)
+    elapsed_s = time.perf_counter() - started
+    names = result.termination_names()
+    fitness = result.fitness.tolist()
+    copy_fitness = result.copy_fitness.tolist()
+    steps = result.termination_step.tolist()
+    shares = result.behaviour_share.tolist()
+    individuals = [
+        {
+            "index": request.first_index + b,
+            "fitness": fitness[b],
+            "copy_fitness": copy_fitness[b],
+            "termination": names[b],
+            "termination_step": steps[b],
+            "behaviour_share": shares[b],
+        }
+        for b in range(request.n_chromosomes)
+    ]
+    return {
+        "experiment_id": request.experiment_id,
+        "generation": request.generation,
+        "batch": request.batch,
+        "first_index": request.first_index,
+        "attempt": request.attempt,
+        "worker": worker_name,
+        "elapsed_s": elapsed_s,
+        "results": individuals,
+    }
+
+
+def job_spec(request: EvaluationJob) -> ExperimentSpec:
+    """The job's validated spec, once per distinct spec (every job of a run carries the same)."""
+    return _spec_of(json.dumps(request.spec, sort_keys=True))
+
+
+@lru_cache(maxsize=8)
+def _spec_of(spec_json: str) -> ExperimentSpec:
+    return ExperimentSpec.model_validate_json(spec_json)
