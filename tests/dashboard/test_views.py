@@ -230,3 +230,32 @@ def test_submit_estimate_falls_back_to_robot_steps_without_core_hours(page: Any)
     page.wait_for_selector("#spec-estimate .estimate-steps:text-is('120,000')")
     assert "core-hours" not in page.inner_text("#spec-estimate")
     assert page.locator("#spec-estimate .estimate-hours").count() == 0
+
+
+def test_spec_differences_cover_absent_fields_lists_and_nested_objects(page: Any):
+    """specdiff.js on its own, in the browser: what the compare table's rows are made from."""
+    page.goto("/")
+    found = page.evaluate(
+        """async () => {
+            const { differences, formatValue } = await import("/dashboard/specdiff.js");
+            const a = { name: "a", seed: 1, organiser: { behaviours: ["B1.1", "B2.1"] },
+                        ga: { mutation_rate: null }, arena: null };
+            const b = { name: "b", seed: 1, organiser: { behaviours: ["B1.1"] },
+                        ga: { mutation_rate: 0.1 },
+                        arena: { obstacles: [{ x: 1 }, { x: 2 }] } };
+            const { differing, same } = differences([a, b]);
+            return {
+                differing: differing.map(
+                    (row) => [row.field, row.kind, row.values.map(formatValue)]),
+                same: same.map((row) => row.field),
+            };
+        }"""
+    )
+    assert found["differing"] == [
+        ["arena", "categorical", ["null", "(absent)"]],
+        ["arena.obstacles[0].x", "categorical", ["(absent)", "1"]],
+        ["arena.obstacles[1].x", "categorical", ["(absent)", "2"]],
+        ["ga.mutation_rate", "categorical", ["null", "0.1"]],
+        ["organiser.behaviours", "categorical", ["B1.1, B2.1", "B1.1"]],
+    ]
+    assert found["same"] == ["seed"]  # and the name is not compared at all

@@ -17,11 +17,13 @@ function hours(value) {
 
 /**
  * The estimate of a validate answer, as the parts of one sentence. `cpu_core_hours` and
- * `robot_steps_per_core_s` come from servers that measure their speed; without them (an older
- * server) only the robot-steps are shown.
+ * `robot_steps_per_core_s` (the server's UMEVO_ROBOT_STEPS_PER_CORE_S) are shown where the
+ * answer has them; an older server's answer has the robot-steps alone. The robot-steps are an
+ * upper bound: a robot that dies stops early.
  */
 export function estimateParts(checked) {
-  const parts = [h("strong", { class: "estimate-steps" }, checked.robot_steps.toLocaleString()), " robot-steps"];
+  const parts = ["up to ", h("strong", { class: "estimate-steps" }, checked.robot_steps.toLocaleString()),
+    " robot-steps"];
   const coreHours = checked.cpu_core_hours;
   if (typeof coreHours === "number" && Number.isFinite(coreHours)) {
     parts.push(" ≈ ", h("strong", { class: "estimate-hours" }, hours(coreHours)), " CPU core-hours",
@@ -208,7 +210,7 @@ export function mount(root) {
       renderGutter();
       status.textContent = "";
       replace(result, h("div", { class: "ok-box" },
-        h("strong", {}, "Valid. "), estimateParts(checked), ".",
+        h("strong", {}, "Valid: "), estimateParts(checked), ".",
         h("details", {}, h("summary", {}, "the spec with its defaults"),
           h("pre", { class: "spec" }, JSON.stringify(checked.spec, null, 2)))));
       return checked;
