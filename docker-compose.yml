@@ -1,12 +1,14 @@
 # Distributed umevo: Postgres + Redis, a migration step, the API server, a standalone
 # coordinator and a scalable worker pool (`docker compose up --scale worker=8`).
+# UMEVO_API_TOKEN has no default: compose refuses to start until it is set, e.g.
+#   export UMEVO_API_TOKEN=$(openssl rand -hex 32)
 x-umevo: &umevo
   build: .
   image: umevo:latest
   environment:
     UMEVO_DATABASE_URL: postgresql+psycopg://umevo:umevo@postgres:5432/umevo
     UMEVO_REDIS_URL: redis://redis:6379/0
-    UMEVO_API_TOKEN: ${UMEVO_API_TOKEN:-change-me}
+    UMEVO_API_TOKEN: ${UMEVO_API_TOKEN:?set UMEVO_API_TOKEN to a long random secret (openssl rand -hex 32) before docker compose up}
 
 services:
   postgres:
@@ -16,18 +18,29 @@ services:
       POSTGRES_PASSWORD: umevo
       POSTGRES_DB: umevo
     volumes: [pgdata:/var/lib/postgresql/data]
+    restart: unless-stopped
     healthcheck:
-      test: ["CMD-SHELL", "pg_isready -U umevo"]
+      # Over TCP: during its first-start init Postgres listens on the socket only, so a socket
+      # check would pass before the server that others connect to is up.
+      test: ["CMD", "pg_isready", "-h", "127.0.0.1", "-U", "umevo", "-d", "umevo"]
       interval: 2s
+      timeout: 3s
       retries: 30
 
   redis:
     image: redis:7
     command: ["redis-server", "--save", "", "--appendonly", "no"]
+    restart: unless-stopped
+    healthcheck:
+      test: ["CMD", "redis-cli", "ping"]
+      interval: 2s
+      timeout: 3s
+      retries: 30
 
   migrate:
     <<: *umevo
     command: ["umevo", "db", "upgrade"]
+    restart: "no"
     depends_on:
       postgres: {condition: service_healthy}
 
@@ -35,25 +48,41 @@ services:
     <<: *umevo
     command: ["umevo", "serve", "--host", "0.0.0.0", "--no-coordinator"]
     ports: ["8000:8000"]
+    restart: unless-stopped
+    healthcheck:
+      # GET /health answers 503 when the database or Redis is unreachable: urlopen raises.
+      test:
+        - CMD
+        - python
+        - -c
+        - import urllib.request; urllib.request.urlopen('http://127.0.0.1:8000/health', timeout=3)
+      interval: 5s
+      timeout: 5s
+      retries: 5
+      start_period: 20s
     depends_on:
       migrate: {condition: service_completed_successfully}
-      redis: {condition: service_started}
+      redis: {condition: service_healthy}
 
   coordinator:
     <<: *umevo
     command: ["umevo", "coordinator"]
+    restart: unless-stopped
     depends_on:
       migrate: {condition: service_completed_successfully}
-      redis: {condition: service_started}
+      redis: {condition: service_healthy}
 
   worker:
-    # Workers get only Redis: no database credentials.
+    # Workers get only Redis: no database credentials, no token.
+    build: .
     image: umevo:latest
     command: ["umevo", "worker"]
     environment:
       UMEVO_REDIS_URL: redis://redis:6379/0
+    # Any exit, a clean one too (a worker leaves when Redis shuts down), brings it back.
+    restart: unless-stopped
     depends_on:
-      redis: {condition: service_started}
+      redis: {condition: service_healthy}
     deploy:
       replicas: 2
 
