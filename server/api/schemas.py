@@ -62,6 +62,25 @@ class ExperimentPageOut(BaseModel):
     offset: int
 
 
+class QuantilesOut(BaseModel):
+    """A complete generation's fitness distribution: ``p0`` is its min, ``p100`` its best."""
+
+    p0: float
+    p10: float
+    p25: float
+    p50: float = Field(description="the median")
+    p75: float
+    p90: float
+    p100: float
+
+    @classmethod
+    def of(cls, record: GenerationRecord) -> QuantilesOut | None:
+        if record.quantiles is None or record.min is None or record.best is None:
+            return None
+        p10, p25, p50, p75, p90 = record.quantiles
+        return cls(p0=record.min, p10=p10, p25=p25, p50=p50, p75=p75, p90=p90, p100=record.best)
+
+
 class GenerationOut(BaseModel):
     generation: int
     seed: int = Field(description="the generation seed used by every evaluation in it")
@@ -75,6 +94,10 @@ class GenerationOut(BaseModel):
     started_at: datetime
     finished_at: datetime | None
     wall_s: float | None
+    quantiles: QuantilesOut | None = Field(
+        description="the fitness percentiles of the population (numpy.quantile, linear), "
+        "null until the generation is complete"
+    )
 
     @classmethod
     def of(cls, record: GenerationRecord) -> GenerationOut:
@@ -91,6 +114,7 @@ class GenerationOut(BaseModel):
             started_at=record.started_at,
             finished_at=record.finished_at,
             wall_s=record.wall_s,
+            quantiles=QuantilesOut.of(record),
         )
 
 

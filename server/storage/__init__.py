@@ -21,6 +21,7 @@ from server.storage.errors import (
     StorageError,
 )
 from server.storage.records import (
+    QUANTILE_LEVELS,
     BestSoFar,
     Dispatch,
     EvaluationRecord,
@@ -42,6 +43,7 @@ from server.storage.retry import retrying
 from server.storage.sql import SqlStorage
 
 __all__ = [
+    "QUANTILE_LEVELS",
     "BestSoFar",
     "Conflict",
     "Dispatch",

@@ -13,7 +13,14 @@ import numpy as np
 import numpy.typing as npt
 
 from server.storage.errors import InvalidArgument
-from server.storage.models import ExperimentRow, GenerationRow, IndividualRow, RejectedRow, TaskRow
+from server.storage.models import (
+    QUANTILE_COLUMNS,
+    ExperimentRow,
+    GenerationRow,
+    IndividualRow,
+    RejectedRow,
+    TaskRow,
+)
 from server.storage.records import (
     ExperimentRecord,
     ExperimentStatus,
@@ -202,7 +209,21 @@ def generation_record(row: GenerationRow | Mapping[Any, Any]) -> GenerationRecor
         started_at=get("started_at"),
         finished_at=get("finished_at"),
         wall_s=get("wall_s"),
+        quantiles=quantiles_of(get),
     )
+
+
+def quantiles_of(get: Callable[[str], Any]) -> tuple[float, ...] | None:
+    """The stored quantiles of a generation row, None unless all of them are stored."""
+    values = tuple(get(name) for name in QUANTILE_COLUMNS)
+    return None if any(v is None for v in values) else values
+
+
+def quantile_columns(quantiles: tuple[float, ...] | None) -> dict[str, float | None]:
+    """The generations columns to write for ``GenerationStats.quantiles``."""
+    if quantiles is None:
+        return dict.fromkeys(QUANTILE_COLUMNS)
+    return dict(zip(QUANTILE_COLUMNS, quantiles, strict=True))
 
 
 def individual_record(row: IndividualRow) -> IndividualRecord:

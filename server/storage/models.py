@@ -40,6 +40,8 @@ NAMING_CONVENTION = {
 ID_LENGTH = 64
 NAME_LENGTH = 200
 STATUS_LENGTH = 16
+#: The generations columns holding the fitness at records.QUANTILE_LEVELS, in that order.
+QUANTILE_COLUMNS = ("p10", "p25", "p50", "p75", "p90")
 
 
 class UTCDateTime(TypeDecorator[datetime]):
@@ -122,6 +124,12 @@ class GenerationRow(Base):
     started_at: Mapped[datetime] = mapped_column(UTCDateTime())
     finished_at: Mapped[datetime | None] = mapped_column(UTCDateTime())
     wall_s: Mapped[float | None] = mapped_column(Double())
+    # The fitness percentiles of records.QUANTILE_LEVELS (migration 0002).
+    p10: Mapped[float | None] = mapped_column(Double())
+    p25: Mapped[float | None] = mapped_column(Double())
+    p50: Mapped[float | None] = mapped_column(Double())
+    p75: Mapped[float | None] = mapped_column(Double())
+    p90: Mapped[float | None] = mapped_column(Double())
 
 
 def _generation_fk() -> ForeignKeyConstraint:

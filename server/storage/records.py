@@ -23,6 +23,11 @@ from server.storage.errors import InvalidArgument, InvalidTransition
 JSONValue = Any
 FloatArray = npt.NDArray[np.float64]
 
+#: The fitness quantiles stored per complete generation (besides its min and best), with
+#: numpy's default (linear) interpolation: the 10th, 25th, 50th, 75th and 90th percentiles.
+QUANTILE_LEVELS: tuple[float, ...] = (0.1, 0.25, 0.5, 0.75, 0.9)
+_LEVELS = np.array(QUANTILE_LEVELS)  # an array: numpy.quantile takes half the time
+
 
 class ExperimentStatus(enum.StrEnum):
     QUEUED = "queued"
@@ -136,6 +141,8 @@ class GenerationRecord:
     started_at: datetime
     finished_at: datetime | None
     wall_s: float | None
+    #: The fitness at ``QUANTILE_LEVELS``, once complete (None for one completed without).
+    quantiles: tuple[float, ...] | None = None
 
 
 @dataclass(frozen=True, slots=True)
@@ -241,13 +248,17 @@ class TaskRecord:
 
 @dataclass(frozen=True, slots=True)
 class GenerationStats:
-    """Statistics of a finished generation; ``wall_s`` defaults to finished - started."""
+    """Statistics of a finished generation; ``wall_s`` defaults to finished - started.
+
+    ``quantiles`` are the fitness at ``QUANTILE_LEVELS`` (None: not stored).
+    """
 
     best: float
     mean: float
     min: float
     std: float
     wall_s: float | None = None
+    quantiles: tuple[float, ...] | None = None
 
     @classmethod
     def from_fitness(cls, fitness: npt.ArrayLike, wall_s: float | None = None) -> GenerationStats:
@@ -258,6 +269,7 @@ class GenerationStats:
             min=float(values.min()),
             std=float(values.std()),
             wall_s=wall_s,
+            quantiles=tuple(np.quantile(values, _LEVELS).tolist()),
         )
 
 

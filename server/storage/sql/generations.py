@@ -20,6 +20,7 @@ from server.storage.models import (
     IndividualRow,
 )
 from server.storage.records import (
+    QUANTILE_LEVELS,
     BestSoFar,
     Dispatch,
     EvaluationRecord,
@@ -325,6 +326,7 @@ class GenerationsMixin(SqlBase):
             "std": stats.std,
             "finished_at": now,
             "wall_s": wall_s,
+            **codec.quantile_columns(stats.quantiles),
         }
         connection.execute(update(_GENERATIONS).where(*_OF_GENERATION).values(**done), key)
         advanced = {
@@ -350,6 +352,7 @@ class GenerationsMixin(SqlBase):
             std=stats.std,
             finished_at=now,
             wall_s=wall_s,
+            quantiles=stats.quantiles,
         )
 
     # -- individuals ---------------------------------------------------------------------------
@@ -518,6 +521,14 @@ def _checked_completion(
 ) -> _Completion:
     for field in ("best", "mean", "min", "std"):
         codec.check_finite(getattr(stats, field), f"stats.{field}")
+    if stats.quantiles is not None:
+        if len(stats.quantiles) != len(QUANTILE_LEVELS):
+            raise InvalidArgument(
+                f"stats.quantiles has {len(stats.quantiles)} values; give one per level of "
+                f"QUANTILE_LEVELS {QUANTILE_LEVELS}, or None"
+            )
+        for level, value in zip(QUANTILE_LEVELS, stats.quantiles, strict=True):
+            codec.check_finite(value, f"stats.quantiles[{level}]")
     if stats.wall_s is not None:
         codec.check_finite(stats.wall_s, "stats.wall_s")
     if best is not None:

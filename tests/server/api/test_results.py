@@ -36,6 +36,33 @@ def test_generations_report_statistics(client: TestClient, seeded: Seeded) -> No
     }
 
 
+def test_generation_quantiles_match_numpy_quantile_of_the_stored_fitness(
+    client: TestClient, seeded: Seeded
+) -> None:
+    url = f"/experiments/{seeded.experiment_id}/generations"
+    (generation,) = client.get(url).json()["items"]
+    individuals = client.get(f"{url}/0/individuals?chromosomes=false").json()["items"]
+    stored = np.array([ind["fitness"] for ind in individuals])
+    levels = [0.0, 0.1, 0.25, 0.5, 0.75, 0.9, 1.0]
+    expected = dict(
+        zip(["p0", "p10", "p25", "p50", "p75", "p90", "p100"], np.quantile(stored, levels))
+    )
+    assert generation["quantiles"] == expected
+    assert generation["quantiles"]["p0"] == generation["min"]
+    assert generation["quantiles"]["p100"] == generation["best"]
+
+
+def test_generation_quantiles_are_null_until_the_generation_completes(
+    client: TestClient, seeded: Seeded
+) -> None:
+    storage = storage_of(client)
+    storage.start_generation(seeded.experiment_id, 1, 7, seeded.chromosomes, batch_size=2)
+    page = client.get(f"/experiments/{seeded.experiment_id}/generations?offset=1").json()
+    (evaluating,) = page["items"]
+    assert evaluating["status"] == "pending"
+    assert evaluating["quantiles"] is None and evaluating["best"] is None
+
+
 def test_individuals_page_with_chromosomes(client: TestClient, seeded: Seeded) -> None:
     url = f"/experiments/{seeded.experiment_id}/generations/0/individuals"
     page = client.get(url, params={"limit": 2, "offset": 1}).json()

@@ -18,6 +18,7 @@ from sqlalchemy import event, make_url
 from sqlalchemy.exc import OperationalError
 
 from server.storage import (
+    QUANTILE_LEVELS,
     BestSoFar,
     Conflict,
     Dispatch,
@@ -451,6 +452,40 @@ def test_complete_generation_writes_stats_state_and_best_together(storage: SqlSt
         GenerationStatus.COMPLETE,
         GenerationStatus.PENDING,
     ]
+
+
+def test_complete_generation_stores_the_fitness_quantiles(storage: SqlStorage) -> None:
+    exp = new_experiment(storage).id
+    fitness = np.random.default_rng(4).gamma(2.0, 1.0, 10)
+    storage.start_generation(exp, 0, seed=5, chromosomes=population(10), batch_size=4)
+    storage.record_results(
+        exp, 0, [EvaluationRecord(i, float(f)) for i, f in enumerate(fitness)], worker="w"
+    )
+    stats = GenerationStats.from_fitness(fitness)
+    done = storage.complete_generation(exp, 0, stats, {}, None)
+
+    expected = tuple(np.quantile(fitness, QUANTILE_LEVELS).tolist())
+    assert done.quantiles == expected
+    assert storage.generation_history(exp)[0].quantiles == expected
+    assert storage.get_generation(exp, 0).quantiles == expected
+
+
+def test_complete_generation_without_quantiles_stores_none_and_checks_their_count(
+    storage: SqlStorage,
+) -> None:
+    exp = new_experiment(storage).id
+    storage.start_generation(exp, 0, seed=5, chromosomes=population(10), batch_size=4)
+    evaluate_all(storage, exp, 0)
+    wrong = dataclasses.replace(GenerationStats.from_fitness(np.arange(10.0)), quantiles=(1.0,))
+    with pytest.raises(InvalidArgument, match=r"stats.quantiles has 1 values"):
+        storage.complete_generation(exp, 0, wrong, {}, None)
+    infinite = dataclasses.replace(wrong, quantiles=(0.0, 1.0, float("inf"), 3.0, 4.0))
+    with pytest.raises(InvalidArgument, match=r"stats.quantiles\[0.5\]=inf"):
+        storage.complete_generation(exp, 0, infinite, {}, None)
+
+    plain = GenerationStats(best=9.0, mean=4.5, min=0.0, std=1.0)
+    assert storage.complete_generation(exp, 0, plain, {}, None).quantiles is None
+    assert storage.get_generation(exp, 0).quantiles is None
 
 
 def _next_generation(

@@ -2,14 +2,16 @@
 
 from __future__ import annotations
 
+from datetime import datetime
 from pathlib import Path
 
+import numpy as np
 import pytest
 from alembic.autogenerate import compare_metadata
 from alembic.runtime.migration import MigrationContext
-from sqlalchemy import inspect
+from sqlalchemy import inspect, text
 
-from server.storage import MigrationError
+from server.storage import QUANTILE_LEVELS, MigrationError, SqlStorage
 from server.storage.engine import create_engine_for
 from server.storage.migrate import current_revision, head_revision, migrations_dir, upgrade
 from server.storage.models import Base
@@ -55,3 +57,64 @@ def test_migrations_are_found_from_the_package_and_a_bad_override_is_explained(
     monkeypatch.setenv("UMEVO_MIGRATIONS_DIR", str(tmp_path))
     with pytest.raises(MigrationError, match="UMEVO_MIGRATIONS_DIR"):
         migrations_dir()
+
+
+def _insert_0001_experiment(url: str, fitness: list[list[float | None]]) -> None:
+    """An experiment as a 0001 database holds it: generation g has fitness[g], complete unless
+    a fitness is missing (raw SQL: the models describe the newest schema)."""
+    now = datetime(2030, 1, 1)
+    engine = create_engine_for(url)
+    try:
+        with engine.begin() as connection:
+            connection.execute(
+                text(
+                    "INSERT INTO experiments (id, name, spec, seed, status, created_at, "
+                    "updated_at, current_generation) VALUES ('exp-old', 'old', '{}', 1, "
+                    "'running', :now, :now, :done)"
+                ),
+                {"now": now, "done": sum(None not in f for f in fitness)},
+            )
+            for g, values in enumerate(fitness):
+                status = "evaluating" if None in values else "complete"
+                connection.execute(
+                    text(
+                        "INSERT INTO generations (experiment_id, generation, seed, status, size, "
+                        "evaluations, started_at) VALUES ('exp-old', :g, :g, :status, :size, "
+                        ":size, :now)"
+                    ),
+                    {"g": g, "status": status, "size": len(values), "now": now},
+                )
+                connection.execute(
+                    text(
+                        'INSERT INTO individuals (experiment_id, generation, "index", chromosome,'
+                        " fitness) VALUES ('exp-old', :g, :i, :chromosome, :fitness)"
+                    ),
+                    [
+                        {"g": g, "i": i, "chromosome": bytes(16), "fitness": f}
+                        for i, f in enumerate(values)
+                    ],
+                )
+    finally:
+        engine.dispose()
+
+
+def test_upgrade_from_0001_fills_the_quantiles_of_complete_generations(
+    empty_database_url: str,
+) -> None:
+    rng = np.random.default_rng(2)
+    fitness: list[list[float | None]] = [rng.gamma(2.0, 1.0, 7).tolist() for _ in range(3)]
+    fitness.append([1.0, None, 2.0])  # still evaluating: no quantiles yet
+    upgrade(empty_database_url, "0001")
+    _insert_0001_experiment(empty_database_url, fitness)
+
+    upgrade(empty_database_url)
+
+    storage = SqlStorage.from_url(empty_database_url)
+    try:
+        history = storage.generation_history("exp-old")
+    finally:
+        storage.close()
+    for g in range(3):
+        expected = np.quantile(np.array(fitness[g]), QUANTILE_LEVELS).tolist()
+        assert history[g].quantiles == tuple(expected)
+    assert history[3].quantiles is None
