@@ -1,17 +1,28 @@
-// #/experiments/<id> : live fitness curves, the generations, the best individual's utility
+// #/experiments/<id> : live fitness curves over the population's fitness distribution (zoom,
+// pan, SVG / PNG export), the generations (CSV export), the best individual's utility
 // polynomials, the individuals of a chosen generation, and pause / resume / cancel.
 
 import { api, poll } from "./api.js";
 import { colourOf, nameOf, outcome, SERIES, shareBar } from "./behaviours.js";
-import { lineChart } from "./chart.js";
+import { lineChart, zoomState } from "./chart.js";
 import {
   applyWriteState, dateTime, duration, errorBox, FINAL, h, num, progressBar, replace, setAllowed,
   statusBadge, table, writeButton,
 } from "./dom.js";
+import { csv, download, fileName, pngBlob, svgMarkup } from "./export.js";
 
 const POLL_MS = 1500;
 const INDIVIDUALS_PAGE = 200;
 const TABLE_ROWS = 300; // newest generations listed until 'show all'
+// The population's fitness distribution behind the curves, widest band first.
+const BANDS = [
+  { label: "min–max", lower: "p0", upper: "p100", colour: "#e6ebf1" },
+  { label: "10–90 %", lower: "p10", upper: "p90", colour: "#cdd6e1" },
+  { label: "25–75 %", lower: "p25", upper: "p75", colour: "#aebccd" },
+];
+const MEDIAN = "#3e4d60";
+const CSV_COLUMNS = ["generation", "status", "seed", "size", "evaluations", "best", "mean", "min", "std",
+  "p10", "p25", "p50", "p75", "p90", "started_at", "finished_at", "wall_s"];
 
 export function mount(root, id) {
   const path = `/experiments/${encodeURIComponent(id)}`;
@@ -44,6 +55,25 @@ export function mount(root, id) {
   const links = h("span", { class: "links" });
   const stats = h("div", { class: "cards", id: "stats" });
   const chart = h("div", { class: "chart-box", id: "fitness-chart" });
+  const zoom = zoomState(() => renderChart());
+  const zoomNote = h("span", { class: "muted small", id: "zoom-range" });
+  const resetZoom = h("button", { type: "button", id: "chart-reset", disabled: true,
+    title: "show every generation (or double-click the chart)",
+    onclick: () => { zoom.range = null; renderChart(); } }, "Reset zoom");
+  const chartSvg = () => chart.querySelector("svg");
+  const exportSvg = h("button", { type: "button", id: "export-svg", title: "the chart as an SVG file",
+    onclick: () => chartSvg() && download(svgMarkup(chartSvg()), `${fileName(id)}-fitness.svg`, "image/svg+xml") }, "SVG");
+  const exportPng = h("button", { type: "button", id: "export-png", title: "the chart as a PNG image",
+    onclick: async () => {
+      if (!chartSvg()) return;
+      try {
+        download(await pngBlob(chartSvg()), `${fileName(id)}-fitness.png`);
+      } catch (error) {
+        replace(notice, errorBox(error, { title: "Could not draw the PNG" }));
+      }
+    } }, "PNG");
+  const exportCsv = h("button", { type: "button", id: "export-csv", title: "every generation, as CSV",
+    onclick: () => download(generationsCsv(), `${fileName(id)}-generations.csv`, "text/csv") }, "CSV");
   const genBox = h("div", { id: "generations" });
   const genScroll = h("div", { class: "scroll" }); // kept across polls: its scroll position stays
   let showAll = false;
@@ -60,9 +90,18 @@ export function mount(root, id) {
     notice,
     links,
     stats,
-    h("section", { class: "panel" }, h("h2", {}, "Fitness per generation"), chart),
+    h("section", { class: "panel" },
+      h("div", { class: "panel-head" }, h("h2", {}, "Fitness per generation"), zoomNote,
+        h("span", { class: "spacer" }), resetZoom, exportSvg, exportPng),
+      chart,
+      h("p", { class: "muted small chart-help" },
+        "Shaded: the population's fitness in each generation, from its worst to its best individual "
+        + "(min–max), the middle 80 % (10th–90th percentile) and the middle half (25th–75th); the thin "
+        + "line is the median. Drag across the chart to zoom into generations, Shift+drag to pan, "
+        + "Ctrl+wheel or pinch to zoom at the pointer, double-click to reset.")),
     h("div", { class: "columns" },
-      h("section", { class: "panel" }, h("h2", {}, "Generations"),
+      h("section", { class: "panel" },
+        h("div", { class: "panel-head" }, h("h2", {}, "Generations"), h("span", { class: "spacer" }), exportCsv),
         h("p", { class: "muted small" }, "Click a generation to list its individuals."), genBox),
       h("section", { class: "panel" }, h("h2", {}, "Best individual"), bestBox)),
     h("section", { class: "panel", id: "individuals-panel" }, indBox),
@@ -106,13 +145,25 @@ export function mount(root, id) {
         points: done.map((g) => [g.generation, (top = Math.max(top, g.best ?? -Infinity))]) },
       { label: "best", colour: SERIES.best, points: done.map((g) => [g.generation, g.best]), width: 2.2 },
       { label: "mean", colour: SERIES.mean, points: done.map((g) => [g.generation, g.mean]) },
-      { label: "min", colour: SERIES.min, points: done.map((g) => [g.generation, g.min]), width: 1.2 },
+      { label: "median", colour: MEDIAN, width: 1.2,
+        points: done.map((g) => [g.generation, g.quantiles?.p50 ?? null]) },
     ];
+    const bands = BANDS.map((band) => ({ label: band.label, colour: band.colour,
+      points: done.map((g) => [g.generation, g.quantiles?.[band.lower] ?? null, g.quantiles?.[band.upper] ?? null]) }));
     // The x axis grows with the run (with some room ahead) up to the spec's generations.
     const total = Math.max(1, (exp?.generations || 1) - 1);
     const reached = done.length ? done[done.length - 1].generation : 0;
     const xRange = [0, Math.min(total, Math.max(9, Math.ceil(reached * 1.15)))];
-    replace(chart, lineChart({ series, xRange, width: Math.max(480, chart.clientWidth || 900), height: 300 }));
+    const svg = lineChart({ series, bands, xRange, zoom, width: Math.max(480, chart.clientWidth || 900), height: 320 });
+    replace(chart, svg);
+    resetZoom.disabled = !zoom.range;
+    zoomNote.textContent = zoom.range
+      ? `generations ${Math.ceil(zoom.range[0])}–${Math.floor(zoom.range[1])} of 0–${xRange[1]}` : "";
+  }
+
+  function generationsCsv() {
+    const value = (g, column) => (column.startsWith("p") && column.length === 3 ? g.quantiles?.[column] : g[column]);
+    return csv(CSV_COLUMNS, gens.map((g) => CSV_COLUMNS.map((column) => value(g, column))));
   }
 
   function renderGenerations() {
@@ -125,6 +176,7 @@ export function mount(root, id) {
     h("td", { class: "num" }, String(g.generation)),
     h("td", { class: "num" }, num(g.best)),
     h("td", { class: "num" }, num(g.mean)),
+    h("td", { class: "num" }, num(g.quantiles?.p50)),
     h("td", { class: "num" }, num(g.min)),
     h("td", { class: "num" }, num(g.std)),
     h("td", { class: "num" }, `${g.evaluations} / ${g.size}`),
@@ -134,7 +186,7 @@ export function mount(root, id) {
       onclick: (e) => e.stopPropagation(), class: "small",
     }, "replay fittest") : null)));
     if (gens.length) {
-      replace(genScroll, table(["gen", "best", "mean", "min", "std", "evaluated", "wall", ""], rows,
+      replace(genScroll, table(["gen", "best", "mean", "median", "min", "std", "evaluated", "wall", ""], rows,
         { class: "data compact", id: "generation-table" }));
       if (genScroll.parentNode !== genBox) replace(genBox, genScroll, genMore);
       genMore.hidden = showAll || gens.length <= TABLE_ROWS;

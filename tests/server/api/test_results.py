@@ -43,10 +43,9 @@ def test_generation_quantiles_match_numpy_quantile_of_the_stored_fitness(
     (generation,) = client.get(url).json()["items"]
     individuals = client.get(f"{url}/0/individuals?chromosomes=false").json()["items"]
     stored = np.array([ind["fitness"] for ind in individuals])
+    names = ["p0", "p10", "p25", "p50", "p75", "p90", "p100"]
     levels = [0.0, 0.1, 0.25, 0.5, 0.75, 0.9, 1.0]
-    expected = dict(
-        zip(["p0", "p10", "p25", "p50", "p75", "p90", "p100"], np.quantile(stored, levels))
-    )
+    expected = dict(zip(names, np.quantile(stored, levels).tolist(), strict=True))
     assert generation["quantiles"] == expected
     assert generation["quantiles"]["p0"] == generation["min"]
     assert generation["quantiles"]["p100"] == generation["best"]
