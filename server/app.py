@@ -2,7 +2,8 @@
 
 ``uvicorn --factory server.app:create_app`` serves it with settings from ``UMEVO_*``. The
 lifespan builds the storage (migrating an embedded SQLite database first; for Postgres the
-operator runs ``umevo db upgrade``), resolves the API token and starts the coordinator, and
+operator runs ``umevo db upgrade``, and a database that is unreachable or not at the head
+revision stops the start with the fix), resolves the API token and starts the coordinator, and
 undoes all of it on shutdown. A ``UMEVO_API_TOKENS_FILE`` is read and checked when the app is
 created, so a bad one stops the server before it serves anything.
 """
@@ -65,9 +66,7 @@ def create_app(
             if coordinator is not None:
                 coordinator.stop()
             if owned:
-                close = getattr(app.state.storage, "close", None)
-                if callable(close):
-                    close()
+                _close(app.state.storage)
             app.state.storage = None
 
     app = FastAPI(
@@ -98,12 +97,27 @@ def create_app(
     return app
 
 
+def _close(storage: Storage) -> None:
+    """Truncate SQLite's write-ahead log (the run is over) and close the pooled connections."""
+    try:
+        storage.checkpoint(truncate=True)
+    except Exception:  # never in the way of a shutdown
+        log.warning("storage checkpoint at shutdown failed", exc_info=True)
+    close = getattr(storage, "close", None)
+    if callable(close):
+        close()
+
+
 def _build_storage(settings: Settings) -> SqlStorage:
     url = settings.resolved_database_url()
     if settings.database_url is None:
         # The embedded SQLite database lives in data_dir and is kept migrated by the server.
         settings.data_dir.mkdir(parents=True, exist_ok=True)
         migrate.upgrade(url)
+    else:
+        # Migrating a shared database is the operator's step: refuse one that is unreachable,
+        # never migrated or behind (the error names `umevo db upgrade`) before serving.
+        migrate.require_current(url)
     log.info(
         "storage: %s",
         "SQLite in " + str(settings.data_dir)

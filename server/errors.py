@@ -12,9 +12,10 @@ Routes raise; :func:`install_error_handlers` turns every error into the same JSO
     ├── PayloadTooLarge     413 the request body exceeds UMEVO_MAX_BODY_BYTES
     └── ServiceUnavailable  503 a backing service (Redis) cannot be reached
 
-Storage errors map too (``NotFound`` 404, ``InvalidTransition``/``Conflict`` 409, other
-``StorageError`` 422), and so does pydantic's ``RequestValidationError`` (422), each item naming
-the field, the value, the bound and the fix. Anything else is a bug: it is logged with its
+Storage errors map too (``NotFound`` 404, ``InvalidTransition``/``Conflict`` 409,
+``SchemaNotReady`` 503 naming ``umevo db upgrade``, other ``StorageError`` 422), and so does
+pydantic's ``RequestValidationError`` (422), each item naming the field, the value, the bound
+and the fix. Anything else is a bug: it is logged with its
 traceback and answered with a bare 500 that leaks nothing. The short names (no ``Error``
 suffix) read as HTTP statuses, hence ``noqa: N818``.
 """
@@ -38,6 +39,7 @@ from server.storage.errors import (
     Conflict,
     InvalidTransition,
     NotFound,
+    SchemaNotReady,
     StorageError,
 )
 
@@ -198,6 +200,11 @@ async def _storage_error(request: Request, exc: Exception) -> JSONResponse:
         return error_response(409, "invalid_transition", [item])
     if isinstance(exc, Conflict):
         return error_response(409, "conflict", [ErrorItem(field=None, message=message)])
+    if isinstance(exc, SchemaNotReady):
+        log.error("%s %s: %s", request.method, request.url.path, message)
+        fix = f"the service's operator must {exc.fix} (UMEVO_DATABASE_URL); then retry"
+        item = ErrorItem(field="database", message=message, value=exc.current, fix=fix)
+        return error_response(503, "service_unavailable", [item])
     return error_response(422, "invalid_request", [ErrorItem(field=None, message=message)])
 
 

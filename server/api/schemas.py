@@ -201,12 +201,16 @@ class ReplayOut(BaseModel):
 
 class Check(BaseModel):
     ok: bool
-    error: str | None = None
+    error: str | None = Field(
+        default=None,
+        description="what is wrong, e.g. 'unreachable (OperationalError)' or 'the database "
+        "schema is not migrated (no revision, head 0001): run umevo db upgrade'",
+    )
 
 
 class HealthOut(BaseModel):
     status: Literal["ok", "unavailable"]
-    database: Check
+    database: Check = Field(description="reachable and migrated to the newest revision")
     redis: Check | None = Field(description="null when UMEVO_REDIS_URL is unset")
 
 

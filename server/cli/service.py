@@ -6,6 +6,9 @@ import argparse
 import signal
 import sys
 import threading
+from collections.abc import Iterator
+from contextlib import contextmanager
+from pathlib import Path
 from typing import Any
 
 from server.heap import freeze_startup_heap
@@ -13,28 +16,77 @@ from server.settings import Settings, get_settings
 
 
 def open_storage(settings: Settings, migrate: bool) -> Any:
-    """The configured storage; migrate first when asked (the embedded default always does)."""
+    """The configured storage; migrate first when asked (the embedded default always does).
+
+    A database this process does not migrate must be reachable and at the migrations' head:
+    otherwise the process exits with one line saying what is wrong and what to run.
+    """
     from server.storage import SqlStorage
     from server.storage import migrate as migrations
 
     url = settings.resolved_database_url()
-    if settings.database_url is None:
-        settings.data_dir.mkdir(parents=True, exist_ok=True)
-    if migrate or settings.database_url is None:
-        migrations.upgrade(url)
+    with _one_line_errors():
+        if settings.database_url is None:
+            settings.data_dir.mkdir(parents=True, exist_ok=True)
+            migrations.upgrade(url)
+        elif migrate:
+            _reachable(url)
+            migrations.upgrade(url)
+        else:
+            migrations.require_current(url)
     return SqlStorage.from_url(url)
+
+
+def check_database(settings: Settings) -> None:
+    """Exit with one line unless the configured database can be served as it is (the embedded
+    default is migrated by the server itself)."""
+    from server.storage import migrate as migrations
+
+    if settings.database_url is not None:
+        with _one_line_errors():
+            migrations.require_current(settings.resolved_database_url())
+
+
+@contextmanager
+def _one_line_errors() -> Iterator[None]:
+    """A database that is unreachable, missing or not migrated ends the command with one line
+    on stderr (the message names the fix), never a traceback."""
+    from server.storage import DatabaseUnavailable, SchemaNotReady
+
+    try:
+        yield
+    except (DatabaseUnavailable, SchemaNotReady) as error:
+        raise SystemExit(f"umevo: {error}") from None
+
+
+def _reachable(url: str) -> None:
+    from server.storage.database import ensure_reachable
+
+    ensure_reachable(url)
 
 
 def _db_upgrade(args: argparse.Namespace) -> int:
     from server.storage import migrate
+    from server.storage.database import create_database
 
     settings = get_settings()
-    if settings.database_url is None:
-        settings.data_dir.mkdir(parents=True, exist_ok=True)
     url = settings.resolved_database_url()
-    migrate.upgrade(url)
+    with _one_line_errors():
+        if (settings.database_url is None or args.create) and create_database(url):
+            print(f"created database {_shown(url)}")
+        _reachable(url)
+        migrate.upgrade(url)
     print(f"database at revision {migrate.current_revision(url)}")
     return 0
+
+
+def _shown(url: str) -> str:
+    from server.storage.engine import normalise_url
+
+    parsed = normalise_url(url)
+    if parsed.get_backend_name() == "postgresql":
+        return f'"{parsed.database}" on {parsed.host or "localhost"}:{parsed.port or 5432}'
+    return f"folder {Path(parsed.database or '').parent}"
 
 
 def _serve(args: argparse.Namespace) -> int:
@@ -44,6 +96,7 @@ def _serve(args: argparse.Namespace) -> int:
     from server.coordinator.background import BackgroundCoordinator
 
     settings = get_settings()
+    check_database(settings)
     factory = None if args.no_coordinator else BackgroundCoordinator
     app = create_app(settings=settings, coordinator_factory=factory)
     freeze_startup_heap()
@@ -71,6 +124,8 @@ def _coordinator(args: argparse.Namespace) -> int:
         run_loop(coordinator, stop)
     finally:
         executor.close()
+        storage.checkpoint(truncate=True)
+        storage.close()
     return 0
 
 
@@ -89,6 +144,12 @@ def add_service_commands(sub: Any) -> None:
     db = sub.add_parser("db", help="database maintenance")
     db_sub = db.add_subparsers(dest="db_command", required=True)
     upgrade = db_sub.add_parser("upgrade", help="apply the Alembic migrations (UMEVO_DATABASE_URL)")
+    upgrade.add_argument(
+        "--create",
+        action="store_true",
+        help="create the database first if it does not exist (Postgres: CREATE DATABASE "
+        "through the 'postgres' database; SQLite: the file's folder)",
+    )
     upgrade.set_defaults(handler=_db_upgrade)
 
     serve = sub.add_parser("serve", help="the REST API with an embedded coordinator")

@@ -592,9 +592,9 @@ class Coordinator:
             self._upkeep_due = now + self.config.upkeep_interval_s
             self._upkeep_running = self._upkeep.submit(self._checkpoint)
 
-    def _checkpoint(self) -> None:
+    def _checkpoint(self, truncate: bool = False) -> None:
         try:
-            self.storage.checkpoint()
+            self.storage.checkpoint(truncate=truncate)
         except Exception:  # upkeep only: the next generation tries again
             log.warning("storage checkpoint failed", exc_info=True)
 
@@ -652,7 +652,10 @@ class Coordinator:
         self, experiment_id: str, status: ExperimentStatus, error: str | None = None
     ) -> None:
         self.storage.set_status(experiment_id, status, error=error)
+        ended = experiment_id in self._active  # (a completed run may be finished twice)
         self._drop(experiment_id)
+        if status.is_final and ended:  # its write-ahead log can go now (release_all waits)
+            self._upkeep.submit(self._checkpoint, truncate=True)
 
     def _drop(self, experiment_id: str) -> None:
         self._active.pop(experiment_id, None)

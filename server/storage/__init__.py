@@ -13,11 +13,13 @@ from server.storage.base import Storage
 from server.storage.engine import create_engine_for, sqlite_url_for
 from server.storage.errors import (
     Conflict,
+    DatabaseUnavailable,
     IncompleteGeneration,
     InvalidArgument,
     InvalidTransition,
     MigrationError,
     NotFound,
+    SchemaNotReady,
     StorageError,
 )
 from server.storage.records import (
@@ -46,6 +48,7 @@ __all__ = [
     "QUANTILE_LEVELS",
     "BestSoFar",
     "Conflict",
+    "DatabaseUnavailable",
     "Dispatch",
     "EvaluationRecord",
     "ExperimentPage",
@@ -62,6 +65,7 @@ __all__ = [
     "NextGeneration",
     "NotFound",
     "RejectedResult",
+    "SchemaNotReady",
     "SqlStorage",
     "Storage",
     "StorageError",

@@ -120,11 +120,24 @@ class Storage(abc.ABC):
         """
 
     @abc.abstractmethod
-    def checkpoint(self) -> None:
+    def checkpoint(self, *, truncate: bool = False) -> None:
         """Do now, when nothing waits on it, the upkeep that would otherwise fall inside some
         later commit: for SQLite, a passive checkpoint of the write-ahead log into the
         database file (it copies what other writers committed too, and waits for no reader).
-        Nothing for other backends. Safe to call at any time from any process."""
+        Nothing for other backends. Safe to call at any time from any process.
+
+        ``truncate=True`` is for the end of a run (an experiment reached a final state, the
+        process shuts down): SQLite then copies the whole log and truncates it to zero bytes,
+        waiting (up to the busy timeout) for readers of older snapshots; if one outlasts
+        that, the log stays as it is until the next call."""
+
+    @abc.abstractmethod
+    def check_schema(self) -> None:
+        """Raise :class:`~server.storage.errors.SchemaNotReady` (naming the revision, the head
+        and ``umevo db upgrade``) unless the database is migrated to the head revision.
+
+        Any call may also raise it when it finds a table missing (the schema was dropped or
+        never created), instead of the driver's error."""
 
     # -- generations ---------------------------------------------------------------------------
 

@@ -9,7 +9,10 @@ CLI) can map the whole family in one place::
     ├── Conflict             a write that contradicts what is stored (same id, other spec)
     ├── IncompleteGeneration completing a generation whose individuals are not all evaluated
     ├── InvalidArgument      a value the storage refuses (also a ValueError)
-    └── MigrationError       the schema cannot be found, upgraded or checked
+    ├── MigrationError       the schema cannot be found, upgraded or checked
+    │   └── SchemaNotReady   the database was never migrated, or is not at the head revision
+    └── DatabaseUnavailable  the database server cannot be reached, refuses the login, or the
+                             database does not exist
 
 The short names (no ``Error`` suffix) are part of the storage contract, hence ``noqa: N818``.
 Driver errors (``sqlalchemy.exc.DBAPIError``) that survive the retries of
@@ -68,3 +71,24 @@ class InvalidArgument(StorageError, ValueError):  # noqa: N818
 
 class MigrationError(StorageError):
     """The Alembic migrations cannot be located, applied or verified."""
+
+
+class SchemaNotReady(MigrationError):  # noqa: N818
+    """The database's schema is missing or not at the migrations' head; the message says which
+    revision it is at and what to run (``umevo db upgrade``)."""
+
+    def __init__(self, message: str, current: str | None, head: str, fix: str) -> None:
+        self.current = current
+        self.head = head
+        self.fix = fix
+        super().__init__(f"{message}: {fix}")
+
+
+class DatabaseUnavailable(StorageError):  # noqa: N818
+    """The database cannot be used at all: the server is unreachable, the login is refused or
+    the database does not exist. The message names the server (never the password) and the
+    next step; ``missing_database`` is True when only ``CREATE DATABASE`` is lacking."""
+
+    def __init__(self, message: str, *, missing_database: bool = False) -> None:
+        self.missing_database = missing_database
+        super().__init__(message)

@@ -21,10 +21,16 @@ class PrometheusResponse(PlainTextResponse):
 @router.get(
     "/health",
     response_model=HealthOut,
-    responses={503: {"model": HealthOut, "description": "the database or Redis is unreachable"}},
+    responses={
+        503: {
+            "model": HealthOut,
+            "description": "the database or Redis is unreachable, or the schema is not migrated",
+        }
+    },
 )
 def health(storage: StorageDep, settings: SettingsDep, response: Response) -> HealthOut:
-    """Whether the database (and Redis, when configured) answer; open without a token."""
+    """Whether the database answers at the newest schema revision (and Redis, when
+    configured); open without a token."""
     result = service.health(storage, settings)
     if result.status != "ok":
         response.status_code = 503

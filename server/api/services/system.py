@@ -12,6 +12,7 @@ from server.api.schemas import Check, HealthOut, WorkerOut, WorkersOut
 from server.errors import ServiceUnavailable
 from server.settings import Settings
 from server.storage.base import Storage
+from server.storage.errors import SchemaNotReady
 
 log = logging.getLogger("umevo.api")
 
@@ -41,12 +42,7 @@ def _failure(exc: BaseException) -> str:
 
 
 def health(storage: Storage, settings: Settings) -> HealthOut:
-    try:
-        storage.list_experiments(limit=1)
-        database = Check(ok=True)
-    except Exception as exc:
-        log.warning("health: database check failed", exc_info=exc)
-        database = Check(ok=False, error=_failure(exc))
+    database = _database_check(storage)
     redis_check = None
     if settings.redis_url:
         try:
@@ -58,6 +54,21 @@ def health(storage: Storage, settings: Settings) -> HealthOut:
             redis_check = Check(ok=False, error=_failure(exc))
     ok = database.ok and (redis_check is None or redis_check.ok)
     return HealthOut(status="ok" if ok else "unavailable", database=database, redis=redis_check)
+
+
+def _database_check(storage: Storage) -> Check:
+    """Reachable and migrated to the head; a schema that is missing or behind is told apart
+    from an unreachable database, with the command that fixes it."""
+    try:
+        storage.check_schema()
+        storage.list_experiments(limit=1)
+    except SchemaNotReady as exc:
+        log.warning("health: %s", exc)
+        return Check(ok=False, error=str(exc))  # names the revisions and the fix, no hosts
+    except Exception as exc:
+        log.warning("health: database check failed", exc_info=exc)
+        return Check(ok=False, error=_failure(exc))
+    return Check(ok=True)
 
 
 # -- workers -----------------------------------------------------------------------------------

@@ -10,12 +10,13 @@ from typing import Any
 from sqlalchemy import Engine, or_
 from sqlalchemy.dialects.postgresql import insert as pg_insert
 from sqlalchemy.dialects.sqlite import insert as sqlite_insert
+from sqlalchemy.exc import DBAPIError
 from sqlalchemy.orm import Session, sessionmaker
 from sqlalchemy.sql.expression import Executable
 
-from server.storage import codec
+from server.storage import codec, migrate
 from server.storage.engine import WRITE_OPTION
-from server.storage.errors import InvalidArgument, NotFound
+from server.storage.errors import InvalidArgument, NotFound, SchemaNotReady
 from server.storage.models import (
     Base,
     ExperimentRow,
@@ -49,22 +50,50 @@ class SqlBase:
 
     @contextmanager
     def _read(self) -> Iterator[Session]:
-        with self._reader.begin() as session:
-            yield session
+        try:
+            with self._reader.begin() as session:
+                yield session
+        except DBAPIError as exc:
+            problem = self._schema_error(exc)
+            if problem is None:
+                raise
+            raise problem from exc
 
     @contextmanager
     def _write(self) -> Iterator[Session]:
-        with self._writer.begin() as session:
-            yield session
+        try:
+            with self._writer.begin() as session:
+                yield session
+        except DBAPIError as exc:
+            problem = self._schema_error(exc)
+            if problem is None:
+                raise
+            raise problem from exc
 
-    def checkpoint(self) -> None:
+    def _schema_error(self, exc: DBAPIError) -> SchemaNotReady | None:
+        """A missing table means the schema is gone or was never migrated: say so (with the
+        revision and ``umevo db upgrade``) instead of passing the driver's error on."""
+        if not _missing_table(exc):
+            return None
+        try:
+            with self._engine.connect() as connection:
+                problem = migrate.schema_problem(connection)
+        except DBAPIError:
+            return None
+        return problem
+
+    def check_schema(self) -> None:
+        migrate.check_schema(self._engine)
+
+    def checkpoint(self, *, truncate: bool = False) -> None:
         if self._engine.dialect.name != "sqlite":
             return
+        mode = "TRUNCATE" if truncate else "PASSIVE"
         # On the DBAPI connection: SQLite refuses a checkpoint inside the transaction that
         # SQLAlchemy would begin first (and it needs none).
         connection = self._engine.raw_connection()
         try:
-            connection.cursor().execute("PRAGMA wal_checkpoint(PASSIVE)").close()
+            connection.cursor().execute(f"PRAGMA wal_checkpoint({mode})").close()
         finally:
             connection.close()
 
@@ -89,6 +118,13 @@ class SqlBase:
 
 
 # -- helpers -----------------------------------------------------------------------------------
+
+
+def _missing_table(exc: DBAPIError) -> bool:
+    # Postgres: SQLSTATE 42P01 undefined_table; SQLite has no codes, only the message.
+    if getattr(exc.orig, "sqlstate", None) == "42P01":
+        return True
+    return "no such table" in str(exc.orig)
 
 
 def rows_changed(session: Session, statement: Executable) -> int:

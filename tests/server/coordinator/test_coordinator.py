@@ -76,7 +76,7 @@ def test_a_generation_boundary_costs_one_look_and_one_write_whatever_the_number_
     assert calls["get_individuals"] == 0  # no record per individual
     assert calls["get_experiment"] <= generations + 2  # first look, one per generation, end
     assert calls["get_generation"] <= 1  # only on first sight
-    assert calls["checkpoint"] == 1
+    assert calls["checkpoint"] == 2  # upkeep once; the truncation when the run completed
     assert_same_run(stored_run(storage, experiment.id), reference_run())
 
 

@@ -1,0 +1,159 @@
+"""`umevo db upgrade`, `serve`, `coordinator` and `run` against databases as a new user meets
+them: never migrated, not created yet, unreachable, refusing the login; and the write-ahead
+log an embedded run leaves. Each runs the real command and reads what the person reads."""
+
+from __future__ import annotations
+
+import os
+import subprocess
+import sys
+from pathlib import Path
+
+import pytest
+from sqlalchemy import Engine, text
+from sqlalchemy.engine import make_url
+
+from tests.server.storage.conftest import (  # noqa: F401
+    POSTGRES_URL,
+    fresh_postgres_database,
+    postgres_admin,
+)
+from tests.serving import REPO, free_port
+
+TINY_SPEC = """\
+name: tiny
+seed: 1
+ga: {population_size: 6, generations: 12}
+evaluation: {steps: 150, copies: 2}
+"""
+
+
+def umevo(
+    *args: str, tmp_path: Path, database_url: str | None = None, timeout_s: float = 120
+) -> subprocess.CompletedProcess[str]:
+    env = {k: v for k, v in os.environ.items() if not k.startswith("UMEVO_")}
+    env |= {"UMEVO_DATA_DIR": str(tmp_path / "data"), "UMEVO_WORKERS": "1"}
+    if database_url is not None:
+        env["UMEVO_DATABASE_URL"] = database_url
+    return subprocess.run(
+        [sys.executable, "-m", "server.cli.main", *args],
+        cwd=REPO,
+        env=env,
+        capture_output=True,
+        text=True,
+        timeout=timeout_s,
+    )
+
+
+def assert_one_line_refusal(result: subprocess.CompletedProcess[str], *phrases: str) -> str:
+    """Exit status 1, no traceback, one line on stderr containing every phrase."""
+    output = result.stdout + result.stderr
+    assert result.returncode == 1, output
+    assert "Traceback" not in output
+    assert "Application startup complete" not in output
+    lines = result.stderr.strip().splitlines()
+    assert len(lines) == 1, output
+    for phrase in phrases:
+        assert phrase in lines[0], output
+    return lines[0]
+
+
+def url_of(database: str) -> str:
+    return make_url(POSTGRES_URL).set(database=database).render_as_string(hide_password=False)
+
+
+@pytest.fixture
+def unmigrated_postgres(postgres_admin: Engine) -> object:  # noqa: F811
+    with fresh_postgres_database(postgres_admin) as url:
+        yield url
+
+
+@pytest.fixture
+def missing_postgres(postgres_admin: Engine) -> object:  # noqa: F811
+    """The URL of a database that does not exist (and is dropped again if a test creates it)."""
+    name = f"umevo_test_missing_{os.getpid()}"
+    yield url_of(name)
+    with postgres_admin.connect() as connection:
+        connection.execute(text(f'DROP DATABASE IF EXISTS "{name}" WITH (FORCE)'))
+
+
+def test_serve_refuses_a_never_migrated_postgres_database_in_one_line(
+    unmigrated_postgres: str, tmp_path: Path
+) -> None:
+    result = umevo(
+        "serve", "--port", str(free_port()), tmp_path=tmp_path, database_url=unmigrated_postgres
+    )
+    line = assert_one_line_refusal(result, "not migrated", "head 0001", "run umevo db upgrade")
+    assert line.startswith("umevo: the database schema")
+
+
+def test_coordinator_refuses_a_never_migrated_postgres_database_in_one_line(
+    unmigrated_postgres: str, tmp_path: Path
+) -> None:
+    result = umevo("coordinator", tmp_path=tmp_path, database_url=unmigrated_postgres)
+    assert_one_line_refusal(result, "not migrated", "run umevo db upgrade")
+
+
+def test_db_upgrade_names_a_missing_database_and_how_to_create_it(
+    missing_postgres: str, tmp_path: Path
+) -> None:
+    result = umevo("db", "upgrade", tmp_path=tmp_path, database_url=missing_postgres)
+    name = make_url(missing_postgres).database
+    assert_one_line_refusal(
+        result,
+        f'the database "{name}" does not exist',
+        f"createdb -h 127.0.0.1 -p 5432 -U {make_url(missing_postgres).username} {name}",
+        f'CREATE DATABASE "{name}"',
+        "umevo db upgrade --create",
+    )
+
+
+def test_db_upgrade_create_creates_the_missing_database_then_serve_accepts_it(
+    missing_postgres: str, tmp_path: Path
+) -> None:
+    result = umevo("db", "upgrade", "--create", tmp_path=tmp_path, database_url=missing_postgres)
+    assert result.returncode == 0, result.stderr
+    name = make_url(missing_postgres).database
+    assert result.stdout.splitlines() == [
+        f'created database "{name}" on 127.0.0.1:5432',
+        "database at revision 0001",
+    ]
+    again = umevo("db", "upgrade", "--create", tmp_path=tmp_path, database_url=missing_postgres)
+    assert again.stdout.splitlines() == ["database at revision 0001"]  # nothing to create
+
+
+def test_db_upgrade_explains_an_unreachable_server(tmp_path: Path) -> None:
+    url = make_url(POSTGRES_URL).set(port=free_port(), database="umevo").render_as_string()
+    result = umevo("db", "upgrade", tmp_path=tmp_path, database_url=url)
+    assert_one_line_refusal(result, "cannot reach PostgreSQL at", "start the server")
+
+
+def test_db_upgrade_explains_a_refused_login(
+    postgres_admin: Engine,  # noqa: F811
+    tmp_path: Path,
+) -> None:
+    url = make_url(POSTGRES_URL).set(username="umevo_no_such_role", password=None)
+    result = umevo("db", "upgrade", tmp_path=tmp_path, database_url=url.render_as_string())
+    assert_one_line_refusal(
+        result, "refused the login of user 'umevo_no_such_role'", "UMEVO_DATABASE_URL"
+    )
+
+
+def test_db_upgrade_create_makes_the_folder_of_a_sqlite_database(tmp_path: Path) -> None:
+    database = tmp_path / "deep" / "er" / "umevo.sqlite"
+    result = umevo(
+        "db", "upgrade", "--create", tmp_path=tmp_path, database_url=f"sqlite:///{database}"
+    )
+    assert result.returncode == 0, result.stderr
+    assert result.stdout.splitlines()[-1] == "database at revision 0001"
+    assert database.is_file()
+
+
+def test_an_embedded_run_leaves_an_empty_write_ahead_log(tmp_path: Path) -> None:
+    spec = tmp_path / "tiny.yaml"
+    spec.write_text(TINY_SPEC)
+    result = umevo("run", str(spec), "--out", str(tmp_path / "out"), tmp_path=tmp_path)
+    assert result.returncode == 0, result.stderr
+    assert "stored as experiment" in result.stdout
+    wal = tmp_path / "data" / "umevo.sqlite-wal"
+    assert not wal.exists() or wal.stat().st_size == 0
