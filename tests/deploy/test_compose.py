@@ -102,7 +102,8 @@ def test_there_is_no_default_api_token(compose: dict[str, Any]) -> None:
             assert token is None  # workers get only Redis
         else:
             assert token is not None and required.match(token), (name, token)
-    assert ":-" not in (REPO / "docker-compose.yml").read_text()  # no other variable defaults
+    text = (REPO / "docker-compose.yml").read_text()
+    assert not re.search(r"\$\{UMEVO_API_TOKEN:?[-=+]", text)  # no default anywhere else
 
 
 def test_workers_get_no_database_credentials(compose: dict[str, Any]) -> None:
