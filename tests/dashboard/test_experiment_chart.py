@@ -166,7 +166,7 @@ def test_export_buttons_save_a_standalone_svg_a_png_and_the_generations_as_csv(
     assert len(rows) == len(generations) == 30
     for row, generation in zip(rows, generations, strict=True):
         assert int(row["generation"]) == generation["generation"]
-        assert row["status"] == "complete"
+        assert row["status"] == "complete" and "seed" not in row  # JSON.parse would round it
         assert float(row["best"]) == generation["best"]
         for key in ("p10", "p25", "p50", "p75", "p90"):
             assert float(row[key]) == generation["quantiles"][key]

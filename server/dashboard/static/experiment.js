@@ -21,7 +21,8 @@ const BANDS = [
   { label: "25–75 %", lower: "p25", upper: "p75", colour: "#aebccd" },
 ];
 const MEDIAN = "#3e4d60";
-const CSV_COLUMNS = ["generation", "status", "seed", "size", "evaluations", "best", "mean", "min", "std",
+// No seed: a 63-bit seed loses digits in JSON.parse (GET .../generations has it exactly).
+const CSV_COLUMNS = ["generation", "status", "size", "evaluations", "best", "mean", "min", "std",
   "p10", "p25", "p50", "p75", "p90", "started_at", "finished_at", "wall_s"];
 
 export function mount(root, id) {

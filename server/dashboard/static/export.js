@@ -27,6 +27,7 @@ export function svgMarkup(svg) {
   copy.setAttribute("width", width);
   copy.setAttribute("height", height);
   copy.removeAttribute("class");
+  for (const name of copy.getAttributeNames()) if (name.startsWith("data-")) copy.removeAttribute(name);
   copy.insertBefore(s("rect", { width, height, fill: "#ffffff" }), copy.firstChild);
   return `<?xml version="1.0" encoding="UTF-8"?>\n${new XMLSerializer().serializeToString(copy)}\n`;
 }
