@@ -12,7 +12,7 @@ from typing import Any
 
 import pytest
 
-from tests.dashboard.conftest import LiveServer
+from tests.dashboard.conftest import AUTH, LiveServer
 
 SVG = "#fitness-chart svg"
 SVG_NS = "{http://www.w3.org/2000/svg}"
@@ -170,3 +170,36 @@ def test_export_buttons_save_a_standalone_svg_a_png_and_the_generations_as_csv(
         assert float(row["best"]) == generation["best"]
         for key in ("p10", "p25", "p50", "p75", "p90"):
             assert float(row[key]) == generation["quantiles"][key]
+
+
+def test_a_zoomed_view_stays_put_while_a_running_experiment_adds_generations(
+    page: Any, live_server: LiveServer
+) -> None:
+    experiment_id = live_server.submit(
+        "zoomed-live",
+        ga={"population_size": 12, "generations": 2000},
+        evaluation={"steps": 300, "copies": 2, "battery_life_s": 2.0},
+    )
+    try:
+        live_server.wait_status(experiment_id, {"running"})
+        page.goto(f"/#/experiments/{experiment_id}")
+        page.wait_for_function(
+            f"() => Number(document.querySelector('{SVG}')?.dataset.points) >= 12"
+        )
+        box = _plot(page)
+        y = box["y"] + box["height"] / 2
+        page.mouse.move(box["x"] + box["width"] * 0.1, y)
+        page.mouse.down()
+        page.mouse.move(box["x"] + box["width"] * 0.6, y, steps=5)
+        page.mouse.up()
+        page.wait_for_function(f"() => document.querySelector('{SVG}').dataset.zoomed === 'true'")
+        x0, x1, _, _ = _view(page)
+        rows = page.locator("#generation-table tbody tr").count()
+        page.wait_for_function(
+            f"() => document.querySelectorAll('#generation-table tbody tr').length >= {rows + 3}",
+            timeout=20_000,
+        )
+        assert _view(page)[:2] == (x0, x1)
+        assert page.get_attribute(SVG, "data-zoomed") == "true"
+    finally:  # never leave it running for the other tests
+        live_server.client.post(f"/experiments/{experiment_id}/cancel", headers=AUTH)
