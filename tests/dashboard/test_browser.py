@@ -6,7 +6,14 @@ import time
 from pathlib import Path
 from typing import Any
 
+from core.render.colours import BEHAVIOUR_COLOURS
 from tests.dashboard.conftest import AUTH, LiveServer, save_token
+
+
+def _rgb(hex_colour: str) -> str:
+    """'#1f77b4' as a browser reports a style colour: 'rgb(31, 119, 180)'."""
+    r, g, b = (int(hex_colour[k : k + 2], 16) for k in (1, 3, 5))
+    return f"rgb({r}, {g}, {b})"
 
 
 def _points(page: Any) -> int:
@@ -108,6 +115,12 @@ def test_replay_plays_and_scrubs(page: Any, live_server: LiveServer, screenshots
     )
     assert painted > 1000
     assert page.inner_text("#active-behaviour").strip()
+    # each abstract variable x[B] wears behaviour B's colour, as in the PNG timeline
+    swatches = page.evaluate(
+        "() => [...document.querySelectorAll('#abstract-values .swatch')]"
+        ".map((s) => s.style.background)"
+    )
+    assert swatches == [_rgb(BEHAVIOUR_COLOURS[code]) for code in ("B1.1", "B2.1", "B4.1")]
     page.click("#play")  # pause
     page.fill("#scrub", "10")
     page.wait_for_function("() => document.querySelector('#frame-counter').dataset.frame === '10'")

@@ -478,9 +478,12 @@ class Player {
           })));
       }))));
     const abstract = ended ? [] : c.abstract[sample] || [];
+    // x[B] wears B's colour, as in the PNG timeline (core/render/timeline.py).
     replace(this.side.abstract, t.utility_behaviours.length
-      ? ["abstract variables: ", t.utility_behaviours.map((code, q) =>
-          `x[${code}] = ${abstract[q] === undefined ? "–" : abstract[q].toFixed(3)}`).join(", ")]
+      ? ["abstract variables: ", t.utility_behaviours.map((code, q) => [
+          q ? ", " : "",
+          h("span", { class: "swatch", style: { background: colourOf(code) } }),
+          `x[${code}] = ${abstract[q] === undefined ? "–" : abstract[q].toFixed(3)}`])]
       : null);
   }
 

@@ -14,7 +14,8 @@ import yaml
 
 from core.evolution import evolve
 from core.spec import ExperimentSpec
-from server.cli.summary import replay_best, summary_json
+from server.cli.evolve import load_spec
+from server.cli.summary import outcome_lines, replay_best, summary_json
 
 REPO = Path(__file__).resolve().parents[3]
 ENDING = re.compile(
@@ -76,3 +77,18 @@ def test_json_summary_lists_each_copys_ending():
         assert c["distance_m"] == outcome.distance_m
     assert sum(c["distance_m"] for c in copies) == pytest.approx(summary["best_fitness"])
     assert summary["best_outcome"].startswith(("all 3", "none of the 3", "1 of 3", "2 of 3"))
+
+
+@pytest.mark.slow
+def test_the_demo_ends_with_an_organiser_that_survives_in_most_copies():
+    spec = load_spec(REPO / "examples" / "demo.yaml")
+    result = evolve(spec)
+    best = replay_best(result)
+    survived = sum(o.ending == "survived" for o in best.outcomes)
+    told = "\n".join(outcome_lines(result, best))
+    hint = (
+        "the demo no longer ends with an organiser worth showing; if the simulator or the GA "
+        "changed, pick the seed again as examples/demo.yaml's comments describe:\n" + told
+    )
+    assert 2 * survived > len(best.outcomes), hint
+    assert result.best.best / len(best.outcomes) > 1.0, hint  # metres per copy in 20 s
