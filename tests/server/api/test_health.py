@@ -22,9 +22,11 @@ from tests.server.storage.conftest import (  # noqa: F401
     empty_database_url,
     postgres_admin,
 )
-from tests.server.storage.test_readiness import later_migrations
+from tests.server.storage.test_readiness import HEAD, LATER, later_migrations
 
-NOT_MIGRATED = "the database schema is not migrated (no revision, head 0001): run umevo db upgrade"
+NOT_MIGRATED = (
+    f"the database schema is not migrated (no revision, head {HEAD}): run umevo db upgrade"
+)
 
 
 @pytest.fixture(params=BACKENDS)
@@ -91,7 +93,7 @@ def test_health_says_a_schema_behind_the_head_with_both_revisions(
     response = client.get("/health")
     assert response.status_code == 503
     assert response.json()["database"]["error"] == (
-        "the database schema is behind (revision 0001, head 0002_later): run umevo db upgrade"
+        f"the database schema is behind (revision {HEAD}, head {LATER}): run umevo db upgrade"
     )
 
 

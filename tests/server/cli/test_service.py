@@ -18,6 +18,7 @@ from tests.server.storage.conftest import (  # noqa: F401
     fresh_postgres_database,
     postgres_admin,
 )
+from tests.server.storage.test_readiness import HEAD
 from tests.serving import REPO, free_port
 
 TINY_SPEC = """\
@@ -83,7 +84,7 @@ def test_serve_refuses_a_never_migrated_postgres_database_in_one_line(
     result = umevo(
         "serve", "--port", str(free_port()), tmp_path=tmp_path, database_url=unmigrated_postgres
     )
-    line = assert_one_line_refusal(result, "not migrated", "head 0001", "run umevo db upgrade")
+    line = assert_one_line_refusal(result, "not migrated", f"head {HEAD}", "run umevo db upgrade")
     assert line.startswith("umevo: the database schema")
 
 
@@ -116,10 +117,10 @@ def test_db_upgrade_create_creates_the_missing_database_then_serve_accepts_it(
     name = make_url(missing_postgres).database
     assert result.stdout.splitlines() == [
         f'created database "{name}" on 127.0.0.1:5432',
-        "database at revision 0001",
+        f"database at revision {HEAD}",
     ]
     again = umevo("db", "upgrade", "--create", tmp_path=tmp_path, database_url=missing_postgres)
-    assert again.stdout.splitlines() == ["database at revision 0001"]  # nothing to create
+    assert again.stdout.splitlines() == [f"database at revision {HEAD}"]  # nothing to create
 
 
 def test_db_upgrade_explains_an_unreachable_server(tmp_path: Path) -> None:
@@ -145,7 +146,7 @@ def test_db_upgrade_create_makes_the_folder_of_a_sqlite_database(tmp_path: Path)
         "db", "upgrade", "--create", tmp_path=tmp_path, database_url=f"sqlite:///{database}"
     )
     assert result.returncode == 0, result.stderr
-    assert result.stdout.splitlines()[-1] == "database at revision 0001"
+    assert result.stdout.splitlines()[-1] == f"database at revision {HEAD}"
     assert database.is_file()
 
 

@@ -13,14 +13,22 @@ from sqlalchemy.engine import make_url
 from server.storage import DatabaseUnavailable, SchemaNotReady, SqlStorage, sqlite_url_for
 from server.storage.database import create_database, ensure_reachable
 from server.storage.engine import create_engine_for
-from server.storage.migrate import MIGRATIONS_DIR_ENV, migrations_dir, require_current, upgrade
+from server.storage.migrate import (
+    MIGRATIONS_DIR_ENV,
+    head_revision,
+    migrations_dir,
+    require_current,
+    upgrade,
+)
 from server.storage.models import Base
 from tests.server.storage.conftest import POSTGRES_URL
 
-NEXT_REVISION = '''"""a later revision that changes nothing (tests only)"""
+HEAD = head_revision()
+LATER = "9999_later"
+NEXT_REVISION = f'''"""a later revision that changes nothing (tests only)"""
 
-revision = "0002_later"
-down_revision = "0001"
+revision = "{LATER}"
+down_revision = "{HEAD}"
 branch_labels = None
 depends_on = None
 
@@ -35,10 +43,10 @@ def downgrade() -> None:
 
 
 def later_migrations(tmp_path: Path) -> Path:
-    """A copy of the migrations with one more (empty) revision: the head moves past 0001."""
+    """A copy of the migrations with one more (empty) revision: the head moves past HEAD."""
     folder = tmp_path / "migrations"
     shutil.copytree(migrations_dir(), folder, ignore=shutil.ignore_patterns("__pycache__"))
-    (folder / "versions" / "0002_later.py").write_text(NEXT_REVISION)
+    (folder / "versions" / f"{LATER}.py").write_text(NEXT_REVISION)
     return folder
 
 
@@ -57,7 +65,7 @@ def test_a_never_migrated_database_is_refused_naming_umevo_db_upgrade(
     with pytest.raises(SchemaNotReady) as refused:
         require_current(empty_database_url)
     assert str(refused.value) == (
-        "the database schema is not migrated (no revision, head 0001): run umevo db upgrade"
+        f"the database schema is not migrated (no revision, head {HEAD}): run umevo db upgrade"
     )
 
 
@@ -77,7 +85,7 @@ def test_a_schema_behind_the_head_names_its_revision_and_the_head(
     with pytest.raises(SchemaNotReady) as refused:
         require_current(database_url)
     assert str(refused.value) == (
-        "the database schema is behind (revision 0001, head 0002_later): run umevo db upgrade"
+        f"the database schema is behind (revision {HEAD}, head {LATER}): run umevo db upgrade"
     )
     upgrade(database_url)  # what the message says to do
     require_current(database_url)
