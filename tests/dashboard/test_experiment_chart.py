@@ -203,3 +203,30 @@ def test_a_zoomed_view_stays_put_while_a_running_experiment_adds_generations(
         assert page.get_attribute(SVG, "data-zoomed") == "true"
     finally:  # never leave it running for the other tests
         live_server.client.post(f"/experiments/{experiment_id}/cancel", headers=AUTH)
+
+
+def test_the_keyboard_zooms_and_pans_and_the_legend_hides_a_series(
+    page: Any, finished: str
+) -> None:
+    _open(page, finished)
+    page.focus(SVG)
+    page.keyboard.press("+")
+    page.wait_for_function(f"() => document.querySelector('{SVG}').dataset.zoomed === 'true'")
+    x0, x1, _, _ = _view(page)
+    assert x1 - x0 == pytest.approx(0.8 * 29, abs=0.02)
+    assert page.evaluate("() => document.activeElement.matches('#fitness-chart svg')")
+    page.keyboard.press("ArrowLeft")  # the focus followed the re-drawn chart
+    assert _view(page)[0] == pytest.approx(x0 - 0.1 * (x1 - x0), abs=0.02)
+    page.keyboard.press("0")
+    page.wait_for_function(f"() => document.querySelector('{SVG}').dataset.zoomed === 'false'")
+
+    assert page.locator(f'{SVG} g.series[data-label="mean"]').count() == 1
+    page.click(f'{SVG} .legend-item[data-label="mean"]')
+    page.wait_for_selector(f'{SVG} .legend-item.off[data-label="mean"]')
+    assert page.locator(f'{SVG} g.series[data-label="mean"]').count() == 0
+    page.click(f'{SVG} .legend-item[data-label="min–max"]')
+    page.wait_for_selector(f'{SVG} .legend-item.off[data-label="min–max"]')
+    assert page.get_attribute(SVG, "data-bands") == "3"
+    assert page.locator(f"{SVG} g.band").count() == 2
+    page.click(f'{SVG} .legend-item[data-label="mean"]')  # and back
+    page.wait_for_selector(f'{SVG} g.series[data-label="mean"]')

@@ -3,7 +3,8 @@
 //
 // Zoom: drag across the plot to zoom into that x range (a brush), Shift+drag to pan,
 // Ctrl+wheel (a trackpad pinch) to zoom at the cursor, double-click to reset. Plain wheel
-// scrolls the page as usual.
+// scrolls the page as usual. From the keyboard (the chart takes focus): + and - zoom,
+// the arrow keys pan, 0 or Escape resets. A click on a legend entry hides or shows it.
 
 import { s } from "./dom.js";
 
@@ -59,10 +60,11 @@ function nearView(points, x0, x1) {
 
 /**
  * A zoom state to pass to every render of one chart: `range` ([x0, x1] or null for all),
- * `onChange()` re-renders. The chart keeps it across renders (a drag in progress included).
+ * `hidden` (labels of series and bands toggled off in the legend), `onChange()` re-renders.
+ * The chart keeps it across renders (a drag in progress and the keyboard focus included).
  */
 export function zoomState(onChange) {
-  return { range: null, drag: null, onChange, view: null };
+  return { range: null, hidden: new Set(), drag: null, onChange, view: null, refocus: false };
 }
 
 /** `range` kept inside `bounds` and at least `minSpan` wide; null when it covers them. */
@@ -106,11 +108,14 @@ export function lineChart({
   const ht = height - m.top - m.bottom;
   const all = [...series.map((one) => one.points), ...bands.map((band) => band.points)];
   const bounds = xRange || extent(all, 0);
+  const hidden = zoom?.hidden || new Set();
+  const shown = series.filter((one) => !hidden.has(one.label));
+  const shownBands = bands.filter((band) => !hidden.has(band.label));
   const zoomed = zoom?.range ? clampRange(zoom.range, bounds) : null;
   if (zoom) zoom.range = zoomed;
   const [x0, x1] = zoomed || bounds;
-  const inView = all.map((points) => points.filter((p) => p[0] >= x0 && p[0] <= x1));
-  let [y0, y1] = yRange || extent(inView, 1);
+  const inRange = (points) => points.filter((p) => p[0] >= x0 && p[0] <= x1);
+  let [y0, y1] = yRange || extent([...shown, ...shownBands].map((one) => inRange(one.points)), 1);
   if (!yRange) {
     const pad = 0.05 * (y1 - y0);
     y0 = y0 >= 0 && y0 - pad < 0 ? 0 : y0 - pad;
@@ -118,7 +123,7 @@ export function lineChart({
   }
   const X = (v) => m.left + ((v - x0) / (x1 - x0 || 1)) * w;
   const Y = (v) => m.top + ht - ((v - y0) / (y1 - y0 || 1)) * ht;
-  const plotted = series.length ? inView[0].filter((p) => finite(p[1])).length : 0;
+  const plotted = series.length ? inRange(series[0].points).filter((p) => finite(p[1])).length : 0;
   const svg = s("svg", {
     class: "chart",
     viewBox: `0 0 ${width} ${height}`,
@@ -130,6 +135,12 @@ export function lineChart({
     "data-bands": bands.length,
     "data-zoomed": zoomed ? "true" : "false",
   });
+  if (zoom) {
+    svg.setAttribute("tabindex", "0");
+    svg.setAttribute("aria-label", `${title || yLabel}: + and - zoom, arrow keys pan, 0 resets`);
+    if (zoom.refocus) queueMicrotask(() => svg.isConnected && svg.focus({ preventScroll: true }));
+    zoom.refocus = false;
+  }
   const clip = `chart-clip-${(clipCount += 1)}`;
   svg.append(s("defs", {}, s("clipPath", { id: clip },
     s("rect", { x: m.left, y: m.top - 2, width: w, height: ht + 4 }))));
@@ -151,7 +162,7 @@ export function lineChart({
   }
   svg.append(grid);
 
-  for (const band of bands) {
+  for (const band of shownBands) {
     const g = s("g", { class: "band", "data-label": band.label, "clip-path": `url(#${clip})` });
     for (const run of runs(nearView(band.points, x0, x1), (p) => finite(p[1]) && finite(p[2]))) {
       const upper = run.map((p) => `${X(p[0]).toFixed(1)},${Y(p[2]).toFixed(1)}`);
@@ -174,7 +185,7 @@ export function lineChart({
   );
   if (title) svg.append(s("text", { x: m.left, y: 16, class: "chart-title" }, title));
 
-  for (const one of series) {
+  for (const one of shown) {
     const g = s("g", { class: "series", "data-label": one.label, "clip-path": `url(#${clip})` });
     for (const run of runs(nearView(one.points, x0, x1), (p) => finite(p[1]))) {
       const at = run.map(([a, b]) => [X(a), Y(b)]);
@@ -189,11 +200,11 @@ export function lineChart({
     svg.append(g);
   }
 
-  if (items.length) svg.append(legendGroup(items, layout, m.left));
+  if (items.length) svg.append(legendGroup(items, layout, m.left, zoom));
   if ((readout && plotted) || zoom) {
     const hit = s("rect", { x: m.left, y: m.top, width: w, height: ht, class: zoom ? "hit zoomable" : "hit" });
     if (readout && plotted) {
-      const hover = readoutParts({ svg, series, bands, m, w, ht, X, width, x0, x1, xLabel, digits });
+      const hover = readoutParts({ svg, series: shown, bands: shownBands, m, w, ht, X, width, x0, x1, xLabel, digits });
       svg.append(...hover.elements);
       hit.addEventListener("pointermove", hover.show);
       hit.addEventListener("pointerleave", hover.hide);
@@ -237,17 +248,29 @@ function legendLayout(items, indent, right) {
   return { at, rows: items.length ? row + 1 : 1 };
 }
 
-function legendGroup(items, layout, left) {
+function legendGroup(items, layout, left, zoom) {
   const g = s("g", { class: "legend" });
   items.forEach((item, k) => {
     const [dx, row] = layout.at[k];
     const x = left + dx;
     const y = 12 + 18 * row;
-    g.append(item.band
-      ? s("rect", { x, y: y - 5, width: 18, height: 10, fill: item.colour, class: "legend-swatch" })
-      : s("line", { x1: x, x2: x + 18, y1: y, y2: y, stroke: item.colour, "stroke-width": 3,
-                    "stroke-dasharray": item.dash || null }),
-    s("text", { x: x + 22, y: y + 4, class: "legend-text" }, item.label));
+    const off = zoom?.hidden.has(item.label);
+    const entry = s("g", { class: ["legend-item", zoom && "toggle", off && "off"], "data-label": item.label },
+      zoom ? s("title", {}, `${off ? "show" : "hide"} ${item.label}`) : null,
+      s("rect", { x: x - 2, y: y - 9, width: itemWidth(item) - 8, height: 18, class: "legend-hit" }),
+      item.band
+        ? s("rect", { x, y: y - 5, width: 18, height: 10, fill: item.colour, class: "legend-swatch" })
+        : s("line", { x1: x, x2: x + 18, y1: y, y2: y, stroke: item.colour, "stroke-width": 3,
+                      "stroke-dasharray": item.dash || null }),
+      s("text", { x: x + 22, y: y + 4, class: "legend-text" }, item.label));
+    if (zoom) {
+      entry.addEventListener("click", () => {
+        if (off) zoom.hidden.delete(item.label);
+        else zoom.hidden.add(item.label);
+        zoom.onChange?.(zoom.range);
+      });
+    }
+    g.append(entry);
   });
   return g;
 }
@@ -371,5 +394,26 @@ function attachZoom({ svg, hit, zoom, bounds, range, m, w, ht, width }) {
     set([at - (at - range[0]) * factor, at + (range[1] - at) * factor]);
   }, { passive: false });
   hit.addEventListener("dblclick", () => set(null));
+  svg.addEventListener("keydown", (event) => {
+    if (event.altKey || event.ctrlKey || event.metaKey) return;
+    const [a, b] = range;
+    const centre = (a + b) / 2;
+    const step = 0.1 * (b - a);
+    const keys = {
+      "+": () => set([centre - 0.4 * (b - a), centre + 0.4 * (b - a)]),
+      "=": () => set([centre - 0.4 * (b - a), centre + 0.4 * (b - a)]),
+      "-": () => set([centre - 0.625 * (b - a), centre + 0.625 * (b - a)]),
+      ArrowLeft: () => zoom.range && set([a - step, b - step]),
+      ArrowRight: () => zoom.range && set([a + step, b + step]),
+      0: () => set(null),
+      Escape: () => set(null),
+    };
+    const action = keys[event.key];
+    if (!action) return;
+    event.preventDefault();
+    zoom.refocus = true;
+    action();
+    zoom.refocus = false; // nothing re-rendered (e.g. already reset): keep it for the next
+  });
   svg.append(brush);
 }

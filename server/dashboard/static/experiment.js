@@ -99,7 +99,8 @@ export function mount(root, id) {
         "Shaded: the population's fitness in each generation, from its worst to its best individual "
         + "(min–max), the middle 80 % (10th–90th percentile) and the middle half (25th–75th); the thin "
         + "line is the median. Drag across the chart to zoom into generations, Shift+drag to pan, "
-        + "Ctrl+wheel or pinch to zoom at the pointer, double-click to reset.")),
+        + "Ctrl+wheel or pinch to zoom at the pointer, double-click to reset (focused: + and - zoom, arrow "
+        + "keys pan, 0 resets). Click a legend entry to hide or show it.")),
     h("div", { class: "columns" },
       h("section", { class: "panel" },
         h("div", { class: "panel-head" }, h("h2", {}, "Generations"), h("span", { class: "spacer" }), exportCsv),

@@ -10,7 +10,7 @@ const STYLED = [
   "fill", "fill-opacity", "stroke", "stroke-width", "stroke-dasharray", "stroke-opacity",
   "stroke-linejoin", "opacity", "font-family", "font-size", "font-weight", "paint-order",
 ];
-const INTERACTIVE = ".hit, .cursor, .tooltip, .brush";
+const INTERACTIVE = ".hit, .cursor, .tooltip, .brush, .legend-hit, .legend-item > title";
 
 /** A standalone SVG document of the chart `svg` as it looks now, without its hover parts. */
 export function svgMarkup(svg) {
