@@ -17,7 +17,6 @@ from collections.abc import Callable
 from pathlib import Path
 from typing import Any
 
-import yaml
 from rich.console import Console
 from rich.progress import BarColumn, MofNCompleteColumn, Progress, TextColumn, TimeElapsedColumn
 from rich.table import Table
@@ -31,14 +30,6 @@ from server.client import (
     Unauthorized,
 )
 from server.client.client import find_token, local_token_file
-
-
-class RemoteError(Exception):
-    """A mistake the CLI finds before asking the server; ``exit_code`` is the CLI's status."""
-
-    def __init__(self, message: str, exit_code: int = 2) -> None:
-        super().__init__(message)
-        self.exit_code = exit_code
 
 
 def cli_failure(exc: ClientError, explicit_token: str | None = None) -> tuple[str, int]:
@@ -82,30 +73,11 @@ def make_client(args: argparse.Namespace) -> Client:
     return Client(args.server, args.token)
 
 
-def load_spec_file(path: Path) -> dict[str, Any]:
-    """A YAML or JSON spec file as a mapping (validated by the server, not here)."""
-    if not path.is_file():
-        raise RemoteError(f"no spec file at {path}; pass the path of a YAML or JSON spec")
-    try:
-        data: Any = yaml.safe_load(path.read_text())
-    except yaml.YAMLError as exc:
-        raise RemoteError(f"{path} is not valid YAML or JSON: {exc}") from exc
-    if not isinstance(data, dict):
-        raise RemoteError(f"{path} must hold a mapping of spec fields, not {type(data).__name__}")
-    return data
-
-
 # -- commands ----------------------------------------------------------------------------------
 
 
 def _submit(args: argparse.Namespace, client: Client, console: Console) -> int:
-    spec = load_spec_file(Path(args.spec))
-    try:
-        created = client.submit(spec, args.idempotency_key)
-    except ValueError as exc:  # httpx refuses NaN / Infinity while encoding
-        raise RemoteError(
-            f"{args.spec} holds a value JSON cannot carry ({exc}); use finite numbers"
-        ) from exc
+    created = client.submit(Path(args.spec), args.idempotency_key)
     print(created["id"])
     return 0
 
@@ -245,9 +217,6 @@ def _handler(command: Command) -> Callable[[argparse.Namespace], int]:
         console = Console()
         try:
             return command(args, make_client(args), console)
-        except RemoteError as exc:
-            print(f"umevo: {exc}", file=sys.stderr)
-            return exc.exit_code
         except ClientError as exc:
             message, code = cli_failure(exc, args.token)
             print(f"umevo: {message}", file=sys.stderr)

@@ -26,7 +26,7 @@ from rich.console import Console
 from rich.progress import BarColumn, MofNCompleteColumn, Progress, TextColumn, TimeElapsedColumn
 
 from core.study.plan import BUDGETS, study_plan
-from server.cli.remote import RemoteError, cli_failure, make_client
+from server.cli.remote import cli_failure, make_client
 from server.client import DEFAULT_SERVER, Client, ClientError
 from server.study.report import DATA, REPORT, write_report
 from server.study.runner import StudyError, embedded_client, run_study
@@ -127,9 +127,9 @@ def _study(args: argparse.Namespace) -> int:
         with tempfile.TemporaryDirectory(prefix="umevo-study-") as tmp:
             _run(args, Path(tmp), console)
             problems = _differences(out_dir, Path(tmp))
-    except (StudyError, RemoteError) as exc:
+    except StudyError as exc:
         print(f"umevo: {exc}", file=sys.stderr)
-        return getattr(exc, "exit_code", 1)
+        return 1
     except ClientError as exc:
         message, code = cli_failure(exc, args.token)
         print(f"umevo: {message}", file=sys.stderr)

@@ -1,7 +1,9 @@
 """The public Python client of a umevo server: ``from server.client import Client``.
 
-See :mod:`server.client.client` for the calls and :mod:`server.client.errors` for the
-exception tree; README.md "From Python (notebooks)" shows a session.
+:mod:`server.client.client` has the calls, :mod:`server.client.results` the shapes they read
+back (``History``: numpy arrays per generation; ``Organiser``: the best individual) and
+:mod:`server.client.errors` the exception tree. README.md "From Python (notebooks)" shows a
+session; examples/client.py runs one.
 """
 
 from server.client.client import DEFAULT_SERVER, FINAL_STATUSES, Client, resolve_token
@@ -13,6 +15,7 @@ from server.client.errors import (
     ExperimentFailed,
     Forbidden,
     InvalidRequest,
+    MissingDependency,
     NotFound,
     PayloadTooLarge,
     ServerError,
@@ -21,6 +24,7 @@ from server.client.errors import (
     Unauthorized,
     WaitTimeout,
 )
+from server.client.results import History, Organiser
 
 __all__ = [
     "DEFAULT_SERVER",
@@ -32,8 +36,11 @@ __all__ = [
     "ErrorItem",
     "ExperimentFailed",
     "Forbidden",
+    "History",
     "InvalidRequest",
+    "MissingDependency",
     "NotFound",
+    "Organiser",
     "PayloadTooLarge",
     "ServerError",
     "ServerUnreachable",

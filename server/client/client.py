@@ -1,30 +1,47 @@
-"""`Client`: the umevo REST API from Python, for notebooks, scripts, the CLI and the study.
+"""`Client`: the umevo REST API from Python, for notebooks, scripts, the CLI and the study::
 
-    >>> from server.client import Client
-    >>> client = Client("http://127.0.0.1:8000")       # token: UMEVO_API_TOKEN or data_dir
-    >>> experiment = client.submit("examples/quick.yaml")
-    >>> client.wait(experiment["id"], progress=True)
+    from server.client import Client
 
-Every call returns the server's JSON (dicts and lists, as docs/API.md describes them); every
-failure raises an exception of :mod:`server.client.errors`.
+    client = Client("http://127.0.0.1:8000")   # token: UMEVO_API_TOKEN or ./data/api-token
+    experiment = client.submit("examples/demo.yaml", idempotency_key="demo-1")
+    done = client.wait(experiment["id"], progress=True, timeout=600)
+    history = client.history(done["id"])         # numpy arrays: .best .mean .min .std
+    frame = client.generations_frame(done["id"]) # pandas, when installed
+    print(client.best_organiser(done["id"]))     # fitness and the utility polynomials
+    trace = client.replay(done["id"])
+
+Plain calls return the server's JSON (dicts and lists, as docs/API.md describes them);
+``history`` and ``best_organiser`` shape it for analysis (:mod:`server.client.results`).
+Every failure raises an exception of :mod:`server.client.errors`.
 """
 
 from __future__ import annotations
 
 import os
-from collections.abc import Mapping
+import time
 from pathlib import Path
 from typing import Any
 
 import httpx
 
 from server.api.token import read_token_file, token_path
-from server.client.errors import NotFound, ServerUnreachable, api_error
+from server.client.errors import (
+    ExperimentFailed,
+    NotFound,
+    ServerUnreachable,
+    SpecError,
+    WaitTimeout,
+    api_error,
+)
+from server.client.progress import ProgressCallback, printer
+from server.client.results import History, Organiser, dataframe, import_pandas
+from server.client.specs import SpecLike, spec_payload
 from server.settings import get_settings
 
 DEFAULT_SERVER = "http://127.0.0.1:8000"
 FINAL_STATUSES = ("completed", "cancelled", "failed")
 TIMEOUT_S = 30.0
+GENERATIONS_PAGE = 20_000  # the API's largest page
 
 
 def find_token(explicit: str | None = None) -> tuple[str | None, str | None]:
@@ -90,7 +107,7 @@ class Client:
     def __exit__(self, *exc: object) -> None:
         self.close()
 
-    def _call(self, method: str, path: str, **kwargs: Any) -> Any:
+    def _call(self, method: str, path: str, raw: bool = False, **kwargs: Any) -> Any:
         try:
             response = self.http.request(method, path, **kwargs)
         except httpx.TransportError as exc:
@@ -100,26 +117,149 @@ class Client:
             ) from exc
         if response.is_error:
             raise api_error(response)
-        return response.json()
+        return response.content if raw else response.json()
 
-    # -- the API -------------------------------------------------------------------------------
+    # -- experiments ---------------------------------------------------------------------------
 
-    def submit(self, spec: Mapping[str, Any], idempotency_key: str | None = None) -> Any:
+    def submit(self, spec: SpecLike, idempotency_key: str | None = None) -> Any:
+        """Submit ``spec`` (a dict, an ``ExperimentSpec``, or a YAML/JSON file path); returns
+        the new experiment. With ``idempotency_key``, submitting again (after a lost answer,
+        or from a rerun notebook) returns the experiment the first call created."""
+        payload = spec_payload(spec)
         headers = {"Idempotency-Key": idempotency_key} if idempotency_key else {}
-        return self._call("POST", "/experiments", json=dict(spec), headers=headers)
+        try:
+            return self._call("POST", "/experiments", json=payload, headers=headers)
+        except ValueError as exc:  # httpx refuses what JSON cannot carry
+            raise SpecError(f"the spec holds a value JSON cannot carry ({exc})") from exc
 
     def experiment(self, experiment_id: str) -> Any:
         return self._call("GET", f"/experiments/{experiment_id}")
 
-    def experiments(self, limit: int = 50) -> Any:
-        return self._call("GET", "/experiments", params={"limit": limit})
+    def experiments(self, limit: int = 50, offset: int = 0, status: str | None = None) -> Any:
+        """A page ``{items, total, limit, offset}`` of experiments, newest first."""
+        params: dict[str, Any] = {"limit": limit, "offset": offset}
+        if status is not None:
+            params["status"] = status
+        return self._call("GET", "/experiments", params=params)
 
-    def generations(self, experiment_id: str) -> Any:
-        return self._call("GET", f"/experiments/{experiment_id}/generations")
+    def pause(self, experiment_id: str) -> Any:
+        return self._call("POST", f"/experiments/{experiment_id}/pause")
+
+    def resume(self, experiment_id: str) -> Any:
+        return self._call("POST", f"/experiments/{experiment_id}/resume")
+
+    def cancel(self, experiment_id: str) -> Any:
+        return self._call("POST", f"/experiments/{experiment_id}/cancel")
+
+    def wait(
+        self,
+        experiment_id: str,
+        *,
+        timeout: float | None = None,
+        progress: bool | ProgressCallback = False,
+        poll_interval: float = 1.0,
+    ) -> Any:
+        """Block until the experiment completes; returns it as last read.
+
+        ``progress``: True prints a line to stderr whenever the generation or the best
+        fitness changes; a callable is called with the experiment at every poll. Raises
+        :class:`ExperimentFailed` when it ends failed or cancelled, and :class:`WaitTimeout`
+        after ``timeout`` seconds (the experiment runs on).
+        """
+        show = printer() if progress is True else progress or None
+        deadline = None if timeout is None else time.monotonic() + timeout
+        while True:
+            experiment = self.experiment(experiment_id)
+            if show is not None:
+                show(experiment)
+            status = experiment["status"]
+            if status == "completed":
+                return experiment
+            if status in FINAL_STATUSES:
+                raise ExperimentFailed(
+                    f"experiment {experiment_id} ended {status}: "
+                    f"{experiment.get('error') or 'no error recorded'}",
+                    experiment,
+                )
+            if deadline is not None and time.monotonic() >= deadline:
+                raise WaitTimeout(
+                    f"experiment {experiment_id} is still {status} after {timeout} s "
+                    f"({experiment['current_generation']}/{experiment['generations']} "
+                    "generations); wait again, or pass a longer timeout",
+                    experiment,
+                )
+            pause_s = poll_interval
+            if deadline is not None:
+                pause_s = max(0.0, min(pause_s, deadline - time.monotonic()))
+            time.sleep(pause_s)
+
+    # -- results -------------------------------------------------------------------------------
+
+    def generations(self, experiment_id: str, limit: int = 1000, offset: int = 0) -> Any:
+        """One page ``{items, total, limit, offset}`` of generations, as the API gives it."""
+        return self._call(
+            "GET",
+            f"/experiments/{experiment_id}/generations",
+            params={"limit": limit, "offset": offset},
+        )
+
+    def all_generations(self, experiment_id: str) -> list[dict[str, Any]]:
+        """Every generation stored so far (all pages), oldest first."""
+        items: list[dict[str, Any]] = []
+        while True:
+            page = self.generations(experiment_id, limit=GENERATIONS_PAGE, offset=len(items))
+            items.extend(page["items"])
+            if not page["items"] or len(items) >= page["total"]:
+                return items
+
+    def history(self, experiment_id: str) -> History:
+        """best, mean, min and std fitness per completed generation, as numpy arrays."""
+        return History.of(self.all_generations(experiment_id))
+
+    def generations_frame(self, experiment_id: str) -> Any:
+        """Every stored generation as a ``pandas.DataFrame`` indexed by generation (needs
+        pandas: :class:`MissingDependency` names the install when it is missing)."""
+        import_pandas()  # before any request: a missing pandas is said first
+        return dataframe(self.all_generations(experiment_id))
 
     def best(self, experiment_id: str) -> Any | None:
-        """The best individual so far, or None while no generation has completed."""
+        """The best individual so far as the API gives it, or None while no generation has
+        completed."""
         try:
             return self._call("GET", f"/experiments/{experiment_id}/best")
-        except NotFound:  # the experiment exists (read first) but has no best yet
+        except NotFound:
+            self.experiment(experiment_id)  # an unknown experiment is NotFound, raised here
             return None
+
+    def best_organiser(self, experiment_id: str) -> Organiser | None:
+        """The best organiser so far (chromosome as an array, readable polynomials), or None
+        while no generation has completed."""
+        best = self.best(experiment_id)
+        return None if best is None else Organiser.of(experiment_id, best)
+
+    def replay(
+        self,
+        experiment_id: str,
+        generation: int | None = None,
+        individual: int | None = None,
+        stride: int | None = None,
+    ) -> Any:
+        """The full trace of one individual re-evaluated (default: the best so far; with only
+        ``generation``, that generation's fittest); docs/API.md describes its fields."""
+        params = _present(generation=generation, individual=individual, stride=stride)
+        return self._call("GET", f"/experiments/{experiment_id}/replay", params=params)
+
+    def replay_png(
+        self, experiment_id: str, generation: int | None = None, individual: int | None = None
+    ) -> bytes:
+        """The replayed copies' trails in the arena as PNG bytes (same defaults as replay)."""
+        params = _present(generation=generation, individual=individual)
+        return bytes(
+            self._call(
+                "GET", f"/experiments/{experiment_id}/replay/arena.png", params=params, raw=True
+            )
+        )
+
+
+def _present(**params: int | None) -> dict[str, int]:
+    return {key: value for key, value in params.items() if value is not None}

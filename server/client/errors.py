@@ -11,6 +11,7 @@
     │   ├── PayloadTooLarge     413 the spec is larger than the server accepts
     │   └── ServerError         5xx the server or a service behind it (Redis) failed
     ├── SpecError               a spec the client cannot read or send (missing file, NaN, ...)
+    ├── MissingDependency       an optional package a call needs (pandas) is not installed
     ├── WaitTimeout             wait() gave up before the experiment ended
     └── ExperimentFailed        wait() saw the experiment end failed or cancelled
 
@@ -118,6 +119,10 @@ class ServerError(ApiError):
 
 class SpecError(ClientError):
     """A spec the client cannot read or send; nothing was submitted."""
+
+
+class MissingDependency(ClientError, ImportError):  # noqa: N818
+    """An optional package the call needs is not installed; the message names the install."""
 
 
 class WaitTimeout(ClientError):  # noqa: N818
