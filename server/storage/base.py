@@ -25,6 +25,7 @@ from server.storage.records import (
     IndividualRecord,
     JSONValue,
     NextGeneration,
+    QuarantinedWorker,
     RejectedResult,
     TaskKey,
     TaskRecord,
@@ -304,3 +305,26 @@ class Storage(abc.ABC):
         self, experiment_id: str, *, limit: int = 100
     ) -> tuple[RejectedResult, ...]:
         """The most recent rejections, newest first, with their reasons."""
+
+    @abc.abstractmethod
+    def count_rejected_total(self, *, reason_prefix: str | None = None) -> int:
+        """How many results were rejected over all experiments (only those whose reason
+        starts with ``reason_prefix``, if given: ``records.VERIFICATION_FAILED``,
+        ``records.QUARANTINED_WORKER``)."""
+
+    # -- quarantined workers -------------------------------------------------------------------
+
+    @abc.abstractmethod
+    def quarantine_worker(
+        self, experiment_id: str, worker: str, generation: int, batch: int, reason: str
+    ) -> bool:
+        """Record that ``worker``'s result for the batch did not survive re-evaluation; its
+        results for the experiment are refused from then on. The first record per (experiment,
+        worker) is kept; returns whether this call stored it. ``NotFound`` for an unknown
+        experiment."""
+
+    @abc.abstractmethod
+    def quarantined_workers(
+        self, experiment_id: str | None = None, *, limit: int = 1000
+    ) -> tuple[QuarantinedWorker, ...]:
+        """The quarantined workers of one experiment (or of all), newest first."""

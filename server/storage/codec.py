@@ -18,6 +18,7 @@ from server.storage.models import (
     ExperimentRow,
     GenerationRow,
     IndividualRow,
+    QuarantinedRow,
     RejectedRow,
     TaskRow,
 )
@@ -29,6 +30,7 @@ from server.storage.records import (
     GenerationStatus,
     IndividualRecord,
     JSONValue,
+    QuarantinedWorker,
     RejectedResult,
     TaskRecord,
     TaskState,
@@ -268,5 +270,16 @@ def rejected_record(row: RejectedRow) -> RejectedResult:
         attempt=row.attempt,
         reason=row.reason,
         worker=row.worker,
+        created_at=row.created_at,
+    )
+
+
+def quarantined_record(row: QuarantinedRow) -> QuarantinedWorker:
+    return QuarantinedWorker(
+        experiment_id=row.experiment_id,
+        worker=row.worker,
+        generation=row.generation,
+        batch=row.batch,
+        reason=row.reason,
         created_at=row.created_at,
     )

@@ -189,3 +189,18 @@ class RejectedRow(Base):
     reason: Mapped[str] = mapped_column(Text)
     worker: Mapped[str | None] = mapped_column(String(NAME_LENGTH))
     created_at: Mapped[datetime] = mapped_column(UTCDateTime())
+
+
+class QuarantinedRow(Base):
+    """One row per worker quarantined for an experiment (the first disproved result wins)."""
+
+    __tablename__ = "quarantined_workers"
+
+    experiment_id: Mapped[str] = mapped_column(
+        String(ID_LENGTH), ForeignKey("experiments.id"), primary_key=True
+    )
+    worker: Mapped[str] = mapped_column(String(NAME_LENGTH), primary_key=True)
+    generation: Mapped[int] = mapped_column(Integer)
+    batch: Mapped[int] = mapped_column(Integer)
+    reason: Mapped[str] = mapped_column(Text)
+    created_at: Mapped[datetime] = mapped_column(UTCDateTime())

@@ -282,6 +282,26 @@ class BestSoFar:
     index: int
 
 
+#: How a rejection's reason starts when re-evaluating the result disproved it, and when the
+#: result came from a worker already quarantined for the experiment (``count_rejected_total``).
+VERIFICATION_FAILED = "verification failed"
+QUARANTINED_WORKER = "quarantined worker"
+
+
+@dataclass(frozen=True, slots=True)
+class QuarantinedWorker:
+    """A worker whose result for the experiment did not survive re-evaluation: the
+    coordinator refuses its results for that experiment from then on. ``generation`` and
+    ``batch`` name the disproved result."""
+
+    experiment_id: str
+    worker: str
+    generation: int
+    batch: int
+    reason: str
+    created_at: datetime
+
+
 @dataclass(frozen=True, slots=True)
 class RejectedResult:
     """A worker result the coordinator refused; ``attempt`` is the task's dispatch count."""

@@ -1,4 +1,5 @@
-"""Evaluation tasks (batches of a generation) and rejected worker results."""
+"""Evaluation tasks (batches of a generation), rejected worker results and quarantined
+workers."""
 
 from __future__ import annotations
 
@@ -13,12 +14,14 @@ from server.storage.errors import NotFound
 from server.storage.models import (
     NAME_LENGTH,
     Base,
+    QuarantinedRow,
     RejectedRow,
     TaskRow,
 )
 from server.storage.records import (
     Dispatch,
     GenerationStatus,
+    QuarantinedWorker,
     RejectedResult,
     TaskKey,
     TaskRecord,
@@ -46,7 +49,7 @@ _EVALUATING = (
 
 
 class TasksMixin(SqlBase):
-    """Evaluation tasks (batches) and rejected worker results."""
+    """Evaluation tasks (batches), rejected worker results and quarantined workers."""
 
     # -- evaluation tasks ----------------------------------------------------------------------
 
@@ -221,3 +224,50 @@ class TasksMixin(SqlBase):
                 .limit(limit)
             )
             return tuple(codec.rejected_record(row) for row in rows)
+
+    @retrying
+    def count_rejected_total(self, *, reason_prefix: str | None = None) -> int:
+        query = select(func.count()).select_from(RejectedRow)
+        if reason_prefix is not None:
+            query = query.where(RejectedRow.reason.startswith(reason_prefix, autoescape=True))
+        with self._read() as session:
+            return session.scalar(query) or 0
+
+    # -- quarantined workers -------------------------------------------------------------------
+
+    @retrying
+    def quarantine_worker(
+        self, experiment_id: str, worker: str, generation: int, batch: int, reason: str
+    ) -> bool:
+        with self._write() as session:
+            experiment_row(session, experiment_id)
+            return self._insert_ignore(
+                session,
+                QuarantinedRow,
+                {
+                    "experiment_id": experiment_id,
+                    "worker": worker[:NAME_LENGTH],
+                    "generation": generation,
+                    "batch": batch,
+                    "reason": reason[:MAX_REASON_LENGTH],
+                    "created_at": self._now(),
+                },
+            )
+
+    @retrying
+    def quarantined_workers(
+        self, experiment_id: str | None = None, *, limit: int = 1000
+    ) -> tuple[QuarantinedWorker, ...]:
+        check_page(limit, 0)
+        query = select(QuarantinedRow)
+        if experiment_id is not None:
+            query = query.where(QuarantinedRow.experiment_id == experiment_id)
+        query = query.order_by(
+            QuarantinedRow.created_at.desc(),
+            QuarantinedRow.experiment_id,
+            QuarantinedRow.worker,
+        ).limit(limit)
+        with self._read() as session:
+            if experiment_id is not None:
+                experiment_row(session, experiment_id)
+            return tuple(codec.quarantined_record(row) for row in session.scalars(query))

@@ -36,6 +36,7 @@ from server.storage import (
     TaskKey,
     TaskState,
 )
+from server.storage.records import QUARANTINED_WORKER, VERIFICATION_FAILED
 from tests.server.storage.conftest import FakeClock
 
 SPEC: dict[str, Any] = {"ga": {"population": 10, "generations": 5}, "sim": {"arena": "box"}}
@@ -719,6 +720,53 @@ def test_rejected_results_are_counted_once_per_dispatch_attempt(
     ]
     with pytest.raises(NotFound):
         storage.count_rejected("exp-missing")
+
+
+def test_rejections_are_counted_over_all_experiments_by_the_start_of_their_reason(
+    storage: SqlStorage,
+) -> None:
+    first, second = new_experiment(storage).id, new_experiment(storage).id
+    for exp in (first, second):
+        storage.start_generation(exp, 0, seed=5, chromosomes=population(4), batch_size=1)
+    storage.record_rejected(first, 0, 0, f"{VERIFICATION_FAILED}: fitness 75.0, not 4.46")
+    storage.record_rejected(second, 0, 1, f"{VERIFICATION_FAILED}: copy 0")
+    storage.record_rejected(second, 0, 2, f"{QUARANTINED_WORKER} 'mallory:1'")
+    storage.record_rejected(second, 0, 3, "fitness is NaN")
+
+    assert storage.count_rejected_total() == 4
+    assert storage.count_rejected_total(reason_prefix=VERIFICATION_FAILED) == 2
+    assert storage.count_rejected_total(reason_prefix=QUARANTINED_WORKER) == 1
+    assert storage.count_rejected_total(reason_prefix="100%_") == 0  # no LIKE wildcards
+
+
+def test_a_worker_is_quarantined_once_per_experiment_and_listed_newest_first(
+    storage: SqlStorage, clock: FakeClock
+) -> None:
+    first, second = new_experiment(storage).id, new_experiment(storage).id
+
+    assert storage.quarantine_worker(first, "mallory:1", 0, 2, "fitness 75.0, not 4.46")
+    assert not storage.quarantine_worker(first, "mallory:1", 1, 0, "a later lie")  # first wins
+    clock.advance(1)
+    assert storage.quarantine_worker(second, "mallory:1", 3, 1, "copy 0 differs")
+    clock.advance(1)
+    assert storage.quarantine_worker(first, "eve:7", 0, 0, "termination differs")
+
+    listed = storage.quarantined_workers(first)
+    assert [(q.worker, q.generation, q.batch, q.reason) for q in listed] == [
+        ("eve:7", 0, 0, "termination differs"),
+        ("mallory:1", 0, 2, "fitness 75.0, not 4.46"),
+    ]
+    assert all(q.experiment_id == first for q in listed)
+    assert [(q.experiment_id, q.worker) for q in storage.quarantined_workers()] == [
+        (first, "eve:7"),
+        (second, "mallory:1"),
+        (first, "mallory:1"),
+    ]
+    assert storage.quarantined_workers(new_experiment(storage).id) == ()
+    with pytest.raises(NotFound):
+        storage.quarantine_worker("exp-missing", "mallory:1", 0, 0, "lie")
+    with pytest.raises(NotFound):
+        storage.quarantined_workers("exp-missing")
 
 
 def test_writes_are_retried_as_a_whole_after_a_dropped_connection(storage: SqlStorage) -> None:

@@ -16,7 +16,14 @@ from server.storage.engine import create_engine_for
 from server.storage.migrate import current_revision, head_revision, migrations_dir, upgrade
 from server.storage.models import Base
 
-TABLES = {"experiments", "generations", "individuals", "evaluation_tasks", "rejected_results"}
+TABLES = {
+    "experiments",
+    "generations",
+    "individuals",
+    "evaluation_tasks",
+    "rejected_results",
+    "quarantined_workers",
+}
 
 
 def test_migrated_schema_matches_models(database_url: str) -> None:
