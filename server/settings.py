@@ -40,6 +40,13 @@ class Settings(BaseSettings):
     task_timeout_s: float = Field(
         default=6.0, gt=0, le=86_400, description="minimum deadline of a dispatched job"
     )
+    verify_rate: float = Field(
+        default=0.05,
+        ge=0,
+        le=1,
+        description="share of each RQ worker's batches the coordinator spot-checks by "
+        "re-evaluating one individual (besides every would-be best so far); 0: no spot checks",
+    )
     lease_ttl_s: float = Field(
         default=15.0, gt=0, le=3_600, description="coordinator lease per experiment"
     )

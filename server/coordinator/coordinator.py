@@ -13,6 +13,11 @@ completing g and starting g + 1 with its tasks marked dispatched, before its job
 submitted. What the coordinator stored itself (chromosomes from `ask`, fitness it stored
 every value of) is not read back. Storage upkeep (SQLite checkpoints) runs on a thread of
 its own, while workers compute.
+
+With ``verify_results`` (on for RQ workers, whose results anyone who can write to Redis could
+forge), a valid result is also checked by re-evaluation before it counts (`verify.Verifier`):
+its best individual whenever that reaches the experiment's highest stored fitness, and spot
+checks. A disproved batch is rejected whole and its worker quarantined for the experiment.
 """
 
 from __future__ import annotations
@@ -37,6 +42,7 @@ from core.ga import GAState, initial_state, tell
 from core.ga import ask as ga_ask
 from core.rng import generation_seed
 from core.spec import ExperimentSpec
+from server.coordinator.verify import DEFAULT_RATE, SpotChecks, Verifier, warm_up
 from server.execution.base import Executor
 from server.execution.messages import BatchIds, BatchResult, EvaluationJob
 from server.execution.validate import InvalidResult, claimed_job_id, validate_result
@@ -72,6 +78,10 @@ class CoordinatorConfig:
     check_interval_s: float = 0.25  # look at storage this often even without new results
     assumed_robot_steps_per_s: float = 1.0e6  # per worker, to stretch deadlines of big jobs
     upkeep_interval_s: float = 1.0  # storage checkpoints at most this often
+    # Re-evaluate claims before they count (for workers that are not this server's own
+    # processes): every would-be best so far, and spot checks at this rate (`verify`).
+    verify_results: bool = False
+    verify_rate: float = DEFAULT_RATE
 
 
 @dataclass
@@ -100,6 +110,11 @@ class _Active:
     # from `ask` when this coordinator stored them.
     chromosomes_generation: int = -1
     chromosomes: np.ndarray | None = None
+    # For verification: the experiment's best fitness before the generation under
+    # evaluation, and the highest fitness stored in that generation (None: not known, read
+    # it from storage). A claim that reaches the higher of the two is re-evaluated.
+    best_so_far: float | None = None
+    generation_best: float | None = None
 
     def looks_complete(self) -> bool:
         return self.counted_generation == self.state.generation and self.evaluated >= self.size
@@ -109,6 +124,7 @@ class _Active:
         stored so far is kept if it is the generation already counted)."""
         if generation != self.counted_generation:
             self.fitness = np.full(size, np.nan)
+            self.generation_best = -math.inf if evaluated == 0 else None
         self.counted_generation, self.evaluated, self.size = generation, evaluated, size
 
     def stored_fitness(self) -> np.ndarray | None:
@@ -164,6 +180,10 @@ class Coordinator:
         self._upkeep = ThreadPoolExecutor(max_workers=1, thread_name_prefix="umevo-upkeep")
         self._upkeep_running: Future[None] | None = None
         self._upkeep_due = 0.0  # monotonic time from which the next upkeep may start
+        self._verifier: Verifier | None = None
+        if self.config.verify_results:
+            self._verifier = Verifier(storage, SpotChecks(self.config.verify_rate))
+            warm_up()
 
     # -- the loop --------------------------------------------------------------------------
 
@@ -249,7 +269,7 @@ class Coordinator:
         if experiment.status == ExperimentStatus.QUEUED:
             self.storage.set_status(experiment.id, ExperimentStatus.RUNNING)
         # Finishing a generation flows straight into starting the next: no idle poll between.
-        best = experiment.best_fitness
+        best = active.best_so_far = experiment.best_fitness
         just_completed = False
         while not active.state.stopped:
             g = active.state.generation
@@ -507,6 +527,7 @@ class Coordinator:
     def _completed(self, experiment_id: str, active: _Active, told: _Told) -> None:
         """Generation ``told.generation`` is stored complete: move on in memory."""
         active.state = told.state
+        active.best_so_far = told.best_fitness
         active.generation_started = time.perf_counter()
         # Jobs of finished generations need not stay in memory (each holds its chromosomes);
         # a late result for one is checked against a job rebuilt from storage.
@@ -536,16 +557,13 @@ class Coordinator:
             result: BatchResult = validate_result(job, raw)
         except InvalidResult as error:
             worker = raw.get("worker") if isinstance(raw, dict) else None
-            self.storage.record_rejected(
-                job.experiment_id,
-                job.generation,
-                job.batch,
-                str(error),
-                worker=worker if isinstance(worker, str) else None,
-            )
-            log.warning("rejected a result for %s: %s", job.job_id(), error)
-            self._redispatch_now(job)
+            self._reject(job, str(error), worker if isinstance(worker, str) else None)
             return
+        if self._verifier is not None:
+            refusal = self._verifier.refusal(job, result, lambda: self._record(job))
+            if refusal is not None:
+                self._reject(job, refusal, result.worker)
+                return
         records = [
             EvaluationRecord(
                 index=r.index,
@@ -568,8 +586,14 @@ class Coordinator:
         active = self._active.get(job.experiment_id)
         if active is not None and active.counted_generation == job.generation:
             active.evaluated += stored
+            every_value = stored == len({r.index for r in records})
+            if active.generation_best is not None:
+                # Every value stored is verified or below one that is (see `_record`); where
+                # another copy's values were kept instead, storage knows the highest.
+                best = max(r.fitness for r in records)
+                active.generation_best = max(active.generation_best, best) if every_value else None
             if active.fitness is not None:
-                if stored == len({r.index for r in records}):
+                if every_value:
                     for r in records:
                         active.fitness[r.index] = r.fitness
                 else:  # some values were stored by another copy: storage knows which
@@ -577,6 +601,39 @@ class Coordinator:
             if active.evaluated < active.size:
                 self._tidy(active, job.generation)
         self._event("stored", job)
+
+    def _reject(self, job: EvaluationJob, reason: str, worker: str | None) -> None:
+        """Count a refused result for the job's batch and send the batch out again at once."""
+        self.storage.record_rejected(
+            job.experiment_id, job.generation, job.batch, reason, worker=worker
+        )
+        log.warning("rejected a result for %s: %s", job.job_id(), reason)
+        self._redispatch_now(job)
+
+    def _record(self, job: EvaluationJob) -> float | None:
+        """The highest fitness stored so far in the job's experiment, through the job's
+        generation: a claim that reaches it could become the best so far, so it is verified.
+
+        Every stored value is verified or below a verified one (this is how they were
+        admitted), so the record is a verified value. From memory while this coordinator
+        evaluates the generation; from storage otherwise (infinity once the generation is
+        complete: nothing of it can be stored any more, only spot checks apply).
+        """
+        active = self._active.get(job.experiment_id)
+        if active is not None and active.counted_generation == job.generation:
+            if active.generation_best is None:
+                active.generation_best = _highest(
+                    self.storage.get_fitness(job.experiment_id, job.generation)
+                )
+            return _best_of(active.best_so_far, active.generation_best)
+        try:
+            experiment = self.storage.get_experiment(job.experiment_id)
+            if experiment.current_generation > job.generation:
+                return math.inf
+            stored = self.storage.get_fitness(job.experiment_id, job.generation)
+        except NotFound:
+            return math.inf  # nothing can be stored for it
+        return _best_of(experiment.best_fitness, _highest(stored))
 
     def _tidy(self, active: _Active, generation: int) -> None:
         """Start storage's upkeep (`Storage.checkpoint`) in the background, at a quiet moment:
@@ -659,6 +716,8 @@ class Coordinator:
 
     def _drop(self, experiment_id: str) -> None:
         self._active.pop(experiment_id, None)
+        if self._verifier is not None:
+            self._verifier.forget(experiment_id)
         self.storage.release_lease(experiment_id, self.owner)
         self._forget_jobs(experiment_id)
 
@@ -670,3 +729,15 @@ class Coordinator:
             for k, j in self._jobs.items()
             if j.experiment_id != experiment_id or j.generation > last
         }
+
+
+def _highest(fitness: np.ndarray) -> float:
+    """The highest fitness stored (NaN: none yet), or -inf when nothing is stored."""
+    stored = fitness[~np.isnan(fitness)]
+    return float(stored.max()) if stored.size else -math.inf
+
+
+def _best_of(best_so_far: float | None, generation_best: float) -> float | None:
+    """The higher of the two, None when neither holds a stored value."""
+    best = generation_best if best_so_far is None else max(best_so_far, generation_best)
+    return None if best == -math.inf else best

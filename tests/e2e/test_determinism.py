@@ -15,8 +15,10 @@ from pathlib import Path
 import pytest
 
 from server.coordinator import Coordinator, CoordinatorConfig
+from server.coordinator.background import config_from
 from server.execution.local import LocalExecutor
 from server.execution.rq_executor import RQExecutor
+from server.settings import Settings
 from server.storage import ExperimentStatus, SqlStorage, migrate
 from tests.e2e.support import SPEC, assert_same_run, reference_run, stored_run
 
@@ -115,6 +117,48 @@ def test_rq_workers_store_the_reference_run(
         _stop_workers(procs, logs)
     assert final.status == ExperimentStatus.COMPLETED
     assert_same_run(stored_run(storage, experiment.id), reference)
+
+
+@pytest.mark.parametrize("batch_size", [1, 3])
+def test_verifying_every_batch_of_honest_local_workers_stores_the_reference_run(
+    reference, tmp_path, batch_size
+):
+    storage = _storage(f"sqlite:///{tmp_path / 'db.sqlite'}")
+    experiment = storage.create_experiment(SPEC, SPEC["seed"], SPEC["name"])
+    config = CoordinatorConfig(batch_size=batch_size, verify_results=True, verify_rate=1.0)
+    with LocalExecutor(2) as executor:
+        final = Coordinator(storage, executor, config).run_until_done(experiment.id, 120)
+    assert final.status == ExperimentStatus.COMPLETED
+    assert_same_run(stored_run(storage, experiment.id), reference)
+    assert storage.count_rejected(experiment.id) == 0
+    assert storage.quarantined_workers(experiment.id) == ()
+
+
+@pytest.mark.redis
+def test_rq_workers_with_every_batch_verified_store_the_reference_run(
+    reference, redis_url, tmp_path
+):
+    """Verification as `umevo serve` runs it for RQ workers (config_from), spot-checking every
+    batch: real worker processes, the run bit-identical, nothing rejected."""
+    storage = _storage(f"sqlite:///{tmp_path / 'db.sqlite'}")
+    experiment = storage.create_experiment(SPEC, SPEC["seed"], SPEC["name"])
+    queue = f"umevo-test-{uuid.uuid4().hex[:8]}"
+    results_key = f"umevo:results:{queue}"
+    settings = Settings(redis_url=redis_url, queue=queue, batch_size=3, verify_rate=1.0)
+    config = config_from(settings)
+    assert config.verify_results
+    logs = [tmp_path / f"worker-{k}.log" for k in range(2)]
+    procs = [_start_worker(redis_url, queue, f"{queue}-w{k}", logs[k]) for k in range(2)]
+    try:
+        with RQExecutor(redis_url, queue=queue, results_key=results_key) as executor:
+            final = Coordinator(storage, executor, config).run_until_done(experiment.id, 180)
+            executor.connection.delete(results_key)
+    finally:
+        _stop_workers(procs, logs)
+    assert final.status == ExperimentStatus.COMPLETED
+    assert_same_run(stored_run(storage, experiment.id), reference)
+    assert storage.count_rejected(experiment.id) == 0
+    assert storage.quarantined_workers(experiment.id) == ()
 
 
 def test_pause_and_resume_give_the_reference_run_and_cancel_stops(reference, tmp_path):
