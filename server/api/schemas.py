@@ -214,6 +214,18 @@ class HealthOut(BaseModel):
     redis: Check | None = Field(description="null when UMEVO_REDIS_URL is unset")
 
 
+class QuarantineOut(BaseModel):
+    """A worker whose result did not survive the coordinator's re-evaluation: its results
+    for the experiment are refused."""
+
+    worker: str = Field(description="the name its results carry, hostname:pid")
+    experiment_id: str
+    generation: int = Field(description="where the disproved result was")
+    batch: int
+    reason: str = Field(description="what re-evaluating the chromosome gave instead")
+    since: datetime
+
+
 class WorkerOut(BaseModel):
     name: str
     hostname: str | None
@@ -222,12 +234,22 @@ class WorkerOut(BaseModel):
     successful_job_count: int
     failed_job_count: int
     last_heartbeat: datetime | None
+    quarantined: bool = Field(
+        default=False, description="its results are refused for some experiment"
+    )
+    quarantine_reason: str | None = Field(
+        default=None, description="the latest disproved result of this worker, if quarantined"
+    )
 
 
 class WorkersOut(BaseModel):
     kind: Literal["local", "rq"]
     processes: int | None = Field(description="local evaluation processes (kind=local)")
     workers: list[WorkerOut]
+    quarantined: list[QuarantineOut] = Field(
+        default_factory=list,
+        description="every quarantined worker and experiment, newest first, alive or not",
+    )
 
 
 class CircleOut(BaseModel):

@@ -193,3 +193,14 @@ def test_study_compares_experiments_and_workers_page_lists_the_pool(
     page.goto("/#/workers")
     page.wait_for_selector("#local-workers")
     assert "1 local evaluation process " in page.inner_text("#local-workers")
+
+    # A worker the coordinator quarantined (only it writes these): listed with its reason.
+    reason = "verification failed: individual 3: the result claims fitness=75.0"
+    live_server.storage.quarantine_worker(ids[0], "mallory:1", 2, 1, reason)
+    page.wait_for_selector('#quarantined-table tr[data-worker="mallory:1"]')
+    row = page.inner_text('#quarantined-table tr[data-worker="mallory:1"]')
+    assert ids[0] in row and "2 / 1" in row and "fitness=75.0" in row
+    page.wait_for_function(
+        "() => document.querySelector('#quarantine-card .card-value')?.textContent === '1'"
+    )
+    page.screenshot(path=str(screenshots / "workers.png"), full_page=True)

@@ -18,7 +18,12 @@ from prometheus_client.metrics_core import Metric
 from server.api.services.system import redis_connection
 from server.settings import Settings
 from server.storage.base import Storage
-from server.storage.records import ExperimentRecord, ExperimentStatus
+from server.storage.records import (
+    QUARANTINED_WORKER,
+    VERIFICATION_FAILED,
+    ExperimentRecord,
+    ExperimentStatus,
+)
 
 log = logging.getLogger("umevo.api")
 
@@ -49,7 +54,8 @@ class SettledCache:
 
 class ExperimentCollector:
     """``umevo_experiments{status}``, ``umevo_evaluations_total``,
-    ``umevo_evaluations_per_second`` and ``umevo_rejected_results_total``."""
+    ``umevo_evaluations_per_second``, ``umevo_rejected_results_total{reason}`` and
+    ``umevo_quarantined_workers``."""
 
     def __init__(self, storage: Callable[[], Storage | None]) -> None:
         self._storage = storage
@@ -62,7 +68,7 @@ class ExperimentCollector:
         storage = self._storage()
         if storage is None:  # not started (lifespan) yet: nothing to read
             return []
-        experiments, evaluations, rate, rejected = _experiment_families()
+        experiments, evaluations, rate, rejected, quarantined = _experiment_families()
         for status in ExperimentStatus:
             count = storage.list_experiments(status=status, limit=1).total
             experiments.add_metric([status.value], count)
@@ -75,8 +81,14 @@ class ExperimentCollector:
             refused += tally.rejected
         evaluations.add_metric([], total)
         rate.add_metric([], recent / RATE_WINDOW_S)
-        rejected.add_metric([], refused)
-        return [experiments, evaluations, rate, rejected]
+        # By the start of their reason (`Storage.count_rejected_total`); the rest is invalid.
+        verification = storage.count_rejected_total(reason_prefix=VERIFICATION_FAILED)
+        refused_unchecked = storage.count_rejected_total(reason_prefix=QUARANTINED_WORKER)
+        rejected.add_metric(["verification"], verification)
+        rejected.add_metric(["quarantined"], refused_unchecked)
+        rejected.add_metric(["invalid"], max(0, refused - verification - refused_unchecked))
+        quarantined.add_metric([], len({q.worker for q in storage.quarantined_workers()}))
+        return [experiments, evaluations, rate, rejected, quarantined]
 
     def _tally(self, storage: Storage, record: ExperimentRecord, since: datetime) -> Tally:
         with self._cache.lock:
@@ -97,7 +109,11 @@ class ExperimentCollector:
 
 
 def _experiment_families() -> tuple[
-    GaugeMetricFamily, CounterMetricFamily, GaugeMetricFamily, CounterMetricFamily
+    GaugeMetricFamily,
+    CounterMetricFamily,
+    GaugeMetricFamily,
+    CounterMetricFamily,
+    GaugeMetricFamily,
 ]:
     return (
         GaugeMetricFamily("umevo_experiments", "Experiments by status.", labels=["status"]),
@@ -108,7 +124,15 @@ def _experiment_families() -> tuple[
         ),
         CounterMetricFamily(
             "umevo_rejected_results",
-            "Worker results the coordinator refused, over all experiments.",
+            "Worker results the coordinator refused, over all experiments, by reason: "
+            "disproved by re-evaluation (verification), from a quarantined worker "
+            "(quarantined), or malformed (invalid).",
+            labels=["reason"],
+        ),
+        GaugeMetricFamily(
+            "umevo_quarantined_workers",
+            "Workers quarantined for at least one experiment: a result of theirs did not "
+            "survive the coordinator's re-evaluation.",
         ),
     )
 

@@ -46,9 +46,10 @@ def health(storage: StorageDep, settings: SettingsDep, response: Response) -> He
         503: {"model": ErrorResponse, "description": "Redis is unreachable"},
     },
 )
-def workers(settings: SettingsDep) -> WorkersOut:
-    """Live RQ workers, or the embedded local process pool."""
-    return service.workers(settings)
+def workers(storage: StorageDep, settings: SettingsDep) -> WorkersOut:
+    """Live RQ workers (or the embedded local process pool), and the workers quarantined
+    because a result of theirs did not survive the coordinator's re-evaluation."""
+    return service.workers(storage, settings)
 
 
 @router.get(
@@ -61,6 +62,7 @@ def workers(settings: SettingsDep) -> WorkersOut:
     },
 )
 def metrics(request: Request) -> PrometheusResponse:
-    """Experiments by status, evaluations, throughput, rejected results, queue depth, live
-    workers, HTTP requests per route and the process's own metrics."""
+    """Experiments by status, evaluations, throughput, rejected results by reason,
+    quarantined workers, queue depth, live workers, HTTP requests per route and the
+    process's own metrics."""
     return PrometheusResponse(app_metrics.exposition(request.app.state.metrics))

@@ -8,11 +8,12 @@ from contextlib import contextmanager
 from datetime import UTC, datetime
 from typing import Any
 
-from server.api.schemas import Check, HealthOut, WorkerOut, WorkersOut
+from server.api.schemas import Check, HealthOut, QuarantineOut, WorkerOut, WorkersOut
 from server.errors import ServiceUnavailable
 from server.settings import Settings
 from server.storage.base import Storage
 from server.storage.errors import SchemaNotReady
+from server.storage.records import QuarantinedWorker
 
 log = logging.getLogger("umevo.api")
 
@@ -74,26 +75,48 @@ def _database_check(storage: Storage) -> Check:
 # -- workers -----------------------------------------------------------------------------------
 
 
-def workers(settings: Settings) -> WorkersOut:
+def workers(storage: Storage, settings: Settings) -> WorkersOut:
+    quarantines = storage.quarantined_workers()
+    quarantined = [_quarantine_out(q) for q in quarantines]
     if not settings.redis_url:
-        return WorkersOut(kind="local", processes=settings.workers, workers=[])
+        return WorkersOut(
+            kind="local", processes=settings.workers, workers=[], quarantined=quarantined
+        )
     try:
         with redis_connection(settings.redis_url) as client:
-            return WorkersOut(kind="rq", processes=None, workers=_rq_workers(client))
+            found = _rq_workers(client, quarantines)
     except Exception as exc:
         raise ServiceUnavailable(
             f"Redis at UMEVO_REDIS_URL is {_failure(exc)}",
             field="redis",
             fix="start Redis or check UMEVO_REDIS_URL; GET /health shows what is reachable",
         ) from exc
+    return WorkersOut(kind="rq", processes=None, workers=found, quarantined=quarantined)
 
 
-def _rq_workers(client: Any) -> list[WorkerOut]:
+def _quarantine_out(q: QuarantinedWorker) -> QuarantineOut:
+    return QuarantineOut(
+        worker=q.worker,
+        experiment_id=q.experiment_id,
+        generation=q.generation,
+        batch=q.batch,
+        reason=q.reason,
+        since=q.created_at,
+    )
+
+
+def _rq_workers(client: Any, quarantines: tuple[QuarantinedWorker, ...]) -> list[WorkerOut]:
     from rq import Worker
 
+    # A result names its worker hostname:pid (`worker.jobs.worker_name`); quarantines are
+    # newest first, so the first reason per name is the latest.
+    reasons: dict[str, str] = {}
+    for q in quarantines:
+        reasons.setdefault(q.worker, f"{q.experiment_id} generation {q.generation}: {q.reason}")
     found = []
     for worker in Worker.all(connection=client):
         heartbeat = getattr(worker, "last_heartbeat", None)
+        reason = reasons.get(f"{getattr(worker, 'hostname', None)}:{getattr(worker, 'pid', None)}")
         found.append(
             WorkerOut(
                 name=str(worker.name),
@@ -103,6 +126,8 @@ def _rq_workers(client: Any) -> list[WorkerOut]:
                 successful_job_count=int(getattr(worker, "successful_job_count", 0) or 0),
                 failed_job_count=int(getattr(worker, "failed_job_count", 0) or 0),
                 last_heartbeat=_aware(heartbeat) if isinstance(heartbeat, datetime) else None,
+                quarantined=reason is not None,
+                quarantine_reason=reason,
             )
         )
     return found

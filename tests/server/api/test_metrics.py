@@ -14,6 +14,7 @@ from prometheus_client.samples import Sample
 from server.app import create_app
 from server.settings import Settings
 from server.storage import SqlStorage, migrate, sqlite_url_for
+from server.storage.records import QUARANTINED_WORKER, VERIFICATION_FAILED
 from tests.server.api.conftest import AUTH, TOKEN, Seeded, storage_of, submit
 
 UNREACHABLE_REDIS = "redis://127.0.0.1:1/0"
@@ -53,10 +54,34 @@ def test_metrics_keep_the_service_families_with_their_values(
     rate = _value(families["umevo_evaluations_per_second"], "umevo_evaluations_per_second")
     assert rate == pytest.approx(4 / 60, rel=1e-5)
     rejected = families["umevo_rejected_results"]
-    assert _value(rejected, "umevo_rejected_results_total") == 1
+    assert _value(rejected, "umevo_rejected_results_total", reason="invalid") == 1
+    assert _value(rejected, "umevo_rejected_results_total", reason="verification") == 0
+    assert _value(families["umevo_quarantined_workers"], "umevo_quarantined_workers") == 0
     assert _value(families["umevo_queue_depth"], "umevo_queue_depth") == 0
     assert _value(families["umevo_live_workers"], "umevo_live_workers") == 2
     assert "umevo_redis_up" not in families  # only reported when Redis is configured
+
+
+def test_refused_results_are_counted_by_reason_and_quarantined_workers_by_name(
+    client: TestClient,
+) -> None:
+    experiment_id = submit(client)
+    storage = storage_of(client)
+    storage.start_generation(experiment_id, 0, seed=1, chromosomes=[[0.0]] * 3, batch_size=1)
+    disproved = f"{VERIFICATION_FAILED}: individual 0: the result claims fitness=75.0"
+    storage.record_rejected(experiment_id, 0, 0, disproved, worker="mallory:1")
+    refused = f"{QUARANTINED_WORKER} 'mallory:1': its results are refused"
+    storage.record_rejected(experiment_id, 0, 1, refused, worker="mallory:1")
+    storage.record_rejected(experiment_id, 0, 2, "fitness is NaN", worker="evil")
+    storage.quarantine_worker(experiment_id, "mallory:1", 0, 0, disproved)
+
+    families = _scrape(client)
+
+    rejected = families["umevo_rejected_results"]
+    assert _value(rejected, "umevo_rejected_results_total", reason="verification") == 1
+    assert _value(rejected, "umevo_rejected_results_total", reason="quarantined") == 1
+    assert _value(rejected, "umevo_rejected_results_total", reason="invalid") == 1
+    assert _value(families["umevo_quarantined_workers"], "umevo_quarantined_workers") == 1
 
 
 def test_metrics_declare_counters_gauges_and_histograms(client: TestClient) -> None:
@@ -66,6 +91,7 @@ def test_metrics_declare_counters_gauges_and_histograms(client: TestClient) -> N
     assert types["umevo_evaluations"] == "counter"
     assert types["umevo_evaluations_per_second"] == "gauge"
     assert types["umevo_rejected_results"] == "counter"
+    assert types["umevo_quarantined_workers"] == "gauge"
     assert types["umevo_queue_depth"] == "gauge"
     assert types["umevo_live_workers"] == "gauge"
     assert types["umevo_http_requests"] == "counter"

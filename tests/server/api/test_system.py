@@ -11,7 +11,8 @@ from fastapi.testclient import TestClient
 from server.app import create_app
 from server.settings import Settings
 from server.storage import SqlStorage, migrate, sqlite_url_for
-from tests.server.api.conftest import AUTH, TOKEN
+from server.storage.records import VERIFICATION_FAILED
+from tests.server.api.conftest import AUTH, TOKEN, storage_of, submit
 
 UNREACHABLE_REDIS = "redis://127.0.0.1:1/0"
 
@@ -37,13 +38,32 @@ def test_health_503_names_unreachable_redis(make_client: Callable[..., TestClien
 
 
 def test_workers_local_pool(client: TestClient) -> None:
-    assert client.get("/workers").json() == {"kind": "local", "processes": 2, "workers": []}
+    assert client.get("/workers").json() == {
+        "kind": "local",
+        "processes": 2,
+        "workers": [],
+        "quarantined": [],
+    }
 
 
 def test_workers_503_without_redis(make_client: Callable[..., TestClient]) -> None:
     response = make_client(redis_url=UNREACHABLE_REDIS).get("/workers")
     assert response.status_code == 503
     assert "UMEVO_REDIS_URL" in response.json()["detail"][0]["fix"]
+
+
+def test_quarantined_workers_are_listed_in_workers_with_their_reason(client: TestClient) -> None:
+    experiment_id = submit(client)
+    storage = storage_of(client)
+    storage.start_generation(experiment_id, 0, seed=1, chromosomes=[[0.0]] * 2, batch_size=1)
+    reason = f"{VERIFICATION_FAILED}: individual 0: the result claims fitness=75.0"
+    storage.quarantine_worker(experiment_id, "mallory:1", 0, 0, reason)
+
+    body = client.get("/workers").json()
+    assert [
+        (q["worker"], q["experiment_id"], q["generation"], q["batch"]) for q in body["quarantined"]
+    ] == [("mallory:1", experiment_id, 0, 0)]
+    assert body["quarantined"][0]["reason"] == reason
 
 
 def test_openapi_lists_every_route_with_documented_responses(client: TestClient) -> None:
