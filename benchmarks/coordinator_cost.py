@@ -1,7 +1,7 @@
 """The coordinator's own cost per generation: everything but the evaluations.
 
     python benchmarks/coordinator_cost.py [--generations 60] [--repeats 3]
-        [--database-url URL] [--json]
+        [--database-url URL] [--json] [--verify]
 
 A paper-size run (population 100, 5 copies, 2000 steps, one job per worker for two workers)
 through the real coordinator and storage, with an executor that answers every job at once
@@ -15,6 +15,14 @@ Figures: CPU and wall milliseconds per generation (best of `--repeats` runs), an
 generation the storage calls by name with their time, and each call's median, 90th
 percentile and longest. Uses a temporary SQLite database unless
 `--database-url` is given (each repeat creates its own experiment there).
+
+`--verify` measures what verifying results costs (`server.coordinator.verify`: re-evaluating
+every would-be best so far and spot checks at the default rate): the executor then answers
+with true evaluations (`worker.jobs.run_job`, in this process, its CPU time taken out of the
+coordinator's), and the same run goes through a coordinator without and with verification.
+Reported: the coordinator's CPU per generation both ways, the individuals it re-evaluated,
+and the difference as a share of the evaluation CPU the workers spend per generation. Each
+repeat evaluates every generation (about a second of CPU each): try `--generations 20`.
 """
 
 from __future__ import annotations
@@ -40,18 +48,28 @@ from server.coordinator import Coordinator, CoordinatorConfig  # noqa: E402
 from server.execution.messages import EvaluationJob  # noqa: E402
 from server.heap import freeze_startup_heap  # noqa: E402
 from server.storage import SqlStorage, migrate, sqlite_url_for  # noqa: E402
+from worker.jobs import run_job  # noqa: E402
 
 WORKERS = 2
 TERMINATIONS = ["collision", "collision_moving", "battery", "collision", "running"]
 
 
 class InstantResults:
-    """An executor whose every job is answered at once, as a worker would answer it."""
+    """An executor whose every job is answered at once, as a worker would answer it: with
+    made-up fitness, or (``honest``) with the true evaluation, whose CPU time it adds up in
+    ``evaluation_cpu_s``."""
 
-    def __init__(self) -> None:
+    def __init__(self, honest: bool = False) -> None:
         self.outbox: list[object] = []
+        self.honest = honest
+        self.evaluation_cpu_s = 0.0
 
     def submit(self, job: EvaluationJob) -> None:
+        if self.honest:
+            started = time.process_time()
+            self.outbox.append(run_job(job.to_json_dict(), "bench:1"))
+            self.evaluation_cpu_s += time.process_time() - started
+            return
         rows = job.chromosome_array()
         steps = job.spec["evaluation"]["steps"]
         results = []
@@ -124,9 +142,14 @@ def main() -> int:
     parser.add_argument("--repeats", type=int, default=3)
     parser.add_argument("--database-url")
     parser.add_argument("--json", action="store_true")
+    parser.add_argument(
+        "--verify", action="store_true", help="compare true results without and with verification"
+    )
     args = parser.parse_args()
     if args.generations < 2 or args.repeats < 1:
         parser.error("--generations must be at least 2 and --repeats at least 1")
+    if args.verify:
+        return verification_cost(args)
     with tempfile.TemporaryDirectory() as tmp:
         url = args.database_url or sqlite_url_for(Path(tmp))
         migrate.upgrade(url)
@@ -149,7 +172,62 @@ def main() -> int:
     return 0
 
 
-def measure(url: str, generations: int) -> dict[str, Any]:
+def verification_cost(args: argparse.Namespace) -> int:
+    """The same runs of true results through a coordinator without and with verification."""
+    with tempfile.TemporaryDirectory() as tmp:
+        url = args.database_url or sqlite_url_for(Path(tmp))
+        migrate.upgrade(url)
+        plain, verified = [], []
+        for _ in range(args.repeats):  # interleaved, so a busy spell hits both alike
+            plain.append(measure(url, args.generations, honest=True))
+            verified.append(measure(url, args.generations, honest=True, verify=True))
+    without = min(plain, key=lambda run: run["cpu_ms_per_generation"])
+    with_ = min(verified, key=lambda run: run["cpu_ms_per_generation"])
+    evaluation = min(r["evaluation_cpu_ms_per_generation"] for r in plain + verified)
+    extra = with_["cpu_ms_per_generation"] - without["cpu_ms_per_generation"]
+    figures = {
+        "benchmark": "coordinator_cost",
+        "verify": True,
+        "database": url.split(":", 1)[0],
+        "generations": args.generations,
+        "repeats": args.repeats,
+        "cpu_ms_per_generation": without["cpu_ms_per_generation"],
+        "cpu_ms_per_generation_verified": with_["cpu_ms_per_generation"],
+        "verification_cpu_ms_per_generation": extra,
+        "evaluation_cpu_ms_per_generation": evaluation,
+        "verification_share_of_evaluation": extra / evaluation,
+        "re_evaluation_cpu_ms_per_generation": with_["re_evaluation_cpu_ms_per_generation"],
+        "re_evaluation_share_of_evaluation": with_["re_evaluation_cpu_ms_per_generation"]
+        / evaluation,
+        "verified_individuals_per_generation": with_["verified_per_generation"],
+        "cpu_ms_per_generation_all_runs": [r["cpu_ms_per_generation"] for r in plain],
+        "cpu_ms_per_generation_verified_all_runs": [r["cpu_ms_per_generation"] for r in verified],
+    }
+    if args.json:
+        print(json.dumps(figures))
+        return 0
+    print(
+        f"verification cost: {args.generations} generations of 100 x 5 x 2000 on "
+        f"{figures['database']}, {WORKERS} jobs per generation, true results (best of "
+        f"{args.repeats})"
+    )
+    print(
+        f"  coordinator CPU per generation: {without['cpu_ms_per_generation']:.2f} ms without, "
+        f"{with_['cpu_ms_per_generation']:.2f} ms with verification "
+        f"({with_['verified_per_generation']:.2f} individuals re-evaluated per generation)"
+    )
+    re_evaluation = with_["re_evaluation_cpu_ms_per_generation"]
+    print(
+        f"  verification: {extra:.2f} ms CPU per generation more, "
+        f"{100 * extra / evaluation:.2f} % of the {evaluation:.0f} ms of evaluation CPU; "
+        f"of which re-evaluating {re_evaluation:.2f} ms ({100 * re_evaluation / evaluation:.2f} %)"
+    )
+    return 0
+
+
+def measure(
+    url: str, generations: int, honest: bool = False, verify: bool = False
+) -> dict[str, Any]:
     spec = ExperimentSpec.model_validate(
         {
             "name": "coordinator-cost",
@@ -161,17 +239,26 @@ def measure(url: str, generations: int) -> dict[str, Any]:
     storage = TimedStorage.from_url(url)
     storage.durations = defaultdict(list)
     experiment = storage.create_experiment(spec.model_dump(mode="json"), spec.seed, spec.name)
-    coordinator = Coordinator(storage, InstantResults(), CoordinatorConfig(poll_interval_s=0.0))
+    executor = InstantResults(honest)
+    config = CoordinatorConfig(poll_interval_s=0.0, verify_results=verify)
+    coordinator = Coordinator(storage, executor, config)
     freeze_startup_heap()  # as the service's processes do
     storage.timing = True
     wall, cpu = time.perf_counter(), time.process_time()
     final = coordinator.run_until_done(experiment.id, max_seconds=600)
     wall, cpu = time.perf_counter() - wall, time.process_time() - cpu
+    cpu -= executor.evaluation_cpu_s  # the workers' part, done here only for convenience
     storage.timing = False
     if final.status != "completed":
         raise RuntimeError(f"the run ended {final.status}: {final.error}")
     storage.close()
+    verifier = coordinator._verifier
     return {
+        "evaluation_cpu_ms_per_generation": 1000 * executor.evaluation_cpu_s / generations,
+        "verified_per_generation": (verifier.verified if verifier else 0) / generations,
+        "re_evaluation_cpu_ms_per_generation": 1000
+        * (verifier.cpu_s if verifier else 0)
+        / generations,
         "cpu_ms_per_generation": 1000 * cpu / generations,
         "wall_ms_per_generation": 1000 * wall / generations,
         "storage_per_generation": {
