@@ -36,6 +36,14 @@ services:
       interval: 2s
       timeout: 3s
       retries: 30
+    # Separate Redis accounts (README "Going distributed"): replace the two passwords in
+    # deploy/redis-acl.conf, then use instead
+    #   command: ["redis-server", "/etc/redis/acl.conf", "--save", "", "--appendonly", "no"]
+    #   volumes: ["./deploy/redis-acl.conf:/etc/redis/acl.conf:ro"]
+    # the accounts in the URLs: UMEVO_REDIS_URL redis://umevo:PASSWORD@redis:6379/0 in
+    # x-umevo above, redis://umevo-worker:PASSWORD@redis:6379/0 for the workers below, and
+    # an account for the healthcheck: ["CMD", "redis-cli", "--user", "umevo", "--pass",
+    # "PASSWORD", "ping"] (unauthenticated clients are refused).
 
   migrate:
     <<: *umevo
