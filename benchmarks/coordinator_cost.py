@@ -18,11 +18,12 @@ percentile and longest. Uses a temporary SQLite database unless
 
 `--verify` measures what verifying results costs (`server.coordinator.verify`: re-evaluating
 every would-be best so far and spot checks at the default rate): the executor then answers
-with true evaluations (`worker.jobs.run_job`, in this process, its CPU time taken out of the
-coordinator's), and the same run goes through a coordinator without and with verification.
-Reported: the coordinator's CPU per generation both ways, the individuals it re-evaluated,
-and the difference as a share of the evaluation CPU the workers spend per generation. Each
-repeat evaluates every generation (about a second of CPU each): try `--generations 20`.
+with true evaluations (`server.execution.batch.run_job`, in this process, its CPU time taken
+out of the coordinator's), and the same run goes through a coordinator without and with
+verification. Reported: the coordinator's CPU per generation both ways, the individuals it
+re-evaluated, the CPU re-evaluating them took, and both as a share of the evaluation CPU the
+workers spend per generation. Each repeat evaluates every generation (0.1 to 1 s of CPU
+each): try `--generations 20`.
 """
 
 from __future__ import annotations
@@ -45,10 +46,10 @@ sys.path.insert(0, str(REPO))
 
 from core.spec import ExperimentSpec  # noqa: E402
 from server.coordinator import Coordinator, CoordinatorConfig  # noqa: E402
+from server.execution.batch import run_job  # noqa: E402
 from server.execution.messages import EvaluationJob  # noqa: E402
 from server.heap import freeze_startup_heap  # noqa: E402
 from server.storage import SqlStorage, migrate, sqlite_url_for  # noqa: E402
-from worker.jobs import run_job  # noqa: E402
 
 WORKERS = 2
 TERMINATIONS = ["collision", "collision_moving", "battery", "collision", "running"]

@@ -29,19 +29,18 @@ from __future__ import annotations
 
 import hashlib
 import hmac
-import json
 import logging
 import secrets
 import time
 from collections.abc import Callable, Sequence
 from dataclasses import dataclass, field
-from functools import lru_cache
 
 import numpy as np
 
 from core.evaluation.evaluate import EvaluationResult, evaluate
 from core.evaluation.organiser import genome_layout
 from core.spec import ExperimentSpec
+from server.execution.batch import job_spec
 from server.execution.messages import BatchResult, EvaluationJob, IndividualResult
 from server.storage import Storage
 from server.storage.records import QUARANTINED_WORKER, VERIFICATION_FAILED
@@ -136,16 +135,6 @@ def _short(value: object, limit: int = 120) -> str:
     return text if len(text) <= limit else text[: limit - 3] + "..."
 
 
-@lru_cache(maxsize=32)
-def _spec_of(spec_json: str) -> ExperimentSpec:
-    return ExperimentSpec.model_validate_json(spec_json)
-
-
-def spec_of(job: EvaluationJob) -> ExperimentSpec:
-    """The validated spec of a job, once per distinct spec."""
-    return _spec_of(json.dumps(job.spec, sort_keys=True))
-
-
 def warm_up() -> None:
     """Load (or compile) the simulator's kernels now, not at the first verification."""
     spec = ExperimentSpec.model_validate({"evaluation": {"copies": 1, "steps": 2}})
@@ -195,7 +184,7 @@ class Verifier:
         positions = rows_to_verify(fitness, record(), spot)
         self.verified += len(positions)
         started = time.thread_time()
-        problem = disagreement(spec_of(job), job, result, positions)
+        problem = disagreement(job_spec(job), job, result, positions)
         self.cpu_s += time.thread_time() - started
         if problem is None:
             return None

@@ -29,3 +29,24 @@ def test_the_coordinator_cost_benchmark_reports_one_boundary_write_per_generatio
     assert "get_fitness" not in storage
     row = storage["record_results"]
     assert 0 < row["p50_ms"] <= row["p90_ms"] <= row["max_ms"]
+
+
+def test_the_verify_comparison_reports_the_re_evaluation_cost_against_the_evaluations() -> None:
+    done = subprocess.run(
+        [sys.executable, str(SCRIPT), "--verify", "--generations", "2", "--repeats", "1", "--json"],
+        capture_output=True,
+        text=True,
+        timeout=300,
+        check=False,
+    )
+    assert done.returncode == 0, done.stderr
+    figures = json.loads(done.stdout)
+    assert figures["verify"] is True and figures["generations"] == 2
+    assert figures["evaluation_cpu_ms_per_generation"] > 0
+    # Generation 0's best and its first batch's spot check at least: something was re-run.
+    assert figures["verified_individuals_per_generation"] >= 0.5
+    assert figures["re_evaluation_cpu_ms_per_generation"] > 0
+    share = (
+        figures["re_evaluation_cpu_ms_per_generation"] / figures["evaluation_cpu_ms_per_generation"]
+    )
+    assert figures["re_evaluation_share_of_evaluation"] == share

@@ -118,6 +118,6 @@ def test_a_forged_result_is_rejected_its_worker_quarantined_and_the_run_undistur
     assert (quarantine["generation"], quarantine["batch"]) == (0, 0)
     assert "fitness=75.0" in quarantine["reason"]
     assert workers["kind"] == "rq" and not any(w["quarantined"] for w in workers["workers"])
-    assert 'umevo_rejected_results_total{reason="verification"} 1\n' in metrics
-    assert 'umevo_rejected_results_total{reason="quarantined"} 1\n' in metrics
-    assert "umevo_quarantined_workers 1\n" in metrics
+    assert 'umevo_rejected_results_total{reason="verification"} 1.0\n' in metrics
+    assert 'umevo_rejected_results_total{reason="quarantined"} 1.0\n' in metrics
+    assert "umevo_quarantined_workers 1.0\n" in metrics

@@ -10,14 +10,15 @@ from typing import Any
 import numpy as np
 import pytest
 
+from core.evaluation.organiser import genome_layout
 from core.spec import ExperimentSpec
 from server.coordinator import Coordinator, CoordinatorConfig
 from server.coordinator.verify import SpotChecks, disagreement, rows_to_verify
+from server.execution.batch import run_job
 from server.execution.messages import BatchResult, EvaluationJob
 from server.storage import ExperimentStatus, SqlStorage, migrate
 from server.storage.records import QUARANTINED_WORKER, VERIFICATION_FAILED
 from tests.e2e.support import SPEC, assert_same_run, reference_run, stored_run
-from worker.jobs import run_job
 
 KEY = bytes(range(32))
 
@@ -75,8 +76,6 @@ def test_the_batch_best_is_verified_when_it_reaches_the_record_and_the_spot_chec
 def _job(rows: int = 4) -> EvaluationJob:
     spec = ExperimentSpec.model_validate(SPEC)
     rng = np.random.default_rng(1)
-    from core.evaluation.organiser import genome_layout
-
     genes = rng.uniform(-1, 1, (rows, genome_layout(spec.organiser).n_genes))
     return EvaluationJob.build(
         experiment_id="exp-1",
