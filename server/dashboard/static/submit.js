@@ -4,38 +4,11 @@
 // and CPU core-hours, from the same validate call) is shown before anything runs.
 
 import { api, ApiError, canWrite, newKey, TOKEN_EVENT } from "./api.js";
-import { applyWriteState, duration, errorBox, h, replace, writeButton } from "./dom.js";
+import { applyWriteState, errorBox, h, replace, writeButton } from "./dom.js";
+import { estimateParts } from "./estimate.js";
 
 /** How long the text must rest before its estimate is asked for. */
 const ESTIMATE_DELAY_MS = 400;
-
-/** A core-hours figure with two significant digits ("0.0042", "1.3", "120"). */
-function hours(value) {
-  if (value >= 100) return Math.round(value).toLocaleString();
-  return String(Number(value.toPrecision(2)));
-}
-
-/**
- * The estimate of a validate answer, as the parts of one sentence. `cpu_core_hours` and
- * `robot_steps_per_core_s` (the server's UMEVO_ROBOT_STEPS_PER_CORE_S) are shown where the
- * answer has them; an older server's answer has the robot-steps alone. The robot-steps are an
- * upper bound: a robot that dies stops early.
- */
-export function estimateParts(checked) {
-  const parts = ["up to ", h("strong", { class: "estimate-steps" }, checked.robot_steps.toLocaleString()),
-    " robot-steps"];
-  const coreHours = checked.cpu_core_hours;
-  if (typeof coreHours === "number" && Number.isFinite(coreHours)) {
-    parts.push(" ≈ ", h("strong", { class: "estimate-hours" }, hours(coreHours)), " CPU core-hours",
-      ` (${duration(coreHours * 3600)} on one core`);
-    const rate = checked.robot_steps_per_core_s;
-    if (typeof rate === "number" && Number.isFinite(rate) && rate > 0) {
-      parts.push(`, at ${Math.round(rate).toLocaleString()} robot-steps per core-second`);
-    }
-    parts.push(")");
-  }
-  return parts;
-}
 
 const EXAMPLES = {
   "small (YAML)": `# A small experiment: seconds on one core.
@@ -176,10 +149,7 @@ export function mount(root) {
     estimateTimer = window.setTimeout(estimateNow, ESTIMATE_DELAY_MS);
   }
   function showEstimate(checked) {
-    replace(estimate, h("span", { class: "muted" }, "Estimated compute: "), estimateParts(checked),
-      ` — ${checked.spec.ga.population_size} × ${checked.spec.ga.generations} × `
-      + `${checked.spec.evaluation.copies} × ${checked.spec.evaluation.steps} `
-      + "(population × generations × copies × steps).");
+    replace(estimate, h("span", { class: "muted" }, "Estimated compute: "), estimateParts(checked), ".");
     estimate.classList.remove("stale");
   }
   async function estimateNow() {
