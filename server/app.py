@@ -18,6 +18,7 @@ from typing import Any
 from fastapi import FastAPI
 from fastapi.middleware.cors import CORSMiddleware
 
+from server.api.docs import install_api_docs
 from server.api.metrics import install_metrics
 from server.api.middleware import BodySizeLimit
 from server.api.routes import experiments, results, system
@@ -74,6 +75,8 @@ def create_app(
         summary="Distributed evolution of utility-manifold behavioural organisers",
         version="0.1.0",
         lifespan=lifespan,
+        docs_url=None,  # FastAPI's pages load from a CDN: install_api_docs serves them offline
+        redoc_url=None,
     )
     app.state.settings = settings
     app.state.storage = None
@@ -81,6 +84,7 @@ def create_app(
     app.include_router(experiments.router)
     app.include_router(results.router)
     app.include_router(system.router)
+    install_api_docs(app)  # GET /docs, /redoc and /docs/assets/*
     install_dashboard(app)  # GET / and /dashboard/*: static files calling the routes above
     # Inside the body limit, which bounds what it buffers.
     app.add_middleware(RefuseUnstorableInput)
