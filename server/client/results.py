@@ -11,7 +11,8 @@ import numpy as np
 
 from server.client.errors import MissingDependency
 
-#: The per-generation columns of ``GET /experiments/{id}/generations``, in order.
+#: The per-generation columns of ``GET /experiments/{id}/generations`` (the DataFrame's
+#: order; a field the server adds later follows them).
 GENERATION_COLUMNS = (
     "generation",
     "seed",
@@ -26,6 +27,8 @@ GENERATION_COLUMNS = (
     "finished_at",
     "wall_s",
 )
+#: The fitness percentiles of a complete generation (its ``quantiles``): p0 = min, p100 = best.
+PERCENTILES = ("p0", "p10", "p25", "p50", "p75", "p90", "p100")
 
 
 def _floats(items: Sequence[Mapping[str, Any]], key: str) -> np.ndarray:
@@ -39,7 +42,9 @@ class History:
     """Fitness statistics per completed generation, one array element per generation.
 
     ``generation`` (int64) numbers them; ``best``, ``mean``, ``min``, ``std`` (float64) are the
-    population's fitness statistics; ``evaluations`` (int64) and ``wall_s`` (float64).
+    population's fitness statistics; ``quantiles`` (float64, one row per generation, one
+    column per :data:`PERCENTILES`: p0 ... p100; NaN where the server stored none);
+    ``evaluations`` (int64) and ``wall_s`` (float64).
     """
 
     generation: np.ndarray
@@ -47,6 +52,7 @@ class History:
     mean: np.ndarray
     min: np.ndarray
     std: np.ndarray
+    quantiles: np.ndarray
     evaluations: np.ndarray
     wall_s: np.ndarray
     items: list[dict[str, Any]] = field(repr=False)  # every generation as the API gave it
@@ -63,6 +69,9 @@ class History:
             mean=_floats(done, "mean"),
             min=_floats(done, "min"),
             std=_floats(done, "std"),
+            quantiles=np.array(
+                [_percentiles(item.get("quantiles")) for item in done], dtype=np.float64
+            ).reshape(len(done), len(PERCENTILES)),
             evaluations=np.array([item["evaluations"] for item in done], dtype=np.int64),
             wall_s=_floats(done, "wall_s"),
             items=done,
@@ -76,10 +85,24 @@ class History:
         return dataframe(self.items)
 
 
+def _percentiles(quantiles: Mapping[str, float] | None) -> list[float]:
+    if not quantiles:
+        return [np.nan] * len(PERCENTILES)
+    return [quantiles.get(name, np.nan) for name in PERCENTILES]
+
+
 def dataframe(items: Sequence[Mapping[str, Any]]) -> Any:
-    """``items`` (generations as the API gives them) as a DataFrame indexed by generation."""
+    """``items`` (generations as the API gives them) as a DataFrame indexed by generation;
+    ``quantiles`` spread into the columns p0 ... p100."""
     pandas = import_pandas()
-    frame = pandas.DataFrame(list(items), columns=list(GENERATION_COLUMNS))
+    rows = []
+    for item in items:
+        row = {key: value for key, value in item.items() if key != "quantiles"}
+        if "quantiles" in item:
+            row |= dict(zip(PERCENTILES, _percentiles(item["quantiles"]), strict=True))
+        rows.append(row)
+    extra = [key for row in rows for key in row if key not in GENERATION_COLUMNS]
+    frame = pandas.DataFrame(rows, columns=[*GENERATION_COLUMNS, *dict.fromkeys(extra)])
     for column in ("started_at", "finished_at"):
         frame[column] = pandas.to_datetime(frame[column], utc=True)
     return frame.set_index("generation")

@@ -109,6 +109,8 @@ def test_history_gives_numpy_arrays_per_generation(api: Client, seeded: Seeded) 
     assert history.mean[0] == pytest.approx(fitness.mean())
     assert history.min[0] == pytest.approx(fitness.min())
     assert history.std[0] == pytest.approx(fitness.std())
+    expected = np.quantile(fitness, [0, 0.1, 0.25, 0.5, 0.75, 0.9, 1])
+    np.testing.assert_allclose(history.quantiles, [expected])
     assert history.evaluations.tolist() == [len(fitness)]
 
 
@@ -118,7 +120,8 @@ def test_generations_frame_is_a_dataframe_indexed_by_generation(
     pytest.importorskip("pandas")
     frame = api.generations_frame(seeded.experiment_id)
     assert list(frame.index) == [0]
-    assert {"best", "mean", "min", "std", "wall_s"} <= set(frame.columns)
+    assert {"best", "mean", "min", "std", "wall_s", "p50"} <= set(frame.columns)
+    assert frame.loc[0, "p50"] == pytest.approx(np.median(seeded.result.fitness))
     assert frame.loc[0, "best"] == pytest.approx(seeded.result.fitness.max())
     assert frame.equals(api.history(seeded.experiment_id).to_dataframe())
 
