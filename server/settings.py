@@ -58,6 +58,19 @@ class Settings(BaseSettings):
     max_robot_steps: int = Field(
         default=10**12, ge=1, description="population*generations*copies*steps"
     )
+    robot_steps_per_core_s: float = Field(
+        default=1.8e6,
+        gt=0,
+        le=1e12,
+        description="evaluated robot-steps one core runs per second (umevo bench evaluate); "
+        "turns a spec's robot-steps into its estimated CPU core-hours",
+    )
+    confirm_core_hours: float = Field(
+        default=1.0,
+        ge=0,
+        description="umevo run/submit refuse a spec estimated above this many CPU core-hours "
+        "unless given --yes",
+    )
     max_body_bytes: int = Field(
         default=1_000_000, ge=1_000, description="largest accepted request body"
     )

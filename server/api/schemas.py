@@ -285,4 +285,14 @@ class ArenaOut(BaseModel):
 
 class SpecCheckOut(BaseModel):
     spec: dict[str, Any] = Field(description="the validated spec with its defaults filled in")
-    robot_steps: int = Field(description="population x generations x copies x steps")
+    robot_steps: int = Field(
+        description="population x generations x copies x steps: an upper bound of the "
+        "robot-steps evaluated, since robots may die early"
+    )
+    cpu_core_hours: float = Field(
+        description="robot_steps / robot_steps_per_core_s in hours: the most CPU time the run "
+        "can take"
+    )
+    robot_steps_per_core_s: float = Field(
+        description="the throughput the estimate assumes (UMEVO_ROBOT_STEPS_PER_CORE_S)"
+    )

@@ -7,7 +7,7 @@
   4,300 digits by default) is a 422 naming where the integer is, not a parser crash.
 
 Free-text fields of the spec carry their own rule (``core/text.py``); YAML spec texts are
-checked by their loader (``server/api/services/spec_text.py``).
+checked by their loader (``server/specs/load.py``).
 """
 
 from __future__ import annotations
