@@ -9,27 +9,29 @@ from pathlib import Path
 from typing import Any
 
 import numpy as np
-import yaml
 from rich.console import Console
 from rich.progress import BarColumn, MofNCompleteColumn, Progress, TextColumn, TimeElapsedColumn
 
 from core.evolution import EvolutionResult, GenerationSummary
 from core.spec import ExperimentSpec
 from server.cli.summary import print_summary, replay_best, summary_json, write_pictures
+from server.specs import load_spec_file
 
 
-def load_spec(path: Path) -> ExperimentSpec:
-    """Read a YAML or JSON spec file and validate it."""
-    if not path.exists():
-        raise FileNotFoundError(f"no spec file at {path}")
-    data: Any = yaml.safe_load(path.read_text())
-    if not isinstance(data, dict):
-        raise ValueError(f"{path} must hold a mapping of spec fields, not {type(data).__name__}")
-    return ExperimentSpec.model_validate(data)
+def run_spec_file(
+    path: Path,
+    out_dir: Path,
+    as_json: bool,
+    workers: int | None = None,
+    yes: bool = False,
+    command: str = "run",
+) -> int:
+    """Store the experiment, drive it with the coordinator and local processes, summarise.
 
-
-def run_spec_file(path: Path, out_dir: Path, as_json: bool, workers: int | None = None) -> int:
-    """Store the experiment, drive it with the coordinator and local processes, summarise."""
+    The spec's estimated compute is printed first; above UMEVO_CONFIRM_CORE_HOURS nothing
+    starts unless ``yes`` (:class:`~server.cli.compute.NeedsConfirmation`).
+    """
+    from server.cli.compute import confirm_compute, estimate_line
     from server.cli.service import open_storage
     from server.coordinator import Coordinator
     from server.coordinator.background import config_from
@@ -37,13 +39,18 @@ def run_spec_file(path: Path, out_dir: Path, as_json: bool, workers: int | None 
     from server.heap import freeze_startup_heap
     from server.settings import get_settings
 
-    spec = load_spec(path)
+    spec = load_spec_file(path).spec
     settings = get_settings()
+    processes = settings.workers if workers is None else workers
+    estimate = confirm_compute(spec, str(path), settings, yes, command)
+    console = Console(stderr=as_json)
+    console.print(
+        estimate_line(estimate, processes or 1), markup=False, highlight=False, soft_wrap=True
+    )
     storage = open_storage(settings, migrate=False)
     experiment = storage.create_experiment(spec.model_dump(mode="json"), spec.seed, spec.name)
-    console = Console(stderr=as_json)
     started = time.perf_counter()
-    executor = LocalExecutor(settings.workers if workers is None else workers)
+    executor = LocalExecutor(processes)
     coordinator = Coordinator(storage, executor, config_from(settings))
     freeze_startup_heap()
     try:

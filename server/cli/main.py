@@ -6,14 +6,18 @@ import argparse
 import json
 import sys
 from collections.abc import Sequence
+from importlib.metadata import PackageNotFoundError, version
 from pathlib import Path
+from typing import Any
 
 from pydantic import ValidationError
 
+from server.cli.compute import YES_HELP, NeedsConfirmation
 from server.cli.remote import add_remote_commands
 from server.cli.service import add_service_commands
 from server.cli.study import add_study_command
 from server.cli.tokens import add_token_commands
+from server.specs import SpecError, describe_validation_errors
 
 
 def _bench(args: argparse.Namespace) -> int:
@@ -47,8 +51,20 @@ def _run(args: argparse.Namespace) -> int:
     from server.cli.evolve import run_spec_file
 
     return run_spec_file(
-        Path(args.spec), out_dir=Path(args.out), as_json=args.json, workers=args.workers
+        Path(args.spec),
+        out_dir=Path(args.out),
+        as_json=args.json,
+        workers=args.workers,
+        yes=args.yes,
+        command=args.command,
     )
+
+
+def _version() -> str:
+    try:
+        return version("umevo")
+    except PackageNotFoundError:  # run from a checkout that was never installed
+        return "unknown (not installed; pip install -e .)"
 
 
 def build_parser() -> argparse.ArgumentParser:
@@ -56,19 +72,36 @@ def build_parser() -> argparse.ArgumentParser:
         prog="umevo",
         description="Evolve utility-manifold behavioural organisers for a simulated Khepera.",
     )
-    sub = parser.add_subparsers(dest="command", required=True)
+    parser.add_argument(
+        "--version", action="version", version=f"umevo {_version()}", help="print the version"
+    )
+    sub = parser.add_subparsers(dest="command", required=True, metavar="COMMAND")
 
     bench = sub.add_parser("bench", help="measure simulator or evaluation throughput")
-    bench.add_argument("what", choices=["sim", "evaluate"])
-    bench.add_argument("--individuals", type=int, default=100)
-    bench.add_argument("--copies", type=int, default=5)
-    bench.add_argument("--steps", type=int, default=2000)
-    bench.add_argument("--repeats", type=int, default=3)
+    bench.add_argument(
+        "what",
+        choices=["sim", "evaluate"],
+        help="sim: the bare simulator; evaluate: a generation with the organiser in the loop",
+    )
+    bench.add_argument(
+        "--individuals", type=int, default=100, help="individuals (default %(default)s)"
+    )
+    bench.add_argument(
+        "--copies", type=int, default=5, help="robots per individual (default %(default)s)"
+    )
+    bench.add_argument(
+        "--steps", type=int, default=2000, help="time steps per robot (default %(default)s)"
+    )
+    bench.add_argument(
+        "--repeats", type=int, default=3, help="timed repeats, the best kept (default %(default)s)"
+    )
     bench.add_argument("--json", action="store_true", help="print one JSON object")
     bench.set_defaults(handler=_bench)
 
     figures = sub.add_parser("figures", help="draw the arena, robot and step-response PNGs")
-    figures.add_argument("--out", default="docs/figures")
+    figures.add_argument(
+        "--out", default="docs/figures", help="folder for the PNGs (default %(default)s)"
+    )
     figures.set_defaults(handler=_figures)
 
     run = sub.add_parser("run", help="run one experiment in this process, no server")
@@ -78,13 +111,16 @@ def build_parser() -> argparse.ArgumentParser:
     run.add_argument(
         "--workers", type=int, help="local evaluation processes (default UMEVO_WORKERS)"
     )
+    run.add_argument("--yes", action="store_true", help=YES_HELP)
     run.set_defaults(handler=_run)
 
     demo = sub.add_parser("demo", help="a small real experiment end to end (examples/demo.yaml)")
-    demo.add_argument("--out", default="out/demo")
+    demo.add_argument("--out", default="out/demo", help="folder for the PNGs (default %(default)s)")
     demo.set_defaults(
         handler=lambda a: _run(
-            argparse.Namespace(spec=_demo_spec(), out=a.out, json=False, workers=None)
+            argparse.Namespace(
+                spec=_demo_spec(), out=a.out, json=False, workers=None, yes=True, command="demo"
+            )
         )
     )
     add_service_commands(sub)
@@ -92,6 +128,19 @@ def build_parser() -> argparse.ArgumentParser:
     add_study_command(sub)
     add_token_commands(sub)
     return parser
+
+
+def _invalid(error: ValidationError) -> str:
+    """A validation error other than a spec's (the settings'), in the spec errors' words."""
+    errors: list[dict[str, Any]] = [dict(e) for e in error.errors()]
+    if error.title == "Settings":  # name the environment variable a user sets
+        for e in errors:
+            loc: tuple[Any, ...] = tuple(e.get("loc", ()))
+            e["loc"] = (f"UMEVO_{str(loc[0]).upper()}", *loc[1:]) if loc else loc
+    items = describe_validation_errors(errors)
+    lines = ["the UMEVO_* settings are invalid:" if error.title == "Settings" else "invalid input:"]
+    lines += [f"  {item.message}" for item in items]
+    return "\n".join(lines)
 
 
 def _demo_spec() -> str:
@@ -102,8 +151,14 @@ def main(argv: Sequence[str] | None = None) -> int:
     args = build_parser().parse_args(argv)
     try:
         return int(args.handler(args))
+    except SpecError as error:
+        print(f"umevo: {error.render()}", file=sys.stderr)
+        return 2
+    except NeedsConfirmation as error:
+        print(f"umevo: {error}", file=sys.stderr)
+        return error.exit_code
     except ValidationError as error:
-        print(f"umevo: the spec is invalid:\n{error}\nFix the fields named above.", file=sys.stderr)
+        print(f"umevo: {_invalid(error)}", file=sys.stderr)
         return 2
     except (FileNotFoundError, ValueError) as error:
         print(f"umevo: {error}\nTry 'umevo {args.command} --help'.", file=sys.stderr)

@@ -21,15 +21,19 @@ from rich.console import Console
 from rich.progress import BarColumn, MofNCompleteColumn, Progress, TextColumn, TimeElapsedColumn
 from rich.table import Table
 
+from server import specs
+from server.cli.compute import YES_HELP, NeedsConfirmation, confirm_compute, estimate_line
 from server.client import (
     DEFAULT_SERVER,
     FINAL_STATUSES,
     Client,
     ClientError,
     ServerUnreachable,
+    SpecError,
     Unauthorized,
 )
 from server.client.client import find_token, local_token_file
+from server.settings import get_settings
 
 
 def cli_failure(exc: ClientError, explicit_token: str | None = None) -> tuple[str, int]:
@@ -77,7 +81,14 @@ def make_client(args: argparse.Namespace) -> Client:
 
 
 def _submit(args: argparse.Namespace, client: Client, console: Console) -> int:
-    created = client.submit(Path(args.spec), args.idempotency_key)
+    path = Path(args.spec)
+    try:
+        loaded = specs.load_spec_file(path)  # the server validates it again
+    except specs.SpecError as exc:
+        raise SpecError(exc.render()) from None
+    estimate = confirm_compute(loaded.spec, args.spec, get_settings(), args.yes, "submit")
+    print(estimate_line(estimate), file=sys.stderr)  # stdout is the id alone
+    created = client.submit(loaded.data, args.idempotency_key)
     print(created["id"])
     return 0
 
@@ -221,6 +232,9 @@ def _handler(command: Command) -> Callable[[argparse.Namespace], int]:
             message, code = cli_failure(exc, args.token)
             print(f"umevo: {message}", file=sys.stderr)
             return code
+        except NeedsConfirmation as exc:
+            print(f"umevo: {exc}", file=sys.stderr)
+            return exc.exit_code
         except KeyboardInterrupt:
             return 130
 
@@ -244,29 +258,32 @@ def add_remote_commands(subparsers: Any) -> None:
     submit = subparsers.add_parser(
         "submit", parents=[common], help="submit a spec (YAML or JSON) to the server"
     )
-    submit.add_argument("spec")
+    submit.add_argument("spec", help="experiment spec file, YAML or JSON")
     submit.add_argument(
         "--idempotency-key",
         default=None,
         help="retrying with the same key returns the same experiment",
     )
+    submit.add_argument("--yes", action="store_true", help=YES_HELP)
     submit.set_defaults(handler=_handler(_submit))
 
     status = subparsers.add_parser("status", parents=[common], help="list experiments, or show one")
-    status.add_argument("id", nargs="?", default=None)
+    status.add_argument(
+        "id", nargs="?", default=None, help="an experiment's id (default: list them all)"
+    )
     status.add_argument("--json", action="store_true", help="print the server's JSON")
     status.set_defaults(handler=_handler(_status))
 
     watch = subparsers.add_parser(
         "watch", parents=[common], help="follow an experiment with a progress bar until it ends"
     )
-    watch.add_argument("id")
+    watch.add_argument("id", help="the experiment's id (umevo status lists them)")
     watch.add_argument("--interval", type=float, default=2.0, help="seconds between polls")
     watch.set_defaults(handler=_handler(_watch))
 
     results = subparsers.add_parser(
         "results", parents=[common], help="generation statistics and the best individual"
     )
-    results.add_argument("id")
+    results.add_argument("id", help="the experiment's id (umevo status lists them)")
     results.add_argument("--json", action="store_true", help="print one JSON object")
     results.set_defaults(handler=_handler(_results))

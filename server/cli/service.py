@@ -153,8 +153,8 @@ def add_service_commands(sub: Any) -> None:
     upgrade.set_defaults(handler=_db_upgrade)
 
     serve = sub.add_parser("serve", help="the REST API with an embedded coordinator")
-    serve.add_argument("--host")
-    serve.add_argument("--port", type=int)
+    serve.add_argument("--host", help="address to listen on (default UMEVO_HOST, 127.0.0.1)")
+    serve.add_argument("--port", type=int, help="port to listen on (default UMEVO_PORT, 8000)")
     serve.add_argument("--no-coordinator", action="store_true", help="API only")
     serve.set_defaults(handler=_serve)
 
@@ -163,6 +163,6 @@ def add_service_commands(sub: Any) -> None:
 
     worker = sub.add_parser("worker", help="an RQ worker evaluating chromosomes (needs only Redis)")
     worker.add_argument("--redis-url", help="default: UMEVO_REDIS_URL")
-    worker.add_argument("--name")
+    worker.add_argument("--name", help="the worker's name in RQ and /workers (default: RQ's)")
     worker.add_argument("--burst", action="store_true", help="exit when the queue is empty")
     worker.set_defaults(handler=_worker)

@@ -153,7 +153,13 @@ def add_study_command(sub: Any) -> None:
         "study", help="run the paper's study through the service and write its report"
     )
     study.add_argument("which", choices=["paper"], help="the study to run")
-    study.add_argument("--budget", choices=sorted(BUDGETS), default="reduced")
+    study.add_argument(
+        "--budget",
+        choices=sorted(BUDGETS),
+        default="reduced",
+        help="reduced: a few minutes; full: the paper's Table I, over an hour on two cores "
+        "(default %(default)s)",
+    )
     study.add_argument(
         "--server",
         default=None,

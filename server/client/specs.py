@@ -9,10 +9,11 @@ from collections.abc import Mapping
 from pathlib import Path
 from typing import Any
 
-import yaml
 from pydantic import BaseModel
 
+from server import specs
 from server.client.errors import SpecError
+from server.specs.load import read_spec_file
 
 SpecLike = Mapping[str, Any] | BaseModel | str | os.PathLike[str]
 
@@ -35,16 +36,12 @@ def spec_payload(spec: SpecLike) -> dict[str, Any]:
 
 
 def load_spec_file(path: Path) -> dict[str, Any]:
-    """A YAML or JSON spec file as a mapping (validated by the server, not here)."""
-    if not path.is_file():
-        raise SpecError(f"no spec file at {path}; pass the path of a YAML or JSON spec")
+    """A YAML or JSON spec file as a mapping (validated by the server, not here), read by the
+    loader the CLI and the server use: a syntax error names the file, line and column."""
     try:
-        data: Any = yaml.safe_load(path.read_text())
-    except (yaml.YAMLError, UnicodeDecodeError) as exc:
-        raise SpecError(f"{path} is not valid YAML or JSON: {exc}") from exc
-    if not isinstance(data, dict):
-        raise SpecError(f"{path} must hold a mapping of spec fields, not {type(data).__name__}")
-    return data
+        return read_spec_file(path)
+    except specs.SpecError as exc:
+        raise SpecError(exc.render()) from None
 
 
 def _check_finite(value: Any, where: str) -> None:

@@ -5,7 +5,13 @@ Below both the CLI and the API: ``umevo run``/``demo``/``submit`` and ``POST /ex
 """
 
 from server.specs.estimate import ComputeEstimate, describe_estimate, estimate_compute
-from server.specs.load import LoadedSpec, SpecError, load_spec_file, load_spec_text
+from server.specs.load import (
+    LoadedSpec,
+    SpecError,
+    load_spec_file,
+    load_spec_text,
+    read_spec_file,
+)
 from server.specs.problems import ErrorItem, describe_validation_errors
 
 __all__ = [
@@ -18,4 +24,5 @@ __all__ = [
     "estimate_compute",
     "load_spec_file",
     "load_spec_text",
+    "read_spec_file",
 ]

@@ -36,8 +36,10 @@ def estimate_compute(spec: ExperimentSpec, robot_steps_per_core_s: float) -> Com
 
 
 def spell_duration(hours: float) -> str:
-    """Hours as a person says them: '40 s', '9 min', '2.5 h', '6.4 days'."""
+    """Hours as a person says them: 'under 1 s', '40 s', '9 min', '2.5 h', '6.4 days'."""
     seconds = hours * 3600.0
+    if seconds < 1:
+        return "under 1 s"
     if seconds < 90:
         return f"{seconds:.0f} s"
     if seconds < 90 * 60:
@@ -47,11 +49,30 @@ def spell_duration(hours: float) -> str:
     return f"{hours / 24:.1f} days"
 
 
+def spell_core_hours(hours: float) -> str:
+    """'under 0.01', '0.15', '2.5', '154' (CPU core-hours)."""
+    if hours < 0.01:
+        return "under 0.01"
+    if hours < 1:
+        return f"{hours:.2f}"
+    if hours < 100:
+        return f"{hours:.1f}"
+    return f"{hours:,.0f}"
+
+
+def about(amount: str) -> str:
+    """'about 9 min', but 'under 1 s' as it is."""
+    return amount if amount.startswith("under") else f"about {amount}"
+
+
 def describe_estimate(estimate: ComputeEstimate) -> str:
-    """One line: 'up to N robot-steps, about H CPU core-hours (D on one core) at R/core-s'."""
+    """'up to N robot-steps (an upper bound ...), about H CPU core-hours (D on one core ...)'."""
+    rate = estimate.robot_steps_per_core_s
+    shown_rate = f"{rate / 1e6:.3g}M" if rate >= 1e5 else f"{rate:,.0f}"
     return (
         f"up to {estimate.robot_steps:,} robot-steps (population x generations x copies x "
-        f"steps; fewer if robots die early), about {estimate.cpu_core_hours:.3g} CPU "
-        f"core-hours ({spell_duration(estimate.cpu_core_hours)} on one core) at "
-        f"{estimate.robot_steps_per_core_s:.3g} robot-steps per core-second"
+        "steps; robots that die early take fewer), "
+        f"{about(spell_core_hours(estimate.cpu_core_hours))} CPU core-hours "
+        f"({spell_duration(estimate.cpu_core_hours)} on one core at {shown_rate} "
+        "robot-steps/s)"
     )

@@ -100,6 +100,16 @@ class LoadedSpec:
 
 def load_spec_file(path: Path) -> LoadedSpec:
     """Read and validate the spec file at ``path``; :class:`SpecError` saying what is wrong."""
+    return load_spec_text(_read(path), str(path))
+
+
+def read_spec_file(path: Path) -> dict[str, Any]:
+    """The mapping in the spec file at ``path``, parsed but not validated (a client sending it
+    leaves that to the server); :class:`SpecError` if it is missing or not YAML/JSON."""
+    return parse_spec_text(_read(path), str(path))[1]
+
+
+def _read(path: Path) -> bytes:
     source = str(path)
     if not path.is_file():
         raise _error(
@@ -115,7 +125,7 @@ def load_spec_file(path: Path) -> LoadedSpec:
         raise _error(
             source, f"{source} cannot be read ({exc.strerror})", "check its permissions"
         ) from None
-    return load_spec_text(body, source)
+    return body
 
 
 def load_spec_text(body: bytes | str, source: str = "the body") -> LoadedSpec:
@@ -190,7 +200,6 @@ class _SpecLoader(yaml.SafeLoader):
         finally:
             self._depth -= 1
 
-
     def construct_yaml_int(self, node: Any) -> int:
         # Python refuses to convert integers past its digit limit with a bare ValueError.
         limit = sys.get_int_max_str_digits()
@@ -241,7 +250,8 @@ def _lines_of(node: yaml.Node, parts: tuple[str | int, ...] = ()) -> dict[str, i
 
 def _load_json_instead(text: str, source: str, yaml_error: yaml.YAMLError) -> Any:
     """JSON that YAML refused (JSON may be indented with tabs); else the YAML error, placed."""
-    if text.lstrip().startswith("{"):
+    syntax = isinstance(yaml_error, yaml.scanner.ScannerError | yaml.parser.ParserError)
+    if syntax and text.lstrip().startswith("{"):
         try:
             data = json.loads(text)
         except json.JSONDecodeError as exc:

@@ -160,3 +160,20 @@ def test_body_under_the_limit_passes(make_client: Callable[..., TestClient]) -> 
     client = make_client(max_body_bytes=2_000)
     response = client.post("/experiments", json=tiny_spec(name="x" * 100), headers=AUTH)
     assert response.status_code == 201
+
+
+def test_validate_reports_the_estimated_compute(make_client: Callable[..., TestClient]) -> None:
+    client = make_client(robot_steps_per_core_s=2.0e6)
+    text = "ga: {population_size: 100, generations: 500}\nevaluation: {copies: 5, steps: 2000}\n"
+    response = client.post("/experiments/validate", content=text)
+    assert response.status_code == 200, response.text
+    body = response.json()
+    assert body["robot_steps"] == 100 * 500 * 5 * 2000
+    assert body["robot_steps_per_core_s"] == 2.0e6
+    assert body["cpu_core_hours"] == pytest.approx(100 * 500 * 5 * 2000 / 2.0e6 / 3600)
+
+
+def test_a_misspelt_field_is_answered_with_the_closest_name(client: TestClient) -> None:
+    response = client.post("/experiments", json=tiny_spec(ga={"generatons": 5}), headers=JSON)
+    item = refused(client, response, "ga.generatons", "did you mean `generations`?")
+    assert item["fix"] == "rename ga.generatons to ga.generations"

@@ -1,0 +1,86 @@
+"""`umevo run` and `umevo submit` say what a spec will cost, and ask for --yes above a limit."""
+
+from __future__ import annotations
+
+from collections.abc import Callable
+from pathlib import Path
+
+import pytest
+from fastapi.testclient import TestClient
+
+from server.cli import remote
+from server.cli.main import main
+from server.client import Client
+from tests.server.api.conftest import AUTH
+from tests.server.cli.conftest import write
+
+WEEK = (  # 10^12 robot-steps: about a week on one core
+    "name: week\nga: {population_size: 2000, generations: 20000}\n"
+    "evaluation: {copies: 5, steps: 5000}\n"
+)
+TINY = (
+    "name: tiny\nseed: 3\nevaluation: {steps: 50, copies: 2}\n"
+    "ga: {population_size: 4, generations: 2}\n"
+)
+
+
+@pytest.fixture
+def api(client: TestClient, monkeypatch: pytest.MonkeyPatch) -> TestClient:
+    client.headers.update(AUTH)
+    monkeypatch.setattr(remote, "make_client", lambda args: Client(client))
+    return client
+
+
+@pytest.mark.parametrize("command", ["run", "submit"])
+def test_a_week_long_spec_is_refused_without_yes_saying_the_cost_and_how_to_proceed(
+    command: str,
+    tmp_path: Path,
+    settings_env: Callable[..., None],
+    api: TestClient,
+    capsys: pytest.CaptureFixture[str],
+) -> None:
+    path = write(tmp_path / "week.yaml", WEEK)
+    assert main([command, path]) == 2
+    err = capsys.readouterr().err
+    assert f"umevo: {path} would take up to 1,000,000,000,000 robot-steps" in err
+    assert "about 154 CPU core-hours (6.4 days on one core at 1.8M robot-steps/s)" in err
+    assert "more than UMEVO_CONFIRM_CORE_HOURS=1, so it was not started" in err
+    assert f"To start it anyway, add --yes: umevo {command} {path} --yes" in err
+    assert "lower ga.population_size (2000), ga.generations (20000)" in err
+    assert api.get("/experiments").json()["total"] == 0
+    assert not (tmp_path / "data").exists()
+
+
+def test_submit_with_yes_sends_it_and_prints_the_estimate_apart_from_the_id(
+    tmp_path: Path,
+    settings_env: Callable[..., None],
+    api: TestClient,
+    capsys: pytest.CaptureFixture[str],
+) -> None:
+    assert main(["submit", write(tmp_path / "week.yaml", WEEK), "--yes"]) == 0
+    out, err = capsys.readouterr()
+    experiment = api.get(f"/experiments/{out.strip()}").json()
+    assert experiment["name"] == "week"
+    assert "estimated compute: up to 1,000,000,000,000 robot-steps" in err
+    assert "about 154 CPU core-hours" in err
+
+
+def test_run_prints_the_estimate_before_it_starts(
+    tmp_path: Path, settings_env: Callable[..., None], capsys: pytest.CaptureFixture[str]
+) -> None:
+    path = write(tmp_path / "tiny.yaml", TINY)
+    assert main(["run", path, "--workers", "0", "--out", str(tmp_path / "out")]) == 0
+    out = capsys.readouterr().out
+    estimate = out.index("estimated compute: up to 800 robot-steps")
+    assert "under 0.01 CPU core-hours (under 1 s on one core at 1.8M robot-steps/s)" in out
+    assert estimate < out.index("fitness per generation")
+
+
+def test_the_threshold_and_the_throughput_are_settings(
+    tmp_path: Path, settings_env: Callable[..., None], capsys: pytest.CaptureFixture[str]
+) -> None:
+    settings_env(CONFIRM_CORE_HOURS="0.0001", ROBOT_STEPS_PER_CORE_S="1")
+    assert main(["run", write(tmp_path / "tiny.yaml", TINY)]) == 2
+    err = capsys.readouterr().err
+    assert "about 0.22 CPU core-hours (13 min on one core at 1 robot-steps/s)" in err
+    assert "more than UMEVO_CONFIRM_CORE_HOURS=0.0001" in err

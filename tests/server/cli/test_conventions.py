@@ -1,0 +1,46 @@
+"""The conventions of the `umevo` command: --version, and help on everything."""
+
+from __future__ import annotations
+
+import argparse
+from collections.abc import Iterator
+from importlib.metadata import version
+
+import pytest
+
+from server.cli.main import build_parser, main
+
+
+def test_version_prints_the_installed_version(capsys: pytest.CaptureFixture[str]) -> None:
+    with pytest.raises(SystemExit) as stopped:
+        main(["--version"])
+    assert stopped.value.code == 0
+    assert capsys.readouterr().out.strip() == f"umevo {version('umevo')}"
+
+
+def _parsers(
+    parser: argparse.ArgumentParser, name: str
+) -> Iterator[tuple[str, argparse.ArgumentParser]]:
+    yield name, parser
+    for action in parser._actions:
+        if isinstance(action, argparse._SubParsersAction):
+            for command, sub in action.choices.items():
+                yield from _parsers(sub, f"{name} {command}")
+
+
+def _undocumented(parser: argparse.ArgumentParser, name: str) -> list[str]:
+    missing = []
+    for action in parser._actions:
+        if isinstance(action, argparse._SubParsersAction):
+            helped = {choice.dest for choice in action._choices_actions if choice.help}
+            missing += [f"{name} {c} (the command)" for c in action.choices if c not in helped]
+        elif not action.help:
+            missing.append(f"{name} {'/'.join(action.option_strings) or action.dest}")
+    return missing
+
+
+def test_every_option_and_argument_of_every_command_has_help() -> None:
+    parsers = list(_parsers(build_parser(), "umevo"))
+    assert len(parsers) > 10  # the walk reaches the subcommands
+    missing = [item for name, parser in parsers for item in _undocumented(parser, name)]
+    assert missing == [], "add help= to: " + ", ".join(missing)
