@@ -14,7 +14,7 @@ import yaml
 
 from core.evolution import evolve
 from core.spec import ExperimentSpec
-from server.cli.evolve import load_spec
+from server.specs import load_spec_file
 from server.cli.summary import outcome_lines, replay_best, summary_json
 
 REPO = Path(__file__).resolve().parents[3]
@@ -81,7 +81,7 @@ def test_json_summary_lists_each_copys_ending():
 
 @pytest.mark.slow
 def test_the_demo_ends_with_an_organiser_that_survives_in_most_copies():
-    spec = load_spec(REPO / "examples" / "demo.yaml")
+    spec = load_spec_file(REPO / "examples" / "demo.yaml").spec
     result = evolve(spec)
     best = replay_best(result)
     survived = sum(o.ending == "survived" for o in best.outcomes)
