@@ -14,8 +14,8 @@ import yaml
 
 from core.evolution import evolve
 from core.spec import ExperimentSpec
-from server.specs import load_spec_file
 from server.cli.summary import outcome_lines, replay_best, summary_json
+from server.specs import load_spec_file
 
 REPO = Path(__file__).resolve().parents[3]
 ENDING = re.compile(

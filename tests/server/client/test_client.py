@@ -73,7 +73,7 @@ def test_a_spec_that_cannot_be_sent_is_a_spec_error_naming_the_field(
     with pytest.raises(SpecError, match="no spec file at"):
         api.submit(tmp_path / "missing.yaml")
     (tmp_path / "list.yaml").write_text("- 1\n- 2\n")
-    with pytest.raises(SpecError, match="must hold a mapping"):
+    with pytest.raises(SpecError, match="is a list, not a mapping of spec fields"):
         api.submit(tmp_path / "list.yaml")
     with pytest.raises(SpecError, match=r"evaluation\.dt_s is nan"):
         api.submit(tiny_spec(evaluation={"dt_s": float("nan")}))
