@@ -113,6 +113,9 @@ class InstantResults:
     def parallelism(self) -> int:
         return WORKERS
 
+    def jobs_held_by(self, worker: str) -> list[str]:
+        return []
+
     def close(self) -> None:
         pass
 

@@ -64,6 +64,7 @@ from server.storage import (
     TaskState,
     batch_bounds,
 )
+from server.storage.records import VERIFICATION_FAILED
 
 log = logging.getLogger(__name__)
 
@@ -563,6 +564,8 @@ class Coordinator:
             refusal = self._verifier.refusal(job, result, lambda: self._record(job))
             if refusal is not None:
                 self._reject(job, refusal, result.worker)
+                if refusal.startswith(VERIFICATION_FAILED):  # quarantined just now
+                    self._recall(job.experiment_id, result.worker)
                 return
         records = [
             EvaluationRecord(
@@ -609,6 +612,21 @@ class Coordinator:
         )
         log.warning("rejected a result for %s: %s", job.job_id(), reason)
         self._redispatch_now(job)
+
+    def _recall(self, experiment_id: str, worker: str) -> None:
+        """Send out again at once the experiment's batches a worker just quarantined is running
+        now: their answers will be refused. (The queue decides who takes them; the deadline
+        and the refusal still recover them if this look fails.)"""
+        try:
+            held = self.executor.jobs_held_by(worker)
+        except Exception:
+            log.warning("could not ask which jobs %r holds", worker, exc_info=True)
+            return
+        for job_id in held:
+            job = self._jobs.get(job_id)
+            if job is not None and job.experiment_id == experiment_id:
+                log.warning("re-dispatching %s, held by quarantined %r", job_id, worker)
+                self._redispatch_now(job)
 
     def _record(self, job: EvaluationJob) -> float | None:
         """The highest fitness stored so far in the job's experiment, through the job's

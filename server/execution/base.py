@@ -40,6 +40,11 @@ class Executor(Protocol):
         """How many jobs can run at once now (local processes, live RQ workers); at least 1."""
         ...
 
+    def jobs_held_by(self, worker: str) -> list[str]:
+        """Ids of the jobs that the worker whose results carry the name ``worker``
+        (``hostname:pid``) is running now, as far as the executor can tell."""
+        ...
+
     def close(self) -> None:
         """Release processes and connections; the executor is unusable afterwards."""
         ...

@@ -81,6 +81,9 @@ class LocalExecutor:
     def parallelism(self) -> int:
         return max(1, self.processes)
 
+    def jobs_held_by(self, worker: str) -> list[str]:
+        return []  # the pool's processes are the server's own: never quarantined
+
     def queue_depth(self) -> int:
         return len(self._inline) + sum(not f.done() for _, f in self._futures.values())
 

@@ -145,6 +145,17 @@ class RQExecutor:
         self._parallelism = (count, now + self.parallelism_ttl_s)
         return count
 
+    def jobs_held_by(self, worker: str) -> list[str]:
+        # A result names its worker hostname:pid (`server.execution.batch.worker_name`); an RQ
+        # worker registers both, and the job it is running.
+        held = []
+        for rq_worker in Worker.all(queue=self.queue):
+            if f"{rq_worker.hostname}:{rq_worker.pid}" == worker:
+                job_id = rq_worker.get_current_job_id()
+                if job_id:
+                    held.append(job_id)
+        return held
+
     def close(self) -> None:
         self.connection.close()
 

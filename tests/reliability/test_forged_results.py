@@ -5,17 +5,22 @@ dispatching to RQ) and a real `umevo worker`; the forger only writes to Redis.""
 from __future__ import annotations
 
 import json
+import os
+import signal
+import socket
 from pathlib import Path
 from typing import Any
 
 import httpx
 import pytest
 
+from server.coordinator import CoordinatorConfig
 from server.execution.messages import RESULTS_KEY
 from server.storage import ExperimentStatus
 from server.storage.records import QUARANTINED_WORKER, VERIFICATION_FAILED
 from tests.e2e.support import assert_same_run, reference_run, stored_run
 from tests.reliability.conftest import FAULT_SPEC, REDIS_URL, Cluster
+from tests.reliability.test_faults import _freeze_worker_mid_job
 from tests.serving import free_port, start_serve, stop, wait_until_serving
 
 pytestmark = pytest.mark.redis
@@ -23,8 +28,14 @@ pytestmark = pytest.mark.redis
 COPIES = FAULT_SPEC["evaluation"]["copies"]
 
 
-def _forged(experiment_id: str, batch: int, fitness: float) -> str:
-    """Mallory's answer to batch ``batch`` (2 individuals) of generation 0: every individual
+def _forged(
+    experiment_id: str,
+    batch: int,
+    fitness: float,
+    generation: int = 0,
+    worker: str = "mallory:1",
+) -> str:
+    """Mallory's answer to batch ``batch`` (2 individuals) of a generation: every individual
     travelled ``fitness`` metres, and every number agrees with every other, as validation
     wants (sum of the copies, names, steps, a distribution of behaviour shares)."""
     individual = {
@@ -38,11 +49,11 @@ def _forged(experiment_id: str, batch: int, fitness: float) -> str:
     return json.dumps(
         {
             "experiment_id": experiment_id,
-            "generation": 0,
+            "generation": generation,
             "batch": batch,
             "first_index": first,
             "attempt": 1,
-            "worker": "mallory:1",
+            "worker": worker,
             "elapsed_s": 0.5,
             "results": [individual | {"index": first + k} for k in range(2)],
         }
@@ -121,3 +132,37 @@ def test_a_forged_result_is_rejected_its_worker_quarantined_and_the_run_undistur
     assert 'umevo_rejected_results_total{reason="verification"} 1.0\n' in metrics
     assert 'umevo_rejected_results_total{reason="quarantined"} 1.0\n' in metrics
     assert "umevo_quarantined_workers 1.0\n" in metrics
+
+
+def test_the_batch_a_quarantined_worker_holds_is_sent_again_at_once(cluster: Cluster) -> None:
+    """A forgery in the name of a live worker (names are claimed, not proven) quarantines that
+    worker: the batch it is running goes out again at once, not at its deadline."""
+    cluster.start_worker("impersonated")
+    cluster.run_coordinator(
+        CoordinatorConfig(
+            batch_size=2, task_timeout_s=300, check_interval_s=0.05, verify_results=True
+        )
+    )
+    held = _freeze_worker_mid_job(cluster, "impersonated")
+    generation, batch = (int(part[1:]) for part in held.split("-")[-3:-1])
+    name = f"{socket.gethostname()}:{cluster.workers['impersonated'].pid}"
+    other = (batch + 1) % (FAULT_SPEC["ga"]["population_size"] // 2)
+    forged = _forged(cluster.experiment.id, other, 75.0, generation, worker=name)
+    cluster.redis.rpush(f"umevo:results:{cluster.queue}", forged)
+
+    def attempts() -> int:
+        tasks = cluster.storage.tasks_for_generation(cluster.experiment.id, generation)
+        return next(t.attempts for t in tasks if t.batch == batch)
+
+    cluster.wait_for(lambda: attempts() >= 2, 30, f"{held} to be sent again", 0.02)
+    # Stopped by its operator once /workers shows it; a rescuer finishes long before any
+    # deadline (300 s) could have recovered the held batch.
+    os.kill(cluster.workers["impersonated"].pid, signal.SIGKILL)
+    cluster.start_worker("rescuer")
+    final = cluster.finish(timeout_s=120)
+
+    assert final.status == ExperimentStatus.COMPLETED
+    assert_same_run(stored_run(cluster.storage, cluster.experiment.id), reference_run(FAULT_SPEC))
+    (quarantine,) = cluster.storage.quarantined_workers(cluster.experiment.id)
+    assert (quarantine.worker, quarantine.generation, quarantine.batch) == (name, generation, other)
+    assert attempts() == 2

@@ -7,12 +7,14 @@ from pathlib import Path
 from typing import Any
 
 from fastapi.testclient import TestClient
+from rq import Worker
 
 from server.app import create_app
 from server.settings import Settings
 from server.storage import SqlStorage, migrate, sqlite_url_for
 from server.storage.records import VERIFICATION_FAILED
 from tests.server.api.conftest import AUTH, TOKEN, storage_of, submit
+from tests.worker.support import RedisSandbox, redis_sandbox  # noqa: F401
 
 UNREACHABLE_REDIS = "redis://127.0.0.1:1/0"
 
@@ -64,6 +66,33 @@ def test_quarantined_workers_are_listed_in_workers_with_their_reason(client: Tes
         (q["worker"], q["experiment_id"], q["generation"], q["batch"]) for q in body["quarantined"]
     ] == [("mallory:1", experiment_id, 0, 0)]
     assert body["quarantined"][0]["reason"] == reason
+
+
+def test_a_live_rq_worker_whose_results_are_refused_is_flagged_with_the_reason(
+    make_client: Callable[..., TestClient],
+    redis_sandbox: RedisSandbox,  # noqa: F811
+) -> None:
+    # A result names its worker hostname:pid; an RQ worker registers both.
+    worker = Worker(
+        [redis_sandbox.queue],
+        connection=redis_sandbox.connection,
+        name=redis_sandbox.worker_name("liar"),
+    )
+    worker.register_birth()
+    try:
+        client = make_client(redis_url=redis_sandbox.url)
+        experiment_id = submit(client)
+        reason = f"{VERIFICATION_FAILED}: individual 4: the result claims fitness=75.0"
+        claimed = f"{worker.hostname}:{worker.pid}"
+        storage_of(client).quarantine_worker(experiment_id, claimed, 3, 1, reason)
+        body = client.get("/workers").json()
+    finally:
+        worker.register_death()
+    assert body["kind"] == "rq"
+    (listed,) = [w for w in body["workers"] if w["name"] == worker.name]
+    assert listed["quarantined"] is True
+    assert listed["quarantine_reason"] == f"{experiment_id} generation 3: {reason}"
+    assert [q["worker"] for q in body["quarantined"]] == [claimed]
 
 
 def test_openapi_lists_every_route_with_documented_responses(client: TestClient) -> None:

@@ -114,6 +114,9 @@ class DisagreeingDuplicates:
     def parallelism(self) -> int:
         return 2
 
+    def jobs_held_by(self, worker: str) -> list[str]:
+        return []
+
     def close(self) -> None:
         pass
 

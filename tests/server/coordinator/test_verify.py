@@ -145,6 +145,9 @@ class Forger:
     def parallelism(self) -> int:
         return 2
 
+    def jobs_held_by(self, worker: str) -> list[str]:
+        return []
+
     def close(self) -> None:
         pass
 
