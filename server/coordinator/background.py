@@ -9,7 +9,7 @@ import threading
 from server.coordinator.coordinator import Coordinator, CoordinatorConfig
 from server.execution import make_executor
 from server.settings import Settings
-from server.storage import Storage
+from server.storage import SchemaNotReady, Storage
 
 log = logging.getLogger(__name__)
 IDLE_WAIT_S = 0.25
@@ -29,10 +29,18 @@ def config_from(settings: Settings) -> CoordinatorConfig:
 
 
 def run_loop(coordinator: Coordinator, stop: threading.Event) -> None:
-    """Step until stop is set; a failing step is logged and retried, never fatal."""
+    """Step until stop is set; a failing step is logged and retried, never fatal. A schema
+    gone missing (the operator's fix, not a bug) is logged once, as one line naming it."""
+    told: str | None = None
     while not stop.is_set():
         try:
             busy = coordinator.step()
+            told = None
+        except SchemaNotReady as exc:
+            if str(exc) != told:
+                log.error("coordinator waiting: %s", exc)
+                told = str(exc)
+            busy = False
         except Exception:  # the loop must survive a database blip; the step is idempotent
             log.exception("coordinator step failed; retrying")
             busy = False

@@ -7,8 +7,12 @@ from __future__ import annotations
 import os
 import subprocess
 import sys
+import time
+from collections.abc import Callable, Iterator
+from contextlib import contextmanager
 from pathlib import Path
 
+import httpx
 import pytest
 from sqlalchemy import Engine, text
 from sqlalchemy.engine import make_url
@@ -19,8 +23,16 @@ from tests.server.storage.conftest import (  # noqa: F401
     postgres_admin,
 )
 from tests.server.storage.test_readiness import HEAD
-from tests.serving import REPO, free_port
+from tests.serving import REPO, free_port, start_serve, stop, wait_until_serving
 
+TOKEN = "cli-test-token"
+AUTH = {"Authorization": f"Bearer {TOKEN}"}
+TINY = {
+    "name": "tiny",
+    "seed": 1,
+    "ga": {"population_size": 6, "generations": 12},
+    "evaluation": {"steps": 150, "copies": 2},
+}
 TINY_SPEC = """\
 name: tiny
 seed: 1
@@ -158,3 +170,78 @@ def test_an_embedded_run_leaves_an_empty_write_ahead_log(tmp_path: Path) -> None
     assert "stored as experiment" in result.stdout
     wal = tmp_path / "data" / "umevo.sqlite-wal"
     assert not wal.exists() or wal.stat().st_size == 0
+
+
+def wait_for(condition: Callable[[], bool], what: str, timeout_s: float = 60.0) -> None:
+    deadline = time.monotonic() + timeout_s
+    while not condition():
+        assert time.monotonic() < deadline, f"timed out waiting for {what}"
+        time.sleep(0.1)
+
+
+@contextmanager
+def serving(
+    tmp_path: Path, database_url: str | None = None
+) -> Iterator[tuple[httpx.Client, Path, subprocess.Popen[bytes]]]:
+    port = free_port()
+    log_path = tmp_path / "serve.log"
+    env = {"UMEVO_API_TOKEN": TOKEN, "UMEVO_WORKERS": "1"}
+    if database_url is not None:
+        env["UMEVO_DATABASE_URL"] = database_url
+    process = start_serve(tmp_path / "data", port, log_path, env)
+    url = f"http://127.0.0.1:{port}"
+    try:
+        wait_until_serving(url, process, log_path)
+        with httpx.Client(base_url=url, timeout=30) as client:
+            yield client, log_path, process
+    finally:
+        stop(process)
+
+
+def test_a_run_served_by_umevo_serve_empties_the_write_ahead_log_and_shutdown_keeps_it_so(
+    tmp_path: Path,
+) -> None:
+    with serving(tmp_path) as (client, log_path, process):
+        experiment_id = client.post("/experiments", json=TINY, headers=AUTH).json()["id"]
+        wait_for(
+            lambda: client.get(f"/experiments/{experiment_id}").json()["status"] == "completed",
+            "the run to complete",
+        )
+        wal = tmp_path / "data" / "umevo.sqlite-wal"
+        # Truncated when the run reached its final state, while the server goes on serving.
+        wait_for(lambda: not wal.exists() or wal.stat().st_size == 0, "an empty -wal")
+        assert client.get("/experiments").json()["items"][0]["status"] == "completed"
+        stop(process)
+        assert "Application shutdown complete" in log_path.read_text()
+        assert not wal.exists() or wal.stat().st_size == 0
+
+
+def test_a_schema_dropped_under_umevo_serve_gives_503s_and_one_log_line(
+    postgres_admin: Engine,  # noqa: F811
+    tmp_path: Path,
+) -> None:
+    from server.storage.engine import create_engine_for
+    from server.storage.migrate import upgrade
+    from server.storage.models import Base
+
+    with fresh_postgres_database(postgres_admin) as url:
+        upgrade(url)
+        with serving(tmp_path, database_url=url) as (client, log_path, process):
+            assert client.get("/health").json()["database"] == {"ok": True, "error": None}
+            engine = create_engine_for(url)
+            with engine.begin() as connection:  # someone drops the schema
+                Base.metadata.drop_all(connection)
+                connection.execute(text("DROP TABLE alembic_version"))
+            engine.dispose()
+
+            health = client.get("/health")
+            assert health.status_code == 503
+            assert health.json()["database"]["error"].endswith(": run umevo db upgrade")
+            submitted = client.post("/experiments", json=TINY, headers=AUTH)
+            assert submitted.status_code == 503
+            assert "umevo db upgrade" in submitted.json()["detail"][0]["fix"]
+            wait_for(lambda: "coordinator waiting:" in log_path.read_text(), "the log line")
+            stop(process)
+            log = log_path.read_text()
+            assert log.count("coordinator waiting: the database schema is not migrated") == 1
+            assert "Traceback" not in log
