@@ -11,6 +11,7 @@ from typing import Any
 import pytest
 
 from core.spec import ExperimentSpec
+from server.specs.estimate import about, spell_core_hours, spell_duration
 from server.storage.records import ExperimentStatus
 from tests.dashboard.conftest import TINY, LiveServer
 
@@ -259,3 +260,32 @@ def test_spec_differences_cover_absent_fields_lists_and_nested_objects(page: Any
         ["organiser.behaviours", "categorical", ["B1.1, B2.1", "B1.1"]],
     ]
     assert found["same"] == ["seed"]  # and the name is not compared at all
+
+
+@pytest.mark.parametrize(
+    "spec",
+    [
+        "name: default-sized\n",  # the defaults: minutes on one core
+        "name: big\nga: {population_size: 2000, generations: 20000}\n"
+        "evaluation: {copies: 5, steps: 5000}\n",  # the largest the server takes: days
+    ],
+)
+def test_submit_estimate_shows_the_cpu_core_hours_in_the_clis_words(
+    page: Any, live_server: LiveServer, spec: str
+):
+    checked = live_server.client.post(
+        "/experiments/validate", content=spec, headers={"Content-Type": "application/yaml"}
+    ).json()
+    page.goto("/#/submit")
+    page.fill("#spec-text", spec)
+    steps = f"{checked['robot_steps']:,}"
+    page.wait_for_selector(f"#spec-estimate .estimate-steps:text-is('{steps}')")
+    hours, rate = checked["cpu_core_hours"], checked["robot_steps_per_core_s"]
+    expected = (
+        f"{about(spell_core_hours(hours))} CPU core-hours ({spell_duration(hours)} on one core "
+        f"at {rate / 1e6:.3g}M robot-steps/s)"
+    )
+    assert expected in page.inner_text("#spec-estimate")
+    page.click("#validate")  # the Validate answer says the same
+    page.wait_for_selector("#spec-result .ok-box")
+    assert expected in page.inner_text("#spec-result")
