@@ -563,7 +563,9 @@ class Coordinator:
         if self._verifier is not None:
             refusal = self._verifier.refusal(job, result, lambda: self._record(job))
             if refusal is not None:
-                self._reject(job, refusal, result.worker)
+                # No attempt is spent on a forgery: the batch's job is sent again as it is
+                # (its true answer may still come), so forgeries cannot wear the batch out.
+                self._reject(job, refusal, result.worker, spend_attempt=False)
                 if refusal.startswith(VERIFICATION_FAILED):  # quarantined just now
                     self._recall(job.experiment_id, result.worker)
                 return
@@ -605,13 +607,17 @@ class Coordinator:
                 self._tidy(active, job.generation)
         self._event("stored", job)
 
-    def _reject(self, job: EvaluationJob, reason: str, worker: str | None) -> None:
-        """Count a refused result for the job's batch and send the batch out again at once."""
+    def _reject(
+        self, job: EvaluationJob, reason: str, worker: str | None, *, spend_attempt: bool = True
+    ) -> None:
+        """Count a refused result for the job's batch and send the batch out again at once:
+        as a new attempt, or (``spend_attempt=False``) as the same job, which the executor
+        leaves alone while it is still queued or running."""
         self.storage.record_rejected(
             job.experiment_id, job.generation, job.batch, reason, worker=worker
         )
         log.warning("rejected a result for %s: %s", job.job_id(), reason)
-        self._redispatch_now(job)
+        self._redispatch_now(job, new_attempt=spend_attempt)
 
     def _recall(self, experiment_id: str, worker: str) -> None:
         """Send out again at once the experiment's batches a worker just quarantined is running
@@ -704,8 +710,10 @@ class Coordinator:
         job = self._job_for(task, spec.model_dump(mode="json"), record.seed, chromosomes)
         return job.model_copy(update={"attempt": ids.attempt})
 
-    def _redispatch_now(self, job: EvaluationJob) -> None:
-        """A rejected batch goes out again at once, as a new attempt (bounded by max_attempts)."""
+    def _redispatch_now(self, job: EvaluationJob, new_attempt: bool = True) -> None:
+        """A rejected batch goes out again at once, as a new attempt (bounded by max_attempts),
+        or as the same job (``new_attempt=False``: nothing spent, and a no-op while the job is
+        still queued or running)."""
         task = next(
             (
                 t
@@ -714,12 +722,16 @@ class Coordinator:
             ),
             None,
         )
-        if task is None or task.attempts >= self.config.max_attempts or task.job_id != job.job_id():
+        if task is None or task.job_id != job.job_id() or task.state == TaskState.DONE:
             return  # the deadline path (or a newer attempt already out) takes care of it
         active = self._active.get(job.experiment_id)
         if active is None:
             return
-        self._send([job.model_copy(update={"attempt": task.attempts + 1})], active)
+        if not new_attempt:
+            self.executor.submit(job)
+            self._event("submitted", job)
+        elif task.attempts < self.config.max_attempts:
+            self._send([job.model_copy(update={"attempt": task.attempts + 1})], active)
 
     # -- bookkeeping -----------------------------------------------------------------------
 

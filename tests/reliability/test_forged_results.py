@@ -119,6 +119,13 @@ def test_a_forged_result_is_rejected_its_worker_quarantined_and_the_run_undistur
         for i in cluster.storage.get_individuals(experiment_id, g)
     }
     assert "mallory:1" not in stored_by
+    # A forgery spends none of a batch's attempts (flooding them cannot fail the run).
+    tasks = [
+        t
+        for g in range(len(reference))
+        for t in cluster.storage.tasks_for_generation(experiment_id, g)
+    ]
+    assert {t.attempts for t in tasks} == {1}
     # The record best was re-evaluated and disproved; the low one came from a worker
     # quarantined by then, and was refused unchecked.
     rejected = {r.batch: r.reason for r in cluster.storage.rejected_results(experiment_id)}

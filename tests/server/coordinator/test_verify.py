@@ -179,3 +179,36 @@ def test_a_forged_best_is_rejected_whole_and_its_worker_quarantined(tmp_path: An
     # Its later results, true or not, are refused: one per batch of generation 2.
     refused = storage.count_rejected_total(reason_prefix=QUARANTINED_WORKER)
     assert refused == math.ceil(SPEC["ga"]["population_size"] / 3)
+    # No attempt was spent on them: each batch's job went out again as it was.
+    attempts = {
+        t.attempts
+        for g in range(len(reference))
+        for t in storage.tasks_for_generation(experiment.id, g)
+    }
+    assert attempts == {1}
+
+
+class Flooder(Forger):
+    """Before generation 0's batch 0 comes in, eight forgeries of it under fresh names."""
+
+    def submit(self, job: EvaluationJob) -> None:
+        honest = run_job(job.to_json_dict(), "honest:1")
+        if (job.generation, job.batch) == (0, 0) and not self.outbox:
+            self.outbox += [_forged(honest, 0, 75.0 + k, f"sybil-{k}:1") for k in range(8)]
+        self.outbox.append(honest)
+
+
+def test_a_flood_of_forgeries_under_fresh_names_spends_no_attempt_and_fails_nothing(
+    tmp_path: Any,
+) -> None:
+    storage = _storage(tmp_path)
+    experiment = storage.create_experiment(SPEC, SPEC["seed"], SPEC["name"])
+    config = CoordinatorConfig(batch_size=3, max_attempts=5, verify_results=True)
+
+    final = Coordinator(storage, Flooder(), config).run_until_done(experiment.id, 120)
+
+    assert final.status == ExperimentStatus.COMPLETED  # more forgeries than attempts
+    assert_same_run(stored_run(storage, experiment.id), reference_run())
+    quarantined = storage.quarantined_workers(experiment.id)
+    assert sorted(q.worker for q in quarantined) == [f"sybil-{k}:1" for k in range(8)]
+    assert {t.attempts for t in storage.tasks_for_generation(experiment.id, 0)} == {1}
