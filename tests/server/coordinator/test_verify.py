@@ -13,7 +13,7 @@ import pytest
 from core.evaluation.organiser import genome_layout
 from core.spec import ExperimentSpec
 from server.coordinator import Coordinator, CoordinatorConfig
-from server.coordinator.verify import SpotChecks, disagreement, rows_to_verify
+from server.coordinator.verify import SpotChecks, Verifier, disagreement, rows_to_verify
 from server.execution.batch import run_job
 from server.execution.messages import BatchResult, EvaluationJob
 from server.storage import ExperimentStatus, SqlStorage, migrate
@@ -114,6 +114,25 @@ def test_re_evaluation_accepts_the_truth_and_names_what_a_forgery_changed() -> N
     shares[3]["behaviour_share"] = list(reversed(shares[3]["behaviour_share"]))
     moved = BatchResult.model_validate(honest | {"results": shares})
     assert "behaviour_share" in str(disagreement(spec, job, moved, (3,)))
+
+
+def test_a_quarantine_stored_by_another_coordinator_refuses_the_workers_results(
+    tmp_path: Any,
+) -> None:
+    storage = _storage(tmp_path)
+    storage.create_experiment(SPEC, SPEC["seed"], SPEC["name"], experiment_id="exp-1")
+    storage.quarantine_worker("exp-1", "mallory:1", 0, 3, f"{VERIFICATION_FAILED}: a lie")
+    job = _job()
+    honest = run_job(job.to_json_dict(), "honest:1")
+    verifier = Verifier(storage, SpotChecks(0.0))  # a fresh coordinator: nothing in memory
+
+    refused = verifier.refusal(
+        job, BatchResult.model_validate(honest | {"worker": "mallory:1"}), lambda: None
+    )
+    assert refused is not None and refused.startswith(f"{QUARANTINED_WORKER} 'mallory:1'")
+    assert "generation 0 batch 3" in refused
+    assert verifier.refusal(job, BatchResult.model_validate(honest), lambda: None) is None
+    assert verifier.verified == 1  # the honest batch's best, a new record: re-evaluated
 
 
 class Forger:
