@@ -8,19 +8,19 @@ from __future__ import annotations
 
 from typing import Literal
 
-from pydantic import BaseModel, ConfigDict, Field, field_validator, model_validator
+from pydantic import ConfigDict, Field, field_validator, model_validator
 
 from core.behaviours.params import BehaviourParams
 from core.behaviours.registry import BEHAVIOURS, behaviour
+from core.fields import Line, SpecModel
 from core.ga.config import GAConfig
 from core.sim.arena import Arena, default_arena
-from core.text import Line
 
 MAX_GENES = 10_000
 MAX_SEED = 2**63 - 1
 
 
-class OrganiserSpec(BaseModel):
+class OrganiserSpec(SpecModel):
     """Which behaviours the utility-manifold organiser arbitrates, and the polynomial degree."""
 
     model_config = ConfigDict(frozen=True, extra="forbid")
@@ -64,7 +64,7 @@ class OrganiserSpec(BaseModel):
         return self
 
 
-class EvaluationSpec(BaseModel):
+class EvaluationSpec(SpecModel):
     """How one individual is evaluated (paper Sect. V-B, Table I)."""
 
     model_config = ConfigDict(frozen=True, extra="forbid")
@@ -85,7 +85,7 @@ class EvaluationSpec(BaseModel):
     )
 
 
-class ExperimentSpec(BaseModel):
+class ExperimentSpec(SpecModel):
     """One experiment. Every chromosome and fitness value is a pure function of this spec."""
 
     model_config = ConfigDict(frozen=True, extra="forbid")

@@ -15,12 +15,14 @@ from collections.abc import AsyncIterator, Callable
 from contextlib import asynccontextmanager
 from typing import Any
 
-from fastapi import FastAPI
+from fastapi import Depends, FastAPI
 from fastapi.middleware.cors import CORSMiddleware
 
 from server.api.docs import install_api_docs
 from server.api.metrics import install_metrics
 from server.api.middleware import BodySizeLimit
+from server.api.openapi import install_openapi
+from server.api.query_params import refuse_unknown_query_parameters
 from server.api.routes import experiments, results, system
 from server.api.text_guard import RefuseUnstorableInput
 from server.api.token import TokenTable, UserToken, ensure_token, load_tokens_file
@@ -77,10 +79,12 @@ def create_app(
         lifespan=lifespan,
         docs_url=None,  # FastAPI's pages load from a CDN: install_api_docs serves them offline
         redoc_url=None,
+        dependencies=[Depends(refuse_unknown_query_parameters)],
     )
     app.state.settings = settings
     app.state.storage = None
     install_error_handlers(app)
+    install_openapi(app, settings)
     app.include_router(experiments.router)
     app.include_router(results.router)
     app.include_router(system.router)

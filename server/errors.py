@@ -227,8 +227,14 @@ async def _http_error(request: Request, exc: Exception) -> JSONResponse:
         message = f"no route {request.method} {request.url.path}"
         fix = "see /docs or /openapi.json for the routes"
     elif exc.status_code == 405:
+        allowed = _allowed_methods(request)
         message = f"{request.method} is not allowed on {request.url.path}"
-        fix = "see /docs or /openapi.json for the methods of each route"
+        fix = f"use {', '.join(allowed)}; see /docs for the methods of each route"
+        # Starlette's Allow names only the first route that matched the path; list them all.
+        headers = {**(exc.headers or {}), "Allow": ", ".join(allowed)}
+        return error_response(
+            405, "method_not_allowed", [ErrorItem(field=None, message=message, fix=fix)], headers
+        )
     else:
         message, fix = str(exc.detail), None
     code = {404: "not_found", 405: "method_not_allowed", 401: "unauthorized"}.get(
@@ -237,6 +243,25 @@ async def _http_error(request: Request, exc: Exception) -> JSONResponse:
     return error_response(
         exc.status_code, code, [ErrorItem(field=None, message=message, fix=fix)], exc.headers
     )
+
+
+def _allowed_methods(request: Request) -> list[str]:
+    """The methods the OpenAPI schema lists for the request's path (GET implies HEAD)."""
+    paths: dict[str, dict[str, Any]] = request.app.openapi().get("paths", {})
+    path = request.url.path
+    # A literal path (/experiments/validate) wins over a template that also matches it.
+    ordered = sorted(paths.items(), key=lambda item: item[0] != path)
+    for template, operations in ordered:
+        pattern = "".join(
+            "[^/]+" if part.startswith("{") else re.escape(part)
+            for part in re.split(r"(\{[^/{}]+\})", template)
+        )
+        if re.fullmatch(pattern, path):
+            methods = {method.upper() for method in operations}
+            if "GET" in methods:
+                methods.add("HEAD")
+            return sorted(methods)
+    return []
 
 
 async def _unexpected_error(request: Request, exc: Exception) -> JSONResponse:

@@ -6,7 +6,9 @@ The paper names most of these constants without values; docs/MODEL.md gives each
 from __future__ import annotations
 
 import numpy as np
-from pydantic import BaseModel, ConfigDict, Field, model_validator
+from pydantic import ConfigDict, Field, model_validator
+
+from core.fields import SpecModel
 
 # Indices into the packed vector read by core.behaviours.kernels.
 WANDER_SPEED = 0
@@ -31,7 +33,7 @@ SEEK_C2 = 18
 N_PARAMS = 19
 
 
-class BehaviourParams(BaseModel):
+class BehaviourParams(SpecModel):
     """Wheel speeds normalised to [-1, 1]; rates per second; thresholds on readings in [0, 1]."""
 
     model_config = ConfigDict(frozen=True, extra="forbid")

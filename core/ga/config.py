@@ -12,13 +12,15 @@ import math
 from typing import Any, Self
 
 import annotated_types
-from pydantic import BaseModel, ConfigDict, Field, ValidationInfo, field_validator, model_validator
+from pydantic import ConfigDict, Field, ValidationInfo, field_validator, model_validator
+
+from core.fields import SpecModel
 
 #: Largest chromosome length the GA accepts (guards against accidental huge allocations).
 MAX_GENES = 100_000
 
 
-class GAConfig(BaseModel):
+class GAConfig(SpecModel):
     """Parameters of the generational GA; defaults follow Table I and Wahde (2008)."""
 
     model_config = ConfigDict(frozen=True, extra="forbid", allow_inf_nan=False)

@@ -14,10 +14,10 @@ from functools import lru_cache
 from importlib import resources
 
 import numpy as np
-from pydantic import BaseModel, ConfigDict, Field, model_validator
+from pydantic import ConfigDict, Field, model_validator
 
+from core.fields import Line, SpecModel, Text
 from core.sim.geometry import point_segment_distance
-from core.text import Line, Text
 
 MAX_OBSTACLES = 64
 MAX_POLYGON_VERTICES = 32
@@ -27,13 +27,13 @@ MAX_ARENA_SIDE_M = 10.0
 START_CLEARANCE_M = 0.03  # body radius plus a few millimetres
 
 
-class Circle(BaseModel):
+class Circle(SpecModel):
     model_config = ConfigDict(frozen=True, extra="forbid")
     center: tuple[float, float]
     radius: float = Field(gt=0.0, le=MAX_ARENA_SIDE_M)
 
 
-class Obstacle(BaseModel):
+class Obstacle(SpecModel):
     """A stationary obstacle: exactly one of a closed polygon (metres) or a circle."""
 
     model_config = ConfigDict(frozen=True, extra="forbid")
@@ -66,7 +66,7 @@ class Obstacle(BaseModel):
         return [(*pts[k], *pts[(k + 1) % len(pts)]) for k in range(len(pts))]
 
 
-class Arena(BaseModel):
+class Arena(SpecModel):
     """A rectangular walled arena (origin at the lower-left corner), no periodic boundaries."""
 
     model_config = ConfigDict(frozen=True, extra="forbid")

@@ -18,11 +18,14 @@ from server.errors import Unauthorized
 from server.settings import Settings
 from server.storage.base import Storage
 
-_bearer = HTTPBearer(
-    auto_error=False,
-    description="the server's token (UMEVO_API_TOKEN, or the file api-token in its data_dir: "
-    "the administrator), or a user's own token from UMEVO_API_TOKENS_FILE",
+_TOKEN = (
+    "the server's token (UMEVO_API_TOKEN, or the file api-token in its data_dir: "
+    "the administrator), or a user's own token from UMEVO_API_TOKENS_FILE"
 )
+_bearer = HTTPBearer(auto_error=False, description=_TOKEN)
+#: The scheme reads declare; server/api/openapi.py keeps it only with UMEVO_AUTH_READS.
+READ_SCHEME = "ReadBearer"
+_read_bearer = HTTPBearer(auto_error=False, scheme_name=READ_SCHEME, description=_TOKEN)
 
 
 def get_storage(request: Request) -> Storage:
@@ -40,6 +43,7 @@ def get_app_settings(request: Request) -> Settings:
 StorageDep = Annotated[Storage, Depends(get_storage)]
 SettingsDep = Annotated[Settings, Depends(get_app_settings)]
 Credentials = Annotated[HTTPAuthorizationCredentials | None, Depends(_bearer)]
+ReadCredentials = Annotated[HTTPAuthorizationCredentials | None, Depends(_read_bearer)]
 
 
 def _check_token(request: Request, credentials: HTTPAuthorizationCredentials | None) -> str:
@@ -73,7 +77,7 @@ def require_writer(request: Request, credentials: Credentials) -> str:
     return _check_token(request, credentials)
 
 
-def require_reader(request: Request, credentials: Credentials) -> str | None:
+def require_reader(request: Request, credentials: ReadCredentials) -> str | None:
     """Reads are open unless ``auth_reads``; then they need a valid token (any user's)."""
     settings: Settings = request.app.state.settings
     if not settings.auth_reads:

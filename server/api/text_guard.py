@@ -6,7 +6,7 @@
 - A JSON body with an integer longer than Python converts (``sys.get_int_max_str_digits()``,
   4,300 digits by default) is a 422 naming where the integer is, not a parser crash.
 
-Free-text fields of the spec carry their own rule (``core/text.py``); YAML spec texts are
+Free-text fields of the spec carry their own rule (``core/fields.py``); YAML spec texts are
 checked by their loader (``server/specs/load.py``).
 """
 
@@ -20,7 +20,7 @@ from urllib.parse import parse_qsl
 
 from starlette.types import ASGIApp, Message, Receive, Scope, Send
 
-from core.text import describe_unstorable, first_unstorable
+from core.fields import describe_unstorable, first_unstorable
 from server.errors import ErrorItem, error_response
 
 _DIGITS = re.compile(rb"\d+")
