@@ -18,9 +18,10 @@ import sys
 from typing import Any
 from urllib.parse import parse_qsl
 
-from starlette.types import ASGIApp, Message, Receive, Scope, Send
+from starlette.types import ASGIApp, Receive, Scope, Send
 
 from core.fields import describe_unstorable, first_unstorable
+from server.api.middleware import replaying
 from server.errors import ErrorItem, error_response
 
 _DIGITS = re.compile(rb"\d+")
@@ -93,16 +94,7 @@ async def _buffered(receive: Receive) -> tuple[bytes, Receive]:
         chunks.append(message.get("body", b""))
         more = bool(message.get("more_body", False))
     body = b"".join(chunks)
-    replayed = False
-
-    async def replay() -> Message:
-        nonlocal replayed
-        if not replayed:
-            replayed = True
-            return {"type": "http.request", "body": body, "more_body": False}
-        return await receive()
-
-    return body, replay
+    return body, replaying(body, receive)
 
 
 class _LongInteger:

@@ -3,7 +3,7 @@
 from __future__ import annotations
 
 from collections.abc import Callable, Iterator
-from contextlib import contextmanager
+from contextlib import AbstractContextManager, contextmanager
 from datetime import datetime
 from typing import Any
 
@@ -48,21 +48,16 @@ class SqlBase:
         """Close the engine's pooled connections."""
         self._engine.dispose()
 
-    @contextmanager
-    def _read(self) -> Iterator[Session]:
-        try:
-            with self._reader.begin() as session:
-                yield session
-        except DBAPIError as exc:
-            problem = self._schema_error(exc)
-            if problem is None:
-                raise
-            raise problem from exc
+    def _read(self) -> AbstractContextManager[Session]:
+        return self._transaction(self._reader)
+
+    def _write(self) -> AbstractContextManager[Session]:
+        return self._transaction(self._writer)
 
     @contextmanager
-    def _write(self) -> Iterator[Session]:
+    def _transaction(self, sessions: sessionmaker[Session]) -> Iterator[Session]:
         try:
-            with self._writer.begin() as session:
+            with sessions.begin() as session:
                 yield session
         except DBAPIError as exc:
             problem = self._schema_error(exc)
