@@ -34,6 +34,7 @@ from fastapi.exceptions import RequestValidationError
 from fastapi.responses import JSONResponse
 from pydantic import BaseModel, Field
 from starlette.exceptions import HTTPException as StarletteHTTPException
+from starlette.routing import Match
 
 from core.spec import ExperimentSpec
 from server.specs.problems import ErrorItem, describe_validation_errors, json_safe
@@ -247,7 +248,8 @@ async def _http_error(request: Request, exc: Exception) -> JSONResponse:
 
 
 def _allowed_methods(request: Request) -> list[str]:
-    """The methods the OpenAPI schema lists for the request's path (GET implies HEAD)."""
+    """The methods the OpenAPI schema lists for the request's path (GET implies HEAD), else
+    those of the app's routes that match it (a mounted app: GET and HEAD)."""
     paths: dict[str, dict[str, Any]] = request.app.openapi().get("paths", {})
     path = request.url.path
     # A literal path (/experiments/validate) wins over a template that also matches it.
@@ -262,7 +264,14 @@ def _allowed_methods(request: Request) -> list[str]:
             if "GET" in methods:
                 methods.add("HEAD")
             return sorted(methods)
-    return []
+    # Paths outside the schema (the dashboard, the docs pages): the routes that match it.
+    # (A fresh scope: a Mount has rewritten the request's root_path on its way in.)
+    scope = {"type": "http", "path": path, "root_path": "", "method": request.method}
+    served: set[str] = set()
+    for route in request.app.router.routes:
+        if route.matches(scope)[0] is not Match.NONE:
+            served |= getattr(route, "methods", None) or {"GET", "HEAD"}
+    return sorted(served)
 
 
 async def _unexpected_error(request: Request, exc: Exception) -> JSONResponse:

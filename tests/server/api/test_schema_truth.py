@@ -70,3 +70,15 @@ def test_an_unknown_query_parameter_is_a_422_with_the_closest_known_one(
     assert item["field"] == "stauts"
     assert "did you mean 'status'?" in item["message"]
     assert client.get("/experiments?status=running&limit=5").status_code == 200
+
+
+def test_a_wrong_method_on_a_path_outside_the_schema_still_lists_allow(
+    client: TestClient,
+) -> None:
+    # The dashboard, the docs pages and /openapi.json are not in the schema; their 405s
+    # answered an empty Allow and "use ;" (RFC 9110 requires the methods the path serves).
+    for path in ("/dashboard/app.js", "/docs", "/openapi.json", "/"):
+        response = client.post(path, headers=AUTH, follow_redirects=False)
+        assert response.status_code == 405, path
+        assert "GET" in response.headers["allow"].split(", "), path
+        assert response.json()["detail"][0]["fix"].startswith("use GET"), path
