@@ -32,6 +32,7 @@ from server.client.errors import (
     SpecError,
     WaitTimeout,
     api_error,
+    is_umevo_error,
 )
 from server.client.progress import ProgressCallback, printer
 from server.client.results import History, Organiser, dataframe, import_pandas
@@ -116,8 +117,24 @@ class Client:
                 url=str(self.http.base_url),
             ) from exc
         if response.is_error:
+            if response.status_code < 500 and not is_umevo_error(response):
+                raise self._not_umevo(response, method, path)
             raise api_error(response)
-        return response.content if raw else response.json()
+        if raw:
+            return response.content
+        try:
+            return response.json()
+        except ValueError as exc:
+            raise self._not_umevo(response, method, path) from exc
+
+    def _not_umevo(self, response: httpx.Response, method: str, path: str) -> ServerUnreachable:
+        """Another web server answered at the URL (HTML, or an error without umevo's body)."""
+        kind = response.headers.get("content-type", "no content type")
+        return ServerUnreachable(
+            f"the server at {self.http.base_url} answered {method} {path} with "
+            f"{response.status_code} ({kind}): it is not a umevo server; is the URL right?",
+            url=str(self.http.base_url),
+        )
 
     # -- experiments ---------------------------------------------------------------------------
 

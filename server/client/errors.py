@@ -1,7 +1,8 @@
 """The exceptions of :mod:`server.client`, one tree so a notebook can catch as wide as it likes::
 
     ClientError                 base of everything the client raises
-    ├── ServerUnreachable       no answer: the server is down, or the URL is wrong
+    ├── ServerUnreachable       no answer: the server is down, or the URL is wrong (or is
+    │                           another web server's: its answer is not umevo's JSON)
     ├── ApiError                the server answered 4xx/5xx; .status, .code, .items, .field, .fix
     │   ├── InvalidRequest      400/422 a spec or parameter the server refuses (field, bound, fix)
     │   ├── Unauthorized        401 no token, or one the server does not know
@@ -34,7 +35,8 @@ class ClientError(Exception):
 
 
 class ServerUnreachable(ClientError):  # noqa: N818
-    """The request got no answer (connection refused, DNS, timeout)."""
+    """The request got no answer (connection refused, DNS, timeout), or one from a server that
+    is not umevo's (HTML, or an error without umevo's error body)."""
 
     def __init__(self, message: str, url: str) -> None:
         super().__init__(message)
@@ -150,6 +152,15 @@ _BY_STATUS: dict[int, type[ApiError]] = {
     413: PayloadTooLarge,
     422: InvalidRequest,
 }
+
+
+def is_umevo_error(response: httpx.Response) -> bool:
+    """Whether an error response carries umevo's error body ``{"code", "detail"}``."""
+    try:
+        body = response.json()
+    except ValueError:
+        return False
+    return isinstance(body, dict) and "code" in body and "detail" in body
 
 
 def api_error(response: httpx.Response) -> ApiError:

@@ -3,7 +3,10 @@
 from __future__ import annotations
 
 import argparse
+import http.server
 import json
+import threading
+from collections.abc import Iterator
 from pathlib import Path
 
 import pytest
@@ -94,3 +97,44 @@ def test_unknown_experiment_and_unreachable_server(
     monkeypatch.undo()  # the real client, aimed at a closed port
     assert run_cli(["status", "--server", "http://127.0.0.1:1", "--token", "x"]) == 3
     assert "cannot reach the umevo server" in capsys.readouterr().err
+
+
+class _NotUmevo(http.server.BaseHTTPRequestHandler):
+    """Some other web server: HTML for /experiments, an HTML 404 page for the rest."""
+
+    def do_GET(self) -> None:
+        found = self.path.split("?")[0] == "/experiments"
+        body = b"<!DOCTYPE html><html><body><h1>" + (b"Hello" if found else b"404") + b"</h1>"
+        self.send_response(200 if found else 404)
+        self.send_header("Content-Type", "text/html")
+        self.send_header("Content-Length", str(len(body)))
+        self.end_headers()
+        self.wfile.write(body)
+
+    def log_message(self, *args: object) -> None:
+        pass
+
+
+@pytest.fixture
+def other_server() -> Iterator[str]:
+    server = http.server.ThreadingHTTPServer(("127.0.0.1", 0), _NotUmevo)
+    thread = threading.Thread(target=server.serve_forever, daemon=True)
+    thread.start()
+    yield f"http://127.0.0.1:{server.server_address[1]}"
+    server.shutdown()
+    server.server_close()
+    thread.join()
+
+
+@pytest.mark.parametrize("argv", [["status"], ["status", "exp-1"], ["results", "exp-1"]])
+def test_a_server_url_that_is_not_umevo_is_one_line_naming_server(
+    other_server: str, argv: list[str], capsys: pytest.CaptureFixture[str]
+) -> None:
+    # Another web server at --server answered HTML: the CLI printed "Expecting value: line 1
+    # column 1 (char 0)" for a 200, and the whole HTML page for a 404.
+    assert run_cli([*argv, "--server", other_server, "--token", "x"]) == 3
+    err = capsys.readouterr().err
+    assert err.startswith(f"umevo: the server at {other_server}")
+    assert "is not a umevo server" in err and "--server" in err
+    assert "<" not in err and "Expecting value" not in err
+    assert len(err.strip().splitlines()) == 1
