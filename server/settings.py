@@ -86,6 +86,14 @@ class Settings(BaseSettings):
     cors_origins: list[str] = Field(default_factory=list, description="CORS off unless listed")
     host: str = "127.0.0.1"
     port: int = Field(default=8000, ge=1, le=65_535)
+    keep_alive_s: int = Field(
+        default=75,
+        ge=1,
+        le=3_600,
+        description="seconds `umevo serve` keeps an idle HTTP connection open; above the idle "
+        "expiry of client pools and proxies (httpx 5 s, nginx upstream and AWS ALB 60 s), so "
+        "that a client never reuses a connection just as the server closes it",
+    )
 
     @field_validator("database_url")
     @classmethod

@@ -101,7 +101,13 @@ def _serve(args: argparse.Namespace) -> int:
     app = create_app(settings=settings, coordinator_factory=factory)
     freeze_startup_heap()
     uvicorn.run(
-        app, host=args.host or settings.host, port=args.port or settings.port, log_level="info"
+        app,
+        host=args.host or settings.host,
+        port=args.port or settings.port,
+        log_level="info",
+        # Clients close idle pooled connections themselves before this (their expiry is
+        # shorter), so none sends a request on a connection the server is closing.
+        timeout_keep_alive=settings.keep_alive_s,
     )
     return 0
 

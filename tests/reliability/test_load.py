@@ -2,6 +2,12 @@
 experiment runs, on SQLite and on Postgres. No request may fail, latencies are reported, and
 the running experiment still ends exactly as an undisturbed run.
 
+The clients share one httpx connection pool (httpx's default limits: 100 connections, 20 kept
+alive, a 5 s keep-alive expiry), as the threads of a real client program do: connections idle
+in the pool and are reused, which is where a server closing idle connections too early shows
+(docs/RELIABILITY.md row 11). Failures are counted by kind (the exception type, or the HTTP
+status) and printed.
+
 `UMEVO_LOAD_SECONDS` sets the duration (default 30); run with `-s` to see the figures.
 """
 
@@ -13,6 +19,7 @@ import random
 import subprocess
 import threading
 import time
+from collections import Counter
 from pathlib import Path
 
 import httpx
@@ -44,63 +51,77 @@ def _serve(tmp: Path, port: int, database_url: str | None) -> subprocess.Popen[b
     return start_serve(tmp / "data", port, tmp / "serve.log", env)
 
 
+Failure = tuple[str, str]  # (kind: exception type or "HTTP <status>", what happened)
+
+
 def _client(
-    base: str,
+    http: httpx.Client,
     experiment_id: str,
     seed: int,
     stop: threading.Event,
     latencies: list[float],
-    failures: list[str],
+    failures: list[Failure],
 ) -> None:
     """Reads of the running experiment and of the lists; writes that make no new work: a
-    retried POST with the client's idempotency key, and re-cancelling its own experiment."""
+    retried POST with the client's idempotency key, and re-cancelling its own experiment.
+    ``http`` is the pool every client thread shares."""
     rng = random.Random(seed)
     key = {"Idempotency-Key": f"load-client-{seed}"}
-    with httpx.Client(base_url=base, timeout=30) as http:
+    try:
         own = http.post("/experiments", json=TINY | {"seed": seed}, headers=AUTH | key)
         if own.status_code != 201:
-            failures.append(f"creating the client's experiment: {own.status_code} {own.text[:200]}")
+            failures.append(
+                (f"HTTP {own.status_code}", f"creating its experiment: {own.text[:200]}")
+            )
             return
         own_id = own.json()["id"]
         cancelled = http.post(f"/experiments/{own_id}/cancel", headers=AUTH)
         if cancelled.status_code != 200:
             failures.append(
-                f"cancelling its experiment: {cancelled.status_code} {cancelled.text[:300]}"
+                (
+                    f"HTTP {cancelled.status_code}",
+                    f"cancelling its experiment: {cancelled.text[:300]}",
+                )
             )
             return
-        while not stop.is_set():
-            roll = rng.random()
-            started = time.perf_counter()
-            expected: tuple[int, ...] = (200, 201)
-            try:
-                if roll < 0.30:
-                    response = http.get(f"/experiments/{experiment_id}")
-                elif roll < 0.50:
-                    response = http.get("/experiments", params={"limit": 20})
-                elif roll < 0.65:
-                    response = http.get(f"/experiments/{experiment_id}/generations")
-                elif roll < 0.72:
-                    response = http.get("/health")
-                elif roll < 0.77:
-                    response = http.get("/metrics")
-                elif roll < 0.87:
-                    response = http.post(
-                        "/experiments", json=TINY | {"seed": seed}, headers=AUTH | key
+    except httpx.HTTPError as exc:
+        failures.append((type(exc).__name__, f"creating or cancelling its experiment: {exc!r}"))
+        return
+    while not stop.is_set():
+        roll = rng.random()
+        started = time.perf_counter()
+        expected: tuple[int, ...] = (200, 201)
+        try:
+            if roll < 0.30:
+                response = http.get(f"/experiments/{experiment_id}")
+            elif roll < 0.50:
+                response = http.get("/experiments", params={"limit": 20})
+            elif roll < 0.65:
+                response = http.get(f"/experiments/{experiment_id}/generations")
+            elif roll < 0.72:
+                response = http.get("/health")
+            elif roll < 0.77:
+                response = http.get("/metrics")
+            elif roll < 0.87:
+                response = http.post("/experiments", json=TINY | {"seed": seed}, headers=AUTH | key)
+            elif roll < 0.95:
+                response = http.post(f"/experiments/{own_id}/cancel", headers=AUTH)
+            else:
+                response = http.post("/experiments", json=TINY | {"seed": -1}, headers=AUTH)
+                expected = (422,)  # a refusal, asked for
+            if response.status_code not in expected:
+                failures.append(
+                    (
+                        f"HTTP {response.status_code}",
+                        f"{response.request.method} {response.request.url}: {response.text[:200]}",
                     )
-                elif roll < 0.95:
-                    response = http.post(f"/experiments/{own_id}/cancel", headers=AUTH)
-                else:
-                    response = http.post("/experiments", json=TINY | {"seed": -1}, headers=AUTH)
-                    expected = (422,)  # a refusal, asked for
-                if response.status_code not in expected:
-                    failures.append(
-                        f"{response.request.method} {response.request.url}: "
-                        f"{response.status_code} {response.text[:200]}"
-                    )
-            except httpx.HTTPError as exc:
-                failures.append(f"{type(exc).__name__}: {exc}")
-                continue
-            latencies.append(time.perf_counter() - started)
+                )
+        except httpx.HTTPError as exc:
+            request = exc.request if isinstance(exc, httpx.RequestError) else None
+            where = f"{request.method} {request.url}" if request is not None else "?"
+            failures.append((type(exc).__name__, f"{where}: {exc!r}"))
+            continue
+        latencies.append(time.perf_counter() - started)
 
 
 @pytest.mark.parametrize("backend", ["sqlite", "postgres"])
@@ -114,7 +135,9 @@ def test_fifty_clients_get_no_errors_and_the_run_is_undisturbed(backend, tmp_pat
     server = _serve(tmp_path, port, database_url)
     stop = threading.Event()
     latencies: list[float] = []
-    failures: list[str] = []
+    failures: list[Failure] = []
+    # One pool for every client thread, httpx's default limits and keep-alive expiry.
+    shared = httpx.Client(base_url=base, timeout=30)
     try:
         wait_until_serving(base, server, tmp_path / "serve.log")
         created = httpx.post(f"{base}/experiments", json=LONGER_SPEC, headers=AUTH, timeout=10)
@@ -122,7 +145,7 @@ def test_fifty_clients_get_no_errors_and_the_run_is_undisturbed(backend, tmp_pat
         experiment_id = created.json()["id"]
         threads = [
             threading.Thread(
-                target=_client, args=(base, experiment_id, k, stop, latencies, failures)
+                target=_client, args=(shared, experiment_id, k, stop, latencies, failures)
             )
             for k in range(CLIENTS)
         ]
@@ -141,21 +164,26 @@ def test_fifty_clients_get_no_errors_and_the_run_is_undisturbed(backend, tmp_pat
             time.sleep(0.2)
     finally:
         stop.set()
+        shared.close()
         stop_serving(server)
-    assert not failures, f"{len(failures)} failed requests, e.g. {failures[:3]}"
     assert len(latencies) > CLIENTS
     ms = np.array(latencies) * 1000
+    by_kind = Counter(kind for kind, _ in failures)
     figures = {
         "backend": backend,
         "clients": CLIENTS,
         "seconds": SECONDS,
-        "requests": len(ms),
+        "requests": len(ms) + len(failures),
         "requests_per_s": len(ms) / SECONDS,
         "p50_ms": float(np.percentile(ms, 50)),
         "p99_ms": float(np.percentile(ms, 99)),
-        "errors": len(failures),
+        "failures": len(failures),
+        "failures_by_kind": dict(by_kind),
     }
     with capsys.disabled():
         print(f"\nload: {json.dumps(figures)}")
+        for kind, what in failures[:20]:
+            print(f"  failed: {kind}: {what}")
+    assert not failures, f"{len(failures)} failed requests {dict(by_kind)}, e.g. {failures[:3]}"
     url = database_url or f"sqlite:///{tmp_path / 'data' / 'umevo.sqlite'}"
     assert_same_run(stored_run(SqlStorage.from_url(url), experiment_id), reference_run(LONGER_SPEC))
