@@ -9,6 +9,12 @@ Anyone who can write to Redis can plant a job, so the worker trusts nothing in a
   to the failed registry without running anything;
 - a job hash RQ cannot even restore is logged and marked failed, and the worker carries on.
 
+RQ's ``shutdown`` command (``rq.command.send_shutdown_command``: a message on the worker's
+Redis channel, which anyone who may PUBLISH there can send) stops the worker after its
+current job, like a SIGTERM, but it says so in the log and the process exits with
+``SHUTDOWN_COMMAND_EXIT_STATUS`` rather than 0, so that an ``on-failure`` restart policy
+brings it back.
+
 Jobs run inside the worker process (as RQ's SimpleWorker does), not in a forked work horse:
 a fork per job would reload numba's compiled kernels every time, about 300 ms a job, while
 the warm worker process keeps them loaded. A crash takes the worker down; the coordinator
@@ -28,6 +34,7 @@ from redis import Redis
 from redis.exceptions import ConnectionError as RedisConnectionError
 from redis.exceptions import TimeoutError as RedisTimeoutError
 from rq import Queue, SimpleWorker, Worker
+from rq.command import PUBSUB_CHANNEL_TEMPLATE, parse_payload
 from rq.exceptions import DeserializationError, StopRequested
 from rq.job import Job, JobStatus
 from rq.registry import FailedJobRegistry
@@ -42,6 +49,9 @@ ALLOWED_KWARGS = frozenset({"results_key"})
 FAILURE_TTL_S = 7 * 86_400
 PUBSUB_WAKE_S = 1.0
 RECONNECT_S = 1.0  # how often a worker that lost Redis tries again
+#: Exit status of a worker stopped by RQ's shutdown command over Redis (a SIGTERM stop is 0):
+#: EX_TEMPFAIL, "try again later", so that `restart: on-failure` policies restart it.
+SHUTDOWN_COMMAND_EXIT_STATUS = 75
 
 log = logging.getLogger(__name__)
 
@@ -72,6 +82,12 @@ def refusal(job: Job) -> str | None:
     if job.repeats_left:
         return "it asks to be repeated; evaluation jobs run once"
     return None
+
+
+class ShutdownCommandError(Exception):
+    """The worker stopped because RQ's shutdown command came over Redis, not by a signal."""
+
+    exit_status = SHUTDOWN_COMMAND_EXIT_STATUS
 
 
 class UmevoWorker(Worker):
@@ -116,6 +132,32 @@ class UmevoWorker(Worker):
     #: Set by `run_worker`: the stop request of the whole process, shared by the successive
     #: workers of its reconnect loop (RQ's signal handlers stay bound to the first of them).
     stop_event: threading.Event | None = None
+
+    #: Set by `run_worker`: set when a shutdown command came over Redis, for the process.
+    shutdown_commanded: threading.Event | None = None
+
+    def handle_payload(self, message: dict[str, Any]) -> None:
+        """RQ's own (it runs the command), but a shutdown command is first logged as what it
+        is, and recorded so that the process exits with SHUTDOWN_COMMAND_EXIT_STATUS."""
+        try:
+            command = parse_payload(message).get("command")
+        except (ValueError, KeyError, AttributeError, TypeError):
+            command = None  # RQ's own handler reports what it cannot parse
+        if command == "shutdown":
+            if self.shutdown_commanded is not None:
+                self.shutdown_commanded.set()
+            self.log.warning(
+                "Worker %s: received RQ's 'shutdown' command over Redis (a message published "
+                "on %s, not a signal); stopping after the current job and exiting with status "
+                "%d so that a restart policy (docker compose restart: on-failure or "
+                "unless-stopped, systemd Restart=on-failure) starts it again. Anyone who may "
+                "PUBLISH on this Redis can send it: the Redis accounts of deploy/redis-acl.conf "
+                "(README, Going distributed) limit who may",
+                self.name,
+                PUBSUB_CHANNEL_TEMPLATE % self.name,
+                SHUTDOWN_COMMAND_EXIT_STATUS,
+            )
+        super().handle_payload(message)
 
     def request_stop(self, signum: Any, frame: Any) -> None:
         """RQ's own, but it also records the stop request for the process, even for an idle
@@ -204,10 +246,34 @@ def run_worker(
     Losing Redis (a restart, a cut link) does not end the worker: it reconnects every
     ``reconnect_s`` seconds and registers again (under a fresh name if its old registration
     is still alive); the coordinator re-dispatches whatever was lost with Redis.
+
+    Raises `ShutdownCommandError` once stopped if the stop came as RQ's shutdown command over
+    Redis rather than as a signal.
     """
     worker.jobs.warm_up()
     freeze_startup_heap()
     stop = threading.Event()
+    commanded = threading.Event()
+    processed = _work_until_stopped(redis_url, queues, burst, name, reconnect_s, stop, commanded)
+    if commanded.is_set():
+        message = (
+            f"stopped by RQ's shutdown command over Redis; exiting with status "
+            f"{SHUTDOWN_COMMAND_EXIT_STATUS} (a stop by SIGTERM exits with 0)"
+        )
+        log.warning(message)
+        raise ShutdownCommandError(message)
+    return processed
+
+
+def _work_until_stopped(
+    redis_url: str,
+    queues: Sequence[str],
+    burst: bool,
+    name: str | None,
+    reconnect_s: float,
+    stop: threading.Event,
+    commanded: threading.Event,
+) -> bool:
     attempt = 0
     processed = False
     while not stop.is_set():
@@ -216,6 +282,7 @@ def run_worker(
         try:
             umevo_worker = UmevoWorker(list(queues), name=this_name, connection=connection)
             umevo_worker.stop_event = stop
+            umevo_worker.shutdown_commanded = commanded
             processed |= umevo_worker.work(burst=burst, logging_level="INFO")
             # RQ's loop also *returns* (rather than raising) on a Redis timeout or an
             # unexpected error, e.g. after a long network partition: only a stop request or

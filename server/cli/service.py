@@ -136,13 +136,18 @@ def _coordinator(args: argparse.Namespace) -> int:
 
 
 def _worker(args: argparse.Namespace) -> int:
-    from worker.worker import run_worker
+    """0 when stopped by a signal (or an emptied queue with --burst); 75 when stopped by RQ's
+    shutdown command over Redis, so that `restart: on-failure` policies restart it."""
+    from worker.worker import ShutdownCommandError, run_worker
 
     settings = get_settings()
     url = args.redis_url or settings.redis_url
     if not url:
         raise ValueError("a worker needs Redis: set UMEVO_REDIS_URL or pass --redis-url")
-    run_worker(url, queues=(settings.queue,), burst=args.burst, name=args.name)
+    try:
+        run_worker(url, queues=(settings.queue,), burst=args.burst, name=args.name)
+    except ShutdownCommandError as stopped:
+        return stopped.exit_status
     return 0
 
 

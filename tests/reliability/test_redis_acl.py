@@ -1,8 +1,8 @@
 """The Redis ACL recipe (deploy/redis-acl.conf): a real `umevo worker` on the narrow worker
 account and a coordinator on the full one run an experiment to the undisturbed result, while
-the worker account is refused administration, keys outside RQ's and umevo's, and
-unauthenticated clients everything. It still may push a result (what verification is for).
-Uses a private redis-server on a free port."""
+the worker account is refused administration, keys outside RQ's and umevo's, and publishing
+(RQ's commands to other workers, e.g. shutdown), and unauthenticated clients everything. It
+still may push a result (what verification is for). Uses a private redis-server on a free port."""
 
 from __future__ import annotations
 
@@ -16,6 +16,7 @@ from pathlib import Path
 import pytest
 from redis import Redis
 from redis.exceptions import AuthenticationError, NoPermissionError, RedisError, ResponseError
+from rq.command import send_shutdown_command
 
 from server.coordinator import Coordinator, CoordinatorConfig
 from server.execution.messages import RESULTS_KEY
@@ -124,6 +125,7 @@ def test_workers_on_the_acl_account_run_an_experiment_and_cannot_administer_redi
         lambda: worker.execute_command("ACL", "LIST"),
         lambda: worker.execute_command("CLIENT", "KILL", "ID", "1"),
         worker.shutdown,
+        lambda: send_shutdown_command(worker, "acl-worker"),  # RQ's command: a PUBLISH
     ):
         with pytest.raises(NoPermissionError):
             refused()
