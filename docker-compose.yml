@@ -87,7 +87,9 @@ services:
     command: ["umevo", "worker"]
     environment:
       UMEVO_REDIS_URL: redis://redis:6379/0
-    # Any exit, a clean one too (a worker leaves when Redis shuts down), brings it back.
+    # Any exit, a clean one too (a worker leaves when Redis shuts down), brings it back; RQ's
+    # shutdown command over Redis ends a worker with status 75, which on-failure policies
+    # restart as well.
     restart: unless-stopped
     depends_on:
       redis: {condition: service_healthy}

@@ -3,10 +3,12 @@ experiment runs, on SQLite and on Postgres. No request may fail, latencies are r
 the running experiment still ends exactly as an undisturbed run.
 
 The clients share one httpx connection pool (httpx's default limits: 100 connections, 20 kept
-alive, a 5 s keep-alive expiry), as the threads of a real client program do: connections idle
-in the pool and are reused, which is where a server closing idle connections too early shows
-(docs/RELIABILITY.md row 11). Failures are counted by kind (the exception type, or the HTTP
-status) and printed.
+alive, a 5 s keep-alive expiry), as the threads of a real client program do. Beside them, a
+monitoring program's threads read the experiment every 5 s over a pool of their own that keeps
+idle connections 15 s: their connections idle for 5 s between reads, just where a server that
+closes idle connections after 5 s (uvicorn's default) races the client reusing them
+(docs/RELIABILITY.md row 11).
+Failures are counted by kind (the exception type, or the HTTP status) and printed.
 
 `UMEVO_LOAD_SECONDS` sets the duration (default 30); run with `-s` to see the figures.
 """
@@ -33,6 +35,9 @@ from tests.serving import free_port, start_serve, wait_until_serving
 from tests.serving import stop as stop_serving
 
 CLIENTS = 50
+POLLERS = 5  # the monitoring program's threads
+POLL_S = 5.0  # between their reads: uvicorn's default keep-alive timeout
+POLLER_EXPIRY_S = 15.0
 SECONDS = float(os.environ.get("UMEVO_LOAD_SECONDS", "30"))
 TOKEN = "load-token"
 AUTH = {"Authorization": f"Bearer {TOKEN}"}
@@ -124,6 +129,27 @@ def _client(
         latencies.append(time.perf_counter() - started)
 
 
+def _poller(
+    http: httpx.Client,
+    experiment_id: str,
+    stop: threading.Event,
+    latencies: list[float],
+    failures: list[Failure],
+) -> None:
+    """A monitoring loop: read the running experiment, wait POLL_S, again."""
+    while not stop.wait(POLL_S):
+        started = time.perf_counter()
+        try:
+            response = http.get(f"/experiments/{experiment_id}")
+        except httpx.HTTPError as exc:
+            failures.append((type(exc).__name__, f"poll GET /experiments/{experiment_id}: {exc!r}"))
+            continue
+        if response.status_code != 200:
+            failures.append((f"HTTP {response.status_code}", f"poll: {response.text[:200]}"))
+            continue
+        latencies.append(time.perf_counter() - started)
+
+
 @pytest.mark.parametrize("backend", ["sqlite", "postgres"])
 def test_fifty_clients_get_no_errors_and_the_run_is_undisturbed(backend, tmp_path, request, capsys):
     database_url = None
@@ -138,6 +164,11 @@ def test_fifty_clients_get_no_errors_and_the_run_is_undisturbed(backend, tmp_pat
     failures: list[Failure] = []
     # One pool for every client thread, httpx's default limits and keep-alive expiry.
     shared = httpx.Client(base_url=base, timeout=30)
+    # The pollers' pool keeps idle connections 15 s (aiohttp's default; Go's is 90 s, urllib3
+    # sets no limit): past httpx's 5 s, so each poll reuses the connection of the last one.
+    monitoring = httpx.Client(
+        base_url=base, timeout=30, limits=httpx.Limits(keepalive_expiry=POLLER_EXPIRY_S)
+    )
     try:
         wait_until_serving(base, server, tmp_path / "serve.log")
         created = httpx.post(f"{base}/experiments", json=LONGER_SPEC, headers=AUTH, timeout=10)
@@ -148,6 +179,12 @@ def test_fifty_clients_get_no_errors_and_the_run_is_undisturbed(backend, tmp_pat
                 target=_client, args=(shared, experiment_id, k, stop, latencies, failures)
             )
             for k in range(CLIENTS)
+        ]
+        threads += [
+            threading.Thread(
+                target=_poller, args=(monitoring, experiment_id, stop, latencies, failures)
+            )
+            for _ in range(POLLERS)
         ]
         for thread in threads:
             thread.start()
@@ -165,6 +202,7 @@ def test_fifty_clients_get_no_errors_and_the_run_is_undisturbed(backend, tmp_pat
     finally:
         stop.set()
         shared.close()
+        monitoring.close()
         stop_serving(server)
     assert len(latencies) > CLIENTS
     ms = np.array(latencies) * 1000
@@ -172,6 +210,7 @@ def test_fifty_clients_get_no_errors_and_the_run_is_undisturbed(backend, tmp_pat
     figures = {
         "backend": backend,
         "clients": CLIENTS,
+        "pollers": POLLERS,
         "seconds": SECONDS,
         "requests": len(ms) + len(failures),
         "requests_per_s": len(ms) / SECONDS,
