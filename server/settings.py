@@ -91,8 +91,8 @@ class Settings(BaseSettings):
         ge=1,
         le=3_600,
         description="seconds `umevo serve` keeps an idle HTTP connection open; above the idle "
-        "expiry of client pools and proxies (httpx 5 s, nginx upstream and AWS ALB 60 s), so "
-        "that a client never reuses a connection just as the server closes it",
+        "expiry of client pools and proxies (httpx 5 s, aiohttp 15 s, nginx upstream and AWS "
+        "ALB 60 s), so that a client never reuses a connection just as the server closes it",
     )
 
     @field_validator("database_url")
