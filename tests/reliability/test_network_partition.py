@@ -472,7 +472,7 @@ def test_worker_cut_off_mid_job_is_recovered_and_rejoins(partition: Partition) -
     }
     assert evaluated_by == {_worker_field(remote)}, "the second run was not the cut-off worker's"
     # What GET /workers reports: the cut-off worker, with a heartbeat from after the link's return.
-    listed = workers(Settings(redis_url=p.local_url)).workers
+    listed = workers(p.storage, Settings(redis_url=p.local_url)).workers
     heartbeats = [
         w.last_heartbeat for w in listed if w.name == "remote" or w.name.startswith("remote-")
     ]

@@ -128,8 +128,12 @@ _PROPERTY = settings(
 )
 
 
+# A "/" (even quoted) or a dot segment is a path separator to the server, not part of an id.
+_IDS = st.text(min_size=1, max_size=40).filter(lambda s: "/" not in s and s not in {".", ".."})
+
+
 @_PROPERTY
-@given(ident=st.text(min_size=1, max_size=40))
+@given(ident=_IDS)
 def test_any_id_is_answered_without_a_server_error(api: TestClient, ident: str) -> None:
     response = api.get(f"/experiments/{quote(ident, safe='')}")
     assert response.status_code in {404, 422}, (ident, response.text)
