@@ -289,3 +289,22 @@ def test_submit_estimate_shows_the_cpu_core_hours_in_the_clis_words(
     page.click("#validate")  # the Validate answer says the same
     page.wait_for_selector("#spec-result .ok-box")
     assert expected in page.inner_text("#spec-result")
+
+
+@pytest.mark.parametrize("view", ["compare", "study"])
+def test_a_failed_listing_shows_its_error_in_the_picker(page: Any, view: str) -> None:
+    # The picker's error box was replaced by the (empty) list at once: a listing that failed
+    # read as "No experiments match."
+    def unavailable(route: Any) -> None:
+        body = {
+            "code": "service_unavailable",
+            "detail": [{"field": "database", "message": "the database is down", "fix": "retry"}],
+        }
+        route.fulfill(status=503, content_type="application/json", body=json.dumps(body))
+
+    page.route(re.compile(r".*/experiments\?limit=200$"), unavailable)
+    page.goto(f"/#/{view}")
+    box = page.wait_for_selector(f"#{view}-picker .error-box")
+    assert "Could not list the experiments" in box.inner_text()
+    assert "the database is down" in box.inner_text()
+    assert "No experiments match" not in page.inner_text(f"#{view}-picker")

@@ -2,15 +2,14 @@
 // dotted field, one column per experiment; the equal fields folded away) and their final best
 // fitness plotted against one of those fields. The selection and the field are in the hash.
 
-import { api, poll } from "./api.js";
+import { api } from "./api.js";
 import { palette } from "./behaviours.js";
 import { errorBox, FINAL, h, num, replace, statusBadge } from "./dom.js";
-import { idsOf, idsQuery, pickList } from "./picker.js";
+import { idsOf, idsQuery, pickList, pollSelection } from "./picker.js";
 import { pointPlot } from "./scatter.js";
 import { differences, formatValue } from "./specdiff.js";
 
 const POLL_MS = 4000;
-const MAX_PICK = 200;
 
 /** The x of a point: the number itself, or the value's text for a categorical field. */
 const xOf = (value, kind) => (kind === "numeric" ? value : formatValue(value));
@@ -58,7 +57,7 @@ export function mount(root, _arg, query) {
     updateHash();
     renderPicker();
     render();
-    restart();
+    polling.restart();
   }
 
   function renderPicker() {
@@ -159,35 +158,12 @@ export function mount(root, _arg, query) {
     }
   }
 
-  let cycle = 0;
-  let lastSignature = null;
-  const refresh = async (signal) => {
-    if (cycle++ % 5 === 0) { // the candidates change slowly
-      try {
-        all = (await api(`/experiments?limit=${MAX_PICK}`, { signal })).items;
-      } catch (error) {
-        if (error.name === "AbortError") throw error;
-        replace(picker, errorBox(error, { title: "Could not list the experiments" }));
-      }
-      renderPicker();
-    }
-    const wanted = [...ids];
-    const results = await Promise.all(wanted.map((id) => load(id, signal)));
-    wanted.forEach((id, k) => loaded.set(id, results[k]));
-    const signature = wanted.map((id) => {
-      const d = loaded.get(id);
-      return `${id}:${d.status}:${d.timings?.updated_at}:${d.error?.message || ""}`;
-    }).join("|");
-    if (signature !== lastSignature) { // re-draw only on news
-      lastSignature = signature;
-      render();
-    }
-    return true;
-  };
-
   updateHash();
   render();
-  let stop = poll(refresh, POLL_MS);
-  const restart = () => { lastSignature = null; stop(); stop = poll(refresh, POLL_MS); };
-  return () => stop();
+  const polling = pollSelection({
+    picker, selection: () => [...ids], store: loaded, load, render, everyMs: POLL_MS,
+    signature: (d) => `${d.status}:${d.timings?.updated_at}:${d.error?.message || ""}`,
+    onList: (items) => { all = items; renderPicker(); },
+  });
+  return polling.stop;
 }

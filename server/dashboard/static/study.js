@@ -3,11 +3,11 @@
 // folded below them), and a table of their final best fitness and the best individual's
 // behaviour usage.
 
-import { api, poll } from "./api.js";
+import { api } from "./api.js";
 import { palette, SERIES, shareBar } from "./behaviours.js";
 import { lineChart } from "./chart.js";
 import { errorBox, FINAL, h, num, replace, statusBadge, table } from "./dom.js";
-import { idsOf, idsQuery, pickList } from "./picker.js";
+import { idsOf, idsQuery, pickList, pollSelection } from "./picker.js";
 
 const POLL_MS = 3000;
 const CURVES = { best: "best per generation", bestSoFar: "best so far", mean: "mean" };
@@ -16,7 +16,6 @@ const TITLES = {
   bestSoFar: "Best fitness so far",
   mean: "Mean fitness per generation",
 };
-const MAX_PICK = 200;
 
 export function mount(root, _arg, query) {
   const selected = new Set(idsOf(query));
@@ -76,8 +75,7 @@ export function mount(root, _arg, query) {
     window.history.replaceState(null, "", `#/study${idsQuery(ids)}`); // no hashchange: the view stays mounted
     compareLink.href = `#/compare${idsQuery(ids)}`;
     renderPicker();
-    lastSignature = null;
-    restart();
+    polling.restart();
   }
 
   function renderPicker() {
@@ -180,34 +178,11 @@ export function mount(root, _arg, query) {
     }
   }
 
-  let cycle = 0;
-  let lastSignature = null;
-  const refresh = async (signal) => {
-    if (cycle++ % 5 === 0) { // the list of candidates changes slowly
-      try {
-        all = (await api(`/experiments?limit=${MAX_PICK}`, { signal })).items;
-      } catch (error) {
-        if (error.name === "AbortError") throw error;
-        replace(picker, errorBox(error, { title: "Could not list the experiments" }));
-      }
-      renderPicker();
-    }
-    const ids = [...selected];
-    const results = await Promise.all(ids.map((id) => load(id, signal)));
-    ids.forEach((id, k) => data.set(id, results[k]));
-    const signature = ids.map((id) => {
-      const d = data.get(id);
-      return `${id}:${d.exp?.timings?.updated_at}:${d.gens?.length}:${d.error?.message || ""}`;
-    }).join("|");
-    if (signature !== lastSignature) { // re-draw only on news (keeps hover readouts alive)
-      lastSignature = signature;
-      render();
-    }
-    return true; // finished experiments are not fetched again (load), so this stays cheap
-  };
-
-  let stop = poll(refresh, POLL_MS);
-  const restart = () => { stop(); stop = poll(refresh, POLL_MS); };
+  const polling = pollSelection({
+    picker, selection: () => [...selected], store: data, load, render, everyMs: POLL_MS,
+    signature: (d) => `${d.exp?.timings?.updated_at}:${d.gens?.length}:${d.error?.message || ""}`,
+    onList: (items) => { all = items; renderPicker(); },
+  });
   let lastWidth = overlay.clientWidth;
   const onResize = () => {
     if (Math.abs(overlay.clientWidth - lastWidth) < 40) return;
@@ -216,7 +191,7 @@ export function mount(root, _arg, query) {
   };
   window.addEventListener("resize", onResize);
   return () => {
-    stop();
+    polling.stop();
     window.removeEventListener("resize", onResize);
   };
 }
