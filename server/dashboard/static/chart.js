@@ -21,11 +21,24 @@ export function ticks(lo, hi, count = 5) {
   return out;
 }
 
-function label(value) {
+/** A tick's text: 0, four significant digits, or one-digit exponent form far from 1. */
+export function label(value) {
   const a = Math.abs(value);
   if (a === 0) return "0";
   if (a >= 1e4 || a < 1e-3) return value.toExponential(1);
   return String(Number(value.toPrecision(4)));
+}
+
+/** The plot area's frame and the two axis labels (x below, y turned along the left edge). */
+export function frame({ m, w, ht, height, xLabel, yLabel }) {
+  return [
+    s("rect", { x: m.left, y: m.top, width: w, height: ht, class: "frame" }),
+    s("text", { x: m.left + w / 2, y: height - 6, "text-anchor": "middle", class: "axis-label" }, xLabel),
+    s("text", {
+      x: 14, y: m.top + ht / 2, "text-anchor": "middle", class: "axis-label",
+      transform: `rotate(-90 14 ${m.top + ht / 2})`,
+    }, yLabel),
+  ];
 }
 
 const finite = (v) => v !== null && v !== undefined && Number.isFinite(v);
@@ -175,14 +188,7 @@ export function lineChart({
     svg.append(g);
   }
 
-  svg.append(
-    s("rect", { x: m.left, y: m.top, width: w, height: ht, class: "frame" }),
-    s("text", { x: m.left + w / 2, y: height - 6, "text-anchor": "middle", class: "axis-label" }, xLabel),
-    s("text", {
-      x: 14, y: m.top + ht / 2, "text-anchor": "middle", class: "axis-label",
-      transform: `rotate(-90 14 ${m.top + ht / 2})`,
-    }, yLabel),
-  );
+  svg.append(...frame({ m, w, ht, height, xLabel, yLabel }));
   if (title) svg.append(s("text", { x: m.left, y: 16, class: "chart-title" }, title));
 
   for (const one of shown) {

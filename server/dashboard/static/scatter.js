@@ -1,15 +1,8 @@
 // One point per experiment as SVG: a scatter plot against a numeric field, a strip plot (one
 // column per value) against a categorical one. Ticks as in chart.js.
 
-import { ticks } from "./chart.js";
+import { frame, label as tickLabel, ticks } from "./chart.js";
 import { s } from "./dom.js";
-
-function tickLabel(value) {
-  const a = Math.abs(value);
-  if (a === 0) return "0";
-  if (a >= 1e5 || a < 1e-3) return value.toExponential(1);
-  return String(Number(value.toPrecision(4)));
-}
 
 function padded(lo, hi) {
   if (!(hi > lo)) return [lo - (Math.abs(lo) || 1) * 0.5, hi + (Math.abs(hi) || 1) * 0.5];
@@ -90,12 +83,7 @@ export function pointPlot({
   }
   svg.append(
     grid,
-    s("rect", { x: m.left, y: m.top, width: w, height: ht, class: "frame" }),
-    s("text", { x: m.left + w / 2, y: height - 6, "text-anchor": "middle", class: "axis-label" }, xLabel),
-    s("text", {
-      x: 14, y: m.top + ht / 2, "text-anchor": "middle", class: "axis-label",
-      transform: `rotate(-90 14 ${m.top + ht / 2})`,
-    }, yLabel),
+    ...frame({ m, w, ht, height, xLabel, yLabel }),
   );
   const dots = s("g", { class: "points" });
   for (const p of points) {
