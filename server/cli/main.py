@@ -160,7 +160,7 @@ def main(argv: Sequence[str] | None = None) -> int:
     except ValidationError as error:
         print(f"umevo: {_invalid(error)}", file=sys.stderr)
         return 2
-    except (FileNotFoundError, ValueError) as error:
+    except (OSError, ValueError) as error:  # a missing file, a folder, no permission, ...
         print(f"umevo: {error}\nTry 'umevo {args.command} --help'.", file=sys.stderr)
         return 2
 

@@ -5,6 +5,7 @@ from __future__ import annotations
 import argparse
 from collections.abc import Iterator
 from importlib.metadata import version
+from pathlib import Path
 
 import pytest
 
@@ -44,3 +45,14 @@ def test_every_option_and_argument_of_every_command_has_help() -> None:
     assert len(parsers) > 10  # the walk reaches the subcommands
     missing = [item for name, parser in parsers for item in _undocumented(parser, name)]
     assert missing == [], "add help= to: " + ", ".join(missing)
+
+
+def test_a_folder_given_as_a_file_is_one_line_not_a_traceback(
+    tmp_path: Path, capsys: pytest.CaptureFixture[str]
+) -> None:
+    # umevo token add bob --file DIR raised IsADirectoryError with a traceback (only
+    # FileNotFoundError was caught).
+    assert main(["token", "add", "bob", "--file", str(tmp_path)]) == 2
+    err = capsys.readouterr().err
+    assert err.startswith("umevo: ") and "Is a directory" in err and str(tmp_path) in err
+    assert "Traceback" not in err and "Try 'umevo token --help'." in err
