@@ -2,6 +2,7 @@
 
 from __future__ import annotations
 
+import re
 from datetime import datetime
 from pathlib import Path
 
@@ -15,6 +16,7 @@ from server.storage import QUANTILE_LEVELS, MigrationError, SqlStorage
 from server.storage.engine import create_engine_for
 from server.storage.migrate import current_revision, head_revision, migrations_dir, upgrade
 from server.storage.models import Base
+from tests.serving import REPO
 
 TABLES = {
     "experiments",
@@ -125,3 +127,11 @@ def test_upgrade_from_0001_fills_the_quantiles_of_complete_generations(
         expected = np.quantile(np.array(fitness[g]), QUANTILE_LEVELS).tolist()
         assert history[g].quantiles == tuple(expected)
     assert history[3].quantiles is None
+
+
+def test_docs_name_the_next_free_revision_id_for_a_new_migration() -> None:
+    # STORAGE.md told to autogenerate --rev-id 0003 after 0003 existed: a copied command
+    # would have made a second 0003.
+    text = (REPO / "docs" / "STORAGE.md").read_text()
+    documented = re.findall(r"--rev-id (\d{4})", text)
+    assert documented == [f"{int(head_revision()) + 1:04d}"]
