@@ -21,6 +21,7 @@ import os
 import time
 from pathlib import Path
 from typing import Any
+from urllib.parse import quote
 
 import httpx
 
@@ -150,7 +151,7 @@ class Client:
             raise SpecError(f"the spec holds a value JSON cannot carry ({exc})") from exc
 
     def experiment(self, experiment_id: str) -> Any:
-        return self._call("GET", f"/experiments/{experiment_id}")
+        return self._call("GET", f"/experiments/{_segment(experiment_id)}")
 
     def experiments(self, limit: int = 50, offset: int = 0, status: str | None = None) -> Any:
         """A page ``{items, total, limit, offset}`` of experiments, newest first."""
@@ -160,13 +161,13 @@ class Client:
         return self._call("GET", "/experiments", params=params)
 
     def pause(self, experiment_id: str) -> Any:
-        return self._call("POST", f"/experiments/{experiment_id}/pause")
+        return self._call("POST", f"/experiments/{_segment(experiment_id)}/pause")
 
     def resume(self, experiment_id: str) -> Any:
-        return self._call("POST", f"/experiments/{experiment_id}/resume")
+        return self._call("POST", f"/experiments/{_segment(experiment_id)}/resume")
 
     def cancel(self, experiment_id: str) -> Any:
-        return self._call("POST", f"/experiments/{experiment_id}/cancel")
+        return self._call("POST", f"/experiments/{_segment(experiment_id)}/cancel")
 
     def wait(
         self,
@@ -216,7 +217,7 @@ class Client:
         """One page ``{items, total, limit, offset}`` of generations, as the API gives it."""
         return self._call(
             "GET",
-            f"/experiments/{experiment_id}/generations",
+            f"/experiments/{_segment(experiment_id)}/generations",
             params={"limit": limit, "offset": offset},
         )
 
@@ -243,7 +244,7 @@ class Client:
         """The best individual so far as the API gives it, or None while no generation has
         completed."""
         try:
-            return self._call("GET", f"/experiments/{experiment_id}/best")
+            return self._call("GET", f"/experiments/{_segment(experiment_id)}/best")
         except NotFound:
             self.experiment(experiment_id)  # an unknown experiment is NotFound, raised here
             return None
@@ -264,7 +265,7 @@ class Client:
         """The full trace of one individual re-evaluated (default: the best so far; with only
         ``generation``, that generation's fittest); docs/API.md describes its fields."""
         params = _present(generation=generation, individual=individual, stride=stride)
-        return self._call("GET", f"/experiments/{experiment_id}/replay", params=params)
+        return self._call("GET", f"/experiments/{_segment(experiment_id)}/replay", params=params)
 
     def replay_png(
         self, experiment_id: str, generation: int | None = None, individual: int | None = None
@@ -273,9 +274,17 @@ class Client:
         params = _present(generation=generation, individual=individual)
         return bytes(
             self._call(
-                "GET", f"/experiments/{experiment_id}/replay/arena.png", params=params, raw=True
+                "GET",
+                f"/experiments/{_segment(experiment_id)}/replay/arena.png",
+                params=params,
+                raw=True,
             )
         )
+
+
+def _segment(experiment_id: str) -> str:
+    """The id as one path segment: a '/', '?' or '#' in it must not name another route."""
+    return quote(experiment_id, safe="")
 
 
 def _present(**params: int | None) -> dict[str, int]:

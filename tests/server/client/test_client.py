@@ -189,3 +189,15 @@ def test_wait_raises_when_the_experiment_ends_cancelled(
         api.wait(experiment["id"], progress=True)
     assert caught.value.experiment["status"] == "cancelled"
     assert f"{experiment['id']} cancelled: 0/5 generations" in capsys.readouterr().err
+
+
+@pytest.mark.parametrize("odd_id", ["exp-1?limit=1", "exp 1#x"])
+def test_an_id_with_url_characters_is_sent_as_one_path_segment(api: Client, odd_id: str) -> None:
+    # The id went into the path unquoted: "exp-1?limit=1" asked for exp-1 with a query
+    # parameter, "exp 1#x" for "exp 1".
+    with pytest.raises(NotFound) as caught:
+        api.experiment(odd_id)
+    assert (caught.value.field, caught.value.items[0].value) == ("experiment", odd_id)
+    with pytest.raises(NotFound) as caught:
+        api.generations(odd_id)
+    assert caught.value.items[0].value == odd_id
