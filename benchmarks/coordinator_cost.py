@@ -1,9 +1,10 @@
 """The coordinator's own cost per generation: everything but the evaluations.
 
-    python benchmarks/coordinator_cost.py [--generations 60] [--repeats 3]
+    python benchmarks/coordinator_cost.py [--generations 60] [--repeats 3] [--jobs 2]
         [--database-url URL] [--json] [--verify]
 
-A paper-size run (population 100, 5 copies, 2000 steps, one job per worker for two workers)
+A paper-size run (population 100, 5 copies, 2000 steps, one job per worker for `--jobs`
+workers, two by default)
 through the real coordinator and storage, with an executor that answers every job at once
 with a valid synthetic result (fitness drawn from the chromosome's bytes, so the GA runs its
 usual course). What is measured is therefore only what the service adds between and around
@@ -51,7 +52,7 @@ from server.execution.messages import EvaluationJob  # noqa: E402
 from server.heap import freeze_startup_heap  # noqa: E402
 from server.storage import SqlStorage, migrate, sqlite_url_for  # noqa: E402
 
-WORKERS = 2
+WORKERS = 2  # jobs per generation unless --jobs says otherwise
 TERMINATIONS = ["collision", "collision_moving", "battery", "collision", "running"]
 
 
@@ -60,9 +61,10 @@ class InstantResults:
     made-up fitness, or (``honest``) with the true evaluation, whose CPU time it adds up in
     ``evaluation_cpu_s``."""
 
-    def __init__(self, honest: bool = False) -> None:
+    def __init__(self, honest: bool = False, workers: int = WORKERS) -> None:
         self.outbox: list[object] = []
         self.honest = honest
+        self.workers = workers
         self.evaluation_cpu_s = 0.0
 
     def submit(self, job: EvaluationJob) -> None:
@@ -111,7 +113,7 @@ class InstantResults:
         return False
 
     def parallelism(self) -> int:
-        return WORKERS
+        return self.workers
 
     def jobs_held_by(self, worker: str) -> list[str]:
         return []
@@ -144,6 +146,9 @@ def main() -> int:
     parser = argparse.ArgumentParser(description=__doc__.splitlines()[0])
     parser.add_argument("--generations", type=int, default=60)
     parser.add_argument("--repeats", type=int, default=3)
+    parser.add_argument(
+        "--jobs", type=int, default=WORKERS, help="jobs per generation (workers), 1 to 100"
+    )
     parser.add_argument("--database-url")
     parser.add_argument("--json", action="store_true")
     parser.add_argument(
@@ -152,18 +157,21 @@ def main() -> int:
     args = parser.parse_args()
     if args.generations < 2 or args.repeats < 1:
         parser.error("--generations must be at least 2 and --repeats at least 1")
+    if not 1 <= args.jobs <= 100:
+        parser.error(f"--jobs must be between 1 and 100 (the population), not {args.jobs}")
     if args.verify:
         return verification_cost(args)
     with tempfile.TemporaryDirectory() as tmp:
         url = args.database_url or sqlite_url_for(Path(tmp))
         migrate.upgrade(url)
-        runs = [measure(url, args.generations) for _ in range(args.repeats)]
+        runs = [measure(url, args.generations, jobs=args.jobs) for _ in range(args.repeats)]
     best = min(runs, key=lambda run: run["cpu_ms_per_generation"])
     figures = {
         "benchmark": "coordinator_cost",
         "database": url.split(":", 1)[0],
         "generations": args.generations,
         "repeats": args.repeats,
+        "jobs_per_generation": args.jobs,
         "cpu_ms_per_generation": best["cpu_ms_per_generation"],
         "wall_ms_per_generation": best["wall_ms_per_generation"],
         "cpu_ms_per_generation_all_runs": [r["cpu_ms_per_generation"] for r in runs],
@@ -183,8 +191,10 @@ def verification_cost(args: argparse.Namespace) -> int:
         migrate.upgrade(url)
         plain, verified = [], []
         for _ in range(args.repeats):  # interleaved, so a busy spell hits both alike
-            plain.append(measure(url, args.generations, honest=True))
-            verified.append(measure(url, args.generations, honest=True, verify=True))
+            plain.append(measure(url, args.generations, honest=True, jobs=args.jobs))
+            verified.append(
+                measure(url, args.generations, honest=True, verify=True, jobs=args.jobs)
+            )
     without = min(plain, key=lambda run: run["cpu_ms_per_generation"])
     with_ = min(verified, key=lambda run: run["cpu_ms_per_generation"])
     evaluation = min(r["evaluation_cpu_ms_per_generation"] for r in plain + verified)
@@ -194,6 +204,7 @@ def verification_cost(args: argparse.Namespace) -> int:
         "verify": True,
         "database": url.split(":", 1)[0],
         "generations": args.generations,
+        "jobs_per_generation": args.jobs,
         "repeats": args.repeats,
         "cpu_ms_per_generation": without["cpu_ms_per_generation"],
         "cpu_ms_per_generation_verified": with_["cpu_ms_per_generation"],
@@ -212,7 +223,7 @@ def verification_cost(args: argparse.Namespace) -> int:
         return 0
     print(
         f"verification cost: {args.generations} generations of 100 x 5 x 2000 on "
-        f"{figures['database']}, {WORKERS} jobs per generation, true results (best of "
+        f"{figures['database']}, {args.jobs} jobs per generation, true results (best of "
         f"{args.repeats})"
     )
     print(
@@ -230,7 +241,7 @@ def verification_cost(args: argparse.Namespace) -> int:
 
 
 def measure(
-    url: str, generations: int, honest: bool = False, verify: bool = False
+    url: str, generations: int, honest: bool = False, verify: bool = False, jobs: int = WORKERS
 ) -> dict[str, Any]:
     spec = ExperimentSpec.model_validate(
         {
@@ -243,7 +254,7 @@ def measure(
     storage = TimedStorage.from_url(url)
     storage.durations = defaultdict(list)
     experiment = storage.create_experiment(spec.model_dump(mode="json"), spec.seed, spec.name)
-    executor = InstantResults(honest)
+    executor = InstantResults(honest, jobs)
     config = CoordinatorConfig(poll_interval_s=0.0, verify_results=verify)
     coordinator = Coordinator(storage, executor, config)
     freeze_startup_heap()  # as the service's processes do
@@ -282,7 +293,8 @@ def print_report(figures: dict[str, Any]) -> None:
     runs = ", ".join(f"{v:.2f}" for v in figures["cpu_ms_per_generation_all_runs"])
     print(
         f"coordinator cost: {figures['generations']} generations of 100 x 5 x 2000 on "
-        f"{figures['database']}, {WORKERS} jobs per generation, evaluations answered at once"
+        f"{figures['database']}, {figures['jobs_per_generation']} jobs per generation, "
+        "evaluations answered at once"
     )
     print(
         f"  {figures['cpu_ms_per_generation']:.2f} ms CPU and "

@@ -31,6 +31,9 @@ Figures per window:
   longest pause (a full collection lands wherever allocation triggers it, often between two
   generations).
 - overhead per job = (workers x wall - serial) / jobs: all lost capacity, per job.
+- the spread of the individuals' work (`individual_work_cv`: the coefficient of variation
+  of the robot-steps their copies executed, mean over the window's generations): how uneven
+  equal-sized batches are (`scaling_model.py` draws individuals' evaluation times with it).
 - where the cores' time went, per generation: the workers' CPU (of which `serial` is the
   useful part), the coordinator's (this process), Redis's, other processes on the machine
   (with --database-url, the database server's CPU is among them), and idle, from /proc and
@@ -269,6 +272,7 @@ def measure(args: argparse.Namespace) -> dict[str, Any]:
                 np.array([i.fitness for i in individuals], dtype=np.float64),
                 storage.get_generation(experiment.id, g).seed,
                 float(np.mean([_life(i.termination, spec) for i in individuals])),
+                np.array([_work(i.termination, spec) for i in individuals]),
             )
     serial = _serial_times(spec, populations, windows, args.serial_repeats)
     figures: dict[str, Any] = {
@@ -295,9 +299,19 @@ def _life(termination: dict[str, Any] | None, spec: ExperimentSpec) -> float:
     return float(np.mean([spec.evaluation.steps if s < 0 else s for s in steps]))
 
 
+def _work(termination: dict[str, Any] | None, spec: ExperimentSpec) -> float:
+    """Robot-steps one individual's copies executed: its share of a generation's work."""
+    steps = [] if termination is None else termination["step"]
+    return float(sum(spec.evaluation.steps if s < 0 else s for s in steps))
+
+
+def _cv(values: np.ndarray) -> float:
+    return float(np.std(values) / np.mean(values))
+
+
 def _serial_times(
     spec: ExperimentSpec,
-    populations: dict[int, tuple[np.ndarray, np.ndarray, int, float]],
+    populations: dict[int, tuple[np.ndarray, np.ndarray, int, float, np.ndarray]],
     windows: dict[str, tuple[int, int]],
     repeats: int,
 ) -> dict[int, float]:
@@ -307,7 +321,7 @@ def _serial_times(
     times: dict[int, float] = {}
     for a, b in windows.values():
         for g in range(a, b + 1):
-            chromosomes, stored, seed, _ = populations[g]
+            chromosomes, stored, seed, *_ = populations[g]
             best = np.inf
             for _ in range(max(1, repeats)):
                 t0 = time.process_time()  # CPU time: what other processes take is not counted
@@ -321,7 +335,7 @@ def _serial_times(
 def _window(
     rec: Recorder,
     serial_times: dict[int, float],
-    populations: dict[int, tuple[np.ndarray, np.ndarray, int, float]],
+    populations: dict[int, tuple[np.ndarray, np.ndarray, int, float, np.ndarray]],
     a: int,
     b: int,
     workers: int,
@@ -339,6 +353,9 @@ def _window(
     out: dict[str, Any] = {
         "generations": [a, b],
         "mean_robot_life_steps": float(np.mean([populations[g][3] for g in range(a, b + 1)])),
+        # The spread of the individuals' work (robot-steps executed), mean over the window's
+        # generations: how uneven equal-sized batches are (the scaling model's stragglers).
+        "individual_work_cv": float(np.mean([_cv(populations[g][4]) for g in range(a, b + 1)])),
         "serial_s_per_generation": serial / n,
         "wall_s_per_generation": wall / n,
         "parallel_efficiency": efficiency,

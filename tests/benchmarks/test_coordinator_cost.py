@@ -50,3 +50,29 @@ def test_the_verify_comparison_reports_the_re_evaluation_cost_against_the_evalua
         figures["re_evaluation_cpu_ms_per_generation"] / figures["evaluation_cpu_ms_per_generation"]
     )
     assert figures["re_evaluation_share_of_evaluation"] == share
+
+
+ARGS = ("--generations", "3", "--repeats", "1")
+
+
+def test_jobs_sets_the_jobs_per_generation_and_out_of_range_is_refused() -> None:
+    done = subprocess.run(
+        [sys.executable, str(SCRIPT), *ARGS, "--jobs", "5", "--json"],
+        capture_output=True,
+        text=True,
+        timeout=120,
+        check=False,
+    )
+    assert done.returncode == 0, done.stderr
+    figures = json.loads(done.stdout)
+    assert figures["jobs_per_generation"] == 5
+    assert figures["storage_per_generation"]["record_results"]["calls"] == 5
+    refused = subprocess.run(
+        [sys.executable, str(SCRIPT), "--jobs", "0"],
+        capture_output=True,
+        text=True,
+        timeout=60,
+        check=False,
+    )
+    assert refused.returncode == 2
+    assert "--jobs must be between 1 and 100" in refused.stderr

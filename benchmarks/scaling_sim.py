@@ -1,0 +1,350 @@
+"""A discrete-event model (simpy) of umevo's dispatch loop on many machines: coordinators,
+one Redis, one database and W workers, running E experiments at once.
+
+What each process does mirrors the service (server/coordinator/coordinator.py,
+server/execution/rq_executor.py, worker/):
+
+- A coordinator is one thread that serves, in arrival order, every result of its
+  experiments and every periodic look at them (each `check_interval_s`, while a generation
+  is out: get_experiment, get_generation, pending_or_expired_tasks). A result costs
+  `result_s` (validate, record_results, count). When a generation's last result is stored
+  the coordinator tells the GA, asks for the next population and stores both in one boundary
+  transaction (`boundary_s`), then submits the jobs one by one (`submit_s`, of which Redis
+  serves `submit_redis_s`); a job can start as soon as it is submitted.
+- Batches: UMEVO_BATCH_SIZE, or population / live workers (the coordinator counts all the
+  workers, whatever number of experiments share them).
+- Redis is one single-threaded server: each job's Redis work (submission, the worker's
+  dequeue and bookkeeping, the result's push and pop) queues for it.
+- The database: SQLite has one writer, so the write share of every coordinator's work holds
+  one lock shared by all coordinators; on Postgres the writes of different coordinators run
+  concurrently (the measured per-call latency is inside the coordinator's own times).
+- A worker takes jobs from one FIFO queue: Redis work (one visit per job, for all of RQ's
+  commands), its own per-job overhead (RQ bookkeeping, decoding, the waits of its Redis
+  round trips), the moving-obstacle trajectory
+  unless it has it (a cache of 8 per process, and an idle worker computes the next
+  generation of its last job's experiment ahead), then evaluates its batch. An individual's
+  evaluation time is drawn from a gamma distribution with the measured mean and spread
+  (robots die young in a young population), so equal-sized batches take unequal times and a
+  generation waits for its slowest batch.
+
+Left out: network latency beyond Redis's round trips, worker machines of unequal speed,
+Redis's memory and bandwidth, the database server's own CPU limit (Postgres), lease
+renewals and the coordinator's scan for new experiments, verification's re-evaluations,
+garbage collections, failures and re-dispatch.
+"""
+
+from __future__ import annotations
+
+import math
+from collections import OrderedDict
+from collections.abc import Generator
+from dataclasses import dataclass, field, replace
+from typing import Any
+
+import numpy as np
+import simpy
+
+TRAJECTORY_CACHE = 8  # core.evaluation.evaluate._trajectory's lru_cache
+
+
+@dataclass(frozen=True)
+class Costs:
+    """What one step of the loop costs, in seconds (from benchmarks/scaling_costs.json)."""
+
+    evaluation_s: float  # one generation evaluated in one process (population individuals)
+    individual_cv: float  # spread of the individuals' evaluation times
+    population: int = 100
+    worker_s: float = 0.006  # a worker's own time per job beyond evaluating (CPU + waits)
+    worker_s_per_chromosome: float = 0.0  # decoding grows with the batch
+    trajectory_s: float = 0.002  # the generation's moving obstacles, unless cached
+    worker_redis_s: float = 0.0008  # Redis's time per job on the worker's side
+    submit_s: float = 0.0006  # coordinator's time to submit a job (RQ enqueue)
+    submit_s_per_chromosome: float = 0.0
+    submit_redis_s: float = 0.0002  # Redis's time per submitted job
+    submit_redis_s_per_chromosome: float = 0.0
+    boundary_s: float = 0.008  # tell, ask, the boundary transaction, building the jobs
+    result_s: float = 0.004  # validating and storing one result
+    look_s: float = 0.003  # one periodic look at a running experiment
+    check_interval_s: float = 0.25
+    write_share: float = 0.5  # of coordinator work, the part inside a write transaction
+    single_writer: bool = True  # SQLite: one writer across all coordinators
+
+    def scaled(self, **changes: Any) -> Costs:
+        return replace(self, **changes)
+
+
+@dataclass(frozen=True)
+class Scenario:
+    workers: int
+    experiments: int = 1
+    coordinators: int = 1
+    batch_size: int | None = None  # None: ceil(population / workers), as the service does
+    # Proposed instead of the service's split: batches sized to the experiment's share of the
+    # workers, ceil(population x experiments / workers) (not what the coordinator does now).
+    share_workers: bool = False
+    generations: int = 8  # per experiment; the first is not measured (warm-up)
+    seed: int = 0
+
+    def batch(self, population: int) -> int:
+        if self.batch_size is not None:
+            return min(self.batch_size, population)
+        share = self.experiments if self.share_workers else 1
+        return min(population, max(1, math.ceil(population * share / self.workers)))
+
+
+@dataclass
+class Outcome:
+    """Figures over the measured window (from every experiment's first generation's end to
+    the moment the first experiment finishes its last)."""
+
+    efficiency: float  # serial evaluation / (workers x wall): evaluating share of the workers
+    cpu_efficiency: float  # serial evaluation / all the service's busy time (idle excluded)
+    generations_per_s: float
+    window_s: float
+    # Busy shares: the busiest coordinator, Redis, SQLite's write lock (0 on Postgres: its
+    # server is not modelled), the workers.
+    utilisation: dict[str, float]
+    jobs_per_generation: int
+    bottleneck: str
+
+    def as_dict(self) -> dict[str, Any]:
+        return {
+            "efficiency": self.efficiency,
+            "cpu_efficiency": self.cpu_efficiency,
+            "generations_per_s": self.generations_per_s,
+            "window_s": self.window_s,
+            "utilisation": self.utilisation,
+            "jobs_per_generation": self.jobs_per_generation,
+            "bottleneck": self.bottleneck,
+        }
+
+
+@dataclass
+class _Job:
+    experiment: int
+    generation: int
+    chromosomes: int
+    evaluation_s: float
+
+
+@dataclass
+class _Experiment:
+    index: int
+    coordinator: int
+    generation: int = 0
+    outstanding: int = 0
+    done: bool = False
+    ends: list[float] = field(default_factory=list)  # each generation's end
+    serial: list[float] = field(default_factory=list)  # each generation's serial time
+
+
+class _Busy:
+    """Time-weighted busy clocks, counted only inside the measuring window afterwards."""
+
+    def __init__(self) -> None:
+        self.intervals: dict[str, list[tuple[float, float]]] = {}
+
+    def add(self, name: str, start: float, end: float) -> None:
+        if end > start:
+            self.intervals.setdefault(name, []).append((start, end))
+
+    def within(self, name: str, a: float, b: float) -> float:
+        return sum(max(0.0, min(e, b) - max(s, a)) for s, e in self.intervals.get(name, []))
+
+
+class Model:
+    def __init__(self, costs: Costs, scenario: Scenario) -> None:
+        self.c, self.s = costs, scenario
+        self.env = simpy.Environment()
+        self.rng = np.random.default_rng(scenario.seed)
+        self.queue: simpy.Store = simpy.Store(self.env)
+        self.redis = simpy.Resource(self.env, 1)
+        self.db = simpy.Resource(self.env, 1)
+        self.inboxes = [simpy.Store(self.env) for _ in range(scenario.coordinators)]
+        self.experiments = [
+            _Experiment(i, i % scenario.coordinators) for i in range(scenario.experiments)
+        ]
+        self.looks_due = [False] * scenario.coordinators
+        self.busy = _Busy()
+        self.all_done = self.env.event()
+        self.finished = 0
+
+    # -- building blocks --------------------------------------------------------------------
+
+    def _hold(self, name: str, seconds: float) -> Generator[Any, Any, None]:
+        start = self.env.now
+        yield self.env.timeout(seconds)
+        self.busy.add(name, start, self.env.now)
+
+    def _coordinator_work(self, k: int, seconds: float) -> Generator[Any, Any, None]:
+        """Coordinator k busy; its write share holds the single writer's lock (SQLite)."""
+        if not self.c.single_writer:  # Postgres: concurrent writers (server not modelled)
+            yield from self._hold(f"coordinator {k}", seconds)
+            return
+        if self.s.coordinators == 1:  # it never waits for its own lock; its use is counted
+            start = self.env.now
+            yield from self._hold(f"coordinator {k}", seconds)
+            self.busy.add("database", start, start + seconds * self.c.write_share)
+            return
+        yield from self._hold(f"coordinator {k}", seconds * (1 - self.c.write_share))
+        waited = self.env.now
+        with self.db.request() as lock:
+            yield lock
+            self.busy.add(f"coordinator {k}", waited, self.env.now)  # blocked, not free
+            start = self.env.now
+            yield self.env.timeout(seconds * self.c.write_share)
+            self.busy.add(f"coordinator {k}", start, self.env.now)
+            self.busy.add("database", start, self.env.now)
+
+    def _redis(self, seconds: float) -> Generator[Any, Any, None]:
+        with self.redis.request() as turn:
+            yield turn
+            yield from self._hold("redis", seconds)
+
+    # -- processes --------------------------------------------------------------------------
+
+    def _boundary(self, k: int, e: _Experiment) -> Generator[Any, Any, None]:
+        """Tell, ask, one boundary transaction, then submit the generation's jobs."""
+        yield from self._coordinator_work(k, self.c.boundary_s)
+        pop = self.c.population
+        mean = self.c.evaluation_s / pop
+        cv = self.c.individual_cv
+        times = self.rng.gamma(1 / cv**2, mean * cv**2, pop) if cv > 0 else np.full(pop, mean)
+        e.serial.append(float(times.sum()))
+        size = self.s.batch(pop)
+        bounds = [(a, min(a + size, pop)) for a in range(0, pop, size)]
+        e.outstanding = len(bounds)
+        for a, b in bounds:
+            n = b - a
+            redis_s = self.c.submit_redis_s + n * self.c.submit_redis_s_per_chromosome
+            own = self.c.submit_s + n * self.c.submit_s_per_chromosome - redis_s
+            start = self.env.now
+            yield self.env.timeout(max(0.0, own))
+            yield from self._redis(redis_s)
+            self.busy.add(f"coordinator {k}", start, self.env.now)
+            self.queue.put(_Job(e.index, e.generation, n, float(times[a:b].sum())))
+
+    def coordinator(self, k: int) -> Generator[Any, Any, None]:
+        mine = [e for e in self.experiments if e.coordinator == k]
+        for e in mine:
+            yield from self._boundary(k, e)
+        inbox = self.inboxes[k]
+        while True:
+            kind, e = yield inbox.get()
+            if e is not None and e.done:
+                continue
+            if kind == "looks":
+                self.looks_due[k] = False
+                running = sum(1 for x in mine if x.outstanding and not x.done)
+                yield from self._coordinator_work(k, running * self.c.look_s)
+                continue
+            yield from self._coordinator_work(k, self.c.result_s)
+            e.outstanding -= 1
+            if e.outstanding:
+                continue
+            e.ends.append(self.env.now)
+            e.generation += 1
+            if e.generation >= self.s.generations:
+                e.done = True
+                self.finished += 1
+                if self.finished == 1:
+                    self.all_done.succeed()
+                continue
+            yield from self._boundary(k, e)
+
+    def looks(self, k: int) -> Generator[Any, Any, None]:
+        """Every check_interval_s coordinator k looks at each of its experiments whose
+        generation is out, in one round of its loop (at most one round waits)."""
+        yield self.env.timeout(self.c.check_interval_s * self.rng.uniform())
+        while not self.all_done.triggered:
+            if not self.looks_due[k]:
+                self.looks_due[k] = True
+                self.inboxes[k].put(("looks", None))
+            yield self.env.timeout(self.c.check_interval_s)
+
+    def worker(self, w: int) -> Generator[Any, Any, None]:
+        cached: OrderedDict[tuple[int, int], None] = OrderedDict()
+        ahead: tuple[int, int] | None = None  # what an idle wait prepares
+        while True:
+            idle_from = self.env.now
+            job: _Job = yield self.queue.get()
+            key = (job.experiment, job.generation)
+            if ahead is not None and self.env.now - idle_from >= self.c.trajectory_s:
+                cached[ahead] = None  # prepared while waiting
+            name = f"worker {w}"
+            yield from self._redis(self.c.worker_redis_s)  # dequeue, bookkeeping, the push
+            self.busy.add(name, self.env.now - self.c.worker_redis_s, self.env.now)
+            own = self.c.worker_s + job.chromosomes * self.c.worker_s_per_chromosome
+            if key not in cached:
+                own += self.c.trajectory_s
+            cached[key] = None
+            cached.move_to_end(key)
+            while len(cached) > TRAJECTORY_CACHE:
+                cached.popitem(last=False)
+            start = self.env.now
+            yield self.env.timeout(own + job.evaluation_s)
+            self.busy.add(name, start, start + own)
+            self.busy.add(f"evaluating {w}", start + own, self.env.now)
+            ahead = (job.experiment, job.generation + 1)
+            self.inboxes[self.experiments[job.experiment].coordinator].put(
+                ("result", self.experiments[job.experiment])
+            )
+
+    # -- running ----------------------------------------------------------------------------
+
+    def run(self) -> Outcome:
+        for k in range(self.s.coordinators):
+            self.env.process(self.coordinator(k))
+        for k in range(self.s.coordinators):
+            self.env.process(self.looks(k))
+        for w in range(self.s.workers):
+            self.env.process(self.worker(w))
+        self.env.run(until=self.all_done)
+        start = max(e.ends[0] for e in self.experiments)
+        end = self.env.now
+        window = end - start
+        generations = sum(1 for e in self.experiments for t in e.ends if t > start)
+        W = self.s.workers
+        evaluating = sum(self.busy.within(f"evaluating {w}", start, end) for w in range(W))
+        worker_own = sum(self.busy.within(f"worker {w}", start, end) for w in range(W))
+        coordinators = [
+            self.busy.within(f"coordinator {k}", start, end) for k in range(self.s.coordinators)
+        ]
+        redis = self.busy.within("redis", start, end)
+        utilisation = {
+            "coordinator": max(coordinators) / window,
+            "redis": redis / window,
+            "database": self.busy.within("database", start, end) / window,
+            "workers": (evaluating + worker_own) / (W * window),
+        }
+        total_busy = evaluating + worker_own + sum(coordinators) + redis
+        # The evaluation done inside the window is the serial work it holds (an individual
+        # takes as long on a worker as in one process): no edge effects from generations
+        # that straddle the window's ends.
+        return Outcome(
+            efficiency=evaluating / (W * window),
+            cpu_efficiency=evaluating / total_busy if total_busy else 0.0,
+            generations_per_s=generations / window,
+            window_s=window,
+            utilisation=utilisation,
+            jobs_per_generation=math.ceil(self.c.population / self.s.batch(self.c.population)),
+            bottleneck=_bottleneck(utilisation, self.c.single_writer and self.s.coordinators > 1),
+        )
+
+
+def _bottleneck(utilisation: dict[str, float], contended_lock: bool) -> str:
+    """What limits throughput: a server busier than 85 % of the time (the database's write
+    lock first, when several coordinators contend for it: they wait on it), else the workers
+    (compute-bound when they are busy; else they wait at the generation barrier: for the
+    coordinator's work between generations and for the generation's slowest batch)."""
+    servers = (["database"] if contended_lock else []) + ["coordinator", "redis"]
+    for name in servers:
+        if utilisation[name] >= 0.85:
+            return name
+    return "workers (compute)" if utilisation["workers"] >= 0.85 else "generation barrier"
+
+
+def simulate(costs: Costs, scenario: Scenario) -> Outcome:
+    if scenario.generations < 2:
+        raise ValueError(f"generations must be at least 2 (one is warm-up): {scenario.generations}")
+    return Model(costs, scenario).run()
