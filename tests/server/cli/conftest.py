@@ -6,9 +6,12 @@ from collections.abc import Callable, Iterator
 from pathlib import Path
 
 import pytest
+from fastapi.testclient import TestClient
 
+from server.cli import remote
+from server.client import Client
 from server.settings import get_settings
-from tests.server.api.conftest import client, make_client  # noqa: F401 (the API's fixtures)
+from tests.server.api.conftest import AUTH, client, make_client  # noqa: F401 (the API's fixtures)
 
 
 @pytest.fixture
@@ -25,6 +28,14 @@ def settings_env(tmp_path: Path, monkeypatch: pytest.MonkeyPatch) -> Iterator[Ca
     set_env()
     yield set_env
     get_settings.cache_clear()
+
+
+@pytest.fixture
+def api(client: TestClient, monkeypatch: pytest.MonkeyPatch) -> TestClient:  # noqa: F811
+    """The API with the token; the CLI's remote commands talk to it instead of a server."""
+    client.headers.update(AUTH)
+    monkeypatch.setattr(remote, "make_client", lambda args: Client(client))
+    return client
 
 
 def write(path: Path, text: str) -> str:

@@ -8,10 +8,7 @@ from pathlib import Path
 import pytest
 from fastapi.testclient import TestClient
 
-from server.cli import remote
 from server.cli.main import main
-from server.client import Client
-from tests.server.api.conftest import AUTH
 from tests.server.cli.conftest import write
 
 WEEK = (  # 10^12 robot-steps: about a week on one core
@@ -22,13 +19,6 @@ TINY = (
     "name: tiny\nseed: 3\nevaluation: {steps: 50, copies: 2}\n"
     "ga: {population_size: 4, generations: 2}\n"
 )
-
-
-@pytest.fixture
-def api(client: TestClient, monkeypatch: pytest.MonkeyPatch) -> TestClient:
-    client.headers.update(AUTH)
-    monkeypatch.setattr(remote, "make_client", lambda args: Client(client))
-    return client
 
 
 @pytest.mark.parametrize("command", ["run", "submit"])

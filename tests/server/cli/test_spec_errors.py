@@ -8,20 +8,10 @@ from pathlib import Path
 import pytest
 from fastapi.testclient import TestClient
 
-from server.cli import remote
 from server.cli.main import main
-from server.client import Client
-from tests.server.api.conftest import AUTH
 from tests.server.cli.conftest import write
 
 TYPO = "name: typo\nseed: 1\nga:\n  populaton_size: 10\n  generations: 3\n"
-
-
-@pytest.fixture
-def api(client: TestClient, monkeypatch: pytest.MonkeyPatch) -> TestClient:
-    client.headers.update(AUTH)
-    monkeypatch.setattr(remote, "make_client", lambda args: Client(client))
-    return client
 
 
 def assert_no_traceback_or_link(err: str) -> None:
