@@ -4,6 +4,7 @@ summary and PNGs of the best individual's evaluation are `server.cli.summary`'s.
 from __future__ import annotations
 
 import json
+import sys
 import time
 from pathlib import Path
 from typing import Any
@@ -16,6 +17,7 @@ from core.evolution import EvolutionResult, GenerationSummary
 from core.spec import ExperimentSpec
 from server.cli.summary import print_summary, replay_best, summary_json, write_pictures
 from server.specs import load_spec_file
+from server.storage.records import ExperimentRecord, ExperimentStatus
 
 
 def run_spec_file(
@@ -75,6 +77,11 @@ def run_spec_file(
         coordinator.release_all()
         executor.close()
     wall_s = time.perf_counter() - started
+    record = storage.get_experiment(experiment.id)
+    if record.status != ExperimentStatus.COMPLETED:
+        database = settings.resolved_database_url()
+        print(f"umevo: {_unfinished(record, spec.ga.generations, database)}", file=sys.stderr)
+        return 1
     result = stored_result(storage, experiment.id, spec)
     best = replay_best(result)
     pictures = write_pictures(result, best, out_dir)
@@ -85,6 +92,23 @@ def run_spec_file(
         print_summary(console, result, best, wall_s, pictures)
         console.print(f"stored as experiment {experiment.id} in {settings.resolved_database_url()}")
     return 0
+
+
+def _unfinished(record: ExperimentRecord, generations: int, database: str) -> str:
+    """Why this process stopped driving the experiment before it completed, and what next."""
+    where = f"experiment {record.id} ({record.current_generation}/{generations} generations)"
+    if record.status == ExperimentStatus.FAILED:
+        return f"{where} failed: {record.error or 'no error recorded'}"
+    if record.status in (ExperimentStatus.CANCELLED, ExperimentStatus.PAUSED):
+        return (
+            f"{where} was {record.status.value} from outside this run (the API or the "
+            "dashboard), so there is nothing to summarise here"
+        )
+    return (
+        f"{where} is being run by another coordinator on {database} (a umevo serve or umevo "
+        f"coordinator on the same database); it goes on there: follow it with umevo watch "
+        f"{record.id}, or set UMEVO_DATA_DIR to another folder to run here"
+    )
 
 
 def stored_result(storage: Any, experiment_id: str, spec: ExperimentSpec) -> EvolutionResult:

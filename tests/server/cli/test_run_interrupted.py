@@ -1,0 +1,52 @@
+"""`umevo run` on an experiment it cannot finish here ends in one line naming why and what to
+do, not a traceback from summarising a run that never ran."""
+
+from __future__ import annotations
+
+from collections.abc import Callable
+from pathlib import Path
+from typing import Any
+
+import pytest
+
+from server.cli import service
+from server.cli.main import main
+from tests.server.cli.conftest import write
+
+TINY = (
+    "name: tiny\nseed: 3\nevaluation: {steps: 20, copies: 1}\n"
+    "ga: {population_size: 4, generations: 2}\n"
+)
+
+
+def test_a_run_whose_lease_another_coordinator_holds_is_one_line_naming_umevo_watch(
+    tmp_path: Path,
+    settings_env: Callable[..., None],
+    monkeypatch: pytest.MonkeyPatch,
+    capsys: pytest.CaptureFixture[str],
+) -> None:
+    # As when `umevo serve` runs on the same data dir: its coordinator takes the new
+    # experiment's lease first. umevo run then summarised an unevaluated generation and died
+    # with "TypeError: 'NoneType' object is not subscriptable".
+    real_open = service.open_storage
+
+    def open_with_a_rival(settings: Any, migrate: bool) -> Any:
+        storage = real_open(settings, migrate=migrate)
+        create = storage.create_experiment
+
+        def create_and_lose_the_lease(*args: Any, **kwargs: Any) -> Any:
+            record = create(*args, **kwargs)
+            assert storage.acquire_lease(record.id, "umevo-serve-elsewhere", 600.0)
+            return record
+
+        monkeypatch.setattr(storage, "create_experiment", create_and_lose_the_lease)
+        return storage
+
+    monkeypatch.setattr(service, "open_storage", open_with_a_rival)
+    path = write(tmp_path / "tiny.yaml", TINY)
+    assert main(["run", path, "--out", str(tmp_path / "out")]) == 1
+    err = capsys.readouterr().err
+    last = err.strip().splitlines()[-1]
+    assert last.startswith("umevo: experiment exp-") and "another coordinator" in last
+    assert "umevo watch exp-" in last and "UMEVO_DATA_DIR" in last
+    assert "Traceback" not in err and not (tmp_path / "out").exists()
