@@ -160,6 +160,9 @@ def main(argv: Sequence[str] | None = None) -> int:
     except ValidationError as error:
         print(f"umevo: {_invalid(error)}", file=sys.stderr)
         return 2
+    except KeyboardInterrupt:
+        print("umevo: interrupted", file=sys.stderr)
+        return 130
     except (OSError, ValueError) as error:  # a missing file, a folder, no permission, ...
         print(f"umevo: {error}\nTry 'umevo {args.command} --help'.", file=sys.stderr)
         return 2

@@ -50,3 +50,22 @@ def test_a_run_whose_lease_another_coordinator_holds_is_one_line_naming_umevo_wa
     assert last.startswith("umevo: experiment exp-") and "another coordinator" in last
     assert "umevo watch exp-" in last and "UMEVO_DATA_DIR" in last
     assert "Traceback" not in err and not (tmp_path / "out").exists()
+
+
+def test_ctrl_c_during_a_run_is_one_line_and_exit_130(
+    tmp_path: Path,
+    settings_env: Callable[..., None],
+    monkeypatch: pytest.MonkeyPatch,
+    capsys: pytest.CaptureFixture[str],
+) -> None:
+    from server.coordinator import Coordinator
+
+    def pressed_ctrl_c(self: Coordinator, only: str | None = None) -> bool:
+        raise KeyboardInterrupt
+
+    monkeypatch.setattr(Coordinator, "step", pressed_ctrl_c)
+    path = write(tmp_path / "tiny.yaml", TINY)
+    assert main(["run", path, "--out", str(tmp_path / "out")]) == 130
+    err = capsys.readouterr().err
+    assert err.strip().splitlines()[-1] == "umevo: interrupted"
+    assert "Traceback" not in err
