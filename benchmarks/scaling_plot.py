@@ -23,7 +23,13 @@ def plot(
     single = [c for c in cases if c.experiments == 1]
     study = [c for c in cases if c.experiments > 1 and c.group == "baseline"]
     remedies = [c for c in cases if c.group == "remedy"]
-    _curves(axes[0][1], by_case, single, "Predicted: one experiment (dotted: what-ifs)")
+    _curves(
+        axes[0][1],
+        by_case,
+        single,
+        "Predicted: one experiment (dotted: what-ifs)",
+        legend="upper right",
+    )
     _curves(axes[1][0], by_case, study, "Predicted: a study of 50 experiments at once")
     _curves(axes[1][1], by_case, remedies, "Remedies for the study of 50", reference=study[:1])
     fig.suptitle(
@@ -46,7 +52,7 @@ def _validation(ax: Any, checks: list[dict[str, Any]]) -> None:
                 f"W=2 {row['workload']} (quoted)",
                 (row["efficiency"], row["model_efficiency"]),
                 fontsize=7,
-                xytext=(-70, 6),
+                xytext=(6, -12),
                 textcoords="offset points",
             )
             continue
@@ -100,6 +106,7 @@ def _curves(
     cases: Sequence[Any],
     title: str,
     reference: Sequence[Any] = (),
+    legend: str = "lower left",
 ) -> None:
     for case in reference:
         rows = by_case[case.name]
@@ -133,4 +140,4 @@ def _curves(
     ax.set_ylabel("parallel efficiency = serial / (W x wall)")
     ax.set_title(title, fontsize=10)
     ax.grid(alpha=0.3, which="both")
-    ax.legend(fontsize=7.5, loc="upper right")
+    ax.legend(fontsize=7.5, loc=legend)
