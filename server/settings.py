@@ -31,6 +31,14 @@ class Settings(BaseSettings):
         le=256,
         description="local evaluation processes when redis_url is unset",
     )
+    evaluation_nice: int = Field(
+        default=10,
+        ge=0,
+        le=19,
+        description="niceness of the local evaluation processes: they yield the cores to the "
+        "server's own work (answering the API, the coordinator) and take the rest; 0: the "
+        "server's priority. Never changes results",
+    )
     batch_size: int | None = Field(
         default=None,
         ge=1,

@@ -2,6 +2,10 @@
 
 Everything comes from ``app.state`` (set by :func:`server.app.create_app`'s lifespan), never
 from module globals, so each app (and each test) has its own storage and settings.
+
+They are ``async def`` although they never await: FastAPI runs a plain ``def`` dependency in
+its thread pool, one hop there and back per dependency and request, and under load each hop
+waits for a thread and the GIL (benchmarks/api_latency.py). These only read ``app.state``.
 """
 
 from __future__ import annotations
@@ -28,14 +32,14 @@ READ_SCHEME = "ReadBearer"
 _read_bearer = HTTPBearer(auto_error=False, scheme_name=READ_SCHEME, description=_TOKEN)
 
 
-def get_storage(request: Request) -> Storage:
+async def get_storage(request: Request) -> Storage:
     storage: Storage | None = getattr(request.app.state, "storage", None)
     if storage is None:
         raise RuntimeError("the app has no storage; was it started (lifespan) via create_app?")
     return storage
 
 
-def get_app_settings(request: Request) -> Settings:
+async def get_app_settings(request: Request) -> Settings:
     settings: Settings = request.app.state.settings
     return settings
 
@@ -68,7 +72,7 @@ def _check_token(request: Request, credentials: HTTPAuthorizationCredentials | N
     return identity
 
 
-def require_writer(request: Request, credentials: Credentials) -> str:
+async def require_writer(request: Request, credentials: Credentials) -> str:
     """The identity of a valid token (401 otherwise); every write depends on it.
 
     ``"default"`` (:data:`server.api.token.ADMIN_IDENTITY`) for the server's own token, else
@@ -77,7 +81,7 @@ def require_writer(request: Request, credentials: Credentials) -> str:
     return _check_token(request, credentials)
 
 
-def require_reader(request: Request, credentials: ReadCredentials) -> str | None:
+async def require_reader(request: Request, credentials: ReadCredentials) -> str | None:
     """Reads are open unless ``auth_reads``; then they need a valid token (any user's)."""
     settings: Settings = request.app.state.settings
     if not settings.auth_reads:

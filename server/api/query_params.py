@@ -15,8 +15,9 @@ from fastapi.routing import APIRoute
 from server.errors import InvalidRequest
 
 
-def refuse_unknown_query_parameters(request: Request) -> None:
-    """An app-wide dependency: 422 for a query parameter the matched route does not declare."""
+async def refuse_unknown_query_parameters(request: Request) -> None:
+    """An app-wide dependency: 422 for a query parameter the matched route does not declare
+    (``async``: it only reads the route, so it runs on the event loop, not in a thread)."""
     route = request.scope.get("route")
     if not isinstance(route, APIRoute):
         return

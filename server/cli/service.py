@@ -119,7 +119,12 @@ def _coordinator(args: argparse.Namespace) -> int:
 
     settings = get_settings()
     storage = open_storage(settings, migrate=False)
-    executor = make_executor(settings.redis_url, settings.workers, queue=settings.queue)
+    executor = make_executor(
+        settings.redis_url,
+        settings.workers,
+        queue=settings.queue,
+        nice=settings.evaluation_nice,
+    )
     coordinator = Coordinator(storage, executor, config_from(settings))
     stop = threading.Event()
     for sig in (signal.SIGINT, signal.SIGTERM):

@@ -53,7 +53,12 @@ class BackgroundCoordinator:
     """A coordinator thread with its own executor; `stop()` ends both."""
 
     def __init__(self, storage: Storage, settings: Settings) -> None:
-        self.executor = make_executor(settings.redis_url, settings.workers, queue=settings.queue)
+        self.executor = make_executor(
+            settings.redis_url,
+            settings.workers,
+            queue=settings.queue,
+            nice=settings.evaluation_nice,
+        )
         self.coordinator = Coordinator(storage, self.executor, config_from(settings))
         self._stop = threading.Event()
         self._thread = threading.Thread(

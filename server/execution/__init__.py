@@ -38,9 +38,11 @@ __all__ = [
 ]
 
 
-def make_executor(redis_url: str | None, processes: int, queue: str = "umevo") -> Executor:
+def make_executor(
+    redis_url: str | None, processes: int, queue: str = "umevo", nice: int = 0
+) -> Executor:
     """An ``RQExecutor`` on ``redis_url`` and its RQ ``queue`` if a URL is given, else a
-    ``LocalExecutor`` with ``processes`` processes (0 or 1: inline)."""
+    ``LocalExecutor`` with ``processes`` processes (0 or 1: inline) at niceness ``nice``."""
     if redis_url:
         return RQExecutor(redis_url, queue=queue)
-    return LocalExecutor(processes)
+    return LocalExecutor(processes, nice=nice)

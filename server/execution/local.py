@@ -2,6 +2,9 @@
 
 The pool uses the forkserver start method (spawn where there is none): workers start from a
 clean interpreter instead of forking a parent that may hold numba, threads or open sockets.
+Its processes may run at a lower priority (``nice``) than the process that made the pool, so
+that a server sharing the cores with them (``umevo serve``) answers at once when it has work;
+the evaluations are the same, only scheduled behind it.
 """
 
 from __future__ import annotations
@@ -20,6 +23,7 @@ from server.execution.batch import run_job, worker_name
 from server.execution.messages import BatchFailure, EvaluationJob
 
 log = logging.getLogger(__name__)
+MAX_NICE = 19
 
 
 class LocalExecutor:
@@ -27,13 +31,18 @@ class LocalExecutor:
     in ``poll``.
 
     A job that raises is reported as a ``BatchFailure`` dict, which ``validate_result``
-    refuses with the error as its reason.
+    refuses with the error as its reason. ``nice``: the niceness the pool's processes run
+    at (0-19; never below the parent's own, which an unprivileged process cannot undo); the
+    inline mode runs in the caller's thread and is not reniced.
     """
 
-    def __init__(self, processes: int) -> None:
+    def __init__(self, processes: int, nice: int = 0) -> None:
         if processes < 0:
             raise ValueError(f"processes={processes} is negative; use 0 or 1 to run inline")
+        if not 0 <= nice <= MAX_NICE:
+            raise ValueError(f"nice={nice} is outside 0..{MAX_NICE}; 0 keeps the parent's priority")
         self.processes = processes
+        self.nice = nice
         self._inline: deque[EvaluationJob] = deque()
         self._futures: dict[str, tuple[EvaluationJob, Future[dict[str, Any]]]] = {}
         self._pool: ProcessPoolExecutor | None = None
@@ -119,7 +128,12 @@ class LocalExecutor:
             context = multiprocessing.get_context(
                 "forkserver" if "forkserver" in methods else "spawn"
             )
-            self._pool = ProcessPoolExecutor(max_workers=self.processes, mp_context=context)
+            self._pool = ProcessPoolExecutor(
+                max_workers=self.processes,
+                mp_context=context,
+                initializer=lower_priority,
+                initargs=(self.nice,),
+            )
         return self._pool
 
     def _discard_pool(self) -> None:
@@ -130,6 +144,13 @@ class LocalExecutor:
     def _check_open(self) -> None:
         if self._closed:
             raise RuntimeError("this LocalExecutor is closed; create a new one")
+
+
+def lower_priority(nice: int) -> None:
+    """Run this process at niceness ``nice`` if that is lower priority than it has now (the
+    pool's initializer)."""
+    if nice > os.getpriority(os.PRIO_PROCESS, 0):
+        os.setpriority(os.PRIO_PROCESS, 0, nice)
 
 
 def _run_here(job: dict[str, Any]) -> dict[str, Any]:

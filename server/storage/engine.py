@@ -25,6 +25,10 @@ SQLITE_BUSY_TIMEOUT_MS = 10_000
 #: between two `Storage.checkpoint` calls, so commits rarely pay for a checkpoint: only a
 #: backstop for processes that never call it.
 SQLITE_AUTOCHECKPOINT_PAGES = 16_384
+#: Pooled SQLite connections kept open: one per thread of the API's thread pool (AnyIO's 40)
+#: plus the coordinator's, so concurrent requests reuse connections instead of opening (and
+#: running the PRAGMAs above on) a new one past the default 5 and closing it after each use.
+SQLITE_POOL_SIZE = 48
 #: Execution option marking a connection whose transactions write (SQLite: BEGIN IMMEDIATE).
 WRITE_OPTION = "umevo_write"
 
@@ -77,6 +81,8 @@ def create_engine_for(
     connect_args = dict(engine_kwargs.pop("connect_args", {}))
     # Pooled connections are handed to one thread at a time; the pool makes that safe.
     connect_args.setdefault("check_same_thread", False)
+    if not in_memory and "poolclass" not in engine_kwargs:
+        engine_kwargs.setdefault("pool_size", SQLITE_POOL_SIZE)
     engine = create_engine(parsed, connect_args=connect_args, **engine_kwargs)
     _install_sqlite_hooks(engine, foreign_keys=sqlite_foreign_keys, wal=not in_memory)
     return engine

@@ -2,6 +2,7 @@
 
 from __future__ import annotations
 
+import os
 import time
 
 import numpy as np
@@ -106,3 +107,39 @@ def test_make_executor_picks_by_redis_url() -> None:
     remote = make_executor("redis://127.0.0.1:6379/0", 4)  # connects lazily
     assert isinstance(remote, RQExecutor)
     remote.close()
+
+
+def _pid(result: BatchResult) -> int:
+    return int(result.worker.rsplit(":", 1)[1])  # a result names its process hostname:pid
+
+
+def test_the_pool_processes_run_at_the_configured_niceness_and_return_the_same_results() -> None:
+    spec = tiny_spec()
+    rows = chromosomes(spec, 6)
+    jobs = split_jobs(spec, rows, [2, 2, 2])
+    own = os.getpriority(os.PRIO_PROCESS, 0)
+    outcomes = {}
+    for nice in (0, 10):
+        with LocalExecutor(2, nice=nice) as executor:
+            for job in jobs:
+                executor.submit(job)
+            results = collect(executor, jobs)
+            # The pool's processes are alive until the executor closes.
+            priorities = {os.getpriority(os.PRIO_PROCESS, _pid(r)) for r in results}
+        assert priorities == {max(own, nice)}
+        outcomes[nice] = results
+    assert_bit_identical(outcomes[10], evaluate(spec, rows, GENERATION_SEED))
+    assert [r.model_dump(exclude={"worker", "elapsed_s"}) for r in outcomes[10]] == [
+        r.model_dump(exclude={"worker", "elapsed_s"}) for r in outcomes[0]
+    ]
+
+
+def test_a_niceness_outside_0_to_19_is_refused_with_the_bounds() -> None:
+    with pytest.raises(ValueError, match=r"nice=20 is outside 0\.\.19"):
+        LocalExecutor(2, nice=20)
+
+
+def test_make_executor_passes_the_niceness_to_the_local_pool() -> None:
+    local = make_executor(None, 2, nice=7)
+    assert isinstance(local, LocalExecutor) and local.nice == 7
+    local.close()
