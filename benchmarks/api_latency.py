@@ -2,7 +2,7 @@
 `umevo serve` (SQLite in a fresh data dir, its local process pool, no Redis) whose evaluation
 keeps every pool process busy for the whole window.
 
-    python benchmarks/api_latency.py [--clients 50] [--seconds 30] [--json]
+    python benchmarks/api_latency.py [--clients 50] [--seconds 30] [--think-s 0] [--json]
 
 It starts `umevo serve` on a free port, submits a spec of 1000 x 5 x 2000 (ten times the
 paper's population, so evaluation dominates each generation) with 20 000 generations, waits
@@ -19,9 +19,14 @@ dashboard's browser or a script would) and poll for `--seconds`:
     GET /workers                                5 %
     GET /metrics                                5 %
 
+Each client sends its next request as soon as the last is answered (`--think-s 0`, the worst
+case: latency is then about clients / throughput), or waits `--think-s` seconds in between
+(0.75: a dashboard's experiment page, two requests per 1.5 s poll).
+
 Printed: requests/s, p50/p90/p99/max per route and overall, failures (any answer other than
 200, or a transport error), the generations the run completed during the window, and the
-CPU the server process and its pool processes used (cores busy, from /proc). The clients run
+CPU the server process, its pool processes and the clients used (cores busy, from /proc and
+this process's CPU time). The clients run
 in this process, on the same machine: their own scheduling delay is part of each latency, as
 it is for any client on a loaded machine. `UMEVO_*` variables in the environment reach the
 server (e.g. `UMEVO_EVALUATION_NICE=0` to measure without the pool's lowered priority).
@@ -145,6 +150,7 @@ async def _client(
     latencies: dict[str, list[float]],
     failures: list[str],
     progress: list[int],
+    think_s: float,
 ) -> None:
     rng = random.Random(seed)
     names = [name for name, _ in ROUTES]
@@ -164,9 +170,13 @@ async def _client(
         latencies[route].append(elapsed)
         if route == "/experiments/{id}":
             progress[0] = int(response.json().get("current_generation") or 0)
+        if think_s > 0:
+            await asyncio.sleep(think_s)
 
 
-async def _load(base: str, experiment_id: str, clients: int, seconds: float) -> dict[str, Any]:
+async def _load(
+    base: str, experiment_id: str, clients: int, seconds: float, think_s: float
+) -> dict[str, Any]:
     latencies: dict[str, list[float]] = {name: [] for name, _ in ROUTES}
     failures: list[str] = []
     progress = [0]
@@ -176,7 +186,7 @@ async def _load(base: str, experiment_id: str, clients: int, seconds: float) -> 
         until = time.perf_counter() + seconds
         await asyncio.gather(
             *(
-                _client(http, experiment_id, k, until, latencies, failures, progress)
+                _client(http, experiment_id, k, until, latencies, failures, progress, think_s)
                 for k in range(clients)
             )
         )
@@ -197,7 +207,7 @@ def _quantiles(values: list[float], seconds: float) -> dict[str, float | int]:
     }
 
 
-def measure(clients: int, seconds: float) -> dict[str, Any]:
+def measure(clients: int, seconds: float, think_s: float = 0.0) -> dict[str, Any]:
     port = _free_port()
     base = f"http://127.0.0.1:{port}"
     with tempfile.TemporaryDirectory(prefix="umevo-api-latency-") as tmp:
@@ -230,9 +240,11 @@ def measure(clients: int, seconds: float) -> dict[str, Any]:
             _wait_for("generation 1 to complete", evaluating, server, log, 300)
             first = httpx.get(f"{base}/experiments/{experiment_id}", timeout=30).json()
             cpu_before, wall_before = _group_cpu_s(server.pid), time.perf_counter()
-            outcome = asyncio.run(_load(base, experiment_id, clients, seconds))
+            client_before = time.process_time()
+            outcome = asyncio.run(_load(base, experiment_id, clients, seconds, think_s))
             wall = time.perf_counter() - wall_before
             cpu_after = _group_cpu_s(server.pid)
+            client_cpu = time.process_time() - client_before
             last = httpx.get(f"{base}/experiments/{experiment_id}", timeout=30).json()
             workers = httpx.get(
                 f"{base}/workers", headers={"Authorization": f"Bearer {TOKEN}"}, timeout=30
@@ -247,6 +259,7 @@ def measure(clients: int, seconds: float) -> dict[str, Any]:
         "benchmark": "api_latency",
         "clients": clients,
         "seconds": seconds,
+        "think_s": think_s,
         "pool_processes": workers.get("processes"),
         "evaluation_nice": os.environ.get("UMEVO_EVALUATION_NICE", "default"),
         "generations_during_window": int(last.get("current_generation") or 0)
@@ -254,6 +267,7 @@ def measure(clients: int, seconds: float) -> dict[str, Any]:
         "cpu_cores_busy": {
             "server": round((cpu_after["server"] - cpu_before["server"]) / wall, 2),
             "pool": round((cpu_after["pool"] - cpu_before["pool"]) / wall, 2),
+            "clients": round(client_cpu / wall, 2),
         },
         "overall": _quantiles(every, seconds),
         "routes": {name: _quantiles(values, seconds) for name, values in latencies.items()},
@@ -264,13 +278,17 @@ def measure(clients: int, seconds: float) -> dict[str, Any]:
 
 def _print(figures: dict[str, Any]) -> None:
     print(
-        f"api latency: {figures['clients']} clients for {figures['seconds']:g} s against "
+        f"api latency: {figures['clients']} clients for {figures['seconds']:g} s "
+        f"(think {figures['think_s']:g} s) against "
         f"umevo serve (SQLite, {figures['pool_processes']} pool processes, "
         f"UMEVO_EVALUATION_NICE={figures['evaluation_nice']}); "
         f"{figures['generations_during_window']} generations completed meanwhile"
     )
     cores = figures["cpu_cores_busy"]
-    print(f"cores busy: server {cores['server']:.2f}, pool {cores['pool']:.2f}")
+    print(
+        f"cores busy: server {cores['server']:.2f}, pool {cores['pool']:.2f}, "
+        f"clients {cores['clients']:.2f}"
+    )
     print(f"{'route':42} {'req/s':>7} {'p50 ms':>8} {'p90 ms':>8} {'p99 ms':>8} {'max ms':>8}")
     rows = [("overall", figures["overall"]), *figures["routes"].items()]
     for name, row in rows:
@@ -290,11 +308,14 @@ def main(argv: list[str] | None = None) -> int:
     parser = argparse.ArgumentParser(description=__doc__.split("\n\n")[0])
     parser.add_argument("--clients", type=int, default=50)
     parser.add_argument("--seconds", type=float, default=30.0)
+    parser.add_argument(
+        "--think-s", type=float, default=0.0, help="each client's pause between requests"
+    )
     parser.add_argument("--json", action="store_true", help="print the figures as JSON")
     args = parser.parse_args(argv)
-    if args.clients < 1 or args.seconds <= 0:
-        parser.error("--clients must be at least 1 and --seconds above 0")
-    figures = measure(args.clients, args.seconds)
+    if args.clients < 1 or args.seconds <= 0 or args.think_s < 0:
+        parser.error("--clients must be at least 1, --seconds above 0 and --think-s at least 0")
+    figures = measure(args.clients, args.seconds, args.think_s)
     if args.json:
         print(json.dumps(figures))
     else:

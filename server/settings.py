@@ -35,9 +35,10 @@ class Settings(BaseSettings):
         default=10,
         ge=0,
         le=19,
-        description="niceness of the local evaluation processes: they yield the cores to the "
-        "server's own work (answering the API, the coordinator) and take the rest; 0: the "
-        "server's priority. Never changes results",
+        description="how much lower than the server's the priority (niceness) of its local "
+        "evaluation processes is: they yield the cores to the server's own work (answering "
+        "the API, the coordinator) and take the rest; 0: the server's priority. Never changes "
+        "results",
     )
     batch_size: int | None = Field(
         default=None,

@@ -31,9 +31,9 @@ class LocalExecutor:
     in ``poll``.
 
     A job that raises is reported as a ``BatchFailure`` dict, which ``validate_result``
-    refuses with the error as its reason. ``nice``: the niceness the pool's processes run
-    at (0-19; never below the parent's own, which an unprivileged process cannot undo); the
-    inline mode runs in the caller's thread and is not reniced.
+    refuses with the error as its reason. ``nice`` (0-19): how much lower than the process
+    that makes the pool its processes run (``os.nice``; at most 19, the lowest priority);
+    the inline mode runs in the caller's thread and is not reniced.
     """
 
     def __init__(self, processes: int, nice: int = 0) -> None:
@@ -147,10 +147,9 @@ class LocalExecutor:
 
 
 def lower_priority(nice: int) -> None:
-    """Run this process at niceness ``nice`` if that is lower priority than it has now (the
-    pool's initializer)."""
-    if nice > os.getpriority(os.PRIO_PROCESS, 0):
-        os.setpriority(os.PRIO_PROCESS, 0, nice)
+    """Lower this process's priority by ``nice`` (the pool's initializer)."""
+    if nice > 0:
+        os.nice(nice)  # the kernel stops at 19
 
 
 def _run_here(job: dict[str, Any]) -> dict[str, Any]:

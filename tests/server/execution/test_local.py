@@ -126,7 +126,7 @@ def test_the_pool_processes_run_at_the_configured_niceness_and_return_the_same_r
             results = collect(executor, jobs)
             # The pool's processes are alive until the executor closes.
             priorities = {os.getpriority(os.PRIO_PROCESS, _pid(r)) for r in results}
-        assert priorities == {max(own, nice)}
+        assert priorities == {min(own + nice, 19)}
         outcomes[nice] = results
     assert_bit_identical(outcomes[10], evaluate(spec, rows, GENERATION_SEED))
     assert [r.model_dump(exclude={"worker", "elapsed_s"}) for r in outcomes[10]] == [

@@ -2,13 +2,14 @@
 
 from __future__ import annotations
 
+import contextlib
 from pathlib import Path
 
 import pytest
 from sqlalchemy import text
 
 from server.storage import InvalidArgument, create_engine_for, sqlite_url_for
-from server.storage.engine import SQLITE_BUSY_TIMEOUT_MS, normalise_url
+from server.storage.engine import SQLITE_BUSY_TIMEOUT_MS, SQLITE_POOL_SIZE, normalise_url
 
 
 def test_sqlite_url_points_at_umevo_sqlite_in_the_data_directory(tmp_path: Path) -> None:
@@ -26,6 +27,18 @@ def test_every_sqlite_connection_uses_wal_foreign_keys_and_a_busy_timeout(tmp_pa
                     assert connection.scalar(text("PRAGMA foreign_keys")) == 1
                     assert connection.scalar(text("PRAGMA busy_timeout")) == SQLITE_BUSY_TIMEOUT_MS
         assert (tmp_path / "new" / "data" / "umevo.sqlite").is_file()
+    finally:
+        engine.dispose()
+
+
+def test_a_sqlite_file_keeps_a_connection_per_api_thread_open_for_reuse(tmp_path: Path) -> None:
+    engine = create_engine_for(sqlite_url_for(tmp_path))
+    try:
+        with contextlib.ExitStack() as stack:
+            for _ in range(SQLITE_POOL_SIZE):  # as many at once as the API's threads use
+                stack.enter_context(engine.connect())
+        # Returned, none closed: the next requests reuse them instead of connecting again.
+        assert engine.pool.checkedin() == SQLITE_POOL_SIZE
     finally:
         engine.dispose()
 

@@ -1,0 +1,58 @@
+"""`benchmarks/api_latency.py` runs against a real `umevo serve` and reports what it promises
+(no timing is judged)."""
+
+from __future__ import annotations
+
+import json
+import subprocess
+import sys
+from pathlib import Path
+
+SCRIPT = Path(__file__).resolve().parents[2] / "benchmarks" / "api_latency.py"
+ROUTES = {
+    "/experiments/{id}",
+    "/experiments/{id}/generations",
+    "/experiments/{id}/generations?offset",
+    "/experiments/{id}/best",
+    "/experiments",
+    "/health",
+    "/workers",
+    "/metrics",
+}
+
+
+def _run(*args: str) -> subprocess.CompletedProcess[str]:
+    return subprocess.run(
+        [sys.executable, str(SCRIPT), "--clients", "3", "--seconds", "2", *args],
+        capture_output=True,
+        text=True,
+        timeout=600,
+        check=False,
+    )
+
+
+def test_the_api_latency_benchmark_prints_the_figures_per_route_and_no_failures() -> None:
+    done = _run()
+    assert done.returncode == 0, done.stdout + done.stderr
+    lines = done.stdout.splitlines()
+    assert lines[0].startswith("api latency: 3 clients for 2 s (think 0 s) against umevo serve")
+    assert "(SQLite, 2 pool processes" in lines[0] or "(SQLite, 1 pool processes" in lines[0]
+    assert lines[1].startswith("cores busy: server ")
+    header = ["route", "req/s", "p50", "ms", "p90", "ms", "p99", "ms", "max", "ms"]
+    assert lines[2].split() == header
+    overall = lines[3].split()
+    assert overall[0] == "overall" and len(overall) == 6 and float(overall[1]) > 0
+    assert {line.split()[0] for line in lines[4:-1]} == ROUTES
+    assert lines[-1] == "failures: 0"
+
+
+def test_the_api_latency_benchmark_reports_json_with_the_pool_busy() -> None:
+    done = _run("--json")
+    assert done.returncode == 0, done.stdout + done.stderr
+    figures = json.loads(done.stdout)
+    assert figures["benchmark"] == "api_latency" and figures["failures"] == 0
+    assert figures["pool_processes"] >= 1 and figures["cpu_cores_busy"]["pool"] > 0
+    assert set(figures["routes"]) == ROUTES
+    overall = figures["overall"]
+    assert overall["requests"] > 0
+    assert 0 < overall["p50_ms"] <= overall["p90_ms"] <= overall["p99_ms"] <= overall["max_ms"]
