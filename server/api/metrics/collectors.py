@@ -69,16 +69,18 @@ class ExperimentCollector:
         if storage is None:  # not started (lifespan) yet: nothing to read
             return []
         experiments, evaluations, rate, rejected, quarantined = _experiment_families()
-        for status in ExperimentStatus:
-            count = storage.list_experiments(status=status, limit=1).total
-            experiments.add_metric([status.value], count)
         since = datetime.now(UTC) - timedelta(seconds=RATE_WINDOW_S)
         total = recent = refused = 0
+        # One pass over the experiments counts them by status too (no query per status).
+        by_status = dict.fromkeys(ExperimentStatus, 0)
         for record in _all_experiments(storage):
+            by_status[record.status] += 1
             tally = self._tally(storage, record, since)
             total += tally.evaluations
             recent += tally.recent
             refused += tally.rejected
+        for status, count in by_status.items():
+            experiments.add_metric([status.value], count)
         evaluations.add_metric([], total)
         rate.add_metric([], recent / RATE_WINDOW_S)
         # By the start of their reason (`Storage.count_rejected_total`); the rest is invalid.
@@ -138,10 +140,15 @@ def _experiment_families() -> tuple[
 
 
 def _all_experiments(storage: Storage) -> Iterable[ExperimentRecord]:
+    """Each experiment once, even when one created meanwhile shifts the pages (newest first)."""
     offset = 0
+    seen: set[str] = set()
     while True:
         page = storage.list_experiments(limit=_SCAN_PAGE, offset=offset)
-        yield from page.items
+        for record in page.items:
+            if record.id not in seen:
+                seen.add(record.id)
+                yield record
         offset += len(page.items)
         if not page.items or offset >= page.total:
             return
