@@ -4,6 +4,7 @@ from __future__ import annotations
 
 import argparse
 import json
+import re
 import sys
 from collections.abc import Sequence
 from importlib.metadata import PackageNotFoundError, version
@@ -11,6 +12,7 @@ from pathlib import Path
 from typing import Any
 
 from pydantic import ValidationError
+from pydantic_settings import SettingsError
 
 from server.cli.compute import YES_HELP, NeedsConfirmation
 from server.cli.remote import add_remote_commands
@@ -143,6 +145,16 @@ def _invalid(error: ValidationError) -> str:
     return "\n".join(lines)
 
 
+def _unparsable_setting(error: SettingsError) -> str:
+    """pydantic-settings reads list settings (UMEVO_CORS_ORIGINS) as JSON; say so."""
+    found = re.search(r'field "(\w+)"', str(error))
+    name = f"UMEVO_{found.group(1).upper()}" if found else "a UMEVO_* list setting"
+    return (
+        f"the UMEVO_* settings are invalid:\n  {name} is not a JSON list; give it as JSON, "
+        f"e.g. {name}='[\"https://lab.example\"]'"
+    )
+
+
 def _demo_spec() -> str:
     return str(Path(__file__).resolve().parents[2] / "examples" / "demo.yaml")
 
@@ -159,6 +171,9 @@ def main(argv: Sequence[str] | None = None) -> int:
         return error.exit_code
     except ValidationError as error:
         print(f"umevo: {_invalid(error)}", file=sys.stderr)
+        return 2
+    except SettingsError as error:  # a list setting that is not JSON
+        print(f"umevo: {_unparsable_setting(error)}", file=sys.stderr)
         return 2
     except KeyboardInterrupt:
         print("umevo: interrupted", file=sys.stderr)

@@ -42,6 +42,13 @@ def check_database(settings: Settings) -> None:
     default is migrated by the server itself)."""
     from server.storage import migrate as migrations
 
+    try:  # the token (and the embedded SQLite) live there whatever the database
+        settings.data_dir.mkdir(parents=True, exist_ok=True)
+    except OSError as error:
+        raise SystemExit(
+            f"umevo: cannot use the data folder {settings.data_dir} ({error}); set "
+            "UMEVO_DATA_DIR to a folder this user can create and write"
+        ) from None
     if settings.database_url is not None:
         with _one_line_errors():
             migrations.require_current(settings.resolved_database_url())
