@@ -37,6 +37,7 @@ import sys
 import tempfile
 import time
 from collections import defaultdict
+from collections.abc import Sequence
 from pathlib import Path
 from typing import Any
 
@@ -116,6 +117,9 @@ class InstantResults:
         return self.workers
 
     def jobs_held_by(self, worker: str) -> list[str]:
+        return []
+
+    def lost(self, job_ids: Sequence[str]) -> list[str]:
         return []
 
     def close(self) -> None:

@@ -59,6 +59,13 @@ class Settings(BaseSettings):
     lease_ttl_s: float = Field(
         default=15.0, gt=0, le=3_600, description="coordinator lease per experiment"
     )
+    worker_heartbeat_s: float = Field(
+        default=0.5,
+        gt=0,
+        le=60,
+        description="how often an RQ worker beats its heartbeat; it counts as dead (gone from "
+        "/workers, its batch re-dispatched) 3 beats after its last",
+    )
     poll_interval_s: float = Field(default=0.05, gt=0, le=10, description="coordinator result poll")
     max_population: int = Field(default=2_000, ge=2, le=10_000)
     max_generations: int = Field(default=20_000, ge=1, le=20_000)

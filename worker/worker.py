@@ -17,8 +17,11 @@ brings it back.
 
 Jobs run inside the worker process (as RQ's SimpleWorker does), not in a forked work horse:
 a fork per job would reload numba's compiled kernels every time, about 300 ms a job, while
-the warm worker process keeps them loaded. A crash takes the worker down; the coordinator
-re-dispatches its batch after the deadline.
+the warm worker process keeps them loaded. With no horse to watch, a thread of the worker
+beats its heartbeat every ``heartbeat_s`` (the simulator's kernel releases the GIL), busy or
+idle, and the worker's Redis key lives only `STALE_BEATS` beats past the last one (RQ's own
+TTL is minutes): a dead worker drops out of RQ's worker list within seconds, and the
+coordinator re-dispatches the batch it held at once (`server.execution.rq_workers`).
 
 Workers need only a Redis URL, never database credentials.
 """
@@ -26,20 +29,22 @@ Workers need only a Redis URL, never database credentials.
 from __future__ import annotations
 
 import logging
+import math
 import threading
 from collections.abc import Sequence
 from typing import Any
 
 from redis import Redis
 from redis.exceptions import ConnectionError as RedisConnectionError
+from redis.exceptions import RedisError
 from redis.exceptions import TimeoutError as RedisTimeoutError
-from rq import Queue, SimpleWorker, Worker
+from rq import Queue, SimpleWorker, Worker, worker_registration
 from rq.command import PUBSUB_CHANNEL_TEMPLATE, parse_payload
 from rq.exceptions import DeserializationError, StopRequested
 from rq.job import Job, JobStatus
 from rq.registry import FailedJobRegistry
 from rq.serializers import JSONSerializer
-from rq.utils import current_timestamp, now
+from rq.utils import current_timestamp, now, utcformat
 
 import worker.jobs
 from server.heap import freeze_startup_heap
@@ -52,6 +57,8 @@ RECONNECT_S = 1.0  # how often a worker that lost Redis tries again
 #: Exit status of a worker stopped by RQ's shutdown command over Redis (a SIGTERM stop is 0):
 #: EX_TEMPFAIL, "try again later", so that `restart: on-failure` policies restart it.
 SHUTDOWN_COMMAND_EXIT_STATUS = 75
+HEARTBEAT_S = 0.5  # how often a worker beats (UMEVO_WORKER_HEARTBEAT_S)
+STALE_BEATS = 3  # a worker's key expires this many beats after its last heartbeat
 
 log = logging.getLogger(__name__)
 
@@ -97,8 +104,11 @@ class UmevoWorker(Worker):
         self,
         queues: str | Queue | Sequence[str] | Sequence[Queue],
         serializer: object = None,
+        heartbeat_s: float = HEARTBEAT_S,
         **kwargs: Any,
     ) -> None:
+        if not heartbeat_s > 0:
+            raise ValueError(f"heartbeat_s={heartbeat_s!r} must be a positive number of seconds")
         if serializer not in (None, "json", "rq.serializers.JSONSerializer", JSONSerializer):
             raise ValueError(
                 f"UmevoWorker reads jobs with the JSON serializer only, not {serializer!r}; "
@@ -110,10 +120,21 @@ class UmevoWorker(Worker):
         # Rebuild the queues by name so none keeps another serializer.
         names = [q.name if isinstance(q, Queue) else q for q in listed]
         super().__init__(names, serializer=JSONSerializer, **kwargs)
+        self.heartbeat_s = heartbeat_s
+        self._stop_beats = threading.Event()
+        self._beats: threading.Thread | None = None
+
+    @property
+    def key_ttl_ms(self) -> int:
+        """How long the worker's key outlives its last heartbeat."""
+        return max(1, math.ceil(STALE_BEATS * self.heartbeat_s * 1000))
 
     def execute_job(self, job: Job, queue: Queue) -> None:
         reason = refusal(job)
         if reason is None:
+            # Named on the job at once (RQ names it only after registering the execution), so
+            # that the coordinator can tell from the first moment whose death loses the job.
+            self.connection.hset(job.key, "worker_name", self.name)
             SimpleWorker.execute_job(self, job, queue)  # type: ignore[arg-type]
         else:
             self._refuse(job, queue, reason)
@@ -169,14 +190,61 @@ class UmevoWorker(Worker):
             self.stop_event.set()
         super().request_stop(signum, frame)
 
+    def register_birth(self) -> None:
+        """RQ's own, then the key's TTL cut to a few beats, and the heartbeat thread started."""
+        super().register_birth()
+        self.connection.pexpire(self.key, self.key_ttl_ms)
+        self._stop_beats.clear()
+        self._beats = threading.Thread(
+            target=self._beat_until_stopped, name=f"umevo-heartbeat-{self.name}", daemon=True
+        )
+        self._beats.start()
+
+    def register_death(self) -> None:
+        """The heartbeat thread stopped first (a late beat would bring the key back)."""
+        self.stop_beating()
+        super().register_death()
+
+    def stop_beating(self) -> None:
+        self._stop_beats.set()
+        if self._beats is not None and self._beats is not threading.current_thread():
+            self._beats.join(timeout=5.0)
+
+    def _beat_until_stopped(self) -> None:
+        while not self._stop_beats.wait(self.heartbeat_s):
+            try:
+                self.heartbeat()
+            except (RedisError, OSError) as exc:  # Redis gone: the work loop reconnects
+                log.debug("worker %s: heartbeat failed (%s)", self.name, exc)
+
     def heartbeat(self, timeout: int | None = None, pipeline: Any = None) -> None:
-        """RQ's own, its three commands sent in one round trip when RQ passes no pipeline
-        (it beats several times per job: before and after each dequeue, and after each job)."""
+        """RQ's heartbeat, but the key and the worker's executions live `STALE_BEATS` beats
+        from now whatever TTL RQ asks for (it asks for minutes), and, when RQ passes no
+        pipeline, in one round trip (RQ beats before and after each dequeue and each job,
+        and the heartbeat thread every ``heartbeat_s``). A beat that finds the key gone (the
+        worker was stalled past its TTL, e.g. SIGSTOPped) registers the worker again whole."""
         if pipeline is not None:
-            super().heartbeat(timeout, pipeline=pipeline)
+            self._beat(pipeline)
             return
         with self.connection.pipeline() as pipe:
-            super().heartbeat(timeout, pipeline=pipe)
+            self._beat(pipe)
+            fields_added = pipe.execute()[0]
+        if fields_added and not self._stop_beats.is_set():
+            self._register_again()
+
+    def _beat(self, pipe: Any) -> None:
+        self.last_heartbeat = now()
+        pipe.hset(self.key, "last_heartbeat", utcformat(self.last_heartbeat))
+        pipe.pexpire(self.key, self.key_ttl_ms)
+        pipe.pexpire(self.executions_key, self.key_ttl_ms)
+
+    def _register_again(self) -> None:
+        self.log.warning("Worker %s: its key had expired; registering again", self.name)
+        with self.connection.pipeline() as pipe:
+            pipe.hset(self.key, mapping=self.serialize())
+            pipe.hset(self.key, "state", self.get_state())
+            worker_registration.register(self, pipe)
+            pipe.pexpire(self.key, self.key_ttl_ms)
             pipe.execute()
 
     def get_heartbeat_ttl(self, job: Job, working_time: float = 0.0) -> int:
@@ -239,6 +307,7 @@ def run_worker(
     burst: bool = False,
     name: str | None = None,
     reconnect_s: float = RECONNECT_S,
+    heartbeat_s: float = HEARTBEAT_S,
 ) -> bool:
     """Work on ``queues`` until stopped (or until they are empty, with ``burst``); returns
     whether any job was processed.
@@ -254,7 +323,9 @@ def run_worker(
     freeze_startup_heap()
     stop = threading.Event()
     commanded = threading.Event()
-    processed = _work_until_stopped(redis_url, queues, burst, name, reconnect_s, stop, commanded)
+    processed = _work_until_stopped(
+        redis_url, queues, burst, name, reconnect_s, stop, commanded, heartbeat_s
+    )
     if commanded.is_set():
         message = (
             f"stopped by RQ's shutdown command over Redis; exiting with status "
@@ -273,14 +344,18 @@ def _work_until_stopped(
     reconnect_s: float,
     stop: threading.Event,
     commanded: threading.Event,
+    heartbeat_s: float = HEARTBEAT_S,
 ) -> bool:
     attempt = 0
     processed = False
     while not stop.is_set():
         connection = Redis.from_url(redis_url)
         this_name = name if attempt == 0 or name is None else f"{name}-{attempt}"
+        umevo_worker: UmevoWorker | None = None
         try:
-            umevo_worker = UmevoWorker(list(queues), name=this_name, connection=connection)
+            umevo_worker = UmevoWorker(
+                list(queues), name=this_name, connection=connection, heartbeat_s=heartbeat_s
+            )
             umevo_worker.stop_event = stop
             umevo_worker.shutdown_commanded = commanded
             processed |= umevo_worker.work(burst=burst, logging_level="INFO")
@@ -298,6 +373,8 @@ def _work_until_stopped(
         except StopRequested:  # a SIGTERM caught outside RQ's own loop
             stop.set()
         finally:
+            if umevo_worker is not None:
+                umevo_worker.stop_beating()  # this worker's name is not used again
             connection.close()
         attempt += 1
         try:

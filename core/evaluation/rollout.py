@@ -67,7 +67,7 @@ def behaviour_command(  # type: ignore[no-untyped-def]
     return left, right, energy, False
 
 
-@njit(cache=True, error_model="numpy")
+@njit(cache=True, nogil=True, error_model="numpy")  # heartbeats go on meanwhile
 def rollout(  # type: ignore[no-untyped-def]
     # organiser, per individual b: coefficients[b] (n_util, n_mono), abstract[b] (n_util, 3)
     coefficients,

@@ -10,6 +10,7 @@ Delivery is at least once: the same result may arrive twice, and a job may produ
 
 from __future__ import annotations
 
+from collections.abc import Sequence
 from typing import Protocol
 
 from server.execution.messages import EvaluationJob
@@ -43,6 +44,12 @@ class Executor(Protocol):
     def jobs_held_by(self, worker: str) -> list[str]:
         """Ids of the jobs that the worker whose results carry the name ``worker``
         (``hostname:pid``) is running now, as far as the executor can tell."""
+        ...
+
+    def lost(self, job_ids: Sequence[str]) -> list[str]:
+        """Those of ``job_ids`` (submitted, not yet answered) whose result will never come,
+        as far as the executor knows now: RQ, jobs started by a worker whose heartbeat lapsed;
+        local, jobs this executor was never given (an earlier process's pool died with it)."""
         ...
 
     def close(self) -> None:

@@ -15,6 +15,7 @@ import os
 import socket
 import time
 from collections import deque
+from collections.abc import Sequence
 from concurrent.futures import FIRST_COMPLETED, Future, ProcessPoolExecutor, wait
 from concurrent.futures.process import BrokenProcessPool
 from typing import Any
@@ -92,6 +93,12 @@ class LocalExecutor:
 
     def jobs_held_by(self, worker: str) -> list[str]:
         return []  # the pool's processes are the server's own: never quarantined
+
+    def lost(self, job_ids: Sequence[str]) -> list[str]:
+        # What is not in this executor's hands now: a job of a pool that died with an earlier
+        # process, or one whose result this executor already handed over.
+        inline = {job.job_id() for job in self._inline}
+        return [j for j in job_ids if j not in self._futures and j not in inline]
 
     def queue_depth(self) -> int:
         return len(self._inline) + sum(not f.done() for _, f in self._futures.values())

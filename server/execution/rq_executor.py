@@ -14,15 +14,17 @@ from __future__ import annotations
 import json
 import logging
 import time
+from collections.abc import Sequence
 from typing import Any
 
 from redis import Redis
-from rq import Queue, Worker
+from rq import Queue
 from rq.exceptions import DuplicateJobError
 from rq.job import Job, JobStatus
 from rq.serializers import JSONSerializer
 
 from server.execution.messages import RESULTS_KEY, EvaluationJob, check_results_key
+from server.execution.rq_workers import live_workers, lost_jobs
 from server.execution.validate import MAX_RESULT_BYTES
 
 EVALUATE_FUNCTION = "worker.jobs.evaluate_batch"  # by name: the server need not import workers
@@ -138,7 +140,7 @@ class RQExecutor:
         now = time.monotonic()
         if self._parallelism is not None and now < self._parallelism[1]:
             return self._parallelism[0]
-        count = Worker.count(queue=self.queue)
+        count = len(live_workers(self.connection, queue=self.queue))
         if not count:
             self._parallelism = None  # until workers register, look each time
             return PARALLELISM_WITHOUT_WORKERS
@@ -149,12 +151,17 @@ class RQExecutor:
         # A result names its worker hostname:pid (`server.execution.batch.worker_name`); an RQ
         # worker registers both, and the job it is running.
         held = []
-        for rq_worker in Worker.all(queue=self.queue):
+        for rq_worker in live_workers(self.connection, queue=self.queue):
             if f"{rq_worker.hostname}:{rq_worker.pid}" == worker:
                 job_id = rq_worker.get_current_job_id()
                 if job_id:
                     held.append(job_id)
         return held
+
+    def lost(self, job_ids: Sequence[str]) -> list[str]:
+        # Started by a worker whose heartbeat lapsed (`rq_workers`): re-dispatch now, not at
+        # the deadline. RQ itself notices a dead worker's job only minutes later.
+        return lost_jobs(self.connection, job_ids)
 
     def close(self) -> None:
         self.connection.close()

@@ -268,9 +268,14 @@ def test_run_worker_reconnects_when_rqs_loop_returns_without_a_stop_request(
     class FakeWorker:
         stop_event: threading.Event | None = None
 
-        def __init__(self, queues: list[str], name: str | None, connection: Any) -> None:
+        def __init__(
+            self, queues: list[str], name: str | None, connection: Any, heartbeat_s: float
+        ) -> None:
             self.name = name
             workers.append(self)
+
+        def stop_beating(self) -> None:
+            pass
 
         def work(self, burst: bool, logging_level: str) -> bool:
             if len(workers) == 3:  # SIGTERM arrives, handled by the first worker's handler

@@ -168,11 +168,13 @@ class DispatchCollector:
         depth, live, up = 0, settings.workers, 0
         if settings.redis_url:
             try:
-                from rq import Queue, Worker
+                from rq import Queue
+
+                from server.execution.rq_workers import live_workers
 
                 with redis_connection(settings.redis_url) as client:
                     depth = int(Queue(settings.queue, connection=client).count)
-                    live = len(Worker.all(connection=client))
+                    live = len(live_workers(client))
                 up = 1
             except Exception as exc:
                 log.warning("metrics: redis unreachable", exc_info=exc)

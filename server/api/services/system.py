@@ -106,7 +106,7 @@ def _quarantine_out(q: QuarantinedWorker) -> QuarantineOut:
 
 
 def _rq_workers(client: Any, quarantines: tuple[QuarantinedWorker, ...]) -> list[WorkerOut]:
-    from rq import Worker
+    from server.execution.rq_workers import live_workers
 
     # A result names its worker hostname:pid (`worker.jobs.worker_name`); quarantines are
     # newest first, so the first reason per name is the latest.
@@ -114,7 +114,7 @@ def _rq_workers(client: Any, quarantines: tuple[QuarantinedWorker, ...]) -> list
     for q in quarantines:
         reasons.setdefault(q.worker, f"{q.experiment_id} generation {q.generation}: {q.reason}")
     found = []
-    for worker in Worker.all(connection=client):
+    for worker in live_workers(client):  # a worker three beats past its heartbeat is gone
         heartbeat = getattr(worker, "last_heartbeat", None)
         reason = reasons.get(f"{getattr(worker, 'hostname', None)}:{getattr(worker, 'pid', None)}")
         found.append(

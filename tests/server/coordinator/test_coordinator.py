@@ -6,6 +6,7 @@ from __future__ import annotations
 
 import math
 from collections import Counter
+from collections.abc import Sequence
 from typing import Any
 
 import pytest
@@ -115,6 +116,9 @@ class DisagreeingDuplicates:
         return 2
 
     def jobs_held_by(self, worker: str) -> list[str]:
+        return []
+
+    def lost(self, job_ids: Sequence[str]) -> list[str]:
         return []
 
     def close(self) -> None:

@@ -5,6 +5,7 @@ quarantined. (Honest runs with verification on: tests/e2e/test_determinism.py.)"
 from __future__ import annotations
 
 import math
+from collections.abc import Sequence
 from typing import Any
 
 import numpy as np
@@ -165,6 +166,9 @@ class Forger:
         return 2
 
     def jobs_held_by(self, worker: str) -> list[str]:
+        return []
+
+    def lost(self, job_ids: Sequence[str]) -> list[str]:
         return []
 
     def close(self) -> None:

@@ -1,0 +1,88 @@
+"""A worker's heartbeat: it goes on while a long batch evaluates in the worker's own process,
+and a worker that stops beating is dead within three beats: gone from the live workers, and
+the job it took counted lost (`server.execution.rq_workers`), while a live worker's is not."""
+
+from __future__ import annotations
+
+import time
+from datetime import datetime
+from typing import Any
+
+import numpy as np
+
+from core.evaluation.evaluate import evaluate
+from core.evaluation.organiser import genome_layout
+from core.spec import ExperimentSpec
+from server.execution.rq_workers import live_workers, lost_jobs
+from tests.worker.support import RedisSandbox
+from worker.worker import STALE_BEATS, UmevoWorker
+
+BEAT_S = 0.05
+
+
+def _worker(sandbox: RedisSandbox, name: str) -> UmevoWorker:
+    worker = UmevoWorker(
+        [sandbox.queue],
+        name=f"{name}-{sandbox.token}",
+        connection=sandbox.connection,
+        heartbeat_s=BEAT_S,
+    )
+    worker.register_birth()
+    return worker
+
+
+def test_the_worker_beats_while_a_long_batch_evaluates_in_its_process(
+    redis_sandbox: RedisSandbox,
+) -> None:
+    spec = ExperimentSpec.model_validate(
+        {"evaluation": {"copies": 2, "steps": 20_000, "battery_life_s": 1e6}}
+    )
+    rows = np.random.default_rng(1).uniform(-1, 1, (16, genome_layout(spec.organiser).n_genes))
+    evaluate(spec, rows[:1], 0)  # compiled or loaded before the clock starts
+    worker = _worker(redis_sandbox, "busy")
+    beats: list[datetime] = []
+    original = worker._beat
+
+    def counted(pipe: Any) -> None:
+        original(pipe)
+        assert worker.last_heartbeat is not None
+        beats.append(worker.last_heartbeat)
+
+    worker._beat = counted  # type: ignore[method-assign]
+    try:
+        started = time.monotonic()
+        evaluate(spec, rows, 0)  # one call into the simulator's kernel, seconds long
+        took = time.monotonic() - started
+        during = len(beats)
+        assert took > STALE_BEATS * BEAT_S, "the batch was too short to prove anything"
+        # Without the beats during the kernel the key would have expired meanwhile.
+        assert during >= int(took / BEAT_S) // 2, (during, took)
+        assert worker.name in [w.name for w in live_workers(redis_sandbox.connection)]
+    finally:
+        worker.register_death()
+
+
+def test_a_worker_that_stops_beating_is_dead_within_three_beats_and_its_job_lost(
+    redis_sandbox: RedisSandbox,
+) -> None:
+    alive, doomed = _worker(redis_sandbox, "alive"), _worker(redis_sandbox, "doomed")
+    connection = redis_sandbox.connection
+    jobs = {w: f"job-{w.name}" for w in (alive, doomed)}
+    for worker, job_id in jobs.items():  # each has taken a job (as a UmevoWorker names it)
+        connection.hset(
+            f"rq:job:{job_id}", mapping={"status": "started", "worker_name": worker.name}
+        )
+    try:
+        assert lost_jobs(connection, list(jobs.values())) == []
+        doomed._stop_beats.set()  # as if SIGKILLed: nothing beats for it any more
+        deadline = time.monotonic() + 60 * STALE_BEATS * BEAT_S
+        while doomed.name in [w.name for w in live_workers(connection)]:
+            assert time.monotonic() < deadline, "the silent worker still counts as live"
+            time.sleep(BEAT_S)
+        assert [w.name for w in live_workers(connection)] == [alive.name]
+        assert lost_jobs(connection, list(jobs.values())) == [jobs[doomed]]
+        connection.hset(f"rq:job:{jobs[doomed]}", "status", "finished")
+        assert lost_jobs(connection, list(jobs.values())) == []  # a finished job is not lost
+    finally:
+        alive.register_death()
+        connection.delete(*(f"rq:job:{job_id}" for job_id in jobs.values()))
