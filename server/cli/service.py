@@ -120,19 +120,12 @@ def _serve(args: argparse.Namespace) -> int:
 
 
 def _coordinator(args: argparse.Namespace) -> int:
-    from server.coordinator import Coordinator
-    from server.coordinator.background import config_from, run_loop
-    from server.execution import make_executor
+    from server.coordinator.background import deployment_coordinator, run_loop
 
     settings = get_settings()
     storage = open_storage(settings, migrate=False)
-    executor = make_executor(
-        settings.redis_url,
-        settings.workers,
-        queue=settings.queue,
-        nice=settings.evaluation_nice,
-    )
-    coordinator = Coordinator(storage, executor, config_from(settings))
+    coordinator, identity = deployment_coordinator(storage, settings)
+    executor = coordinator.executor
     stop = threading.Event()
     for sig in (signal.SIGINT, signal.SIGTERM):
         signal.signal(sig, lambda *_: stop.set())
@@ -144,6 +137,7 @@ def _coordinator(args: argparse.Namespace) -> int:
         executor.close()
         storage.checkpoint(truncate=True)
         storage.close()
+        identity.release()
     return 0
 
 
@@ -157,7 +151,13 @@ def _worker(args: argparse.Namespace) -> int:
     if not url:
         raise ValueError("a worker needs Redis: set UMEVO_REDIS_URL or pass --redis-url")
     try:
-        run_worker(url, queues=(settings.queue,), burst=args.burst, name=args.name)
+        run_worker(
+            url,
+            queues=(settings.queue,),
+            burst=args.burst,
+            name=args.name,
+            heartbeat_s=settings.worker_heartbeat_s,
+        )
     except ShutdownCommandError as stopped:
         return stopped.exit_status
     return 0

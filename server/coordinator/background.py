@@ -7,6 +7,7 @@ import logging
 import threading
 
 from server.coordinator.coordinator import Coordinator, CoordinatorConfig
+from server.coordinator.identity import Identity, claim_identity
 from server.execution import make_executor
 from server.settings import Settings
 from server.storage import SchemaNotReady, Storage
@@ -26,6 +27,27 @@ def config_from(settings: Settings) -> CoordinatorConfig:
         verify_results=settings.redis_url is not None,
         verify_rate=settings.verify_rate,
     )
+
+
+def deployment_coordinator(storage: Storage, settings: Settings) -> tuple[Coordinator, Identity]:
+    """The executor's coordinator of this deployment (its data directory on this host): it
+    takes over at once the leases of the deployment's earlier processes that have ended
+    (`identity`). Release the identity when the coordinator has stopped."""
+    identity = claim_identity(settings.data_dir)
+    executor = make_executor(
+        settings.redis_url,
+        settings.workers,
+        queue=settings.queue,
+        nice=settings.evaluation_nice,
+    )
+    coordinator = Coordinator(
+        storage,
+        executor,
+        config_from(settings),
+        owner=identity.owner,
+        predecessors=identity.predecessors,
+    )
+    return coordinator, identity
 
 
 def run_loop(coordinator: Coordinator, stop: threading.Event) -> None:
@@ -53,13 +75,8 @@ class BackgroundCoordinator:
     """A coordinator thread with its own executor; `stop()` ends both."""
 
     def __init__(self, storage: Storage, settings: Settings) -> None:
-        self.executor = make_executor(
-            settings.redis_url,
-            settings.workers,
-            queue=settings.queue,
-            nice=settings.evaluation_nice,
-        )
-        self.coordinator = Coordinator(storage, self.executor, config_from(settings))
+        self.coordinator, self._identity = deployment_coordinator(storage, settings)
+        self.executor = self.coordinator.executor
         self._stop = threading.Event()
         self._thread = threading.Thread(
             target=run_loop,
@@ -73,3 +90,5 @@ class BackgroundCoordinator:
         self._stop.set()
         self._thread.join(timeout_s)
         self.executor.close()
+        if not self._thread.is_alive():  # its leases are released: a successor may start
+            self._identity.release()

@@ -165,14 +165,22 @@ class Coordinator:
         config: CoordinatorConfig | None = None,
         owner: str | None = None,
         on_event: Callable[[str, EvaluationJob], None] | None = None,
+        predecessors: Sequence[str] = (),
     ) -> None:
-        """on_event, if given, hears "submitted" and "stored" for every job (for benchmarks)."""
+        """on_event, if given, hears "submitted" and "stored" for every job (for benchmarks).
+
+        ``predecessors``: lease holder names of earlier coordinator processes that are
+        provably gone (`identity.claim_identity`): their leases are taken over at the first
+        step, and the batches they had out that no live worker holds are sent again at once.
+        """
         self.storage = storage
         self.executor = executor
         self.config = config or CoordinatorConfig()
         self.owner = owner or f"{socket.gethostname()}:{uuid.uuid4().hex[:8]}"
         self._active: dict[str, _Active] = {}
         self._jobs: dict[str, EvaluationJob] = {}
+        self._recovered: set[str] = set()  # ids of lost jobs already sent again
+        self._predecessors = tuple(predecessors)
         self._on_event = on_event
         self._waiting: list[str] = []
         self._next_scan = 0.0
@@ -196,6 +204,8 @@ class Coordinator:
         is extended at a third of its time to live. Between those the round only stores
         results as they arrive.
         """
+        if self._predecessors:
+            self._take_over()
         now = time.monotonic()
         if only is not None:
             candidates = [only]
@@ -241,6 +251,28 @@ class Coordinator:
                 active.lease_renew_at = now + self.config.lease_ttl_s / 3
             active.next_check = now + self.config.check_interval_s
         return busy
+
+    def _take_over(self) -> None:
+        """Take the leases of this deployment's earlier, dead processes at once rather than
+        wait them out, and make their batches that nothing will answer due now (a local
+        pool died with its process; an RQ job stays out while a live worker holds it)."""
+        taken = self.storage.take_over_leases(
+            self._predecessors, self.owner, self.config.lease_ttl_s
+        )
+        self._predecessors = ()
+        now = datetime.now(UTC)
+        for experiment_id in taken:
+            log.warning("took over the lease of %s from a previous process", experiment_id)
+            experiment = self.storage.get_experiment(experiment_id)
+            tasks = {
+                t.job_id: t
+                for t in self.storage.tasks_for_generation(
+                    experiment_id, experiment.current_generation
+                )
+                if t.state == TaskState.DISPATCHED and t.job_id is not None
+            }
+            for job_id in self.executor.lost(list(tasks)):
+                self.storage.extend_deadline(tasks[job_id].key, job_id, now)
 
     def run_until_done(
         self, experiment_id: str, max_seconds: float | None = None
@@ -369,24 +401,47 @@ class Coordinator:
             for task in self.storage.pending_or_expired_tasks(experiment_id, g, now)
             if not self._still_queued(task, active.spec, now)
         ]
-        if not tasks:
-            return True
-        worn_out = [t for t in tasks if t.attempts >= self.config.max_attempts]
-        if worn_out:
-            task = worn_out[0]
-            self._finish(
-                experiment_id,
-                ExperimentStatus.FAILED,
-                f"batch {task.batch} of generation {g} failed {task.attempts} times; see "
-                "the rejected results of this experiment and the worker logs",
-            )
-            return False
-        chromosomes = self._chromosomes(experiment_id, active, g)
-        self._send(
-            [self._job_for(task, active.spec_json, generation.seed, chromosomes) for task in tasks],
-            active,
-        )
+        if tasks:
+            worn_out = [t for t in tasks if t.attempts >= self.config.max_attempts]
+            if worn_out:
+                task = worn_out[0]
+                self._finish(
+                    experiment_id,
+                    ExperimentStatus.FAILED,
+                    f"batch {task.batch} of generation {g} failed {task.attempts} times; see "
+                    "the rejected results of this experiment and the worker logs",
+                )
+                return False
+            chromosomes = self._chromosomes(experiment_id, active, g)
+            jobs = [self._job_for(t, active.spec_json, generation.seed, chromosomes) for t in tasks]
+            self._send(jobs, active)
+        self._recover_lost(experiment_id, active, g)
         return True
+
+    def _recover_lost(self, experiment_id: str, active: _Active, g: int) -> None:
+        """Send out again at once, as a new attempt, each batch of generation g whose job will
+        never be answered: its worker's heartbeat lapsed (`Executor.lost`), rather than wait
+        for its deadline. A batch whose worker is alive is left alone however slow it is,
+        and a late answer from a worker thought dead is stored or ignored as any other."""
+        candidates = [
+            job_id
+            for job_id, job in self._jobs.items()
+            if job.experiment_id == experiment_id
+            and job.generation == g
+            and job_id not in self._recovered
+            and not _answered(active, job)
+        ]
+        if not candidates:
+            return
+        try:
+            lost = self.executor.lost(candidates)
+        except Exception:  # the deadline still recovers them
+            log.warning("could not ask which jobs are lost", exc_info=True)
+            return
+        for job_id in lost:
+            self._recovered.add(job_id)
+            log.warning("re-dispatching %s now: its worker is gone", job_id)
+            self._redispatch_now(self._jobs[job_id])
 
     def _send(self, jobs: Sequence[EvaluationJob], active: _Active) -> None:
         """Submit the jobs, then record in storage, in one transaction, that each task waits
@@ -759,6 +814,14 @@ class Coordinator:
             for k, j in self._jobs.items()
             if j.experiment_id != experiment_id or j.generation > last
         }
+        self._recovered &= self._jobs.keys()
+
+
+def _answered(active: _Active, job: EvaluationJob) -> bool:
+    """Whether this coordinator stored every fitness of the job's batch (as far as it counted)."""
+    if active.fitness is None or active.counted_generation != job.generation:
+        return False
+    return not np.isnan(active.fitness[job.first_index : job.first_index + job.n_chromosomes]).any()
 
 
 def _highest(fitness: np.ndarray) -> float:

@@ -112,6 +112,18 @@ class Storage(abc.ABC):
         """Give the lease up if ``owner`` holds it; False (and no change) otherwise."""
 
     @abc.abstractmethod
+    def take_over_leases(
+        self, previous_owners: Sequence[str], owner: str, ttl_s: float
+    ) -> tuple[str, ...]:
+        """Atomically give ``owner`` for ``ttl_s`` seconds every lease held by one of
+        ``previous_owners``, expired or not; the ids of those experiments.
+
+        Only for holders known to be gone (a coordinator's dead predecessors in the same
+        deployment, `server.coordinator.identity`): a lease held by anyone else, e.g. another
+        live process of the same deployment under a name of its own, is untouched.
+        """
+
+    @abc.abstractmethod
     def experiments_needing_work(
         self, owner: str, *, limit: int = 100
     ) -> tuple[ExperimentRecord, ...]:

@@ -2,7 +2,7 @@
 
 from __future__ import annotations
 
-from collections.abc import Mapping
+from collections.abc import Mapping, Sequence
 from datetime import timedelta
 from typing import Any
 
@@ -162,6 +162,26 @@ class ExperimentsMixin(SqlBase):
                 .values(lease_owner=None, lease_expires_at=None),
             )
             return released == 1
+
+    @retrying
+    def take_over_leases(
+        self, previous_owners: Sequence[str], owner: str, ttl_s: float
+    ) -> tuple[str, ...]:
+        codec.check_text(owner, "owner", NAME_LENGTH)
+        if not ttl_s > 0:
+            raise InvalidArgument(f"ttl_s={ttl_s!r} must be a positive number of seconds")
+        previous = [p for p in dict.fromkeys(previous_owners) if p != owner]
+        if not previous:
+            return ()
+        with self._write() as session:
+            now = self._now()
+            taken = session.scalars(
+                update(ExperimentRow)
+                .where(ExperimentRow.lease_owner.in_(previous))
+                .values(lease_owner=owner, lease_expires_at=now + timedelta(seconds=ttl_s))
+                .returning(ExperimentRow.id)
+            )
+            return tuple(sorted(taken))
 
     @retrying
     def experiments_needing_work(

@@ -215,6 +215,31 @@ def test_lease_is_released_only_by_its_holder(storage: SqlStorage) -> None:
     assert storage.acquire_lease(exp, "coord-b", ttl_s=30)
 
 
+def test_taking_over_moves_only_the_named_dead_holders_leases_never_a_live_siblings(
+    storage: SqlStorage, clock: FakeClock
+) -> None:
+    # Three processes of one deployment on host h: h:1 ended (its lease still unexpired),
+    # h:2 is alive, h:3 just started and holds the deployment's lock.
+    dead, sibling, successor = "h:1:aaaa", "h:2:bbbb", "h:3:cccc"
+    held_by_dead, held_by_sibling, free = (new_experiment(storage).id for _ in range(3))
+    assert storage.acquire_lease(held_by_dead, dead, ttl_s=300)
+    assert storage.acquire_lease(held_by_sibling, sibling, ttl_s=300)
+
+    assert storage.take_over_leases([dead, "h:0:gone"], successor, ttl_s=30) == (held_by_dead,)
+
+    assert storage.get_experiment(held_by_dead).lease_owner == successor
+    assert not storage.acquire_lease(held_by_dead, dead, ttl_s=30)  # the old name is out
+    # The sibling shares the deployment (host part) but not the name: it keeps advancing its
+    # experiment alone, and the successor cannot take it before the lease expires.
+    assert storage.get_experiment(held_by_sibling).lease_owner == sibling
+    assert not storage.acquire_lease(held_by_sibling, successor, ttl_s=30)
+    assert storage.get_experiment(free).lease_owner is None
+    assert storage.take_over_leases([dead], successor, ttl_s=30) == ()  # nothing left of it
+    assert storage.take_over_leases([], successor, ttl_s=30) == ()
+    clock.advance(31)  # the successor's lease expires like any other
+    assert storage.acquire_lease(held_by_dead, sibling, ttl_s=30)
+
+
 def test_concurrent_lease_acquisition_has_exactly_one_winner(storage: SqlStorage) -> None:
     exp = new_experiment(storage).id
     owners = [f"coord-{i}" for i in range(8)]

@@ -1,0 +1,131 @@
+"""Recovery in seconds, with real processes: a dead worker is seen dead from its lapsed
+heartbeat (gone from ``/workers`` and ``umevo_live_workers``, its batch sent again at once,
+not at its deadline), and a restarted server takes its own leases back at once. Deadlines
+and leases are long here (minutes) so that only those paths can pass within the bounds."""
+
+from __future__ import annotations
+
+import os
+import signal
+import time
+from pathlib import Path
+
+import httpx
+import pytest
+
+from server.coordinator import CoordinatorConfig
+from server.storage import ExperimentStatus, SqlStorage
+from tests.e2e.support import assert_same_run, reference_run, stored_run
+from tests.reliability.conftest import FAULT_SPEC, REDIS_URL, Cluster
+from tests.reliability.test_processes import LONGER_SPEC
+from tests.serving import free_port, start_serve, stop, wait_until_serving
+
+pytestmark = pytest.mark.redis
+
+LONG_S = 300  # a deadline or lease far beyond every bound below
+
+
+def _workers(url: str) -> list[str]:
+    return [w["name"] for w in httpx.get(f"{url}/workers", timeout=5).json()["workers"]]
+
+
+def _live_metric(url: str) -> float:
+    for line in httpx.get(f"{url}/metrics", timeout=5).text.splitlines():
+        if line.startswith("umevo_live_workers "):
+            return float(line.split()[1])
+    raise AssertionError("umevo_live_workers is missing from /metrics")
+
+
+def _wait(condition, timeout_s: float, what: str) -> None:  # type: ignore[no-untyped-def]
+    deadline = time.monotonic() + timeout_s
+    while not condition():
+        assert time.monotonic() < deadline, f"timed out after {timeout_s} s waiting for {what}"
+        time.sleep(0.05)
+
+
+def test_a_sigkilled_worker_disappears_from_workers_and_live_workers(cluster: Cluster) -> None:
+    port = free_port()
+    url = f"http://127.0.0.1:{port}"
+    log = cluster.tmp / "serve.log"
+    env = {"UMEVO_REDIS_URL": REDIS_URL, "UMEVO_QUEUE": cluster.queue, "UMEVO_API_TOKEN": "t"}
+    server = start_serve(cluster.tmp / "data", port, log, env)
+    try:
+        wait_until_serving(url, server, log)
+        cluster.start_worker("doomed")
+        name = f"{cluster.queue}-doomed"
+        _wait(lambda: name in _workers(url), 60, "the worker in /workers")
+        assert _live_metric(url) == 1
+        os.kill(cluster.workers["doomed"].pid, signal.SIGKILL)
+        # RQ's own registration outlives a dead worker by 8 minutes (420 s + 60 s).
+        _wait(lambda: name not in _workers(url), 30, "the dead worker to leave /workers")
+        assert _live_metric(url) == 0
+    finally:
+        stop(server)
+
+
+def test_a_sigkilled_workers_batch_is_sent_again_at_once_not_at_its_deadline(
+    cluster: Cluster,
+) -> None:
+    cluster.start_worker("doomed")
+    cluster.run_coordinator(
+        CoordinatorConfig(batch_size=2, task_timeout_s=LONG_S, check_interval_s=0.05)
+    )
+    cluster.wait_for(lambda: cluster.started_job() is not None, 60, "doomed to take a job")
+    os.kill(cluster.workers["doomed"].pid, signal.SIGSTOP)  # hold it mid-job, then kill it
+    held = cluster.started_job()
+    os.kill(cluster.workers["doomed"].pid, signal.SIGKILL)
+    cluster.start_worker("rescuer")
+    # Any batch left to its 300 s deadline would outlast this bound.
+    final = cluster.finish(timeout_s=120)
+    assert final.status == ExperimentStatus.COMPLETED
+    assert_same_run(stored_run(cluster.storage, cluster.experiment.id), reference_run(FAULT_SPEC))
+    assert held is not None
+    generation = int(held.rsplit("-g", 1)[1].split("-")[0])
+    batch = int(held.rsplit("-b", 1)[1].split("-")[0])
+    task = next(
+        t
+        for t in cluster.storage.tasks_for_generation(cluster.experiment.id, generation)
+        if t.batch == batch
+    )
+    assert task.attempts == 2, f"the killed worker's batch went out {task.attempts} times"
+    assert task.job_id is not None and task.job_id != held
+
+
+def test_a_restarted_server_takes_its_own_lease_back_at_once(tmp_path: Path) -> None:
+    port = free_port()
+    url = f"http://127.0.0.1:{port}"
+    auth = {"Authorization": "Bearer restart-token"}
+    env = {
+        "UMEVO_API_TOKEN": "restart-token",
+        "UMEVO_WORKERS": "2",
+        "UMEVO_BATCH_SIZE": "2",
+        "UMEVO_LEASE_TTL_S": str(LONG_S),
+        "UMEVO_TASK_TIMEOUT_S": str(LONG_S),  # the dead pool's batches must not wait either
+    }
+
+    def generation(experiment_id: str) -> int:
+        body = httpx.get(f"{url}/experiments/{experiment_id}", timeout=5).json()
+        return int(body["current_generation"])
+
+    server = start_serve(tmp_path / "data", port, tmp_path / "serve-0.log", env)
+    try:
+        wait_until_serving(url, server, tmp_path / "serve-0.log")
+        created = httpx.post(f"{url}/experiments", json=LONGER_SPEC, headers=auth, timeout=10)
+        assert created.status_code == 201, created.text
+        experiment_id = created.json()["id"]
+        _wait(lambda: generation(experiment_id) >= 2, 60, "progress")
+        stop(server, signal.SIGKILL)  # the API, its coordinator and its pool at once
+        storage = SqlStorage.from_url(f"sqlite:///{tmp_path / 'data' / 'umevo.sqlite'}")
+        killed = storage.get_experiment(experiment_id)
+        assert killed.lease_owner is not None  # the dead process's lease, 300 s to go
+        assert killed.current_generation < LONGER_SPEC["ga"]["generations"]
+        server = start_serve(tmp_path / "data", port, tmp_path / "serve-1.log", env)
+        wait_until_serving(url, server, tmp_path / "serve-1.log")
+        _wait(
+            lambda: storage.get_experiment(experiment_id).status == ExperimentStatus.COMPLETED,
+            120,
+            "the restarted server to finish the run",
+        )
+    finally:
+        stop(server)
+    assert_same_run(stored_run(storage, experiment_id), reference_run(LONGER_SPEC))
