@@ -3,8 +3,9 @@ validate results -> persist fitness -> tell -> persist GA state -> next generati
 
 Every step reads what it needs from storage and writes idempotently, so the loop can be
 killed at any point and resumed by any coordinator (a lease in the database makes sure only
-one advances an experiment at a time). Jobs lost by Redis or a dead worker are re-dispatched
-when their deadline passes; late or duplicated results are ignored by the storage.
+one advances an experiment at a time). A job whose worker's heartbeat lapsed is re-dispatched
+at once (`Executor.lost`); any other lost job (Redis lost it, say) when its deadline passes;
+late or duplicated results are ignored by the storage.
 
 Storage is the truth, read sparingly: a result is validated and stored (one write) and
 counted in memory; the experiment is looked at again when the count says its generation is

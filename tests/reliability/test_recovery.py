@@ -54,11 +54,12 @@ def test_a_sigkilled_worker_disappears_from_workers_and_live_workers(cluster: Cl
         cluster.start_worker("doomed")
         name = f"{cluster.queue}-doomed"
         _wait(lambda: name in _workers(url), 60, "the worker in /workers")
-        assert _live_metric(url) == 1
+        # (Workers of other tests sharing the Redis database may come and go meanwhile.)
+        _wait(lambda: _live_metric(url) == len(_workers(url)), 30, "the metric to agree")
         os.kill(cluster.workers["doomed"].pid, signal.SIGKILL)
         # RQ's own registration outlives a dead worker by 8 minutes (420 s + 60 s).
         _wait(lambda: name not in _workers(url), 30, "the dead worker to leave /workers")
-        assert _live_metric(url) == 0
+        _wait(lambda: _live_metric(url) == len(_workers(url)), 30, "the metric to agree")
     finally:
         stop(server)
 

@@ -35,9 +35,9 @@ def test_the_worker_beats_while_a_long_batch_evaluates_in_its_process(
     redis_sandbox: RedisSandbox,
 ) -> None:
     spec = ExperimentSpec.model_validate(
-        {"evaluation": {"copies": 2, "steps": 20_000, "battery_life_s": 1e6}}
+        {"evaluation": {"copies": 4, "steps": 20_000, "battery_life_s": 1e6}}
     )
-    rows = np.random.default_rng(1).uniform(-1, 1, (16, genome_layout(spec.organiser).n_genes))
+    rows = np.random.default_rng(1).uniform(-1, 1, (64, genome_layout(spec.organiser).n_genes))
     evaluate(spec, rows[:1], 0)  # compiled or loaded before the clock starts
     worker = _worker(redis_sandbox, "busy")
     beats: list[datetime] = []
