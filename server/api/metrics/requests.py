@@ -2,7 +2,7 @@
 
 The ``route`` label is the template the request matched (``/experiments/{experiment_id}``),
 never the raw path, so experiment ids do not turn into new time series; a request that matches
-no route is labelled ``unmatched``.
+no route is labelled ``unmatched``. Likewise a method outside the standard ones is ``other``.
 """
 
 from __future__ import annotations
@@ -16,6 +16,8 @@ from starlette.routing import Mount, compile_path
 from starlette.types import ASGIApp, Message, Receive, Scope, Send
 
 UNMATCHED = "unmatched"
+#: The method label's values; any other token a client sends counts as ``other``.
+METHODS = frozenset({"GET", "HEAD", "POST", "PUT", "PATCH", "DELETE", "OPTIONS"})
 
 
 class RequestMetrics:
@@ -43,7 +45,8 @@ class RequestMetrics:
         try:
             await self.app(scope, receive, send_status)
         finally:
-            labels = (scope["method"], route_template(scope, self.templates), str(status))
+            method = scope["method"] if scope["method"] in METHODS else "other"
+            labels = (method, route_template(scope, self.templates), str(status))
             self.requests.labels(*labels).inc()
             self.latency.labels(*labels).observe(time.perf_counter() - started)
 

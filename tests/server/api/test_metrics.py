@@ -187,3 +187,15 @@ def test_an_unexpected_error_is_counted_as_a_500_of_its_route(tmp_path: Path) ->
         families = _scrape(client)
     labels = {"method": "GET", "route": "/experiments/{experiment_id}", "status": "500"}
     assert _requests(families, "umevo_http_requests_total", **labels) == 1
+
+
+def test_a_made_up_http_method_is_counted_as_other_not_a_new_series(client: TestClient) -> None:
+    # The method label took whatever token a client sent: every made-up method (a scanner's
+    # or a fuzzer's) was a new time series, as raw paths would be.
+    for made_up in ("FOO1", "FOO2", "PROPFIND"):
+        client.request(made_up, "/experiments")
+    client.request("PATCH", "/experiments")
+    samples = _scrape(client)["umevo_http_requests"]
+    methods = {s.labels["method"] for s in samples if s.name == "umevo_http_requests_total"}
+    assert not methods & {"FOO1", "FOO2", "PROPFIND"}
+    assert {"other", "PATCH"} <= methods
