@@ -112,6 +112,13 @@ class Client:
     def _call(self, method: str, path: str, raw: bool = False, **kwargs: Any) -> Any:
         try:
             response = self.http.request(method, path, **kwargs)
+        except httpx.UnsupportedProtocol as exc:
+            given = str(self.http.base_url).rstrip("/")
+            raise ServerUnreachable(
+                f"the server URL {given!r} does not start with http:// or https://; give it "
+                f"whole (e.g. http://{given.split('://')[-1]}).",
+                url=given,
+            ) from exc
         except httpx.TransportError as exc:
             raise ServerUnreachable(
                 f"cannot reach the umevo server at {self.http.base_url} ({exc}); is it running?",

@@ -201,3 +201,13 @@ def test_an_id_with_url_characters_is_sent_as_one_path_segment(api: Client, odd_
     with pytest.raises(NotFound) as caught:
         api.generations(odd_id)
     assert caught.value.items[0].value == odd_id
+
+
+def test_a_server_url_without_its_scheme_says_so_not_is_it_running() -> None:
+    # "localhost:8000" was "cannot reach the umevo server at localhost:8000/ (Request URL is
+    # missing an 'http://' or 'https://' protocol.); is it running?"
+    with Client("localhost:8000", token="t") as client, pytest.raises(ServerUnreachable) as caught:
+        client.experiments()
+    message = str(caught.value)
+    assert "does not start with http:// or https://" in message
+    assert "http://localhost:8000" in message and "is it running" not in message
