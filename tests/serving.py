@@ -10,7 +10,8 @@ import socket
 import subprocess
 import sys
 import time
-from collections.abc import Mapping
+from collections.abc import Iterator, Mapping
+from contextlib import contextmanager
 from pathlib import Path
 
 import httpx
@@ -61,3 +62,17 @@ def stop(process: subprocess.Popen[bytes], sig: int = signal.SIGTERM) -> None:
     if process.poll() is None:
         os.killpg(process.pid, sig)
         process.wait(timeout=30)
+
+
+@contextmanager
+def serving(data_dir: Path, log_path: Path, env: Mapping[str, str]) -> Iterator[str]:
+    """A `umevo serve` on a free port (start_serve's defaults), its URL once it answers;
+    stopped on leaving."""
+    port = free_port()
+    process = start_serve(data_dir, port, log_path, env)
+    url = f"http://127.0.0.1:{port}"
+    try:
+        wait_until_serving(url, process, log_path)
+        yield url
+    finally:
+        stop(process)

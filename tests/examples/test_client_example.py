@@ -13,7 +13,7 @@ from pathlib import Path
 import httpx
 import pytest
 
-from tests.serving import REPO, free_port, start_serve, stop, wait_until_serving
+from tests.serving import REPO, serving
 
 TOKEN = "example-token"
 pytestmark = pytest.mark.slow
@@ -21,17 +21,9 @@ pytestmark = pytest.mark.slow
 
 @pytest.fixture
 def server(tmp_path: Path) -> Iterator[str]:
-    port = free_port()
-    log = tmp_path / "serve.log"
-    process = start_serve(
-        tmp_path / "data", port, log, {"UMEVO_API_TOKEN": TOKEN, "UMEVO_WORKERS": "1"}
-    )
-    url = f"http://127.0.0.1:{port}"
-    try:
-        wait_until_serving(url, process, log)
+    env = {"UMEVO_API_TOKEN": TOKEN, "UMEVO_WORKERS": "1"}
+    with serving(tmp_path / "data", tmp_path / "serve.log", env) as url:
         yield url
-    finally:
-        stop(process)
 
 
 def run_example(server: str) -> subprocess.CompletedProcess[str]:

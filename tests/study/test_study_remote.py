@@ -13,7 +13,7 @@ import pytest
 from core.study import plan
 from server.cli.main import main
 from server.study.report import DATA, REPORT
-from tests.serving import free_port, start_serve, stop, wait_until_serving
+from tests.serving import free_port, serving
 
 TOKEN = "study-token"
 TINY = plan.Budget(
@@ -35,17 +35,9 @@ pytestmark = pytest.mark.slow
 
 @pytest.fixture
 def server(tmp_path: Path) -> Iterator[str]:
-    port = free_port()
-    log = tmp_path / "serve.log"
-    process = start_serve(
-        tmp_path / "server", port, log, {"UMEVO_API_TOKEN": TOKEN, "UMEVO_WORKERS": "2"}
-    )
-    url = f"http://127.0.0.1:{port}"
-    try:
-        wait_until_serving(url, process, log)
+    env = {"UMEVO_API_TOKEN": TOKEN, "UMEVO_WORKERS": "2"}
+    with serving(tmp_path / "server", tmp_path / "serve.log", env) as url:
         yield url
-    finally:
-        stop(process)
 
 
 def test_study_through_a_remote_server_stores_every_run_there_and_reuses_them(
