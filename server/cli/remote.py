@@ -28,6 +28,7 @@ from server.client import (
     FINAL_STATUSES,
     Client,
     ClientError,
+    NotFound,
     ServerUnreachable,
     SpecError,
     Unauthorized,
@@ -46,6 +47,8 @@ def cli_failure(exc: ClientError, explicit_token: str | None = None) -> tuple[st
         return f"{exc} Pass --server or set UMEVO_SERVER", 3
     if isinstance(exc, Unauthorized):
         return _token_advice(exc, explicit_token), 2
+    if isinstance(exc, NotFound) and exc.field == "experiment":
+        return f"{exc}\n  (umevo status lists the experiments and their ids)", 2
     return str(exc), 2
 
 

@@ -138,3 +138,15 @@ def test_a_server_url_that_is_not_umevo_is_one_line_naming_server(
     assert "is not a umevo server" in err and "--server" in err
     assert "<" not in err and "Expecting value" not in err
     assert len(err.strip().splitlines()) == 1
+
+
+@pytest.mark.parametrize("command", ["status", "watch", "results"])
+def test_an_unknown_id_names_the_cli_command_that_lists_the_ids(
+    api: TestClient, command: str, capsys: pytest.CaptureFixture[str]
+) -> None:
+    # The server's fix speaks HTTP ("GET /experiments lists the experiments"); a CLI user's
+    # next step is umevo status.
+    assert run_cli([command, "exp-missing"]) == 2
+    err = capsys.readouterr().err
+    assert "experiment 'exp-missing' not found" in err
+    assert "umevo status lists the experiments and their ids" in err
