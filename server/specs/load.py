@@ -214,6 +214,25 @@ class _SpecLoader(yaml.SafeLoader):
         value: int = super().construct_yaml_int(node)
         return value
 
+    def construct_mapping(self, node: Any, deep: bool = False) -> dict[Any, Any]:
+        # YAML itself says keys are unique, but PyYAML keeps the last of two silently: a spec
+        # with `generations` twice would run with whichever came second.
+        if isinstance(node, yaml.MappingNode):
+            seen: dict[Any, Any] = {}
+            for key_node, _ in node.value:
+                key = self.construct_object(key_node, deep=deep)
+                if isinstance(key, str) and key in seen:
+                    raise ConstructorError(
+                        "while reading a mapping",
+                        node.start_mark,
+                        f"the key {key!r} appears twice (first at line {seen[key].line + 1}); "
+                        "keep one of them",
+                        key_node.start_mark,
+                    )
+                seen[key] = key_node.start_mark
+        mapping: dict[Any, Any] = super().construct_mapping(node, deep=deep)
+        return mapping
+
 
 _SpecLoader.add_constructor("tag:yaml.org,2002:int", _SpecLoader.construct_yaml_int)
 

@@ -83,3 +83,17 @@ def test_a_good_file_gives_the_spec_and_the_mapping_to_send(tmp_path: Path) -> N
     assert loaded.spec.ga.generations == 4
     assert loaded.data == {"name": "ok", "ga": {"generations": 4}}
     assert loaded.lines["ga.generations"] == 2
+
+
+@pytest.mark.parametrize(
+    ("text", "line"),
+    [
+        ("name: x\nga:\n  generations: 5\n  generations: 50\n", 4),
+        ('{"name": "a",\n "name": "b"}', 2),
+    ],
+)
+def test_a_key_given_twice_is_refused_naming_both_lines(text: str, line: int) -> None:
+    error = refusal(text)
+    shown = error.render()
+    assert f"at line {line}," in shown
+    assert "appears twice (first at line" in shown
