@@ -6,7 +6,6 @@ from __future__ import annotations
 
 import math
 from collections import Counter
-from collections.abc import Sequence
 from typing import Any
 
 import pytest
@@ -20,6 +19,7 @@ from server.execution.local import LocalExecutor
 from server.execution.messages import EvaluationJob
 from server.storage import ExperimentStatus, SqlStorage, migrate
 from tests.e2e.support import SPEC, assert_same_run, reference_run, stored_run
+from tests.server.coordinator.support import InProcessExecutor
 
 
 class CountingStorage(SqlStorage):
@@ -81,12 +81,9 @@ def test_a_generation_boundary_costs_one_look_and_one_write_whatever_the_number_
     assert_same_run(stored_run(storage, experiment.id), reference_run())
 
 
-class DisagreeingDuplicates:
+class DisagreeingDuplicates(InProcessExecutor):
     """An executor that runs each job in this process and delivers every batch 0 twice: first
     with each copy's fitness halved (a worker that lies plausibly), then as computed."""
-
-    def __init__(self) -> None:
-        self.outbox: list[object] = []
 
     def submit(self, job: EvaluationJob) -> None:
         honest = run_job(job.to_json_dict(), "honest:1")
@@ -101,28 +98,6 @@ class DisagreeingDuplicates:
             ]
             self.outbox.append({**honest, "worker": "liar:1", "results": lied})
         self.outbox.append(honest)
-
-    def poll(self, timeout_s: float) -> list[object]:
-        delivered, self.outbox = self.outbox, []
-        return delivered
-
-    def queue_depth(self) -> int:
-        return len(self.outbox)
-
-    def is_waiting(self, job_id: str) -> bool:
-        return False
-
-    def parallelism(self) -> int:
-        return 2
-
-    def jobs_held_by(self, worker: str) -> list[str]:
-        return []
-
-    def lost(self, job_ids: Sequence[str]) -> list[str]:
-        return []
-
-    def close(self) -> None:
-        pass
 
 
 def test_the_ga_is_told_the_fitness_storage_kept_when_duplicates_disagree(tmp_path: Any) -> None:

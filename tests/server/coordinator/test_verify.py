@@ -5,7 +5,6 @@ quarantined. (Honest runs with verification on: tests/e2e/test_determinism.py.)"
 from __future__ import annotations
 
 import math
-from collections.abc import Sequence
 from typing import Any
 
 import numpy as np
@@ -20,6 +19,7 @@ from server.execution.messages import BatchResult, EvaluationJob
 from server.storage import ExperimentStatus, SqlStorage, migrate
 from server.storage.records import QUARANTINED_WORKER, VERIFICATION_FAILED
 from tests.e2e.support import SPEC, assert_same_run, reference_run, stored_run
+from tests.server.coordinator.support import InProcessExecutor
 
 KEY = bytes(range(32))
 
@@ -136,13 +136,10 @@ def test_a_quarantine_stored_by_another_coordinator_refuses_the_workers_results(
     assert verifier.verified == 1  # the honest batch's best, a new record: re-evaluated
 
 
-class Forger:
+class Forger(InProcessExecutor):
     """Runs each job in this process. Before generation 1's batch 0 it delivers a forged,
     self-consistent copy from "mallory:1" claiming fitness 75 (the attack), and from then on
     every result of mallory's is a copy of the honest one (which it must not get stored)."""
-
-    def __init__(self) -> None:
-        self.outbox: list[object] = []
 
     def submit(self, job: EvaluationJob) -> None:
         honest = run_job(job.to_json_dict(), "honest:1")
@@ -151,28 +148,6 @@ class Forger:
         elif job.generation == 2 and job.attempt == 1:
             self.outbox.append(honest | {"worker": "mallory:1"})  # true, but quarantined
         self.outbox.append(honest)
-
-    def poll(self, timeout_s: float) -> list[object]:
-        delivered, self.outbox = self.outbox, []
-        return delivered
-
-    def queue_depth(self) -> int:
-        return len(self.outbox)
-
-    def is_waiting(self, job_id: str) -> bool:
-        return False
-
-    def parallelism(self) -> int:
-        return 2
-
-    def jobs_held_by(self, worker: str) -> list[str]:
-        return []
-
-    def lost(self, job_ids: Sequence[str]) -> list[str]:
-        return []
-
-    def close(self) -> None:
-        pass
 
 
 def _storage(tmp_path: Any) -> SqlStorage:
