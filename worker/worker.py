@@ -221,15 +221,19 @@ class UmevoWorker(Worker):
         """RQ's heartbeat, but the key and the worker's executions live `STALE_BEATS` beats
         from now whatever TTL RQ asks for (it asks for minutes), and, when RQ passes no
         pipeline, in one round trip (RQ beats before and after each dequeue and each job,
-        and the heartbeat thread every ``heartbeat_s``). A beat that finds the key gone (the
-        worker was stalled past its TTL, e.g. SIGSTOPped) registers the worker again whole."""
+        and the heartbeat thread every ``heartbeat_s``). A beat of the thread that finds the
+        key gone or without its birth (the worker was stalled or cut off past its TTL, e.g.
+        SIGSTOPped) registers the worker again whole."""
         if pipeline is not None:
             self._beat(pipeline)
             return
         with self.connection.pipeline() as pipe:
+            pipe.hexists(self.key, "birth")
             self._beat(pipe)
-            fields_added = pipe.execute()[0]
-        if fields_added and not self._stop_beats.is_set():
+            registered = pipe.execute()[0]
+        # Not "did this beat add fields": after the key expired, a beat RQ makes inside one of
+        # its own pipelines recreates it with a few fields only, and no birth.
+        if not registered and not self._stop_beats.is_set():
             self._register_again()
 
     def _beat(self, pipe: Any) -> None:

@@ -86,3 +86,26 @@ def test_a_worker_that_stops_beating_is_dead_within_three_beats_and_its_job_lost
     finally:
         alive.register_death()
         connection.delete(*(f"rq:job:{job_id}" for job_id in jobs.values()))
+
+
+def test_a_key_brought_back_without_its_birth_is_registered_again_by_the_next_beat(
+    redis_sandbox: RedisSandbox,
+) -> None:
+    """After a cut-off worker's key expired, RQ's own beat inside a job's pipeline recreates it
+    with a few fields and no birth; the worker still works, so it must be listed again."""
+    worker = _worker(redis_sandbox, "cutoff")
+    connection = redis_sandbox.connection
+    try:
+        worker._stop_beats.set()  # the link is down: nothing beats
+        worker._beats.join(timeout=5.0)
+        connection.delete(worker.key)  # its TTL ran out meanwhile
+        with connection.pipeline() as pipe:  # the link is back: RQ beats within its pipeline
+            worker.heartbeat(pipeline=pipe)
+            pipe.hset(worker.key, "state", "busy")
+            pipe.execute()
+        assert worker.name not in [w.name for w in live_workers(connection)]
+        worker._stop_beats.clear()
+        worker.heartbeat()  # the heartbeat thread's next beat
+        assert worker.name in [w.name for w in live_workers(connection)]
+    finally:
+        worker.register_death()
