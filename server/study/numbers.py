@@ -22,6 +22,7 @@ from core.sim.env import BATTERY_DEPLETED, COLLIDED_MOVING_OBSTACLE, COLLIDED_WA
 from core.spec import ExperimentSpec
 from core.study import analysis
 from core.study.baselines import HandCodedRule, hand_coded_chromosome, random_chromosomes
+from core.study.environments import STUDY_SEED
 from core.study.plan import (
     FAMILIES,
     QUARTET,
@@ -35,8 +36,6 @@ from core.study.validation import Validation, validate, validation_seeds
 from core.um.genome import render_abstract_variables
 from server.study.runner import RunResult
 
-#: Entropy of the validation episodes and the random baseline; never an experiment's seed.
-STUDY_SEED = 2004
 ANALYSIS_EPISODES = 4
 
 

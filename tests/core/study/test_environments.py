@@ -1,0 +1,55 @@
+"""The four environment streams (training, tuning, selection, validation) never mix."""
+
+from __future__ import annotations
+
+import itertools
+
+import numpy as np
+
+from core import rng
+from core.study import environments as env
+from core.study.plan import BUDGETS, study_plan
+from core.study.validation import validation_seeds as first_edition_validation_seeds
+
+
+def test_each_stream_has_a_purpose_tag_of_its_own_unlike_every_other_stream_of_umevo() -> None:
+    tags = list(env.STREAM_TAGS.values())
+    assert len(set(tags)) == len(tags)
+    others = {rng.STREAM_ENVIRONMENT, rng.STREAM_ROBOT, rng.STREAM_BASELINE}
+    assert not others & {env.STREAM_TAGS["tuning"], env.STREAM_TAGS["selection"]}
+
+
+def test_seeds_of_different_streams_come_from_different_seed_sequence_inputs() -> None:
+    # Structural: the spawn key's first word is the stream's tag, so for any entropies and
+    # indices two streams never feed SeedSequence the same (entropy, spawn_key).
+    for a, b in itertools.combinations(env.STREAM_TAGS, 2):
+        ka = np.random.SeedSequence(entropy=env.STUDY_SEED, spawn_key=(env.STREAM_TAGS[a], 3))
+        kb = np.random.SeedSequence(entropy=env.STUDY_SEED, spawn_key=(env.STREAM_TAGS[b], 3))
+        assert ka.spawn_key[0] != kb.spawn_key[0]
+        assert env.environment_seed(a, env.STUDY_SEED, 3) != env.environment_seed(b, 7, 3)
+
+
+def test_training_and_validation_are_drawn_exactly_as_in_the_first_edition() -> None:
+    assert env.training_seeds(4, 3) == [rng.generation_seed(4, g) for g in range(3)]
+    assert env.validation_seeds(5) == first_edition_validation_seeds(env.STUDY_SEED, 5)
+    assert env.stream_seeds("validation", 5) == env.validation_seeds(5)
+
+
+def test_no_seed_of_one_stream_equals_a_seed_of_another_over_the_full_study() -> None:
+    runs = study_plan(BUDGETS["full"])
+    run_seeds = {r.seed for r in runs}
+    assert max(run_seeds) <= env.MAX_RUN_SEED < env.tuning_run_seed(0)
+    generations = max(r.spec.ga.generations for r in runs)
+    training = {s for seed in run_seeds for s in env.training_seeds(seed, generations)}
+    tuning_runs = {s for k in range(64) for s in env.training_seeds(env.tuning_run_seed(k), 300)}
+    streams = {
+        "training": training,
+        "tuning-runs' training": tuning_runs,
+        "tuning": set(env.tuning_seeds(500)),
+        "selection": set(env.selection_seeds(500)),
+        "validation": set(env.validation_seeds(500)),
+    }
+    for (name_a, a), (name_b, b) in itertools.combinations(streams.items(), 2):
+        assert not a & b, f"{name_a} and {name_b} share an environment"
+    assert all(0 <= s < 2**63 for s in set().union(*streams.values()))
+    assert len(streams["tuning"]) == 500  # no repeats within a stream either
