@@ -9,12 +9,13 @@ from __future__ import annotations
 
 from collections.abc import Callable
 from dataclasses import dataclass
+from functools import lru_cache
 
 import numpy as np
 
 from core.evaluation.evaluate import EvaluationResult, evaluate
 from core.evaluation.organiser import genome_layout
-from core.ga import GAState, ask, initial_state, tell
+from core.ga import GAState, GeneRanges, ask, initial_state, tell
 from core.rng import generation_seed
 from core.spec import ExperimentSpec
 
@@ -46,6 +47,30 @@ class EvolutionResult:
         return max(self.history, key=lambda g: g.best)
 
 
+@lru_cache(maxsize=64)
+def gene_ranges(spec: ExperimentSpec) -> GeneRanges:
+    """Each gene's initial interval under `spec` (docs/MODEL.md, "Search options").
+
+    Coefficients: [-ga.init_range, ga.init_range]. b1, b2 and a linear b3:
+    [-a, a] with a = ga.abstract_init_range, or init_range when that is None."""
+    layout = genome_layout(spec.organiser)
+    ga = spec.ga
+    abstract = ga.init_range if ga.abstract_init_range is None else ga.abstract_init_range
+    low = np.full(layout.n_genes, -ga.init_range)
+    for gene in layout.genes:
+        if gene.kind == "abstract":
+            low[gene.index] = -abstract
+    return GeneRanges(low, -low)
+
+
+def ask_spec(spec: ExperimentSpec, state: GAState) -> np.ndarray:
+    """The GA's population of `state.generation` for `spec`, with the spec's gene ranges.
+
+    Every caller that evolves a spec (this loop, the service's coordinator) asks through
+    here, so the search options of the spec apply everywhere alike."""
+    return ask(spec.ga, state, gene_ranges(spec))
+
+
 def summarise(
     generation: int, seed: int, population: np.ndarray, result: EvaluationResult
 ) -> GenerationSummary:
@@ -75,7 +100,7 @@ def evolve(
     history: list[GenerationSummary] = []
     while not state.stopped:
         g = state.generation
-        population = ask(spec.ga, state)
+        population = ask_spec(spec, state)
         seed = generation_seed(spec.seed, g)
         result = evaluate_batch(spec, population, seed)
         state = tell(spec.ga, state, population, result.fitness)

@@ -120,6 +120,12 @@ class ExperimentSpec(SpecModel):
                 f"the organiser needs {n_genes} genes, above the limit {MAX_GENES}; "
                 "lower organiser.degree or use fewer behaviours"
             )
+        seeded = self.ga.initial_chromosomes
+        if seeded and len(seeded[0]) != n_genes:
+            raise ValueError(
+                f"ga.initial_chromosomes have {len(seeded[0])} genes but this organiser needs "
+                f"{n_genes}; seed chromosomes of the spec's layout (GET its layout for the map)"
+            )
         return self
 
     def resolved_arena(self) -> Arena:

@@ -13,8 +13,11 @@ from core.ga.algorithm import (
 )
 from core.ga.config import MAX_GENES, GAConfig
 from core.ga.operators import (
+    GeneRanges,
     creep_mutation,
+    gaussian_mutation,
     initial_population,
+    initial_population_in,
     single_point_crossover,
     tournament_contestants,
     tournament_select,
@@ -27,11 +30,14 @@ __all__ = [
     "STATE_FORMAT",
     "GAConfig",
     "GAState",
+    "GeneRanges",
     "StopReason",
     "ask",
     "creep_mutation",
+    "gaussian_mutation",
     "generation_rng",
     "initial_population",
+    "initial_population_in",
     "initial_state",
     "run",
     "single_point_crossover",

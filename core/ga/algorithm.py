@@ -19,8 +19,10 @@ import numpy as np
 from core.ga.config import MAX_GENES, GAConfig
 from core.ga.operators import (
     FloatArray,
+    GeneRanges,
     creep_mutation,
-    initial_population,
+    gaussian_mutation,
+    initial_population_in,
     single_point_crossover,
     tournament_select,
 )
@@ -219,23 +221,29 @@ def initial_state(config: GAConfig, n_genes: int, seed: int) -> GAState:
     return GAState(seed=seed, generation=0, n_genes=n_genes)
 
 
-def ask(config: GAConfig, state: GAState) -> FloatArray:
+def ask(config: GAConfig, state: GAState, ranges: GeneRanges | None = None) -> FloatArray:
     """The population (population_size, n_genes) of `state.generation`.
 
-    Generation 0 is random. Later generations start with `config.elitism` exact copies of the
-    previous generation's best chromosomes (row 0 is its best, first on ties), followed by
-    offspring bred by tournament selection, single-point crossover and creep mutation."""
+    Generation 0 is random, its first rows replaced by `config.initial_chromosomes`. Later
+    generations start with `config.elitism` exact copies of the previous generation's best
+    chromosomes (row 0 is its best, first on ties), followed by offspring bred by tournament
+    selection, single-point crossover and mutation.
+
+    `ranges` gives each gene's initial interval (see `core.evolution.gene_ranges`, which
+    derives it from a spec); None means [-init_range, init_range] for every gene, which is
+    refused when `config.abstract_init_range` asks for gene-specific ranges."""
     if state.stopped:
         raise ValueError(
             f"the GA stopped ({state.stop_reason}) after generation {state.generation - 1}; "
             "start a new run with initial_state() to evolve further"
         )
+    ranges = _resolved_ranges(config, state.n_genes, ranges)
     rng = generation_rng(state.seed, state.generation)
     n = config.population_size
     if state.parents is None or state.parent_fitness is None:
         if state.generation != 0:
             raise ValueError(f"state at generation {state.generation} has no parents")
-        return initial_population(rng, n, state.n_genes, config.init_range)
+        return _seeded(config, initial_population_in(rng, n, ranges))
 
     if state.parents.shape[0] != n:
         raise ValueError(
@@ -253,15 +261,44 @@ def ask(config: GAConfig, state: GAState) -> FloatArray:
     fathers = state.parents[chosen[n_pairs:]]
     child_a, child_b = single_point_crossover(rng, mothers, fathers, config.crossover_probability)
     offspring = np.concatenate([child_a, child_b])[:n_offspring]
-    offspring = creep_mutation(
-        rng,
-        offspring,
-        config.resolved_mutation_rate(state.n_genes),
-        config.creep_probability,
-        config.creep_size,
-        config.init_range,
-    )
+    rate = config.resolved_mutation_rate(state.n_genes)
+    if config.mutation == "gaussian":
+        offspring = gaussian_mutation(
+            rng, offspring, rate, config.creep_probability, config.mutation_sigma, ranges
+        )
+    else:
+        offspring = creep_mutation(
+            rng, offspring, rate, config.creep_probability, config.creep_size, ranges
+        )
     return np.concatenate([state.parents[elite_idx], offspring])
+
+
+def _resolved_ranges(config: GAConfig, n_genes: int, ranges: GeneRanges | None) -> GeneRanges:
+    if ranges is None:
+        if config.abstract_init_range is not None:
+            raise ValueError(
+                f"ga.abstract_init_range={config.abstract_init_range} needs each gene's kind; "
+                "ask with core.evolution.gene_ranges(spec) (or core.evolution.ask_spec)"
+            )
+        return GeneRanges.uniform(n_genes, config.init_range)
+    if ranges.n_genes != n_genes:
+        raise ValueError(f"ranges cover {ranges.n_genes} genes but the state has {n_genes}")
+    return ranges
+
+
+def _seeded(config: GAConfig, population: FloatArray) -> FloatArray:
+    """Generation 0 with its first rows replaced by the configured chromosomes."""
+    seeds = config.initial_chromosomes
+    if not seeds:
+        return population
+    rows = np.array(seeds, dtype=np.float64)
+    if rows.shape[1] != population.shape[1]:
+        raise ValueError(
+            f"ga.initial_chromosomes have {rows.shape[1]} genes but the organiser needs "
+            f"{population.shape[1]}; seed chromosomes of the spec's layout"
+        )
+    population[: rows.shape[0]] = rows
+    return population
 
 
 def tell(config: GAConfig, state: GAState, population: Any, fitness: Any) -> GAState:
@@ -323,11 +360,16 @@ def tell(config: GAConfig, state: GAState, population: Any, fitness: Any) -> GAS
     )
 
 
-def run(config: GAConfig, state: GAState, evaluate: Callable[[FloatArray], Any]) -> GAState:
+def run(
+    config: GAConfig,
+    state: GAState,
+    evaluate: Callable[[FloatArray], Any],
+    ranges: GeneRanges | None = None,
+) -> GAState:
     """Ask/tell from `state` (fresh or resumed) until the run stops.
 
     `evaluate` maps a (population_size, n_genes) population to one fitness per row."""
     while not state.stopped:
-        population = ask(config, state)
+        population = ask(config, state, ranges)
         state = tell(config, state, population, evaluate(population))
     return state

@@ -9,7 +9,7 @@ that names the field, the value, the bound and the fix, e.g.
 from __future__ import annotations
 
 import math
-from typing import Any, Self
+from typing import Any, Literal, Self
 
 import annotated_types
 from pydantic import ConfigDict, Field, ValidationInfo, field_validator, model_validator
@@ -18,6 +18,8 @@ from core.fields import SpecModel
 
 #: Largest chromosome length the GA accepts (guards against accidental huge allocations).
 MAX_GENES = 100_000
+#: Largest number of genes all `initial_chromosomes` may hold together (bounds a spec's size).
+MAX_SEEDED_GENES = 1_000_000
 
 
 class GAConfig(SpecModel):
@@ -70,12 +72,39 @@ class GAConfig(SpecModel):
         le=1e6,
         description="c_r: width of the creep step; a creep adds U(-c_r/2, c_r/2) to the gene.",
     )
+    mutation: Literal["creep", "gaussian"] = Field(
+        "creep",
+        description="Mutation step: 'creep' adds U(-c_r/2, c_r/2) (first edition); 'gaussian' "
+        "adds N(0, (mutation_sigma * scale)^2), scale being the gene's initial half-width. "
+        "Either way a mutation is a step with probability creep_probability, else a redraw.",
+    )
+    mutation_sigma: float = Field(
+        0.1,
+        gt=0.0,
+        le=100.0,
+        description="sigma of the 'gaussian' mutation, in units of each gene's initial "
+        "half-width (init_range for coefficients); unused by 'creep'.",
+    )
     init_range: float = Field(
         1.0,
         gt=0.0,
         le=1e6,
-        description="Genes are initialised, and redrawn on mutation, uniformly in "
-        "[-init_range, init_range].",
+        description="Coefficient genes (and, unless abstract_init_range is set, every gene) "
+        "are initialised, and redrawn on mutation, uniformly in [-init_range, init_range].",
+    )
+    abstract_init_range: float | None = Field(
+        None,
+        gt=0.0,
+        le=1e6,
+        description="Initial half-width of the abstract-variable constants b1, b2 (and b3 "
+        "under organiser.rate_encoding='linear'); None means init_range (first edition).",
+    )
+    initial_chromosomes: tuple[tuple[float, ...], ...] = Field(
+        (),
+        max_length=10_000,
+        description="Chromosomes that replace the first rows of generation 0 (e.g. a hand-coded "
+        "organiser); at most population_size of them, each n_genes finite genes. The rest of "
+        "generation 0 is random as without them.",
     )
     elitism: int = Field(
         1,
@@ -117,10 +146,48 @@ class GAConfig(SpecModel):
                 )
         return value
 
+    @field_validator("initial_chromosomes", mode="before")
+    @classmethod
+    def _check_chromosomes(cls, value: Any) -> Any:
+        """Each seeded chromosome is a non-empty list of finite numbers, all of one length."""
+        if not isinstance(value, list | tuple):
+            return value
+        lengths = set()
+        for i, row in enumerate(value):
+            if not isinstance(row, list | tuple) or not 1 <= len(row) <= MAX_GENES:
+                raise ValueError(
+                    f"ga.initial_chromosomes[{i}] must be a list of 1 to {MAX_GENES} genes; "
+                    "give each chromosome as a list of numbers"
+                )
+            for j, gene in enumerate(row):
+                number = isinstance(gene, int | float) and not isinstance(gene, bool)
+                if not number or not math.isfinite(gene):
+                    raise ValueError(
+                        f"ga.initial_chromosomes[{i}][{j}]={gene!r} is not a finite number; "
+                        "give finite genes"
+                    )
+            lengths.add(len(row))
+        if sum(len(row) for row in value) > MAX_SEEDED_GENES:
+            raise ValueError(
+                f"ga.initial_chromosomes hold more than {MAX_SEEDED_GENES} genes in all; "
+                "seed fewer chromosomes"
+            )
+        if len(lengths) > 1:
+            raise ValueError(
+                f"ga.initial_chromosomes have different lengths {sorted(lengths)}; each must "
+                "have the organiser's n_genes genes"
+            )
+        return value
+
     @model_validator(mode="after")
     def _check_against_population(self) -> Self:
-        """Elites and tournament contestants must fit in the population."""
+        """Elites, tournament contestants and seeded chromosomes must fit in the population."""
         n = self.population_size
+        if len(self.initial_chromosomes) > n:
+            raise ValueError(
+                f"ga.initial_chromosomes holds {len(self.initial_chromosomes)} chromosomes, "
+                f"more than ga.population_size={n}; give at most {n}"
+            )
         if self.elitism >= n:
             raise ValueError(
                 f"ga.elitism={self.elitism} must be below ga.population_size={n} so that at "

@@ -6,11 +6,55 @@ none modifies its array arguments. Populations are float64 arrays shaped (n, n_g
 
 from __future__ import annotations
 
+from dataclasses import dataclass
+
 import numpy as np
 from numpy.typing import NDArray
 
 FloatArray = NDArray[np.float64]
 IndexArray = NDArray[np.intp]
+
+
+@dataclass(frozen=True, eq=False)
+class GeneRanges:
+    """Per gene, the interval [low, high] that initialises it and that a redraw samples.
+
+    A gene's *scale* is the half-width of its interval (init_range for [-init_range,
+    init_range]); Gaussian mutation steps are proportional to it."""
+
+    low: FloatArray
+    high: FloatArray
+
+    def __post_init__(self) -> None:
+        low = np.array(self.low, dtype=np.float64, copy=True)
+        high = np.array(self.high, dtype=np.float64, copy=True)
+        if low.ndim != 1 or low.shape != high.shape or low.size < 1:
+            raise ValueError(
+                f"GeneRanges needs two equal 1-D arrays, got shapes {low.shape}, {high.shape}"
+            )
+        if not (np.all(np.isfinite(low)) and np.all(np.isfinite(high)) and np.all(high > low)):
+            raise ValueError("GeneRanges needs finite bounds with high > low for every gene")
+        low.flags.writeable = False
+        high.flags.writeable = False
+        object.__setattr__(self, "low", low)
+        object.__setattr__(self, "high", high)
+
+    @classmethod
+    def uniform(cls, n_genes: int, init_range: float) -> GeneRanges:
+        """Every gene in [-init_range, init_range] (the first edition's only choice)."""
+        if not init_range > 0:
+            raise ValueError(f"init_range={init_range} must be positive")
+        return cls(np.full(n_genes, -init_range), np.full(n_genes, init_range))
+
+    @property
+    def n_genes(self) -> int:
+        return int(self.low.shape[0])
+
+    @property
+    def scale(self) -> FloatArray:
+        """Half-width of each gene's interval."""
+        result: FloatArray = (self.high - self.low) / 2
+        return result
 
 
 def initial_population(
@@ -22,6 +66,15 @@ def initial_population(
     if not init_range > 0:
         raise ValueError(f"init_range={init_range} must be positive")
     return rng.uniform(-init_range, init_range, size=(n, n_genes))
+
+
+def initial_population_in(rng: np.random.Generator, n: int, ranges: GeneRanges) -> FloatArray:
+    """`n` chromosomes, gene j uniform in [ranges.low[j], ranges.high[j]].
+
+    With every interval [-r, r] this draws exactly what `initial_population(..., r)` draws."""
+    if n < 1:
+        raise ValueError(f"initial_population_in needs n >= 1, got {n}")
+    return rng.uniform(ranges.low, ranges.high, size=(n, ranges.n_genes))
 
 
 def tournament_contestants(
@@ -98,23 +151,63 @@ def creep_mutation(
     rate: float,
     p_creep: float,
     creep_size: float,
-    init_range: float,
+    init_range: float | GeneRanges,
 ) -> FloatArray:
     """Mutate each gene with probability `rate`: with probability `p_creep` add
-    U(-creep_size/2, creep_size/2), otherwise redraw it uniformly in [-init_range, init_range].
+    U(-creep_size/2, creep_size/2), otherwise redraw it uniformly in [-init_range, init_range]
+    (or in its own interval when `init_range` is a `GeneRanges`).
 
     Creep is not clipped: genes are unbounded real coefficients and may drift beyond the
     initial range, which only bounds initialisation and redraws."""
-    if not 0.0 <= rate <= 1.0:
-        raise ValueError(f"mutation rate={rate} must be in [0, 1]")
-    if not 0.0 <= p_creep <= 1.0:
-        raise ValueError(f"creep probability p_creep={p_creep} must be in [0, 1]")
-    if not (creep_size > 0 and init_range > 0):
-        raise ValueError(f"creep_size={creep_size} and init_range={init_range} must be positive")
+    _check_mutation(rate, p_creep)
+    if not creep_size > 0:
+        raise ValueError(f"creep_size={creep_size} must be positive")
     shape = genes.shape
     mutate = rng.random(shape) < rate
     creep = rng.random(shape) < p_creep
     step = rng.uniform(-creep_size / 2, creep_size / 2, size=shape)
-    redraw = rng.uniform(-init_range, init_range, size=shape)
+    redraw = _redraw(rng, shape, init_range)
     mutated = np.where(creep, genes + step, redraw)
     return np.where(mutate, mutated, genes)
+
+
+def gaussian_mutation(
+    rng: np.random.Generator,
+    genes: FloatArray,
+    rate: float,
+    p_step: float,
+    sigma: float,
+    ranges: GeneRanges,
+) -> FloatArray:
+    """Mutate each gene with probability `rate`: with probability `p_step` add
+    N(0, (sigma * scale_j)^2), where scale_j is gene j's half-width in `ranges`, otherwise
+    redraw it uniformly in its interval. Steps are not clipped."""
+    _check_mutation(rate, p_step)
+    if not sigma > 0:
+        raise ValueError(f"mutation sigma={sigma} must be positive")
+    shape = genes.shape
+    if shape[-1] != ranges.n_genes:
+        raise ValueError(f"genes have {shape[-1]} columns but ranges cover {ranges.n_genes}")
+    mutate = rng.random(shape) < rate
+    step_not_redraw = rng.random(shape) < p_step
+    step = rng.standard_normal(shape) * (sigma * ranges.scale)
+    redraw = _redraw(rng, shape, ranges)
+    mutated = np.where(step_not_redraw, genes + step, redraw)
+    return np.where(mutate, mutated, genes)
+
+
+def _check_mutation(rate: float, p_creep: float) -> None:
+    if not 0.0 <= rate <= 1.0:
+        raise ValueError(f"mutation rate={rate} must be in [0, 1]")
+    if not 0.0 <= p_creep <= 1.0:
+        raise ValueError(f"creep probability p_creep={p_creep} must be in [0, 1]")
+
+
+def _redraw(
+    rng: np.random.Generator, shape: tuple[int, ...], init_range: float | GeneRanges
+) -> FloatArray:
+    if isinstance(init_range, GeneRanges):
+        return rng.uniform(init_range.low, init_range.high, size=shape)
+    if not init_range > 0:
+        raise ValueError(f"init_range={init_range} must be positive")
+    return rng.uniform(-init_range, init_range, size=shape)

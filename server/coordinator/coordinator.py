@@ -39,8 +39,8 @@ import numpy as np
 from pydantic import ValidationError
 
 from core.evaluation.organiser import genome_layout
+from core.evolution import ask_spec
 from core.ga import GAState, initial_state, tell
-from core.ga import ask as ga_ask
 from core.rng import generation_seed
 from core.spec import ExperimentSpec
 from server.coordinator.verify import DEFAULT_RATE, SpotChecks, Verifier, warm_up
@@ -369,7 +369,7 @@ class Coordinator:
                 return self.storage.get_generation(experiment_id, g)
             except NotFound:
                 pass
-        population = ga_ask(active.spec.ga, active.state)
+        population = ask_spec(active.spec, active.state)
         active.generation_started = time.perf_counter()
         return self.storage.start_generation(
             experiment_id,
@@ -524,7 +524,7 @@ class Coordinator:
             self.storage.complete_generation(experiment_id, g, *told.completion)
             self._completed(experiment_id, active, told)
             return False, told.best_fitness
-        population = ga_ask(active.spec.ga, told.state)
+        population = ask_spec(active.spec, told.state)
         batch_size = self._batch_size(len(population))
         seed = generation_seed(active.spec.seed, g + 1)
         jobs = [

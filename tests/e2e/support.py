@@ -9,7 +9,8 @@ import numpy as np
 
 from core.evaluation.evaluate import evaluate
 from core.evaluation.organiser import genome_layout
-from core.ga import ask, initial_state, tell
+from core.evolution import ask_spec
+from core.ga import initial_state, tell
 from core.rng import generation_seed
 from core.spec import ExperimentSpec
 from server.storage import Storage
@@ -30,7 +31,7 @@ def reference_run(spec_json: dict[str, Any] = SPEC) -> Generations:
     state = initial_state(spec.ga, genome_layout(spec.organiser).n_genes, spec.seed)
     out: Generations = []
     while not state.stopped:
-        population = ask(spec.ga, state)
+        population = ask_spec(spec, state)
         fitness = evaluate(spec, population, generation_seed(spec.seed, state.generation)).fitness
         out.append((population, fitness))
         state = tell(spec.ga, state, population, fitness)
