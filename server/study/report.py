@@ -1,7 +1,9 @@
 """The study report: README.md (from data.json alone), data.json and the PNG figures.
 
 `render_markdown(data)` reads nothing but the numbers in `data`, so every figure in the text
-can be traced to data.json, and data.json to the stored experiments (`server.study.numbers`).
+can be traced to data.json, and data.json to the stored experiments (`server.study.numbers`);
+its "statistics" section (`server.study.significance`) is computed from data.json's per-seed
+values, so the tests too can be recomputed from data.json alone.
 """
 
 from __future__ import annotations
@@ -11,6 +13,7 @@ from pathlib import Path
 
 from server.study.figures import render_figures
 from server.study.numbers import StudyNumbers
+from server.study.significance import study_statistics
 from server.study.text import render_markdown
 
 __all__ = ["DATA", "FIGURES", "REPORT", "render_markdown", "write_report"]
@@ -30,7 +33,8 @@ def write_report(numbers: StudyNumbers, out_dir: Path) -> list[Path]:
         path.write_bytes(png)
         written.append(path)
     data_path = out_dir / DATA
-    data_path.write_text(json.dumps(numbers.data, indent=1, sort_keys=True) + "\n")
+    data = {**numbers.data, "statistics": study_statistics(numbers.data)}
+    data_path.write_text(json.dumps(data, indent=1, sort_keys=True) + "\n")
     report_path = out_dir / REPORT
-    report_path.write_text(render_markdown(numbers.data))
+    report_path.write_text(render_markdown(data))
     return [report_path, data_path, *written]
