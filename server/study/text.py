@@ -1,22 +1,64 @@
-"""The study report's Markdown: `render_markdown(data)` reads nothing but data.json's numbers."""
+"""The study report's Markdown: `render_markdown(data)` reads nothing but data.json's numbers.
+
+Sections are functions of `data`; every comparison in them comes from data.json's "statistics"
+section (computed from the per-seed values when an older data.json lacks it), and its words
+from `server.study.verdicts`.
+"""
 
 from __future__ import annotations
 
 from typing import Any
 
-from core.study.plan import FAMILIES, combination_code
-from server.study.markdown import generations, mean_sd, num, pct, pct_mean_sd, table
-from server.study.prose import (
-    behaviour_story,
-    conclusion_text,
-    generality_story,
-    measure_story,
-    results_text,
-    scaling_story,
-)
+from server.study.conclusions import conclusion_text, results_text
+from server.study.extras import extra_sections
+from server.study.markdown import num, pct, table
+from server.study.prose import behaviour_story
+from server.study.significance import study_statistics
+from server.study.tables import factorial_table, generality_table, tests_table
+from server.study.verdicts import decided, p_text, power_note
 
 
 def render_markdown(data: dict[str, Any]) -> str:
+    if "statistics" not in data:
+        data = {**data, "statistics": study_statistics(data)}
+    parts = [
+        _header_and_basic(data),
+        _analysis(data),
+        _measures(data),
+        _generality(data),
+        _scaling(data),
+        *extra_sections(data),
+        "## Results\n",
+        results_text(data) + "\n",
+        "## Conclusion\n",
+        conclusion_text(data) + "\n",
+    ]
+    return "\n".join(parts)
+
+
+def _family(data: dict[str, Any], name: str) -> list[dict[str, Any]]:
+    families: dict[str, list[dict[str, Any]]] = data["statistics"]["families"]
+    return families.get(name, [])
+
+
+def _statistics_note(data: dict[str, Any]) -> str:
+    method = data["statistics"]["method"]
+    return (
+        f"Intervals are {100 * method['confidence']:.0f} % bootstrap intervals "
+        f"({method['bootstrap']}, seeded) of the mean over seeds. A baseline that is one "
+        "deterministic organiser (the hand-coded rule, the best random organiser), validated on "
+        "the same episodes, is a fixed value: the evolved seeds are tested against it with "
+        "Wilcoxon's signed-rank test (exact where no ranks tie); two sets of evolved seeds are "
+        "compared with Mann-Whitney U (exact without ties, a seeded permutation test with "
+        "them). p-values are two-sided and Holm-corrected within each table; a difference is "
+        f"reported only where the Holm p is below {method['alpha']:g}, otherwise the table says "
+        "*no detectable difference*. Effect sizes: rank-biserial r (signed-rank) or Cliff's "
+        "delta (Mann-Whitney), both in [-1, 1], positive when the evolved organisers score "
+        "higher. Every test's numbers are in `data.json` (`statistics`).\n"
+    )
+
+
+def _header_and_basic(data: dict[str, Any]) -> str:
     budget, configs, runs = data["budget"], data["configs"], data["runs"]
     basic_i, basic_ii = configs["basic/I"], configs["basic/II"]
     hand = basic_i["hand_coded"]
@@ -71,7 +113,8 @@ def render_markdown(data: dict[str, Any]) -> str:
         "draws.\n"
     )
 
-    # -- basic runs ------------------------------------------------------------------------
+    add(_statistics_note(data))
+
     add("## 1. Basic runs: the quartet B1.1, B2.1, B3.1, B4.1\n")
     add("![fitness curves of the basic runs](figures/basic-fitness.png)\n")
     add(
@@ -127,8 +170,24 @@ def render_markdown(data: dict[str, Any]) -> str:
         )
         + "\n"
     )
+    basic = _family(data, "basic")
+    if basic:
+        add(
+            "Evolved against the baselines, each measure's runs on the measure they were "
+            "trained with:\n"
+        )
+        add(
+            tests_table(basic, data["statistics"]["intervals"], lambda r: f"`{r['config']}`") + "\n"
+        )
+        note = power_note(basic)
+        if note:
+            add(note + "\n")
+    return "\n".join(parts)
 
-    # -- analysis ----------------------------------------------------------------------------
+
+def _analysis(data: dict[str, Any]) -> str:
+    parts: list[str] = []
+    add = parts.append
     a = data["analysis"]
     add(f"## 2. The evolved organiser of `{a['run']}`\n")
     add(
@@ -195,126 +254,102 @@ def render_markdown(data: dict[str, Any]) -> str:
     add("Abstract variables (eq. 9):\n")
     add("\n".join(f"- `{text}`" for text in a["abstract_variables"].values()) + "\n")
     add(behaviour_story(a) + "\n")
+    return "\n".join(parts)
 
-    # -- measure I vs II ---------------------------------------------------------------------
-    add("## 3. Fitness measure I against measure II\n")
-    add(
-        table(
-            [
-                "trained with",
-                "validation I",
-                "validation II",
-                "robots surviving",
-                "runs beating the hand-coded organiser",
-            ],
-            [
-                [
-                    "measure I (sum)",
-                    mean_sd(basic_i["validation_i"]),
-                    mean_sd(basic_i["validation_ii"]),
-                    pct_mean_sd(basic_i["survival"]),
-                    f"{basic_i['beats_hand_coded']} of {n_seeds} (on I)",
-                ],
-                [
-                    "measure II (min)",
-                    mean_sd(basic_ii["validation_i"]),
-                    mean_sd(basic_ii["validation_ii"]),
-                    pct_mean_sd(basic_ii["survival"]),
-                    f"{basic_ii['beats_hand_coded']} of {n_seeds} (on II)",
-                ],
-            ],
+
+def _measures(data: dict[str, Any]) -> str:
+    records = _family(data, "measures")
+    parts = ["## 3. Fitness measure I against measure II\n"]
+    if records:
+        parts.append(
+            "Organisers trained on the worst copy (`basic/II`) against those trained on the sum "
+            "(`basic/I`), both validated:\n"
         )
-        + "\n"
-    )
-    add(measure_story(basic_i, basic_ii) + "\n")
+        parts.append(
+            tests_table(records, data["statistics"]["intervals"], lambda r: f"`{r['config']}`")
+            + "\n"
+        )
+        note = power_note(records)
+        if note:
+            parts.append(note + "\n")
+    return "\n".join(parts)
 
-    # -- generality --------------------------------------------------------------------------
-    g_gens = budget["generality_generations"]
-    add(f"## 4. Generality: all 16 combinations, {g_gens} generations each\n")
-    add(
+
+def _generality(data: dict[str, Any]) -> str:
+    g_gens = data["budget"]["generality_generations"]
+    records = _family(data, "generality")
+    n = len(data["budget"]["generality_seeds"])
+    parts = [
+        f"## 4. Generality: all 16 combinations, {g_gens} generations each\n",
         "Digits give the version of B1 (wander), B2 (avoid), B3 (charge), B4 (scout): `1212` "
-        "is B1.1, B2.2, B3.1, B4.2. Shares are of the validated best organisers' steps. "
-        "*Threshold* = the hand-coded organiser's validation fitness for that combination; the "
-        "generation given is the median over the runs that reached it.\n"
-    )
-    add("![best fitness of the 16 combinations](figures/generality-fitness.png)\n")
-    add("![validation of the 16 combinations](figures/generality-validation.png)\n")
-    rows = []
-    for config in data["generality"]:
-        c = configs[config]
-        share = c["family_share"]
-        rows.append(
-            [
-                combination_code(tuple(c["behaviours"])),
-                mean_sd(c["best_fitness"]),
-                mean_sd(c["validation_i"]),
-                num(c["hand_coded"]["measure_i"]),
-                pct_mean_sd(c["survival"]),
-                " / ".join(pct(share[f]) for f in FAMILIES),
-                generations(c["generations_to_half_hand_coded"], g_gens),
-                generations(c["generations_to_hand_coded"], g_gens),
-            ]
+        "is B1.1, B2.2, B3.1, B4.2. Shares are of the validated best organisers' steps. Each "
+        f"combination's {n} seeds are tested against the hand-coded organiser written for that "
+        "combination (validation I), Holm-corrected across the 16 rows.\n",
+        "![best fitness of the 16 combinations](figures/generality-fitness.png)\n",
+        "![validation of the 16 combinations](figures/generality-validation.png)\n",
+        generality_table(data, {r["config"]: r for r in records}) + "\n",
+    ]
+    note = power_note(records)
+    if note:
+        parts.append(note + "\n")
+    factorial = _family(data, "factorial")
+    if factorial:
+        parts.append(
+            "The 16 combinations are a 2^4 factorial design. The main effect of a behaviour's "
+            "version is the mean, over the 8 pairs of combinations that differ only in that "
+            "behaviour, of (mean validation I with x.2) - (with x.1); its test is the "
+            "signed-rank test of those 8 paired differences, Holm-corrected across the four "
+            "behaviours:\n"
         )
-    add(
-        table(
-            [
-                "combination",
-                "training best",
-                "validation I",
-                "hand-coded (validation I)",
-                "robots surviving",
-                "wander / avoid / charge / scout",
-                "generations to half the threshold",
-                "generations to the threshold",
-            ],
-            rows,
-        )
-        + "\n"
-    )
-    add(generality_story(data) + "\n")
+        parts.append(factorial_table(factorial) + "\n")
+    return "\n".join(parts)
 
-    # -- scaling -----------------------------------------------------------------------------
-    add("## 5. Scaling: more behaviours at once, and the polynomial degree\n")
-    add(
+
+def _scaling(data: dict[str, Any]) -> str:
+    records = {r["config"]: r for r in _family(data, "scaling")}
+    intervals = data["statistics"]["intervals"]
+    parts = [
+        "## 5. Scaling: more behaviours at once, and the polynomial degree\n",
         "Six behaviours: B1.1, B2.1, B2.2, B3.1, B4.1, B4.2; eight: both versions of every "
         "behaviour (two of them task behaviours; B3.2 then has a utility of its own, B3.1 the "
-        "zero one). Same budget as the generality runs.\n"
-    )
-    add("![scaling](figures/scaling-fitness.png)\n")
+        "zero one). Same budget as the generality runs. Each row is compared with the quartet "
+        "at P = 2 (Mann-Whitney U, Holm across the rows).\n",
+        "![scaling](figures/scaling-fitness.png)\n",
+    ]
     rows = []
     for row in data["scaling"]:
-        c = configs[row["config"]]
+        c = data["configs"][row["config"]]
+        record = records.get(row["config"])
         rows.append(
             [
                 row["label"],
                 str(c["genes"]),
-                mean_sd(c["best_fitness"]),
-                mean_sd(c["validation_i"]),
-                pct_mean_sd(c["survival"]),
-                generations(c["generations_to_half_hand_coded"], g_gens),
-                generations(c["generations_to_hand_coded"], g_gens),
+                num(c["best_fitness"]["mean"]),
+                f"{num(intervals[row['config']]['measure_i']['estimate'])} "
+                f"[{num(intervals[row['config']]['measure_i']['low'])}, "
+                f"{num(intervals[row['config']]['measure_i']['high'])}]",
+                pct(c["survival"]["mean"]),
+                "reference"
+                if record is None
+                else f"U = {record['statistic']:g}, Holm {p_text(record['p_holm'])}: "
+                f"{decided(record)}",
             ]
         )
-    add(
+    parts.append(
         table(
             [
                 "organiser",
                 "genes",
-                "training best",
-                "validation I",
+                "training best (mean)",
+                "validation I [95 % CI]",
                 "robots surviving",
-                "generations to half the threshold",
-                "generations to the threshold",
+                "against the quartet at P = 2",
             ],
             rows,
         )
         + "\n"
     )
-    add(scaling_story(data) + "\n")
-
-    # -- results and conclusion ----------------------------------------------------------------
-    add("## 6. Results\n")
-    add(results_text(data) + "\n")
-    add("## 7. Conclusion\n")
-    add(conclusion_text(data) + "\n")
+    note = power_note(list(records.values()))
+    if note:
+        parts.append(note + "\n")
     return "\n".join(parts)

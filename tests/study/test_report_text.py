@@ -1,0 +1,119 @@
+"""The report's words follow its tests: a synthetic study whose evolved organisers clearly win,
+clearly lose or tie says exactly that, with the p-values, and no sentence claims a difference
+whose test failed."""
+
+from __future__ import annotations
+
+import itertools
+
+import pytest
+
+from core.study.statistics import holm
+from server.study.report import render_markdown
+from server.study.significance import study_statistics
+from server.study.verdicts import p_text, verdict
+from tests.study.synthetic import committed_data, synthetic_data
+
+WIN = "Evolved organisers of the basic quartet beat the hand-coded organiser on validation"
+LOSE = "Evolved organisers of the basic quartet lose to the hand-coded organiser on validation"
+TIE = (
+    "there is no detectable difference between the evolved organisers of the basic quartet "
+    "and the hand-coded organiser"
+)
+
+
+def conclusion(markdown: str) -> str:
+    return markdown.split("## Conclusion\n", 1)[1]
+
+
+def basic_test(data: dict, against: str) -> dict:
+    family = study_statistics(data)["families"]["basic"]
+    return next(r for r in family if r["config"] == "basic/I" and r["against"] == against)
+
+
+def test_clear_win_is_written_as_a_win_with_its_test() -> None:
+    data = synthetic_data([20.0 + 0.1 * k for k in range(10)], hand_i=10.0)
+    text = conclusion(render_markdown(data))
+    record = basic_test(data, "hand-coded")
+    # All 10 seeds above: exact two-sided p = 2 / 2^10; Holm over the table's 4 tests.
+    assert record["p"] == pytest.approx(2 / 2**10)
+    family = study_statistics(data)["families"]["basic"]
+    assert record["p_holm"] == pytest.approx(holm([r["p"] for r in family])[0])
+    assert WIN in text
+    assert f"W+ = 55, n = 10, {p_text(record['p'])}, Holm {p_text(record['p_holm'])}" in text
+    assert LOSE not in text and TIE not in text.lower()
+
+
+def test_clear_loss_is_written_as_a_loss_with_its_test() -> None:
+    data = synthetic_data([1.0 + 0.1 * k for k in range(10)], hand_i=10.0)
+    text = conclusion(render_markdown(data))
+    record = basic_test(data, "hand-coded")
+    assert record["p"] == pytest.approx(2 / 2**10) and record["effect"] == -1.0
+    assert LOSE in text
+    assert f"W+ = 0, n = 10, {p_text(record['p'])}, Holm {p_text(record['p_holm'])}" in text
+    assert WIN not in text
+
+
+def test_a_tie_is_written_as_no_detectable_difference() -> None:
+    data = synthetic_data([10.0 + d for d in (-1.5, 1.4, -0.3, 0.2, 0.9, -0.8)], hand_i=10.0)
+    text = conclusion(render_markdown(data))
+    record = basic_test(data, "hand-coded")
+    assert record["p"] > 0.5
+    assert TIE in text.lower()
+    assert p_text(record["p"]) in text
+    assert WIN not in text and LOSE not in text
+
+
+def test_a_win_too_small_for_its_test_is_not_written() -> None:
+    # Every seed above the hand-coded organiser, but three seeds cannot reach p < 0.05.
+    data = synthetic_data([20.0, 21.0, 22.0], hand_i=10.0)
+    text = render_markdown(data)
+    assert basic_test(data, "hand-coded")["p"] == pytest.approx(0.25)
+    assert WIN not in text
+    assert TIE in conclusion(text).lower()
+    assert "no test could have reached p < 0.05" in text
+
+
+def test_generality_counts_are_the_tests_outcomes() -> None:
+    data = synthetic_data([20.0 + k for k in range(10)], 10.0, [20.0 + k for k in range(10)])
+    results = render_markdown(data).split("## Results\n", 1)[1]
+    assert "score higher in 16, lower in 0 and show no detectable difference in 0 of the 16" in (
+        results
+    )
+    # 16 exact p = 2^-9 each: Holm multiplies the smallest by 16 and keeps them all below 0.05.
+    family = study_statistics(data)["families"]["generality"]
+    assert all(r["p_holm"] == pytest.approx(16 * 2**-9) for r in family)
+
+
+def test_the_committed_reports_render_without_claims_their_tests_reject() -> None:
+    text = render_markdown(committed_data())
+    assert "beats hand-coded" not in text and "support the paper's claim" not in text
+    assert "worked in" not in text and "generations to the threshold" not in text
+    assert "no detectable difference" in text
+
+
+@pytest.mark.parametrize(
+    ("p_holm", "effect"),
+    list(itertools.product((0.0001, 0.049, 0.05, 0.3, 1.0), (-1, -0.2, 0.2, 1))),
+)
+def test_a_sentence_claims_a_difference_only_when_its_test_found_one(
+    p_holm: float, effect: float
+) -> None:
+    record = {
+        "test": "Mann-Whitney U",
+        "statistic": 3.0,
+        "p": p_holm / 2,
+        "p_holm": p_holm,
+        "n_a": 10,
+        "n_b": 10,
+        "effect_name": "Cliff's delta",
+        "effect": effect,
+        "value": "measure_i",
+        "difference": {"estimate": effect, "low": effect - 1, "high": effect + 1},
+    }
+    text = verdict(record, "A", "B", "validation I")
+    assert f"Holm {p_text(p_holm)}" in text
+    if p_holm >= 0.05:
+        assert text.startswith("no detectable difference") and "score" not in text
+    else:
+        assert text.startswith("A score higher" if effect > 0 else "A score lower")
