@@ -43,6 +43,7 @@ def timeline_figure(
     copy: int = 0,
     abstract_behaviours: Sequence[str] | None = None,
     arena: Arena | None = None,
+    window_s: tuple[float, float] | None = None,
 ) -> Figure:
     """The timeline of one copy as a matplotlib Figure (see `render_timeline`)."""
     if not 0 <= copy < trace.poses.shape[0]:
@@ -128,7 +129,41 @@ def timeline_figure(
         lines.append(Patch(color=AFTER_END_COLOUR, label=f"after the end ({end_s:.2f} s)"))
     fig.legend(handles=lines, loc="outside right lower", fontsize=8)
     energy.set_xlim(0.0, total_s)
+    if window_s is not None:
+        _zoom(trace, copy, n, window_s, util, band)
+        energy.set_xlim(*window_s)
     return fig
+
+
+def _zoom(
+    trace: Trace, copy: int, n: int, window_s: tuple[float, float], util: Axes, band: Axes
+) -> None:
+    """Show window_s only: every step as a point, the utilities' axis fitted to the window."""
+    start, stop = (round(t / trace.dt_s) for t in window_s)
+    start, stop = max(0, start), min(n, max(stop, start + 1))
+    if stop > start:
+        shown = trace.utilities[copy, start:stop]
+        low, high = float(shown.min()), float(shown.max())
+        pad = 0.05 * (high - low) or 0.5
+        util.set_ylim(low - pad, high + pad)
+    for line in util.get_lines():
+        line.set_marker(".")
+        line.set_markersize(3)
+    band.set_title(band.get_title() + f"; {window_s[0]:.1f}-{window_s[1]:.1f} s", fontsize=10)
+
+
+def busiest_window(trace: Trace, copy: int, length_s: float) -> tuple[float, float]:
+    """The length_s seconds of the copy's executed steps with the most behaviour switches."""
+    active = trace.active[copy]
+    ended = np.flatnonzero(active < 0)
+    n = int(ended[0]) if ended.size else active.size
+    steps = max(1, round(length_s / trace.dt_s))
+    switches = np.concatenate([[0], (np.diff(active[:n]) != 0).astype(np.int64)])
+    if n <= steps:
+        return 0.0, steps * trace.dt_s
+    counts = np.convolve(switches, np.ones(steps, dtype=np.int64), mode="valid")
+    first = int(np.argmax(counts))  # the earliest of the busiest windows
+    return first * trace.dt_s, (first + steps) * trace.dt_s
 
 
 def render_timeline(
@@ -136,12 +171,15 @@ def render_timeline(
     copy: int = 0,
     abstract_behaviours: Sequence[str] | None = None,
     arena: Arena | None = None,
+    window_s: tuple[float, float] | None = None,
 ) -> bytes:
     """PNG of one copy over time (s): active behaviour, utilities, battery and abstract variables.
+
+    window_s=(start, stop) zooms into those seconds (each step a point; see `busiest_window`).
 
     abstract_behaviours names the behaviour of each abstract variable, in order
     (`genome_layout(spec.organiser).utility_behaviours`): x[B] is drawn in B's colour; without
     it they are x0, x1, ... in greys. arena (`spec.resolved_arena()`) lets the title say
     whether a collision was with the wall or an obstacle.
     """
-    return png_bytes(timeline_figure(trace, copy, abstract_behaviours, arena))
+    return png_bytes(timeline_figure(trace, copy, abstract_behaviours, arena, window_s))

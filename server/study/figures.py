@@ -1,68 +1,112 @@
-"""The study report's figures, as PNG bytes keyed by file name, drawn from the study's numbers."""
+"""The study report's figures, as PNG bytes keyed by file name, drawn from the study's numbers
+and data.json's "statistics" section (the intervals the strip plots draw)."""
 
 from __future__ import annotations
 
-from core.evaluation.evaluate import world_for
+from typing import Any
+
+import numpy as np
+
+from core.evaluation.evaluate import Trace, world_for
 from core.evaluation.organiser import genome_layout
+from core.render.manifold import render_manifold
 from core.render.replay import render_replay
-from core.render.study import render_bars, render_fitness_curves
-from core.render.timeline import render_timeline
+from core.render.study import render_fitness_curves, render_small_multiples, render_strips
+from core.render.timeline import busiest_window, render_timeline
+from core.sim.world import N_FRONT_SENSORS
 from core.study.plan import combination_code
 from server.study.numbers import StudyNumbers
+from server.study.significance import per_seed
 
 MEASURE_I_PANEL = "trained with measure I (sum over copies)"
 MEASURE_II_PANEL = "trained with measure II (worst copy)"
+ZOOM_S = 3.0
+FIGURE_NAMES = (
+    "basic-fitness.png",
+    "basic-validation.png",
+    "generality-fitness.png",
+    "generality-validation.png",
+    "scaling-fitness.png",
+    "best-arena.png",
+    "best-timeline.png",
+    "best-timeline-zoom.png",
+    "manifold.png",
+)
 
 
-def render_figures(numbers: StudyNumbers) -> dict[str, bytes]:
+def _interval(statistics: dict[str, Any], config: str, value: str) -> tuple[float, float, float]:
+    i = statistics["intervals"][config][value]
+    return i["estimate"], i["low"], i["high"]
+
+
+def _validation_strips(data: dict[str, Any], statistics: dict[str, Any]) -> dict[str, bytes]:
+    configs = data["configs"]
+    basic = {"basic/I": "measure_i", "basic/II": "measure_ii"}
+    basic_labels = {c: f"{c} (validation {c.split('/')[1]})" for c in basic}
+    codes = {c: combination_code(tuple(configs[c]["behaviours"])) for c in data["generality"]}
+    return {
+        "basic-validation.png": render_strips(
+            {basic_labels[c]: per_seed(data, c, v) for c, v in basic.items()},
+            {basic_labels[c]: _interval(statistics, c, v) for c, v in basic.items()},
+            {basic_labels[c]: configs[c]["hand_coded"][v] for c, v in basic.items()},
+            ylabel="metres in the task behaviour",
+            title="Basic runs on fresh environments, each on the measure it was trained with",
+        ),
+        "generality-validation.png": render_strips(
+            {codes[c]: per_seed(data, c, "measure_i") for c in data["generality"]},
+            {codes[c]: _interval(statistics, c, "measure_i") for c in data["generality"]},
+            {codes[c]: configs[c]["hand_coded"]["measure_i"] for c in data["generality"]},
+            ylabel="metres in the task behaviour (validation I)",
+            title="Fresh environments: every seed's evolved organiser and the hand-coded one, "
+            "per combination (digits = versions of B1..B4)",
+        ),
+    }
+
+
+def _visited(traces: list[Trace], behaviours: tuple[str, ...]) -> dict[str, Any]:
+    """Per behaviour: (front-sensor sums, E) of the states met while it was the running one
+    (the state the next choice was made in)."""
+    fronts: dict[str, list[np.ndarray]] = {c: [] for c in behaviours}
+    energies: dict[str, list[np.ndarray]] = {c: [] for c in behaviours}
+    for trace in traces:
+        for copy in range(trace.active.shape[0]):
+            active = trace.active[copy]
+            n = int(np.argmax(active < 0)) if (active < 0).any() else active.size
+            running = active[: n - 1]  # the behaviour running when step t + 1 was decided
+            front = trace.sensors[copy, 1:n, :N_FRONT_SENSORS].sum(axis=1)
+            energy = trace.battery[copy, 1:n]
+            for k, code in enumerate(behaviours):
+                fronts[code].append(front[running == k])
+                energies[code].append(energy[running == k])
+    return {
+        c: (np.concatenate(fronts[c]), np.concatenate(energies[c])) for c in behaviours if fronts[c]
+    }
+
+
+def render_figures(numbers: StudyNumbers, statistics: dict[str, Any]) -> dict[str, bytes]:
     data, curves = numbers.data, numbers.curves
     configs = data["configs"]
-    basic_i, basic_ii = "basic/I", "basic/II"
-    hand = configs[basic_i]["hand_coded"]
     figures = {
         "basic-fitness.png": render_fitness_curves(
             {
-                MEASURE_I_PANEL: {
-                    "best": curves[basic_i]["best"],
-                    "mean": curves[basic_i]["mean"],
-                },
-                MEASURE_II_PANEL: {
-                    "best": curves[basic_ii]["best"],
-                    "mean": curves[basic_ii]["mean"],
-                },
+                MEASURE_I_PANEL: dict(curves["basic/I"]),
+                MEASURE_II_PANEL: dict(curves["basic/II"]),
             },
-            references={
-                MEASURE_I_PANEL: {"hand-coded (validation I)": hand["measure_i"]},
-                MEASURE_II_PANEL: {
-                    "hand-coded (validation II)": configs[basic_ii]["hand_coded"]["measure_ii"]
-                },
-            },
+            ylabel="training fitness (m)",
         ),
-        "generality-fitness.png": render_fitness_curves(
+        "generality-fitness.png": render_small_multiples(
             {
-                "best fitness, 16 combinations (mean over seeds)": {
-                    combination_code(tuple(configs[c]["behaviours"])): curves[c]["best"]
-                    for c in data["generality"]
+                combination_code(tuple(configs[c]["behaviours"])): {
+                    "best of the generation": curves[c]["best"],
+                    "population mean": curves[c]["mean"],
                 }
+                for c in data["generality"]
             },
-            bands=False,
+            ylabel="training fitness (m)",
+            title="16 combinations: training fitness per generation, mean over seeds (lines) "
+            "and lowest to highest seed (bands)",
         ),
-        "generality-validation.png": render_bars(
-            [combination_code(tuple(configs[c]["behaviours"])) for c in data["generality"]],
-            {
-                "evolved (validation, measure I)": (
-                    [configs[c]["validation_i"]["mean"] for c in data["generality"]],
-                    [configs[c]["validation_i"]["sd"] for c in data["generality"]],
-                ),
-                "hand-coded (validation, measure I)": (
-                    [configs[c]["hand_coded"]["measure_i"] for c in data["generality"]],
-                    [0.0] * len(data["generality"]),
-                ),
-            },
-            ylabel="metres in the task behaviour",
-            title="Fresh environments: evolved best vs hand-coded, per combination (digits = "
-            "versions of B1..B4)",
-        ),
+        **_validation_strips(data, statistics),
         "scaling-fitness.png": render_fitness_curves(
             {
                 "number of behaviours (P = 2)": {
@@ -80,15 +124,25 @@ def render_figures(numbers: StudyNumbers) -> dict[str, bytes]:
     }
     spec = numbers.analysed.run.spec
     world = world_for(spec)
+    layout = genome_layout(spec.organiser)
     trace = numbers.traces[0]
     figures["best-arena.png"] = render_replay(
         world, trace, title=f"{numbers.analysed.run.key}: best organiser, validation episode 1"
     )
     longest = int((trace.active >= 0).sum(axis=1).argmax())
-    figures["best-timeline.png"] = render_timeline(
-        trace,
-        copy=longest,
-        abstract_behaviours=genome_layout(spec.organiser).utility_behaviours,
-        arena=world.arena.arena,
+    behaviours, arena = layout.utility_behaviours, world.arena.arena
+    figures["best-timeline.png"] = render_timeline(trace, longest, behaviours, arena)
+    figures["best-timeline-zoom.png"] = render_timeline(
+        trace, longest, behaviours, arena, window_s=busiest_window(trace, longest, ZOOM_S)
+    )
+    visited = _visited(numbers.traces, layout.behaviours)
+    every_front = np.concatenate([f for f, _ in visited.values()] or [np.zeros(1)])
+    front_max = max(0.1, 1.1 * float(np.quantile(every_front, 0.99)))
+    figures["manifold.png"] = render_manifold(
+        layout,
+        numbers.analysed.best_chromosome,
+        front_max,
+        visited=visited,
+        title=f"{numbers.analysed.run.key}: the analysed organiser",
     )
     return figures

@@ -28,12 +28,12 @@ def write_report(numbers: StudyNumbers, out_dir: Path) -> list[Path]:
     figures_dir = out_dir / FIGURES
     figures_dir.mkdir(parents=True, exist_ok=True)
     written = []
-    for name, png in render_figures(numbers).items():
+    data = {**numbers.data, "statistics": study_statistics(numbers.data)}
+    for name, png in render_figures(numbers, data["statistics"]).items():
         path = figures_dir / name
         path.write_bytes(png)
         written.append(path)
     data_path = out_dir / DATA
-    data = {**numbers.data, "statistics": study_statistics(numbers.data)}
     data_path.write_text(json.dumps(data, indent=1, sort_keys=True) + "\n")
     report_path = out_dir / REPORT
     report_path.write_text(render_markdown(data))

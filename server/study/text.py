@@ -118,8 +118,16 @@ def _header_and_basic(data: dict[str, Any]) -> str:
     add("## 1. Basic runs: the quartet B1.1, B2.1, B3.1, B4.1\n")
     add("![fitness curves of the basic runs](figures/basic-fitness.png)\n")
     add(
-        f"Lines: mean over {n_seeds} seeds; bands: lowest to highest seed. The dashed line is "
-        "the hand-coded organiser's validation fitness on the same measure.\n"
+        f"Training fitness per generation: best individual and population mean, lines the mean "
+        f"over {n_seeds} seeds, bands lowest to highest seed. Each generation meets one noisy "
+        "environment, so the best of a generation is the best of many noisy draws: compare "
+        "organisers on the validation below, not on these curves.\n"
+    )
+    add("![validation of the basic runs](figures/basic-validation.png)\n")
+    add(
+        "Validation on fresh environments: each dot is one seed's best organiser, the black "
+        "point and bar the mean over seeds with its 95 % bootstrap interval, the red dash the "
+        "hand-coded organiser on the same episodes.\n"
     )
     rows = []
     for cfg in (basic_i, basic_ii):
@@ -199,6 +207,22 @@ def _analysis(data: dict[str, Any]) -> str:
     add("![arena replay of the best organiser](figures/best-arena.png)\n")
     add("Utilities, abstract variables and battery over time for its longest-lived copy:\n")
     add("![timeline of the best organiser](figures/best-timeline.png)\n")
+    add(
+        "The same copy's busiest three seconds (the most behaviour switches), every 20 ms step "
+        "a point, so the abstract variables and each switch can be read:\n"
+    )
+    add("![timeline zoom](figures/best-timeline-zoom.png)\n")
+    add(
+        "The utility manifold of this organiser, sliced along the two variables an organiser "
+        "of these behaviours needs: the sum of the front sensors and the battery level E (rear "
+        "sensors 0). Top: each utility (the zero-utility behaviour's is 0; the black line is "
+        "where a utility crosses 0). Bottom: which behaviour the organiser switches to, for "
+        "each behaviour that may be running (its abstract variable at its value on switching "
+        "on), with the states the robot met while that behaviour ran as dots. The regions are "
+        "computed as the simulator's arbitration computes them (a test checks it against "
+        "every step of replayed evaluations):\n"
+    )
+    add("![utility manifold slices](figures/manifold.png)\n")
     add("When each behaviour is chosen (means over the steps it was active):\n")
     add(
         table(
@@ -285,8 +309,10 @@ def _generality(data: dict[str, Any]) -> str:
         "is B1.1, B2.2, B3.1, B4.2. Shares are of the validated best organisers' steps. Each "
         f"combination's {n} seeds are tested against the hand-coded organiser written for that "
         "combination (validation I), Holm-corrected across the 16 rows.\n",
-        "![best fitness of the 16 combinations](figures/generality-fitness.png)\n",
+        "![training fitness of the 16 combinations](figures/generality-fitness.png)\n",
         "![validation of the 16 combinations](figures/generality-validation.png)\n",
+        "Validation: dots are seeds, black the mean with its 95 % interval, red the "
+        "combination's hand-coded organiser.\n",
         generality_table(data, {r["config"]: r for r in records}) + "\n",
     ]
     note = power_note(records)

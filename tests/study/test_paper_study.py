@@ -13,6 +13,7 @@ from core.study.plan import BUDGETS, study_plan
 from server.cli.main import main
 from server.storage import SqlStorage, sqlite_url_for
 from server.storage.records import ExperimentStatus
+from server.study.figures import FIGURE_NAMES
 from server.study.report import DATA, REPORT, render_markdown
 
 COMMITTED = Path(__file__).resolve().parents[2] / "docs" / "results" / "reduced"
@@ -39,9 +40,8 @@ def study(tmp_path_factory: pytest.TempPathFactory) -> tuple[Path, Path]:
 def test_committed_report_is_rendered_from_its_data(study: tuple[Path, Path]) -> None:
     data = json.loads((COMMITTED / DATA).read_text())
     assert (COMMITTED / REPORT).read_text() == render_markdown(data)
-    for figure in ("basic-fitness", "best-arena", "best-timeline", "generality-fitness",
-                   "generality-validation", "scaling-fitness"):  # fmt: skip
-        assert (COMMITTED / "figures" / f"{figure}.png").stat().st_size > 10_000
+    for figure in FIGURE_NAMES:
+        assert (COMMITTED / "figures" / figure).stat().st_size > 10_000
 
 
 def test_report_numbers_are_the_stored_experiments(study: tuple[Path, Path]) -> None:
