@@ -36,6 +36,16 @@ class OrganiserSpec(SpecModel):
         "available (the paper's choice), null = none",
     )
     degree: int = Field(default=2, ge=1, le=4, description="polynomial degree P")
+    rate_encoding: Literal["linear", "log"] = Field(
+        default="linear",
+        description="gene b3 is |b3| ('linear', first edition) or ln|b3| ('log', initialised "
+        "so time constants span dt .. T); see docs/MODEL.md 'Search options'",
+    )
+    variable_scaling: Literal["none", "normalised"] = Field(
+        default="none",
+        description="affine map of the sensors and E before the polynomial: 'none' (first "
+        "edition) or 'normalised' (sensors x 16, E -> 4 E - 3); same function class",
+    )
 
     @field_validator("behaviours")
     @classmethod

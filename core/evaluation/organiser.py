@@ -22,6 +22,8 @@ def genome_layout(organiser: object) -> GenomeLayout:
         zero_utility=spec.zero_utility,  # type: ignore[attr-defined]
         degree=spec.degree,  # type: ignore[attr-defined]
         n_sensors=N_SENSORS,
+        rate_encoding=spec.rate_encoding,  # type: ignore[attr-defined]
+        variable_scaling=spec.variable_scaling,  # type: ignore[attr-defined]
     )
 
 

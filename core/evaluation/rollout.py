@@ -73,6 +73,10 @@ def rollout(  # type: ignore[no-untyped-def]
     coefficients,
     abstract,
     monomial_vars,
+    # affine map of S0.., E before the polynomial (applied only when scaled is True)
+    state_scale,
+    state_offset,
+    scaled,
     behaviour_ids,
     utility_slots,
     is_task,
@@ -155,9 +159,15 @@ def rollout(  # type: ignore[no-untyped-def]
 
         for t in range(steps):
             # State variables: sensors, battery, abstract variables (eq. 9) of the active one.
-            for j in range(n_sensors):
-                z[j] = sensors[j]
-            z[n_sensors] = state[0, s.BATTERY]
+            # The trace records the raw sensors and battery; the polynomial sees them scaled.
+            if scaled:
+                for j in range(n_sensors + 1):
+                    raw = sensors[j] if j < n_sensors else state[0, s.BATTERY]
+                    z[j] = raw * state_scale[j] + state_offset[j]
+            else:
+                for j in range(n_sensors):
+                    z[j] = sensors[j]
+                z[n_sensors] = state[0, s.BATTERY]
             active_slot = utility_slots[active] if active >= 0 else -1
             write_abstract_variables(abst, active_slot, t_active, z, first_abstract)
             evaluate_utilities(z, monomial_vars, coef, utilities)

@@ -12,6 +12,7 @@ import math
 from typing import Any, Literal, Self
 
 import annotated_types
+import numpy as np
 from pydantic import ConfigDict, Field, ValidationInfo, field_validator, model_validator
 
 from core.fields import SpecModel
@@ -150,8 +151,11 @@ class GAConfig(SpecModel):
     @classmethod
     def _check_chromosomes(cls, value: Any) -> Any:
         """Each seeded chromosome is a non-empty list of finite numbers, all of one length."""
+        if isinstance(value, np.ndarray):
+            value = value.tolist()
         if not isinstance(value, list | tuple):
             return value
+        value = [row.tolist() if isinstance(row, np.ndarray) else row for row in value]
         lengths = set()
         for i, row in enumerate(value):
             if not isinstance(row, list | tuple) or not 1 <= len(row) <= MAX_GENES:

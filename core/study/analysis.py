@@ -9,6 +9,7 @@ from dataclasses import dataclass
 import numpy as np
 
 from core.evaluation.evaluate import Trace
+from core.um.encoding import scale_states
 from core.um.genome import GenomeLayout, split
 from core.um.utility import utilities_reference
 
@@ -160,7 +161,7 @@ def dominant_terms(
                 [trace.sensors[c, :n], trace.battery[c, :n, None], trace.abstract[c, :n]], axis=1
             )
             states.append(z)
-    z_all = np.concatenate(states)
+    z_all = scale_states(layout, np.concatenate(states))  # what the polynomial saw
     monomials = np.prod(z_all[:, None, :] ** layout.monomial_exponents[None, :, :], axis=2)
     out: dict[str, list[Term]] = {}
     for u, code in enumerate(layout.utility_behaviours):
@@ -180,6 +181,7 @@ def utilities_match_trace(layout: GenomeLayout, chromosome: np.ndarray, trace: T
     coefficients = coefficients.reshape(layout.n_utilities, layout.n_monomials)
     n = _executed(trace, 0)
     z = np.concatenate([trace.sensors[0, :n], trace.battery[0, :n, None], trace.abstract[0, :n]], 1)
+    z = scale_states(layout, z)  # the trace holds raw states
     recomputed = utilities_reference(z, layout.monomial_exponents, coefficients)
     slots = [layout.behaviours.index(c) for c in layout.utility_behaviours]
     return bool(np.allclose(recomputed, trace.utilities[0, :n][:, slots], rtol=1e-9, atol=1e-9))

@@ -21,6 +21,7 @@ from core.behaviours.registry import BEHAVIOURS
 from core.ga.config import GAConfig
 from core.ga.operators import initial_population
 from core.rng import STREAM_BASELINE
+from core.um.encoding import encode_natural
 from core.um.genome import GenomeLayout
 
 FRONT_SENSORS = tuple(f"S{k}" for k in range(6))
@@ -78,7 +79,9 @@ def hand_coded_chromosome(layout: GenomeLayout, rule: HandCodedRule | None = Non
             value = NEVER
         if value is not None:
             genes[gene.index] = value
-    return genes
+    # Written in raw variables with a linear b3; the layout's encoding (scaled variables,
+    # log-encoded rates) turns it into the genes of the same organiser.
+    return encode_natural(layout, genes)
 
 
 def random_chromosomes(layout: GenomeLayout, ga: GAConfig, n: int, seed: int) -> np.ndarray:

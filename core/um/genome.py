@@ -3,7 +3,9 @@
 A chromosome is a flat float vector. For each behaviour that has a utility function (in the
 order of the available list) it holds the polynomial coefficients in monomial order, then the
 three constants b1, b2, b3 of that behaviour's abstract variable (eq. 9). `GenomeLayout` is the
-single source of truth for that layout; `split` and the renderers decode a chromosome with it.
+single source of truth for that layout and its encoding (`core.um.encoding`: how b3 is
+encoded, how the sensed variables are scaled); `split` and the renderers decode a chromosome
+with it.
 """
 
 from __future__ import annotations
@@ -15,6 +17,14 @@ from typing import Any, Literal
 
 import numpy as np
 import numpy.typing as npt
+
+from core.um.encoding import (
+    RATE_ENCODINGS,
+    VARIABLE_SCALINGS,
+    check_choice,
+    decode_rates,
+    state_affine,
+)
 
 BEHAVIOUR_CODES: tuple[str, ...] = (
     "B1.1",
@@ -91,7 +101,7 @@ def _reject_string(behaviours: Sequence[str]) -> None:
 class GenomeLayout:
     """Variables, monomials and gene map of a UM organiser for a list of available behaviours.
 
-    Build it with `GenomeLayout.build(...)`; the constructor takes the same four inputs and
+    Build it with `GenomeLayout.build(...)`; the constructor takes the same inputs and
     derives everything else. Two layouts are equal when their inputs are equal.
     """
 
@@ -99,6 +109,10 @@ class GenomeLayout:
     zero_utility: str | None
     degree: int = 2
     n_sensors: int = 8
+    rate_encoding: str = "linear"
+    """How gene b3 encodes |b3|: "linear" or "log" (see `core.um.encoding`)."""
+    variable_scaling: str = "none"
+    """Affine map of S0.., E before the polynomial: "none" or "normalised"."""
 
     utility_behaviours: tuple[str, ...] = field(init=False)
     """Behaviours with a utility function (all but `zero_utility`), in available order."""
@@ -114,6 +128,9 @@ class GenomeLayout:
     n_genes: int = field(init=False)
     genes: tuple[GeneInfo, ...] = field(init=False, repr=False)
     """Gene index -> meaning; `genes[i].index == i`."""
+    state_scale: FloatArray = field(init=False, compare=False, repr=False)
+    """(n_sensors + 1,): the polynomial sees scale * z + offset for S0.., E."""
+    state_offset: FloatArray = field(init=False, compare=False, repr=False)
 
     @classmethod
     def build(
@@ -122,10 +139,14 @@ class GenomeLayout:
         zero_utility: str | None,
         degree: int = 2,
         n_sensors: int = 8,
+        rate_encoding: str = "linear",
+        variable_scaling: str = "none",
     ) -> GenomeLayout:
         """Validate the inputs and derive the layout; raises ValueError saying what to fix."""
         _reject_string(behaviours)
-        return cls(tuple(behaviours), zero_utility, degree, n_sensors)
+        return cls(
+            tuple(behaviours), zero_utility, degree, n_sensors, rate_encoding, variable_scaling
+        )
 
     def __post_init__(self) -> None:
         _reject_string(self.behaviours)
@@ -162,7 +183,10 @@ class GenomeLayout:
             for j in range(1, N_ABSTRACT_CONSTANTS + 1):
                 genes.append(GeneInfo(len(genes), behaviour, "abstract", None, j))
 
+        scale, offset = state_affine(self.variable_scaling, self.n_sensors)
         derived: dict[str, Any] = {
+            "state_scale": _readonly(scale),
+            "state_offset": _readonly(offset),
             "utility_behaviours": utility,
             "variable_names": names,
             "monomial_exponents": _readonly(exponents),
@@ -217,6 +241,8 @@ class GenomeLayout:
             raise ValueError(f"n_sensors={self.n_sensors!r} must be an int; the Khepera has 8")
         if self.n_sensors < 0:
             raise ValueError(f"n_sensors={self.n_sensors} is negative; the Khepera has 8")
+        check_choice("rate_encoding", self.rate_encoding, RATE_ENCODINGS)
+        check_choice("variable_scaling", self.variable_scaling, VARIABLE_SCALINGS)
 
     @property
     def n_variables(self) -> int:
@@ -267,6 +293,10 @@ class GenomeLayout:
             "zero_utility": self.zero_utility,
             "degree": self.degree,
             "n_sensors": self.n_sensors,
+            "rate_encoding": self.rate_encoding,
+            "variable_scaling": self.variable_scaling,
+            "state_scale": self.state_scale.tolist(),
+            "state_offset": self.state_offset.tolist(),
             "variables": list(self.variable_names),
             "monomials": list(self.monomial_names),
             "n_monomials": self.n_monomials,
@@ -280,7 +310,9 @@ def split(layout: GenomeLayout, chromosome: npt.ArrayLike) -> tuple[FloatArray, 
     """Decode a chromosome into (coefficients, b).
 
     `chromosome` has shape (..., n_genes); the result has shapes (..., n_util, n_monomials) and
-    (..., n_util, 3), float64 and C-contiguous (ready for `evaluate_utilities`).
+    (..., n_util, 3), float64 and C-contiguous (ready for `evaluate_utilities`). b holds
+    b1, b2 and the decoded b3 (`decode_rates` under the layout's rate encoding); the
+    coefficients multiply the scaled state variables (`core.um.encoding.scale_states`).
     """
     genes = np.asarray(chromosome, dtype=np.float64)
     if genes.ndim == 0 or genes.shape[-1] != layout.n_genes:
@@ -292,6 +324,9 @@ def split(layout: GenomeLayout, chromosome: npt.ArrayLike) -> tuple[FloatArray, 
     blocks = genes.reshape(*genes.shape[:-1], layout.n_utilities, layout.genes_per_utility)
     coefficients = np.ascontiguousarray(blocks[..., : layout.n_monomials])
     b = np.ascontiguousarray(blocks[..., layout.n_monomials :])
+    if layout.rate_encoding != "linear":
+        b = b.copy()  # never write into the caller's chromosome (a view when n_util == 1)
+        b[..., 2] = decode_rates(b[..., 2], layout.rate_encoding)
     return coefficients, b
 
 

@@ -2,17 +2,21 @@
 ranges follow the gene kinds, seeded chromosomes are checked against the layout."""
 
 import hashlib
+import math
 
 import numpy as np
 import pytest
 from pydantic import ValidationError
 
-from core.evaluation.evaluate import evaluate
+from core.evaluation.evaluate import evaluate, replay
 from core.evaluation.organiser import genome_layout
 from core.evolution import ask_spec, gene_ranges
 from core.ga import initial_state, tell
 from core.rng import generation_seed
 from core.spec import ExperimentSpec
+from core.study.analysis import utilities_match_trace
+from core.study.baselines import hand_coded_chromosome
+from core.um.genome import split
 
 SMALL = {
     "seed": 11,
@@ -81,3 +85,101 @@ def test_seeded_chromosome_of_the_wrong_length_is_refused_by_the_spec():
     n_genes = genome_layout(ExperimentSpec().organiser).n_genes
     with pytest.raises(ValidationError, match=f"have 3 genes but this organiser needs {n_genes}"):
         ExperimentSpec.model_validate({"ga": {"initial_chromosomes": [[0.0, 1.0, 2.0]]}})
+
+
+SECOND = {"rate_encoding": "log", "variable_scaling": "normalised"}
+
+
+def _spec(organiser=None, **evaluation):
+    ev = {"copies": 3, "steps": 300, "battery_life_s": 4.0, **evaluation}
+    return ExperimentSpec.model_validate({"organiser": organiser or {}, "evaluation": ev})
+
+
+@pytest.mark.parametrize("organiser", [{"variable_scaling": "normalised"}, SECOND])
+def test_kernel_utilities_under_scaling_match_the_reference_on_the_raw_trace(organiser):
+    spec = _spec(organiser)
+    layout = genome_layout(spec.organiser)
+    for seed in range(3):
+        genes = np.random.default_rng(seed).uniform(-1, 1, layout.n_genes)
+        trace = replay(spec, genes, 7)
+        assert utilities_match_trace(layout, genes, trace)
+        # The trace keeps raw readings and battery: sensors in [0, 1], battery starts full.
+        assert trace.sensors.max() <= 1.0 and trace.battery[0, 0] == 1.0
+
+
+def test_hand_coded_organiser_behaves_identically_under_every_encoding():
+    plain = _spec(steps=1000, battery_life_s=8.0)
+    base = replay(plain, hand_coded_chromosome(genome_layout(plain.organiser)), 3)
+    for organiser in ({"variable_scaling": "normalised"}, {"rate_encoding": "log"}, SECOND):
+        spec = _spec(organiser, steps=1000, battery_life_s=8.0)
+        trace = replay(spec, hand_coded_chromosome(genome_layout(spec.organiser)), 3)
+        np.testing.assert_array_equal(trace.result.copy_fitness, base.result.copy_fitness)
+        np.testing.assert_array_equal(trace.active, base.active)
+        np.testing.assert_array_equal(trace.sensors, base.sensors)
+        np.testing.assert_array_equal(trace.battery, base.battery)
+    assert base.result.fitness[0] > 1.0  # it does something worth comparing
+
+
+def test_log_encoded_rate_sets_the_abstract_variables_decay():
+    spec = _spec({"rate_encoding": "log"}, copies=1, steps=50, battery_life_s=100.0)
+    layout = genome_layout(spec.organiser)
+    genes = np.zeros(layout.n_genes)
+    for gene in layout.genes:
+        if gene.kind == "coefficient" and gene.monomial == "1":
+            genes[gene.index] = 1.0 if gene.behaviour == "B1.1" else -1.0
+        if gene.kind == "abstract" and gene.behaviour == "B1.1":
+            genes[gene.index] = {1: 0.5, 2: 1.0, 3: math.log(2.0)}[gene.b_index]
+    trace = replay(spec, genes, 0)
+    n = int((trace.active[0] >= 0).sum())
+    assert n > 10 and np.all(trace.active[0, :n] == 0)  # B1.1 throughout
+    # Step 0 computes the utilities before any behaviour is active (x = 0); B1.1 then runs,
+    # and at step k it has been active for k * dt.
+    t = np.arange(1, n) * spec.evaluation.dt_s
+    assert trace.abstract[0, 0, 0] == 0.0
+    np.testing.assert_allclose(trace.abstract[0, 1:n, 0], 0.5 + np.exp(-2.0 * t), rtol=1e-12)
+
+
+def test_log_encoded_generation_zero_has_time_constants_from_one_step_to_the_evaluation():
+    spec = ExperimentSpec.model_validate({"organiser": {"rate_encoding": "log"}})
+    layout = genome_layout(spec.organiser)
+    population = ask_spec(spec, initial_state(spec.ga, layout.n_genes, spec.seed))
+    _, b = split(layout, population)
+    tau = 1.0 / b[..., 2]
+    ev = spec.evaluation
+    assert tau.min() >= ev.dt_s and tau.max() <= ev.steps * ev.dt_s
+    assert tau.min() < 0.05 and tau.max() > 10.0  # spread over the whole span
+    # Linear encoding keeps the first edition's |b3| <= init_range, time constants >= 1 s.
+    linear = genome_layout(ExperimentSpec().organiser)
+    _, b_lin = split(linear, ask_spec(ExperimentSpec(), initial_state(spec.ga, linear.n_genes, 0)))
+    assert np.abs(b_lin[..., 2]).max() <= 1.0
+
+
+def test_seeded_hand_coded_organiser_is_kept_by_elitism():
+    base = _spec(SECOND, steps=600, battery_life_s=6.0)
+    layout = genome_layout(base.organiser)
+    seed_genes = hand_coded_chromosome(layout)
+    spec = ExperimentSpec.model_validate(
+        {
+            **base.model_dump(mode="json"),
+            "ga": {"population_size": 6, "generations": 2, "initial_chromosomes": [seed_genes]},
+        }
+    )
+    state = initial_state(spec.ga, layout.n_genes, spec.seed)
+    generation0 = ask_spec(spec, state)
+    assert generation0[0].tobytes() == seed_genes.tobytes()
+    fitness = evaluate(spec, generation0, generation_seed(spec.seed, 0)).fitness
+    assert int(np.argmax(fitness)) == 0  # the designer beats random organisers
+    generation1 = ask_spec(spec, tell(spec.ga, state, generation0, fitness))
+    assert generation1[0].tobytes() == seed_genes.tobytes()
+
+
+@pytest.mark.parametrize("batch", [1, 5])
+def test_results_under_the_search_options_do_not_depend_on_the_batch(batch):
+    spec = _spec(SECOND)
+    population = np.random.default_rng(2).uniform(
+        -1, 1, (10, genome_layout(spec.organiser).n_genes)
+    )
+    whole = evaluate(spec, population, 5)
+    for start in range(0, 10, batch):
+        part = evaluate(spec, population[start : start + batch], 5)
+        np.testing.assert_array_equal(part.copy_fitness, whole.copy_fitness[start : start + batch])
