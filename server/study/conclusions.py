@@ -80,11 +80,8 @@ def _basic_results(data: dict[str, Any]) -> str:
     share = basic_i["family_share"]
     lines.append(
         "Only the task behaviour earns fitness; the evolved organisers spend "
-        + ", ".join(
-            f"{pct(share[f])} of their validated steps {verb}"
-            for f, verb in (("charge", "charging"), ("avoid", "avoiding"), ("scout", "scouting"))
-        )
-        + "."
+        + " / ".join(pct(share[f]) for f in ("charge", "avoid", "scout"))
+        + " of their validated steps charging / avoiding / scouting."
     )
     survival = interval_text(data["statistics"]["intervals"]["basic/I"]["survival"], unit="%")
     lines.append(
@@ -165,9 +162,43 @@ def _scaling_results(data: dict[str, Any]) -> str:
     return text + (" " + note if note else "")
 
 
+def _search_results(data: dict[str, Any]) -> str:
+    """The tuning study's choice and the seeded runs, where the study has them."""
+    lines = []
+    tuning = {r["config"]: r for r in _families(data).get("tuning", [])}
+    chosen = (data.get("tuning") or {}).get("chosen")
+    if chosen in tuning:
+        record = tuning[chosen]
+        lines.append(
+            f"**Search.** The tuning study chose `{chosen}`; "
+            + verdict(
+                record,
+                f"runs with `{chosen}`",
+                f"runs with `{record['against']}`",
+                "the tuning score",
+            )
+            + "."
+        )
+    for record in _families(data).get("seeded", []):
+        against = (
+            "the hand-coded organiser they started from"
+            if record["against"] == "hand-coded"
+            else "the runs from random (basic/I)"
+        )
+        lines.append(
+            sentence(
+                verdict(
+                    record, "runs seeded with the hand-coded organiser", against, "validation I"
+                )
+            )
+        )
+    return " ".join(lines)
+
+
 def results_text(data: dict[str, Any]) -> str:
     parts = [
         _basic_results(data),
+        _search_results(data),
         _measures_results(data),
         _generality_results(data),
         _scaling_results(data),
@@ -217,6 +248,26 @@ def _against_random(data: dict[str, Any]) -> str:
     )
 
 
+def _seeded_conclusion(data: dict[str, Any]) -> str:
+    record = next(
+        (r for r in _families(data).get("seeded", []) if r["against"] == "hand-coded"), None
+    )
+    if record is None:
+        return ""
+    result = decided(record)
+    if result == HIGHER:
+        return f"Seeded with the hand-coded organiser, the GA improves on it ({test_text(record)})."
+    if result == LOWER:
+        return (
+            "Seeded with the hand-coded organiser, the GA ends below it on validation "
+            f"({test_text(record)})."
+        )
+    return (
+        "Seeded with the hand-coded organiser, the GA ends with no detectable difference from "
+        f"it on validation ({test_text(record)})."
+    )
+
+
 def _generality_conclusion(data: dict[str, Any]) -> str:
     records = _families(data).get("generality", [])
     if not records:
@@ -234,8 +285,8 @@ def _generality_conclusion(data: dict[str, Any]) -> str:
             " A behaviour's version changes validated fitness for "
             + "; ".join(
                 f"{r['factor']} ({FAMILY_NAMES[r['factor']]}: version 2 "
-                f"{'raises' if decided(r) == HIGHER else 'lowers'} it by "
-                f"{interval_text(r['mean_effect'])}, {test_text(r)})"
+                f"{'raises' if decided(r) == HIGHER else 'lowers'} it, by "
+                f"{interval_text(r['mean_effect'])} on average, {test_text(r)})"
                 for r in effects
             )
             + "."
@@ -264,6 +315,7 @@ def conclusion_text(data: dict[str, Any]) -> str:
         ),
         _primary(data),
         _against_random(data),
+        _seeded_conclusion(data),
         _generality_conclusion(data),
     ]
     weak = []

@@ -1,22 +1,19 @@
-"""Sections of the report that only some studies have (the tuning study, the seeded GA, the
-selection of the reported organiser): rendered from data.json when present, skipped when not.
+"""Sections of the report that only the second edition has (the tuning study, the re-tuned
+hand-coded rule, the selection of the reported organiser, whether the GA reaches the designer,
+the seeded GA): rendered from data.json when present, skipped when not.
 
-Their data come from `server.study.numbers`; each is shown as data.json holds it (tables of
-its records, its scalar facts as a list), so a new field appears without a change here.
+Their data come from `server.study.numbers`; a section whose data has a shape this module does
+not know is shown as data.json holds it (tables of its records, its other fields as a list).
 """
 
 from __future__ import annotations
 
+from collections.abc import Callable
 from typing import Any
 
-from server.study.markdown import num
-from server.study.tables import generic_table
-
-SECTIONS = (
-    ("tuning", "Tuning study: the GA's unpublished choices, chosen on tuning environments"),
-    ("seeded", "Can the search reach the designer? The GA seeded with the hand-coded organiser"),
-    ("selection", "Selection of the reported organiser (against the winner's curse)"),
-)
+from server.study.markdown import num, table
+from server.study.tables import generic_table, tests_table
+from server.study.verdicts import decided, interval_text, p_text, power_note
 
 
 def _is_records(value: Any) -> bool:
@@ -30,11 +27,11 @@ def _flat(value: Any) -> str:
         return "; ".join(f"{k} {_flat(v)}" for k, v in value.items())
     if isinstance(value, list):
         return ", ".join(_flat(v) for v in value)
-    return str(value)
+    return "-" if value is None else str(value)
 
 
-def render_section(title: str, value: Any) -> str:
-    """One section: records as tables, other fields as a list, nested mappings as subsections."""
+def render_generic(title: str, value: Any) -> str:
+    """A section as data.json holds it: records as tables, other fields as a list."""
     parts = [f"## {title}\n"]
     if _is_records(value):
         parts.append(generic_table(value) + "\n")
@@ -42,10 +39,7 @@ def render_section(title: str, value: Any) -> str:
         facts = []
         for key, item in value.items():
             if _is_records(item):
-                parts.append(f"**{key}**\n")
-                parts.append(generic_table(item) + "\n")
-            elif isinstance(item, str) and key in ("note", "text", "summary"):
-                parts.append(item + "\n")
+                parts += [f"**{key}**\n", generic_table(item) + "\n"]
             else:
                 facts.append(f"- {key}: {_flat(item)}")
         if facts:
@@ -55,5 +49,134 @@ def render_section(title: str, value: Any) -> str:
     return "\n".join(parts)
 
 
+def _family(data: dict[str, Any], name: str) -> list[dict[str, Any]]:
+    families: dict[str, list[dict[str, Any]]] = data["statistics"]["families"]
+    return families.get(name, [])
+
+
+def _tuning(data: dict[str, Any], title: str) -> str:
+    t = data["tuning"]
+    rows = t["table"]
+    tests = {r["config"]: r for r in _family(data, "tuning")}
+    lines = [
+        f"## {title}\n",
+        f"Environments: {t.get('environments', 'tuning')} (never training seeds nor validation). "
+        f"Score: {t.get('score', 'see data.json')}. Each setting is compared with the first "
+        "edition's (the first row) by Mann-Whitney U over its runs, Holm across the table.\n",
+    ]
+    body = []
+    for row in rows:
+        test = tests.get(str(row["setting"]))
+        low, high = (row.get("interval") or [float("nan")] * 2)[:2]
+        body.append(
+            [
+                f"`{row['setting']}`",
+                _flat(row.get("overrides") or {}) or "(first edition)",
+                str(len(row["scores"])),
+                f"{num(row['mean'])} [{num(low)}, {num(high)}]",
+                "reference"
+                if test is None
+                else f"U = {test['statistic']:g}, Holm {p_text(test['p_holm'])}: {decided(test)}",
+            ]
+        )
+    lines.append(
+        table(
+            ["setting", "overrides", "runs", "mean score [95 % CI]", "against the first row"], body
+        )
+        + "\n"
+    )
+    lines.append(
+        f"Chosen (highest mean score): `{t.get('chosen')}`"
+        + (f", overrides {_flat(t['chosen_overrides'])}." if t.get("chosen_overrides") else ".")
+        + "\n"
+    )
+    if t.get("skipped"):
+        lines.append(f"Skipped (fields this version lacks): {_flat(t['skipped'])}.\n")
+    note = power_note(list(tests.values()))
+    if note:
+        lines.append(note + "\n")
+    return "\n".join(lines)
+
+
+def _hand_coded_tuning(data: dict[str, Any], title: str) -> str:
+    h = data["hand_coded_tuning"]
+    untuned, tuned = h.get("untuned", {}), h.get("tuned", {})
+    return (
+        f"## {title}\n\n"
+        f"The hand-coded rule was re-tuned over {len(h.get('table', []))} rules on "
+        f"{h.get('episodes', '-')} tuning episodes (measure I): the first edition's rule scored "
+        f"{num(untuned.get('score'))} m there, the chosen one {num(tuned.get('score'))} m "
+        f"({_flat({k: v for k, v in tuned.items() if k != 'score'})}).\n"
+    )
+
+
+def _selection(data: dict[str, Any], title: str) -> str:
+    s = data["selection"]
+    return (
+        f"## {title}\n\n"
+        f"Each run reports the winner among k = {s.get('k')} candidates from its last "
+        f"{s.get('from_last_generations')} generations, scored on {s.get('episodes')} "
+        f"{s.get('environments', 'selection')} episodes (never validation ones): "
+        f"{s.get('rule', '')}.\n"
+    )
+
+
+def _reach(data: dict[str, Any], title: str) -> str:
+    r = data["reach"]
+    gens = r.get("generations_to_reach") or []
+    median = num(r.get("median_generations_to_reach"), 0)
+    return (
+        f"## {title}\n\n"
+        f"{r.get('reached')} of {r.get('of')} basic runs from random reached the hand-coded "
+        f"organiser's score, judged on {r.get('environments', 'selection environments')} "
+        f"(every {r.get('every')} generations, {r.get('episodes')} episodes)"
+        + (f"; in generations {_flat(sorted(gens))} (median {median})." if gens else ".")
+        + "\n"
+    )
+
+
+def _seeded(data: dict[str, Any], title: str) -> str:
+    s = data["seeded"]
+    if not s.get("ran"):
+        return f"## {title}\n\nNot run: {s.get('reason', 'no reason recorded')}.\n"
+    records = _family(data, "seeded")
+    kept = sum(bool(r.get("hand_coded_in_generation_0")) for r in s["runs"].values())
+    mean = data["statistics"]["intervals"].get("seeded/I", {}).get("measure_i")
+    parts = [
+        f"## {title}\n",
+        f"{len(s['runs'])} runs start from a population holding the hand-coded organiser "
+        f"(`{s.get('spec_field')}`; in generation 0 of {kept} of them). {s.get('encoding', '')}. "
+        f"Validated (measure I): "
+        + (interval_text(mean) if mean else "-")
+        + f" against the hand-coded organiser's {num(s.get('hand_coded_validation_i'))} m.\n",
+    ]
+    if records:
+        parts.append(
+            tests_table(records, data["statistics"]["intervals"], lambda r: f"`{r['config']}`")
+            + "\n"
+        )
+    return "\n".join(parts)
+
+
+SECTIONS: tuple[tuple[str, str, Callable[[dict[str, Any], str], str], tuple[str, ...]], ...] = (
+    ("tuning", "Tuning study: the GA's unpublished choices", _tuning, ("table",)),
+    ("hand_coded_tuning", "The re-tuned hand-coded organiser", _hand_coded_tuning, ("tuned",)),
+    ("selection", "Which organiser a run reports", _selection, ("k",)),
+    ("reach", "Does the GA from random reach the designer?", _reach, ("reached", "of")),
+    ("seeded", "The GA seeded with the hand-coded organiser", _seeded, ("ran",)),
+)
+
+
 def extra_sections(data: dict[str, Any]) -> list[str]:
-    return [render_section(title, data[key]) for key, title in SECTIONS if data.get(key)]
+    """The sections data.json has, in the report's order."""
+    out = []
+    for key, title, render, needs in SECTIONS:
+        value = data.get(key)
+        if not value:
+            continue
+        known = isinstance(value, dict) and all(k in value for k in needs)
+        try:
+            out.append(render(data, title) if known else render_generic(title, value))
+        except (KeyError, TypeError, ValueError):  # a shape this version does not know
+            out.append(render_generic(title, value))
+    return out

@@ -184,12 +184,18 @@ def study_statistics(data: dict[str, Any]) -> dict[str, Any]:
         }
         for config in sorted(data["configs"])
     }
+    if seeded_values(data):
+        intervals["seeded/I"] = {
+            "measure_i": asdict(st.interval(seeded_values(data), rng("seeded/I:measure_i")))
+        }
     families = {
         "basic": _basic(data, rng),
         "measures": _measures(data, rng),
         "generality": _generality(data, rng),
         "factorial": _factorial(data, rng),
         "scaling": _scaling(data, rng),
+        "tuning": _tuning(data, rng),
+        "seeded": _seeded(data, rng),
     }
     return {
         "method": {
@@ -202,3 +208,64 @@ def study_statistics(data: dict[str, Any]) -> dict[str, Any]:
         "intervals": intervals,
         "families": {name: records for name, records in families.items() if records},
     }
+
+
+def _tuning(
+    data: dict[str, Any], rng: Callable[[str], np.random.Generator]
+) -> list[dict[str, Any]]:
+    """Each tuning setting's run scores against the first edition's (Mann-Whitney U)."""
+    rows = (data.get("tuning") or {}).get("table") or []
+    rows = [r for r in rows if isinstance(r, dict) and len(r.get("scores") or []) >= 1]
+    if len(rows) < 2:
+        return []
+    base = rows[0]
+    records = [
+        _record(
+            st.mann_whitney(r["scores"], base["scores"], rng(f"tuning:{r['setting']}")),
+            config=str(r["setting"]),
+            value="tuning_score",
+            against=str(base["setting"]),
+        )
+        for r in rows[1:]
+    ]
+    return _corrected(records)
+
+
+def seeded_values(data: dict[str, Any]) -> list[float]:
+    """Validation I of each seeded run's reported organiser (empty when none ran)."""
+    seeded = data.get("seeded") or {}
+    if not seeded.get("ran"):
+        return []
+    return [float(r["validation"]["measure_i"]) for r in (seeded.get("runs") or {}).values()]
+
+
+def _seeded(
+    data: dict[str, Any], rng: Callable[[str], np.random.Generator]
+) -> list[dict[str, Any]]:
+    """Seeded runs against the hand-coded organiser they started from, and against the runs
+    from random (basic/I)."""
+    values = seeded_values(data)
+    if not values:
+        return []
+    hand = float(data["seeded"]["hand_coded_validation_i"])
+    records = [
+        _record(
+            st.signed_rank(values, hand, rng("seeded:hand-coded")),
+            config="seeded/I",
+            value="measure_i",
+            against="hand-coded",
+            reference=hand,
+        )
+    ]
+    if "basic/I" in data["configs"]:
+        records.append(
+            _record(
+                st.mann_whitney(
+                    values, per_seed(data, "basic/I", "measure_i"), rng("seeded:basic")
+                ),
+                config="seeded/I",
+                value="measure_i",
+                against="basic/I",
+            )
+        )
+    return _corrected(records)

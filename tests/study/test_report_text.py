@@ -12,7 +12,7 @@ from core.study.statistics import holm
 from server.study.report import render_markdown
 from server.study.significance import study_statistics
 from server.study.verdicts import p_text, verdict
-from tests.study.synthetic import committed_data, synthetic_data
+from tests.study.synthetic import committed_data, synthetic_data, with_second_edition
 
 WIN = "Evolved organisers of the basic quartet beat the hand-coded organiser on validation"
 LOSE = "Evolved organisers of the basic quartet lose to the hand-coded organiser on validation"
@@ -117,3 +117,30 @@ def test_a_sentence_claims_a_difference_only_when_its_test_found_one(
         assert text.startswith("no detectable difference") and "score" not in text
     else:
         assert text.startswith("A score higher" if effect > 0 else "A score lower")
+
+
+def test_second_edition_sections_render_with_their_tests() -> None:
+    data = synthetic_data([20.0 + 0.1 * k for k in range(10)], hand_i=10.0)
+    tuning = {
+        "first-edition": [1.0, 1.1, 1.2, 1.3, 1.4],
+        "gaussian": [5.0, 5.1, 5.2, 5.3, 5.4],  # fully separated: exact p = 2 / C(10, 5)
+        "init-3": [1.05, 1.15, 1.25, 1.35, 1.45],
+    }
+    data = with_second_edition(data, tuning, seeded_i=[12.0 + 0.1 * k for k in range(10)])
+    text = render_markdown(data)
+    for title in ("Tuning study", "re-tuned hand-coded", "Which organiser a run reports",
+                  "reach the designer", "seeded with the hand-coded"):  # fmt: skip
+        assert title in text
+    family = {r["config"]: r for r in study_statistics(data)["families"]["tuning"]}
+    assert family["gaussian"]["p"] == pytest.approx(2 / 252)
+    assert "The tuning study chose `gaussian`; runs with `gaussian` score higher" in text
+    assert "init-3" in text and family["init-3"]["outcome"] == "no detectable difference"
+    # Seeded runs all above their hand-coded organiser (10 m): exact p = 2 / 2^10.
+    seeded = study_statistics(data)["families"]["seeded"][0]
+    assert seeded["p"] == pytest.approx(2 / 2**10)
+    assert "Seeded with the hand-coded organiser, the GA improves on it" in text
+
+
+def test_second_edition_sections_are_skipped_when_absent() -> None:
+    text = render_markdown(committed_data())
+    assert "Tuning study" not in text and "seeded with the hand-coded" not in text.lower()
