@@ -20,6 +20,7 @@ from matplotlib.patches import Patch
 from core.render.arena import new_figure, png_bytes
 from core.render.colours import behaviour_colour, behaviour_label
 from core.sim.world import N_FRONT_SENSORS
+from core.um.encoding import scale_states
 from core.um.genome import GenomeLayout, split
 from core.um.utility import abstract_variable, utilities_reference
 
@@ -30,11 +31,12 @@ PANEL_IN = 2.6
 def arbitrate(
     layout: GenomeLayout, chromosome: np.ndarray, z: np.ndarray
 ) -> tuple[np.ndarray, np.ndarray]:
-    """Utilities of every available behaviour (n, n_available) at states z (n, n_variables),
+    """Utilities of every available behaviour (n, n_available) at raw states z (n, n_variables),
     and the index of the behaviour the organiser picks at each (n,)."""
     coefficients, _ = split(layout, chromosome)
     coefficients = coefficients.reshape(layout.n_utilities, layout.n_monomials)
-    own = utilities_reference(z, layout.monomial_exponents, coefficients)
+    scaled = scale_states(layout, z)  # the polynomial sees the layout's scaled variables
+    own = utilities_reference(scaled, layout.monomial_exponents, coefficients)
     columns = [
         own[:, layout.utility_slot(c)] if c != layout.zero_utility else np.zeros(own.shape[0])
         for c in layout.behaviours

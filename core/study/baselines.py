@@ -19,7 +19,7 @@ import numpy as np
 
 from core.behaviours.registry import BEHAVIOURS
 from core.ga.config import GAConfig
-from core.ga.operators import initial_population
+from core.ga.operators import GeneRanges, initial_population, initial_population_in
 from core.rng import STREAM_BASELINE
 from core.um.encoding import encode_natural
 from core.um.genome import GenomeLayout
@@ -84,8 +84,15 @@ def hand_coded_chromosome(layout: GenomeLayout, rule: HandCodedRule | None = Non
     return encode_natural(layout, genes)
 
 
-def random_chromosomes(layout: GenomeLayout, ga: GAConfig, n: int, seed: int) -> np.ndarray:
-    """n organisers drawn as the GA draws generation 0, from the study's baseline stream."""
+def random_chromosomes(
+    layout: GenomeLayout, ga: GAConfig, n: int, seed: int, ranges: GeneRanges | None = None
+) -> np.ndarray:
+    """n organisers drawn as the GA draws generation 0, from the study's baseline stream.
+
+    `ranges`: the spec's gene intervals (`core.evolution.gene_ranges(spec)`); None means
+    [-init_range, init_range] for every gene, the first edition's (identical draws)."""
     sequence = np.random.SeedSequence(entropy=seed, spawn_key=(STREAM_BASELINE,))
     rng = np.random.default_rng(sequence)
-    return initial_population(rng, n, layout.n_genes, ga.init_range)
+    if ranges is None:
+        return initial_population(rng, n, layout.n_genes, ga.init_range)
+    return initial_population_in(rng, n, ranges)

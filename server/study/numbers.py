@@ -17,6 +17,7 @@ import numpy as np
 
 from core.evaluation.evaluate import Trace, evaluate, replay
 from core.evaluation.organiser import genome_layout
+from core.evolution import gene_ranges
 from core.rng import generation_seed
 from core.sim.env import BATTERY_DEPLETED, COLLIDED_MOVING_OBSTACLE, COLLIDED_WALL_OR_OBSTACLE
 from core.spec import ExperimentSpec
@@ -178,7 +179,9 @@ def _random_baseline(
     )
     spec: ExperimentSpec = basic.run.spec
     layout = genome_layout(spec.organiser)
-    chromosomes = random_chromosomes(layout, spec.ga, budget.random_organisers, STUDY_SEED)
+    chromosomes = random_chromosomes(
+        layout, spec.ga, budget.random_organisers, STUDY_SEED, gene_ranges(spec)
+    )
     first_environment = generation_seed(spec.seed, 0)
     picked = int(np.argmax(evaluate(spec, chromosomes, first_environment).fitness))
     validation = validate(spec, chromosomes, seeds)

@@ -12,10 +12,11 @@ from core.evaluation.evaluate import evaluate, replay
 from core.evaluation.organiser import genome_layout
 from core.evolution import ask_spec, gene_ranges
 from core.ga import initial_state, tell
+from core.render.manifold import arbitrate
 from core.rng import generation_seed
 from core.spec import ExperimentSpec
 from core.study.analysis import utilities_match_trace
-from core.study.baselines import hand_coded_chromosome
+from core.study.baselines import hand_coded_chromosome, random_chromosomes
 from core.um.genome import split
 
 SMALL = {
@@ -183,3 +184,31 @@ def test_results_under_the_search_options_do_not_depend_on_the_batch(batch):
     for start in range(0, 10, batch):
         part = evaluate(spec, population[start : start + batch], 5)
         np.testing.assert_array_equal(part.copy_fitness, whole.copy_fitness[start : start + batch])
+
+
+def test_manifold_slices_arbitrate_raw_states_as_the_kernel_does_under_scaling():
+    spec = _spec(SECOND)
+    layout = genome_layout(spec.organiser)
+    genes = np.random.default_rng(4).uniform(-1, 1, layout.n_genes)
+    trace = replay(spec, genes, 7)
+    n = int((trace.active[0] >= 0).sum())
+    z = np.concatenate(
+        [trace.sensors[0, :n], trace.battery[0, :n, None], trace.abstract[0, :n]], axis=1
+    )
+    utilities, _ = arbitrate(layout, genes, z)
+    np.testing.assert_allclose(utilities, trace.utilities[0, :n], rtol=1e-9, atol=1e-9)
+
+
+def test_random_baseline_is_drawn_from_the_specs_gene_ranges():
+    spec = ExperimentSpec.model_validate({"organiser": {"rate_encoding": "log"}})
+    layout = genome_layout(spec.organiser)
+    ranges = gene_ranges(spec)
+    drawn = random_chromosomes(layout, spec.ga, 50, 1, ranges)
+    assert np.all(drawn >= ranges.low) and np.all(drawn <= ranges.high)
+    b3 = [g.index for g in layout.genes if g.b_index == 3]
+    assert drawn[:, b3].min() < -3.0  # time constants out to T = 40 s, beyond linear's reach
+    plain = ExperimentSpec()
+    first_edition = random_chromosomes(layout, plain.ga, 50, 1)
+    assert random_chromosomes(layout, plain.ga, 50, 1, gene_ranges(plain)).tobytes() == (
+        first_edition.tobytes()
+    )
