@@ -15,6 +15,7 @@ from core.um.utility import (
     abstract_variable,
     evaluate_utilities,
     utilities_reference,
+    utility_plan,
     write_abstract_variables,
 )
 
@@ -31,5 +32,6 @@ __all__ = [
     "render_utilities",
     "split",
     "utilities_reference",
+    "utility_plan",
     "write_abstract_variables",
 ]

@@ -44,30 +44,100 @@ def write_abstract_variables(
 
 
 @njit(cache=True, error_model="numpy")
+def utility_plan(monomial_vars: IntArray) -> tuple[IntArray, IntArray, FloatArray]:
+    """What `evaluate_utilities` needs besides z: (children, index scratch, value scratch).
+
+    children[m, v] is the monomial m * z_v for v at least m's last factor, or -1 (v below it,
+    or m already of the top degree). monomial_vars is `GenomeLayout.monomial_vars`, in its
+    graded lexicographic order (needed: a monomial's prefix is found by a forward scan). The
+    scratch arrays make a plan usable by one thread at a time.
+    """
+    n_mono = monomial_vars.shape[0]
+    top = monomial_vars.shape[1]
+    n_vars = 0
+    for m in range(n_mono):
+        for k in range(top):
+            n_vars = max(n_vars, monomial_vars[m, k] + 1)
+    if monomial_vars[0, 0] >= 0:
+        raise ValueError("monomial_vars must start with the constant monomial")
+    children = np.full((n_mono, n_vars), -1, dtype=np.int64)
+    # parent_from[d]: where the scan for a degree-d monomial's parent (of degree d - 1) resumes.
+    parent_from = np.zeros(top + 1, dtype=np.int64)
+    for m in range(n_mono):
+        degree = 0
+        while degree < top and monomial_vars[m, degree] >= 0:
+            degree += 1
+        if degree == 0:
+            continue
+        p = parent_from[degree]
+        while p < n_mono:
+            same = monomial_vars[p, degree - 1] < 0
+            for k in range(degree - 1):
+                same = same and monomial_vars[p, k] == monomial_vars[m, k]
+            if same:
+                break
+            p += 1
+        if p == n_mono:
+            raise ValueError("monomial_vars is not in GenomeLayout's graded lexicographic order")
+        parent_from[degree] = p
+        children[p, monomial_vars[m, degree - 1]] = m
+    return children, np.zeros(n_vars + 2 * n_mono, dtype=np.int64), np.zeros(n_mono)
+
+
+@njit(cache=True, error_model="numpy")
 def evaluate_utilities(
-    z: FloatArray, monomial_vars: IntArray, coefficients: FloatArray, out: FloatArray
+    z: FloatArray,
+    plan: tuple[IntArray, IntArray, FloatArray],
+    coefficients: FloatArray,
+    out: FloatArray,
 ) -> None:
     """Write U_u(z) = sum_m coefficients[u, m] * monomial_m(z) into out (n_util,).
 
-    monomial_vars is `GenomeLayout.monomial_vars` (factor indices padded with -1). Each monomial
-    is computed once and accumulated into every utility. Monomials that are exactly 0 are skipped
-    (most are: idle sensors and inactive behaviours give z_i = 0); for finite coefficients this
-    gives the same sum, it only differs from 0 * inf = nan.
+    plan is `utility_plan(GenomeLayout.monomial_vars)`. Only monomials whose factors are all
+    nonzero are visited (most are not: idle sensors and inactive behaviours give z_i = 0),
+    each as its parent's value times one factor, in increasing m, so the sum is the dense
+    one's bit for bit; skipping a zero monomial only differs from 0 * inf = nan.
     """
+    children, index, value = plan
     n_util = coefficients.shape[0]
-    max_factors = monomial_vars.shape[1]
+    n_vars = children.shape[1]
+    n_mono = children.shape[0]
+    # index[:n_nonzero]: the nonzero variables, ascending; then the visited monomials and, per
+    # monomial, where its children's factors start in that list.
+    n_nonzero = 0
+    for v in range(n_vars):
+        if z[v] != 0.0:
+            index[n_nonzero] = v
+            n_nonzero += 1
+    mono = n_vars
+    start = n_vars + n_mono
     for u in range(n_util):
         out[u] = 0.0
-    for m in range(monomial_vars.shape[0]):
-        value = 1.0
-        for k in range(max_factors):
-            var = monomial_vars[m, k]
-            if var < 0:
-                break
-            value *= z[var]
-        if value != 0.0:
-            for u in range(n_util):
-                out[u] += coefficients[u, m] * value
+        out[u] += coefficients[u, 0] * 1.0
+    index[mono] = 0
+    index[start] = 0
+    value[0] = 1.0
+    lo = 0
+    hi = 1
+    while lo < hi:
+        end = hi
+        for e in range(lo, hi):
+            parent = index[mono + e]
+            for t in range(index[start + e], n_nonzero):
+                var = index[t]
+                m = children[parent, var]
+                if m < 0:
+                    break
+                product = value[e] * z[var]
+                if product != 0.0:
+                    for u in range(n_util):
+                        out[u] += coefficients[u, m] * product
+                    index[mono + end] = m
+                    index[start + end] = t
+                    value[end] = product
+                    end += 1
+        lo = hi
+        hi = end
 
 
 def utilities_reference(

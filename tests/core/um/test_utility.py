@@ -11,6 +11,7 @@ from core.um import (
     evaluate_utilities,
     split,
     utilities_reference,
+    utility_plan,
     write_abstract_variables,
 )
 
@@ -28,8 +29,9 @@ def test_kernel_matches_numpy_reference(degree):
 
     expected = utilities_reference(z_batch, layout.monomial_exponents, coefficients)
     out = np.full(layout.n_utilities, np.nan)
+    plan = utility_plan(layout.monomial_vars)
     for z, want in zip(z_batch, expected, strict=True):
-        evaluate_utilities(z, layout.monomial_vars, coefficients, out)
+        evaluate_utilities(z, plan, coefficients, out)
         np.testing.assert_allclose(out, want, rtol=1e-12, atol=1e-12)
 
 
@@ -40,7 +42,7 @@ def test_kernel_computes_eq8_for_a_hand_made_polynomial():
     s0, e, x = 0.5, 0.8, -0.25
     out = np.zeros(1)
 
-    evaluate_utilities(np.array([s0, e, x]), layout.monomial_vars, coefficients, out)
+    evaluate_utilities(np.array([s0, e, x]), utility_plan(layout.monomial_vars), coefficients, out)
 
     assert out[0] == pytest.approx(1 + 2 * s0 - 3 * s0 * e + 0.5 * e**2 + 4 * x**2, abs=1e-15)
 
@@ -70,3 +72,72 @@ def test_reference_rejects_mismatched_shapes():
     layout = GenomeLayout.build(PAPER_QUARTET, zero_utility="B3.1")
     with pytest.raises(ValueError, match="shapes do not fit"):
         utilities_reference(np.zeros((2, 11)), layout.monomial_exponents, np.zeros((3, 91)))
+
+
+def _dense_utilities(z, monomial_vars, coefficients):
+    """Every monomial in order as a left-to-right product, zero ones skipped: the sum that the
+    sparse kernel must reproduce bit for bit."""
+    out = np.zeros(coefficients.shape[0])
+    for m, factors in enumerate(monomial_vars):
+        value = 1.0
+        for var in factors[factors >= 0]:
+            value *= z[var]
+        if value != 0.0:
+            out += coefficients[:, m] * value
+    return out
+
+
+@pytest.mark.parametrize("degree", [1, 2, 3, 4])
+def test_sparse_kernel_equals_the_dense_sum_bit_for_bit(degree):
+    rng = np.random.default_rng(10 + degree)
+    layout = GenomeLayout.build(PAPER_QUARTET, zero_utility="B3.1", degree=degree)
+    coefficients, _ = split(layout, rng.normal(size=layout.n_genes))
+    plan = utility_plan(layout.monomial_vars)
+    out = np.zeros(layout.n_utilities)
+    for share in (0.0, 0.2, 0.5, 1.0):
+        for _ in range(40):
+            z = rng.uniform(-2.0, 2.0, size=layout.n_variables)
+            z *= rng.random(size=layout.n_variables) < share
+            evaluate_utilities(z, plan, coefficients, out)
+            want = _dense_utilities(z, layout.monomial_vars, coefficients)
+            np.testing.assert_array_equal(out, want)
+
+
+def test_sparse_kernel_skips_products_that_underflow_like_the_dense_sum():
+    layout = GenomeLayout.build(PAPER_QUARTET, zero_utility="B3.1", degree=3)
+    coefficients = np.ones((layout.n_utilities, layout.n_monomials))
+    z = np.zeros(layout.n_variables)
+    z[[0, 3]] = 1e-200  # z0 * z3 underflows to 0, and so do its multiples
+    z[8] = 0.5
+    out = np.zeros(layout.n_utilities)
+
+    evaluate_utilities(z, utility_plan(layout.monomial_vars), coefficients, out)
+
+    np.testing.assert_array_equal(out, _dense_utilities(z, layout.monomial_vars, coefficients))
+
+
+def test_plan_links_each_monomial_to_its_prefix_times_one_factor():
+    layout = GenomeLayout.build(PAPER_QUARTET, zero_utility="B3.1", degree=3)
+    children, _, _ = utility_plan(layout.monomial_vars)
+    factors = [tuple(int(v) for v in row if v >= 0) for row in layout.monomial_vars]
+    linked = 0
+    for parent, prefix in enumerate(factors):
+        for var in range(layout.n_variables):
+            child = children[parent, var]
+            if len(prefix) < 3 and var >= (prefix[-1] if prefix else 0):
+                assert factors[child] == (*prefix, var)
+                linked += 1
+            else:
+                assert child == -1
+    assert linked == layout.n_monomials - 1  # every monomial but the constant has one parent
+
+
+def test_plan_refuses_monomials_out_of_graded_lexicographic_order():
+    layout = GenomeLayout.build(PAPER_QUARTET, zero_utility="B3.1", degree=2)
+    shuffled = np.ascontiguousarray(layout.monomial_vars[::-1])
+    with pytest.raises(ValueError, match="constant monomial"):
+        utility_plan(shuffled)
+    swapped = np.ascontiguousarray(layout.monomial_vars.copy())
+    swapped[[20, 60]] = swapped[[60, 20]]
+    with pytest.raises(ValueError, match="graded lexicographic"):
+        utility_plan(swapped)
