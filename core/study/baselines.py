@@ -13,7 +13,9 @@ evolved organisers (`core.evaluation.evaluate`), on the same validation environm
 
 from __future__ import annotations
 
-from dataclasses import dataclass
+import itertools
+from dataclasses import asdict, dataclass
+from typing import Any
 
 import numpy as np
 
@@ -21,6 +23,7 @@ from core.behaviours.registry import BEHAVIOURS
 from core.ga.config import GAConfig
 from core.ga.operators import GeneRanges, initial_population, initial_population_in
 from core.rng import STREAM_BASELINE
+from core.spec import ExperimentSpec
 from core.um.encoding import encode_natural
 from core.um.genome import GenomeLayout
 
@@ -96,3 +99,65 @@ def random_chromosomes(
     if ranges is None:
         return initial_population(rng, n, layout.n_genes, ga.init_range)
     return initial_population_in(rng, n, ranges)
+
+
+#: The thresholds searched when the rule is re-tuned; the first-edition rule is one of them.
+RULE_GRID: dict[str, tuple[float, ...]] = {
+    "battery_low": (0.1, 0.15, 0.25, 0.35),
+    "battery_high": (0.5, 0.6, 0.75, 0.9),
+    "front_threshold": (0.02, 0.04, 0.08),
+    "avoid_gain": (20.0, 100.0),
+}
+
+
+@dataclass(frozen=True)
+class RuleTuning:
+    """The hand-coded rule re-tuned on tuning environments."""
+
+    rules: tuple[HandCodedRule, ...]  # the grid, the first-edition rule first
+    scores: np.ndarray  # (R,) measure I, mean over the tuning episodes
+    chosen: int  # the best score, the earliest (so the untuned rule) on a tie
+    episodes: int
+
+    @property
+    def rule(self) -> HandCodedRule:
+        return self.rules[self.chosen]
+
+    def describe(self) -> dict[str, Any]:
+        return {
+            "episodes": self.episodes,
+            "measure": "I",
+            "grid": {k: list(v) for k, v in RULE_GRID.items()},
+            "untuned": asdict(self.rules[0]) | {"score": float(self.scores[0])},
+            "tuned": asdict(self.rule) | {"score": float(self.scores[self.chosen])},
+            "table": [
+                asdict(r) | {"score": float(s)}
+                for r, s in zip(self.rules, self.scores, strict=True)
+            ],
+        }
+
+
+def rule_grid() -> list[HandCodedRule]:
+    """Every rule of RULE_GRID with battery_low < battery_high, the first-edition rule first."""
+    default = HandCodedRule()
+    rules = [
+        HandCodedRule(low, high, front, gain)
+        for low, high, front, gain in itertools.product(*RULE_GRID.values())
+        if low < high
+    ]
+    return [default, *(r for r in rules if r != default)]
+
+
+def tune_hand_coded(
+    spec: ExperimentSpec, seeds: list[int], rules: list[HandCodedRule] | None = None
+) -> RuleTuning:
+    """The rule of the grid with the best measure I over the episodes `seeds` (tuning
+    environments), evaluated with the spec's model; ties keep the earlier rule."""
+    from core.evaluation.organiser import genome_layout  # late: core.evaluation imports spec
+    from core.study.validation import validate
+
+    rules = rules or rule_grid()
+    layout = genome_layout(spec.organiser)
+    genes = np.stack([hand_coded_chromosome(layout, r) for r in rules])
+    scores = validate(spec, genes, seeds).measure_i
+    return RuleTuning(tuple(rules), scores, int(np.argmax(scores)), len(seeds))

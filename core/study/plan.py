@@ -5,6 +5,12 @@ fitness measures (Sect. VI), the 16 combinations of behaviour versions (Sect. VI
 scaling runs the paper's outline announces (more behaviours at once; degree P = 1, 2, 3).
 A run is a plain `ExperimentSpec`; its `key` names it in the report and makes resubmission
 idempotent.
+
+Two editions: `budget_for(name, 1)` is the first edition exactly (its seeds, its model through
+`first_edition_model()`, the GA's defaults, the reported organiser its run's stored best);
+`budget_for(name, 2)` the second (more seeds, today's model, the search options the tuning
+study chose, passed to `study_plan` as `search`, selection of the reported organiser, the
+re-tuned baseline and the seeded runs).
 """
 
 from __future__ import annotations
@@ -12,14 +18,22 @@ from __future__ import annotations
 import hashlib
 import itertools
 import json
+from collections.abc import Mapping
 from dataclasses import dataclass
 from typing import Any, Literal
 
 from core.behaviours.registry import BEHAVIOURS
 from core.spec import ExperimentSpec
+from core.study.budgets import BUDGETS as BUDGETS
+from core.study.budgets import EDITIONS as EDITIONS
+from core.study.budgets import FIRST_EDITION_BUDGETS as FIRST_EDITION_BUDGETS
+from core.study.budgets import Budget as Budget
+from core.study.budgets import BudgetName as BudgetName
+from core.study.budgets import Edition as Edition
+from core.study.budgets import TuningBudget as TuningBudget
+from core.study.budgets import budget_for as budget_for
 
-BudgetName = Literal["reduced", "full"]
-Group = Literal["basic", "generality", "scaling"]
+Group = Literal["basic", "generality", "scaling", "seeded", "tuning"]
 Measure = Literal["I", "II"]
 
 QUARTET: tuple[str, ...] = ("B1.1", "B2.1", "B3.1", "B4.1")
@@ -34,69 +48,43 @@ SCALING_DEGREES: tuple[int, ...] = (1, 2, 3)
 FAMILIES: tuple[str, ...] = ("wander", "avoid", "charge", "scout")
 
 
-@dataclass(frozen=True)
-class Budget:
-    """How much of the study to run; `full` is the paper's Table I."""
+def first_edition_model() -> dict[str, Any]:
+    """Spec overrides that restore the first edition's model (nested, as in a spec).
 
-    name: BudgetName
-    population: int
-    copies: int
-    steps: int
-    battery_life_s: float
-    basic_generations: int
-    basic_seeds: tuple[int, ...]
-    generality_generations: int
-    generality_seeds: tuple[int, ...]
-    validation_episodes: int
-    random_organisers: int
-
-    def describe(self) -> dict[str, Any]:
-        return {
-            "name": self.name,
-            "population": self.population,
-            "copies": self.copies,
-            "steps": self.steps,
-            "battery_life_s": self.battery_life_s,
-            "basic_generations": self.basic_generations,
-            "basic_seeds": list(self.basic_seeds),
-            "generality_generations": self.generality_generations,
-            "generality_seeds": list(self.generality_seeds),
-            "validation_episodes": self.validation_episodes,
-            "random_organisers": self.random_organisers,
-        }
+    The model's own module provides them once it has second-edition behaviour; until then
+    today's model is the first edition's and there is nothing to override.
+    """
+    try:
+        from core.editions import first_edition_overrides
+    except ImportError:
+        return {}
+    return dict(first_edition_overrides())
 
 
-BUDGETS: dict[BudgetName, Budget] = {
-    # Table I (N = 100, G = 500, N_e = 5, T = 2000, dt = 20 ms); 200 generations for VI-A.
-    "full": Budget(
-        name="full",
-        population=100,
-        copies=5,
-        steps=2000,
-        battery_life_s=20.0,
-        basic_generations=500,
-        basic_seeds=(1, 2, 3, 4, 5),
-        generality_generations=200,
-        generality_seeds=(1, 2),
-        validation_episodes=20,
-        random_organisers=100,
-    ),
-    # A few minutes on two cores: the same study, shorter runs. The battery lasts 8 s of the
-    # 20 s evaluation, so charging is still needed to survive.
-    "reduced": Budget(
-        name="reduced",
-        population=30,
-        copies=3,
-        steps=1000,
-        battery_life_s=8.0,
-        basic_generations=40,
-        basic_seeds=(1, 2),
-        generality_generations=15,
-        generality_seeds=(1, 2),
-        validation_episodes=8,
-        random_organisers=30,
-    ),
-}
+def nested(overrides: Mapping[str, Any]) -> dict[str, Any]:
+    """{'ga.init_range': 3.0} -> {'ga': {'init_range': 3.0}}; nested mappings pass through."""
+    out: dict[str, Any] = {}
+    for key, value in overrides.items():
+        *path, last = key.split(".")
+        node = out
+        for part in path:
+            node = node.setdefault(part, {})
+        if isinstance(value, Mapping):
+            node[last] = merged(node.get(last, {}), nested(value))
+        else:
+            node[last] = value
+    return out
+
+
+def merged(base: Mapping[str, Any], extra: Mapping[str, Any]) -> dict[str, Any]:
+    """A deep merge: `extra`'s leaves replace `base`'s."""
+    out = dict(base)
+    for key, value in extra.items():
+        if isinstance(value, Mapping) and isinstance(out.get(key), Mapping):
+            out[key] = merged(out[key], value)
+        else:
+            out[key] = value
+    return out
 
 
 @dataclass(frozen=True)
@@ -143,26 +131,40 @@ def make_spec(
     seed: int,
     measure: Measure = "I",
     degree: int = 2,
+    overrides: Mapping[str, Any] | None = None,
 ) -> ExperimentSpec:
-    return ExperimentSpec.model_validate(
-        {
-            "name": name,
-            "seed": seed,
-            "organiser": {"behaviours": list(behaviours), "degree": degree},
-            "evaluation": {
-                "copies": budget.copies,
-                "steps": budget.steps,
-                "battery_life_s": budget.battery_life_s,
-                "fitness_measure": MEASURES[measure],
-            },
-            "ga": {"population_size": budget.population, "generations": generations},
-        }
-    )
+    """A run's spec; `overrides` (nested or dotted keys) go on top of the budget's values."""
+    base = {
+        "name": name,
+        "seed": seed,
+        "organiser": {"behaviours": list(behaviours), "degree": degree},
+        "evaluation": {
+            "copies": budget.copies,
+            "steps": budget.steps,
+            "battery_life_s": budget.battery_life_s,
+            "fitness_measure": MEASURES[measure],
+        },
+        "ga": {"population_size": budget.population, "generations": generations},
+    }
+    return ExperimentSpec.model_validate(merged(base, nested(overrides or {})))
 
 
-def study_plan(budget: Budget) -> list[StudyRun]:
-    """Every run of the paper study, in submission order (basic first)."""
+def edition_overrides(budget: Budget, search: Mapping[str, Any] | None = None) -> dict[str, Any]:
+    """What an edition puts on top of every run: the first edition's model (edition 1), or
+    the search options the tuning study chose (edition 2; none given: the GA's defaults)."""
+    if budget.edition == 1:
+        return first_edition_model()
+    return nested(search or {})
+
+
+def study_plan(budget: Budget, search: Mapping[str, Any] | None = None) -> list[StudyRun]:
+    """Every run of the paper study, in submission order (basic first).
+
+    `search`: the GA options of the second edition (from the tuning study), ignored by the
+    first edition.
+    """
     runs: list[StudyRun] = []
+    overrides = edition_overrides(budget, search)
 
     def add(
         key: str,
@@ -174,7 +176,7 @@ def study_plan(budget: Budget) -> list[StudyRun]:
         degree: int = 2,
     ) -> None:
         name = f"study-{budget.name}/{key}"
-        spec = make_spec(budget, name, behaviours, generations, seed, measure, degree)
+        spec = make_spec(budget, name, behaviours, generations, seed, measure, degree, overrides)
         runs.append(StudyRun(key, group, measure, behaviours, degree, seed, spec))
 
     for measure in MEASURES:
@@ -217,6 +219,35 @@ def study_plan(budget: Budget) -> list[StudyRun]:
             )
     keys = [run.key for run in runs]
     assert len(set(keys)) == len(keys), "study run keys must be unique"
+    return runs
+
+
+def seeding_supported() -> bool:
+    """Whether the GA takes initial chromosomes (the spec field ga.initial_chromosomes)."""
+    from core.ga.config import GAConfig
+
+    return "initial_chromosomes" in GAConfig.model_fields
+
+
+def seeded_plan(
+    budget: Budget, chromosome: Any, search: Mapping[str, Any] | None = None
+) -> list[StudyRun]:
+    """The basic measure-I run with `chromosome` (the hand-coded organiser) in generation 0,
+    one run per seeded seed; none where the GA cannot be seeded (see `seeding_supported`)."""
+    if not budget.seeded_seeds or not seeding_supported():
+        return []
+    overrides = merged(
+        edition_overrides(budget, search),
+        {"ga": {"initial_chromosomes": [[float(g) for g in chromosome]]}},
+    )
+    runs = []
+    for seed in budget.seeded_seeds:
+        key = f"seeded/I/seed-{seed}"
+        spec = make_spec(
+            budget, f"study-{budget.name}/{key}", QUARTET, budget.basic_generations, seed,
+            overrides=overrides,
+        )  # fmt: skip
+        runs.append(StudyRun(key, "seeded", "I", QUARTET, 2, seed, spec))
     return runs
 
 

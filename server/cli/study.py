@@ -25,11 +25,11 @@ from typing import Any
 from rich.console import Console
 from rich.progress import BarColumn, MofNCompleteColumn, Progress, TextColumn, TimeElapsedColumn
 
-from core.study.plan import BUDGETS, study_plan
+from core.study.plan import BUDGETS, EDITIONS, budget_for
 from server.cli.remote import cli_failure, make_client
 from server.client import DEFAULT_SERVER, Client, ClientError
 from server.study.report import DATA, REPORT, write_report
-from server.study.runner import StudyError, embedded_client, run_study
+from server.study.runner import StudyError, embedded_client
 
 PROVENANCE = "provenance.json"
 COMPARED = (REPORT, DATA)
@@ -46,41 +46,55 @@ def _client(args: argparse.Namespace) -> Iterator[Client]:
 
 def _run(args: argparse.Namespace, out_dir: Path, console: Console) -> float:
     """Run (or pick up) every experiment of the study and write the report; wall seconds."""
-    from server.study.numbers import study_numbers
+    from server.study.pipeline import planned_cost, run_paper_study
 
-    budget = BUDGETS[args.budget]
-    runs = study_plan(budget)
+    budget = budget_for(args.budget, args.edition)
+    cores = os.cpu_count() or 1
+    cost = planned_cost(budget, cores)
     started = time.perf_counter()
     console.print(
-        f"study paper, {budget.name} budget: {len(runs)} experiments on "
-        f"{args.server or 'an embedded server'}"
+        f"study paper, {budget.name} budget, edition {budget.edition}, on "
+        f"{args.server or 'an embedded server'}: {cost['total_robot_steps']:.3g} robot-steps "
+        f"in all, about {_hours(cost['estimated_hours'])} on {cores} cores at "
+        f"{cost['robot_steps_per_core_s']:.2g} robot-steps/s per core"
     )
     with _client(args) as client, Progress(
-        TextColumn("[bold]generations"),
+        TextColumn("[bold]{task.description}"),
         BarColumn(),
         MofNCompleteColumn(),
         TextColumn("{task.fields[runs]} runs done"),
         TimeElapsedColumn(),
         console=console,
     ) as progress:  # fmt: skip
-        task = progress.add_task("study", total=None, runs=0)
 
-        def report(done: int, total: int, runs_done: int) -> None:
-            progress.update(task, completed=done, total=total, runs=runs_done)
+        def phase(name: str, runs: list[Any]) -> Any:
+            console.print(f"{name}: {len(runs)} experiments")
+            task = progress.add_task(f"{name} generations", total=None, runs=0)
 
-        results = run_study(client, runs, report)
-    console.print("computing validation, baselines and the analysis")
-    numbers = study_numbers(budget, results)
+            def report(done: int, total: int, runs_done: int) -> None:
+                progress.update(task, completed=done, total=total, runs=runs_done)
+
+            return report
+
+        outcome = run_paper_study(client, budget, phase, cores)
+    numbers = outcome.numbers
     wall_s = time.perf_counter() - started
     written = write_report(numbers, out_dir)
+    command = f"umevo study paper --budget {budget.name}"
+    if budget.edition != 2:
+        command += f" --edition {budget.edition}"
+    span = _span_s(outcome.results.values())
+    steps = outcome.cost["total_robot_steps"]
     (out_dir / PROVENANCE).write_text(
         json.dumps(
             {
-                "command": f"umevo study paper --budget {budget.name}",
+                "command": command,
                 "server": args.server or "embedded",
                 "finished_at": dt.datetime.now(dt.UTC).isoformat(timespec="seconds"),
                 "wall_s": round(wall_s, 1),
-                "experiments_span_s": _span_s(results.values()),
+                "experiments_span_s": span,
+                "robot_steps": steps,
+                "robot_steps_per_s": round(steps / span) if span else None,
                 "machine": {"cores": os.cpu_count(), "python": platform.python_version()},
             },
             indent=1,
@@ -90,7 +104,13 @@ def _run(args: argparse.Namespace, out_dir: Path, console: Console) -> float:
     for path in written[:2]:
         console.print(f"wrote {path}")
     console.print(f"and {len(written) - 2} figures in {out_dir / 'figures'}; {wall_s:.0f} s")
+    if span:
+        console.print(f"{steps:.3g} robot-steps planned, {steps / span:.3g} per second of the runs")
     return wall_s
+
+
+def _hours(hours: float) -> str:
+    return f"{hours * 60:.0f} min" if hours < 1 else f"{hours:.1f} h"
 
 
 def _span_s(results: Any) -> float | None:
@@ -159,6 +179,14 @@ def add_study_command(sub: Any) -> None:
         default="reduced",
         help="reduced: a few minutes; full: the paper's Table I, over an hour on two cores "
         "(default %(default)s)",
+    )
+    study.add_argument(
+        "--edition",
+        type=int,
+        choices=EDITIONS,
+        default=2,
+        help="1: the first edition's settings exactly; 2: more seeds, the tuned search, the "
+        "selected organiser, the re-tuned baseline and the seeded GA (default %(default)s)",
     )
     study.add_argument(
         "--server",

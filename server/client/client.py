@@ -247,6 +247,22 @@ class Client:
         import_pandas()  # before any request: a missing pandas is said first
         return dataframe(self.all_generations(experiment_id))
 
+    def individuals(
+        self,
+        experiment_id: str,
+        generation: int,
+        limit: int = 50,
+        offset: int = 0,
+        chromosomes: bool = True,
+    ) -> Any:
+        """One page ``{items, total, limit, offset}`` of a generation's individuals by index
+        (fitness, copies, and the chromosome unless ``chromosomes=False``)."""
+        return self._call(
+            "GET",
+            f"/experiments/{_segment(experiment_id)}/generations/{generation}/individuals",
+            params={"limit": limit, "offset": offset, "chromosomes": chromosomes},
+        )
+
     def best(self, experiment_id: str) -> Any | None:
         """The best individual so far as the API gives it, or None while no generation has
         completed."""

@@ -10,7 +10,7 @@ from __future__ import annotations
 
 from collections import defaultdict
 from collections.abc import Mapping
-from dataclasses import asdict, dataclass
+from dataclasses import asdict, dataclass, field
 from typing import Any
 
 import numpy as np
@@ -22,7 +22,12 @@ from core.rng import generation_seed
 from core.sim.env import BATTERY_DEPLETED, COLLIDED_MOVING_OBSTACLE, COLLIDED_WALL_OR_OBSTACLE
 from core.spec import ExperimentSpec
 from core.study import analysis
-from core.study.baselines import HandCodedRule, hand_coded_chromosome, random_chromosomes
+from core.study.baselines import (
+    HandCodedRule,
+    RuleTuning,
+    hand_coded_chromosome,
+    random_chromosomes,
+)
 from core.study.environments import STUDY_SEED
 from core.study.plan import (
     FAMILIES,
@@ -36,6 +41,14 @@ from core.study.plan import (
 from core.study.validation import Validation, validate, validation_seeds
 from core.um.genome import render_abstract_variables
 from server.study.runner import RunResult
+from server.study.search_numbers import (
+    hand_coded_score,
+    reach,
+    reach_summary,
+    reported,
+    seeded_numbers,
+    selection_seeds_for,
+)
 
 ANALYSIS_EPISODES = 4
 
@@ -46,6 +59,7 @@ class StudyNumbers:
     curves: dict[str, dict[str, analysis.Band]]  # config -> {"best"|"mean": band over seeds}
     traces: list[Trace]  # the analysed organiser on the first validation episodes
     analysed: RunResult
+    analysed_chromosome: np.ndarray  # the analysed run's reported organiser
 
 
 def _validation_summary(v: Validation, b: int) -> dict[str, Any]:
@@ -69,27 +83,55 @@ def _stats(values: list[float]) -> dict[str, float]:
     return {"mean": mean, "sd": sd}
 
 
-def study_numbers(budget: Budget, results: Mapping[str, RunResult]) -> StudyNumbers:
+@dataclass(frozen=True)
+class SearchInputs:
+    """What the study computed before its main runs: the re-tuned rule, the tuning study,
+    and the seeded runs (all absent in the first edition)."""
+
+    rule_tuning: RuleTuning | None = None
+    tuning: dict[str, Any] | None = None
+    seeded: Mapping[str, RunResult] = field(default_factory=dict)
+    seeding_supported: bool = False
+
+
+def study_numbers(
+    budget: Budget, results: Mapping[str, RunResult], inputs: SearchInputs | None = None
+) -> StudyNumbers:
+    inputs = inputs or SearchInputs()
     seeds = validation_seeds(STUDY_SEED, budget.validation_episodes)
+    picking = selection_seeds_for(budget)
+    rule = inputs.rule_tuning.rule if inputs.rule_tuning else HandCodedRule()
+    second = budget.edition == 2
     by_config: dict[str, list[RunResult]] = defaultdict(list)
-    for result in results.values():
+    for result in [*results.values(), *inputs.seeded.values()]:
         by_config[result.run.config].append(result)
 
     runs: dict[str, Any] = {}
     configs: dict[str, Any] = {}
     curves: dict[str, dict[str, analysis.Band]] = {}
+    reach_rows: dict[str, dict[str, Any] | None] = {}
+    hand_selection: dict[str, float] = {}
+    reported_genes: dict[str, np.ndarray] = {}
     for config, members in by_config.items():
         members.sort(key=lambda r: r.run.seed)
         spec = members[0].run.spec
         layout = genome_layout(spec.organiser)
-        bests = np.stack([r.best_chromosome for r in members])
-        hand = hand_coded_chromosome(layout)
-        validation = validate(spec, np.vstack([bests, hand[None]]), seeds)
-        hand_numbers = _validation_summary(validation, len(members))
+        picked = [reported(budget, r, picking) for r in members]
+        chosen = np.stack([c for c, _ in picked])
+        reported_genes.update((r.run.key, c) for r, (c, _) in zip(members, picked, strict=True))
+        stored = [r.best_chromosome[None] for r in members] if second else []
+        validation = validate(spec, np.vstack([chosen, *stored]), seeds)
+        hand_rules = [rule, HandCodedRule()] if second else [rule]
+        hand_genes = np.stack([hand_coded_chromosome(layout, h) for h in hand_rules])
+        hand_validation = validate(spec, hand_genes, seeds)
+        hand_numbers = _validation_summary(hand_validation, 0)
         threshold_key = "measure_ii" if members[0].run.measure == "II" else "measure_i"
         threshold = hand_numbers[threshold_key]
+        if budget.reach_every and members[0].run.group in ("basic", "seeded"):
+            hand_selection[config] = hand_coded_score(spec, rule, picking)
         for b, r in enumerate(members):
             replayed = evaluate(r.run.spec, r.best_chromosome[None], r.best_generation_seed)
+            selection = picked[b][1]
             runs[r.run.key] = {
                 "experiment_id": r.experiment_id,
                 "seed": r.run.seed,
@@ -106,6 +148,13 @@ def study_numbers(budget: Budget, results: Mapping[str, RunResult]) -> StudyNumb
                 "generations_to_half_hand_coded": analysis.generations_to(r.best, threshold / 2),
                 "validation": _validation_summary(validation, b),
             }
+            if second:
+                runs[r.run.key]["selection"] = selection.describe() if selection else None
+                runs[r.run.key]["stored_best_validation"] = _validation_summary(
+                    validation, len(members) + b
+                )
+            if config in hand_selection:
+                reach_rows[r.run.key] = reach(r, hand_selection[config], picking)
         keyed = [runs[r.run.key] for r in members]
         configs[config] = {
             "group": members[0].run.group,
@@ -130,18 +179,23 @@ def study_numbers(budget: Budget, results: Mapping[str, RunResult]) -> StudyNumb
             ),
             "hand_coded": hand_numbers,
         }
+        if second:
+            configs[config]["hand_coded_untuned"] = _validation_summary(hand_validation, 1)
+            configs[config]["validation_i_values"] = [k["validation"]["measure_i"] for k in keyed]
+            configs[config]["validation_ii_values"] = [k["validation"]["measure_ii"] for k in keyed]
         curves[config] = {
             "best": analysis.band([r.best for r in members]),
             "mean": analysis.band([r.mean for r in members]),
         }
 
+    main = {k: v for k, v in runs.items() if not k.startswith("seeded/")}
     data: dict[str, Any] = {
         "budget": budget.describe(),
         "study_seed": STUDY_SEED,
         "validation_episodes": len(seeds),
-        "hand_coded_rule": asdict(HandCodedRule()),
-        "runs": runs,
-        "configs": configs,
+        "hand_coded_rule": asdict(rule),
+        "runs": main,
+        "configs": {k: v for k, v in configs.items() if v["group"] != "seeded"},
         "random_baseline": _random_baseline(budget, results, seeds),
         "generality": [
             f"generality/{combination_code(c)}"
@@ -159,12 +213,66 @@ def study_numbers(budget: Budget, results: Mapping[str, RunResult]) -> StudyNumb
             "robot_steps_budget": sum(r.run.spec.robot_steps() for r in results.values()),
         },
     }
+    if second:
+        data |= _second_edition(budget, inputs, runs, configs, reach_rows, rule, layout_of=results)
     analysed = _analysed_run(results, runs)
-    traces = [
-        replay(analysed.run.spec, analysed.best_chromosome, s) for s in seeds[:ANALYSIS_EPISODES]
-    ]
-    data["analysis"] = _analysis(analysed, traces)
-    return StudyNumbers(data=data, curves=curves, traces=traces, analysed=analysed)
+    genes = reported_genes[analysed.run.key]
+    traces = [replay(analysed.run.spec, genes, s) for s in seeds[:ANALYSIS_EPISODES]]
+    data["analysis"] = _analysis(analysed, traces, genes)
+    return StudyNumbers(
+        data=data, curves=curves, traces=traces, analysed=analysed, analysed_chromosome=genes
+    )
+
+
+def _second_edition(
+    budget: Budget,
+    inputs: SearchInputs,
+    runs: Mapping[str, Any],
+    configs: Mapping[str, Any],
+    reach_rows: Mapping[str, dict[str, Any] | None],
+    rule: HandCodedRule,
+    layout_of: Mapping[str, RunResult],
+) -> dict[str, Any]:
+    """data.json's sections about the search (second edition only)."""
+    basic = {k: v for k, v in reach_rows.items() if k.startswith("basic/")}
+    seeded_config = "seeded/I"
+    any_basic = min(
+        (r for r in layout_of.values() if r.run.group == "basic"), key=lambda r: r.run.seed
+    )
+    hand = hand_coded_chromosome(genome_layout(any_basic.run.spec.organiser), rule)
+    return {
+        "edition": budget.edition,
+        "streams": STREAMS_NOTE,
+        "selection": {
+            "k": budget.selection_candidates,
+            "from_last_generations": budget.selection_generations,
+            "episodes": budget.selection_episodes,
+            "environments": "selection",
+            "rule": "candidates: the stored best, then the fittest distinct chromosomes of the "
+            "last generations; each scored with its run's measure on the same selection "
+            "environments; the highest is reported (the stored best on a tie)",
+        },
+        "hand_coded_tuning": inputs.rule_tuning.describe() if inputs.rule_tuning else None,
+        "tuning": inputs.tuning,
+        "reach": reach_summary(budget, basic),
+        "seeded": seeded_numbers(
+            budget,
+            inputs.seeded,
+            hand,
+            {k: runs[k]["validation"] for k in inputs.seeded},
+            reach_rows,
+            configs[seeded_config]["hand_coded"] if seeded_config in configs else {},
+            inputs.seeding_supported,
+        ),
+    }
+
+
+STREAMS_NOTE = {
+    "training": "each run's per-generation environments: SeedSequence(spec seed, (GEN, g))",
+    "tuning": "SeedSequence(2004, (TUN, k)): the tuning study and the hand-coded re-tune",
+    "selection": "SeedSequence(2004, (SEL, k)): which organiser each run reports",
+    "validation": "SeedSequence(2004, (VAL, k)): every reported number",
+}
 
 
 def _random_baseline(
@@ -202,7 +310,7 @@ def _analysed_run(results: Mapping[str, RunResult], runs: Mapping[str, Any]) -> 
     return max(basic, key=lambda r: (runs[r.run.key]["validation"]["measure_i"], -r.run.seed))
 
 
-def _analysis(run: RunResult, traces: list[Trace]) -> dict[str, Any]:
+def _analysis(run: RunResult, traces: list[Trace], chromosome: np.ndarray) -> dict[str, Any]:
     layout = genome_layout(run.run.spec.organiser)
     codes = list(layout.behaviours)
     return {
@@ -210,14 +318,16 @@ def _analysis(run: RunResult, traces: list[Trace]) -> dict[str, Any]:
         "experiment_id": run.experiment_id,
         "episodes": len(traces),
         "utilities_recomputed_match": all(
-            analysis.utilities_match_trace(layout, run.best_chromosome, t) for t in traces
+            analysis.utilities_match_trace(layout, chromosome, t) for t in traces
         ),
         "behaviour_use": [asdict(u) for u in analysis.behaviour_use(traces, codes)],
         "switches": [asdict(s) for s in analysis.switches(traces, codes)[:10]],
         "dominant_terms": {
             code: [asdict(t) for t in terms]
-            for code, terms in analysis.dominant_terms(layout, run.best_chromosome, traces).items()
+            for code, terms in analysis.dominant_terms(layout, chromosome, traces).items()
         },
-        "abstract_variables": render_abstract_variables(layout, run.best_chromosome),
+        "abstract_variables": render_abstract_variables(layout, chromosome),
         "quartet": list(QUARTET),
+        "organiser": "the run's reported organiser (its selection's winner in the second "
+        "edition, its stored best in the first)",
     }

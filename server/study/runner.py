@@ -18,9 +18,11 @@ from typing import Any
 import numpy as np
 
 from core.study.plan import StudyRun
+from core.study.selection import Candidate, distinct, ranked_rows
 from server.client import FINAL_STATUSES, Client
 
 POLL_INTERVAL_S = 1.0
+INDIVIDUALS_PAGE = 200  # the API's largest page of individuals without chromosomes
 
 
 class StudyError(Exception):
@@ -46,6 +48,29 @@ class RunResult:
     best_termination: tuple[str, ...]
     started_at: str | None  # ISO times the server recorded: provenance, not part of the numbers
     finished_at: str | None
+    # Candidates for reporting: the stored best first, then the fittest distinct chromosomes
+    # of the last generations (core.study.selection).
+    candidates: tuple[Candidate, ...] = ()
+    candidate_chromosomes: np.ndarray | None = None  # (M, n_genes)
+    # generation -> that generation's fittest chromosome, for the generations asked for.
+    generation_bests: dict[int, np.ndarray] | None = None
+    generation0: np.ndarray | None = None  # (N, n_genes) generation 0, where asked for
+
+
+@dataclass(frozen=True)
+class FetchPlan:
+    """What to read back beyond the history and the best individual."""
+
+    candidates: int = 0  # k: how many candidates for the selection (0: none)
+    candidate_generations: int = 5  # taken from this many last generations
+    sample_every: int = 0  # fetch every n-th generation's fittest chromosome (0: none)
+    generation0: bool = False  # fetch generation 0's chromosomes
+
+    def samples(self, generations: int) -> list[int]:
+        if self.sample_every <= 0:
+            return []
+        picked = list(range(0, generations, self.sample_every))
+        return picked if picked[-1] == generations - 1 else [*picked, generations - 1]
 
 
 Progress = Callable[[int, int, int], None]  # (generations done, generations in all, runs done)
@@ -93,8 +118,73 @@ def wait_all(
         time.sleep(poll_interval_s)
 
 
-def fetch(client: Client, run: StudyRun, experiment_id: str) -> RunResult:
-    """The stored history and best individual of a completed run."""
+def _fitness_rows(client: Client, experiment_id: str, generation: int) -> list[Any]:
+    rows: list[Any] = []
+    while True:
+        page = client.individuals(
+            experiment_id, generation, INDIVIDUALS_PAGE, len(rows), chromosomes=False
+        )
+        rows.extend((generation, item["index"], item["fitness"]) for item in page["items"])
+        if not page["items"] or len(rows) >= page["total"]:
+            return rows
+
+
+def _chromosome(client: Client, experiment_id: str, generation: int, index: int) -> np.ndarray:
+    page = client.individuals(experiment_id, generation, 1, index)
+    return np.array(page["items"][0]["chromosome"], dtype=np.float64)
+
+
+def fetch_candidates(
+    client: Client, experiment_id: str, best: Candidate, best_chromosome: np.ndarray,
+    last_generation: int, plan: FetchPlan,
+) -> tuple[tuple[Candidate, ...], np.ndarray]:  # fmt: skip
+    """The stored best, then the fittest distinct chromosomes of the last generations, k in
+    all (fewer if the generations hold fewer distinct ones)."""
+    first = max(0, last_generation - plan.candidate_generations + 1)
+    rows = ranked_rows(
+        [
+            r
+            for g in range(first, last_generation + 1)
+            for r in _fitness_rows(client, experiment_id, g)
+        ]
+    )
+    candidates, chromosomes = [best], [best_chromosome]
+    for generation, index, fitness in rows:
+        if len(candidates) >= plan.candidates:
+            break
+        chromosome = _chromosome(client, experiment_id, generation, index)
+        if len(distinct([*chromosomes, chromosome])) > len(chromosomes):
+            candidates.append(Candidate(generation, index, fitness))
+            chromosomes.append(chromosome)
+    return tuple(candidates), np.stack(chromosomes)
+
+
+def fetch_generation(client: Client, experiment_id: str, generation: int) -> np.ndarray:
+    """Every chromosome of a generation, by index."""
+    rows: list[Any] = []
+    while True:
+        page = client.individuals(experiment_id, generation, INDIVIDUALS_PAGE // 4, len(rows))
+        rows.extend(item["chromosome"] for item in page["items"])
+        if not page["items"] or len(rows) >= page["total"]:
+            return np.array(rows, dtype=np.float64)
+
+
+def fetch_generation_bests(
+    client: Client, experiment_id: str, generations: list[int]
+) -> dict[int, np.ndarray]:
+    """Each listed generation's fittest chromosome (the lowest index on a tie)."""
+    out = {}
+    for g in generations:
+        generation, index, _ = ranked_rows(_fitness_rows(client, experiment_id, g))[0]
+        out[g] = _chromosome(client, experiment_id, generation, index)
+    return out
+
+
+def fetch(
+    client: Client, run: StudyRun, experiment_id: str, plan: FetchPlan | None = None
+) -> RunResult:
+    """The stored history and best individual of a completed run (and what `plan` asks)."""
+    plan = plan or FetchPlan()
     experiment = client.experiment(experiment_id)
     generations = client.generations(experiment_id)["items"]
     best = client.best(experiment_id)
@@ -102,6 +192,16 @@ def fetch(client: Client, run: StudyRun, experiment_id: str) -> RunResult:
         raise StudyError(f"run {run.key} (experiment {experiment_id}) has no stored generations")
     by_generation = sorted(generations, key=lambda g: g["generation"])
     seeds = {g["generation"]: g["seed"] for g in by_generation}
+    best_chromosome = np.array(best["chromosome"], dtype=np.float64)
+    stored_best = Candidate(int(best["generation"]), int(best["index"]), float(best["fitness"]))
+    candidates: tuple[Candidate, ...] = (stored_best,)
+    chromosomes = best_chromosome[None]
+    last = int(by_generation[-1]["generation"])
+    if plan.candidates > 1:
+        candidates, chromosomes = fetch_candidates(
+            client, experiment_id, stored_best, best_chromosome, last, plan
+        )
+    samples = plan.samples(last + 1)
     return RunResult(
         run=run,
         experiment_id=experiment_id,
@@ -113,20 +213,34 @@ def fetch(client: Client, run: StudyRun, experiment_id: str) -> RunResult:
         best_generation=int(best["generation"]),
         best_index=int(best["index"]),
         best_generation_seed=int(seeds[best["generation"]]),
-        best_chromosome=np.array(best["chromosome"], dtype=np.float64),
+        best_chromosome=best_chromosome,
         best_copy_fitness=np.array(best["copy_fitness"], dtype=np.float64),
         best_termination=tuple(best["termination"]),
         started_at=experiment["timings"]["started_at"],
         finished_at=experiment["timings"]["finished_at"],
+        candidates=candidates,
+        candidate_chromosomes=chromosomes,
+        generation_bests=fetch_generation_bests(client, experiment_id, samples)
+        if samples
+        else None,
     )
 
 
+FetchPlans = Callable[[StudyRun], FetchPlan]
+
+
 def run_study(
-    client: Client, runs: Sequence[StudyRun], progress: Progress | None = None
+    client: Client,
+    runs: Sequence[StudyRun],
+    progress: Progress | None = None,
+    fetch_plan: FetchPlans | None = None,
 ) -> dict[str, RunResult]:
     ids = submit_all(client, runs)
     wait_all(client, runs, ids, progress)
-    return {run.key: fetch(client, run, ids[run.key]) for run in runs}
+    return {
+        run.key: fetch(client, run, ids[run.key], fetch_plan(run) if fetch_plan else None)
+        for run in runs
+    }
 
 
 @contextmanager

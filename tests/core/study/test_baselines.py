@@ -70,3 +70,25 @@ def test_random_organisers_are_reproducible_and_within_the_initial_range() -> No
     assert np.array_equal(a, random_chromosomes(layout, GAConfig(), 5, seed=3))
     assert not np.array_equal(a, random_chromosomes(layout, GAConfig(), 5, seed=4))
     assert a.shape == (5, layout.n_genes) and np.abs(a).max() <= 1.0
+
+
+def test_the_rule_re_tuned_on_tuning_environments_is_at_least_as_good_as_the_untuned() -> None:
+    from core.study.baselines import rule_grid, tune_hand_coded
+    from core.study.environments import tuning_seeds
+    from core.study.plan import BUDGETS, study_plan
+    from core.study.validation import validate
+
+    spec = study_plan(BUDGETS["reduced"])[0].spec
+    rules = rule_grid()
+    assert rules[0] == HandCodedRule() and len(set(rules)) == len(rules)
+    assert all(r.battery_low < r.battery_high for r in rules)
+    seeds = tuning_seeds(2)
+    tuning = tune_hand_coded(spec, seeds, rules[:6])
+    layout = genome_layout(spec.organiser)
+    untuned = validate(spec, hand_coded_chromosome(layout)[None], seeds).measure_i[0]
+    tuned = validate(spec, hand_coded_chromosome(layout, tuning.rule)[None], seeds).measure_i[0]
+    assert tuned >= untuned and tuning.scores[0] == untuned
+    assert tuning.scores[tuning.chosen] == tuning.scores.max() == tuned
+    described = tuning.describe()
+    assert described["untuned"]["score"] <= described["tuned"]["score"]
+    assert len(described["table"]) == 6

@@ -1,0 +1,83 @@
+"""What the study costs, in robot-steps (one robot simulated for one time step), known from
+its plan before anything runs."""
+
+from __future__ import annotations
+
+from collections.abc import Sequence
+from typing import Any
+
+from core.study.baselines import rule_grid
+from core.study.budgets import Budget
+from core.study.plan import StudyRun
+
+#: Measured throughput of the rollout kernel (robot-steps per second on one core).
+ROBOT_STEPS_PER_CORE_S = 1.8e6
+
+
+def _evaluations(run: StudyRun, organisers: int, episodes: int) -> int:
+    """Robot-steps of evaluating `organisers` chromosomes on `episodes` environments."""
+    ev = run.spec.evaluation
+    return organisers * episodes * ev.copies * ev.steps
+
+
+def study_cost(
+    budget: Budget,
+    runs: Sequence[StudyRun],
+    tuning_runs: Sequence[StudyRun] = (),
+    seeded_runs: Sequence[StudyRun] = (),
+    cores: int = 2,
+) -> dict[str, Any]:
+    """Upper bounds of the robot-steps of every part (a run that stops at its fitness
+    threshold takes fewer), and the hours they take at ROBOT_STEPS_PER_CORE_S on `cores`."""
+    k = budget.selection_candidates
+    selected = [*runs, *seeded_runs]
+    configs: dict[str, list[StudyRun]] = {}
+    for run in [*runs, *seeded_runs]:
+        configs.setdefault(run.config, []).append(run)
+    # Per configuration: each run's reported organiser (and its stored best when a selection
+    # may pick another), the re-tuned and the first-edition hand-coded organisers.
+    per_run = 2 if k > 1 else 1
+    hand = 2 if budget.baseline_tuning_episodes else 1
+    validation = sum(
+        _evaluations(members[0], per_run * len(members) + hand, budget.validation_episodes)
+        for members in configs.values()
+    )
+    basic_i = [r for r in runs if r.group == "basic" and r.measure == "I"]
+    parts = {
+        "evolution": sum(r.spec.robot_steps() for r in runs),
+        "seeded_evolution": sum(r.spec.robot_steps() for r in seeded_runs),
+        "tuning_evolution": sum(r.spec.robot_steps() for r in tuning_runs),
+        "selection": sum(_evaluations(r, k, budget.selection_episodes) for r in selected)
+        if k > 1
+        else 0,
+        "tuning_scoring": sum(
+            _evaluations(r, k, budget.tuning.selection_episodes)
+            + _evaluations(r, 1, budget.tuning.score_episodes)
+            for r in tuning_runs
+        )
+        if budget.tuning
+        else 0,
+        "validation": validation,
+        "baseline_tuning": _evaluations(runs[0], len(rule_grid()), budget.baseline_tuning_episodes)
+        if budget.baseline_tuning_episodes and runs
+        else 0,
+        "reach": sum(
+            _evaluations(r, -(-r.spec.ga.generations // budget.reach_every) + 2,
+                         budget.selection_episodes)
+            for r in basic_i
+        )
+        if budget.reach_every
+        else 0,
+        "random_baseline": _evaluations(runs[0], budget.random_organisers,
+                                        budget.validation_episodes + 1)
+        if runs
+        else 0,
+    }  # fmt: skip
+    total = sum(parts.values())
+    return {
+        "robot_steps": parts,
+        "total_robot_steps": total,
+        "robot_steps_per_core_s": ROBOT_STEPS_PER_CORE_S,
+        "cores": cores,
+        "estimated_hours": round(total / (ROBOT_STEPS_PER_CORE_S * cores) / 3600, 2),
+    }

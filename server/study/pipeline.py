@@ -1,0 +1,107 @@
+"""The paper study's phases, in order, through one client.
+
+1. (second edition) the tuning study: short GA runs per search setting, scored on tuning
+   environments; its best setting becomes the search options of every later run;
+2. (second edition) the hand-coded baseline re-tuned on tuning environments;
+3. the study's runs (`core.study.plan.study_plan`) and the GA seeded with the hand-coded
+   organiser (`seeded_plan`), submitted together;
+4. the numbers: selection of each reported organiser, validation, baselines, analysis.
+
+The first edition runs phases 3 and 4 with its own settings only.
+"""
+
+from __future__ import annotations
+
+from collections.abc import Callable
+from dataclasses import dataclass
+from typing import Any
+
+from core.evaluation.organiser import genome_layout
+from core.study.baselines import RuleTuning, hand_coded_chromosome, tune_hand_coded
+from core.study.budgets import Budget
+from core.study.cost import study_cost
+from core.study.environments import tuning_seeds
+from core.study.plan import StudyRun, seeded_plan, seeding_supported, study_plan
+from core.study.tuning import GRIDS, SearchSetting, available, tuning_plan
+from server.client import Client
+from server.study.numbers import SearchInputs, StudyNumbers, study_numbers
+from server.study.runner import FetchPlan, Progress, RunResult, run_study
+from server.study.search_numbers import tuning_table
+
+#: (phase name, its runs) -> a progress callback for that phase
+Phases = Callable[[str, list[StudyRun]], Progress | None]
+
+
+@dataclass(frozen=True)
+class StudyOutcome:
+    numbers: StudyNumbers
+    results: dict[str, RunResult]  # every run of the study, tuning and seeded ones included
+    cost: dict[str, Any]
+
+
+def fetch_plan(budget: Budget) -> Callable[[StudyRun], FetchPlan]:
+    """What to read back per run: the candidates for selection; the sampled generations'
+    best of the runs whose reach is measured; generation 0 of the seeded runs."""
+
+    def plan(run: StudyRun) -> FetchPlan:
+        sampled = run.group == "seeded" or (run.group == "basic" and run.measure == "I")
+        return FetchPlan(
+            candidates=budget.selection_candidates,
+            candidate_generations=budget.selection_generations,
+            sample_every=budget.reach_every if sampled else 0,
+            generation0=run.group == "seeded",
+        )
+
+    return plan
+
+
+def tuning_settings(budget: Budget) -> tuple[list[SearchSetting], list[dict[str, Any]]]:
+    if budget.tuning is None or budget.edition == 1:
+        return [], []
+    return available(GRIDS[budget.tuning.grid])
+
+
+def planned_cost(budget: Budget, cores: int) -> dict[str, Any]:
+    """The study's cost from its plan (the search options do not change it)."""
+    settings, _ = tuning_settings(budget)
+    runs = study_plan(budget)
+    seeded: list[StudyRun] = []
+    if budget.edition == 2 and budget.seeded_seeds and seeding_supported():
+        layout = genome_layout(runs[0].spec.organiser)
+        seeded = seeded_plan(budget, hand_coded_chromosome(layout))
+    return study_cost(budget, runs, tuning_plan(budget, settings), seeded, cores)
+
+
+def run_paper_study(client: Client, budget: Budget, phases: Phases, cores: int = 2) -> StudyOutcome:
+    fetch = fetch_plan(budget)
+    settings, skipped = tuning_settings(budget)
+    tuning_runs = tuning_plan(budget, settings)
+    search: dict[str, Any] = {}
+    tuning: dict[str, Any] | None = None
+    results: dict[str, RunResult] = {}
+    if tuning_runs:
+        tuned = run_study(client, tuning_runs, phases("tuning", tuning_runs), fetch)
+        results |= tuned
+        tuning, best = tuning_table(budget, tuned, settings, skipped)
+        search = dict(best.overrides)
+    runs = study_plan(budget, search)
+    rule_tuning: RuleTuning | None = None
+    if budget.edition == 2 and budget.baseline_tuning_episodes:
+        rule_tuning = tune_hand_coded(runs[0].spec, tuning_seeds(budget.baseline_tuning_episodes))
+    layout = genome_layout(runs[0].spec.organiser)
+    hand = hand_coded_chromosome(layout, rule_tuning.rule if rule_tuning else None)
+    seeded = seeded_plan(budget, hand, search) if budget.edition == 2 else []
+    main = run_study(client, [*runs, *seeded], phases("study", [*runs, *seeded]), fetch)
+    results |= main
+    seeded_results = {r.key: main.pop(r.key) for r in seeded}
+    inputs = SearchInputs(
+        rule_tuning=rule_tuning,
+        tuning=tuning,
+        seeded=seeded_results,
+        seeding_supported=seeding_supported(),
+    )
+    numbers = study_numbers(budget, main, inputs)
+    cost = study_cost(budget, runs, tuning_runs, seeded, cores)
+    if budget.edition == 2:
+        numbers.data["cost"] = cost
+    return StudyOutcome(numbers, results, cost)
