@@ -223,6 +223,7 @@ def fetch(
         generation_bests=fetch_generation_bests(client, experiment_id, samples)
         if samples
         else None,
+        generation0=fetch_generation(client, experiment_id, 0) if plan.generation0 else None,
     )
 
 
