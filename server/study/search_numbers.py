@@ -116,8 +116,8 @@ def seeded_numbers(
     return {
         "ran": True,
         "spec_field": "ga.initial_chromosomes",
-        "search": "the basic runs' search options; the hand-coded chromosome is encoded for "
-        "their organiser encodings (core.um.encoding.encode_natural)",
+        "encoding": "the seeded runs take the basic runs' search options; the hand-coded "
+        "chromosome is encoded for their organiser encodings (core.um.encoding.encode_natural)",
         "runs": runs,
         "validation_i": dict(zip(("mean", "sd"), analysis.mean_sd(values), strict=True))
         if values
