@@ -41,8 +41,17 @@ Figures per window:
   evaluation costs more CPU time while others run, so "workers beyond serial" is noisy (it
   can even come out negative).
 
-Targets: parallel efficiency >= 0.9 and under 50 ms between generations, on each window.
-Needs Redis (UMEVO_TEST_REDIS_URL, default redis://127.0.0.1:6379/0); uses a temporary
+- the service's CPU per evaluation CPU (issue 13, target 1: at most 5 %), in three parts:
+  the coordinator (this process's CPU), the workers beyond their evaluations (their process
+  CPU minus the evaluation CPU their results report, `BatchResult.evaluation_cpu_s`: the
+  evaluation thread's own, the moving obstacles' trajectory left out, so every trajectory a
+  worker computes counts as the service's), and Redis (INFO's used_cpu_sys + used_cpu_user).
+
+Targets: parallel efficiency >= 0.9 and under 50 ms between generations, on each window
+(`targets_met`); service CPU at most 5 % of the evaluation CPU (`service_target_met`, on the
+evolved window, the steady state of a paper-size run). Redis: a private redis-server on a
+free port when redis-server is installed (so its CPU is this benchmark's alone), else
+--redis-url (default UMEVO_TEST_REDIS_URL or redis://127.0.0.1:6379/0). Uses a temporary
 SQLite database unless --database-url is given. Every fitness the service stored is checked
 against the in-process evaluation, bit for bit.
 """
@@ -71,17 +80,25 @@ sys.path.insert(0, str(REPO))
 
 from redis import Redis  # noqa: E402
 
+from benchmarks.service_cpu import (  # noqa: E402
+    TARGET_SHARE,
+    EvaluationClock,
+    PrivateRedis,
+    process_cpu_s,
+    redis_cpu_s,
+    service_share,
+)
 from core.evaluation.evaluate import evaluate  # noqa: E402
 from core.spec import ExperimentSpec  # noqa: E402
 from server.coordinator import Coordinator, CoordinatorConfig  # noqa: E402
 from server.execution.messages import EvaluationJob  # noqa: E402
-from server.execution.rq_executor import RQExecutor  # noqa: E402
 from server.heap import freeze_startup_heap  # noqa: E402
 from server.storage import SqlStorage, migrate, sqlite_url_for  # noqa: E402
 
 TARGET_EFFICIENCY = 0.9
 TARGET_BETWEEN_MS = 50.0
 CLOCK_TICK_S = 1.0 / os.sysconf("SC_CLK_TCK")
+DEFAULT_REDIS_URL = os.environ.get("UMEVO_TEST_REDIS_URL", "redis://127.0.0.1:6379/0")
 
 
 def main() -> int:
@@ -94,14 +111,27 @@ def main() -> int:
     )
     parser.add_argument("--serial-repeats", type=int, default=2)
     parser.add_argument(
-        "--redis-url", default=os.environ.get("UMEVO_TEST_REDIS_URL", "redis://127.0.0.1:6379/0")
+        "--redis-url", help="default: a private redis-server, else " + DEFAULT_REDIS_URL
     )
     parser.add_argument("--database-url")
+    parser.add_argument(
+        "--worker-tree",
+        default=str(REPO),
+        help="run the workers from this checkout (to compare worker versions in one run)",
+    )
     parser.add_argument("--json", action="store_true")
     args = parser.parse_args()
     if not 1 <= args.window <= args.generations // 2:
         parser.error("--window must be between 1 and half of --generations")
-    figures = measure(args)
+    if args.redis_url is None and PrivateRedis.available():
+        with PrivateRedis() as url:
+            args.redis_url = url
+            figures = measure(args)
+        figures["redis"] = "private"
+    else:
+        args.redis_url = args.redis_url or DEFAULT_REDIS_URL
+        figures = measure(args)
+        figures["redis"] = args.redis_url
     if args.json:
         print(json.dumps(figures))
     else:
@@ -144,12 +174,11 @@ class Recorder:
 
     def sample(self, wall: float) -> Sample:
         busy, idle = _machine_s()
-        info = self.redis.info("cpu")
         return Sample(
             wall=wall,
             coordinator_cpu=time.process_time(),
-            workers_cpu=sum(_process_cpu_s(pid) for pid in self.worker_pids),
-            redis_cpu=float(info["used_cpu_sys"]) + float(info["used_cpu_user"]),
+            workers_cpu=sum(process_cpu_s(pid) for pid in self.worker_pids),
+            redis_cpu=redis_cpu_s(self.redis),
             machine_busy=busy,
             machine_idle=idle,
         )
@@ -186,12 +215,6 @@ class GarbageCollections:
         }
 
 
-def _process_cpu_s(pid: int) -> float:
-    """User + system CPU of a process and its waited-for children (from /proc/PID/stat)."""
-    fields = Path(f"/proc/{pid}/stat").read_text().rsplit(")", 1)[1].split()
-    return sum(int(v) for v in fields[11:15]) * CLOCK_TICK_S
-
-
 def _machine_s() -> tuple[float, float]:
     """Busy and idle CPU time of all cores since boot (from /proc/stat)."""
     values = [int(v) for v in Path("/proc/stat").read_text().splitlines()[0].split()[1:]]
@@ -200,12 +223,14 @@ def _machine_s() -> tuple[float, float]:
     return busy * CLOCK_TICK_S, (idle + iowait) * CLOCK_TICK_S
 
 
-def _start_workers(redis_url: str, queue: str, n: int) -> list[subprocess.Popen[bytes]]:
-    env = os.environ | {"UMEVO_REDIS_URL": redis_url, "UMEVO_QUEUE": queue}
+def _start_workers(
+    redis_url: str, queue: str, n: int, tree: Path = REPO
+) -> list[subprocess.Popen[bytes]]:
+    env = os.environ | {"UMEVO_REDIS_URL": redis_url, "UMEVO_QUEUE": queue, "PYTHONPATH": str(tree)}
     return [
         subprocess.Popen(
             [sys.executable, "-m", "server.cli.main", "worker", "--name", f"{queue}-{k}"],
-            cwd=REPO,
+            cwd=tree,
             env=env,
             stdout=subprocess.DEVNULL,
             stderr=subprocess.DEVNULL,
@@ -243,15 +268,15 @@ def measure(args: argparse.Namespace) -> dict[str, Any]:
         experiment = storage.create_experiment(spec.model_dump(mode="json"), spec.seed, spec.name)
         queue = f"umevo-bench-{uuid.uuid4().hex[:8]}"
         results_key = f"umevo:results:{queue}"
-        workers = _start_workers(args.redis_url, queue, args.workers)
+        workers = _start_workers(args.redis_url, queue, args.workers, Path(args.worker_tree))
         recorder = Recorder(
             worker_pids=[p.pid for p in workers],
             redis=Redis.from_url(args.redis_url),
             sample_at={g for a, b in windows.values() for g in (a - 1, b)},
         )
         try:
-            with RQExecutor(args.redis_url, queue=queue, results_key=results_key) as executor:
-                config = CoordinatorConfig(batch_size=batch_size, poll_interval_s=0.01)
+            with EvaluationClock(args.redis_url, queue=queue, results_key=results_key) as executor:
+                config = CoordinatorConfig(batch_size=batch_size)  # as `umevo serve` runs it
                 coordinator = Coordinator(storage, executor, config, on_event=recorder)
                 freeze_startup_heap()  # as `umevo serve` and `umevo coordinator` do
                 started, cpu_started = time.perf_counter(), time.process_time()
@@ -288,9 +313,53 @@ def measure(args: argparse.Namespace) -> dict[str, Any]:
         "workloads": {},
     }
     for name, (a, b) in windows.items():
-        figures["workloads"][name] = _window(recorder, serial, populations, a, b, args.workers)
+        window = _window(recorder, serial, populations, a, b, args.workers)
+        evaluation = sum(executor.evaluation_cpu_s[(experiment.id, g)] for g in range(a, b + 1))
+        window["evaluation_cpu_from"] = "workers"
+        if evaluation == 0:  # workers that do not report it: this process's serial CPU
+            evaluation = sum(serial[g] for g in range(a, b + 1))
+            window["evaluation_cpu_from"] = "serial"
+        start, end = recorder.samples.get(a - 1), recorder.samples.get(b)
+        if start is not None and end is not None and evaluation > 0:
+            serial_s = sum(serial[g] for g in range(a, b + 1))
+            # The same account against this process's serial CPU (one trajectory per
+            # generation included): comparable with workers that do not report theirs.
+            window["service_share_of_serial"] = (
+                end.coordinator_cpu
+                - start.coordinator_cpu
+                + end.workers_cpu
+                - start.workers_cpu
+                - serial_s
+                + end.redis_cpu
+                - start.redis_cpu
+            ) / serial_s
+            window["service_cpu"] = _per_generation(
+                service_share(
+                    evaluation,
+                    end.coordinator_cpu - start.coordinator_cpu,
+                    end.workers_cpu - start.workers_cpu,
+                    end.redis_cpu - start.redis_cpu,
+                ),
+                b - a + 1,
+                sum(len(recorder.submitted[g]) for g in range(a, b + 1)),
+            )
+        figures["workloads"][name] = window
     figures["targets_met"] = all(w["targets_met"] for w in figures["workloads"].values())
+    evolved = figures["workloads"]["evolved"].get("service_cpu")
+    figures["service_target"] = TARGET_SHARE
+    figures["service_target_met"] = evolved is not None and evolved["service_share"] <= TARGET_SHARE
     return figures
+
+
+def _per_generation(share: dict[str, float], generations: int, jobs: int) -> dict[str, float]:
+    """`service_share`'s figures, with each CPU time also in ms per generation and per job."""
+    out = dict(share)
+    for name, seconds in share.items():
+        if name.endswith("_cpu_s"):
+            stem = name.removesuffix("_cpu_s")
+            out[f"{stem}_ms_per_generation"] = 1000 * seconds / generations
+            out[f"{stem}_ms_per_job"] = 1000 * seconds / jobs
+    return out
 
 
 def _life(termination: dict[str, Any] | None, spec: ExperimentSpec) -> float:
@@ -395,6 +464,12 @@ def _window(
     return out
 
 
+def service_source(window: dict[str, Any]) -> str:
+    if window.get("evaluation_cpu_from") == "serial":
+        return "measured in one process: the workers do not report it"
+    return "the workers report it"
+
+
 def print_report(figures: dict[str, Any]) -> None:
     print(
         f"service overhead: {figures['workers']} workers, batch size {figures['batch_size']}, "
@@ -443,12 +518,33 @@ def print_report(figures: dict[str, Any]) -> None:
             print(f"  {label:28s} {value}")
         for label, value in w.get("cores_ms_per_generation", {}).items():
             print(f"    {label:26s} {value:7.1f} ms/generation")
+        service = w.get("service_cpu")
+        if service is not None:
+            print(
+                f"  service CPU per evaluation CPU: {100 * service['service_share']:.1f} % "
+                f"(evaluation {service['evaluation_ms_per_generation']:.1f} ms/generation, "
+                f"as {service_source(w)})"
+            )
+            print(
+                f"    (against the serial CPU in one process: "
+                f"{100 * w['service_share_of_serial']:.1f} %)"
+            )
+            for part in ("coordinator", "workers_beyond_evaluation", "redis"):
+                print(
+                    f"    {part.replace('_', ' '):26s} {service[part + '_ms_per_generation']:7.2f} "
+                    f"ms/generation {service[part + '_ms_per_job']:6.2f} ms/job "
+                    f"{100 * service[part + '_share']:5.2f} %"
+                )
         met = "met" if w["targets_met"] else "NOT met"
         print(
             f"  target: efficiency >= {TARGET_EFFICIENCY} and < {TARGET_BETWEEN_MS:.0f} ms "
             f"between generations: {met}"
         )
     print(f"\nall targets met: {'yes' if figures['targets_met'] else 'no'}")
+    print(
+        f"service CPU at most {100 * figures['service_target']:.0f} % of the evaluation CPU "
+        f"(evolved): {'met' if figures['service_target_met'] else 'NOT met'}"
+    )
 
 
 if __name__ == "__main__":

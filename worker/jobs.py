@@ -11,6 +11,9 @@ from __future__ import annotations
 
 import json
 import logging
+from collections.abc import Iterator
+from contextlib import contextmanager
+from contextvars import ContextVar
 from typing import Any
 
 import numpy as np
@@ -27,7 +30,14 @@ from server.execution.messages import (
     check_results_key,
 )
 
-__all__ = ["RESULTS_KEY", "evaluate_batch", "prepare_next_generation", "warm_up"]
+__all__ = [
+    "RESULTS_KEY",
+    "deferred_pushes",
+    "evaluate_batch",
+    "prepare_next_generation",
+    "push_onto",
+    "warm_up",
+]
 
 RESULTS_TTL_S = 86_400  # an unread results list expires a day after its last push
 
@@ -81,13 +91,40 @@ def _encode(message: dict[str, Any]) -> str:
     return json.dumps(message, separators=(",", ":"), allow_nan=False)
 
 
+# Set while a `UmevoWorker` runs a job (`deferred_pushes`): the job's pushes wait there for
+# the worker's finishing transaction (`worker.lifecycle.finish`), one round trip with RQ's
+# bookkeeping. Under any other RQ worker a push goes out at once.
+_deferred: ContextVar[list[tuple[str, str]] | None] = ContextVar("umevo_deferred", default=None)
+
+
+@contextmanager
+def deferred_pushes() -> Iterator[list[tuple[str, str]]]:
+    """Collect the (results key, text) pushes of the job run inside, instead of sending them."""
+    pushes: list[tuple[str, str]] = []
+    token = _deferred.set(pushes)
+    try:
+        yield pushes
+    finally:
+        _deferred.reset(token)
+
+
+def push_onto(pipe: Any, pushes: list[tuple[str, str]]) -> None:
+    """Queue the pushes on a Redis pipeline, each results list expiring a day after it."""
+    for results_key, text in pushes:
+        pipe.rpush(results_key, text)
+        pipe.expire(results_key, RESULTS_TTL_S)
+
+
 def _push(results_key: str, text: str) -> None:
+    deferred = _deferred.get()
+    if deferred is not None:
+        deferred.append((results_key, text))
+        return
     current = get_current_job()
     if current is None:
         return
     with current.connection.pipeline() as pipe:
-        pipe.rpush(results_key, text)
-        pipe.expire(results_key, RESULTS_TTL_S)
+        push_onto(pipe, [(results_key, text)])
         pipe.execute()
     log.debug("pushed the result of %s onto %s", current.id, results_key)
 

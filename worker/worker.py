@@ -23,6 +23,11 @@ idle, and the worker's Redis key lives only `STALE_BEATS` beats past the last on
 TTL is minutes): a dead worker drops out of RQ's worker list within seconds, and the
 coordinator re-dispatches the batch it held at once (`server.execution.rq_workers`).
 
+Each job's RQ bookkeeping takes two transactions (`worker.lifecycle`: start, and finish with
+the result pushed), not RQ's twenty round trips; the work loop's own heartbeats, state writes
+and suspension checks, a round trip each per job, are left to the heartbeat thread or made at
+most once a beat.
+
 Workers need only a Redis URL, never database credentials.
 """
 
@@ -31,6 +36,7 @@ from __future__ import annotations
 import logging
 import math
 import threading
+import time
 from collections.abc import Sequence
 from typing import Any
 
@@ -40,17 +46,17 @@ from redis.exceptions import RedisError
 from redis.exceptions import TimeoutError as RedisTimeoutError
 from rq import Queue, SimpleWorker, Worker, worker_registration
 from rq.command import PUBSUB_CHANNEL_TEMPLATE, parse_payload
-from rq.exceptions import DeserializationError, StopRequested
+from rq.exceptions import StopRequested
 from rq.job import Job, JobStatus
 from rq.registry import FailedJobRegistry
 from rq.serializers import JSONSerializer
 from rq.utils import current_timestamp, now, utcformat
 
 import worker.jobs
+import worker.lifecycle
 from server.heap import freeze_startup_heap
+from worker.refusal import refusal
 
-ALLOWED_FUNCTIONS = frozenset({"worker.jobs.evaluate_batch"})
-ALLOWED_KWARGS = frozenset({"results_key"})
 FAILURE_TTL_S = 7 * 86_400
 PUBSUB_WAKE_S = 1.0
 RECONNECT_S = 1.0  # how often a worker that lost Redis tries again
@@ -61,34 +67,6 @@ HEARTBEAT_S = 0.5  # how often a worker beats (UMEVO_WORKER_HEARTBEAT_S)
 STALE_BEATS = 3  # a worker's key expires this many beats after its last heartbeat
 
 log = logging.getLogger(__name__)
-
-
-def refusal(job: Job) -> str | None:
-    """Why ``job`` must not run, or None if it may."""
-    try:
-        func_name, instance, args, kwargs = job.func_name, job.instance, job.args, job.kwargs
-    except DeserializationError:
-        return "its payload is not valid JSON (a pickled or corrupt job); nothing was run"
-    if func_name not in ALLOWED_FUNCTIONS:
-        return f"function {func_name!r} is not in the allowlist {sorted(ALLOWED_FUNCTIONS)}"
-    if instance is not None:
-        return "it calls a method on an instance; only module-level functions run"
-    if len(args) != 1 or not isinstance(args[0], dict):
-        return "it must be called with exactly one JSON object (the EvaluationJob)"
-    if not isinstance(kwargs, dict) or set(kwargs) - ALLOWED_KWARGS:
-        return f"it passes keyword arguments other than {sorted(ALLOWED_KWARGS)}"
-    callbacks = [
-        job._success_callback_name,
-        job._failure_callback_name,
-        job._stopped_callback_name,
-    ]
-    if any(callbacks):
-        return f"it names callbacks {[c for c in callbacks if c]}; callbacks are not allowed"
-    if job.webhooks:
-        return "it names webhooks; webhooks are not allowed"
-    if job.repeats_left:
-        return "it asks to be repeated; evaluation jobs run once"
-    return None
 
 
 class ShutdownCommandError(Exception):
@@ -123,6 +101,7 @@ class UmevoWorker(Worker):
         self.heartbeat_s = heartbeat_s
         self._stop_beats = threading.Event()
         self._beats: threading.Thread | None = None
+        self._suspension_checked = -math.inf
 
     @property
     def key_ttl_ms(self) -> int:
@@ -132,10 +111,9 @@ class UmevoWorker(Worker):
     def execute_job(self, job: Job, queue: Queue) -> None:
         reason = refusal(job)
         if reason is None:
-            # Named on the job at once (RQ names it only after registering the execution), so
-            # that the coordinator can tell from the first moment whose death loses the job.
-            self.connection.hset(job.key, "worker_name", self.name)
-            SimpleWorker.execute_job(self, job, queue)  # type: ignore[arg-type]
+            # In two round trips (`worker.lifecycle`); the job is named with this worker in the
+            # first, so the coordinator can tell from then on whose death loses it.
+            worker.lifecycle.run(self, job, queue)
         else:
             self._refuse(job, queue, reason)
 
@@ -213,20 +191,25 @@ class UmevoWorker(Worker):
     def _beat_until_stopped(self) -> None:
         while not self._stop_beats.wait(self.heartbeat_s):
             try:
-                self.heartbeat()
+                self.beat_now()
             except (RedisError, OSError) as exc:  # Redis gone: the work loop reconnects
                 log.debug("worker %s: heartbeat failed (%s)", self.name, exc)
 
     def heartbeat(self, timeout: int | None = None, pipeline: Any = None) -> None:
         """RQ's heartbeat, but the key and the worker's executions live `STALE_BEATS` beats
-        from now whatever TTL RQ asks for (it asks for minutes), and, when RQ passes no
-        pipeline, in one round trip (RQ beats before and after each dequeue and each job,
-        and the heartbeat thread every ``heartbeat_s``). A beat of the thread that finds the
-        key gone or without its birth (the worker was stalled or cut off past its TTL, e.g.
-        SIGSTOPped) registers the worker again whole."""
+        from now whatever TTL RQ asks for (it asks for minutes). RQ's work loop beats before
+        and after each dequeue and after each job, a round trip each: those beats are left
+        to the heartbeat thread, which beats every ``heartbeat_s`` busy or idle (a beat
+        inside one of RQ's own pipelines costs nothing and is kept)."""
         if pipeline is not None:
             self._beat(pipeline)
-            return
+        elif self._beats is None or not self._beats.is_alive():
+            self.beat_now()
+
+    def beat_now(self) -> None:
+        """A heartbeat in one round trip. One that finds the key gone or without its birth
+        (the worker was stalled or cut off past its TTL, e.g. SIGSTOPped) registers the
+        worker again whole."""
         with self.connection.pipeline() as pipe:
             pipe.hexists(self.key, "birth")
             self._beat(pipe)
@@ -251,17 +234,28 @@ class UmevoWorker(Worker):
             pipe.pexpire(self.key, self.key_ttl_ms)
             pipe.execute()
 
+    def check_for_suspension(self, burst: bool) -> None:
+        """RQ's (``rq suspend``), asked at most every ``heartbeat_s`` rather than before each
+        job: a round trip per job for a pause the service never uses."""
+        if time.monotonic() >= self._suspension_checked + self.heartbeat_s:
+            super().check_for_suspension(burst)
+            self._suspension_checked = time.monotonic()
+
     def get_heartbeat_ttl(self, job: Job, working_time: float = 0.0) -> int:
         return SimpleWorker.get_heartbeat_ttl(self, job, working_time)  # type: ignore[arg-type]
 
     def dequeue_job_and_maintain_ttl(
         self, timeout: int | None, max_idle_time: int | None = None
     ) -> tuple[Job, Queue] | None:
-        # About to wait for work: prepare what the next generation's jobs will need.
-        if all(queue.count == 0 for queue in self.queues):
-            worker.jobs.prepare_next_generation()
         while True:
             try:
+                # A job already waiting is taken at once, in one round trip. Otherwise,
+                # before waiting (RQ's blocking dequeue), prepare what the next generation's
+                # jobs will need.
+                found = self._dequeue_waiting()
+                if found is not None or timeout is None:  # (None: burst, do not wait)
+                    return found
+                worker.jobs.prepare_next_generation()
                 return super().dequeue_job_and_maintain_ttl(timeout, max_idle_time)
             except Exception as exc:
                 # RQ attaches the job id and queue to a fetch error; anything else is not ours.
@@ -269,6 +263,27 @@ class UmevoWorker(Worker):
                 if not isinstance(job_id, str) or not isinstance(queue, Queue):
                     raise
                 self._discard_unreadable(job_id, queue, exc)
+
+    def _dequeue_waiting(self) -> tuple[Job, Queue] | None:
+        """RQ's non-blocking dequeue (its job moved to the intermediate list and fetched),
+        without the state write and the heartbeats RQ's loop adds around it; None if no job
+        waits or Redis did not answer (RQ's blocking path then retries)."""
+        try:
+            found = self.queue_class.dequeue_any(
+                self._ordered_queues,
+                None,
+                connection=self.connection,
+                job_class=self.job_class,
+                serializer=self.serializer,
+                death_penalty_class=self.death_penalty_class,
+            )
+        except (RedisConnectionError, RedisTimeoutError):
+            return None
+        if found is not None:
+            job, queue = found
+            self.reorder_queues(reference_queue=queue)
+            job.redis_server_version = self.get_redis_server_version()
+        return found
 
     def _refuse(self, job: Job, queue: Queue, reason: str) -> None:
         self.log.error(

@@ -15,7 +15,7 @@ import time
 from functools import lru_cache
 from typing import Any
 
-from core.evaluation.evaluate import evaluate
+from core.evaluation.evaluate import evaluate, prepare
 from core.spec import ExperimentSpec
 from server.execution.messages import MAX_WORKER_LENGTH, EvaluationJob
 
@@ -37,8 +37,12 @@ def evaluate_job(request: EvaluationJob, worker_name: str) -> dict[str, Any]:
     ``BatchResult(...).model_dump(mode="json")`` gives, for a fraction of the cost. The
     coordinator validates it as ``BatchResult`` (and tests check the two agree)."""
     spec = job_spec(request)
+    chromosomes = request.chromosome_array()
     started = time.perf_counter()
-    result = evaluate(spec, request.chromosome_array(), request.generation_seed)
+    prepare(spec, request.generation_seed)  # the trajectory: shared by the generation's jobs
+    cpu_started = time.thread_time()  # the simulator's kernels run in this thread
+    result = evaluate(spec, chromosomes, request.generation_seed)
+    evaluation_cpu_s = time.thread_time() - cpu_started
     elapsed_s = time.perf_counter() - started
     names = result.termination_names()
     fitness = result.fitness.tolist()
@@ -64,6 +68,7 @@ def evaluate_job(request: EvaluationJob, worker_name: str) -> dict[str, Any]:
         "attempt": request.attempt,
         "worker": worker_name,
         "elapsed_s": elapsed_s,
+        "evaluation_cpu_s": evaluation_cpu_s,
         "results": individuals,
     }
 

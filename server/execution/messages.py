@@ -236,6 +236,13 @@ class BatchResult(BatchIds):
 
     worker: WorkerName
     elapsed_s: float = Field(ge=0.0, le=1e7, description="evaluation wall time, s")
+    evaluation_cpu_s: float = Field(
+        default=0.0,
+        ge=0.0,
+        le=1e7,
+        description="CPU time of the evaluation's own thread, s, the moving obstacles' "
+        "trajectory left out (what the service costs beyond it is measured against it)",
+    )
     results: list[IndividualResult] = Field(min_length=1, max_length=MAX_BATCH_ROWS)
 
     def fitness(self) -> np.ndarray:

@@ -18,6 +18,7 @@ from collections.abc import Sequence
 from typing import Any
 
 from redis import Redis
+from redis.exceptions import ResponseError
 from rq import Queue
 from rq.exceptions import DuplicateJobError
 from rq.job import Job, JobStatus
@@ -25,7 +26,7 @@ from rq.serializers import JSONSerializer
 
 from server.execution.messages import RESULTS_KEY, EvaluationJob, check_results_key
 from server.execution.rq_workers import live_workers, lost_jobs
-from server.execution.validate import MAX_RESULT_BYTES
+from server.execution.validate import MAX_RESULT_BYTES, DecodedJSON
 
 EVALUATE_FUNCTION = "worker.jobs.evaluate_batch"  # by name: the server need not import workers
 PENDING = frozenset({JobStatus.QUEUED, JobStatus.STARTED, JobStatus.DEFERRED, JobStatus.SCHEDULED})
@@ -90,6 +91,7 @@ class RQExecutor:
         self.max_batch = max_batch
         self.parallelism_ttl_s = parallelism_ttl_s
         self._parallelism: tuple[int, float] | None = None  # (count, monotonic expiry)
+        self._blmpop = True  # until Redis says it has no BLMPOP
 
     def submit(self, job: EvaluationJob) -> None:
         job_id = job.job_id()
@@ -112,6 +114,32 @@ class RQExecutor:
             log.debug("job %s was submitted concurrently; keeping that copy", job_id)
 
     def poll(self, timeout_s: float) -> list[object]:
+        if timeout_s > 0 and self._blmpop:
+            raw = self._pop_blocking(timeout_s)
+        else:
+            raw = self._pop_blpop(timeout_s)
+        return [_decode(item) for item in raw]
+
+    def _pop_blocking(self, timeout_s: float) -> list[bytes | str]:
+        """Everything waiting (up to ``max_batch``), waiting up to ``timeout_s`` for the first,
+        in one round trip (BLMPOP, Redis 7); BLPOP then LPOP on an older Redis."""
+        try:
+            popped: Any = self.connection.blmpop(
+                min(timeout_s, MAX_POLL_S),
+                1,
+                self.results_key,
+                direction="LEFT",
+                count=self.max_batch,
+            )
+        except ResponseError as exc:
+            if "unknown command" not in str(exc).lower():
+                raise
+            log.info("Redis has no BLMPOP (before 7.0): polling with BLPOP and LPOP")
+            self._blmpop = False
+            return self._pop_blpop(timeout_s)
+        return [] if popped is None else list(popped[1])
+
+    def _pop_blpop(self, timeout_s: float) -> list[bytes | str]:
         raw: list[bytes | str] = []
         if timeout_s > 0:
             # BLPOP's timeout 0 means forever, hence the branch.
@@ -122,7 +150,7 @@ class RQExecutor:
         rest = self.connection.lpop(self.results_key, self.max_batch - len(raw))
         if rest:
             raw.extend(rest if isinstance(rest, list) else [rest])
-        return [_decode(item) for item in raw]
+        return raw
 
     def queue_depth(self) -> int:
         return self.queue.count
@@ -188,12 +216,16 @@ class RQExecutor:
 
 
 def _decode(item: bytes | str) -> object:
-    """The JSON value in ``item``, or ``item`` itself when too large or not JSON (so that
-    ``validate_result`` names the problem)."""
+    """The JSON value in ``item`` (an object as a `DecodedJSON`, which knows its size), or
+    ``item`` itself when too large or not JSON (so that ``validate_result`` names the
+    problem)."""
     if len(item) > MAX_RESULT_BYTES:
         return item
     try:
         value: Any = json.loads(item)
     except (ValueError, RecursionError):
         return item
+    if isinstance(value, dict):
+        size = len(item) if isinstance(item, bytes) else len(item.encode("utf-8", "surrogatepass"))
+        return DecodedJSON(value, json_bytes=size)
     return value

@@ -109,7 +109,19 @@ def claimed_job_id(raw: object) -> str | None:
     return ids.job_id()
 
 
+class DecodedJSON(dict[str, Any]):
+    """A JSON object decoded from ``json_bytes`` bytes of text: its size is checked without
+    encoding it again."""
+
+    def __init__(self, value: Mapping[str, Any], *, json_bytes: int) -> None:
+        super().__init__(value)
+        self.json_bytes = json_bytes
+
+
 def _decode(raw: object, limit: int) -> object:
+    if isinstance(raw, DecodedJSON):
+        _check_size(raw.json_bytes, limit)
+        return raw
     if isinstance(raw, bytes | bytearray | str):
         size = len(raw.encode("utf-8", "surrogatepass") if isinstance(raw, str) else raw)
         _check_size(size, limit)
@@ -173,29 +185,35 @@ def _check_ids(job: EvaluationJob, result: BatchResult) -> None:
             )
 
 
+_RUNNING = TERMINATION_NAMES[RUNNING]
+_KNOWN_TERMINATIONS = frozenset(TERMINATION_NAMES.values())
+
+
 def _check_individual(
     expected: Expectation, index: int, position: int, r: IndividualResult
 ) -> None:
-    where = f"results[{position}]"
+    # Run for every individual of every result: the messages are built only on failure.
     if r.index != index:
         raise InvalidResult(
-            f"{where}.index={r.index}; expected first_index + {position} = {index} "
-            "(one result per chromosome, in order)"
+            f"results[{position}].index={r.index}; expected first_index + {position} = "
+            f"{index} (one result per chromosome, in order)"
         )
     copies = expected.copies
-    for name, values in (
-        ("copy_fitness", r.copy_fitness),
-        ("termination", r.termination),
-        ("termination_step", r.termination_step),
-    ):
-        if len(values) != copies:
-            raise InvalidResult(
-                f"{where}.{name} has {len(values)} entries; the spec evaluates {copies} copies"
-            )
-    if r.fitness < 0 or any(v < 0 for v in r.copy_fitness):
+    if not len(r.copy_fitness) == len(r.termination) == len(r.termination_step) == copies:
+        for name, values in (
+            ("copy_fitness", r.copy_fitness),
+            ("termination", r.termination),
+            ("termination_step", r.termination_step),
+        ):
+            if len(values) != copies:
+                raise InvalidResult(
+                    f"results[{position}].{name} has {len(values)} entries; the spec "
+                    f"evaluates {copies} copies"
+                )
+    if r.fitness < 0 or min(r.copy_fitness) < 0:
         raise InvalidResult(
-            f"{where} has negative fitness ({r.fitness!r}, copies {r.copy_fitness!r}); "
-            "fitness is distance travelled, never below 0"
+            f"results[{position}] has negative fitness ({r.fitness!r}, copies "
+            f"{r.copy_fitness!r}); fitness is distance travelled, never below 0"
         )
     if expected.fitness_measure == "min":
         combined = min(r.copy_fitness)
@@ -205,31 +223,33 @@ def _check_individual(
         consistent = math.isclose(r.fitness, combined, rel_tol=SUM_REL_TOL, abs_tol=1e-12)
     if not consistent:
         raise InvalidResult(
-            f"{where}.fitness={r.fitness!r} is not the {expected.fitness_measure} "
-            f"{combined!r} of its copy_fitness"
+            f"results[{position}].fitness={r.fitness!r} is not the "
+            f"{expected.fitness_measure} {combined!r} of its copy_fitness"
         )
-    running = TERMINATION_NAMES[RUNNING]
-    known = set(TERMINATION_NAMES.values())
+    steps = expected.steps
     for copy, (name, step) in enumerate(zip(r.termination, r.termination_step, strict=True)):
-        if name not in known:
+        if name not in _KNOWN_TERMINATIONS:
             raise InvalidResult(
-                f"{where}.termination[{copy}]={name!r} is not one of {sorted(known)}"
+                f"results[{position}].termination[{copy}]={name!r} is not one of "
+                f"{sorted(_KNOWN_TERMINATIONS)}"
             )
-        valid_step = step == -1 if name == running else 1 <= step <= expected.steps
-        if not valid_step:
+        if not (step == -1 if name == _RUNNING else 1 <= step <= steps):
             raise InvalidResult(
-                f"{where}.termination_step[{copy}]={step} does not fit termination {name!r} "
-                f"(-1 when running, else 1..{expected.steps})"
+                f"results[{position}].termination_step[{copy}]={step} does not fit "
+                f"termination {name!r} (-1 when running, else 1..{steps})"
             )
     share = r.behaviour_share
     if len(share) != len(expected.behaviours):
         raise InvalidResult(
-            f"{where}.behaviour_share has {len(share)} entries; the organiser has "
-            f"{len(expected.behaviours)} behaviours {list(expected.behaviours)}"
+            f"results[{position}].behaviour_share has {len(share)} entries; the organiser "
+            f"has {len(expected.behaviours)} behaviours {list(expected.behaviours)}"
         )
-    if any(not -SHARE_TOL <= v <= 1 + SHARE_TOL for v in share) or not math.isclose(
-        math.fsum(share), 1.0, abs_tol=SHARE_TOL
+    if (
+        min(share) < -SHARE_TOL
+        or max(share) > 1 + SHARE_TOL
+        or not math.isclose(math.fsum(share), 1.0, abs_tol=SHARE_TOL)
     ):
         raise InvalidResult(
-            f"{where}.behaviour_share={share!r} is not a distribution (each in [0, 1], sum 1)"
+            f"results[{position}].behaviour_share={share!r} is not a distribution "
+            "(each in [0, 1], sum 1)"
         )

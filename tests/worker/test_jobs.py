@@ -20,7 +20,8 @@ def test_the_rq_job_returns_the_shared_batch_computation() -> None:
     job = make_job(spec, chromosomes(spec, 3), first_index=5)
     via_rq = jobs.evaluate_batch(job.to_json_dict())  # outside RQ: nothing pushed
     direct = batch.run_job(job.to_json_dict(), via_rq["worker"])
-    assert {**via_rq, "elapsed_s": 0.0} == {**direct, "elapsed_s": 0.0}
+    timings = {"elapsed_s": 0.0, "evaluation_cpu_s": 0.0}
+    assert {**via_rq, **timings} == {**direct, **timings}
 
 
 def test_a_result_with_a_non_finite_number_is_never_sent(monkeypatch: pytest.MonkeyPatch) -> None:

@@ -129,8 +129,9 @@ def test_the_pool_processes_run_at_the_configured_niceness_and_return_the_same_r
         assert priorities == {min(own + nice, 19)}
         outcomes[nice] = results
     assert_bit_identical(outcomes[10], evaluate(spec, rows, GENERATION_SEED))
-    assert [r.model_dump(exclude={"worker", "elapsed_s"}) for r in outcomes[10]] == [
-        r.model_dump(exclude={"worker", "elapsed_s"}) for r in outcomes[0]
+    timings = {"worker", "elapsed_s", "evaluation_cpu_s"}
+    assert [r.model_dump(exclude=timings) for r in outcomes[10]] == [
+        r.model_dump(exclude=timings) for r in outcomes[0]
     ]
 
 

@@ -7,6 +7,7 @@ import os
 import time
 
 import pytest
+from redis.exceptions import ResponseError
 from rq import Queue, Worker
 from rq.job import Job, JobStatus
 from rq.serializers import JSONSerializer
@@ -185,3 +186,22 @@ def test_parallelism_counts_live_workers_and_reuses_the_count_for_its_ttl(
     finally:
         for worker in workers:
             worker.register_death()
+
+
+def test_poll_takes_every_waiting_result_at_once_and_falls_back_without_blmpop(
+    redis_sandbox: RedisSandbox, executor: RQExecutor, monkeypatch: pytest.MonkeyPatch
+) -> None:
+    texts = [json.dumps({"experiment_id": "e", "n": n}) for n in range(3)]
+    redis_sandbox.connection.rpush(redis_sandbox.results_key, *texts)
+    polled = executor.poll(0.5)
+    assert polled == [json.loads(t) for t in texts]
+    # Decoded once, the size known: validation need not encode them again.
+    assert [r.json_bytes for r in polled] == [len(t) for t in texts]  # type: ignore[attr-defined]
+
+    def old_redis(*args: object, **kwargs: object) -> None:
+        raise ResponseError("unknown command 'BLMPOP', with args beginning with: ")
+
+    monkeypatch.setattr(executor.connection, "blmpop", old_redis)
+    redis_sandbox.connection.rpush(redis_sandbox.results_key, *texts[:2])
+    assert executor.poll(0.5) == [json.loads(t) for t in texts[:2]]
+    assert executor.poll(0.05) == []  # BLPOP and LPOP from now on

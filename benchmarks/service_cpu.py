@@ -1,0 +1,143 @@
+"""What the service costs in CPU beyond the evaluations: shared by `service_overhead.py` and
+`study_throughput.py`.
+
+- `PrivateRedis`: a redis-server of the benchmark's own on a free port, so that Redis's CPU
+  (INFO's ``used_cpu_sys`` + ``used_cpu_user``) is the benchmark's alone and not the other
+  tests' on a shared server.
+- `EvaluationClock`: an `RQExecutor` that adds up, per generation, the CPU time the workers
+  report their evaluations took (``BatchResult.evaluation_cpu_s``: the evaluation thread's
+  CPU, the moving obstacles' trajectory left out).
+- `service_share`: the three parts of the service's CPU (coordinator, workers beyond their
+  evaluations, Redis) and their sum as a share of the evaluation CPU.
+"""
+
+from __future__ import annotations
+
+import os
+import shutil
+import socket
+import subprocess
+import tempfile
+import time
+from collections import defaultdict
+from pathlib import Path
+from typing import Any
+
+from redis import Redis
+
+from server.execution.rq_executor import RQExecutor
+
+CLOCK_TICK_S = 1.0 / os.sysconf("SC_CLK_TCK")
+TARGET_SHARE = 0.05  # issue 13: the service's CPU at most 5 % of the evaluation CPU
+
+
+def process_cpu_s(pid: int) -> float:
+    """User + system CPU of a process and its waited-for children (from /proc/PID/stat)."""
+    fields = Path(f"/proc/{pid}/stat").read_text().rsplit(")", 1)[1].split()
+    return sum(int(v) for v in fields[11:15]) * CLOCK_TICK_S
+
+
+def redis_cpu_s(connection: Redis) -> float:
+    info = connection.info("cpu")
+    return float(info["used_cpu_sys"]) + float(info["used_cpu_user"])
+
+
+def service_share(
+    evaluation_cpu_s: float,
+    coordinator_cpu_s: float,
+    workers_cpu_s: float,
+    redis_cpu_s: float,
+) -> dict[str, float]:
+    """The service's CPU in three parts (s), and each and their sum as a share of the
+    evaluation CPU. ``workers_cpu_s`` is the workers' whole process CPU; what their
+    evaluations took is taken out of it."""
+    if not evaluation_cpu_s > 0:
+        raise ValueError(f"evaluation_cpu_s={evaluation_cpu_s!r} must be positive")
+    parts = {
+        "coordinator": coordinator_cpu_s,
+        "workers_beyond_evaluation": workers_cpu_s - evaluation_cpu_s,
+        "redis": redis_cpu_s,
+    }
+    out: dict[str, float] = {"evaluation_cpu_s": evaluation_cpu_s}
+    for name, seconds in parts.items():
+        out[f"{name}_cpu_s"] = seconds
+        out[f"{name}_share"] = seconds / evaluation_cpu_s
+    out["service_cpu_s"] = sum(parts.values())
+    out["service_share"] = out["service_cpu_s"] / evaluation_cpu_s
+    return out
+
+
+class EvaluationClock(RQExecutor):
+    """An `RQExecutor` that sums the evaluation CPU the results it delivers report, by
+    (experiment, generation), and counts them."""
+
+    def __init__(self, *args: Any, **kwargs: Any) -> None:
+        super().__init__(*args, **kwargs)
+        self.evaluation_cpu_s: dict[tuple[str, int], float] = defaultdict(float)
+        self.results: dict[tuple[str, int], int] = defaultdict(int)
+
+    def poll(self, timeout_s: float) -> list[object]:
+        raw = super().poll(timeout_s)
+        for item in raw:
+            if isinstance(item, dict) and "evaluation_cpu_s" in item:
+                key = (str(item["experiment_id"]), int(item["generation"]))
+                self.evaluation_cpu_s[key] += float(item["evaluation_cpu_s"])
+                self.results[key] += 1
+        return raw
+
+
+class PrivateRedis:
+    """``with PrivateRedis() as url:`` a redis-server on a free local port, no persistence,
+    stopped on exit. `available()` says whether redis-server is installed."""
+
+    def __init__(self) -> None:
+        self.port = 0
+        self._process: subprocess.Popen[bytes] | None = None
+        self._dir: tempfile.TemporaryDirectory[str] | None = None
+
+    @staticmethod
+    def available() -> bool:
+        return shutil.which("redis-server") is not None
+
+    def __enter__(self) -> str:
+        with socket.socket() as s:
+            s.bind(("127.0.0.1", 0))
+            self.port = s.getsockname()[1]
+        self._dir = tempfile.TemporaryDirectory()
+        self._process = subprocess.Popen(
+            [
+                "redis-server",
+                "--port",
+                str(self.port),
+                "--bind",
+                "127.0.0.1",
+                "--save",
+                "",
+                "--appendonly",
+                "no",
+                "--dir",
+                self._dir.name,
+            ],
+            stdout=subprocess.DEVNULL,
+            stderr=subprocess.DEVNULL,
+        )
+        url = f"redis://127.0.0.1:{self.port}/0"
+        deadline = time.monotonic() + 10
+        while True:
+            try:
+                Redis.from_url(url, socket_timeout=1).ping()
+                return url
+            except Exception:
+                if time.monotonic() > deadline or self._process.poll() is not None:
+                    self.__exit__()
+                    raise RuntimeError(f"redis-server did not start on port {self.port}") from None
+                time.sleep(0.05)
+
+    def __exit__(self, *exc: object) -> None:
+        if self._process is not None:
+            self._process.terminate()
+            self._process.wait(timeout=10)
+            self._process = None
+        if self._dir is not None:
+            self._dir.cleanup()
+            self._dir = None
