@@ -182,3 +182,28 @@ def test_pause_and_resume_give_the_reference_run_and_cancel_stops(reference, tmp
     assert_same_run(stored_run(storage, paused.id), reference)
     assert storage.get_experiment(cancelled.id).status == ExperimentStatus.CANCELLED
     assert at_cancel < SPEC["ga"]["generations"]
+
+
+def test_the_search_options_reach_the_coordinator(empty_database_url):
+    """Gene ranges, Gaussian steps, encodings and seeding are applied by the service exactly
+    as by the in-process reference (both ask through core.evolution.ask_spec)."""
+    spec = {
+        **SPEC,
+        "organiser": {"rate_encoding": "log", "variable_scaling": "normalised"},
+        "ga": {
+            **SPEC["ga"],
+            "mutation": "gaussian",
+            "mutation_sigma": 0.5,
+            "abstract_init_range": 2.0,
+            "initial_chromosomes": [[0.25] * 282],
+        },
+    }
+    reference = reference_run(spec)
+    assert reference[0][0][0].tolist() == [0.25] * 282
+    storage = _storage(empty_database_url)
+    experiment = storage.create_experiment(spec, spec["seed"], spec["name"])
+    with LocalExecutor(1) as executor:
+        coordinator = Coordinator(storage, executor, CoordinatorConfig(batch_size=3))
+        final = coordinator.run_until_done(experiment.id, max_seconds=120)
+    assert final.status == ExperimentStatus.COMPLETED
+    assert_same_run(stored_run(storage, experiment.id), reference)
