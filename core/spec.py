@@ -93,6 +93,11 @@ class EvaluationSpec(SpecModel):
         le=16,
         description="how many of the arena's moving obstacles; null = all",
     )
+    charging: Literal["at_rest", "while_moving"] = Field(
+        default="at_rest",
+        description="when a charging behaviour gains energy: only on steps the robot is at "
+        "rest (second edition), or on every step it is active ('while_moving', first edition)",
+    )
 
 
 class ExperimentSpec(SpecModel):

@@ -1,4 +1,9 @@
-"""B3.1 exponential and B3.2 delayed linear charging: the robot stands still (solar cells)."""
+"""B3.1 exponential and B3.2 delayed linear charging: the robot stands still (solar cells).
+
+Both command the wheels to 0. Which steps charge is the rollout's choice
+(`evaluation.charging`): every step of the behaviour (first edition) or only the steps at
+which the robot is at rest (docs/MODEL.md, "Second-edition model").
+"""
 
 from __future__ import annotations
 
@@ -15,8 +20,9 @@ def exponential_charge(energy: float, dt_s: float, bp: np.ndarray) -> float:
 
 
 @njit(cache=True, error_model="numpy")
-def delayed_linear_charge(energy: float, t_s: float, dt_s: float, bp: np.ndarray) -> float:
-    """B3.2: nothing for the first CHARGE_DELAY_STEPS steps, then E(t + dt) = E(t) + c_d dt."""
-    if t_s < (bp[p.CHARGE_DELAY_STEPS] - 0.5) * dt_s:
+def delayed_linear_charge(energy: float, steps_before: int, dt_s: float, bp: np.ndarray) -> float:
+    """B3.2: nothing on the first CHARGE_DELAY_STEPS charging steps of an activation, then
+    E(t + dt) = E(t) + c_d dt; steps_before counts the activation's charging steps so far."""
+    if steps_before < bp[p.CHARGE_DELAY_STEPS]:
         return energy
     return min(1.0, energy + bp[p.CHARGE_LINEAR_RATE] * dt_s)

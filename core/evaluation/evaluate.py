@@ -171,6 +171,7 @@ def _run(
         np.zeros(n_individuals, dtype=np.int64),
         ev.steps,
         ev.dt_s / ev.battery_life_s,
+        ev.charging == "at_rest",
         world.drive,
         world.behaviour,
         world.geometry,

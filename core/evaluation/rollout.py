@@ -17,7 +17,7 @@ from core.behaviours.registry import BehaviourId
 from core.behaviours.scout import rotational_scout, seeking_scout
 from core.behaviours.wander import drunkards_walk, straight_wander
 from core.sim import state as s
-from core.sim.drive import drive_step
+from core.sim.drive import at_rest_through_step, drive_step
 from core.sim.env import (
     BATTERY_DEPLETED,
     COLLIDED_MOVING_OBSTACLE,
@@ -39,12 +39,10 @@ _B41 = int(BehaviourId.ROTATIONAL_SCOUTING)
 
 
 @njit(cache=True, error_model="numpy")
-def behaviour_command(  # type: ignore[no-untyped-def]
-    behaviour_id, t_s, sensors, memory, key, energy, dt_s, bp
-):
-    """Wheel references of one behaviour and the battery after its step's charging.
+def behaviour_command(behaviour_id, t_s, sensors, memory, key, bp):  # type: ignore[no-untyped-def]
+    """Wheel references of one behaviour and whether it is a charging one: (left, right, charging).
 
-    Returns (left, right, energy_after, charging); non-charging behaviours leave energy as is.
+    Charging behaviours stand still; `charged_energy` gives what their step adds.
     """
     if behaviour_id == _B11:
         left, right = straight_wander(bp)
@@ -56,15 +54,22 @@ def behaviour_command(  # type: ignore[no-untyped-def]
         left, right = rotate_away_recede(sensors, bp)
     elif behaviour_id == _B23:
         left, right = grazing(sensors, memory, key, bp)
-    elif behaviour_id == _B31:
-        return 0.0, 0.0, exponential_charge(energy, dt_s, bp), True
-    elif behaviour_id == _B32:
-        return 0.0, 0.0, delayed_linear_charge(energy, t_s, dt_s, bp), True
+    elif behaviour_id in (_B31, _B32):
+        return 0.0, 0.0, True
     elif behaviour_id == _B41:
         left, right = rotational_scout(bp)
     else:
         left, right = seeking_scout(t_s, bp)
-    return left, right, energy, False
+    return left, right, False
+
+
+@njit(cache=True, inline="always", error_model="numpy")
+def charged_energy(behaviour_id, energy, steps_before, dt_s, bp):  # type: ignore[no-untyped-def]
+    """The battery after one charging step of B3.1 or B3.2 (steps_before: the activation's
+    charging steps so far, which B3.2's delay counts)."""
+    if behaviour_id == _B31:
+        return exponential_charge(energy, dt_s, bp)
+    return delayed_linear_charge(energy, steps_before, dt_s, bp)
 
 
 @njit(cache=True, nogil=True, error_model="numpy")  # heartbeats go on meanwhile
@@ -88,6 +93,7 @@ def rollout(  # type: ignore[no-untyped-def]
     env_index,
     steps,
     drain,
+    charge_at_rest,
     # world
     dv,
     bp,
@@ -136,6 +142,7 @@ def rollout(  # type: ignore[no-untyped-def]
         earned = 0.0
         active = -1
         t_active = 0.0
+        charge_steps = 0  # charging steps of the current activation (B3.2's delay)
         reason[r] = RUNNING
         termination_step[r] = -1
         for a in range(n_available):
@@ -184,6 +191,7 @@ def rollout(  # type: ignore[no-untyped-def]
             if best != active:
                 active = best
                 t_active = 0.0
+                charge_steps = 0
             if trace:
                 trace_active[r, t] = active
                 for a in range(n_available):
@@ -194,14 +202,26 @@ def rollout(  # type: ignore[no-untyped-def]
                 for j in range(n_sensors):
                     trace_sensors[r, t, j] = sensors[j]
 
-            left, right, energy, charging = behaviour_command(
-                behaviour_ids[active], t_active, sensors, memory, key, state[0, s.BATTERY], dt, bp
+            left, right, charging = behaviour_command(
+                behaviour_ids[active], t_active, sensors, memory, key, bp
             )
-            travelled = drive_step(state, 0, left, right, dv)
+            speed_before = state[0, s.SPEED]
+            turn_before = state[0, s.TURN_RATE]
+            mean_speed = drive_step(state, 0, left, right, dv)
             if is_task[active]:
-                earned += travelled
-            if charging:
-                state[0, s.BATTERY] = energy
+                earned += abs(mean_speed) * dt
+            # Charging gains energy only at rest (or, first edition, whenever it is active);
+            # a charging robot that is still moving drains like any other.
+            if charging and (
+                not charge_at_rest
+                or at_rest_through_step(
+                    speed_before, turn_before, state[0, s.SPEED], state[0, s.TURN_RATE], dv
+                )
+            ):
+                state[0, s.BATTERY] = charged_energy(
+                    behaviour_ids[active], state[0, s.BATTERY], charge_steps, dt, bp
+                )
+                charge_steps += 1
             else:
                 state[0, s.BATTERY] = max(0.0, state[0, s.BATTERY] - drain)
             behaviour_steps[r, active] += 1

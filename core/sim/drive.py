@@ -4,6 +4,9 @@ The controller samples once per step (eq. 5) and holds its voltages for the step
 voltages held, eqs. (1)-(3) are linear first-order ODEs in v and phi-dot, solved exactly, so
 the 20 ms step needs no sub-stepping to stay stable; the pose follows the arc of the step-mean
 speeds (derivation and accuracy in docs/MODEL.md).
+
+The speed and integral states evolve linearly in themselves and in the wheel references, so
+`advance_speeds` can also drive a shadow state (a robot's own-motion credit, docs/MODEL.md).
 """
 
 from __future__ import annotations
@@ -16,6 +19,10 @@ from numba import njit
 from core.sim import robot as r
 from core.sim import state as s
 
+# A robot is at rest through a step when neither wheel's rim moves faster than this at any
+# instant of the step (docs/MODEL.md, "Second-edition model": 0.1 mm of travel per 20 ms).
+REST_RIM_SPEED_M_S = 0.005
+
 
 @njit(cache=True, inline="always", error_model="numpy")
 def wheel_speeds(speed: float, turn_rate: float, half_base: float, wheel_radius: float):  # type: ignore[no-untyped-def]
@@ -25,20 +32,21 @@ def wheel_speeds(speed: float, turn_rate: float, half_base: float, wheel_radius:
     return left, right
 
 
-@njit(cache=True, error_model="numpy")
-def drive_step(
+@njit(cache=True, inline="always", error_model="numpy")
+def advance_speeds(  # type: ignore[no-untyped-def]
     state: np.ndarray, i: int, ref_left: float, ref_right: float, dv: np.ndarray
-) -> float:
-    """Advance robot i by one step toward normalised wheel references; return path length (m)."""
+):
+    """Eqs. (1)-(5) over one step for row i's speeds and integral states (not its pose);
+    return the step-mean curvilinear speed (m/s) and turn rate (rad/s)."""
     dt = dv[r.DRIVE_DT]
-    half_base = dv[r.DRIVE_HALF_WHEEL_BASE]
-    wheel_radius = dv[r.DRIVE_WHEEL_RADIUS]
     ref_left = min(1.0, max(-1.0, ref_left)) * dv[r.DRIVE_REF_SCALE]
     ref_right = min(1.0, max(-1.0, ref_right)) * dv[r.DRIVE_REF_SCALE]
 
     speed = state[i, s.SPEED]
     turn_rate = state[i, s.TURN_RATE]
-    omega_left, omega_right = wheel_speeds(speed, turn_rate, half_base, wheel_radius)
+    omega_left, omega_right = wheel_speeds(
+        speed, turn_rate, dv[r.DRIVE_HALF_WHEEL_BASE], dv[r.DRIVE_WHEEL_RADIUS]
+    )
     # Eq. (4) with the integral states at time t, then eq. (5).
     u_left = dv[r.DRIVE_KP] * omega_left + dv[r.DRIVE_KI] * state[i, s.INTEGRAL_LEFT]
     u_right = dv[r.DRIVE_KP] * omega_right + dv[r.DRIVE_KI] * state[i, s.INTEGRAL_RIGHT]
@@ -51,7 +59,17 @@ def drive_step(
     mean_turn = turn_ss + (turn_rate - turn_ss) * dv[r.DRIVE_MEAN_W]
     state[i, s.SPEED] = speed_ss + (speed - speed_ss) * dv[r.DRIVE_DECAY_V]
     state[i, s.TURN_RATE] = turn_ss + (turn_rate - turn_ss) * dv[r.DRIVE_DECAY_W]
+    return mean_speed, mean_turn
 
+
+@njit(cache=True, error_model="numpy")
+def drive_step(
+    state: np.ndarray, i: int, ref_left: float, ref_right: float, dv: np.ndarray
+) -> float:
+    """Advance robot i by one step toward normalised wheel references; return the step-mean
+    curvilinear speed (m/s, negative backwards): the step's path length is |it| dt."""
+    dt = dv[r.DRIVE_DT]
+    mean_speed, mean_turn = advance_speeds(state, i, ref_left, ref_right, dv)
     heading = state[i, s.HEADING]
     dtheta = mean_turn * dt
     if abs(dtheta) < 1e-9:
@@ -62,4 +80,19 @@ def drive_step(
         state[i, s.X] += radius * (math.sin(heading + dtheta) - math.sin(heading))
         state[i, s.Y] -= radius * (math.cos(heading + dtheta) - math.cos(heading))
     state[i, s.HEADING] = (heading + dtheta + math.pi) % (2.0 * math.pi) - math.pi
-    return abs(mean_speed) * dt
+    return mean_speed
+
+
+@njit(cache=True, inline="always", error_model="numpy")
+def at_rest_through_step(  # type: ignore[no-untyped-def]
+    speed_before: float, turn_before: float, speed_after: float, turn_after: float, dv
+) -> bool:
+    """Whether no wheel rim moved faster than REST_RIM_SPEED_M_S at any instant of the step.
+
+    Within a step v and phi-dot are exponentials (monotone), so each one's largest magnitude
+    is at an end of the step, and a wheel's rim speed |v +- phi-dot L/2| is at most
+    max|v| + max|phi-dot| L/2.
+    """
+    speed = max(abs(speed_before), abs(speed_after))
+    turn = max(abs(turn_before), abs(turn_after))
+    return speed + turn * dv[r.DRIVE_HALF_WHEEL_BASE] <= REST_RIM_SPEED_M_S

@@ -9,12 +9,13 @@ from __future__ import annotations
 
 from collections.abc import Sequence
 from dataclasses import dataclass
+from typing import Literal
 
 import numpy as np
 from numba import njit
 
 from core.sim import state as s
-from core.sim.drive import drive_step
+from core.sim.drive import at_rest_through_step, drive_step
 from core.sim.obstacles import moving_obstacle_trajectory
 from core.sim.sensors import HIT_MOVING_OBSTACLE, HIT_NOTHING, scratch_size, sense
 from core.sim.world import World
@@ -44,10 +45,15 @@ class Observation:
     reason: np.ndarray  # (n_robots,) int8 TERMINATION_* code
     termination_step: np.ndarray  # (n_robots,) int, -1 while running
     distance_m: np.ndarray  # (n_robots,) path length travelled in the last step
+    at_rest: np.ndarray  # (n_robots,) bool: no wheel rim moved faster than 5 mm/s in it
 
 
 class KheperaVectorEnv:
-    """reset(seed) then step(wheel_references) until `steps`; terminated robots stay put."""
+    """reset(seed) then step(wheel_references) until `steps`; terminated robots stay put.
+
+    charging: "at_rest" (a robot marked charging gains only on steps at rest and drains
+    otherwise) or "while_moving" (first edition: it never drains), as `evaluation.charging`.
+    """
 
     def __init__(
         self,
@@ -57,6 +63,7 @@ class KheperaVectorEnv:
         steps: int,
         battery_life_s: float,
         n_moving: int | None = None,
+        charging: Literal["at_rest", "while_moving"] = "at_rest",
     ) -> None:
         starts = world.arena.robot_starts
         if copies > len(starts):
@@ -70,6 +77,9 @@ class KheperaVectorEnv:
             raise ValueError(
                 f"n_moving={self.n_moving} exceeds the arena's {available} moving obstacle starts"
             )
+        if charging not in ("at_rest", "while_moving"):
+            raise ValueError(f"charging={charging!r}; choose 'at_rest' or 'while_moving'")
+        self.charge_at_rest = charging == "at_rest"
         self.world = world
         self.n_individuals = n_individuals
         self.copies = copies
@@ -104,6 +114,7 @@ class KheperaVectorEnv:
         self.reason = np.zeros(self.n_robots, dtype=np.int8)
         self.termination_step = np.full(self.n_robots, -1, dtype=np.int64)
         self._distance = np.zeros(self.n_robots)
+        self._at_rest = np.ones(self.n_robots, dtype=np.bool_)
         self._sense_all()
         return self._observation()
 
@@ -119,7 +130,8 @@ class KheperaVectorEnv:
     ) -> Observation:
         """Advance one step of dt_s with normalised (left, right) references per robot.
 
-        Robots marked charging do not drain their battery and gain battery_gain instead.
+        Robots marked charging gain battery_gain instead of draining; with charging
+        "at_rest", only on steps at rest (they drain while they still move).
         """
         if self._t >= self.steps:
             raise RuntimeError(f"the episode has ended after {self.steps} steps; call reset()")
@@ -136,6 +148,7 @@ class KheperaVectorEnv:
             np.asarray(charge_mask, dtype=np.bool_),
             np.asarray(gain, dtype=np.float64),
             self.drain_per_step,
+            self.charge_at_rest,
             self._t,
             self.copies,
             self._trajectories,
@@ -146,6 +159,7 @@ class KheperaVectorEnv:
             self.reason,
             self.termination_step,
             self._distance,
+            self._at_rest,
         )
         return self._observation()
 
@@ -170,6 +184,7 @@ class KheperaVectorEnv:
             reason=self.reason.copy(),
             termination_step=self.termination_step.copy(),
             distance_m=self._distance.copy(),
+            at_rest=self._at_rest.copy(),
         )
 
 
@@ -208,6 +223,7 @@ def _step_all(  # type: ignore[no-untyped-def]
     charging,
     gain,
     drain,
+    charge_at_rest,
     t,
     copies,
     trajectories,
@@ -218,15 +234,22 @@ def _step_all(  # type: ignore[no-untyped-def]
     reason,
     termination_step,
     distance,
+    at_rest,
 ):
     near = np.empty(scratch_size(geometry, trajectories.shape[2]), dtype=np.int64)
     n_sensors = geometry[0].shape[0]
     for i in range(state.shape[0]):
         distance[i] = 0.0
+        at_rest[i] = True  # a terminated robot stays put
         if reason[i] != RUNNING:
             continue
-        distance[i] = drive_step(state, i, refs[i, 0], refs[i, 1], dv)
-        if charging[i]:
+        speed_before = state[i, s.SPEED]
+        turn_before = state[i, s.TURN_RATE]
+        distance[i] = abs(drive_step(state, i, refs[i, 0], refs[i, 1], dv)) * dv[0]
+        at_rest[i] = at_rest_through_step(
+            speed_before, turn_before, state[i, s.SPEED], state[i, s.TURN_RATE], dv
+        )
+        if charging[i] and (at_rest[i] or not charge_at_rest):
             state[i, s.BATTERY] = min(1.0, max(0.0, state[i, s.BATTERY] + gain[i]))
         else:
             state[i, s.BATTERY] = max(0.0, state[i, s.BATTERY] - drain)

@@ -33,22 +33,20 @@ def test_exponential_charge_compounds():
 
 
 @pytest.mark.parametrize("delay", [0, 1, 10, 25])
-def test_delayed_linear_charge_waits_then_adds_cd_dt(delay):
+def test_delayed_linear_charge_waits_delay_charging_steps_then_adds_cd_dt(delay):
     c_d = 0.3
     bp = packed(charge_delay_steps=delay, charge_linear_rate_per_s=c_d)
     energy = 0.4
-    t = 0.0
     for step in range(delay + 20):
-        after = delayed_linear_charge(energy, t, DT_S, bp)
+        after = delayed_linear_charge(energy, step, DT_S, bp)
         if step < delay:
             assert after == energy, f"charged during delay step {step}"
         else:
             assert after == energy + c_d * DT_S
         energy = after
-        t += DT_S  # behaviour time as the rollout kernel accumulates it
     assert energy == pytest.approx(0.4 + 20 * c_d * DT_S, abs=1e-12)
 
 
 def test_delayed_linear_charge_is_capped_at_full():
     bp = packed(charge_delay_steps=0, charge_linear_rate_per_s=1.0)
-    assert delayed_linear_charge(0.995, 0.0, DT_S, bp) == 1.0
+    assert delayed_linear_charge(0.995, 0, DT_S, bp) == 1.0

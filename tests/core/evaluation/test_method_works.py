@@ -6,6 +6,7 @@ from __future__ import annotations
 import numpy as np
 import pytest
 
+from core.editions import first_edition
 from core.evaluation.evaluate import evaluate
 from core.evaluation.organiser import genome_layout
 from core.evolution import evolve
@@ -17,10 +18,13 @@ CHARGING = 2  # index of B3.1 in the quartet
 
 def _reduced_spec(seed: int) -> ExperimentSpec:
     # The battery lasts 6 s of a 20 s evaluation: a robot that never charges cannot finish.
-    return ExperimentSpec(
-        seed=seed,
-        ga={"population_size": 30, "generations": 40},
-        evaluation={"steps": 1000, "copies": 3, "battery_life_s": 6.0},
+    # The first edition's model (charging while moving), where this budget discovers charging.
+    return first_edition(
+        ExperimentSpec(
+            seed=seed,
+            ga={"population_size": 30, "generations": 40},
+            evaluation={"steps": 1000, "copies": 3, "battery_life_s": 6.0},
+        )
     )
 
 
