@@ -15,7 +15,7 @@ from core.spec import ExperimentSpec
 def first_edition_overrides() -> dict[str, dict[str, Any]]:
     """Nested spec fields (section -> field -> value) of the first edition's model."""
     return {
-        "evaluation": {"charging": "while_moving"},
+        "evaluation": {"charging": "while_moving", "task_credit": "path"},
     }
 
 

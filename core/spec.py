@@ -98,6 +98,11 @@ class EvaluationSpec(SpecModel):
         description="when a charging behaviour gains energy: only on steps the robot is at "
         "rest (second edition), or on every step it is active ('while_moving', first edition)",
     )
+    task_credit: Literal["own_motion", "path"] = Field(
+        default="own_motion",
+        description="what a task behaviour earns: the forward motion its own wheel references "
+        "cause (second edition), or the path length while it is active ('path', first edition)",
+    )
 
 
 class ExperimentSpec(SpecModel):

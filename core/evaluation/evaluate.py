@@ -172,6 +172,7 @@ def _run(
         ev.steps,
         ev.dt_s / ev.battery_life_s,
         ev.charging == "at_rest",
+        ev.task_credit == "own_motion",
         world.drive,
         world.behaviour,
         world.geometry,

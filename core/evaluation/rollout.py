@@ -17,7 +17,7 @@ from core.behaviours.registry import BehaviourId
 from core.behaviours.scout import rotational_scout, seeking_scout
 from core.behaviours.wander import drunkards_walk, straight_wander
 from core.sim import state as s
-from core.sim.drive import at_rest_through_step, drive_step
+from core.sim.drive import advance_speeds, at_rest_through_step, drive_step
 from core.sim.env import (
     BATTERY_DEPLETED,
     COLLIDED_MOVING_OBSTACLE,
@@ -94,6 +94,7 @@ def rollout(  # type: ignore[no-untyped-def]
     steps,
     drain,
     charge_at_rest,
+    own_motion_credit,
     # world
     dv,
     bp,
@@ -118,7 +119,8 @@ def rollout(  # type: ignore[no-untyped-def]
     n_util = coefficients.shape[1]
     first_abstract = n_sensors + 1
     dt = dv[0]
-    state = np.zeros((1, s.N_COLUMNS))
+    # Row 0: the robot; row 1: the shadow drive of own-motion credit (speeds and integrals).
+    state = np.zeros((2, s.N_COLUMNS))
     memory = np.zeros(mem_cols.N_COLUMNS)
     sensors = np.zeros(n_sensors)
     z = np.zeros(first_abstract + n_util)
@@ -192,6 +194,8 @@ def rollout(  # type: ignore[no-untyped-def]
                 active = best
                 t_active = 0.0
                 charge_steps = 0
+                if own_motion_credit and is_task[active]:
+                    state[1, :] = 0.0  # the shadow starts at rest at each task activation
             if trace:
                 trace_active[r, t] = active
                 for a in range(n_available):
@@ -209,7 +213,15 @@ def rollout(  # type: ignore[no-untyped-def]
             turn_before = state[0, s.TURN_RATE]
             mean_speed = drive_step(state, 0, left, right, dv)
             if is_task[active]:
-                earned += abs(mean_speed) * dt
+                if own_motion_credit:
+                    # The drive is linear: the actual motion is the free response of the
+                    # state at activation plus the forced response of this behaviour's own
+                    # references, which the shadow (started at rest) computes. Credit the
+                    # forward motion both agree on: never momentum, never backwards.
+                    own_speed, _ = advance_speeds(state, 1, left, right, dv)
+                    earned += max(0.0, min(own_speed, mean_speed)) * dt
+                else:
+                    earned += abs(mean_speed) * dt
             # Charging gains energy only at rest (or, first edition, whenever it is active);
             # a charging robot that is still moving drains like any other.
             if charging and (
