@@ -16,6 +16,11 @@ def first_edition_overrides() -> dict[str, dict[str, Any]]:
     """Nested spec fields (section -> field -> value) of the first edition's model."""
     return {
         "evaluation": {"charging": "while_moving", "task_credit": "path"},
+        "behaviour": {
+            "drunkard_clock": "per_activation",
+            "drunkard_run_min_s": 1.0,
+            "drunkard_run_max_s": 4.0,
+        },
     }
 
 

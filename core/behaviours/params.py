@@ -5,6 +5,8 @@ The paper names most of these constants without values; docs/MODEL.md gives each
 
 from __future__ import annotations
 
+from typing import Literal
+
 import numpy as np
 from pydantic import ConfigDict, Field, model_validator
 
@@ -30,7 +32,8 @@ CHARGE_DELAY_STEPS = 15
 SCOUT_SPEED = 16
 SEEK_C1 = 17
 SEEK_C2 = 18
-N_PARAMS = 19
+DRUNKARD_CUMULATIVE = 19  # 1.0: B1.2's phase clock runs on across activations
+N_PARAMS = 20
 
 
 class BehaviourParams(SpecModel):
@@ -38,8 +41,14 @@ class BehaviourParams(SpecModel):
 
     model_config = ConfigDict(frozen=True, extra="forbid")
     wander_speed: float = Field(default=0.3, ge=0.0, le=1.0)
-    drunkard_run_min_s: float = Field(default=1.0, gt=0.0, le=60.0)
-    drunkard_run_max_s: float = Field(default=4.0, gt=0.0, le=60.0)
+    drunkard_run_min_s: float = Field(default=0.5, gt=0.0, le=60.0)
+    drunkard_run_max_s: float = Field(default=2.0, gt=0.0, le=60.0)
+    drunkard_clock: Literal["cumulative", "per_activation"] = Field(
+        default="cumulative",
+        description="B1.2's runs and turns are timed by the time spent in B1.2 so far "
+        "(cumulative) or by the time since its last activation, each activation starting a "
+        "new run (per_activation, first edition)",
+    )
     turn_speed: float = Field(default=0.3, gt=0.0, le=1.0)
     avoid_threshold: float = Field(default=0.05, ge=0.0, le=1.0)
     recede_threshold: float = Field(default=0.3, ge=0.0, le=1.0)
@@ -87,4 +96,5 @@ class BehaviourParams(SpecModel):
         out[SCOUT_SPEED] = self.scout_speed
         out[SEEK_C1] = self.seek_c1_rad_s
         out[SEEK_C2] = self.seek_c2_rad_s
+        out[DRUNKARD_CUMULATIVE] = 1.0 if self.drunkard_clock == "cumulative" else 0.0
         return out

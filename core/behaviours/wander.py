@@ -20,21 +20,31 @@ def straight_wander(bp: np.ndarray) -> tuple[float, float]:
 
 @njit(cache=True, error_model="numpy")
 def drunkards_walk(
-    t_s: float, mem: np.ndarray, key: np.uint64, bp: np.ndarray
+    t_s: float, dt_s: float, mem: np.ndarray, key: np.uint64, bp: np.ndarray
 ) -> tuple[float, float]:
     """B1.2: straight runs of random duration, each followed by an in-place turn to a random
-    new heading (angle uniform on [-pi, pi), timed at the nominal turn rate)."""
-    if t_s == 0.0:  # (re)activated: begin with a run
+    new heading (angle uniform on [-pi, pi), timed at the nominal turn rate).
+
+    The phases are timed by a clock: the behaviour time t_s (per activation: each activation
+    begins a new run), or the time spent in B1.2 over all activations (cumulative: an
+    interrupted run or turn resumes where it stopped). Call once per step B1.2 is active.
+    """
+    if bp[p.DRUNKARD_CUMULATIVE] != 0.0:
+        clock = mem[m.WALK_CLOCK_S]
+        mem[m.WALK_CLOCK_S] = clock + dt_s
+    else:
+        clock = t_s
+    if clock == 0.0:  # first step (of the activation, or of all B1.2 time): begin with a run
         mem[m.TURN_DIRECTION] = 0.0
         mem[m.PHASE_END_S] = _run_duration(mem, key, bp)
-    elif t_s >= mem[m.PHASE_END_S]:
+    elif clock >= mem[m.PHASE_END_S]:
         if mem[m.TURN_DIRECTION] == 0.0:
             angle = (2.0 * _draw(mem, key) - 1.0) * math.pi
             mem[m.TURN_DIRECTION] = 1.0 if angle >= 0.0 else -1.0
-            mem[m.PHASE_END_S] = t_s + abs(angle) / bp[p.NOMINAL_TURN_RATE]
+            mem[m.PHASE_END_S] = clock + abs(angle) / bp[p.NOMINAL_TURN_RATE]
         else:
             mem[m.TURN_DIRECTION] = 0.0
-            mem[m.PHASE_END_S] = t_s + _run_duration(mem, key, bp)
+            mem[m.PHASE_END_S] = clock + _run_duration(mem, key, bp)
     direction = mem[m.TURN_DIRECTION]
     if direction == 0.0:
         return bp[p.WANDER_SPEED], bp[p.WANDER_SPEED]

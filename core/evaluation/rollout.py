@@ -39,7 +39,7 @@ _B41 = int(BehaviourId.ROTATIONAL_SCOUTING)
 
 
 @njit(cache=True, error_model="numpy")
-def behaviour_command(behaviour_id, t_s, sensors, memory, key, bp):  # type: ignore[no-untyped-def]
+def behaviour_command(behaviour_id, t_s, dt_s, sensors, memory, key, bp):  # type: ignore[no-untyped-def]
     """Wheel references of one behaviour and whether it is a charging one: (left, right, charging).
 
     Charging behaviours stand still; `charged_energy` gives what their step adds.
@@ -47,7 +47,7 @@ def behaviour_command(behaviour_id, t_s, sensors, memory, key, bp):  # type: ign
     if behaviour_id == _B11:
         left, right = straight_wander(bp)
     elif behaviour_id == _B12:
-        left, right = drunkards_walk(t_s, memory, key, bp)
+        left, right = drunkards_walk(t_s, dt_s, memory, key, bp)
     elif behaviour_id == _B21:
         left, right = rotate_away_stop(sensors, bp)
     elif behaviour_id == _B22:
@@ -207,7 +207,7 @@ def rollout(  # type: ignore[no-untyped-def]
                     trace_sensors[r, t, j] = sensors[j]
 
             left, right, charging = behaviour_command(
-                behaviour_ids[active], t_active, sensors, memory, key, bp
+                behaviour_ids[active], t_active, dt, sensors, memory, key, bp
             )
             speed_before = state[0, s.SPEED]
             turn_before = state[0, s.TURN_RATE]

@@ -26,7 +26,7 @@ def _walk(key: int, steps: int, bp: np.ndarray):
     t = 0.0
     end = None
     for _ in range(steps):
-        commands.append(drunkards_walk(t, mem, np.uint64(key), bp))
+        commands.append(drunkards_walk(t, DT_S, mem, np.uint64(key), bp))
         if mem[m.PHASE_END_S] != end:
             end = mem[m.PHASE_END_S]
             planned.append((t, end, mem[m.TURN_DIRECTION] != 0.0))
@@ -92,15 +92,62 @@ def test_drunkards_walk_different_keys_differ():
     assert not np.array_equal(a, b)
 
 
-def test_drunkards_walk_restarts_with_a_run_when_reactivated():
-    bp = packed()
+def test_per_activation_clock_restarts_with_a_run_when_reactivated():
+    bp = packed(drunkard_clock="per_activation")
     v = DEFAULTS.wander_speed
     mem = fresh_memory()
     t = 0.0
     for _ in range(400):  # long enough to be mid-turn or mid-run
-        drunkards_walk(t, mem, np.uint64(8), bp)
+        drunkards_walk(t, DT_S, mem, np.uint64(8), bp)
         t += DT_S
     # Behaviour time 0 means just (re)activated: a fresh run.
-    assert drunkards_walk(0.0, mem, np.uint64(8), bp) == (v, v)
+    assert drunkards_walk(0.0, DT_S, mem, np.uint64(8), bp) == (v, v)
     assert mem[m.TURN_DIRECTION] == 0.0
     assert DEFAULTS.drunkard_run_min_s <= mem[m.PHASE_END_S] <= DEFAULTS.drunkard_run_max_s
+
+
+def _activations(rng: np.random.Generator, steps: int, low_s: float, high_s: float):
+    """Behaviour times of B1.2's steps when an organiser re-activates it every U(low, high) s."""
+    times: list[float] = []
+    while len(times) < steps:
+        n = max(1, round(rng.uniform(low_s, high_s) / DT_S))
+        t = 0.0
+        for _ in range(n):
+            times.append(t)
+            t += DT_S
+    return times[:steps]
+
+
+def test_cumulative_clock_resumes_where_the_last_activation_stopped():
+    """With the cumulative clock, B1.2's commands depend only on how long it has run in all:
+    re-activated every 0.3-1 s it does exactly what it does when it runs alone."""
+    bp = packed()
+    alone, _ = _walk(77, 5000, bp)
+    mem = fresh_memory()
+    times = _activations(np.random.default_rng(0), 5000, 0.3, 1.0)
+    interrupted = [drunkards_walk(t, DT_S, mem, np.uint64(77), bp) for t in times]
+    np.testing.assert_array_equal(np.array(interrupted), alone)
+
+
+def _turning_share(bp: np.ndarray, times: list[float], key: int = 5) -> float:
+    mem = fresh_memory()
+    commands = np.array([drunkards_walk(t, DT_S, mem, np.uint64(key), bp) for t in times])
+    return float(np.mean(commands[:, 0] != commands[:, 1]))
+
+
+def test_drunkards_walk_turns_at_a_time_scale_an_organiser_can_use():
+    """Share of turning steps: a turn of |angle| ~ U(0, pi) at the nominal rate lasts
+    pi/2 / rate on average, a run (min + max)/2; each phase rounds up to whole steps (+1/2)."""
+    rate = 2 * DEFAULTS.turn_speed * ROBOT.top_speed_m_s / ROBOT.wheel_base_m
+    turn_steps = math.pi / 2 / rate / DT_S + 0.5
+    run_steps = (DEFAULTS.drunkard_run_min_s + DEFAULTS.drunkard_run_max_s) / 2 / DT_S + 0.5
+    expected = turn_steps / (turn_steps + run_steps)
+    steps = 100_000
+    alone = [k * DT_S for k in range(steps)]
+    reactivated = _activations(np.random.default_rng(1), steps, 0.3, 1.0)
+    assert _turning_share(packed(), alone) == pytest.approx(expected, abs=0.01)
+    assert _turning_share(packed(), reactivated) == pytest.approx(expected, abs=0.01)
+    # The first edition: runs of 1-4 s restarted at every activation never reach a turn.
+    first = packed(drunkard_clock="per_activation", drunkard_run_min_s=1.0, drunkard_run_max_s=4.0)
+    assert _turning_share(first, alone) > 0.04
+    assert _turning_share(first, reactivated) == 0.0
