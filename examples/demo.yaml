@@ -19,6 +19,19 @@
 # Those environments were generation seeds 1000-1019 of the run's own seed; the demo seed is
 # none of the study's (runs 1-5, validation and random baseline 2004, baseline sweep 999), so
 # choosing it used no environment the study reports on.
+#
+# The demo runs the FIRST EDITION's model (charging while moving, task credit = path; the
+# quartet has no B1.2), so that the table above still holds. With the second edition's model
+# (docs/MODEL.md, "Second-edition model": charging only at rest, task distance from the task
+# behaviour's own motion) no seed of 6-20 finds an organiser that charges at this budget:
+#   6: 0/3, 3.26   7: 0/3, 2.56   8: 0/3, 3.00   9: 0/3, 3.84  10: 0/3, 2.49
+#  11: 0/3, 2.93  12: 0/3, 1.68  13: 0/3, 2.54  14: 0/3, 4.10  15: 0/3, 4.59
+#  16: 0/3, 2.92  17: 0/3, 2.94  18: 0/3, 2.94  19: 0/3, 2.63  20: 0/3, 4.30
+# and 250 generations left seeds 11, 17 and 19 at 0/3 (no better than at 100) and seed 14 at
+# 1/3 (6.22): the flickering that charged while moving no longer pays, and the first
+# edition's search (issue 12, items 1-3) rarely finds an organiser that stops long enough.
+# Once the second edition's search settings land, drop the two first-edition fields below
+# and pick the seed again from 6-20 as above.
 name: demo
 seed: 14
 organiser:
@@ -30,6 +43,8 @@ evaluation:
   dt_s: 0.02
   battery_life_s: 6.0
   fitness_measure: sum
+  charging: while_moving     # first edition, see above
+  task_credit: path          # first edition, see above
 ga:
   population_size: 50
   generations: 100

@@ -1,5 +1,6 @@
 """Evidence that the UM method works: with a reduced budget the GA improves a lot, discovers
-charging on its own, and beats an organiser that only ever runs the task behaviour."""
+charging on its own (first edition's model), and beats an organiser that only ever runs the
+task behaviour (both editions)."""
 
 from __future__ import annotations
 
@@ -51,6 +52,29 @@ def test_evolution_improves_discovers_charging_and_beats_task_only(seed):
     assert final.behaviour_share[0, CHARGING] > 0.01
 
     # ...and travels farther than running the task behaviour alone, on fresh seeds too.
+    task_only = _task_only(spec)
+    for g in range(3):
+        seed_g = generation_seed(spec.seed, 1000 + g)
+        evolved = evaluate(spec, best.best_chromosome[None, :], seed_g).fitness[0]
+        naive = evaluate(spec, task_only[None, :], seed_g).fitness[0]
+        assert evolved > naive
+
+
+@pytest.mark.slow
+@pytest.mark.parametrize("seed", [1, 2])
+def test_second_edition_evolution_improves_and_beats_task_only(seed):
+    """The second edition's model (charging at rest, own-motion credit) at the same budget: the
+    GA still improves a lot and beats the task-only organiser on fresh seeds, but it does not
+    reliably discover charging (docs/MODEL.md, "Second-edition model"): the flickering that
+    charged while moving no longer pays, and holding B3.x long enough to stop is rarer."""
+    spec = ExperimentSpec(
+        seed=seed,
+        ga={"population_size": 30, "generations": 40},
+        evaluation={"steps": 1000, "copies": 3, "battery_life_s": 6.0},
+    )
+    result = evolve(spec)
+    first, best = result.history[0], result.best
+    assert best.best > 2.5 * first.best
     task_only = _task_only(spec)
     for g in range(3):
         seed_g = generation_seed(spec.seed, 1000 + g)
