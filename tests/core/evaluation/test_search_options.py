@@ -8,6 +8,7 @@ import numpy as np
 import pytest
 from pydantic import ValidationError
 
+from core.editions import first_edition_overrides, merge_overrides
 from core.evaluation.evaluate import evaluate, replay
 from core.evaluation.organiser import genome_layout
 from core.evolution import ask_spec, gene_ranges
@@ -19,11 +20,15 @@ from core.study.analysis import utilities_match_trace
 from core.study.baselines import hand_coded_chromosome, random_chromosomes
 from core.um.genome import split
 
-SMALL = {
-    "seed": 11,
-    "ga": {"population_size": 6, "generations": 3},
-    "evaluation": {"copies": 2, "steps": 150, "battery_life_s": 2.0},
-}
+# With the first edition's model (core.editions), so that only the search options vary.
+SMALL = merge_overrides(
+    {
+        "seed": 11,
+        "ga": {"population_size": 6, "generations": 3},
+        "evaluation": {"copies": 2, "steps": 150, "battery_life_s": 2.0},
+    },
+    first_edition_overrides(),
+)
 
 # Computed on main at af241ef (before the search options existed) by this same loop, with
 # core.ga.ask(spec.ga, state) in place of ask_spec: sha256 over every generation's population
