@@ -31,12 +31,13 @@ PANEL_IN = 2.6
 def arbitrate(
     layout: GenomeLayout, chromosome: np.ndarray, z: np.ndarray
 ) -> tuple[np.ndarray, np.ndarray]:
-    """Utilities of every available behaviour (n, n_available) at raw states z (n, n_variables),
-    and the index of the behaviour the organiser picks at each (n,)."""
+    """Utilities of every available behaviour (n, n_available) at raw states z (n, n_variables;
+    sensors and E as the trace records them), and the index of the behaviour the organiser
+    picks at each (n,). The layout's decoding applies: `split` decodes the rates, and the
+    sensed variables are scaled as the kernel scales them (`scale_states`)."""
     coefficients, _ = split(layout, chromosome)
     coefficients = coefficients.reshape(layout.n_utilities, layout.n_monomials)
-    scaled = scale_states(layout, z)  # the polynomial sees the layout's scaled variables
-    own = utilities_reference(scaled, layout.monomial_exponents, coefficients)
+    own = utilities_reference(scale_states(layout, z), layout.monomial_exponents, coefficients)
     columns = [
         own[:, layout.utility_slot(c)] if c != layout.zero_utility else np.zeros(own.shape[0])
         for c in layout.behaviours
@@ -53,7 +54,8 @@ def slice_states(
     active: str,
     t_active_s: float = 0.0,
 ) -> np.ndarray:
-    """States (len(energies), len(front_sums), n_variables) of the slice while `active` runs."""
+    """Raw states (len(energies), len(front_sums), n_variables) of the slice while `active`
+    runs (its abstract variable from the decoded b1, b2, |b3|)."""
     _, b = split(layout, chromosome)
     b = b.reshape(layout.n_utilities, 3)
     s_grid, e_grid = np.meshgrid(front_sums, energies)

@@ -16,16 +16,27 @@ from core.um.utility import abstract_variable
 QUARTET = ["B1.1", "B2.1", "B3.1", "B4.1"]
 
 
-@pytest.fixture(scope="module")
-def replayed():
-    spec = ExperimentSpec(organiser={"behaviours": QUARTET}, evaluation={"steps": 300, "copies": 3})
+def _replayed(**encoding: str):
+    spec = ExperimentSpec(
+        organiser={"behaviours": QUARTET, **encoding}, evaluation={"steps": 300, "copies": 3}
+    )
     layout = genome_layout(spec.organiser)
     genes = np.random.default_rng(11).uniform(-1.0, 1.0, layout.n_genes)
     return layout, genes, replay(spec, genes, generation_seed=5)
 
 
-def test_arbitration_matches_the_kernels_choice_at_every_replayed_state(replayed) -> None:
-    layout, genes, trace = replayed
+@pytest.fixture(scope="module")
+def replayed():
+    return _replayed()
+
+
+@pytest.mark.parametrize(
+    "encoding",
+    [{}, {"variable_scaling": "normalised", "rate_encoding": "log"}],
+    ids=["first-edition", "normalised-log"],
+)
+def test_arbitration_matches_the_kernels_choice_at_every_replayed_state(encoding) -> None:
+    layout, genes, trace = _replayed(**encoding)
     checked, behaviours = 0, set()
     for copy in range(trace.active.shape[0]):
         executed = trace.active[copy] >= 0
