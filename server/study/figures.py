@@ -138,11 +138,9 @@ def render_figures(numbers: StudyNumbers, statistics: dict[str, Any]) -> dict[st
     visited = _visited(numbers.traces, layout.behaviours)
     every_front = np.concatenate([f for f, _ in visited.values()] or [np.zeros(1)])
     front_max = max(0.1, 1.1 * float(np.quantile(every_front, 0.99)))
-    # The run's reported organiser (its selection's winner where numbers carry one).
-    reported = getattr(numbers, "analysed_chromosome", None)
     figures["manifold.png"] = render_manifold(
         layout,
-        numbers.analysed.best_chromosome if reported is None else reported,
+        numbers.analysed_chromosome,  # the run's reported organiser
         front_max,
         visited=visited,
         title=f"{numbers.analysed.run.key}: the analysed organiser",

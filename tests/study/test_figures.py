@@ -38,7 +38,9 @@ def numbers() -> StudyNumbers:
         run, "exp-test", zeros, zeros, zeros, 0, 0.0, 0, 0, 1, chromosome, np.zeros(3),
         ("running",) * 3, None, None,
     )  # fmt: skip
-    return StudyNumbers(data=data, curves=curves, traces=traces, analysed=analysed)
+    return StudyNumbers(
+        data=data, curves=curves, traces=traces, analysed=analysed, analysed_chromosome=chromosome
+    )
 
 
 def test_every_linked_figure_is_drawn(numbers: StudyNumbers) -> None:
