@@ -64,7 +64,7 @@ def study_cost(
         "reach": sum(
             _evaluations(r, -(-r.spec.ga.generations // budget.reach_every) + 2,
                          budget.selection_episodes)
-            for r in basic_i
+            for r in [*basic_i, *seeded_runs]
         )
         if budget.reach_every
         else 0,

@@ -127,7 +127,8 @@ def study_numbers(
         hand_numbers = _validation_summary(hand_validation, 0)
         threshold_key = "measure_ii" if members[0].run.measure == "II" else "measure_i"
         threshold = hand_numbers[threshold_key]
-        if budget.reach_every and members[0].run.group in ("basic", "seeded"):
+        sampled = members[0].run.group in ("basic", "seeded") and members[0].run.measure == "I"
+        if budget.reach_every and sampled:
             hand_selection[config] = hand_coded_score(spec, rule, picking)
         for b, r in enumerate(members):
             replayed = evaluate(r.run.spec, r.best_chromosome[None], r.best_generation_seed)
