@@ -136,3 +136,12 @@ def test_env_charges_at_rest_like_the_rollout():
     np.testing.assert_array_equal(np.array(poses), trace.poses[0])
     np.testing.assert_allclose(np.array(battery), trace.battery[0], atol=1e-12)
     assert np.any(np.diff(trace.battery[0]) > 0)  # it did charge
+
+
+def test_charging_and_drunkard_clock_are_validated_with_their_choices():
+    with pytest.raises(ValueError, match="charging"):
+        open_space_spec(["B1.1", "B3.1"], steps=10, charging="sometimes")
+    with pytest.raises(ValueError, match="drunkard_clock"):
+        BehaviourParams(drunkard_clock="hourly")  # type: ignore[arg-type]
+    with pytest.raises(ValueError, match="charging"):
+        KheperaVectorEnv(World.build(arena=OPEN_SPACE), 1, 1, 10, 1.0, charging="sometimes")  # type: ignore[arg-type]
