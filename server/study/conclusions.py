@@ -225,11 +225,14 @@ def _primary(data: dict[str, Any]) -> str:
             f"validation (measure I): {numbers}. The method finds working organisers without "
             "a designer, but not, at this budget, organisers as good as a designer's."
         )
-    return (
+    text = (
         "On validation (measure I) there is no detectable difference between the evolved "
         f"organisers of the basic quartet and the hand-coded organiser ({numbers}): this study "
-        "shows neither that the method matches a designer's rule nor that it falls short."
+        "shows neither that the method matches a designer's rule nor that it falls short"
     )
+    if power_note(_families(data).get("basic", [])):
+        return text + f", and with {record['n_a']} seeds no test of this table could."
+    return text + "."
 
 
 def _against_random(data: dict[str, Any]) -> str:

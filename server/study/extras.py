@@ -112,13 +112,26 @@ def _hand_coded_tuning(data: dict[str, Any], title: str) -> str:
 
 def _selection(data: dict[str, Any], title: str) -> str:
     s = data["selection"]
-    return (
+    text = (
         f"## {title}\n\n"
         f"Each run reports the winner among k = {s.get('k')} candidates from its last "
         f"{s.get('from_last_generations')} generations, scored on {s.get('episodes')} "
         f"{s.get('environments', 'selection')} episodes (never validation ones): "
         f"{s.get('rule', '')}.\n"
     )
+    records = _family(data, "selection")
+    if records:
+        text += (
+            "\nThe reported organiser against the run's stored best (the luckiest training "
+            "evaluation), both validated; the test is the signed-rank test of the per-run "
+            "differences (reported - stored best), Holm across the rows:\n\n"
+            + tests_table(records, {}, lambda r: f"`{r['config']}` reported")
+            + "\n"
+        )
+        note = power_note(records)
+        if note:
+            text += "\n" + note + "\n"
+    return text
 
 
 def _reach(data: dict[str, Any], title: str) -> str:
@@ -142,11 +155,14 @@ def _seeded(data: dict[str, Any], title: str) -> str:
     records = _family(data, "seeded")
     kept = sum(bool(r.get("hand_coded_in_generation_0")) for r in s["runs"].values())
     mean = data["statistics"]["intervals"].get("seeded/I", {}).get("measure_i")
+    n = len(s["runs"])
+    encoding = str(s.get("encoding", "")).rstrip(".")
     parts = [
         f"## {title}\n",
-        f"{len(s['runs'])} runs start from a population holding the hand-coded organiser "
-        f"(`{s.get('spec_field')}`; in generation 0 of {kept} of them). {s.get('encoding', '')}. "
-        f"Validated (measure I): "
+        f"{n} run{'s' if n != 1 else ''} start{'' if n != 1 else 's'} from a population holding "
+        f"the hand-coded organiser (`{s.get('spec_field')}`; in generation 0 of {kept}). "
+        + (encoding[:1].upper() + encoding[1:] + ". " if encoding else "")
+        + "Validated (measure I): "
         + (interval_text(mean) if mean else "-")
         + f" against the hand-coded organiser's {num(s.get('hand_coded_validation_i'))} m.\n",
     ]
@@ -155,6 +171,9 @@ def _seeded(data: dict[str, Any], title: str) -> str:
             tests_table(records, data["statistics"]["intervals"], lambda r: f"`{r['config']}`")
             + "\n"
         )
+        note = power_note(records)
+        if note:
+            parts.append(note + "\n")
     return "\n".join(parts)
 
 

@@ -196,6 +196,7 @@ def study_statistics(data: dict[str, Any]) -> dict[str, Any]:
         "scaling": _scaling(data, rng),
         "tuning": _tuning(data, rng),
         "seeded": _seeded(data, rng),
+        "selection": _selection(data, rng),
     }
     return {
         "method": {
@@ -266,6 +267,35 @@ def _seeded(
                 config="seeded/I",
                 value="measure_i",
                 against="basic/I",
+            )
+        )
+    return _corrected(records)
+
+
+def _selection(
+    data: dict[str, Any], rng: Callable[[str], np.random.Generator]
+) -> list[dict[str, Any]]:
+    """Reported (selected) organiser against the run's stored best, paired by run: the
+    signed-rank test of the validation differences (the winner's curse, measured)."""
+    records = []
+    for config in ("basic/I", "basic/II"):
+        if config not in data["configs"]:
+            continue
+        keys = data["configs"][config]["runs"]
+        if not all("stored_best_validation" in data["runs"][k] for k in keys):
+            continue
+        value = MEASURE_KEY[data["configs"][config]["measure"]]
+        diffs = [
+            data["runs"][k]["validation"][value] - data["runs"][k]["stored_best_validation"][value]
+            for k in keys
+        ]
+        records.append(
+            _record(
+                st.signed_rank(diffs, 0.0, rng(f"selection:{config}")),
+                config=config,
+                value=value,
+                against="stored best",
+                reference=None,
             )
         )
     return _corrected(records)

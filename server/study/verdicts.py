@@ -80,7 +80,8 @@ def power_note(records: list[dict[str, Any]]) -> str:
     n = sorted({r["n_a"] for r in records})
     seeds = " or ".join(str(k) for k in n)
     return (
-        f"With {seeds} values per test and {len(records)} tests in this family, no test could "
+        f"With {seeds} value{'s' if n != [1] else ''} per test and {len(records)} "
+        f"test{'s' if len(records) != 1 else ''} in this family, no test could "
         f"have reached p < {ALPHA:g} after Holm's correction (the smallest p an exact test can "
         f"give here is {min(smallest_p(r) for r in records):.3g}): these rows say nothing "
         "either way, and more seeds are needed."

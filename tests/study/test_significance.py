@@ -45,3 +45,19 @@ def test_a_family_without_its_runs_is_left_out() -> None:
     families = study_statistics(data)["families"]
     assert len(families["generality"]) == 3
     assert "factorial" not in families and "scaling" not in families
+
+
+def test_selection_is_tested_against_the_stored_best_run_by_run() -> None:
+    data = synthetic_data([5.0 + 0.1 * k for k in range(10)], hand_i=1.0)
+    for k, key in enumerate(data["configs"]["basic/I"]["runs"]):
+        stored = dict(data["runs"][key]["validation"])
+        stored["measure_i"] -= 0.5 + 0.01 * k  # every reported organiser validates higher
+        data["runs"][key]["stored_best_validation"] = stored
+    (record,) = study_statistics(data)["families"]["selection"]
+    assert record["config"] == "basic/I" and record["against"] == "stored best"
+    assert record["p"] == pytest.approx(2 / 2**10) and record["effect"] == 1.0
+    assert record["outcome"] == "higher"
+
+
+def test_no_selection_family_without_stored_best_validations() -> None:
+    assert "selection" not in study_statistics(committed_data())["families"]
