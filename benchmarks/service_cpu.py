@@ -26,6 +26,7 @@ from typing import Any
 from redis import Redis
 
 from server.execution.rq_executor import RQExecutor
+from server.storage import SqlStorage
 
 CLOCK_TICK_S = 1.0 / os.sysconf("SC_CLK_TCK")
 TARGET_SHARE = 0.05  # issue 13: the service's CPU at most 5 % of the evaluation CPU
@@ -141,3 +142,34 @@ class PrivateRedis:
         if self._dir is not None:
             self._dir.cleanup()
             self._dir = None
+
+
+class StorageClock(SqlStorage):
+    """`SqlStorage` that adds up, per public method, its calls and the CPU time (of the
+    calling thread) they took: which of the coordinator's storage work costs what."""
+
+    def __getattribute__(self, name: str) -> Any:
+        attribute = super().__getattribute__(name)
+        if name.startswith("_") or not callable(attribute):
+            return attribute
+        state = super().__getattribute__("__dict__")
+        calls: dict[str, list[float]] = state.setdefault(
+            "_cpu_clock_rows", defaultdict(lambda: [0, 0.0])
+        )
+
+        def timed(*args: Any, **kwargs: Any) -> Any:
+            started = time.thread_time()
+            try:
+                return attribute(*args, **kwargs)
+            finally:
+                row = calls[name]
+                row[0] += 1
+                row[1] += time.thread_time() - started
+
+        return timed
+
+    def clock(self) -> dict[str, dict[str, float]]:
+        """{method: {"calls": n, "cpu_s": s}}, costliest first."""
+        rows = self.__dict__.get("_cpu_clock_rows", {})
+        ordered = sorted(rows.items(), key=lambda kv: -kv[1][1])
+        return {name: {"calls": row[0], "cpu_s": row[1]} for name, row in ordered}

@@ -20,8 +20,11 @@ cores' time went, in core-seconds that add up to 2 x wall: the evaluations (the 
 workers report, `BatchResult.evaluation_cpu_s`), the workers beyond them, the coordinator
 (this process), Redis, other processes on the machine, and idle. Also: the evaluation's own
 speed (robot-steps per evaluation CPU second) against the bench figure, which tells a slower
-workload (random organisers of an early GA) from a slower service; and the ratio on the
-cores that other processes left (robot-steps / (2 x wall - their CPU)) / reference. Each run
+workload (random organisers of an early GA) from a slower service; the ratio on the cores
+that other processes left (robot-steps / (2 x wall - their CPU)) against the bench's speed
+per CPU second; the workers' main threads' time (/proc/PID/schedstat): computing, waiting
+for a core (other load) and waiting for work (gaps the service leaves), and the ratio had
+they never waited for a core; and the coordinator's storage calls and their CPU. Each run
 uses a fresh SQLite database and, for RQ, a private redis-server when one is installed.
 """
 
@@ -49,6 +52,7 @@ from redis import Redis  # noqa: E402
 from benchmarks.service_cpu import (  # noqa: E402
     EvaluationClock,
     PrivateRedis,
+    StorageClock,
     process_cpu_s,
     redis_cpu_s,
 )
@@ -59,7 +63,7 @@ from server.coordinator import Coordinator, CoordinatorConfig  # noqa: E402
 from server.execution.local import LocalExecutor  # noqa: E402
 from server.execution.rq_workers import live_workers  # noqa: E402
 from server.heap import freeze_startup_heap  # noqa: E402
-from server.storage import SqlStorage, migrate, sqlite_url_for  # noqa: E402
+from server.storage import migrate, sqlite_url_for  # noqa: E402
 
 TARGET_RATIO = 0.9
 WORKERS = 2
@@ -110,16 +114,17 @@ def workload(budget: str, runs: int, generations: int) -> list[ExperimentSpec]:
 
 def measure(args: argparse.Namespace, modes: Sequence[str], redis_url: str) -> dict[str, Any]:
     specs = workload(args.budget, args.runs, args.generations)
-    bench = [bench_evaluate(repeats=args.bench_repeats)["robot_steps_per_s"]]
+    bench, bench_cpu = [_bench(args.bench_repeats)], []
     runs: dict[str, list[dict[str, Any]]] = {mode: [] for mode in modes}
     for _ in range(args.repeats):
         for mode in modes:
             runs[mode].append(run_once(specs, mode, redis_url))
-    bench.append(bench_evaluate(repeats=args.bench_repeats)["robot_steps_per_s"])
+    bench.append(_bench(args.bench_repeats))
+    bench, bench_cpu = [b[0] for b in bench], [b[1] for b in bench]
     reference = WORKERS * statistics.mean(bench)
     for mode_runs in runs.values():
         for run in mode_runs:
-            run.update(ratios(run, reference, statistics.mean(bench)))
+            run.update(ratios(run, reference, statistics.mean(bench_cpu)))
     summary = {
         mode: {
             "ratio_median": statistics.median(r["ratio"] for r in mode_runs),
@@ -128,6 +133,9 @@ def measure(args: argparse.Namespace, modes: Sequence[str], redis_url: str) -> d
             ),
             "evaluation_speed_of_bench_median": statistics.median(
                 r["evaluation_speed_of_bench"] for r in mode_runs
+            ),
+            "ratio_without_waiting_for_a_core_median": statistics.median(
+                r["ratio_without_waiting_for_a_core"] for r in mode_runs
             ),
         }
         for mode, mode_runs in runs.items()
@@ -140,6 +148,7 @@ def measure(args: argparse.Namespace, modes: Sequence[str], redis_url: str) -> d
         "workers": WORKERS,
         "load_average": list(os.getloadavg()),
         "bench_evaluate_robot_steps_per_s": bench,
+        "bench_evaluate_robot_steps_per_cpu_s": bench_cpu,
         "reference_robot_steps_per_s": reference,
         "target_ratio": TARGET_RATIO,
         "modes": runs,
@@ -148,18 +157,54 @@ def measure(args: argparse.Namespace, modes: Sequence[str], redis_url: str) -> d
     }
 
 
-def ratios(run: dict[str, Any], reference: float, bench_per_core: float) -> dict[str, float]:
+def ratios(run: dict[str, Any], reference: float, bench_per_cpu_s: float) -> dict[str, float]:
     """The run's throughput against the reference (2 x bench), against what the cores other
-    processes left could give, and its evaluation's own speed against the bench's."""
+    processes left could give, its evaluation's own speed against the bench's (per CPU
+    second), and what it would be had its workers never waited for a core (their wall time
+    then only computing and waiting for work)."""
     cores = run["core_s"]
     throughput = run["robot_steps"] / run["wall_s"]
     available_s = WORKERS * run["wall_s"] - cores["other processes"]
+    workers = run["workers_s"]
+    unhindered_wall_s = (workers["computing"] + workers["waiting for work"]) / WORKERS
     return {
         "robot_steps_per_s": throughput,
         "ratio": throughput / reference,
-        "ratio_of_available_cores": run["robot_steps"] / (available_s * bench_per_core),
-        "evaluation_speed_of_bench": run["robot_steps"] / cores["evaluation"] / bench_per_core,
+        "ratio_of_available_cores": run["robot_steps"] / (available_s * bench_per_cpu_s),
+        "evaluation_speed_of_bench": run["robot_steps"] / cores["evaluation"] / bench_per_cpu_s,
+        "ratio_without_waiting_for_a_core": run["robot_steps"]
+        / unhindered_wall_s
+        / (WORKERS * bench_per_cpu_s),
     }
+
+
+def _bench(repeats: int) -> tuple[float, float]:
+    """`umevo bench evaluate`'s figure (robot-steps per wall second, one process) and the
+    same per CPU second of this process (what it is on a core of its own)."""
+    started = time.process_time()
+    figures = bench_evaluate(repeats=repeats)
+    cpu_s = time.process_time() - started
+    return figures["robot_steps_per_s"], figures["robot_steps"] * repeats / cpu_s
+
+
+def worker_time(wall_s: float, workers: int, run_s: float, runqueue_s: float) -> dict[str, float]:
+    """How the workers' main threads spent ``workers`` x ``wall_s`` (s): computing, runnable
+    but waiting for a core (the machine's other load), and blocked: waiting for work."""
+    return {
+        "computing": run_s,
+        "waiting for a core": runqueue_s,
+        "waiting for work": max(0.0, workers * wall_s - run_s - runqueue_s),
+    }
+
+
+def _schedstat_s(pids: Sequence[int]) -> tuple[float, float]:
+    """Time on a CPU and time runnable on a runqueue of the main threads of ``pids``."""
+    run = wait = 0
+    for pid in pids:
+        with contextlib.suppress(OSError):
+            fields = Path(f"/proc/{pid}/schedstat").read_text().split()
+            run, wait = run + int(fields[0]), wait + int(fields[1])
+    return run / 1e9, wait / 1e9
 
 
 def executed_robot_steps(steps: int, termination_steps: Sequence[int]) -> int:
@@ -216,7 +261,7 @@ def run_once(specs: Sequence[ExperimentSpec], mode: str, redis_url: str) -> dict
     with tempfile.TemporaryDirectory() as tmp:
         url = sqlite_url_for(Path(tmp))
         migrate.upgrade(url)
-        storage = SqlStorage.from_url(url)
+        storage = StorageClock.from_url(url)
         workers: list[subprocess.Popen[bytes]] = []
         redis: Redis | None = None
         queue = f"umevo-study-{uuid.uuid4().hex[:8]}"
@@ -243,11 +288,14 @@ def run_once(specs: Sequence[ExperimentSpec], mode: str, redis_url: str) -> dict
             worker_cpu = _cpu_of(pids)
             redis_cpu = redis_cpu_s(redis) if redis is not None else 0.0
             busy, idle = _machine_s()
+            sched = _schedstat_s(pids)
             started, cpu_started = time.perf_counter(), time.process_time()
             while coordinator.step():
                 pass
             wall = time.perf_counter() - started
             coordinator_cpu = time.process_time() - cpu_started
+            storage_cpu = storage.clock()
+            sched_end = _schedstat_s(pids)
             workers_now = _cpu_of(pids)
             workers_cpu = sum(workers_now[p] - worker_cpu.get(p, 0.0) for p in workers_now)
             redis_cpu = redis_cpu_s(redis) - redis_cpu if redis is not None else 0.0
@@ -280,6 +328,8 @@ def run_once(specs: Sequence[ExperimentSpec], mode: str, redis_url: str) -> dict
         "wall_s": wall,
         "robot_steps": steps,
         "generations": generations,
+        "coordinator_storage": storage_cpu,
+        "workers_s": worker_time(wall, WORKERS, sched_end[0] - sched[0], sched_end[1] - sched[1]),
         "core_s": core_seconds(
             wall,
             os.cpu_count() or 1,
@@ -370,12 +420,14 @@ def _wait_for_workers(connection: Redis, queue: str, timeout_s: float = 120.0) -
 
 def report(figures: dict[str, Any]) -> str:
     bench = ", ".join(f"{v / 1e6:.2f}" for v in figures["bench_evaluate_robot_steps_per_s"])
+    per_cpu = ", ".join(f"{v / 1e6:.2f}" for v in figures["bench_evaluate_robot_steps_per_cpu_s"])
     lines = [
         f"study throughput: {figures['runs']} experiments of the {figures['budget']} budget at "
         f"once, {figures['generations']} generations each, {figures['workers']} workers; load "
         "average " + ", ".join(f"{v:.1f}" for v in figures["load_average"]),
         f"reference: 2 x bench evaluate ({bench} M robot-steps/s, before and after) = "
-        f"{figures['reference_robot_steps_per_s'] / 1e6:.2f} M robot-steps/s",
+        f"{figures['reference_robot_steps_per_s'] / 1e6:.2f} M robot-steps/s (per CPU "
+        f"second: {per_cpu} M)",
     ]
     for mode, runs in figures["modes"].items():
         summary = figures["summary"][mode]
@@ -383,8 +435,10 @@ def report(figures: dict[str, Any]) -> str:
         lines.append(
             f"\n{mode}: ratio {summary['ratio_median']:.2f} (median of {len(runs)}; target "
             f"{figures['target_ratio']}: {met}); on the cores others left "
-            f"{summary['ratio_of_available_cores_median']:.2f}; the evaluation itself runs at "
-            f"{summary['evaluation_speed_of_bench_median']:.2f} of bench speed"
+            f"{summary['ratio_of_available_cores_median']:.2f}; its workers never waiting "
+            f"for a core {summary['ratio_without_waiting_for_a_core_median']:.2f}; the "
+            f"evaluation itself runs at {summary['evaluation_speed_of_bench_median']:.2f} of "
+            "bench speed per CPU second"
         )
         for run in runs:
             lines.append(
@@ -392,6 +446,17 @@ def report(figures: dict[str, Any]) -> str:
                 f"{run['robot_steps_per_s'] / 1e6:5.2f} M/s, ratio {run['ratio']:.2f}; "
                 "core-s: "
                 + ", ".join(f"{name} {value:.1f}" for name, value in run["core_s"].items())
+                + "; workers' s: "
+                + ", ".join(f"{name} {value:.1f}" for name, value in run["workers_s"].items())
+            )
+            storage = list(run["coordinator_storage"].items())[:5]
+            lines.append(
+                "    coordinator's storage CPU per generation: "
+                + ", ".join(
+                    f"{name} {row['calls'] / run['generations']:.1f} calls "
+                    f"{1000 * row['cpu_s'] / run['generations']:.1f} ms"
+                    for name, row in storage
+                )
             )
     return "\n".join(lines)
 

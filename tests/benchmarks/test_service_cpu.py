@@ -4,11 +4,13 @@
 from __future__ import annotations
 
 import math
+from pathlib import Path
 
 import pytest
 
-from benchmarks.service_cpu import EvaluationClock, service_share
+from benchmarks.service_cpu import EvaluationClock, StorageClock, service_share
 from server.execution.rq_executor import RQExecutor
+from server.storage import migrate, sqlite_url_for
 
 
 def test_the_workers_part_is_their_cpu_beyond_what_their_evaluations_took() -> None:
@@ -45,3 +47,16 @@ def test_the_evaluation_clock_adds_up_what_each_generations_results_report(
     assert clock.poll(0.1) == delivered  # passed on unchanged
     assert dict(clock.evaluation_cpu_s) == {("a", 3): 0.75, ("b", 3): 1.0}
     assert dict(clock.results) == {("a", 3): 2, ("b", 3): 1}
+
+
+def test_the_storage_clock_counts_each_public_call_and_its_cpu(tmp_path: Path) -> None:
+    url = sqlite_url_for(tmp_path)
+    migrate.upgrade(url)
+    storage = StorageClock.from_url(url)
+    experiment = storage.create_experiment({"name": "x"}, 1, "x")
+    for _ in range(3):
+        assert storage.get_experiment(experiment.id).id == experiment.id
+    clock = storage.clock()
+    assert clock["get_experiment"]["calls"] == 3 and clock["create_experiment"]["calls"] == 1
+    assert all(row["cpu_s"] >= 0 for row in clock.values())
+    storage.close()

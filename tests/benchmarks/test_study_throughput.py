@@ -10,7 +10,13 @@ from pathlib import Path
 
 import pytest
 
-from benchmarks.study_throughput import core_seconds, executed_robot_steps, ratios, workload
+from benchmarks.study_throughput import (
+    core_seconds,
+    executed_robot_steps,
+    ratios,
+    worker_time,
+    workload,
+)
 
 SCRIPT = Path(__file__).resolve().parents[2] / "benchmarks" / "study_throughput.py"
 
@@ -41,13 +47,22 @@ def test_the_ratio_is_throughput_against_twice_the_single_core_figure() -> None:
         "wall_s": 10.0,
         "robot_steps": 30e6,
         "core_s": {"evaluation": 16.0, "other processes": 4.0},
+        "workers_s": worker_time(10.0, 2, run_s=15.0, runqueue_s=3.0),
     }
-    figures = ratios(run, reference=2 * 2e6, bench_per_core=2e6)
+    figures = ratios(run, reference=2 * 2e6, bench_per_cpu_s=2.5e6)
     assert figures["robot_steps_per_s"] == pytest.approx(3e6)
     assert figures["ratio"] == pytest.approx(0.75)
-    # The cores others left: 2 x 10 - 4 = 16 core-seconds, worth 32 M robot-steps.
-    assert figures["ratio_of_available_cores"] == pytest.approx(30 / 32)
-    assert figures["evaluation_speed_of_bench"] == pytest.approx(30e6 / 16.0 / 2e6)
+    # The cores others left: 2 x 10 - 4 = 16 core-seconds, worth 40 M robot-steps.
+    assert figures["ratio_of_available_cores"] == pytest.approx(30 / 40)
+    assert figures["evaluation_speed_of_bench"] == pytest.approx(30e6 / 16.0 / 2.5e6)
+    # Never waiting for a core, each worker's 10 s would have been 15 + 2 s / 2 = 8.5 s.
+    assert figures["ratio_without_waiting_for_a_core"] == pytest.approx(30e6 / 8.5 / 5e6)
+
+
+def test_the_workers_time_is_computing_waiting_for_a_core_or_waiting_for_work() -> None:
+    split = worker_time(10.0, 2, run_s=15.0, runqueue_s=3.0)
+    assert split == {"computing": 15.0, "waiting for a core": 3.0, "waiting for work": 2.0}
+    assert sum(split.values()) == pytest.approx(2 * 10.0)
 
 
 def test_the_workload_is_the_study_plans_first_runs_cut_to_the_given_generations() -> None:
@@ -81,4 +96,5 @@ def test_the_embedded_run_reports_every_figure_on_a_tiny_workload() -> None:
     assert 2 * 2 * 30 * 3 <= run["robot_steps"] <= 2 * 2 * 30 * 3 * 1000
     assert sum(run["core_s"].values()) == pytest.approx(figures["workers"] * run["wall_s"])
     assert run["core_s"]["evaluation"] > 0 and run["ratio"] > 0
+    assert sum(run["workers_s"].values()) == pytest.approx(figures["workers"] * run["wall_s"])
     assert len(figures["bench_evaluate_robot_steps_per_s"]) == 2
