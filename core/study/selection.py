@@ -35,9 +35,11 @@ class Selection:
     scores: np.ndarray  # (M,) the run's fitness measure, mean over the selection episodes
     chosen: int  # index into candidates: the highest score, the earliest on a tie
     episodes: int
+    measure: str  # the run's fitness measure the scores use: "sum" (I) or "min" (II)
 
     def describe(self) -> dict[str, Any]:
         return {
+            "measure": self.measure,
             "k": len(self.candidates),
             "episodes": self.episodes,
             "chosen": self.chosen,
@@ -75,7 +77,8 @@ def select(
     if genes.shape[0] != len(candidates) or not len(candidates):
         raise ValueError(f"{genes.shape[0]} chromosomes for {len(candidates)} candidates")
     scores = measure_scores(spec, genes, seeds)
-    return Selection(tuple(candidates), scores, int(np.argmax(scores)), len(seeds))
+    measure = spec.evaluation.fitness_measure
+    return Selection(tuple(candidates), scores, int(np.argmax(scores)), len(seeds), measure)
 
 
 def ranked_rows(

@@ -58,7 +58,8 @@ SMALL_GRID: tuple[SearchSetting, ...] = (
 
 
 def _large_grid() -> tuple[SearchSetting, ...]:
-    """The full budget's grid: mutation x variable scaling x rate encoding, factorial."""
+    """The full budget's grid: mutation x variable scaling x rate encoding, factorial, then
+    the initial ranges and the mutation rate one at a time."""
     mutations = {
         "creep": {},
         "gauss-0.1": _GAUSSIAN | {"ga.mutation_sigma": 0.1},
@@ -72,6 +73,12 @@ def _large_grid() -> tuple[SearchSetting, ...]:
     ):
         name = "first-edition" if not (mo or so or eo) else f"{m}/{s}/{e}"
         settings.append(SearchSetting(name, mo | so | eo))
+    # The remaining options one at a time, on normalised variables (the reduced grid's best).
+    settings += [
+        SearchSetting("normalised+abstract-3", _SCALED | {"ga.abstract_init_range": 3.0}),
+        SearchSetting("normalised+init-3", _SCALED | {"ga.init_range": 3.0}),
+        SearchSetting("normalised+rate-0.02", _SCALED | {"ga.mutation_rate": 0.02}),
+    ]
     return tuple(settings)
 
 

@@ -48,6 +48,7 @@ from server.study.search_numbers import (
     reported,
     seeded_numbers,
     selection_seeds_for,
+    winners_curse,
 )
 
 ANALYSIS_EPISODES = 4
@@ -252,6 +253,7 @@ def _second_edition(
             "rule": "candidates: the stored best, then the fittest distinct chromosomes of the "
             "last generations; each scored with its run's measure on the same selection "
             "environments; the highest is reported (the stored best on a tie)",
+            **winners_curse(runs),
         },
         "hand_coded_tuning": inputs.rule_tuning.describe() if inputs.rule_tuning else None,
         "tuning": inputs.tuning,

@@ -166,5 +166,43 @@ def tuning_table(
     }, best.setting
 
 
+def winners_curse(runs: Mapping[str, Any]) -> dict[str, Any]:
+    """Over the runs with a selection: how the reported organiser's validation compares with
+    the stored best's, and each one's validation over the fitness it was chosen by (the
+    stored best's training fitness: the first edition's winner's curse)."""
+    rows = [r for r in runs.values() if r.get("selection")]
+    if not rows:
+        return {}
+    key = {"I": "measure_i", "II": "measure_ii"}
+
+    def measure(r: Mapping[str, Any]) -> str:
+        return key["II" if r["selection"].get("measure") == "min" else "I"]
+
+    stored, chosen, ratio_stored, ratio_chosen = [], [], [], []
+    for r in rows:
+        m = measure(r)
+        s = r["selection"]
+        stored.append(r["stored_best_validation"][m])
+        chosen.append(r["validation"][m])
+        if r["best_fitness"] > 0:
+            ratio_stored.append(r["stored_best_validation"][m] / r["best_fitness"])
+        score = s["candidates"][s["chosen"]]["selection_score"]
+        if score > 0:
+            ratio_chosen.append(r["validation"][m] / score)
+    return {
+        "runs_selected": len(rows),
+        "runs_reporting_another_than_the_stored_best": sum(
+            not r["selection"]["chosen_is_stored_best"] for r in rows
+        ),
+        "mean_validation_gain_over_stored_best": float(np.mean(chosen) - np.mean(stored)),
+        "median_validation_over_training_of_stored_best": float(np.median(ratio_stored))
+        if ratio_stored
+        else None,
+        "median_validation_over_selection_score_of_reported": float(np.median(ratio_chosen))
+        if ratio_chosen
+        else None,
+    }
+
+
 def selection_seeds_for(budget: Budget) -> list[int]:
     return selection_seeds(budget.selection_episodes)
