@@ -4,7 +4,11 @@ from __future__ import annotations
 
 
 def num(value: float | None, digits: int = 2) -> str:
-    return "-" if value is None or value != value else f"{value:.{digits}f}"  # None, NaN: "-"
+    """value to `digits` places; "-" for None or NaN; never "-0.00"."""
+    if value is None or value != value:
+        return "-"
+    text = f"{value:.{digits}f}"
+    return text[1:] if text.startswith("-") and float(text) == 0 else text
 
 
 def pct(value: float) -> str:
