@@ -30,6 +30,9 @@
 # and 250 generations left seeds 11, 17 and 19 at 0/3 (no better than at 100) and seed 14 at
 # 1/3 (6.22): the flickering that charged while moving no longer pays, and the first
 # edition's search (issue 12, items 1-3) rarely finds an organiser that stops long enough.
+# The new search options alone (ga.mutation: gaussian, organiser.rate_encoding: log,
+# variable_scaling: normalised, their defaults otherwise) raise the fitness but still end
+# 0/3 for seeds 6, 7, 8, 11, 14, 19 (3.95-5.56).
 # Once the second edition's search settings land, drop the two first-edition fields below
 # and pick the seed again from 6-20 as above.
 name: demo
