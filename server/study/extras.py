@@ -119,6 +119,19 @@ def _selection(data: dict[str, Any], title: str) -> str:
         f"{s.get('environments', 'selection')} episodes (never validation ones): "
         f"{s.get('rule', '')}.\n"
     )
+    if s.get("runs_selected"):
+        text += (
+            f"\nOf {s['runs_selected']} runs, "
+            f"{s.get('runs_reporting_another_than_the_stored_best')} report another organiser "
+            "than their stored best; validated, the reported organisers score "
+            f"{num(s.get('mean_validation_gain_over_stored_best'))} m more on average (tested "
+            "below). The "
+            "stored best validates at a median "
+            f"{num(s.get('median_validation_over_training_of_stored_best'))} of its training "
+            "fitness (the winner's curse), the reported one at "
+            f"{num(s.get('median_validation_over_selection_score_of_reported'))} of its "
+            "selection score.\n"
+        )
     records = _family(data, "selection")
     if records:
         text += (

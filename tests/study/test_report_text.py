@@ -144,3 +144,17 @@ def test_second_edition_sections_render_with_their_tests() -> None:
 def test_second_edition_sections_are_skipped_when_absent() -> None:
     text = render_markdown(committed_data())
     assert "Tuning study" not in text and "seeded with the hand-coded" not in text.lower()
+
+
+def test_the_winners_curse_summary_is_reported() -> None:
+    data = with_second_edition(committed_data(), {"first-edition": [1.0, 2.0]}, seeded_i=[3.0])
+    data["selection"] |= {
+        "runs_selected": 4,
+        "runs_reporting_another_than_the_stored_best": 3,
+        "mean_validation_gain_over_stored_best": 0.25,
+        "median_validation_over_training_of_stored_best": 0.66,
+        "median_validation_over_selection_score_of_reported": 0.9,
+    }
+    text = render_markdown(data)
+    assert "Of 4 runs, 3 report another organiser than their stored best" in text
+    assert "0.25 m more on average" in text and "median 0.66 of its training" in text
