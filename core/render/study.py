@@ -127,7 +127,7 @@ def render_strips(
 ) -> bytes:
     """Per group: every seed's value as a dot, the mean with its interval (estimate, low, high)
     as a bar beside them, and the group's reference value as a short dash."""
-    fig = new_figure((max(4.0, 0.55 * len(samples) + 1.5), 4.2))
+    fig = new_figure((max(6.5, 0.55 * len(samples) + 1.5), 4.2))
     ax = fig.subplots()
     assert isinstance(ax, Axes)
     for k, (group, values) in enumerate(samples.items()):

@@ -130,13 +130,13 @@ def timeline_figure(
     fig.legend(handles=lines, loc="outside right lower", fontsize=8)
     energy.set_xlim(0.0, total_s)
     if window_s is not None:
-        _zoom(trace, copy, n, window_s, util, band)
+        _zoom(trace, copy, n, window_s, util, energy)
         energy.set_xlim(*window_s)
     return fig
 
 
 def _zoom(
-    trace: Trace, copy: int, n: int, window_s: tuple[float, float], util: Axes, band: Axes
+    trace: Trace, copy: int, n: int, window_s: tuple[float, float], util: Axes, bottom: Axes
 ) -> None:
     """Show window_s only: every step as a point, the utilities' axis fitted to the window."""
     start, stop = (round(t / trace.dt_s) for t in window_s)
@@ -149,7 +149,7 @@ def _zoom(
     for line in util.get_lines():
         line.set_marker(".")
         line.set_markersize(3)
-    band.set_title(band.get_title() + f"; {window_s[0]:.1f}-{window_s[1]:.1f} s", fontsize=10)
+    bottom.set_xlabel(f"time (s): {window_s[0]:.1f}-{window_s[1]:.1f} s of the evaluation")
 
 
 def busiest_window(trace: Trace, copy: int, length_s: float) -> tuple[float, float]:

@@ -48,4 +48,4 @@ def test_busiest_window_holds_the_most_switches() -> None:
     assert all(inside >= switches[k : k + steps].sum() for k in range(len(switches) - steps + 1))
     fig = timeline_figure(trace, 0, layout.utility_behaviours, window_s=(start, stop))
     assert fig.axes[2].get_xlim() == (start, stop)
-    assert fig.axes[0].get_title().endswith(f"{start:.1f}-{stop:.1f} s")
+    assert fig.axes[2].get_xlabel() == f"time (s): {start:.1f}-{stop:.1f} s of the evaluation"
