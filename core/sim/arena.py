@@ -154,6 +154,7 @@ class CompiledArena:
 
     arena: Arena
     segments: np.ndarray  # (n, 4) x1, y1, x2, y2
+    segment_bounds: np.ndarray  # (n, 7) x_min, y_min, x_max, y_max, unit normal (nx, ny), n.p
     circles: np.ndarray  # (m, 3) x, y, radius
     cell_size_m: float
     nx: int
@@ -198,6 +199,7 @@ def compile_arena(arena: Arena, reach_m: float, cell_size_m: float = 0.1) -> Com
     return CompiledArena(
         arena=arena,
         segments=segments,
+        segment_bounds=_segment_bounds(segments),
         circles=circles,
         cell_size_m=cell_size_m,
         nx=nx,
@@ -208,6 +210,22 @@ def compile_arena(arena: Arena, reach_m: float, cell_size_m: float = 0.1) -> Com
         circle_items=circle_items,
         robot_starts=_poses(arena.robot_starts),
         moving_starts=_poses(arena.moving_obstacle_starts),
+    )
+
+
+def _segment_bounds(segments: np.ndarray) -> np.ndarray:
+    """Per segment its bounding box and its line (unit normal n, offset n.p): a point farther
+    than L from either is farther than L from the segment, the sensor kernel's cheap reject.
+    A zero-length segment gets n = 0, which rejects nothing."""
+    a, b = segments[:, :2], segments[:, 2:]
+    edge = b - a
+    length = np.hypot(edge[:, 0], edge[:, 1])
+    safe = np.where(length > 0.0, length, 1.0)
+    normal = np.where(length[:, None] > 0.0, np.stack([-edge[:, 1], edge[:, 0]], axis=1), 0.0)
+    normal = normal / safe[:, None]
+    offset = np.einsum("ij,ij->i", normal, a)
+    return np.ascontiguousarray(
+        np.column_stack([np.minimum(a, b), np.maximum(a, b), normal, offset]), dtype=np.float64
     )
 
 

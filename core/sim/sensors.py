@@ -22,6 +22,10 @@ HIT_NOTHING = 0
 HIT_WALL_OR_OBSTACLE = 1
 HIT_MOVING_OBSTACLE = 2
 
+# Slack of the cheap rejection tests (m): far above the rounding of metre-scale coordinates
+# (1e-15), far below anything physical, so they reject only what the exact tests would.
+PREFILTER_MARGIN_M = 1e-9
+
 
 @njit(cache=True, error_model="numpy")
 def scratch_size(geometry: tuple[Any, ...], n_movers: int) -> int:
@@ -33,6 +37,25 @@ def scratch_size(geometry: tuple[Any, ...], n_movers: int) -> int:
         count = seg_start[cell + 1] - seg_start[cell] + circle_start[cell + 1] - circle_start[cell]
         most = max(most, count)
     return 2 * (most + n_movers)
+
+
+@njit(cache=True, inline="always", error_model="numpy")
+def _segment_beyond(px: float, py: float, bounds: np.ndarray, item: int, limit: float) -> bool:
+    """Whether point p is certainly farther than limit from segment item: outside its bounding
+    box grown by limit, or farther than limit from its line."""
+    if px < bounds[item, 0] - limit or px > bounds[item, 2] + limit:
+        return True
+    if py < bounds[item, 1] - limit or py > bounds[item, 3] + limit:
+        return True
+    return abs(bounds[item, 4] * px + bounds[item, 5] * py - bounds[item, 6]) > limit
+
+
+@njit(cache=True, inline="always", error_model="numpy")
+def _circle_beyond(px: float, py: float, cx: float, cy: float, radius_plus_limit: float) -> bool:
+    """Whether point p is certainly farther than limit from the circle around c."""
+    dx = px - cx
+    dy = py - cy
+    return dx * dx + dy * dy > radius_plus_limit * radius_plus_limit
 
 
 @njit(cache=True, error_model="numpy")
@@ -53,6 +76,9 @@ def sense(
     movers holds the centres (x, y) of moving Khepera-like obstacles of radius body_radius;
     mover skip_mover (or -1) is the sensing robot itself. near is int64 scratch space of
     `scratch_size` entries. geometry is `World.geometry` (robot sensors and indexed arena).
+    Every distance that decides something is computed exactly; a cheap conservative test
+    (bounding boxes, lines, squared distances, with PREFILTER_MARGIN_M to spare) only skips
+    objects that the exact test would certainly reject, so it changes no result.
     """
     (
         sensor_poses,
@@ -69,6 +95,7 @@ def sense(
         seg_items,
         circle_start,
         circle_items,
+        bounds,
     ) = geometry
     for j in range(n_sensors):
         out[j] = 0.0
@@ -81,8 +108,12 @@ def sense(
     seen = near[capacity:]
     n_near = 0
     hit = HIT_NOTHING
+    # Contact needs d < body_radius, being listed d < reach: nothing beyond both matters.
+    touch = max(reach, body_radius) + PREFILTER_MARGIN_M
     for k in range(seg_start[cell], seg_start[cell + 1]):
         item = seg_items[k]
+        if _segment_beyond(x, y, bounds, item, touch):
+            continue
         d = point_segment_distance(
             x, y, segments[item, 0], segments[item, 1], segments[item, 2], segments[item, 3]
         )
@@ -93,6 +124,8 @@ def sense(
             n_near += 1
     for k in range(circle_start[cell], circle_start[cell + 1]):
         item = circle_items[k]
+        if _circle_beyond(x, y, circles[item, 0], circles[item, 1], circles[item, 2] + touch):
+            continue
         d = math.hypot(x - circles[item, 0], y - circles[item, 1]) - circles[item, 2]
         if d < body_radius:
             hit = HIT_WALL_OR_OBSTACLE
@@ -101,6 +134,8 @@ def sense(
             n_near += 1
     for item in range(n_movers):
         if item == skip_mover:
+            continue
+        if _circle_beyond(x, y, movers[item, 0], movers[item, 1], body_radius + touch):
             continue
         d = math.hypot(x - movers[item, 0], y - movers[item, 1]) - body_radius
         if d < body_radius and hit == HIT_NOTHING:
@@ -114,6 +149,7 @@ def sense(
     c = math.cos(heading)
     s = math.sin(heading)
     n_rays = ray_dirs.shape[1]
+    sight = sensor_range + PREFILTER_MARGIN_M
     for j in range(n_sensors):
         sx = x + c * sensor_poses[j, 0] - s * sensor_poses[j, 1]
         sy = y + s * sensor_poses[j, 0] + c * sensor_poses[j, 1]
@@ -122,6 +158,8 @@ def sense(
         for k in range(n_near):
             item = near[k]
             if item < n_seg:
+                if _segment_beyond(sx, sy, bounds, item, sight):
+                    continue
                 d = point_segment_distance(
                     sx,
                     sy,
@@ -132,9 +170,13 @@ def sense(
                 )
             elif item < n_seg + n_circle:
                 q = item - n_seg
+                if _circle_beyond(sx, sy, circles[q, 0], circles[q, 1], circles[q, 2] + sight):
+                    continue
                 d = math.hypot(sx - circles[q, 0], sy - circles[q, 1]) - circles[q, 2]
             else:
                 q = item - n_seg - n_circle
+                if _circle_beyond(sx, sy, movers[q, 0], movers[q, 1], body_radius + sight):
+                    continue
                 d = math.hypot(sx - movers[q, 0], sy - movers[q, 1]) - body_radius
             if d < sensor_range:
                 seen[n_seen] = item

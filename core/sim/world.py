@@ -72,4 +72,5 @@ class World:
             a.seg_items,
             a.circle_start,
             a.circle_items,
+            a.segment_bounds,
         )

@@ -5,8 +5,11 @@ import math
 import numpy as np
 import pytest
 
-from core.sim.arena import Arena, Circle, Obstacle
+from core.sim.arena import Arena, Circle, Obstacle, _segment_bounds
+from core.sim.geometry import point_segment_distance, ray_circle, ray_segment
 from core.sim.robot import KHEPERA_IR_POSES_MM_DEG, KheperaParams
+from core.sim.sensors import _circle_beyond, _segment_beyond, scratch_size, sense
+from core.sim.world import World
 from tests.core.sim.helpers import empty_arena, flat_wall_reading, single_robot_env
 
 PARAMS = KheperaParams()
@@ -105,3 +108,88 @@ def test_reading_unaffected_by_many_nearby_segments():
     want = flat_wall_reading(0.04, KHEPERA_IR_POSES_MM_DEG[2], APERTURE, RAYS, D)
     assert alone[2] == pytest.approx(want, abs=1e-12)
     assert crowded[2] == pytest.approx(want, abs=1e-12)
+
+
+def _random_segments(rng: np.random.Generator, n: int) -> np.ndarray:
+    segments = rng.uniform(0.0, 1.0, size=(n, 4))
+    segments[: n // 4, 2:] = segments[: n // 4, :2]  # zero-length
+    segments[n // 4 : n // 2, 3] = segments[n // 4 : n // 2, 1]  # horizontal, like walls
+    return segments
+
+
+def test_cheap_segment_reject_never_drops_a_segment_within_the_limit():
+    # The sensor kernel skips a segment's exact distance when the point is outside its grown
+    # bounding box or far from its line; that must only ever skip segments beyond the limit.
+    rng = np.random.default_rng(5)
+    segments = _random_segments(rng, 400)
+    bounds = _segment_bounds(segments)
+    points = rng.uniform(-0.1, 1.1, size=(400, 2))
+    rejected = 0
+    for limit in (0.05, 0.08, 0.3):
+        for item, (ax, ay, bx, by) in enumerate(segments):
+            for px, py in points[item % 40 :: 40]:
+                d = point_segment_distance(px, py, ax, ay, bx, by)
+                if _segment_beyond(px, py, bounds, item, limit):
+                    assert d > limit, (item, px, py, limit)
+                    rejected += 1
+    assert rejected > 1000  # the test exercises the reject path
+
+
+def test_cheap_circle_reject_never_drops_a_circle_within_the_limit():
+    rng = np.random.default_rng(6)
+    rejected = 0
+    for _ in range(5000):
+        px, py, cx, cy = rng.uniform(0.0, 1.0, size=4)
+        radius, limit = rng.uniform(0.0, 0.1, size=2)
+        d = math.hypot(px - cx, py - cy) - radius
+        if _circle_beyond(px, py, cx, cy, radius + limit):
+            assert d > limit
+            rejected += 1
+    assert rejected > 1000
+
+
+def test_readings_with_the_cheap_rejects_equal_the_full_ray_cast():
+    # A box turned by 30 degrees (no edge is axis-aligned) and a pillar: the readings along a
+    # path past both equal a ray cast against every segment and circle, without grid or rejects.
+    box = Obstacle(
+        polygon=tuple(
+            (
+                0.5 + 0.08 * math.cos(math.radians(30 + 90 * k)),
+                0.5 + 0.08 * math.sin(math.radians(30 + 90 * k)),
+            )
+            for k in range(4)
+        )
+    )
+    pillar = Obstacle(circle=Circle(center=(0.3, 0.3), radius=0.04))
+    world = World.build(arena=empty_arena(0.2, 0.8, 0.0, obstacles=(box, pillar)))
+    geometry = world.geometry
+    segments, circles = world.arena.segments, world.arena.circles
+    out = np.zeros(8)
+    near = np.empty(scratch_size(geometry, 0), dtype=np.int64)
+    rng = np.random.default_rng(7)
+    seen = 0
+    for x, y, heading in rng.uniform([0.05, 0.05, -math.pi], [0.95, 0.95, math.pi], (3000, 3)):
+        sense(x, y, heading, 8, geometry, np.zeros((0, 3)), 0, -1, out, near)
+        want = _full_ray_cast(world, segments, circles, x, y, heading)
+        np.testing.assert_allclose(out, want, rtol=0, atol=1e-12)
+        seen += int(np.count_nonzero(want))
+    assert seen > 100
+
+
+def _full_ray_cast(world, segments, circles, x, y, heading):
+    c, s = math.cos(heading), math.sin(heading)
+    d_max = world.robot.sensor_range_m
+    readings = np.zeros(8)
+    for j, (px, py, _) in enumerate(world.sensor_poses):
+        sx, sy = x + c * px - s * py, y + s * px + c * py
+        total = 0.0
+        for ux0, uy0 in world.ray_dirs[j]:
+            ux, uy = c * ux0 - s * uy0, s * ux0 + c * uy0
+            t = min(
+                [ray_segment(sx, sy, ux, uy, *seg) for seg in segments]
+                + [ray_circle(sx, sy, ux, uy, *circle) for circle in circles]
+            )
+            if t < d_max:
+                total += (1.0 - t / d_max) ** 2
+        readings[j] = min(1.0, total / world.ray_dirs.shape[1])
+    return readings
