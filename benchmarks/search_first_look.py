@@ -2,7 +2,10 @@
 several option sets, each run's last-generation best evaluated on fresh environments.
 
     python benchmarks/search_first_look.py [--generations 100] [--population 30]
-        [--seeds 1 2 3] [--fresh 16] [--json]
+        [--seeds 1 2 3] [--fresh 16] [--model first|second] [--json]
+
+`--model first` evaluates with the first edition's model (core.editions), as the table in
+docs/MODEL.md was measured; `second` (the default) with the current defaults.
 
 Indicative only (a few seeds, no test); the study's tuning table decides. Fresh environments
 are generation seeds 7000.. that no run here trains on.
@@ -16,6 +19,7 @@ from typing import Any
 
 import numpy as np
 
+from core.editions import first_edition
 from core.evaluation.evaluate import evaluate
 from core.evaluation.organiser import genome_layout
 from core.evolution import evolve
@@ -44,6 +48,7 @@ def fresh_mean(spec: ExperimentSpec, chromosome: np.ndarray, n_fresh: int) -> fl
 
 
 def run(
+    model: str,
     organiser: dict[str, Any],
     ga: dict[str, Any],
     seeded: bool,
@@ -53,6 +58,8 @@ def run(
     n_fresh: int,
 ) -> dict[str, float]:
     base = ExperimentSpec.model_validate({"seed": seed, "organiser": organiser})
+    if model == "first":
+        base = first_edition(base)
     hand = hand_coded_chromosome(genome_layout(base.organiser))
     extra = {"initial_chromosomes": [hand.tolist()]} if seeded else {}
     spec = ExperimentSpec.model_validate(
@@ -78,12 +85,13 @@ def main() -> None:
     parser.add_argument("--population", type=int, default=30)
     parser.add_argument("--seeds", type=int, nargs="+", default=[1, 2, 3])
     parser.add_argument("--fresh", type=int, default=16)
+    parser.add_argument("--model", choices=["first", "second"], default="second")
     parser.add_argument("--json", action="store_true")
     args = parser.parse_args()
     out: dict[str, list[dict[str, float]]] = {}
     for name, (organiser, ga, seeded) in OPTION_SETS.items():
         out[name] = [
-            run(organiser, ga, seeded, s, args.population, args.generations, args.fresh)
+            run(args.model, organiser, ga, seeded, s, args.population, args.generations, args.fresh)
             for s in args.seeds
         ]
         if not args.json:
