@@ -26,7 +26,12 @@ from core.sim.env import (
     RUNNING,
 )
 from core.sim.sensors import HIT_MOVING_OBSTACLE, HIT_NOTHING, scratch_size, sense
-from core.um.utility import evaluate_utilities, utility_plan, write_abstract_variables
+from core.um.utility import (
+    evaluate_quadratic,
+    evaluate_utilities,
+    utility_plan,
+    write_abstract_variables,
+)
 
 _B11 = int(BehaviourId.STRAIGHT_WANDER)
 _B12 = int(BehaviourId.DRUNKARDS_WALK)
@@ -180,7 +185,10 @@ def rollout(  # type: ignore[no-untyped-def]
                 z[n_sensors] = state[0, s.BATTERY]
             active_slot = utility_slots[active] if active >= 0 else -1
             write_abstract_variables(abst, active_slot, t_active, z, first_abstract)
-            evaluate_utilities(z, plan, coef, utilities)
+            if plan[3] <= 2:
+                evaluate_quadratic(z, plan, coef, utilities)
+            else:
+                evaluate_utilities(z, plan, coef, utilities)
             # Arbitration: the highest utility wins; ties go to the earlier-listed behaviour.
             best = 0
             best_value = -np.inf

@@ -13,6 +13,7 @@ from core.um.genome import (
 )
 from core.um.utility import (
     abstract_variable,
+    evaluate_quadratic,
     evaluate_utilities,
     utilities_reference,
     utility_plan,
@@ -27,6 +28,7 @@ __all__ = [
     "GeneInfo",
     "GenomeLayout",
     "abstract_variable",
+    "evaluate_quadratic",
     "evaluate_utilities",
     "render_abstract_variables",
     "render_utilities",

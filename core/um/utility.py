@@ -44,8 +44,9 @@ def write_abstract_variables(
 
 
 @njit(cache=True, error_model="numpy")
-def utility_plan(monomial_vars: IntArray) -> tuple[IntArray, IntArray, FloatArray]:
-    """What `evaluate_utilities` needs besides z: (children, index scratch, value scratch).
+def utility_plan(monomial_vars: IntArray) -> tuple[IntArray, IntArray, FloatArray, int]:
+    """What `evaluate_utilities` needs besides z: (children, index scratch, value scratch,
+    top degree).
 
     children[m, v] is the monomial m * z_v for v at least m's last factor, or -1 (v below it,
     or m already of the top degree). monomial_vars is `GenomeLayout.monomial_vars`, in its
@@ -81,13 +82,61 @@ def utility_plan(monomial_vars: IntArray) -> tuple[IntArray, IntArray, FloatArra
             raise ValueError("monomial_vars is not in GenomeLayout's graded lexicographic order")
         parent_from[degree] = p
         children[p, monomial_vars[m, degree - 1]] = m
-    return children, np.zeros(n_vars + 2 * n_mono, dtype=np.int64), np.zeros(n_mono)
+    return children, np.zeros(n_vars + 2 * n_mono, dtype=np.int64), np.zeros(n_mono), top
+
+
+@njit(cache=True, inline="always", error_model="numpy")
+def _nonzero_variables(z: FloatArray, index: IntArray) -> int:
+    """Write the indices of z's nonzero entries to index[:n], ascending; return n."""
+    n = 0
+    for v in range(z.shape[0]):
+        if z[v] != 0.0:
+            index[n] = v
+            n += 1
+    return n
+
+
+@njit(cache=True, error_model="numpy")
+def evaluate_quadratic(
+    z: FloatArray,
+    plan: tuple[IntArray, IntArray, FloatArray, int],
+    coefficients: FloatArray,
+    out: FloatArray,
+) -> None:
+    """`evaluate_utilities` for plans of degree 1 or 2 (the paper's), without its frontier:
+    the constant, the nonzero variables, then their nonzero pairwise products, each group in
+    increasing m: the same products and sums. A separate kernel, not a branch of the other:
+    numba's reference-count pruning gives up on the merged control flow and adds 12 NRT calls
+    per robot-step (measured), so callers pick one by the plan's degree (plan[3])."""
+    children, index, _, top = plan
+    n_util = coefficients.shape[0]
+    n_nonzero = _nonzero_variables(z, index)
+    for u in range(n_util):
+        out[u] = 0.0
+        out[u] += coefficients[u, 0] * 1.0
+    for a in range(n_nonzero):
+        var = index[a]
+        m = children[0, var]
+        product = 1.0 * z[var]
+        for u in range(n_util):
+            out[u] += coefficients[u, m] * product
+    for a in range(n_nonzero if top == 2 else 0):
+        first = index[a]
+        parent = children[0, first]
+        factor = 1.0 * z[first]
+        for b in range(a, n_nonzero):
+            var = index[b]
+            product = factor * z[var]
+            if product != 0.0:
+                m = children[parent, var]
+                for u in range(n_util):
+                    out[u] += coefficients[u, m] * product
 
 
 @njit(cache=True, error_model="numpy")
 def evaluate_utilities(
     z: FloatArray,
-    plan: tuple[IntArray, IntArray, FloatArray],
+    plan: tuple[IntArray, IntArray, FloatArray, int],
     coefficients: FloatArray,
     out: FloatArray,
 ) -> None:
@@ -95,20 +144,16 @@ def evaluate_utilities(
 
     plan is `utility_plan(GenomeLayout.monomial_vars)`. Only monomials whose factors are all
     nonzero are visited (most are not: idle sensors and inactive behaviours give z_i = 0),
-    each as its parent's value times one factor, in increasing m, so the sum is the dense
-    one's bit for bit; skipping a zero monomial only differs from 0 * inf = nan.
+    grown degree by degree from the constant, each as its parent's value times one factor, in
+    increasing m, so the sum is the dense one's bit for bit; skipping a zero monomial only
+    differs from 0 * inf = nan. The visited monomials are kept in plan's index scratch (after
+    the nonzero variables: each one's m, then where its factors start).
     """
-    children, index, value = plan
+    children, index, value, _ = plan
     n_util = coefficients.shape[0]
     n_vars = children.shape[1]
     n_mono = children.shape[0]
-    # index[:n_nonzero]: the nonzero variables, ascending; then the visited monomials and, per
-    # monomial, where its children's factors start in that list.
-    n_nonzero = 0
-    for v in range(n_vars):
-        if z[v] != 0.0:
-            index[n_nonzero] = v
-            n_nonzero += 1
+    n_nonzero = _nonzero_variables(z, index)
     mono = n_vars
     start = n_vars + n_mono
     for u in range(n_util):

@@ -8,6 +8,7 @@ import pytest
 from core.um import (
     GenomeLayout,
     abstract_variable,
+    evaluate_quadratic,
     evaluate_utilities,
     split,
     utilities_reference,
@@ -118,7 +119,8 @@ def test_sparse_kernel_skips_products_that_underflow_like_the_dense_sum():
 
 def test_plan_links_each_monomial_to_its_prefix_times_one_factor():
     layout = GenomeLayout.build(PAPER_QUARTET, zero_utility="B3.1", degree=3)
-    children, _, _ = utility_plan(layout.monomial_vars)
+    children, _, _, top = utility_plan(layout.monomial_vars)
+    assert top == 3
     factors = [tuple(int(v) for v in row if v >= 0) for row in layout.monomial_vars]
     linked = 0
     for parent, prefix in enumerate(factors):
@@ -141,3 +143,20 @@ def test_plan_refuses_monomials_out_of_graded_lexicographic_order():
     swapped[[20, 60]] = swapped[[60, 20]]
     with pytest.raises(ValueError, match="graded lexicographic"):
         utility_plan(swapped)
+
+
+@pytest.mark.parametrize("degree", [1, 2])
+def test_quadratic_kernel_equals_the_dense_sum_bit_for_bit(degree):
+    rng = np.random.default_rng(20 + degree)
+    layout = GenomeLayout.build(PAPER_QUARTET, zero_utility="B3.1", degree=degree)
+    coefficients, _ = split(layout, rng.normal(size=layout.n_genes))
+    plan = utility_plan(layout.monomial_vars)
+    out = np.zeros(layout.n_utilities)
+    for share in (0.0, 0.2, 0.5, 1.0):
+        for _ in range(40):
+            z = rng.uniform(-2.0, 2.0, size=layout.n_variables)
+            z *= rng.random(size=layout.n_variables) < share
+            z[rng.random(size=layout.n_variables) < 0.1] = 1e-200  # products that underflow
+            evaluate_quadratic(z, plan, coefficients, out)
+            want = _dense_utilities(z, layout.monomial_vars, coefficients)
+            np.testing.assert_array_equal(out, want)
