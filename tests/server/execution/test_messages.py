@@ -118,3 +118,14 @@ def _job_dict(**changes: object) -> dict[str, object]:
 def test_job_refuses_malformed_fields(changes: dict[str, object]) -> None:
     with pytest.raises(ValidationError):
         EvaluationJob.model_validate(_job_dict(**changes))
+
+
+def test_job_built_before_the_second_edition_model_is_refused_not_reinterpreted() -> None:
+    # A job queued by a coordinator of before the second-edition model has no
+    # evaluation.charging; evaluating it would use the new defaults (migration 0004).
+    spec = tiny_spec()
+    current = make_job(spec, chromosomes(spec, 2)).model_dump(mode="json")
+    assert EvaluationJob.model_validate(current).spec["evaluation"]["charging"] == "at_rest"
+    del current["spec"]["evaluation"]["charging"]
+    with pytest.raises(ValidationError, match=r"spec has no evaluation\.charging"):
+        EvaluationJob.model_validate(current)
