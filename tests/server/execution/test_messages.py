@@ -2,6 +2,7 @@
 
 from __future__ import annotations
 
+import base64
 import json
 
 import numpy as np
@@ -81,19 +82,23 @@ def test_job_id_is_deterministic_and_names_the_attempt() -> None:
     assert retry.job_id() == "umevo-exp-a-g3-b2-a2"
 
 
+def _wire(values: list[float], shape: tuple[int, int]) -> dict[str, object]:
+    """The wire form of chromosomes: any shape, any float64 values (unchecked here)."""
+    data = base64.b64encode(np.asarray(values, dtype="<f8").tobytes()).decode("ascii")
+    return {"shape": list(shape), "data": data}
+
+
 def _job_dict(**changes: object) -> dict[str, object]:
-    data: dict[str, object] = {
-        "experiment_id": "exp-a",
-        "generation": 0,
-        "batch": 0,
-        "first_index": 0,
-        "attempt": 1,
-        "spec": tiny_spec().model_dump(mode="json"),
-        "generation_seed": 1,
-        "chromosomes": [[0.5, -0.5], [0.25, 0.0]],
-    }
+    """A valid job's JSON with `changes` applied (the base is valid: see the test below)."""
+    spec = tiny_spec()
+    data = make_job(spec, chromosomes(spec, 2), experiment_id="exp-a").model_dump(mode="json")
     data.update(changes)
     return data
+
+
+def test_the_unchanged_job_dict_is_valid() -> None:
+    # Each refusal below must come from its one change, not from a broken base.
+    assert EvaluationJob.model_validate(_job_dict()).experiment_id == "exp-a"
 
 
 @pytest.mark.parametrize(
@@ -107,12 +112,21 @@ def _job_dict(**changes: object) -> dict[str, object]:
         pytest.param({"experiment_id": "exp a*"}, id="experiment id unsafe in a Redis key"),
         pytest.param({"experiment_id": "e" * 65}, id="experiment id too long"),
         pytest.param({"generation_seed": 2**63}, id="seed too large"),
-        pytest.param({"chromosomes": []}, id="no chromosomes"),
-        pytest.param({"chromosomes": [[0.1, 0.2], [0.3]]}, id="ragged chromosomes"),
-        pytest.param({"chromosomes": [[float("nan"), 0.0]]}, id="NaN gene"),
-        pytest.param({"chromosomes": [[float("inf"), 0.0]]}, id="infinite gene"),
-        pytest.param({"chromosomes": [[0.0]] * (MAX_BATCH_ROWS + 1)}, id="too many rows"),
-        pytest.param({"chromosomes": [[0.0] * 1001] * 2000}, id="too many genes in all"),
+        pytest.param({"chromosomes": _wire([], (0, 2))}, id="no chromosomes"),
+        pytest.param({"chromosomes": _wire([0.1, 0.2, 0.3], (2, 2))}, id="ragged chromosomes"),
+        pytest.param({"chromosomes": _wire([float("nan"), 0.0], (1, 2))}, id="NaN gene"),
+        pytest.param({"chromosomes": _wire([float("inf"), 0.0], (1, 2))}, id="infinite gene"),
+        pytest.param(
+            {"chromosomes": _wire([0.0] * (MAX_BATCH_ROWS + 1), (MAX_BATCH_ROWS + 1, 1))},
+            id="too many rows",
+        ),
+        pytest.param(
+            {"chromosomes": _wire([0.0] * 1001 * 2000, (2000, 1001))}, id="too many genes in all"
+        ),
+        pytest.param(
+            {"chromosomes": [[0.5, -0.5], [0.25, 0.0]]}, id="a bare list, not the wire form"
+        ),
+        pytest.param({"chromosomes": {"shape": [1, 2], "data": "not base64!"}}, id="bad base64"),
     ],
 )
 def test_job_refuses_malformed_fields(changes: dict[str, object]) -> None:

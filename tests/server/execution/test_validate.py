@@ -51,12 +51,13 @@ def test_accepts_a_late_result_of_an_earlier_attempt(job: EvaluationJob, good: R
 
 def test_checks_the_min_fitness_measure() -> None:
     spec = tiny_spec(fitness_measure="min")
-    min_job = make_job(spec, chromosomes(spec, 4))
+    min_job = make_job(spec, chromosomes(spec, 8))
     raw = run_job(min_job.model_dump(mode="json"), "host:1")
     validate_result(min_job, copy.deepcopy(raw))
-    first = raw["results"][1]
-    assert min(first["copy_fitness"]) != sum(first["copy_fitness"])
-    first["fitness"] = sum(first["copy_fitness"])
+    # An individual whose copies earned something, so that its sum differs from its min.
+    earning = [r for r in raw["results"] if min(r["copy_fitness"]) != sum(r["copy_fitness"])]
+    assert earning, "the tiny spec should give some individual copies that earn fitness"
+    earning[0]["fitness"] = sum(earning[0]["copy_fitness"])
     with pytest.raises(InvalidResult, match="not the min"):
         validate_result(min_job, raw)
 
