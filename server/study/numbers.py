@@ -221,6 +221,8 @@ def study_numbers(
     genes = reported_genes[analysed.run.key]
     traces = [replay(analysed.run.spec, genes, s) for s in seeds[:ANALYSIS_EPISODES]]
     data["analysis"] = _analysis(analysed, traces, genes)
+    if second:
+        data["analysis"]["organiser"] = "the run's reported organiser (its selection's winner)"
     return StudyNumbers(
         data=data, curves=curves, traces=traces, analysed=analysed, analysed_chromosome=genes
     )
@@ -331,6 +333,4 @@ def _analysis(run: RunResult, traces: list[Trace], chromosome: np.ndarray) -> di
         },
         "abstract_variables": render_abstract_variables(layout, chromosome),
         "quartet": list(QUARTET),
-        "organiser": "the run's reported organiser (its selection's winner in the second "
-        "edition, its stored best in the first)",
     }
