@@ -98,6 +98,8 @@ def seeded_numbers(
             "reason": "this GA has no ga.initial_chromosomes spec field, so no population can "
             "be seeded; the seeded runs are skipped",
         }
+    if not results:
+        return {"ran": False, "reason": "this budget runs no seeded runs (seeded_seeds is empty)"}
     runs: dict[str, Any] = {}
     for key, r in sorted(results.items()):
         zero = r.generation0

@@ -50,3 +50,14 @@ def test_reach_counts_the_runs_that_reach_the_hand_coded_score_and_when() -> Non
     assert summary["generations_to_reach"] == [10, 30]
     assert summary["median_generations_to_reach"] == 20.0
     assert summary["environments"].startswith("selection")
+
+
+def test_a_budget_without_seeded_runs_says_so_instead_of_reporting_none() -> None:
+    import numpy as np
+
+    from server.study.search_numbers import seeded_numbers
+
+    out = seeded_numbers(BUDGETS["reduced"], {}, np.zeros(3), {}, {}, {}, supported=True)
+    assert out["ran"] is False and "seeded_seeds" in out["reason"]
+    out = seeded_numbers(BUDGETS["reduced"], {}, np.zeros(3), {}, {}, {}, supported=False)
+    assert out["ran"] is False and "ga.initial_chromosomes" in out["reason"]
