@@ -127,18 +127,25 @@ def mann_whitney(a: Sequence[float], b: Sequence[float], rng: np.random.Generato
     x, y = _sample(a), _sample(b)
     tied = np.unique(np.concatenate([x, y])).size < x.size + y.size
     method: Any
-    if tied:
+    if tied and min(x.size, y.size) < 2:
+        # scipy's permutation test needs two values per sample; with one value and ties the
+        # exact p is at least 2 / (n + 1), so p = 1 is conservative: it never claims a result.
+        method, name = None, "untestable (one value and ties)"
+    elif tied:
         method, name = stats.PermutationMethod(n_resamples=RESAMPLES, rng=rng), "permutation"
     else:
         method, name = "exact", "exact"
-    result = stats.mannwhitneyu(x, y, alternative="two-sided", method=method)
-    u = float(result.statistic)
+    if method is None:
+        u, p = float(stats.mannwhitneyu(x, y, method="asymptotic").statistic), 1.0
+    else:
+        result = stats.mannwhitneyu(x, y, alternative="two-sided", method=method)
+        u, p = float(result.statistic), float(result.pvalue)
     a12 = u / (x.size * y.size)
     return Comparison(
         test="Mann-Whitney U",
         method=name,
         statistic=u,
-        p=min(1.0, float(result.pvalue)),
+        p=min(1.0, p),
         n_a=int(x.size),
         n_b=int(y.size),
         effect_name="Cliff's delta",

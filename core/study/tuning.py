@@ -15,22 +15,19 @@ A setting whose fields this version of the spec lacks is skipped, and named as s
 from __future__ import annotations
 
 import itertools
+import math
 from collections.abc import Mapping, Sequence
 from dataclasses import dataclass, replace
 from typing import Any
 
 import numpy as np
 from pydantic import BaseModel
-from scipy import stats
 
 from core.spec import ExperimentSpec
+from core.study import statistics as st
 from core.study.budgets import Budget
 from core.study.environments import STUDY_SEED, tuning_run_seed
 from core.study.plan import QUARTET, StudyRun, make_spec
-
-INTERVAL = 0.95
-BOOTSTRAP_RESAMPLES = 2000
-_BOOTSTRAP_TAG = 0x54424F  # "TBO": resampling of the tuning table's intervals
 
 
 @dataclass(frozen=True)
@@ -134,16 +131,11 @@ def tuning_plan(budget: Budget, settings: Sequence[SearchSetting]) -> list[Study
 
 
 def interval(values: Sequence[float]) -> tuple[float, float]:
-    """A percentile bootstrap interval of the mean (both ends the value for one run)."""
-    array = np.asarray(values, dtype=np.float64)
-    if array.size < 2 or np.all(array == array[0]):
-        return float(array.mean()), float(array.mean())
-    rng = np.random.default_rng(np.random.SeedSequence(STUDY_SEED, spawn_key=(_BOOTSTRAP_TAG,)))
-    result = stats.bootstrap(
-        (array,), np.mean, confidence_level=INTERVAL, n_resamples=BOOTSTRAP_RESAMPLES,
-        method="percentile", random_state=rng,
-    )  # fmt: skip
-    return float(result.confidence_interval.low), float(result.confidence_interval.high)
+    """The mean's percentile-bootstrap 95 % interval (both ends the value for one run)."""
+    mean = st.interval(values, st.rng_for(STUDY_SEED, "tuning table"))
+    if math.isnan(mean.low):
+        return mean.estimate, mean.estimate
+    return mean.low, mean.high
 
 
 @dataclass(frozen=True)

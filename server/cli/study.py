@@ -137,9 +137,14 @@ def _differences(expected_dir: Path, actual_dir: Path) -> list[str]:
     return problems
 
 
+def default_out(budget: str, edition: int) -> Path:
+    """Where a study's report is committed: each edition keeps its own folder."""
+    return Path("docs/results") / ("edition-1" if edition == 1 else "") / budget
+
+
 def _study(args: argparse.Namespace) -> int:
     console = Console(stderr=True)
-    out_dir = Path(args.out or f"docs/results/{args.budget}")
+    out_dir = Path(args.out or default_out(args.budget, args.edition))
     try:
         if not args.check:
             _run(args, out_dir, console)
@@ -195,7 +200,12 @@ def add_study_command(sub: Any) -> None:
     )
     study.add_argument("--token", default=None, help="API token for --server")
     study.add_argument("--data-dir", default=None, help="embedded server's data dir")
-    study.add_argument("--out", default=None, help="report folder (default docs/results/BUDGET)")
+    study.add_argument(
+        "--out",
+        default=None,
+        help="report folder (default docs/results/BUDGET, docs/results/edition-1/BUDGET for "
+        "--edition 1)",
+    )
     study.add_argument(
         "--check",
         action="store_true",

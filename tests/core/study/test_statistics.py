@@ -114,3 +114,14 @@ def test_main_effects_recover_an_additive_factorial() -> None:
 def test_main_effects_need_every_cell() -> None:
     with pytest.raises(ValueError, match="all 4 cells"):
         st.main_effects({(1, 1): 1.0, (1, 2): 2.0, (2, 1): 3.0}, lambda n: st.rng_for(1, n))
+
+
+@pytest.mark.parametrize(("a", "b"), [([0.0], [0.0]), ([2.0], [1.0, 2.0, 3.0])])
+def test_a_single_tied_value_is_reported_untestable_not_a_crash(
+    a: list[float], b: list[float]
+) -> None:
+    # A budget with one seed per configuration (a smoke test of the study) compares samples
+    # of one value; with ties scipy's permutation test refuses them. p = 1 claims nothing.
+    result = st.mann_whitney(a, b, rng())
+    assert result.method.startswith("untestable") and result.p == 1.0
+    assert (result.n_a, result.n_b) == (len(a), len(b))
