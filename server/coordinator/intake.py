@@ -1,0 +1,171 @@
+"""Result intake: each raw result is validated (and, with ``verify_results``, verified by
+re-evaluation), stored once and counted in memory; a refused one sends its batch out again."""
+
+from __future__ import annotations
+
+import logging
+import math
+
+import numpy as np
+from pydantic import ValidationError
+
+from core.spec import ExperimentSpec
+from server.coordinator.dispatch import Dispatching
+from server.coordinator.state import (
+    best_of,
+    highest,
+)
+from server.execution.messages import BatchIds, BatchResult, EvaluationJob
+from server.execution.validate import InvalidResult, claimed_job_id, validate_result
+from server.storage import (
+    EvaluationRecord,
+    NotFound,
+)
+from server.storage.records import VERIFICATION_FAILED
+
+log = logging.getLogger(__name__)
+
+
+class ResultIntake(Dispatching):
+    """Validates, verifies, stores and counts results."""
+
+    def _collect(self, timeout_s: float) -> None:
+        for raw in self.executor.poll(timeout_s):
+            self._accept(raw)
+
+    def _accept(self, raw: object) -> None:
+        job = self._job_of(raw)
+        if job is None:
+            log.warning("ignored a result for no known job")
+            return
+        try:
+            result: BatchResult = validate_result(job, raw)
+        except InvalidResult as error:
+            worker = raw.get("worker") if isinstance(raw, dict) else None
+            self._reject(job, str(error), worker if isinstance(worker, str) else None)
+            return
+        if self._verifier is not None:
+            refusal = self._verifier.refusal(job, result, lambda: self._record(job))
+            if refusal is not None:
+                # No attempt is spent on a forgery: the batch's job is sent again as it is
+                # (its true answer may still come), so forgeries cannot wear the batch out.
+                self._reject(job, refusal, result.worker, spend_attempt=False)
+                if refusal.startswith(VERIFICATION_FAILED):  # quarantined just now
+                    self._recall(job.experiment_id, result.worker)
+                return
+        records = [
+            EvaluationRecord(
+                index=r.index,
+                fitness=r.fitness,
+                copy_fitness=np.asarray(r.copy_fitness, dtype=np.float64),
+                termination={"reason": list(r.termination), "step": list(r.termination_step)},
+                behaviour_share=dict(
+                    zip(job.spec["organiser"]["behaviours"], r.behaviour_share, strict=True)
+                ),
+            )
+            for r in result.results
+        ]
+        try:
+            stored = self.storage.record_results(
+                job.experiment_id, job.generation, records, result.worker
+            )
+        except NotFound:
+            log.warning("result for a generation that does not exist: %s", job.job_id())
+            return
+        active = self._active.get(job.experiment_id)
+        if active is not None and active.counted_generation == job.generation:
+            active.evaluated += stored
+            every_value = stored == len({r.index for r in records})
+            if active.generation_best is not None:
+                # Every value stored is verified or below one that is (see `_record`); where
+                # another copy's values were kept instead, storage knows the highest.
+                best = max(r.fitness for r in records)
+                active.generation_best = max(active.generation_best, best) if every_value else None
+            if active.fitness is not None:
+                if every_value:
+                    for r in records:
+                        active.fitness[r.index] = r.fitness
+                else:  # some values were stored by another copy: storage knows which
+                    active.fitness = None
+            if active.evaluated < active.size:
+                self._tidy(active, job.generation)
+        self._event("stored", job)
+
+    def _reject(
+        self, job: EvaluationJob, reason: str, worker: str | None, *, spend_attempt: bool = True
+    ) -> None:
+        """Count a refused result for the job's batch and send the batch out again at once:
+        as a new attempt, or (``spend_attempt=False``) as the same job, which the executor
+        leaves alone while it is still queued or running."""
+        self.storage.record_rejected(
+            job.experiment_id, job.generation, job.batch, reason, worker=worker
+        )
+        log.warning("rejected a result for %s: %s", job.job_id(), reason)
+        self._redispatch_now(job, new_attempt=spend_attempt)
+
+    def _recall(self, experiment_id: str, worker: str) -> None:
+        """Send out again at once the experiment's batches a worker just quarantined is running
+        now: their answers will be refused. (The queue decides who takes them; the deadline
+        and the refusal still recover them if this look fails.)"""
+        try:
+            held = self.executor.jobs_held_by(worker)
+        except Exception:
+            log.warning("could not ask which jobs %r holds", worker, exc_info=True)
+            return
+        for job_id in held:
+            job = self._jobs.get(job_id)
+            if job is not None and job.experiment_id == experiment_id:
+                log.warning("re-dispatching %s, held by quarantined %r", job_id, worker)
+                self._redispatch_now(job)
+
+    def _record(self, job: EvaluationJob) -> float | None:
+        """The highest fitness stored so far in the job's experiment, through the job's
+        generation: a claim that reaches it could become the best so far, so it is verified.
+
+        Every stored value is verified or below a verified one (this is how they were
+        admitted), so the record is a verified value. From memory while this coordinator
+        evaluates the generation; from storage otherwise (infinity once the generation is
+        complete: nothing of it can be stored any more, only spot checks apply).
+        """
+        active = self._active.get(job.experiment_id)
+        if active is not None and active.counted_generation == job.generation:
+            if active.generation_best is None:
+                active.generation_best = highest(
+                    self.storage.get_fitness(job.experiment_id, job.generation)
+                )
+            return best_of(active.best_so_far, active.generation_best)
+        try:
+            experiment = self.storage.get_experiment(job.experiment_id)
+            if experiment.current_generation > job.generation:
+                return math.inf
+            stored = self.storage.get_fitness(job.experiment_id, job.generation)
+        except NotFound:
+            return math.inf  # nothing can be stored for it
+        return best_of(experiment.best_fitness, highest(stored))
+
+    def _job_of(self, raw: object) -> EvaluationJob | None:
+        """The job a raw result claims to answer, from memory or rebuilt from storage.
+
+        The claim only selects what to validate against; validation decides.
+        """
+        key = claimed_job_id(raw)
+        if key is None:
+            return None
+        job = self._jobs.get(key)
+        if job is not None:
+            return job
+        assert isinstance(raw, dict)
+        ids = BatchIds.model_validate({name: raw.get(name) for name in BatchIds.model_fields})
+        try:
+            experiment = self.storage.get_experiment(ids.experiment_id)
+            spec = ExperimentSpec.model_validate(experiment.spec)
+            record = self.storage.get_generation(ids.experiment_id, ids.generation)
+            tasks = self.storage.tasks_for_generation(ids.experiment_id, ids.generation)
+        except (NotFound, ValidationError):
+            return None
+        task = next((t for t in tasks if t.batch == ids.batch), None)
+        if task is None:
+            return None
+        chromosomes = self.storage.get_chromosomes(ids.experiment_id, ids.generation)
+        job = self._job_for(task, spec.model_dump(mode="json"), record.seed, chromosomes)
+        return job.model_copy(update={"attempt": ids.attempt})

@@ -1,0 +1,103 @@
+"""What a coordinator is configured with and keeps in memory about each experiment it
+holds (a cache of storage), and small helpers on it."""
+
+from __future__ import annotations
+
+import math
+import time
+from dataclasses import dataclass, field
+from typing import Any
+
+import numpy as np
+
+from core.ga import GAState
+from core.spec import ExperimentSpec
+from server.coordinator.verify import DEFAULT_RATE
+from server.execution.messages import EvaluationJob
+
+
+@dataclass(frozen=True)
+class CoordinatorConfig:
+    batch_size: int | None = None  # chromosomes per job; None: one job per worker available
+    task_timeout_s: float = 6.0  # the least time a job gets before it is re-dispatched
+    lease_ttl_s: float = 15.0
+    poll_interval_s: float = 0.05
+    max_attempts: int = 5  # dispatches of one batch before the experiment is failed
+    check_interval_s: float = 0.25  # look at storage this often even without new results
+    assumed_robot_steps_per_s: float = 1.0e6  # per worker, to stretch deadlines of big jobs
+    upkeep_interval_s: float = 1.0  # storage checkpoints at most this often
+    # Re-evaluate claims before they count (for workers that are not this server's own
+    # processes): every would-be best so far, and spot checks at this rate (`verify`).
+    verify_results: bool = False
+    verify_rate: float = DEFAULT_RATE
+
+
+@dataclass
+class Active:
+    """What the coordinator keeps in memory about an experiment it holds the lease for.
+
+    Only a cache: everything here can be rebuilt from storage at any time.
+    """
+
+    spec: ExperimentSpec
+    state: GAState
+    spec_json: dict[str, Any] = field(default_factory=dict)  # spec.model_dump(mode="json")
+    generation_started: float = field(default_factory=time.perf_counter)
+    next_check: float = 0.0  # monotonic time of the next look even without results
+    lease_renew_at: float = 0.0  # monotonic time at which to extend the lease
+    # Of the generation under evaluation, as last read from storage plus what this
+    # coordinator stored since: when evaluated reaches size, it is time for a look.
+    counted_generation: int = -1
+    evaluated: int = 0
+    size: int = 0
+    # The fitness this coordinator stored for that generation (NaN where it stored none); None
+    # once a result was only partly stored (another copy came first): then storage is read.
+    fitness: np.ndarray | None = None
+    tidied_generation: int = -1  # the generation during which storage was last checkpointed
+    # The chromosomes of one generation as stored (immutable once stored): read once, or kept
+    # from `ask` when this coordinator stored them.
+    chromosomes_generation: int = -1
+    chromosomes: np.ndarray | None = None
+    # For verification: the experiment's best fitness before the generation under
+    # evaluation, and the highest fitness stored in that generation (None: not known, read
+    # it from storage). A claim that reaches the higher of the two is re-evaluated.
+    best_so_far: float | None = None
+    generation_best: float | None = None
+
+    def looks_complete(self) -> bool:
+        return self.counted_generation == self.state.generation and self.evaluated >= self.size
+
+    def count(self, generation: int, evaluated: int, size: int) -> None:
+        """Count the results of a generation from what storage holds of it now (the fitness
+        stored so far is kept if it is the generation already counted)."""
+        if generation != self.counted_generation:
+            self.fitness = np.full(size, np.nan)
+            self.generation_best = -math.inf if evaluated == 0 else None
+        self.counted_generation, self.evaluated, self.size = generation, evaluated, size
+
+    def stored_fitness(self) -> np.ndarray | None:
+        """The counted generation's fitness if this coordinator stored every value of it."""
+        if self.fitness is None or np.isnan(self.fitness).any():
+            return None
+        fitness = self.fitness.copy()
+        fitness.flags.writeable = False
+        return fitness
+
+
+def answered(active: Active, job: EvaluationJob) -> bool:
+    """Whether this coordinator stored every fitness of the job's batch (as far as it counted)."""
+    if active.fitness is None or active.counted_generation != job.generation:
+        return False
+    return not np.isnan(active.fitness[job.first_index : job.first_index + job.n_chromosomes]).any()
+
+
+def highest(fitness: np.ndarray) -> float:
+    """The highest fitness stored (NaN: none yet), or -inf when nothing is stored."""
+    stored = fitness[~np.isnan(fitness)]
+    return float(stored.max()) if stored.size else -math.inf
+
+
+def best_of(best_so_far: float | None, generation_best: float) -> float | None:
+    """The higher of the two, None when neither holds a stored value."""
+    best = generation_best if best_so_far is None else max(best_so_far, generation_best)
+    return None if best == -math.inf else best
