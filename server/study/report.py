@@ -33,8 +33,10 @@ def write_report(numbers: StudyNumbers, out_dir: Path) -> list[Path]:
         path = figures_dir / name
         path.write_bytes(png)
         written.append(path)
+    text = json.dumps(data, indent=1, sort_keys=True) + "\n"
     data_path = out_dir / DATA
-    data_path.write_text(json.dumps(data, indent=1, sort_keys=True) + "\n")
+    data_path.write_text(text)
     report_path = out_dir / REPORT
-    report_path.write_text(render_markdown(data))
+    # Rendered from data.json as written (sorted keys), so the README is a function of it alone.
+    report_path.write_text(render_markdown(json.loads(text)))
     return [report_path, data_path, *written]

@@ -11,7 +11,10 @@ from functools import cache
 from pathlib import Path
 from typing import Any
 
-COMMITTED = Path(__file__).resolve().parents[2] / "docs" / "results" / "reduced" / "data.json"
+# The first edition's reduced study: a committed data.json without the second edition's parts.
+COMMITTED = (
+    Path(__file__).resolve().parents[2] / "docs" / "results" / "edition-1" / "reduced" / "data.json"
+)
 
 
 @cache

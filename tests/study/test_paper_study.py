@@ -9,7 +9,7 @@ from pathlib import Path
 import numpy as np
 import pytest
 
-from core.study.plan import BUDGETS, study_plan
+from core.study.plan import BUDGETS, StudyRun, study_plan
 from server.cli.main import main
 from server.storage import SqlStorage, sqlite_url_for
 from server.storage.records import ExperimentStatus
@@ -19,6 +19,23 @@ from server.study.report import DATA, REPORT, render_markdown
 COMMITTED = Path(__file__).resolve().parents[2] / "docs" / "results" / "reduced"
 
 pytestmark = pytest.mark.slow
+
+
+def main_runs(data: dict[str, object]) -> list[StudyRun]:
+    """The study's main runs, under the search options its tuning study chose."""
+    tuning = data.get("tuning")
+    search = tuning["chosen_overrides"] if isinstance(tuning, dict) else None
+    return study_plan(BUDGETS["reduced"], search)
+
+
+def experiments_of_the_study(data: dict[str, object]) -> int:
+    """Every experiment the study submits: tuning runs, main runs and seeded runs."""
+    budget = BUDGETS["reduced"]
+    tuning = data.get("tuning")
+    tuning_runs = (
+        sum(len(row["scores"]) for row in tuning["table"]) if isinstance(tuning, dict) else 0
+    )
+    return tuning_runs + len(main_runs(data)) + len(budget.seeded_seeds)
 
 
 @pytest.fixture(scope="module")
@@ -49,7 +66,7 @@ def test_report_numbers_are_the_stored_experiments(study: tuple[Path, Path]) -> 
     data = json.loads((COMMITTED / DATA).read_text())
     storage = SqlStorage.from_url(sqlite_url_for(data_dir))
     try:
-        plan = {run.key: run for run in study_plan(BUDGETS["reduced"])}
+        plan = {run.key: run for run in main_runs(data)}
         assert set(data["runs"]) == set(plan)
         for key, numbers in data["runs"].items():
             experiment = storage.get_experiment(numbers["experiment_id"])
@@ -80,10 +97,10 @@ def test_running_the_study_again_reuses_its_experiments(study: tuple[Path, Path]
     storage = SqlStorage.from_url(sqlite_url_for(data_dir))
     try:
         stored = storage.list_experiments(limit=1000)
-        assert stored.total == len(study_plan(BUDGETS["reduced"]))
+        committed = json.loads((COMMITTED / DATA).read_text())
+        assert stored.total == experiments_of_the_study(committed)
     finally:
         storage.close()
     again = json.loads((out / DATA).read_text())
-    committed = json.loads((COMMITTED / DATA).read_text())
     assert again == committed
     assert np.isfinite([r["validation"]["measure_i"] for r in again["runs"].values()]).all()

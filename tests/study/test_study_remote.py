@@ -58,7 +58,8 @@ def test_study_through_a_remote_server_stores_every_run_there_and_reuses_them(
         assert experiment["status"] == "completed"
         assert experiment["name"] == f"study-reduced/{key}"
         assert experiment["best_fitness"] == numbers["best_fitness"]
-    assert "## 6. Results" in (out / REPORT).read_text()
+    report = (out / REPORT).read_text()
+    assert "## Results" in report and "## Conclusion" in report
 
     again = tmp_path / "again"
     assert main([*args[:-1], str(again)]) == 0  # a second run submits nothing new

@@ -24,7 +24,7 @@ from core.study.plan import (
     study_plan,
 )
 
-COMMITTED = Path(__file__).resolve().parents[3] / "docs" / "results"
+COMMITTED = Path(__file__).resolve().parents[3] / "docs" / "results" / "edition-1"
 
 
 def test_generality_lists_the_16_distinct_version_combinations_in_behaviour_order() -> None:
@@ -76,11 +76,8 @@ def test_idempotency_key_is_stable_and_changes_with_the_spec() -> None:
 @pytest.mark.parametrize("name", ["reduced", "full"])
 def test_first_edition_budgets_are_those_its_committed_reports_were_made_with(name: str) -> None:
     path = COMMITTED / name / "data.json"
-    if not path.is_file():
-        pytest.skip(f"no committed {path}")
     committed = json.loads(path.read_text())
-    if committed["budget"].get("edition", 1) != 1:
-        pytest.skip(f"{path} is not the first edition's")
+    assert committed["budget"].get("edition", 1) == 1, f"{path} is not the first edition's"
     assert FIRST_EDITION_BUDGETS[name].describe() == committed["budget"]
     planned = {r.key for r in study_plan(budget_for(name, 1))}
     assert planned == set(committed["runs"])
