@@ -126,6 +126,7 @@ class GenerationBoundary(ResultIntake):
         population.flags.writeable = False
         active.chromosomes, active.chromosomes_generation = population, g + 1
         active.count(g + 1, 0, started.size)
+        active.hold_deadlines(dispatches)
         for job in jobs:
             self._jobs[job.job_id()] = job
             self.executor.submit(job)

@@ -9,7 +9,10 @@ late or duplicated results are ignored by the storage.
 
 Storage is the truth, read sparingly: a result is validated and stored (one write) and
 counted in memory; the experiment is looked at again when the count says its generation is
-complete, or every `check_interval_s`. The boundary between two generations is one write:
+complete, when a deadline this coordinator holds passes, when its lease is to be renewed, or
+every `check_interval_s` x `storage_look_every` (1 s: pause, cancel, anything another
+process changed); the looks every `check_interval_s` between those only ask the executor
+which jobs are lost. The boundary between two generations is one write:
 completing g and starting g + 1 with its tasks marked dispatched, before its jobs are
 submitted. What the coordinator stored itself (chromosomes from `ask`, fitness it stored
 every value of) is not read back. Storage upkeep (SQLite checkpoints) runs on a thread of
@@ -59,7 +62,8 @@ class Coordinator(GenerationBoundary):
         """One round over the experiments that need work; True while any remains active.
 
         An experiment is looked at in storage when its results so far complete the
-        generation, or every `check_interval_s` (for deadlines, pause and cancel); the lease
+        generation, or every `check_interval_s` (for lost jobs and deadlines it holds; storage
+        itself, for pause and cancel, every `storage_look_every` looks); the lease
         is extended at a third of its time to live. Between those the round only stores
         results as they arrive.
         """
@@ -77,6 +81,13 @@ class Coordinator(GenerationBoundary):
         for experiment_id in candidates:
             active = self._active.get(experiment_id)
             if active is not None and now < active.next_check and not active.looks_complete():
+                busy = True
+                continue
+            if active is not None and not active.needs_storage(now):
+                # Nothing this coordinator knows of can have changed in storage: only ask
+                # which of its jobs are lost (their workers gone).
+                self._recover_lost(experiment_id, active, active.state.generation)
+                active.next_check = now + self.config.check_interval_s
                 busy = True
                 continue
             busy |= self._look_at(experiment_id, now)
@@ -109,6 +120,11 @@ class Coordinator(GenerationBoundary):
             if active.lease_renew_at <= now:
                 active.lease_renew_at = now + self.config.lease_ttl_s / 3
             active.next_check = now + self.config.check_interval_s
+            active.next_storage_look = (
+                now + self.config.check_interval_s * self.config.storage_look_every
+            )
+            # Deadlines that passed were looked at just now (sent again, extended or done).
+            active.deadlines = {b: d for b, d in active.deadlines.items() if d > now}
         return busy
 
     def run_until_done(

@@ -7,7 +7,6 @@ import logging
 from collections.abc import Sequence
 from datetime import UTC, datetime, timedelta
 
-from core.spec import ExperimentSpec
 from server.coordinator.base import CoordinatorBase
 from server.coordinator.state import (
     Active,
@@ -15,6 +14,7 @@ from server.coordinator.state import (
 )
 from server.execution.messages import EvaluationJob
 from server.storage import (
+    Dispatch,
     ExperimentStatus,
     GenerationRecord,
     TaskRecord,
@@ -56,7 +56,7 @@ class Dispatching(CoordinatorBase):
         tasks = [
             task
             for task in self.storage.pending_or_expired_tasks(experiment_id, g, now)
-            if not self._still_queued(task, active.spec, now)
+            if not self._still_queued(task, active, now)
         ]
         if tasks:
             worn_out = [t for t in tasks if t.attempts >= self.config.max_attempts]
@@ -111,18 +111,21 @@ class Dispatching(CoordinatorBase):
             self._event("submitted", job)
             dispatches.append(self._dispatch_of(job, active.spec))
         self.storage.mark_jobs_dispatched(dispatches)
+        active.hold_deadlines(dispatches)
 
-    def _still_queued(self, task: TaskRecord, spec: ExperimentSpec, now: datetime) -> bool:
+    def _still_queued(self, task: TaskRecord, active: Active, now: datetime) -> bool:
         """An overdue batch whose job has not even started waits in a backlog, not lost:
         give it a new deadline instead of sending a duplicate (and spending an attempt)."""
         if task.job_id is None or task.state != TaskState.DISPATCHED:
             return False
         if not self.executor.is_waiting(task.job_id):
             return False
-        timeout_s = self._timeout_s(spec, task.stop_index - task.first_index)
-        return self.storage.extend_deadline(
-            task.key, task.job_id, now + timedelta(seconds=timeout_s)
-        )
+        timeout_s = self._timeout_s(active.spec, task.stop_index - task.first_index)
+        dispatch = Dispatch(task.key, task.job_id, now + timedelta(seconds=timeout_s))
+        if not self.storage.extend_deadline(dispatch.key, dispatch.job_id, dispatch.deadline):
+            return False
+        active.hold_deadlines([dispatch])
+        return True
 
     def _redispatch_now(self, job: EvaluationJob, new_attempt: bool = True) -> None:
         """A rejected batch goes out again at once, as a new attempt (bounded by max_attempts),

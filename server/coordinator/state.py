@@ -5,7 +5,9 @@ from __future__ import annotations
 
 import math
 import time
+from collections.abc import Sequence
 from dataclasses import dataclass, field
+from datetime import UTC, datetime
 from typing import Any
 
 import numpy as np
@@ -14,6 +16,7 @@ from core.ga import GAState
 from core.spec import ExperimentSpec
 from server.coordinator.verify import DEFAULT_RATE
 from server.execution.messages import EvaluationJob
+from server.storage import Dispatch
 
 
 @dataclass(frozen=True)
@@ -23,7 +26,11 @@ class CoordinatorConfig:
     lease_ttl_s: float = 15.0
     poll_interval_s: float = 0.05
     max_attempts: int = 5  # dispatches of one batch before the experiment is failed
-    check_interval_s: float = 0.25  # look at storage this often even without new results
+    check_interval_s: float = 0.25  # look at an experiment this often even without new results
+    # Every this many looks, a look reads storage (pause, cancel, another coordinator's moves)
+    # even while nothing can have changed that the coordinator knows of: no deadline it holds
+    # in memory passed, no lease to renew. The other looks only ask which jobs are lost.
+    storage_look_every: int = 4
     assumed_robot_steps_per_s: float = 1.0e6  # per worker, to stretch deadlines of big jobs
     upkeep_interval_s: float = 1.0  # storage checkpoints at most this often
     # Re-evaluate claims before they count (for workers that are not this server's own
@@ -45,6 +52,10 @@ class Active:
     generation_started: float = field(default_factory=time.perf_counter)
     next_check: float = 0.0  # monotonic time of the next look even without results
     lease_renew_at: float = 0.0  # monotonic time at which to extend the lease
+    next_storage_look: float = 0.0  # monotonic time of the next look that reads storage
+    # Monotonic deadlines of the batches this coordinator dispatched or extended in the
+    # generation under evaluation: a look reads storage once one of them has passed.
+    deadlines: dict[int, float] = field(default_factory=dict)
     # Of the generation under evaluation, as last read from storage plus what this
     # coordinator stored since: when evaluated reaches size, it is time for a look.
     counted_generation: int = -1
@@ -72,8 +83,27 @@ class Active:
         stored so far is kept if it is the generation already counted)."""
         if generation != self.counted_generation:
             self.fitness = np.full(size, np.nan)
+            self.deadlines = {}
             self.generation_best = -math.inf if evaluated == 0 else None
         self.counted_generation, self.evaluated, self.size = generation, evaluated, size
+
+    def hold_deadlines(self, dispatches: Sequence[Dispatch]) -> None:
+        """Remember when the dispatched batches of the generation counted fall due."""
+        now_wall, now = datetime.now(UTC), time.monotonic()
+        for d in dispatches:
+            if d.key.generation == self.counted_generation:
+                self.deadlines[d.key.batch] = now + (d.deadline - now_wall).total_seconds()
+
+    def needs_storage(self, now: float) -> bool:
+        """Whether a look must read storage now: its periodic look is due, the lease is to
+        be renewed, a held deadline passed, or the generation is not counted (or complete)."""
+        return (
+            now >= self.next_storage_look
+            or now >= self.lease_renew_at
+            or self.counted_generation != self.state.generation
+            or self.evaluated >= self.size
+            or any(d <= now for d in self.deadlines.values())
+        )
 
     def stored_fitness(self) -> np.ndarray | None:
         """The counted generation's fitness if this coordinator stored every value of it."""

@@ -5,7 +5,9 @@ still bit-identical to the reference."""
 from __future__ import annotations
 
 import math
+import time
 from collections import Counter
+from collections.abc import Sequence
 from typing import Any
 
 import pytest
@@ -20,6 +22,8 @@ from server.execution.messages import EvaluationJob
 from server.storage import ExperimentStatus, SqlStorage, migrate
 from tests.e2e.support import SPEC, assert_same_run, reference_run, stored_run
 from tests.server.coordinator.support import InProcessExecutor
+
+real_sleep = time.sleep
 
 
 class CountingStorage(SqlStorage):
@@ -124,3 +128,90 @@ def test_the_ga_is_told_the_fitness_storage_kept_when_duplicates_disagree(tmp_pa
         state = tell(spec.ga, state, chromosomes, fitness)
     reference = reference_run()
     assert run[0][1].tobytes() != reference[0][1].tobytes()  # the lie was stored, and used
+
+
+class NeverAnswers(InProcessExecutor):
+    """An executor whose jobs stay out (their workers alive, no result yet); it counts how
+    often the coordinator asks which jobs are lost."""
+
+    def __init__(self) -> None:
+        super().__init__()
+        self.lost_asked = 0
+
+    def submit(self, job: EvaluationJob) -> None:
+        pass
+
+    def lost(self, job_ids: Sequence[str]) -> list[str]:
+        self.lost_asked += 1
+        return []
+
+
+def test_between_storage_looks_a_check_only_asks_for_lost_jobs_and_a_pause_is_seen_at_the_next(
+    tmp_path: Any, monkeypatch: pytest.MonkeyPatch
+) -> None:
+    clock = [1000.0]
+    monkeypatch.setattr(time, "monotonic", lambda: clock[0])
+    url = f"sqlite:///{tmp_path / 'db.sqlite'}"
+    migrate.upgrade(url)
+    storage = CountingStorage.from_url(url)
+    storage.calls = Counter()
+    experiment = storage.create_experiment(SPEC, SPEC["seed"], SPEC["name"])
+    config = CoordinatorConfig(
+        batch_size=4,
+        task_timeout_s=3600,
+        lease_ttl_s=3600,
+        check_interval_s=0.25,
+        storage_look_every=4,
+        poll_interval_s=0.0,
+    )
+    executor = NeverAnswers()
+    coordinator = Coordinator(storage, executor, config)
+    assert coordinator.step(only=experiment.id)  # first look: generation 0 dispatched
+    asked = executor.lost_asked
+    storage.counting = True
+    for _ in range(8):  # 2 s of checks, 0.25 s apart: no deadline passes, nothing arrives
+        clock[0] += 0.25
+        assert coordinator.step(only=experiment.id)
+    storage.counting = False
+    # Every check asks which jobs are lost (their workers gone); only every 4th reads storage.
+    assert executor.lost_asked - asked == 8
+    assert storage.calls["get_experiment"] == 2
+    assert storage.calls["get_generation"] == 2
+    assert storage.calls["pending_or_expired_tasks"] == 2
+    # A pause made through the API is seen at the next storage look (1 s here), not later.
+    storage.set_status(experiment.id, ExperimentStatus.PAUSED)
+    checks = 0
+    while coordinator.step(only=experiment.id):
+        clock[0] += 0.25
+        checks += 1
+        assert checks <= 4
+    assert storage.get_experiment(experiment.id).status == ExperimentStatus.PAUSED
+
+
+def test_a_held_deadline_that_passes_makes_the_next_check_read_storage_and_resend(
+    tmp_path: Any, monkeypatch: pytest.MonkeyPatch
+) -> None:
+    clock = [1000.0]
+    monkeypatch.setattr(time, "monotonic", lambda: clock[0])
+    url = f"sqlite:///{tmp_path / 'db.sqlite'}"
+    migrate.upgrade(url)
+    storage = CountingStorage.from_url(url)
+    storage.calls = Counter()
+    experiment = storage.create_experiment(SPEC, SPEC["seed"], SPEC["name"])
+    config = CoordinatorConfig(
+        batch_size=4,
+        task_timeout_s=0.1,
+        lease_ttl_s=3600,
+        check_interval_s=0.25,
+        storage_look_every=1000,
+        poll_interval_s=0.0,
+    )
+    coordinator = Coordinator(storage, NeverAnswers(), config)
+    coordinator.step(only=experiment.id)
+    storage.counting = True
+    real_sleep(0.2)  # the deadlines in storage (wall clock) pass too
+    clock[0] += 0.25
+    coordinator.step(only=experiment.id)
+    storage.counting = False
+    assert storage.calls["pending_or_expired_tasks"] == 1
+    assert storage.calls["mark_jobs_dispatched"] == 1  # the overdue batches went out again
