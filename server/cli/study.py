@@ -29,6 +29,7 @@ from core.study.plan import BUDGETS, EDITIONS, budget_for
 from server.cli.remote import cli_failure, make_client
 from server.client import DEFAULT_SERVER, Client, ClientError
 from server.study.report import DATA, REPORT, write_report
+from server.study.run_cache import RUNS, RunCache
 from server.study.runner import StudyError, embedded_client
 
 PROVENANCE = "provenance.json"
@@ -76,7 +77,7 @@ def _run(args: argparse.Namespace, out_dir: Path, console: Console) -> float:
 
             return report
 
-        outcome = run_paper_study(client, budget, phase, cores)
+        outcome = run_paper_study(client, budget, phase, cores, _cache(args, out_dir, console))
     numbers = outcome.numbers
     wall_s = time.perf_counter() - started
     written = write_report(numbers, out_dir)
@@ -107,6 +108,17 @@ def _run(args: argparse.Namespace, out_dir: Path, console: Console) -> float:
     if span:
         console.print(f"{steps:.3g} robot-steps planned, {steps / span:.3g} per second of the runs")
     return wall_s
+
+
+def _cache(args: argparse.Namespace, out_dir: Path, console: Console) -> RunCache | None:
+    """The completed-runs folder (out_dir/runs): kept by default for the full budget, whose
+    study outlasts one machine; never for --check, which must run every experiment."""
+    keep = args.keep_runs if args.keep_runs is not None else args.budget == "full"
+    if args.check or not keep:
+        return None
+    folder = out_dir / RUNS
+    console.print(f"completed runs are kept in {folder} (and loaded from it when they match)")
+    return RunCache(folder, lambda line: console.print(line, markup=False, highlight=False))
 
 
 def _hours(hours: float) -> str:
@@ -211,5 +223,13 @@ def add_study_command(sub: Any) -> None:
         action="store_true",
         help="regenerate into a temporary folder and fail if README.md or data.json differ "
         "from --out",
+    )
+    study.add_argument(
+        "--keep-runs",
+        action=argparse.BooleanOptionalAction,
+        default=None,
+        help="write each completed run to OUT/runs/ and load the runs found there whose spec "
+        "matches, so the study can finish across machines (default: on for the full budget, "
+        "off for reduced; never with --check). Delete OUT/runs/ after changing the model",
     )
     study.set_defaults(handler=_study)

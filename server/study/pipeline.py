@@ -25,6 +25,7 @@ from core.study.plan import StudyRun, seeded_plan, seeding_supported, study_plan
 from core.study.tuning import GRIDS, SearchSetting, available, tuning_plan
 from server.client import Client
 from server.study.numbers import SearchInputs, StudyNumbers, study_numbers
+from server.study.run_cache import RunCache
 from server.study.runner import FetchPlan, Progress, RunResult, run_study
 from server.study.search_numbers import tuning_table
 
@@ -72,7 +73,15 @@ def planned_cost(budget: Budget, cores: int) -> dict[str, Any]:
     return study_cost(budget, runs, tuning_plan(budget, settings), seeded, cores)
 
 
-def run_paper_study(client: Client, budget: Budget, phases: Phases, cores: int = 2) -> StudyOutcome:
+def run_paper_study(
+    client: Client,
+    budget: Budget,
+    phases: Phases,
+    cores: int = 2,
+    cache: RunCache | None = None,
+) -> StudyOutcome:
+    """The whole study; with `cache`, runs completed before (on any server) are loaded from
+    it, and each run completed now is written to it."""
     fetch = fetch_plan(budget)
     settings, skipped = tuning_settings(budget)
     tuning_runs = tuning_plan(budget, settings)
@@ -80,7 +89,7 @@ def run_paper_study(client: Client, budget: Budget, phases: Phases, cores: int =
     tuning: dict[str, Any] | None = None
     results: dict[str, RunResult] = {}
     if tuning_runs:
-        tuned = run_study(client, tuning_runs, phases("tuning", tuning_runs), fetch)
+        tuned = run_study(client, tuning_runs, phases("tuning", tuning_runs), fetch, cache)
         results |= tuned
         tuning, best = tuning_table(budget, tuned, settings, skipped)
         search = dict(best.overrides)
@@ -91,7 +100,7 @@ def run_paper_study(client: Client, budget: Budget, phases: Phases, cores: int =
     layout = genome_layout(runs[0].spec.organiser)
     hand = hand_coded_chromosome(layout, rule_tuning.rule if rule_tuning else None)
     seeded = seeded_plan(budget, hand, search) if budget.edition == 2 else []
-    main = run_study(client, [*runs, *seeded], phases("study", [*runs, *seeded]), fetch)
+    main = run_study(client, [*runs, *seeded], phases("study", [*runs, *seeded]), fetch, cache)
     results |= main
     seeded_results = {r.key: main.pop(r.key) for r in seeded}
     inputs = SearchInputs(

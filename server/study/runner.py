@@ -13,13 +13,16 @@ from collections.abc import Callable, Iterator, Sequence
 from contextlib import contextmanager
 from dataclasses import dataclass
 from pathlib import Path
-from typing import Any
+from typing import TYPE_CHECKING, Any
 
 import numpy as np
 
 from core.study.plan import StudyRun
 from core.study.selection import Candidate, distinct, ranked_rows
 from server.client import FINAL_STATUSES, Client
+
+if TYPE_CHECKING:
+    from server.study.run_cache import RunCache
 
 POLL_INTERVAL_S = 1.0
 INDIVIDUALS_PAGE = 200  # the API's largest page of individuals without chromosomes
@@ -91,8 +94,10 @@ def wait_all(
     ids: dict[str, str],
     progress: Progress | None = None,
     poll_interval_s: float = POLL_INTERVAL_S,
+    on_done: Callable[[str], None] | None = None,
 ) -> None:
-    """Block until every run has completed; a failed or cancelled run stops the study."""
+    """Block until every run has completed; a failed or cancelled run stops the study.
+    `on_done(key)` is called as each run completes."""
     total = sum(run.spec.ga.generations for run in runs)
     pending = {run.key for run in runs}
     done_generations = dict.fromkeys(pending, 0)
@@ -111,6 +116,8 @@ def wait_all(
                     )
                 done_generations[key] = experiment["generations"]
                 pending.discard(key)
+                if on_done is not None:
+                    on_done(key)
         if progress is not None:
             progress(sum(done_generations.values()), total, len(runs) - len(pending))
         if not pending:
@@ -235,13 +242,27 @@ def run_study(
     runs: Sequence[StudyRun],
     progress: Progress | None = None,
     fetch_plan: FetchPlans | None = None,
+    cache: RunCache | None = None,
 ) -> dict[str, RunResult]:
-    ids = submit_all(client, runs)
-    wait_all(client, runs, ids, progress)
-    return {
-        run.key: fetch(client, run, ids[run.key], fetch_plan(run) if fetch_plan else None)
-        for run in runs
-    }
+    """Every run's result, by key in the order of `runs`: the cached ones loaded, the rest
+    submitted and fetched (and cached) as each completes."""
+
+    def plan(run: StudyRun) -> FetchPlan:
+        return fetch_plan(run) if fetch_plan else FetchPlan()
+
+    results = cache.load(runs, plan) if cache is not None else {}
+    todo = [run for run in runs if run.key not in results]
+    by_key = {run.key: run for run in todo}
+    ids = submit_all(client, todo)
+
+    def done(key: str) -> None:
+        run = by_key[key]
+        results[key] = fetch(client, run, ids[key], plan(run))
+        if cache is not None:
+            cache.save(results[key], plan(run))
+
+    wait_all(client, todo, ids, progress, on_done=done)
+    return {run.key: results[run.key] for run in runs}
 
 
 @contextmanager
