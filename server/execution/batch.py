@@ -80,4 +80,29 @@ def job_spec(request: EvaluationJob) -> ExperimentSpec:
 
 @lru_cache(maxsize=8)
 def _spec_of(spec_json: str) -> ExperimentSpec:
-    return ExperimentSpec.model_validate_json(spec_json)
+    spec = ExperimentSpec.model_validate_json(spec_json)
+    # A job carries the full model_dump of its spec. A field it lacks would be filled by
+    # today's default, which may not be the model it was built for (a job queued before a
+    # default changed, e.g. the second-edition model of migration 0004): refused, so the
+    # coordinator sends the batch again from the stored, migrated spec.
+    missing = _missing_fields(json.loads(spec_json), spec.model_dump(mode="json"))
+    if missing:
+        raise ValueError(
+            f"the job's spec lacks {', '.join(missing)}: it was built by an older version and "
+            "would be evaluated under today's defaults; the coordinator sends the batch again "
+            "from the stored spec (migrated by 'umevo db upgrade')"
+        )
+    return spec
+
+
+def _missing_fields(given: Any, complete: Any, prefix: str = "") -> list[str]:
+    """Dotted names of the fields of `complete` that `given` does not hold."""
+    if not isinstance(complete, dict) or not isinstance(given, dict):
+        return []
+    missing = []
+    for key, value in complete.items():
+        if key not in given:
+            missing.append(f"{prefix}{key}")
+        else:
+            missing += _missing_fields(given[key], value, f"{prefix}{key}.")
+    return missing

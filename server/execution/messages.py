@@ -171,20 +171,6 @@ class EvaluationJob(BatchIds):
     chromosomes: Chromosomes
 
     @model_validator(mode="after")
-    def _spec_is_complete(self) -> EvaluationJob:
-        # A job's spec is a full model_dump; one without evaluation.charging was built before
-        # the second-edition model and would be evaluated under its defaults (see migration
-        # 0004). Refused: the coordinator sends the batch again from the migrated spec.
-        evaluation = self.spec.get("evaluation")
-        if not isinstance(evaluation, dict) or "charging" not in evaluation:
-            raise ValueError(
-                "spec has no evaluation.charging: the job was built before the second-edition "
-                "model and would silently change its model; let it expire, and the coordinator "
-                "sends the batch again from the stored spec (migrated by 'umevo db upgrade')"
-            )
-        return self
-
-    @model_validator(mode="after")
     def _fits_a_generation(self) -> EvaluationJob:
         rows = self.chromosomes.rows
         if self.first_index + rows > MAX_INDIVIDUALS:

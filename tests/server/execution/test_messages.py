@@ -134,12 +134,19 @@ def test_job_refuses_malformed_fields(changes: dict[str, object]) -> None:
         EvaluationJob.model_validate(_job_dict(**changes))
 
 
-def test_job_built_before_the_second_edition_model_is_refused_not_reinterpreted() -> None:
-    # A job queued by a coordinator of before the second-edition model has no
-    # evaluation.charging; evaluating it would use the new defaults (migration 0004).
+@pytest.mark.parametrize(
+    "field",
+    [("evaluation", "charging"), ("behaviour", "drunkard_clock"), ("ga", "mutation")],
+    ids=lambda f: ".".join(f),
+)
+def test_job_whose_spec_lacks_a_field_is_refused_not_reinterpreted(field: tuple[str, str]) -> None:
+    # A job queued by an older coordinator lacks the fields added since (evaluation.charging
+    # before the second-edition model, migration 0004); evaluating it would use today's
+    # defaults. Any missing field is refused, not only the ones of that change.
     spec = tiny_spec()
     current = make_job(spec, chromosomes(spec, 2)).model_dump(mode="json")
-    assert EvaluationJob.model_validate(current).spec["evaluation"]["charging"] == "at_rest"
-    del current["spec"]["evaluation"]["charging"]
-    with pytest.raises(ValidationError, match=r"spec has no evaluation\.charging"):
-        EvaluationJob.model_validate(current)
+    assert run_job(current, "test")["results"], "the complete job is evaluated"
+    section, name = field
+    del current["spec"][section][name]
+    with pytest.raises(ValueError, match=rf"lacks {section}\.{name}: it was built by an older"):
+        run_job(current, "test")
