@@ -139,8 +139,8 @@ def single_point_crossover(
         raise ValueError(f"crossover probability p_c={p_c} must be in [0, 1]")
     n_pairs, n_genes = a.shape
     crossed = rng.random(n_pairs) < p_c
-    cut = rng.integers(1, max(n_genes, 2), size=n_pairs)
-    cut = np.where(crossed & (n_genes > 1), cut, n_genes)
+    drawn = np.asarray(rng.integers(1, max(n_genes, 2), size=n_pairs), dtype=np.int64)
+    cut = np.where(crossed & (n_genes > 1), drawn, n_genes)
     from_a = np.arange(n_genes)[None, :] < cut[:, None]
     return np.where(from_a, a, b), np.where(from_a, b, a)
 

@@ -19,6 +19,7 @@ import tempfile
 import time
 from collections.abc import Iterator
 from contextlib import contextmanager
+from importlib import metadata
 from pathlib import Path
 from typing import Any
 
@@ -34,6 +35,30 @@ from server.study.runner import StudyError, embedded_client
 
 PROVENANCE = "provenance.json"
 COMPARED = (REPORT, DATA)
+#: The libraries whose releases can move a committed number: scipy's bootstrap and exact
+#: tests, statsmodels' Holm correction, numpy's generators, numba's compiled simulator.
+NUMERIC_LIBRARIES = ("numpy", "scipy", "statsmodels", "numba")
+
+
+def library_versions() -> dict[str, str]:
+    """The installed release of each numeric library, as provenance.json records them."""
+    return {name: metadata.version(name) for name in NUMERIC_LIBRARIES}
+
+
+def library_changes(out_dir: Path) -> list[str]:
+    """Each numeric library whose installed release is not the one the committed report in
+    out_dir was computed with, as "scipy 1.17.1 (report) vs 1.18.0 (here)"; [] where they
+    match or the report does not say."""
+    try:
+        recorded = json.loads((out_dir / PROVENANCE).read_text())["machine"]["libraries"]
+    except (OSError, ValueError, KeyError, TypeError):
+        return []
+    here = library_versions()
+    return [
+        f"{name} {recorded[name]} (report) vs {here[name]} (here)"
+        for name in NUMERIC_LIBRARIES
+        if name in recorded and recorded[name] != here[name]
+    ]
 
 
 @contextmanager
@@ -96,7 +121,11 @@ def _run(args: argparse.Namespace, out_dir: Path, console: Console) -> float:
                 "experiments_span_s": span,
                 "robot_steps": steps,
                 "robot_steps_per_s": round(steps / span) if span else None,
-                "machine": {"cores": os.cpu_count(), "python": platform.python_version()},
+                "machine": {
+                    "cores": os.cpu_count(),
+                    "python": platform.python_version(),
+                    "libraries": library_versions(),
+                },
             },
             indent=1,
         )
@@ -149,6 +178,23 @@ def _differences(expected_dir: Path, actual_dir: Path) -> list[str]:
     return problems
 
 
+def check_failure(out_dir: Path, problems: list[str], budget: str) -> list[str]:
+    """What `--check` prints when the regenerated report differs: each difference, the
+    library releases that differ from the report's, and how to accept an intended change."""
+    lines = [f"umevo: the regenerated report differs from {out_dir}:", *problems]
+    changes = library_changes(out_dir)
+    if changes:
+        lines.append(
+            f"The report was computed with other library releases: {'; '.join(changes)}. "
+            "Install those releases to compare like with like."
+        )
+    lines.append(
+        f"If the change is intended, run 'umevo study paper --budget {budget}' and commit the "
+        "new report."
+    )
+    return lines
+
+
 def default_out(budget: str, edition: int) -> Path:
     """Where a study's report is committed: each edition keeps its own folder."""
     return Path("docs/results") / ("edition-1" if edition == 1 else "") / budget
@@ -172,14 +218,7 @@ def _study(args: argparse.Namespace) -> int:
         print(f"umevo: {message}", file=sys.stderr)
         return code
     if problems:
-        print(f"umevo: the regenerated report differs from {out_dir}:", file=sys.stderr)
-        for problem in problems:
-            print(problem, file=sys.stderr)
-        print(
-            f"If the change is intended, run 'umevo study paper --budget {args.budget}' and "
-            "commit the new report.",
-            file=sys.stderr,
-        )
+        print("\n".join(check_failure(out_dir, problems, args.budget)), file=sys.stderr)
         return 1
     console.print(f"{out_dir}: {', '.join(COMPARED)} regenerate identically")
     return 0
