@@ -131,7 +131,9 @@ BUDGETS: dict[BudgetName, Budget] = {
         selection_generations=5,
         selection_episodes=10,
         baseline_tuning_episodes=16,
-        seeded_seeds=(1, 2, 3, 4, 5),
+        # 10 seeds: with 5 the exact signed-rank test cannot go below p = 0.0625, so even a GA
+        # that improves on the designer in every run could not show it.
+        seeded_seeds=tuple(range(1, 11)),
         reach_every=10,
         tuning=TuningBudget(
             population=100,

@@ -95,6 +95,21 @@ def state_affine(scaling: str, n_sensors: int) -> tuple[FloatArray, FloatArray]:
     return scale, offset
 
 
+def scaled_variable_legend(layout: GenomeLayout) -> dict[str, str]:
+    """What each scaled variable's name stands for in the layout's rendered polynomials, e.g.
+    {"S0": "16·S0", "E": "4·E - 3"}; empty under "none", where every name is the raw variable."""
+    if layout.variable_scaling == "none":
+        return {}
+    legend = {}
+    names = layout.variable_names[: layout.n_sensors + 1]
+    for name, scale, offset in zip(names, layout.state_scale, layout.state_offset, strict=True):
+        term = name if scale == 1.0 else f"{scale:g}·{name}"
+        legend[name] = (
+            term if offset == 0.0 else f"{term} {'+' if offset > 0 else '-'} {abs(offset):g}"
+        )
+    return legend
+
+
 def scale_states(layout: GenomeLayout, z_raw: npt.ArrayLike) -> FloatArray:
     """States (..., n_variables) as the polynomial sees them: the layout's affine map on the
     sensed variables, computed as the kernel computes it (one multiply, one add)."""

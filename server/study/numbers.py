@@ -39,6 +39,7 @@ from core.study.plan import (
     scaling_configs,
 )
 from core.study.validation import Validation, validate, validation_seeds
+from core.um.encoding import scaled_variable_legend
 from core.um.genome import render_abstract_variables
 from server.study.runner import RunResult
 from server.study.search_numbers import (
@@ -333,4 +334,4 @@ def _analysis(run: RunResult, traces: list[Trace], chromosome: np.ndarray) -> di
         },
         "abstract_variables": render_abstract_variables(layout, chromosome),
         "quartet": list(QUARTET),
-    }
+    } | ({"scaled_variables": legend} if (legend := scaled_variable_legend(layout)) else {})

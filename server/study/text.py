@@ -275,10 +275,24 @@ def _analysis(data: dict[str, Any]) -> str:
                 [code, t["monomial"], f"{t['coefficient']:+.3f}", f"{t['contribution']:.3f}"]
             )
     add(table(["utility", "term", "coefficient", "mean contribution"], rows) + "\n")
+    if a.get("scaled_variables"):
+        add(scaled_variables_sentence(a["scaled_variables"]) + "\n")
     add("Abstract variables (eq. 9):\n")
     add("\n".join(f"- `{text}`" for text in a["abstract_variables"].values()) + "\n")
     add(behaviour_story(a) + "\n")
     return "\n".join(parts)
+
+
+def scaled_variables_sentence(legend: dict[str, str]) -> str:
+    """Says that the terms and polynomials above are in the scaled variables, and what each
+    name stands for (organiser.variable_scaling; docs/MODEL.md, "Search options")."""
+    items = [f"{name} for {meaning}" for name, meaning in legend.items()]
+    items[0] = items[0].replace(" for ", " stands for ", 1)
+    meanings = ", ".join(items[:-1]) + (" and " if len(items) > 1 else "") + items[-1]
+    return (
+        "This run's polynomial sees scaled variables (`organiser.variable_scaling: normalised`), "
+        f"so in the terms above {meanings}."
+    )
 
 
 def _measures(data: dict[str, Any]) -> str:

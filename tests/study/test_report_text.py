@@ -158,3 +158,12 @@ def test_the_winners_curse_summary_is_reported() -> None:
     text = render_markdown(data)
     assert "Of 4 runs, 3 report another organiser than their stored best" in text
     assert "0.25 m more on average" in text and "median 0.66 of its training" in text
+
+
+def test_terms_of_a_scaled_run_say_what_each_variable_stands_for() -> None:
+    data = committed_data()
+    data["analysis"].pop("scaled_variables", None)
+    assert "stands for" not in render_markdown(data)  # raw variables: nothing to explain
+    data["analysis"]["scaled_variables"] = {"S0": "16·S0", "E": "4·E - 3"}
+    text = render_markdown(data)
+    assert "so in the terms above S0 stands for 16·S0 and E for 4·E - 3." in text

@@ -17,6 +17,7 @@ from core.um.encoding import (
     encode_rates,
     log_rate_range,
     scale_states,
+    scaled_variable_legend,
     state_affine,
 )
 
@@ -123,3 +124,20 @@ def test_encode_natural_writes_log_rates_that_decode_to_the_natural_ones():
         split(layout, encode_natural(layout, natural))[1][:, 2],
         np.abs(split(raw, natural)[1][:, 2]),
     )
+
+
+@pytest.mark.parametrize("scaling", ["none", "normalised"])
+def test_the_scaled_variable_legend_says_what_the_polynomial_sees(scaling: str) -> None:
+    layout = GenomeLayout.build(QUARTET, zero_utility="B3.1", variable_scaling=scaling)
+    legend = scaled_variable_legend(layout)
+    if scaling == "none":
+        assert legend == {}  # every rendered name is the raw variable
+        return
+    raw = np.array([0.01 * (i + 1) for i in range(8)] + [0.8])
+    seen = scale_states(layout, np.concatenate([raw, np.zeros(3)]))[:9]
+    names = layout.variable_names[:9]
+    assert list(legend) == list(names)
+    for k, name in enumerate(names):  # each meaning, read as arithmetic of the raw values
+        expression = legend[name].replace("·", "*")
+        value = eval(expression, {}, dict(zip(names, raw.tolist(), strict=True)))
+        assert value == pytest.approx(seen[k])
