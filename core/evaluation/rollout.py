@@ -7,6 +7,8 @@ others share the call. The same per-robot functions back `core.sim.env.KheperaVe
 
 from __future__ import annotations
 
+import math
+
 import numpy as np
 from numba import njit
 
@@ -17,7 +19,7 @@ from core.behaviours.registry import BehaviourId
 from core.behaviours.scout import rotational_scout, seeking_scout
 from core.behaviours.wander import drunkards_walk, straight_wander
 from core.sim import state as s
-from core.sim.drive import advance_speeds, at_rest_through_step, drive_step
+from core.sim.drive import advance_speeds, at_rest_through_step, drive_step_at
 from core.sim.env import (
     BATTERY_DEPLETED,
     COLLIDED_MOVING_OBSTACLE,
@@ -27,8 +29,11 @@ from core.sim.env import (
 )
 from core.sim.sensors import HIT_MOVING_OBSTACLE, HIT_NOTHING, scratch_size, sense
 from core.um.utility import (
+    LANES,
     evaluate_quadratic,
+    evaluate_quadratic_lanes,
     evaluate_utilities,
+    quadratic_lanes,
     utility_plan,
     write_abstract_variables,
 )
@@ -41,31 +46,6 @@ _B23 = int(BehaviourId.GRAZING)
 _B31 = int(BehaviourId.EXPONENTIAL_CHARGING)
 _B32 = int(BehaviourId.DELAYED_LINEAR_CHARGING)
 _B41 = int(BehaviourId.ROTATIONAL_SCOUTING)
-
-
-@njit(cache=True, error_model="numpy")
-def behaviour_command(behaviour_id, t_s, dt_s, sensors, memory, key, bp):  # type: ignore[no-untyped-def]
-    """Wheel references of one behaviour and whether it is a charging one: (left, right, charging).
-
-    Charging behaviours stand still; `charged_energy` gives what their step adds.
-    """
-    if behaviour_id == _B11:
-        left, right = straight_wander(bp)
-    elif behaviour_id == _B12:
-        left, right = drunkards_walk(t_s, dt_s, memory, key, bp)
-    elif behaviour_id == _B21:
-        left, right = rotate_away_stop(sensors, bp)
-    elif behaviour_id == _B22:
-        left, right = rotate_away_recede(sensors, bp)
-    elif behaviour_id == _B23:
-        left, right = grazing(sensors, memory, key, bp)
-    elif behaviour_id in (_B31, _B32):
-        return 0.0, 0.0, True
-    elif behaviour_id == _B41:
-        left, right = rotational_scout(bp)
-    else:
-        left, right = seeking_scout(t_s, bp)
-    return left, right, False
 
 
 @njit(cache=True, inline="always", error_model="numpy")
@@ -129,7 +109,9 @@ def rollout(  # type: ignore[no-untyped-def]
     memory = np.zeros(mem_cols.N_COLUMNS)
     sensors = np.zeros(n_sensors)
     z = np.zeros(first_abstract + n_util)
-    utilities = np.zeros(max(n_util, 1))
+    utilities = np.zeros(max(n_util, LANES))
+    lanes = np.zeros((coefficients.shape[2], LANES))
+    quadratic = 0 < n_util <= LANES and monomial_vars.shape[1] <= 2
     near = np.empty(scratch_size(geometry, trajectories.shape[2]), dtype=np.int64)
     plan = utility_plan(monomial_vars)
 
@@ -137,6 +119,8 @@ def rollout(  # type: ignore[no-untyped-def]
         b = r // copies
         c = r % copies
         coef = coefficients[b]
+        if quadratic:
+            quadratic_lanes(coef, lanes)
         abst = abstract[b]
         traj = trajectories[env_index[b]]
         key = keys[r]
@@ -154,13 +138,18 @@ def rollout(  # type: ignore[no-untyped-def]
         termination_step[r] = -1
         for a in range(n_available):
             behaviour_steps[r, a] = 0
+        # cos and sin of the heading: the sensors read with them, the next drive step too.
+        cos_h = math.cos(state[0, s.HEADING])
+        sin_h = math.sin(state[0, s.HEADING])
         sense(
             state[0, s.X],
             state[0, s.Y],
-            state[0, s.HEADING],
+            cos_h,
+            sin_h,
             n_sensors,
             geometry,
-            traj[0],
+            traj,
+            0,
             traj.shape[1],
             -1,
             sensors,
@@ -185,7 +174,9 @@ def rollout(  # type: ignore[no-untyped-def]
                 z[n_sensors] = state[0, s.BATTERY]
             active_slot = utility_slots[active] if active >= 0 else -1
             write_abstract_variables(abst, active_slot, t_active, z, first_abstract)
-            if plan[3] <= 2:
+            if quadratic:
+                evaluate_quadratic_lanes(z, plan, lanes, utilities)
+            elif plan[3] <= 2:
                 evaluate_quadratic(z, plan, coef, utilities)
             else:
                 evaluate_utilities(z, plan, coef, utilities)
@@ -214,12 +205,33 @@ def rollout(  # type: ignore[no-untyped-def]
                 for j in range(n_sensors):
                     trace_sensors[r, t, j] = sensors[j]
 
-            left, right, charging = behaviour_command(
-                behaviour_ids[active], t_active, dt, sensors, memory, key, bp
-            )
+            # The active behaviour's wheel references; charging ones stand still and
+            # `charged_energy` gives what their step adds. Dispatched here, not in a function
+            # of its own: passing the arrays through one costs 6 atomic NRT calls per step
+            # (numba's reference-count pruning gives up on the branches).
+            behaviour_id = behaviour_ids[active]
+            left = 0.0
+            right = 0.0
+            charging = False
+            if behaviour_id == _B11:
+                left, right = straight_wander(bp)
+            elif behaviour_id == _B12:
+                left, right = drunkards_walk(t_active, dt, memory, key, bp)
+            elif behaviour_id == _B21:
+                left, right = rotate_away_stop(sensors, bp)
+            elif behaviour_id == _B22:
+                left, right = rotate_away_recede(sensors, bp)
+            elif behaviour_id == _B23:
+                left, right = grazing(sensors, memory, key, bp)
+            elif behaviour_id in (_B31, _B32):
+                charging = True
+            elif behaviour_id == _B41:
+                left, right = rotational_scout(bp)
+            else:
+                left, right = seeking_scout(t_active, bp)
             speed_before = state[0, s.SPEED]
             turn_before = state[0, s.TURN_RATE]
-            mean_speed = drive_step(state, 0, left, right, dv)
+            mean_speed = drive_step_at(state, 0, left, right, dv, cos_h, sin_h)
             if is_task[active]:
                 if own_motion_credit:
                     # The drive is linear: the actual motion is the free response of the
@@ -247,15 +259,18 @@ def rollout(  # type: ignore[no-untyped-def]
             behaviour_steps[r, active] += 1
             t_active += dt
 
-            movers = traj[t + 1]
+            cos_h = math.cos(state[0, s.HEADING])
+            sin_h = math.sin(state[0, s.HEADING])
             hit = sense(
                 state[0, s.X],
                 state[0, s.Y],
-                state[0, s.HEADING],
+                cos_h,
+                sin_h,
                 n_sensors,
                 geometry,
-                movers,
-                movers.shape[0],
+                traj,
+                t + 1,
+                traj.shape[1],
                 -1,
                 sensors,
                 near,

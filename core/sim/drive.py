@@ -22,6 +22,7 @@ from core.sim import state as s
 # A robot is at rest through a step when neither wheel's rim moves faster than this at any
 # instant of the step (docs/MODEL.md, "Second-edition model": 0.1 mm of travel per 20 ms).
 REST_RIM_SPEED_M_S = 0.005
+TWO_PI = 2.0 * math.pi
 
 
 @njit(cache=True, inline="always", error_model="numpy")
@@ -62,25 +63,51 @@ def advance_speeds(  # type: ignore[no-untyped-def]
     return mean_speed, mean_turn
 
 
+@njit(cache=True, inline="always", error_model="numpy")
+def wrap_angle(angle: float) -> float:
+    """(angle + pi) % 2 pi - pi, bit for bit, without the library call where angle + pi lies
+    in [0, 2 pi) already (almost every step): there the remainder is exactly angle + pi."""
+    shifted = angle + math.pi
+    if not (0.0 <= shifted < TWO_PI):
+        shifted = shifted % TWO_PI
+    return shifted - math.pi
+
+
+@njit(cache=True, error_model="numpy")
+def drive_step_at(
+    state: np.ndarray,
+    i: int,
+    ref_left: float,
+    ref_right: float,
+    dv: np.ndarray,
+    cos_heading: float,
+    sin_heading: float,
+) -> float:
+    """`drive_step` for a caller that already holds cos and sin of robot i's heading (the
+    sensor step computed them): the same result, one sine and cosine fewer."""
+    dt = dv[r.DRIVE_DT]
+    mean_speed, mean_turn = advance_speeds(state, i, ref_left, ref_right, dv)
+    heading = state[i, s.HEADING]
+    dtheta = mean_turn * dt
+    if abs(dtheta) < 1e-9:
+        state[i, s.X] += mean_speed * dt * cos_heading
+        state[i, s.Y] += mean_speed * dt * sin_heading
+    else:
+        radius = mean_speed / mean_turn
+        state[i, s.X] += radius * (math.sin(heading + dtheta) - sin_heading)
+        state[i, s.Y] -= radius * (math.cos(heading + dtheta) - cos_heading)
+    state[i, s.HEADING] = wrap_angle(heading + dtheta)
+    return mean_speed
+
+
 @njit(cache=True, error_model="numpy")
 def drive_step(
     state: np.ndarray, i: int, ref_left: float, ref_right: float, dv: np.ndarray
 ) -> float:
     """Advance robot i by one step toward normalised wheel references; return the step-mean
     curvilinear speed (m/s, negative backwards): the step's path length is |it| dt."""
-    dt = dv[r.DRIVE_DT]
-    mean_speed, mean_turn = advance_speeds(state, i, ref_left, ref_right, dv)
     heading = state[i, s.HEADING]
-    dtheta = mean_turn * dt
-    if abs(dtheta) < 1e-9:
-        state[i, s.X] += mean_speed * dt * math.cos(heading)
-        state[i, s.Y] += mean_speed * dt * math.sin(heading)
-    else:
-        radius = mean_speed / mean_turn
-        state[i, s.X] += radius * (math.sin(heading + dtheta) - math.sin(heading))
-        state[i, s.Y] -= radius * (math.cos(heading + dtheta) - math.cos(heading))
-    state[i, s.HEADING] = (heading + dtheta + math.pi) % (2.0 * math.pi) - math.pi
-    return mean_speed
+    return drive_step_at(state, i, ref_left, ref_right, dv, math.cos(heading), math.sin(heading))
 
 
 @njit(cache=True, inline="always", error_model="numpy")

@@ -7,6 +7,7 @@ shaped (n_robots, ...), robot r = individual r // copies, copy r % copies.
 
 from __future__ import annotations
 
+import math
 from collections.abc import Sequence
 from dataclasses import dataclass
 from typing import Literal
@@ -200,20 +201,27 @@ def _sense_only(  # type: ignore[no-untyped-def]
 ):
     near = np.empty(scratch_size(geometry, trajectories.shape[2]), dtype=np.int64)
     n_sensors = geometry[0].shape[0]
+    readings = np.zeros(n_sensors)
+    n_frames = trajectories.shape[0] * trajectories.shape[1]
+    frames = trajectories.reshape((n_frames, trajectories.shape[2], trajectories.shape[3]))
     for i in range(state.shape[0]):
-        movers = trajectories[env_index[i // copies], t]
+        heading = state[i, s.HEADING]
         sense(
             state[i, s.X],
             state[i, s.Y],
-            state[i, s.HEADING],
+            math.cos(heading),
+            math.sin(heading),
             n_sensors,
             geometry,
-            movers,
-            movers.shape[0],
+            frames,
+            env_index[i // copies] * trajectories.shape[1] + t,
+            frames.shape[1],
             -1,
-            sensors[i],
+            readings,
             near,
         )
+        for j in range(n_sensors):
+            sensors[i, j] = readings[j]  # no sensors[i] view: it costs two atomic NRT calls
 
 
 @njit(cache=True, error_model="numpy")
@@ -238,6 +246,9 @@ def _step_all(  # type: ignore[no-untyped-def]
 ):
     near = np.empty(scratch_size(geometry, trajectories.shape[2]), dtype=np.int64)
     n_sensors = geometry[0].shape[0]
+    readings = np.zeros(n_sensors)
+    n_frames = trajectories.shape[0] * trajectories.shape[1]
+    frames = trajectories.reshape((n_frames, trajectories.shape[2], trajectories.shape[3]))
     for i in range(state.shape[0]):
         distance[i] = 0.0
         at_rest[i] = True  # a terminated robot stays put
@@ -253,19 +264,23 @@ def _step_all(  # type: ignore[no-untyped-def]
             state[i, s.BATTERY] = min(1.0, max(0.0, state[i, s.BATTERY] + gain[i]))
         else:
             state[i, s.BATTERY] = max(0.0, state[i, s.BATTERY] - drain)
-        movers = trajectories[env_index[i // copies], t]
+        heading = state[i, s.HEADING]
         hit = sense(
             state[i, s.X],
             state[i, s.Y],
-            state[i, s.HEADING],
+            math.cos(heading),
+            math.sin(heading),
             n_sensors,
             geometry,
-            movers,
-            movers.shape[0],
+            frames,
+            env_index[i // copies] * trajectories.shape[1] + t,
+            frames.shape[1],
             -1,
-            sensors[i],
+            readings,
             near,
         )
+        for j in range(n_sensors):
+            sensors[i, j] = readings[j]  # no sensors[i] view: it costs two atomic NRT calls
         if hit != HIT_NOTHING:
             reason[i] = (
                 COLLIDED_MOVING_OBSTACLE

@@ -7,6 +7,8 @@ and shared by every individual evaluated with that seed (common random numbers).
 
 from __future__ import annotations
 
+import math
+
 import numpy as np
 from numba import njit
 
@@ -14,7 +16,7 @@ from core.behaviours import memory as mem_cols
 from core.behaviours.avoid import grazing
 from core.rng import STREAM_ENVIRONMENT, stream_keys
 from core.sim import state as s
-from core.sim.drive import drive_step
+from core.sim.drive import drive_step_at
 from core.sim.sensors import HIT_NOTHING, scratch_size, sense
 from core.sim.world import N_FRONT_SENSORS, World
 
@@ -64,15 +66,21 @@ def _trajectory(  # type: ignore[no-untyped-def]
         out[0, i, 0] = starts[i, 0]
         out[0, i, 1] = starts[i, 1]
         out[0, i, 2] = starts[i, 2]
+    frames = positions.reshape((1, n, 2))
     for t in range(steps):
         for i in range(n):
+            heading = state[i, s.HEADING]
+            c = math.cos(heading)
+            sn = math.sin(heading)
             sense(
                 state[i, s.X],
                 state[i, s.Y],
-                state[i, s.HEADING],
+                c,
+                sn,
                 N_FRONT_SENSORS,
                 geometry,
-                positions,
+                frames,
+                0,
                 n,
                 i,
                 readings,
@@ -81,14 +89,17 @@ def _trajectory(  # type: ignore[no-untyped-def]
             left, right = grazing(readings, memory[i], keys[i], bp)
             x_before = state[i, s.X]
             y_before = state[i, s.Y]
-            drive_step(state, i, left, right, dv)
+            drive_step_at(state, i, left, right, dv, c, sn)
+            # Contact only: no sensor reads, so the heading's cosine and sine go unused.
             hit = sense(
                 state[i, s.X],
                 state[i, s.Y],
-                state[i, s.HEADING],
+                1.0,
+                0.0,
                 0,
                 geometry,
-                positions,
+                frames,
+                0,
                 n,
                 i,
                 readings,

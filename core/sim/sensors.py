@@ -62,10 +62,12 @@ def _circle_beyond(px: float, py: float, cx: float, cy: float, radius_plus_limit
 def sense(
     x: float,
     y: float,
-    heading: float,
+    c: float,
+    s: float,
     n_sensors: int,
     geometry: tuple[Any, ...],
     movers: np.ndarray,
+    frame: int,
     n_movers: int,
     skip_mover: int,
     out: np.ndarray,
@@ -73,9 +75,12 @@ def sense(
 ) -> int:
     """Write the readings of the first n_sensors sensors to out; return a HIT_* code.
 
-    movers holds the centres (x, y) of moving Khepera-like obstacles of radius body_radius;
-    mover skip_mover (or -1) is the sensing robot itself. near is int64 scratch space of
-    `scratch_size` entries. geometry is `World.geometry` (robot sensors and indexed arena).
+    (c, s) are the cosine and sine of the robot's heading (the caller's drive step reuses
+    them). movers[frame] holds the centres (x, y) of moving Khepera-like obstacles of radius
+    body_radius (indexed here, not sliced by the caller: a slice costs two atomic reference
+    counts per call); mover skip_mover (or -1) is the sensing robot itself. near is int64
+    scratch space of `scratch_size` entries. geometry is `World.geometry` (robot sensors and
+    indexed arena).
     Every distance that decides something is computed exactly; a cheap conservative test
     (bounding boxes, lines, squared distances, with PREFILTER_MARGIN_M to spare) only skips
     objects that the exact test would certainly reject, so it changes no result.
@@ -104,8 +109,7 @@ def sense(
     cell = iy * nx + ix
     n_seg = segments.shape[0]
     n_circle = circles.shape[0]
-    capacity = near.shape[0] // 2
-    seen = near[capacity:]
+    seen = near.shape[0] // 2  # near[seen:] lists the objects one sensor sees
     n_near = 0
     hit = HIT_NOTHING
     # Contact needs d < body_radius, being listed d < reach: nothing beyond both matters.
@@ -135,9 +139,11 @@ def sense(
     for item in range(n_movers):
         if item == skip_mover:
             continue
-        if _circle_beyond(x, y, movers[item, 0], movers[item, 1], body_radius + touch):
+        cx = movers[frame, item, 0]
+        cy = movers[frame, item, 1]
+        if _circle_beyond(x, y, cx, cy, body_radius + touch):
             continue
-        d = math.hypot(x - movers[item, 0], y - movers[item, 1]) - body_radius
+        d = math.hypot(x - cx, y - cy) - body_radius
         if d < body_radius and hit == HIT_NOTHING:
             hit = HIT_MOVING_OBSTACLE
         if d < reach:
@@ -146,8 +152,6 @@ def sense(
     if n_near == 0:
         return hit
 
-    c = math.cos(heading)
-    s = math.sin(heading)
     n_rays = ray_dirs.shape[1]
     sight = sensor_range + PREFILTER_MARGIN_M
     for j in range(n_sensors):
@@ -175,11 +179,13 @@ def sense(
                 d = math.hypot(sx - circles[q, 0], sy - circles[q, 1]) - circles[q, 2]
             else:
                 q = item - n_seg - n_circle
-                if _circle_beyond(sx, sy, movers[q, 0], movers[q, 1], body_radius + sight):
+                cx = movers[frame, q, 0]
+                cy = movers[frame, q, 1]
+                if _circle_beyond(sx, sy, cx, cy, body_radius + sight):
                     continue
-                d = math.hypot(sx - movers[q, 0], sy - movers[q, 1]) - body_radius
+                d = math.hypot(sx - cx, sy - cy) - body_radius
             if d < sensor_range:
-                seen[n_seen] = item
+                near[seen + n_seen] = item
                 n_seen += 1
         if n_seen == 0:
             continue
@@ -189,7 +195,7 @@ def sense(
             uy = s * ray_dirs[j, r, 0] + c * ray_dirs[j, r, 1]
             nearest = NO_HIT
             for k in range(n_seen):
-                item = seen[k]
+                item = near[seen + k]
                 if item < n_seg:
                     t = ray_segment(
                         sx,
@@ -206,7 +212,9 @@ def sense(
                     t = ray_circle(sx, sy, ux, uy, circles[q, 0], circles[q, 1], circles[q, 2])
                 else:
                     q = item - n_seg - n_circle
-                    t = ray_circle(sx, sy, ux, uy, movers[q, 0], movers[q, 1], body_radius)
+                    cx = movers[frame, q, 0]
+                    cy = movers[frame, q, 1]
+                    t = ray_circle(sx, sy, ux, uy, cx, cy, body_radius)
                 nearest = min(nearest, t)
             if nearest < sensor_range:
                 fall_off = 1.0 - nearest / sensor_range

@@ -133,6 +133,63 @@ def evaluate_quadratic(
                     out[u] += coefficients[u, m] * product
 
 
+LANES = 4  # utilities `evaluate_quadratic_lanes` evaluates at once
+
+
+@njit(cache=True, error_model="numpy")
+def quadratic_lanes(coefficients: FloatArray, lanes: FloatArray) -> None:
+    """Write coefficients (n_util <= LANES, n_mono) transposed into lanes (n_mono, LANES),
+    zero-padded: the layout `evaluate_quadratic_lanes` reads."""
+    for m in range(lanes.shape[0]):
+        for u in range(LANES):
+            lanes[m, u] = coefficients[u, m] if u < coefficients.shape[0] else 0.0
+
+
+@njit(cache=True, error_model="numpy")
+def evaluate_quadratic_lanes(
+    z: FloatArray,
+    plan: tuple[IntArray, IntArray, FloatArray, int],
+    lanes: FloatArray,
+    out: FloatArray,
+) -> None:
+    """`evaluate_quadratic` for at most LANES utilities, bit for bit: the same products and
+    sums per utility, in LANES accumulators the compiler keeps in registers (it must assume
+    that stores to out may change the coefficients, so the other kernel goes through memory
+    at every term). lanes is from `quadratic_lanes`; out (at least LANES) gets every lane,
+    the padding ones meaningless."""
+    children, index, _, top = plan
+    n_nonzero = _nonzero_variables(z, index)
+    u0 = 0.0 + lanes[0, 0] * 1.0
+    u1 = 0.0 + lanes[0, 1] * 1.0
+    u2 = 0.0 + lanes[0, 2] * 1.0
+    u3 = 0.0 + lanes[0, 3] * 1.0
+    for a in range(n_nonzero):
+        var = index[a]
+        m = children[0, var]
+        product = 1.0 * z[var]
+        u0 += lanes[m, 0] * product
+        u1 += lanes[m, 1] * product
+        u2 += lanes[m, 2] * product
+        u3 += lanes[m, 3] * product
+    for a in range(n_nonzero if top == 2 else 0):
+        first = index[a]
+        parent = children[0, first]
+        factor = 1.0 * z[first]
+        for b in range(a, n_nonzero):
+            var = index[b]
+            product = factor * z[var]
+            if product != 0.0:
+                m = children[parent, var]
+                u0 += lanes[m, 0] * product
+                u1 += lanes[m, 1] * product
+                u2 += lanes[m, 2] * product
+                u3 += lanes[m, 3] * product
+    out[0] = u0
+    out[1] = u1
+    out[2] = u2
+    out[3] = u3
+
+
 @njit(cache=True, error_model="numpy")
 def evaluate_utilities(
     z: FloatArray,

@@ -169,7 +169,8 @@ def test_readings_with_the_cheap_rejects_equal_the_full_ray_cast():
     rng = np.random.default_rng(7)
     seen = 0
     for x, y, heading in rng.uniform([0.05, 0.05, -math.pi], [0.95, 0.95, math.pi], (3000, 3)):
-        sense(x, y, heading, 8, geometry, np.zeros((0, 3)), 0, -1, out, near)
+        c, s = math.cos(heading), math.sin(heading)
+        sense(x, y, c, s, 8, geometry, np.zeros((1, 0, 3)), 0, 0, -1, out, near)
         want = _full_ray_cast(world, segments, circles, x, y, heading)
         np.testing.assert_allclose(out, want, rtol=0, atol=1e-12)
         seen += int(np.count_nonzero(want))
