@@ -9,7 +9,6 @@ import numpy as np
 from numba import njit
 
 
-@njit(cache=True, error_model="numpy")
 def wander_and_avoid(
     sensors: np.ndarray,
     cruise: np.ndarray,
@@ -18,13 +17,23 @@ def wander_and_avoid(
     flee_speed: float = 0.4,
     turn_speed: float = 0.3,
 ) -> np.ndarray:
-    """Write (left, right) references into out (n, 2) from readings (n, 8); cruise (n,)."""
+    """Write (left, right) references into out (n, 2) from readings (n, 8); cruise (n,).
+
+    A Python wrapper that passes every argument: numba's dispatch of a call that leaves
+    defaults out costs about 80 microseconds, more than the kernel for 500 robots."""
+    _wander_and_avoid(sensors, cruise, out, threshold, flee_speed, turn_speed)
+    return out
+
+
+@njit(cache=True, error_model="numpy")
+def _wander_and_avoid(  # type: ignore[no-untyped-def]
+    sensors, cruise, out, threshold, flee_speed, turn_speed
+):
     for i in range(sensors.shape[0]):
-        s = sensors[i]
-        front_left = max(s[1], s[2])
-        front_right = max(s[3], s[4])
-        side = max(s[0], s[5])
-        rear = max(s[6], s[7])
+        front_left = max(sensors[i, 1], sensors[i, 2])
+        front_right = max(sensors[i, 3], sensors[i, 4])
+        side = max(sensors[i, 0], sensors[i, 5])
+        rear = max(sensors[i, 6], sensors[i, 7])
         turn = 0.0
         forward = cruise[i]
         if max(front_left, front_right) > threshold:
@@ -32,7 +41,6 @@ def wander_and_avoid(
             forward = -0.1
         elif side > threshold or rear > threshold:
             forward = flee_speed
-            turn = -0.1 if s[0] >= s[5] else 0.1
+            turn = -0.1 if sensors[i, 0] >= sensors[i, 5] else 0.1
         out[i, 0] = forward - turn
         out[i, 1] = forward + turn
-    return out
