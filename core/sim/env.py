@@ -33,6 +33,8 @@ TERMINATION_NAMES = {
     BATTERY_DEPLETED: "battery",
 }
 EMPTY_BATTERY = 1e-9  # below this the battery counts as depleted (absorbs rounding)
+_POSE = slice(s.X, s.HEADING + 1)  # x, y, heading are adjacent state columns, in this order
+assert (s.X, s.Y, s.HEADING) == (0, 1, 2)
 
 
 @dataclass(frozen=True)
@@ -89,6 +91,8 @@ class KheperaVectorEnv:
         self.n_robots = n_individuals * copies
         self._t = 0
         self._trajectories = np.zeros((1, steps + 1, 0, 3))
+        self._no_charging = np.zeros(self.n_robots, dtype=np.bool_)
+        self._no_gain = np.zeros(self.n_robots)
         self._env_index = np.zeros(n_individuals, dtype=np.int64)
 
     def reset(self, seed: int | Sequence[int]) -> Observation:
@@ -137,10 +141,11 @@ class KheperaVectorEnv:
         if self._t >= self.steps:
             raise RuntimeError(f"the episode has ended after {self.steps} steps; call reset()")
         refs = np.ascontiguousarray(wheel_references, dtype=np.float64).reshape(self.n_robots, 2)
-        if not np.all(np.isfinite(refs)):
+        if not np.isfinite(refs).all():
             raise ValueError("wheel_references must be finite")
-        charge_mask = np.zeros(self.n_robots, dtype=np.bool_) if charging is None else charging
-        gain = np.zeros(self.n_robots) if battery_gain is None else battery_gain
+        # The kernel only reads these: the all-false and all-zero defaults are made once.
+        charge_mask = self._no_charging if charging is None else charging
+        gain = self._no_gain if battery_gain is None else battery_gain
         self._t += 1
         w = self.world
         _step_all(
@@ -180,7 +185,7 @@ class KheperaVectorEnv:
         return Observation(
             sensors=self.sensors.copy(),
             battery=self.state[:, s.BATTERY].copy(),
-            poses=self.state[:, [s.X, s.Y, s.HEADING]].copy(),
+            poses=self.state[:, _POSE].copy(),
             terminated=self.reason != RUNNING,
             reason=self.reason.copy(),
             termination_step=self.termination_step.copy(),
