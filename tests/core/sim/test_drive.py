@@ -6,6 +6,7 @@ import numpy as np
 import pytest
 
 from core.sim import state as s
+from core.sim.drive import drive_step, drive_step_at, wrap_angle
 from core.sim.robot import KheperaParams
 from tests.core.sim.helpers import DT_S, drive_constant, empty_arena, single_robot_env
 
@@ -162,3 +163,34 @@ def test_drive_matches_fine_integration_of_eqs_1_to_5():
     # The pose follows a constant-curvature arc per step at the step-mean speeds: exact for
     # path length and heading, off by a fraction of a millimetre after sharp transients.
     assert np.max(np.hypot(got[:, 2] - want[:, 2], got[:, 3] - want[:, 3])) < 5e-4
+
+
+def test_heading_wrap_equals_the_modulo_expression_bit_for_bit():
+    # wrap_angle skips the library remainder where angle + pi is already in [0, 2 pi); it
+    # must give what (angle + pi) % (2 pi) - pi gives, at the edges of the range too.
+    rng = np.random.default_rng(3)
+    edges = [-math.pi, math.pi, -math.pi - 1e-16, math.pi - 1e-16, 0.0, -0.0, 3 * math.pi]
+    angles = np.concatenate([rng.uniform(-8.0, 8.0, 5000), rng.uniform(-3.2, 3.2, 5000), edges])
+    angles = np.concatenate([angles, np.nextafter(angles, np.inf), np.nextafter(angles, -np.inf)])
+    for angle in angles:
+        want = (float(angle) + math.pi) % (2.0 * math.pi) - math.pi
+        assert np.float64(wrap_angle(float(angle))).tobytes() == np.float64(want).tobytes()
+
+
+def test_drive_step_at_equals_drive_step_bit_for_bit():
+    # The rollout passes the heading's cos and sin its sensors already computed.
+    dv = PARAMS.drive_vector(DT_S)
+    rng = np.random.default_rng(4)
+    a = np.zeros((1, s.N_COLUMNS))
+    a[0, s.HEADING] = 3.1
+    b = a.copy()
+    headings = []
+    for left, right in rng.uniform(-1.2, 1.2, size=(3000, 2)):
+        heading = b[0, s.HEADING]
+        speed_a = drive_step(a, 0, left, right, dv)
+        speed_b = drive_step_at(b, 0, left, right, dv, math.cos(heading), math.sin(heading))
+        assert speed_a == speed_b
+        assert a.tobytes() == b.tobytes()
+        headings.append(a[0, s.HEADING])
+    assert np.abs(np.diff(headings)).max() > math.pi  # the heading wrapped around
+    assert abs(a[0, s.X]) > 0.0

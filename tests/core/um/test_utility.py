@@ -15,6 +15,7 @@ from core.um import (
     utility_plan,
     write_abstract_variables,
 )
+from core.um.utility import LANES, evaluate_quadratic_lanes, quadratic_lanes
 
 PAPER_QUARTET = ["B1.1", "B2.1", "B3.1", "B4.1"]
 
@@ -160,3 +161,38 @@ def test_quadratic_kernel_equals_the_dense_sum_bit_for_bit(degree):
             evaluate_quadratic(z, plan, coefficients, out)
             want = _dense_utilities(z, layout.monomial_vars, coefficients)
             np.testing.assert_array_equal(out, want)
+
+
+@pytest.mark.parametrize(
+    ("behaviours", "degree"),
+    [
+        (PAPER_QUARTET, 2),
+        (PAPER_QUARTET, 1),
+        (["B1.1", "B2.1"], 2),
+        (["B1.1", "B1.2", "B2.1", "B4.1"], 2),
+    ],
+)
+def test_lanes_kernel_equals_the_quadratic_kernel_bit_for_bit(behaviours, degree):
+    # The rollout's fast path for up to LANES utilities must sum exactly what the general
+    # degree-2 kernel sums, including products that underflow and a coefficient of -0.0.
+    rng = np.random.default_rng(30 + degree + len(behaviours))
+    layout = GenomeLayout.build(behaviours, zero_utility=None, degree=degree)
+    assert 1 <= layout.n_utilities <= LANES
+    coefficients, _ = split(layout, rng.normal(size=layout.n_genes))
+    coefficients[:, 0] = -0.0
+    plan = utility_plan(layout.monomial_vars)
+    lanes = np.zeros((layout.n_monomials, LANES))
+    quadratic_lanes(coefficients, lanes)
+    want = np.zeros(layout.n_utilities)
+    out = np.full(LANES, np.nan)
+    checked = 0
+    for share in (0.0, 0.2, 0.5, 1.0):
+        for _ in range(40):
+            z = rng.uniform(-2.0, 2.0, size=layout.n_variables)
+            z *= rng.random(size=layout.n_variables) < share
+            z[rng.random(size=layout.n_variables) < 0.1] = 1e-200
+            evaluate_quadratic(z, plan, coefficients, want)
+            evaluate_quadratic_lanes(z, plan, lanes, out)
+            assert out[: layout.n_utilities].tobytes() == want.tobytes()
+            checked += 1
+    assert checked == 160
