@@ -2,7 +2,9 @@
 
 Both measure evaluated robot-steps per second on one core, counting only steps that robots
 actually executed (a terminated robot costs nothing and earns nothing). The first call pays
-numba's compilation (or loads its cache): that is reported as cold_start_s.
+numba's compilation (or loads its cache): that is reported as cold_start_s. Besides wall
+time, each reports the CPU time of its best repeat (robot_steps_per_cpu_s), which a shared
+machine's other load disturbs less.
 """
 
 from __future__ import annotations
@@ -47,19 +49,22 @@ def bench_sim(
     cruise = np.repeat(np.linspace(0.1, 0.2, individuals), copies)
     refs = np.zeros((n, 2))
     best = np.inf
+    best_cpu = np.inf
     executed = 0
     survivors = 0.0
     for repeat in range(repeats):
         env = KheperaVectorEnv(world, individuals, copies, steps, battery_life_s=1e6)
         t0 = time.perf_counter()
+        c0 = time.process_time()
         obs = env.reset(seed=repeat)
         alive = 0
         for _ in range(steps):
             alive += int(n - np.count_nonzero(obs.terminated))
             obs = env.step(wander_and_avoid(obs.sensors, cruise, refs))
         elapsed = time.perf_counter() - t0
+        cpu = time.process_time() - c0
         if elapsed < best:
-            best, executed = elapsed, alive
+            best, best_cpu, executed = elapsed, cpu, alive
             survivors = float(np.mean(~obs.terminated))
     return {
         "benchmark": "sim",
@@ -71,6 +76,8 @@ def bench_sim(
         "survivor_share": survivors,
         "wall_s": best,
         "robot_steps_per_s": executed / best,
+        "cpu_s": best_cpu,
+        "robot_steps_per_cpu_s": executed / best_cpu,
         "cold_start_s": cold_start_s,
         **_machine(),
     }
@@ -107,12 +114,15 @@ def bench_evaluate(
     rng = np.random.default_rng(0)
     chromosomes = base + rng.normal(0.0, 0.01, size=(population, layout.n_genes))
     best = np.inf
+    best_cpu = np.inf
     result = None
     for repeat in range(repeats):
         t0 = time.perf_counter()
+        c0 = time.process_time()
         result = evaluate(spec, chromosomes, 1000 + repeat)
         elapsed = time.perf_counter() - t0
         best = min(best, elapsed)
+        best_cpu = min(best_cpu, time.process_time() - c0)
     assert result is not None
     executed = int(np.where(result.termination_step < 0, steps, result.termination_step).sum())
     return {
@@ -124,6 +134,8 @@ def bench_evaluate(
         "alive_share": executed / (population * copies * steps),
         "wall_s": best,
         "robot_steps_per_s": executed / best,
+        "cpu_s": best_cpu,
+        "robot_steps_per_cpu_s": executed / best_cpu,
         "cold_start_s": cold_start_s,
         "mean_fitness": float(result.fitness.mean()),
         **_machine(),
