@@ -14,16 +14,19 @@ import numpy as np
 from core.evolution import ask_spec
 from core.ga import GAState, tell
 from core.rng import generation_seed
-from server.coordinator.intake import ResultIntake
+from server.coordinator.intake import LastResults, ResultIntake
 from server.coordinator.state import (
     Active,
 )
 from server.execution.messages import EvaluationJob
 from server.storage import (
     BestSoFar,
+    Conflict,
     ExperimentStatus,
     GenerationStats,
+    IncompleteGeneration,
     NextGeneration,
+    NotFound,
     batch_bounds,
 )
 
@@ -51,11 +54,19 @@ class Told:
 class GenerationBoundary(ResultIntake):
     """Completes a generation and starts the next."""
 
-    def _tell(self, experiment_id: str, active: Active, g: int, best_so_far: float | None) -> Told:
-        """The GA told generation g's fitness (as this coordinator stored it, or as read from
-        storage), and what its completion stores."""
+    def _tell(
+        self,
+        experiment_id: str,
+        active: Active,
+        g: int,
+        best_so_far: float | None,
+        fitness: np.ndarray | None = None,
+    ) -> Told:
+        """The GA told generation g's fitness (``fitness`` if given, else as this coordinator
+        stored it, or as read from storage), and what its completion stores."""
         population = self._chromosomes(experiment_id, active, g)
-        fitness = active.stored_fitness() if active.counted_generation == g else None
+        if fitness is None and active.counted_generation == g:
+            fitness = active.stored_fitness()
         if fitness is None:
             fitness = self.storage.get_fitness(experiment_id, g)
         state = tell(active.spec.ga, active.state, population, fitness)
@@ -97,6 +108,39 @@ class GenerationBoundary(ResultIntake):
             self.storage.complete_generation(experiment_id, g, *told.completion)
             self._completed(experiment_id, active, told)
             return False, told.best_fitness
+        return self._start_next(experiment_id, active, told), told.best_fitness
+
+    def _complete_with(self, active: Active, last: LastResults, fitness: np.ndarray) -> bool:
+        """Store the results that complete their generation (``fitness``: all of its values,
+        theirs included) in the boundary's own transaction, which starts and dispatches the
+        next generation: one write instead of two, and no look first. False, with nothing
+        written, where that cannot be done (the run stops here, the experiment was paused or
+        cancelled meanwhile, a result was stored already): the caller stores them as usual."""
+        job = last.job
+        g = job.generation
+        told = self._tell(job.experiment_id, active, g, active.best_so_far, fitness)
+        if told.state.stopped:
+            return False
+        try:
+            started = self._start_next(job.experiment_id, active, told, last)
+        except (Conflict, IncompleteGeneration, NotFound) as error:
+            log.debug("storing the last results of %s on their own: %s", job.job_id(), error)
+            return False
+        if started:  # the transaction found it running and started g + 1: as good as a look
+            now = time.monotonic()
+            active.next_check = now + self.config.check_interval_s
+            active.next_storage_look = now + (
+                self.config.check_interval_s * self.config.storage_look_every
+            )
+        return True
+
+    def _start_next(
+        self, experiment_id: str, active: Active, told: Told, last: LastResults | None = None
+    ) -> bool:
+        """Complete ``told.generation`` (storing ``last`` first) and start the next with its
+        jobs marked dispatched, in one transaction; then submit the jobs. True if the next
+        generation was started and dispatched here."""
+        g = told.generation
         population = ask_spec(active.spec, told.state)
         batch_size = self._batch_size(len(population))
         seed = generation_seed(active.spec.seed, g + 1)
@@ -119,10 +163,15 @@ class GenerationBoundary(ResultIntake):
             g,
             *told.completion,
             NextGeneration(seed, population, batch_size, dispatches),
+            last_results=() if last is None else last.records,
+            worker=None if last is None else last.worker,
         )
         self._completed(experiment_id, active, told)
+        if last is not None:
+            self._event("stored", last.job)
         if started is None:
-            return False, told.best_fitness
+            active.next_check = 0.0  # g + 1 was started elsewhere: look at it now
+            return False
         population.flags.writeable = False
         active.chromosomes, active.chromosomes_generation = population, g + 1
         active.count(g + 1, 0, started.size)
@@ -133,7 +182,7 @@ class GenerationBoundary(ResultIntake):
             self._event("submitted", job)
         if len(jobs) == 1:  # no result will leave the generation waiting: tidy now
             self._tidy(active, g + 1)
-        return True, told.best_fitness
+        return True
 
     def _completed(self, experiment_id: str, active: Active, told: Told) -> None:
         """Generation ``told.generation`` is stored complete: move on in memory."""

@@ -5,6 +5,7 @@ from __future__ import annotations
 
 import logging
 import math
+from dataclasses import dataclass
 
 import numpy as np
 from pydantic import ValidationError
@@ -12,6 +13,7 @@ from pydantic import ValidationError
 from core.spec import ExperimentSpec
 from server.coordinator.dispatch import Dispatching
 from server.coordinator.state import (
+    Active,
     best_of,
     highest,
 )
@@ -26,8 +28,22 @@ from server.storage.records import VERIFICATION_FAILED
 log = logging.getLogger(__name__)
 
 
+@dataclass(frozen=True)
+class LastResults:
+    """A valid result that completes its generation, as the records to store."""
+
+    job: EvaluationJob
+    records: list[EvaluationRecord]
+    worker: str
+
+
 class ResultIntake(Dispatching):
     """Validates, verifies, stores and counts results."""
+
+    def _complete_with(self, active: Active, last: LastResults, fitness: np.ndarray) -> bool:
+        """Store ``last`` in its generation's boundary transaction (`GenerationBoundary`);
+        False where that is not done, and nothing was written."""
+        return False
 
     def _collect(self, timeout_s: float) -> None:
         for raw in self.executor.poll(timeout_s):
@@ -65,6 +81,13 @@ class ResultIntake(Dispatching):
             )
             for r in result.results
         ]
+        active = self._active.get(job.experiment_id)
+        if active is not None:
+            fitness = _completed_fitness(active, job, records)
+            if fitness is not None and self._complete_with(
+                active, LastResults(job, records, result.worker), fitness
+            ):
+                return
         try:
             stored = self.storage.record_results(
                 job.experiment_id, job.generation, records, result.worker
@@ -72,7 +95,6 @@ class ResultIntake(Dispatching):
         except NotFound:
             log.warning("result for a generation that does not exist: %s", job.job_id())
             return
-        active = self._active.get(job.experiment_id)
         if active is not None and active.counted_generation == job.generation:
             active.evaluated += stored
             every_value = stored == len({r.index for r in records})
@@ -169,3 +191,26 @@ class ResultIntake(Dispatching):
         chromosomes = self.storage.get_chromosomes(ids.experiment_id, ids.generation)
         job = self._job_for(task, spec.model_dump(mode="json"), record.seed, chromosomes)
         return job.model_copy(update={"attempt": ids.attempt})
+
+
+def _completed_fitness(
+    active: Active, job: EvaluationJob, records: list[EvaluationRecord]
+) -> np.ndarray | None:
+    """The fitness of the job's whole generation if these records are exactly what it lacks,
+    as far as this coordinator stored it (None otherwise, or when it does not know)."""
+    if (
+        active.fitness is None
+        or active.counted_generation != job.generation
+        or active.state.generation != job.generation
+        or active.state.stopped
+    ):
+        return None
+    indices = [r.index for r in records]
+    if len(set(indices)) != len(indices) or not np.isnan(active.fitness[indices]).all():
+        return None
+    fitness = active.fitness.copy()
+    fitness[indices] = [r.fitness for r in records]
+    if np.isnan(fitness).any():
+        return None
+    fitness.flags.writeable = False
+    return fitness

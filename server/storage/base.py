@@ -204,14 +204,23 @@ class Storage(abc.ABC):
         ga_state: Mapping[str, JSONValue],
         best: BestSoFar | None,
         next_generation: NextGeneration,
+        *,
+        last_results: Sequence[EvaluationRecord] = (),
+        worker: str | None = None,
     ) -> GenerationRecord | None:
         """``complete_generation(generation)``, then ``start_generation(generation + 1)`` with
         every new task marked dispatched to its job (as ``mark_jobs_dispatched`` would), all
         in one transaction: the boundary between two generations in one write.
 
+        ``last_results`` (from ``worker``), if given, are the results that complete the
+        generation, stored first in the same transaction as ``record_results`` stores them;
+        then the experiment must be running and none of them stored already, else
+        ``Conflict``.
+
         Returns the new generation (``evaluating``). If generation + 1 already exists, only
-        the completion is written and None is returned: its stored tasks are the truth, and
-        the caller dispatches them as usual. Raises what the two calls raise, writing nothing.
+        the completion (and the results) is written and None is returned: its stored tasks
+        are the truth, and the caller dispatches them as usual. Raises what the two calls
+        raise, writing nothing.
         """
 
     # -- individuals ---------------------------------------------------------------------------

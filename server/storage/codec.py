@@ -112,12 +112,17 @@ def _json_default(value: object) -> JSONValue:
     raise TypeError(f"{type(value).__name__} is not JSON serialisable")
 
 
+# One encoder for every call (what `json.dumps` with these options builds anew each time: a
+# result's two small objects per individual paid more for that than for their encoding).
+_CANONICAL = json.JSONEncoder(
+    sort_keys=True, separators=(",", ":"), allow_nan=False, default=_json_default
+)
+
+
 def to_json(value: JSONValue, field: str) -> str:
     """Canonical JSON text (sorted keys, no NaN); numpy scalars and arrays become lists."""
     try:
-        return json.dumps(
-            value, sort_keys=True, separators=(",", ":"), allow_nan=False, default=_json_default
-        )
+        return _CANONICAL.encode(value)
     except (TypeError, ValueError) as exc:
         raise InvalidArgument(f"{field} cannot be stored as JSON: {exc}") from exc
 

@@ -23,9 +23,10 @@ def test_the_coordinator_cost_benchmark_reports_one_boundary_write_per_generatio
     assert figures["benchmark"] == "coordinator_cost" and figures["generations"] == 4
     assert figures["cpu_ms_per_generation"] > 0
     storage = figures["storage_per_generation"]
-    # Generation 0 starts alone; the 3 boundaries after it are one write each.
+    # Generation 0 starts alone; the 3 boundaries after it are one write each, which stores
+    # the generation's last result too; every other result (one per worker) is one write.
     assert storage["complete_and_start_generation"]["calls"] == 3 / 4
-    assert storage["record_results"]["calls"] == 2  # one result per worker and generation
+    assert storage["record_results"]["calls"] == (4 * 2 - 3) / 4
     assert "get_fitness" not in storage
     row = storage["record_results"]
     assert 0 < row["p50_ms"] <= row["p90_ms"] <= row["max_ms"]
@@ -66,7 +67,9 @@ def test_jobs_sets_the_jobs_per_generation_and_out_of_range_is_refused() -> None
     assert done.returncode == 0, done.stderr
     figures = json.loads(done.stdout)
     assert figures["jobs_per_generation"] == 5
-    assert figures["storage_per_generation"]["record_results"]["calls"] == 5
+    # Five results per generation, each a write of its own but the last (the boundary's),
+    # except in the last generation.
+    assert figures["storage_per_generation"]["record_results"]["calls"] == (3 * 5 - 2) / 3
     refused = subprocess.run(
         [sys.executable, str(SCRIPT), "--jobs", "0"],
         capture_output=True,

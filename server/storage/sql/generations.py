@@ -12,7 +12,12 @@ import numpy.typing as npt
 from sqlalchemy import Connection, Table, bindparam, exists, func, select, update
 
 from server.storage import codec
-from server.storage.errors import Conflict, IncompleteGeneration, InvalidArgument, NotFound
+from server.storage.errors import (
+    Conflict,
+    IncompleteGeneration,
+    InvalidArgument,
+    NotFound,
+)
 from server.storage.models import (
     NAME_LENGTH,
     Base,
@@ -269,6 +274,9 @@ class GenerationsMixin(SqlBase):
         ga_state: Mapping[str, JSONValue],
         best: BestSoFar | None,
         next_generation: NextGeneration,
+        *,
+        last_results: Sequence[EvaluationRecord] = (),
+        worker: str | None = None,
     ) -> GenerationRecord | None:
         check_index(generation, "generation")
         completion = _checked_completion(stats, ga_state, best)
@@ -278,15 +286,35 @@ class GenerationsMixin(SqlBase):
             next_generation.batch_size,
             tuple(next_generation.dispatches),
         )
-        return self._complete_and_start(experiment_id, generation, completion, start)
+        params = _result_params(last_results, worker)
+        return self._complete_and_start(
+            experiment_id, generation, completion, start, params, worker
+        )
 
     @retrying
     def _complete_and_start(
-        self, experiment_id: str, generation: int, completion: _Completion, start: _Start
+        self,
+        experiment_id: str,
+        generation: int,
+        completion: _Completion,
+        start: _Start,
+        params: list[dict[str, Any]],
+        worker: str | None,
     ) -> GenerationRecord | None:
         key = {"b_experiment_id": experiment_id, "b_generation": generation}
         next_key = {**key, "b_generation": generation + 1}
         with self._locked_experiment(key) as (connection, experiment):
+            if params:
+                if experiment.status != ExperimentStatus.RUNNING.value:
+                    raise Conflict(
+                        f"experiment {experiment_id!r} is {experiment.status}, not running: "
+                        "no generation of it starts now"
+                    )
+                if self._store_results(connection, key, params, worker) != len(params):
+                    raise Conflict(
+                        f"a result of generation {generation} of experiment {experiment_id!r} "
+                        "was stored already; store them with record_results"
+                    )
             self._complete(connection, experiment, key, completion)
             if connection.execute(_SELECT_GENERATION, next_key).first() is not None:
                 return None
@@ -414,23 +442,8 @@ class GenerationsMixin(SqlBase):
         results: Sequence[EvaluationRecord],
         worker: str | None,
     ) -> int:
-        if worker is not None:
-            codec.check_text(worker, "worker", NAME_LENGTH)
-        params: dict[int, dict[str, Any]] = {}
-        for result in results:  # the first result for an index in this call wins too
-            params.setdefault(
-                result.index,
-                {
-                    "b_index": result.index,
-                    "fitness": codec.check_finite(result.fitness, "fitness"),
-                    "copy_fitness": codec.floats_to_bytes(result.copy_fitness),
-                    "termination": codec.to_json_or_none(result.termination, "termination"),
-                    "behaviour_share": codec.to_json_or_none(
-                        result.behaviour_share, "behaviour_share"
-                    ),
-                },
-            )
-        return self._record_results(experiment_id, generation, list(params.values()), worker)
+        params = _result_params(results, worker)
+        return self._record_results(experiment_id, generation, params, worker)
 
     @retrying
     def _record_results(
@@ -445,19 +458,30 @@ class GenerationsMixin(SqlBase):
             connection = session.connection()
             if connection.execute(_LOCK_GENERATION, key).first() is None:
                 raise NotFound("generation", f"{experiment_id}/{generation}")
-            if not params:
-                return 0
-            now = self._now()
-            rows = [{**key, **p, "b_evaluated_at": now, "b_worker": worker} for p in params]
-            stored = int(connection.execute(_STORE_FITNESS, rows).rowcount)
-            if stored:
-                connection.execute(_COUNT_EVALUATIONS, {**key, "b_stored": stored})
-                # Only tasks overlapping the stored indices can have become done now.
-                indices = [p["b_index"] for p in params]
-                done = {"b_first": min(indices), "b_last": max(indices)}
-                statement = _TASKS_DONE if worker else _TASKS_DONE_NO_WORKER
-                connection.execute(statement, {**key, **done, "b_worker": worker})
-            return stored
+            return self._store_results(connection, key, params, worker)
+
+    def _store_results(
+        self,
+        connection: Connection,
+        key: dict[str, Any],
+        params: list[dict[str, Any]],
+        worker: str | None,
+    ) -> int:
+        """Store the results not stored yet, count them, mark the tasks they finish done;
+        how many were stored. Inside a write transaction."""
+        if not params:
+            return 0
+        now = self._now()
+        rows = [{**key, **p, "b_evaluated_at": now, "b_worker": worker} for p in params]
+        stored = int(connection.execute(_STORE_FITNESS, rows).rowcount)
+        if stored:
+            connection.execute(_COUNT_EVALUATIONS, {**key, "b_stored": stored})
+            # Only tasks overlapping the stored indices can have become done now.
+            indices = [p["b_index"] for p in params]
+            done = {"b_first": min(indices), "b_last": max(indices)}
+            statement = _TASKS_DONE if worker else _TASKS_DONE_NO_WORKER
+            connection.execute(statement, {**key, **done, "b_worker": worker})
+        return stored
 
     @retrying
     def best_individual(self, experiment_id: str) -> IndividualRecord | None:
@@ -470,6 +494,26 @@ class GenerationsMixin(SqlBase):
                 (experiment_id, experiment.best_generation, experiment.best_individual),
             )
             return None if row is None else codec.individual_record(row)
+
+
+def _result_params(results: Sequence[EvaluationRecord], worker: str | None) -> list[dict[str, Any]]:
+    """The results checked and encoded outside the transaction, one per index (the first
+    result for an index wins)."""
+    if worker is not None:
+        codec.check_text(worker, "worker", NAME_LENGTH)
+    params: dict[int, dict[str, Any]] = {}
+    for result in results:
+        params.setdefault(
+            result.index,
+            {
+                "b_index": result.index,
+                "fitness": codec.check_finite(result.fitness, "fitness"),
+                "copy_fitness": codec.floats_to_bytes(result.copy_fitness),
+                "termination": codec.to_json_or_none(result.termination, "termination"),
+                "behaviour_share": codec.to_json_or_none(result.behaviour_share, "behaviour_share"),
+            },
+        )
+    return list(params.values())
 
 
 @dataclass(frozen=True, slots=True)

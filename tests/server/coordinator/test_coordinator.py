@@ -45,7 +45,7 @@ class CountingStorage(SqlStorage):
 
 
 @pytest.mark.parametrize("batch_size", [3, 8])
-def test_a_generation_boundary_costs_one_look_and_one_write_whatever_the_number_of_jobs(
+def test_a_generation_boundary_costs_one_write_and_no_look_whatever_the_number_of_jobs(
     tmp_path: Any, batch_size: int
 ) -> None:
     url = f"sqlite:///{tmp_path / 'db.sqlite'}"
@@ -66,9 +66,10 @@ def test_a_generation_boundary_costs_one_look_and_one_write_whatever_the_number_
         storage.counting = False
     assert final.status == ExperimentStatus.COMPLETED
     calls = storage.calls
-    assert calls["record_results"] == jobs
-    # Generation 0 starts on its own; each later boundary is one transaction that completes
-    # a generation and starts the next with its jobs dispatched; the last completes alone.
+    # The result that completes a generation is stored in its boundary's transaction, which
+    # completes the generation and starts the next with its jobs dispatched; every other
+    # result in a write of its own. Generation 0 starts on its own; the last completes alone.
+    assert calls["record_results"] == jobs - (generations - 1)
     assert calls["start_generation"] == 1
     assert calls["mark_jobs_dispatched"] == 1
     assert calls["pending_or_expired_tasks"] == 1
@@ -79,9 +80,49 @@ def test_a_generation_boundary_costs_one_look_and_one_write_whatever_the_number_
     assert calls["get_chromosomes"] == 1
     assert calls["get_fitness"] == 0
     assert calls["get_individuals"] == 0  # no record per individual
-    assert calls["get_experiment"] <= generations + 2  # first look, one per generation, end
+    # The first look, the last generation's (the run stops there) and the end: none at a
+    # boundary, where the boundary's transaction itself refuses a paused or cancelled run.
+    assert calls["get_experiment"] <= 3
     assert calls["get_generation"] <= 1  # only on first sight
     assert calls["checkpoint"] == 2  # upkeep once; the truncation when the run completed
+    assert_same_run(stored_run(storage, experiment.id), reference_run())
+
+
+class OneResultPerPoll(InProcessExecutor):
+    """An executor that runs each job in this process when it is submitted and delivers its
+    results one per poll."""
+
+    def submit(self, job: EvaluationJob) -> None:
+        self.outbox.append(run_job(job.to_json_dict(), "test:1"))
+
+    def poll(self, timeout_s: float) -> list[object]:
+        delivered, self.outbox = self.outbox[:1], self.outbox[1:]
+        return delivered
+
+
+def test_a_pause_before_a_generations_last_result_keeps_its_boundary_from_starting_the_next(
+    tmp_path: Any,
+) -> None:
+    url = f"sqlite:///{tmp_path / 'db.sqlite'}"
+    migrate.upgrade(url)
+    storage = SqlStorage.from_url(url)
+    experiment = storage.create_experiment(SPEC, SPEC["seed"], SPEC["name"])
+    config = CoordinatorConfig(batch_size=4, check_interval_s=3600, lease_ttl_s=3600)
+    coordinator = Coordinator(storage, OneResultPerPoll(), config)
+    assert coordinator.step(only=experiment.id)  # generation 0 out, its first result stored
+    assert storage.get_generation(experiment.id, 0).evaluations == 4
+
+    storage.set_status(experiment.id, ExperimentStatus.PAUSED)  # through the API, say
+    while coordinator.step(only=experiment.id):
+        pass
+
+    # The last result is stored, but the boundary's transaction did not start generation 1.
+    assert storage.get_generation(experiment.id, 0).evaluations == 8
+    paused = storage.get_experiment(experiment.id)
+    assert (paused.status, paused.current_generation) == (ExperimentStatus.PAUSED, 0)
+    storage.set_status(experiment.id, ExperimentStatus.RUNNING)
+    final = coordinator.run_until_done(experiment.id, 120)
+    assert final.status == ExperimentStatus.COMPLETED
     assert_same_run(stored_run(storage, experiment.id), reference_run())
 
 

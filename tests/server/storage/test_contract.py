@@ -615,6 +615,67 @@ def test_complete_and_start_writes_nothing_when_any_part_fails(
     assert storage.complete_and_start_generation(exp, 0, stats, {}, None, upcoming) is not None
 
 
+def test_complete_and_start_stores_the_last_results_in_the_same_transaction(
+    storage: SqlStorage, clock: FakeClock
+) -> None:
+    exp = new_experiment(storage).id
+    storage.set_status(exp, ExperimentStatus.RUNNING)
+    storage.start_generation(exp, 0, seed=5, chromosomes=population(10), batch_size=4)
+    storage.record_results(exp, 0, results(range(8)), worker="w")
+    stats = GenerationStats.from_fitness(np.arange(10.0))
+
+    started = storage.complete_and_start_generation(
+        exp,
+        0,
+        stats,
+        {},
+        None,
+        _next_generation(exp, clock),
+        last_results=results([8, 9]),
+        worker="last",
+    )
+
+    assert started is not None and started.generation == 1
+    done = storage.get_generation(exp, 0)
+    assert done.status == GenerationStatus.COMPLETE and done.evaluations == 10
+    np.testing.assert_array_equal(storage.get_fitness(exp, 0), np.arange(10.0))
+    tasks = storage.tasks_for_generation(exp, 0)
+    assert [(t.state, t.worker) for t in tasks] == [
+        (TaskState.DONE, "w"),
+        (TaskState.DONE, "w"),
+        (TaskState.DONE, "last"),
+    ]
+
+
+@pytest.mark.parametrize("why", ["paused", "already stored"])
+def test_complete_and_start_with_last_results_writes_nothing_unless_all_are_new_and_it_runs(
+    storage: SqlStorage, clock: FakeClock, why: str
+) -> None:
+    exp = new_experiment(storage).id
+    storage.set_status(exp, ExperimentStatus.RUNNING)
+    storage.start_generation(exp, 0, seed=5, chromosomes=population(10), batch_size=4)
+    storage.record_results(exp, 0, results(range(9)), worker="w")
+    if why == "paused":
+        storage.set_status(exp, ExperimentStatus.PAUSED)
+    stats = GenerationStats.from_fitness(np.arange(10.0))
+    with pytest.raises(Conflict, match="not running" if why == "paused" else "stored already"):
+        storage.complete_and_start_generation(
+            exp,
+            0,
+            stats,
+            {},
+            None,
+            _next_generation(exp, clock),
+            last_results=results([8, 9] if why == "already stored" else [9]),
+            worker="last",
+        )
+
+    assert storage.get_generation(exp, 0).evaluations == 9
+    assert storage.get_generation(exp, 0).status != GenerationStatus.COMPLETE
+    with pytest.raises(NotFound):
+        storage.get_generation(exp, 1)
+
+
 def test_best_individual_is_none_before_any_generation_completes(storage: SqlStorage) -> None:
     exp = new_experiment(storage).id
     assert storage.best_individual(exp) is None
