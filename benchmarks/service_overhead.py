@@ -45,7 +45,9 @@ Figures per window:
   the coordinator (this process's CPU), the workers beyond their evaluations (their process
   CPU minus the evaluation CPU their results report, `BatchResult.evaluation_cpu_s`: the
   evaluation thread's own, the moving obstacles' trajectory left out, so every trajectory a
-  worker computes counts as the service's), and Redis (INFO's used_cpu_sys + used_cpu_user).
+  worker computes counts as the service's; with trajectories carried, the default, the
+  coordinator computes one per generation, in its part), and Redis (INFO's used_cpu_sys +
+  used_cpu_user).
 
 Targets: parallel efficiency >= 0.9 and under 50 ms between generations, on each window
 (`targets_met`); service CPU at most 5 % of the evaluation CPU (`service_target_met`, on the

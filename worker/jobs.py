@@ -17,9 +17,10 @@ from contextvars import ContextVar
 from typing import Any
 
 import numpy as np
+from redis.exceptions import RedisError
 from rq import get_current_job
 
-from core.evaluation.evaluate import evaluate, prepare
+from core.evaluation.evaluate import evaluate, prepare, provide_trajectory, trajectory_shape
 from core.rng import generation_seed
 from core.spec import ExperimentSpec
 from server.execution.batch import evaluate_job, job_spec, worker_name
@@ -29,6 +30,7 @@ from server.execution.messages import (
     EvaluationJob,
     check_results_key,
 )
+from server.execution.trajectories import trajectory_digest, trajectory_poses
 
 __all__ = [
     "RESULTS_KEY",
@@ -44,14 +46,21 @@ RESULTS_TTL_S = 86_400  # an unread results list expires a day after its last pu
 log = logging.getLogger(__name__)
 
 
-def evaluate_batch(job: dict[str, Any], results_key: str = RESULTS_KEY) -> dict[str, Any]:
+def evaluate_batch(
+    job: dict[str, Any], results_key: str = RESULTS_KEY, trajectory: str | None = None
+) -> dict[str, Any]:
     """The RQ job: ``server.execution.batch.evaluate_job``, then push the result (or a
     ``BatchFailure``) onto ``results_key`` over the current RQ job's connection. Outside RQ
-    nothing is pushed."""
+    nothing is pushed.
+
+    ``trajectory``: the Redis key under which the coordinator left the generation's moving
+    obstacles' trajectory (`server.execution.trajectories`), used instead of computing it
+    where it is there and its bytes match the digest its name carries."""
     check_results_key(results_key)
     request = EvaluationJob.model_validate(job)  # unparseable: nothing to report the failure to
     name = worker_name()
     try:
+        carried = trajectory is not None and _receive_trajectory(request, trajectory)
         message = evaluate_job(request, name)
         text = _encode(message)
     except Exception as exc:
@@ -59,8 +68,45 @@ def evaluate_batch(job: dict[str, Any], results_key: str = RESULTS_KEY) -> dict[
         _push(results_key, _encode(failure))
         raise
     _push(results_key, text)
-    _expect_next_generation(request)
+    if carried:  # the next generation's will come with its jobs too: nothing to prepare
+        _upcoming.clear()
+    else:
+        _expect_next_generation(request)
     return message
+
+
+def _receive_trajectory(request: EvaluationJob, key: str) -> bool:
+    """Fetch the trajectory under ``key`` for the request's generation and hand it to the
+    evaluation (`core.evaluation.evaluate.provide_trajectory`); False, with nothing changed,
+    where it is not there, does not match its key's digest or does not fit the spec: the
+    evaluation then computes its own, as it would with no key. Outside RQ: False."""
+    current = get_current_job()
+    if current is None or trajectory_digest(key) is None:
+        return False
+    spec = job_spec(request)
+    memo = (key, spec, request.generation_seed)
+    if memo in _received:
+        return True
+    try:
+        raw = current.connection.get(key)
+    except RedisError as exc:  # e.g. an account that may not read it: compute it instead
+        log.warning("could not read the trajectory under %r (%s); computing it", key, exc)
+        return False
+    poses = trajectory_poses(key, raw, trajectory_shape(spec)) if isinstance(raw, bytes) else None
+    if poses is None:
+        log.info("no usable trajectory under %r; computing it", key)
+        return False
+    provide_trajectory(spec, request.generation_seed, poses)
+    _received[memo] = None
+    while len(_received) > _RECEIVED_KEPT:
+        del _received[next(iter(_received))]
+    return True
+
+
+# (key, spec, seed) of the trajectories this process was given already (the last few, oldest
+# first): a generation's later jobs on this worker need not fetch it again.
+_received: dict[tuple[str, ExperimentSpec, int], None] = {}
+_RECEIVED_KEPT = 8
 
 
 # The spec and evaluation seed the next generation of the last job's run will most likely
@@ -76,9 +122,10 @@ def _expect_next_generation(request: EvaluationJob) -> None:
 def prepare_next_generation() -> bool:
     """Compute ahead what the jobs of the next generation of the last job's run share: its
     moving obstacles' trajectory (~3 ms, otherwise paid at the start of each generation on
-    every worker). For a worker with nothing queued: a job that arrives meanwhile waits at
-    most that long and needs the same anyway. Only a cache is warmed, so a wrong guess costs
-    nothing but the time. True if there was something to prepare."""
+    every worker), unless that job's came carried from the coordinator (then the next
+    generation's will too). For a worker with nothing queued: a job that arrives meanwhile
+    waits at most that long and needs the same anyway. Only a cache is warmed, so a wrong
+    guess costs nothing but the time. True if there was something to prepare."""
     if not _upcoming:
         return False
     spec, seed = _upcoming.pop()

@@ -9,7 +9,7 @@ from rq.job import Job
 __all__ = ["ALLOWED_FUNCTIONS", "ALLOWED_KWARGS", "refusal"]
 
 ALLOWED_FUNCTIONS = frozenset({"worker.jobs.evaluate_batch"})
-ALLOWED_KWARGS = frozenset({"results_key"})
+ALLOWED_KWARGS = frozenset({"results_key", "trajectory"})
 
 
 def refusal(job: Job) -> str | None:

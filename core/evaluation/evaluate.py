@@ -8,6 +8,8 @@ generation's moving-obstacle trajectory (common random numbers).
 
 from __future__ import annotations
 
+import threading
+from collections import OrderedDict
 from dataclasses import dataclass
 from functools import lru_cache
 
@@ -63,19 +65,58 @@ def world_for(spec: ExperimentSpec) -> World:
 
 @lru_cache(maxsize=8)
 def _trajectory(spec: ExperimentSpec, generation_seed: int) -> np.ndarray:
-    world = world_for(spec)
-    n_moving = spec.evaluation.moving_obstacles
-    if n_moving is None:
-        n_moving = len(world.arena.moving_starts)
-    traj = moving_obstacle_trajectory(world, generation_seed, spec.evaluation.steps, n_moving)
+    _, n_moving, _ = trajectory_shape(spec)
+    traj = moving_obstacle_trajectory(
+        world_for(spec), generation_seed, spec.evaluation.steps, n_moving
+    )
     traj.setflags(write=False)
     return traj
+
+
+# Trajectories handed in by `provide_trajectory` (computed once elsewhere and carried), the
+# last few, by (spec, generation seed): `trajectory` uses them instead of computing its own.
+_PROVIDED: OrderedDict[tuple[ExperimentSpec, int], np.ndarray] = OrderedDict()
+_PROVIDED_KEPT = 8
+_provided_lock = threading.Lock()
+
+
+def trajectory(spec: ExperimentSpec, generation_seed: int) -> np.ndarray:
+    """The generation's moving-obstacle poses (steps + 1, n_moving, 3), read-only: as provided
+    (`provide_trajectory`), else computed once per process (the last 8 kept)."""
+    key = (spec, int(generation_seed))
+    provided = _PROVIDED.get(key)
+    return provided if provided is not None else _trajectory(*key)
+
+
+def trajectory_shape(spec: ExperimentSpec) -> tuple[int, int, int]:
+    """The shape of a generation's moving-obstacle trajectory under ``spec``."""
+    starts = len(world_for(spec).arena.moving_starts)
+    n_moving = spec.evaluation.moving_obstacles
+    return (spec.evaluation.steps + 1, starts if n_moving is None else min(n_moving, starts), 3)
+
+
+def provide_trajectory(spec: ExperimentSpec, generation_seed: int, poses: np.ndarray) -> None:
+    """Use ``poses`` as the generation's trajectory in this process from now on: what
+    `trajectory` computes for it, computed once by another process and carried here (a
+    result is the same only if it is bit for bit that). ValueError, and nothing kept, if
+    its shape is not `trajectory_shape` or a value is not finite."""
+    shape = trajectory_shape(spec)
+    kept = np.array(poses, dtype=np.float64, copy=True)
+    if kept.shape != shape:
+        raise ValueError(f"a trajectory of shape {kept.shape}; this spec's is {shape}")
+    if not np.isfinite(kept).all():
+        raise ValueError("a trajectory holds a value that is not finite")
+    kept.setflags(write=False)
+    with _provided_lock:
+        _PROVIDED[(spec, int(generation_seed))] = kept
+        while len(_PROVIDED) > _PROVIDED_KEPT:
+            _PROVIDED.popitem(last=False)
 
 
 def prepare(spec: ExperimentSpec, generation_seed: int) -> None:
     """Compute now what every `evaluate` call of this generation shares (the world and the
     moving obstacles' trajectory, cached per process), e.g. while waiting for work."""
-    _trajectory(spec, int(generation_seed))
+    trajectory(spec, int(generation_seed))
 
 
 def evaluate(
@@ -97,7 +138,7 @@ def replay(spec: ExperimentSpec, chromosome: np.ndarray, generation_seed: int) -
         abstract=abstract,
         battery=battery,
         sensors=sensors,
-        moving_obstacles=_trajectory(spec, generation_seed),
+        moving_obstacles=trajectory(spec, generation_seed),
         dt_s=spec.evaluation.dt_s,
     )
 
@@ -136,7 +177,7 @@ def _run(
     abstract = np.ascontiguousarray(
         np.array([p[1] for p in pairs]).reshape(n_individuals, n_util, 3)
     )
-    trajectories = _trajectory(spec, int(generation_seed))[None]
+    trajectories = trajectory(spec, int(generation_seed))[None]
     n_available = len(layout.behaviours)
 
     fitness = np.zeros(n_robots)

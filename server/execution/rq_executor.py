@@ -24,8 +24,14 @@ from rq.exceptions import DuplicateJobError
 from rq.job import Job, JobStatus
 from rq.serializers import JSONSerializer
 
-from server.execution.messages import RESULTS_KEY, EvaluationJob, check_results_key
+from server.execution.messages import (
+    MAX_INDIVIDUALS,
+    RESULTS_KEY,
+    EvaluationJob,
+    check_results_key,
+)
 from server.execution.rq_workers import live_workers, lost_jobs
+from server.execution.trajectories import TrajectoryPublisher
 from server.execution.validate import MAX_RESULT_BYTES, DecodedJSON
 
 EVALUATE_FUNCTION = "worker.jobs.evaluate_batch"  # by name: the server need not import workers
@@ -62,7 +68,9 @@ class RQExecutor:
     keeps a finished job (default 0: its result went to ``results_key``, and storing it again
     costs the worker a compression and a write per job), ``failure_ttl_s`` how long
     a failed one stays in the failed registry for inspection, ``parallelism_ttl_s`` how long
-    a count of live workers is reused.
+    a count of live workers is reused. With ``carry_trajectories`` each generation's
+    moving-obstacle trajectory is computed here once and carried to the workers through
+    Redis (`server.execution.trajectories`) rather than computed by each of them.
     """
 
     def __init__(
@@ -75,6 +83,7 @@ class RQExecutor:
         results_key: str = RESULTS_KEY,
         max_batch: int = 1000,
         parallelism_ttl_s: float = PARALLELISM_TTL_S,
+        carry_trajectories: bool = True,
     ) -> None:
         check_results_key(results_key)
         # redis-py's default 5 s socket timeout would cut a blocking poll short.
@@ -92,6 +101,7 @@ class RQExecutor:
         self.parallelism_ttl_s = parallelism_ttl_s
         self._parallelism: tuple[int, float] | None = None  # (count, monotonic expiry)
         self._blmpop = True  # until Redis says it has no BLMPOP
+        self._trajectories = TrajectoryPublisher(self.connection) if carry_trajectories else None
 
     def submit(self, job: EvaluationJob) -> None:
         job_id = job.job_id()
@@ -202,6 +212,10 @@ class RQExecutor:
 
     def _enqueue(self, job: EvaluationJob) -> Job:
         kwargs = {} if self.results_key == RESULTS_KEY else {"results_key": self.results_key}
+        # A generation of one job is evaluated by one worker: carrying its trajectory would
+        # only move the computation here, and add a write and a read.
+        if self._trajectories is not None and job.n_chromosomes < _population_size(job):
+            kwargs["trajectory"] = self._trajectories.key_for(job)
         return self.queue.enqueue_call(
             EVALUATE_FUNCTION,
             args=(job.to_json_dict(),),
@@ -213,6 +227,12 @@ class RQExecutor:
             job_id=job.job_id(),
             unique=True,
         )
+
+
+def _population_size(job: EvaluationJob) -> int:
+    """The job's generation's size, as its spec says (a spec without it: no bound)."""
+    size = job.spec.get("ga", {}).get("population_size")
+    return size if isinstance(size, int) else MAX_INDIVIDUALS + 1
 
 
 def _decode(item: bytes | str) -> object:

@@ -121,6 +121,7 @@ def test_workers_on_the_acl_account_run_an_experiment_and_cannot_administer_redi
         lambda: worker.config_get("*"),
         lambda: worker.set("other:app:key", "x"),
         lambda: worker.get("other:app:key"),
+        lambda: worker.set("umevo:trajectory:" + "0" * 32, b"x"),  # read only: the coordinator's
         lambda: worker.eval("return 1", 0),
         lambda: worker.execute_command("ACL", "LIST"),
         lambda: worker.execute_command("CLIENT", "KILL", "ID", "1"),

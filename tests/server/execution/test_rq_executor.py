@@ -97,7 +97,10 @@ def test_jobs_are_stored_as_plain_json_that_rq_and_the_worker_read(
     function, instance, args, kwargs = json.loads(data)  # not zlib-compressed
     assert (function, instance) == (EVALUATE_FUNCTION, None)
     assert EvaluationJob.model_validate(args[0]) == job
-    assert kwargs == {"results_key": redis_sandbox.results_key}
+    assert kwargs == {
+        "results_key": redis_sandbox.results_key,
+        "trajectory": kwargs["trajectory"],  # its moving obstacles (test_trajectories.py)
+    }
 
     plain = Job.fetch(job.job_id(), connection=redis_sandbox.connection, serializer=JSONSerializer)
     assert refusal(plain) is None  # what UmevoWorker checks before running it
