@@ -89,9 +89,17 @@ def _dense_utilities(z, monomial_vars, coefficients):
     return out
 
 
-@pytest.mark.parametrize("degree", [1, 2, 3, 4])
-def test_sparse_kernel_equals_the_dense_sum_bit_for_bit(degree):
-    rng = np.random.default_rng(10 + degree)
+# (kernel, degree, seed, with underflowing products): the sparse kernel at every degree (its
+# underflow has a test of its own below), the quadratic one at the degrees it serves.
+KERNEL_CASES = [
+    *[pytest.param(evaluate_utilities, d, 10 + d, False, id=f"sparse-{d}") for d in (1, 2, 3, 4)],
+    *[pytest.param(evaluate_quadratic, d, 20 + d, True, id=f"quadratic-{d}") for d in (1, 2)],
+]
+
+
+@pytest.mark.parametrize(("kernel", "degree", "seed", "underflow"), KERNEL_CASES)
+def test_utility_kernel_equals_the_dense_sum_bit_for_bit(kernel, degree, seed, underflow):
+    rng = np.random.default_rng(seed)
     layout = GenomeLayout.build(PAPER_QUARTET, zero_utility="B3.1", degree=degree)
     coefficients, _ = split(layout, rng.normal(size=layout.n_genes))
     plan = utility_plan(layout.monomial_vars)
@@ -100,7 +108,9 @@ def test_sparse_kernel_equals_the_dense_sum_bit_for_bit(degree):
         for _ in range(40):
             z = rng.uniform(-2.0, 2.0, size=layout.n_variables)
             z *= rng.random(size=layout.n_variables) < share
-            evaluate_utilities(z, plan, coefficients, out)
+            if underflow:
+                z[rng.random(size=layout.n_variables) < 0.1] = 1e-200  # products that underflow
+            kernel(z, plan, coefficients, out)
             want = _dense_utilities(z, layout.monomial_vars, coefficients)
             np.testing.assert_array_equal(out, want)
 
@@ -144,23 +154,6 @@ def test_plan_refuses_monomials_out_of_graded_lexicographic_order():
     swapped[[20, 60]] = swapped[[60, 20]]
     with pytest.raises(ValueError, match="graded lexicographic"):
         utility_plan(swapped)
-
-
-@pytest.mark.parametrize("degree", [1, 2])
-def test_quadratic_kernel_equals_the_dense_sum_bit_for_bit(degree):
-    rng = np.random.default_rng(20 + degree)
-    layout = GenomeLayout.build(PAPER_QUARTET, zero_utility="B3.1", degree=degree)
-    coefficients, _ = split(layout, rng.normal(size=layout.n_genes))
-    plan = utility_plan(layout.monomial_vars)
-    out = np.zeros(layout.n_utilities)
-    for share in (0.0, 0.2, 0.5, 1.0):
-        for _ in range(40):
-            z = rng.uniform(-2.0, 2.0, size=layout.n_variables)
-            z *= rng.random(size=layout.n_variables) < share
-            z[rng.random(size=layout.n_variables) < 0.1] = 1e-200  # products that underflow
-            evaluate_quadratic(z, plan, coefficients, out)
-            want = _dense_utilities(z, layout.monomial_vars, coefficients)
-            np.testing.assert_array_equal(out, want)
 
 
 @pytest.mark.parametrize(

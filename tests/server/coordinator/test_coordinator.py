@@ -187,9 +187,16 @@ class NeverAnswers(InProcessExecutor):
         return []
 
 
-def test_between_storage_looks_a_check_only_asks_for_lost_jobs_and_a_pause_is_seen_at_the_next(
-    tmp_path: Any, monkeypatch: pytest.MonkeyPatch
-) -> None:
+def _checking_coordinator(
+    tmp_path: Any,
+    monkeypatch: pytest.MonkeyPatch,
+    executor: NeverAnswers,
+    task_timeout_s: float,
+    storage_look_every: int,
+) -> tuple[list[float], CountingStorage, str, Coordinator]:
+    """A coordinator of one experiment on a counting storage, checking every 0.25 s of a
+    monotonic clock the test moves (``clock[0]``), leases that never expire, and generation
+    0 dispatched by its first look: (clock, storage, experiment id, coordinator)."""
     clock = [1000.0]
     monkeypatch.setattr(time, "monotonic", lambda: clock[0])
     url = f"sqlite:///{tmp_path / 'db.sqlite'}"
@@ -199,20 +206,29 @@ def test_between_storage_looks_a_check_only_asks_for_lost_jobs_and_a_pause_is_se
     experiment = storage.create_experiment(SPEC, SPEC["seed"], SPEC["name"])
     config = CoordinatorConfig(
         batch_size=4,
-        task_timeout_s=3600,
+        task_timeout_s=task_timeout_s,
         lease_ttl_s=3600,
         check_interval_s=0.25,
-        storage_look_every=4,
+        storage_look_every=storage_look_every,
         poll_interval_s=0.0,
     )
-    executor = NeverAnswers()
     coordinator = Coordinator(storage, executor, config)
     assert coordinator.step(only=experiment.id)  # first look: generation 0 dispatched
+    return clock, storage, experiment.id, coordinator
+
+
+def test_between_storage_looks_a_check_only_asks_for_lost_jobs_and_a_pause_is_seen_at_the_next(
+    tmp_path: Any, monkeypatch: pytest.MonkeyPatch
+) -> None:
+    executor = NeverAnswers()
+    clock, storage, experiment_id, coordinator = _checking_coordinator(
+        tmp_path, monkeypatch, executor, task_timeout_s=3600, storage_look_every=4
+    )
     asked = executor.lost_asked
     storage.counting = True
     for _ in range(8):  # 2 s of checks, 0.25 s apart: no deadline passes, nothing arrives
         clock[0] += 0.25
-        assert coordinator.step(only=experiment.id)
+        assert coordinator.step(only=experiment_id)
     storage.counting = False
     # Every check asks which jobs are lost (their workers gone); only every 4th reads storage.
     assert executor.lost_asked - asked == 8
@@ -220,39 +236,25 @@ def test_between_storage_looks_a_check_only_asks_for_lost_jobs_and_a_pause_is_se
     assert storage.calls["get_generation"] == 2
     assert storage.calls["pending_or_expired_tasks"] == 2
     # A pause made through the API is seen at the next storage look (1 s here), not later.
-    storage.set_status(experiment.id, ExperimentStatus.PAUSED)
+    storage.set_status(experiment_id, ExperimentStatus.PAUSED)
     checks = 0
-    while coordinator.step(only=experiment.id):
+    while coordinator.step(only=experiment_id):
         clock[0] += 0.25
         checks += 1
         assert checks <= 4
-    assert storage.get_experiment(experiment.id).status == ExperimentStatus.PAUSED
+    assert storage.get_experiment(experiment_id).status == ExperimentStatus.PAUSED
 
 
 def test_a_held_deadline_that_passes_makes_the_next_check_read_storage_and_resend(
     tmp_path: Any, monkeypatch: pytest.MonkeyPatch
 ) -> None:
-    clock = [1000.0]
-    monkeypatch.setattr(time, "monotonic", lambda: clock[0])
-    url = f"sqlite:///{tmp_path / 'db.sqlite'}"
-    migrate.upgrade(url)
-    storage = CountingStorage.from_url(url)
-    storage.calls = Counter()
-    experiment = storage.create_experiment(SPEC, SPEC["seed"], SPEC["name"])
-    config = CoordinatorConfig(
-        batch_size=4,
-        task_timeout_s=0.1,
-        lease_ttl_s=3600,
-        check_interval_s=0.25,
-        storage_look_every=1000,
-        poll_interval_s=0.0,
+    clock, storage, experiment_id, coordinator = _checking_coordinator(
+        tmp_path, monkeypatch, NeverAnswers(), task_timeout_s=0.1, storage_look_every=1000
     )
-    coordinator = Coordinator(storage, NeverAnswers(), config)
-    coordinator.step(only=experiment.id)
     storage.counting = True
     real_sleep(0.2)  # the deadlines in storage (wall clock) pass too
     clock[0] += 0.25
-    coordinator.step(only=experiment.id)
+    coordinator.step(only=experiment_id)
     storage.counting = False
     assert storage.calls["pending_or_expired_tasks"] == 1
     assert storage.calls["mark_jobs_dispatched"] == 1  # the overdue batches went out again
