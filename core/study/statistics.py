@@ -1,4 +1,4 @@
-"""Statistics of the study report, pure functions of per-seed values (scipy.stats, statsmodels).
+"""Statistics of the study report, pure functions of per-seed values (scipy.stats, numpy).
 
 - `interval`: a percentile-bootstrap 95 % interval of a sample's mean (or median);
 - `mann_whitney`: two independent samples (e.g. evolved under measure I against measure II),
@@ -7,7 +7,9 @@
 - `signed_rank`: a sample against one fixed value (a deterministic baseline such as the
   hand-coded organiser, validated on the same episodes): Wilcoxon's signed-rank test, exact for
   small n; effect size the matched-pairs rank-biserial correlation;
-- `holm`: Holm's step-down correction across one table's p-values;
+- `holm`: Holm's step-down correction across one table's p-values (statsmodels'
+  ``multipletests(method="holm")`` bit for bit, without the full garbage collection it runs
+  on every call, which costs seconds in a process holding a large heap);
 - `main_effects`: a 2^k factorial (the generality study) analysed by factor: per factor, the
   paired differences level 2 - level 1 over the settings of the other factors, their mean with
   its interval and a signed-rank test of them.
@@ -26,7 +28,6 @@ from typing import Any
 
 import numpy as np
 from scipy import stats
-from statsmodels.stats.multitest import multipletests
 
 CONFIDENCE = 0.95
 RESAMPLES = 9999
@@ -192,7 +193,14 @@ def holm(p_values: Sequence[float]) -> list[float]:
     """Holm's step-down adjusted p-values, in the order given."""
     if len(p_values) == 0:
         return []
-    return [float(p) for p in multipletests(list(p_values), alpha=ALPHA, method="holm")[1]]
+    p = np.asarray(list(p_values))
+    order = np.argsort(p)
+    # the i-th smallest (from 0) of m times m - i, made non-decreasing, capped at 1
+    adjusted = np.maximum.accumulate(np.take(p, order) * np.arange(len(p), 0, -1))
+    adjusted[adjusted > 1] = 1
+    in_order = np.empty_like(adjusted)
+    in_order[order] = adjusted
+    return [float(v) for v in in_order]
 
 
 @dataclass(frozen=True)

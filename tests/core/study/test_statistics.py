@@ -68,6 +68,22 @@ def test_holm_matches_its_step_down_definition() -> None:
     assert st.holm([]) == []
 
 
+def test_holm_equals_statsmodels_bit_for_bit_ties_and_caps_included(
+    monkeypatch: pytest.MonkeyPatch,
+) -> None:
+    from statsmodels.stats.multitest import multipletests
+
+    draw = np.random.default_rng(3)
+    cases = [[0.01, 0.04, 0.03], [0.5, 0.9], [0.02, 0.02, 0.02, 0.5], [1.0, 0.0, 1e-300]]
+    cases += [list(draw.uniform(0, 1, n) ** 3) for n in (1, 2, 5, 16, 40)]
+    cases += [list(draw.choice([0.001, 0.01, 0.2, 0.7], size=12)) for _ in range(5)]
+    want = [[float(v) for v in multipletests(c, alpha=st.ALPHA, method="holm")[1]] for c in cases]
+    # statsmodels runs gc.collect() on every call; ours must not (seconds in a large heap)
+    monkeypatch.setattr("gc.collect", lambda *_: pytest.fail("holm collected garbage"))
+    for case, expected in zip(cases, want, strict=True):
+        assert st.holm(case) == expected
+
+
 def test_bootstrap_interval_contains_the_mean_and_is_deterministic() -> None:
     values = list(np.random.default_rng(0).normal(10.0, 2.0, size=20))
     first = st.interval(values, rng("i"))
