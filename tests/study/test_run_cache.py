@@ -18,16 +18,7 @@ from server.cli.main import main
 from server.study.report import DATA, REPORT
 from server.study.run_cache import RUNS, RunCache, file_name
 from server.study.runner import FetchPlan, RunResult, StudyError
-from tests.study.test_study_second_edition import TINY as SECOND_EDITION
-
-# every phase (tuning, basic, generality, seeded), as few runs as that takes
-TINY = replace(
-    SECOND_EDITION,
-    basic_generations=3,
-    basic_seeds=(1,),
-    random_organisers=2,
-    tuning=replace(SECOND_EDITION.tuning, seeds=1) if SECOND_EDITION.tuning else None,
-)
+from tests.study.tiny_study import ARGS, TINY, TinyStudy
 
 FETCH = FetchPlan(candidates=3, candidate_generations=2, sample_every=2, generation0=True)
 
@@ -114,13 +105,12 @@ def _without_times(path: Path) -> dict[str, object]:
 
 @pytest.mark.slow
 def test_a_study_interrupted_and_finished_on_a_fresh_server_writes_the_same_report(
-    tmp_path: Path, monkeypatch: pytest.MonkeyPatch
+    tiny_study: TinyStudy, tmp_path: Path, monkeypatch: pytest.MonkeyPatch
 ) -> None:
     monkeypatch.setitem(plan.BUDGETS, "reduced", TINY)
     assert plan.budget_for("reduced", 2) == TINY
-    whole, resumed = tmp_path / "whole", tmp_path / "resumed"
-    args = ["study", "paper", "--budget", "reduced", "--keep-runs"]
-    assert main([*args, "--data-dir", str(tmp_path / "data-1"), "--out", str(whole)]) == 0
+    whole, resumed = tiny_study.out, tmp_path / "resumed"  # whole: run with --keep-runs
+    args = [*ARGS, "--keep-runs"]
     files = sorted((whole / RUNS).glob("*.json"))
     names = {p.name for p in files}
     assert {file_name(key) for key in json.loads((whole / DATA).read_text())["runs"]} < names
@@ -132,7 +122,7 @@ def test_a_study_interrupted_and_finished_on_a_fresh_server_writes_the_same_repo
     for path in kept:
         shutil.copy(path, resumed / RUNS / path.name)
     assert 0 < len(kept) < len(files)
-    assert main([*args, "--data-dir", str(tmp_path / "data-2"), "--out", str(resumed)]) == 0
+    assert main([*args, "--data-dir", str(tmp_path / "data"), "--out", str(resumed)]) == 0
     for name in (REPORT, DATA):
         assert (resumed / name).read_bytes() == (whole / name).read_bytes()
     for path in files:  # the runs done again were written back, the same but for their times

@@ -5,49 +5,22 @@ baseline, the reach of the hand-coded organiser, the seeded runs and the cost)."
 from __future__ import annotations
 
 import json
-from dataclasses import replace
 from pathlib import Path
 
 import pytest
 
 from core.study import plan
-from core.study.budgets import TuningBudget
 from server.cli.main import main
 from server.study.report import DATA
-
-TINY = replace(
-    plan.BUDGETS["reduced"],
-    population=4,
-    copies=2,
-    steps=60,
-    battery_life_s=1.0,
-    basic_generations=5,
-    basic_seeds=(1, 2),
-    generality_generations=2,
-    generality_seeds=(1,),
-    validation_episodes=2,
-    random_organisers=4,
-    selection_candidates=3,
-    selection_generations=2,
-    selection_episodes=2,
-    baseline_tuning_episodes=1,
-    seeded_seeds=(1,),
-    reach_every=2,
-    tuning=TuningBudget(
-        population=4, generations=2, seeds=2, grid="small", selection_episodes=1, score_episodes=1
-    ),
-)
+from tests.study.tiny_study import ARGS, TINY, TinyStudy
 
 pytestmark = pytest.mark.slow
 
 
 def test_second_edition_study_records_every_part_of_the_search(
-    tmp_path: Path, monkeypatch: pytest.MonkeyPatch
+    tiny_study: TinyStudy, tmp_path: Path, monkeypatch: pytest.MonkeyPatch
 ) -> None:
-    monkeypatch.setitem(plan.BUDGETS, "reduced", TINY)
-    out = tmp_path / "out"
-    args = ["study", "paper", "--budget", "reduced", "--data-dir", str(tmp_path / "data")]
-    assert main([*args, "--out", str(out)]) == 0
+    out = tiny_study.out
     data = json.loads((out / DATA).read_text())
     assert data["edition"] == 2 and set(data["streams"]) == {
         "training", "tuning", "selection", "validation",
@@ -82,6 +55,8 @@ def test_second_edition_study_records_every_part_of_the_search(
     provenance = json.loads((out / "provenance.json").read_text())
     assert provenance["robot_steps"] == cost["total_robot_steps"]
 
-    again = tmp_path / "again"  # the same study again reuses every run and every number
-    assert main([*args, "--out", str(again)]) == 0
+    # the same study again, on the same database, reuses every run and every number
+    monkeypatch.setitem(plan.BUDGETS, "reduced", TINY)
+    again = tmp_path / "again"
+    assert main([*ARGS, "--data-dir", str(tiny_study.data_dir), "--out", str(again)]) == 0
     assert json.loads((again / DATA).read_text()) == data
