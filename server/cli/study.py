@@ -29,15 +29,13 @@ from rich.progress import BarColumn, MofNCompleteColumn, Progress, TextColumn, T
 from core.study.plan import BUDGETS, EDITIONS, budget_for
 from server.cli.remote import cli_failure, make_client
 from server.client import DEFAULT_SERVER, Client, ClientError
-from server.study.report import DATA, REPORT, write_report
 from server.study.run_cache import RUNS, RunCache
 from server.study.runner import StudyError, embedded_client
 
 PROVENANCE = "provenance.json"
-COMPARED = (REPORT, DATA)
 #: The libraries whose releases can move a committed number: scipy's bootstrap and exact
-#: tests, statsmodels' Holm correction, numpy's generators, numba's compiled simulator.
-NUMERIC_LIBRARIES = ("numpy", "scipy", "statsmodels", "numba")
+#: tests, numpy's generators (and Holm's correction), numba's compiled simulator.
+NUMERIC_LIBRARIES = ("numpy", "scipy", "numba")
 
 
 def library_versions() -> dict[str, str]:
@@ -61,6 +59,15 @@ def library_changes(out_dir: Path) -> list[str]:
     ]
 
 
+def _compared() -> tuple[str, str]:
+    """The files --check compares. The report's modules are imported only when a study runs:
+    they load scipy.stats and matplotlib, most of the import time of every other `umevo`
+    command (`umevo worker` and `umevo serve` included)."""
+    from server.study.report import DATA, REPORT
+
+    return (REPORT, DATA)
+
+
 @contextmanager
 def _client(args: argparse.Namespace) -> Iterator[Client]:
     if args.server:
@@ -73,6 +80,7 @@ def _client(args: argparse.Namespace) -> Iterator[Client]:
 def _run(args: argparse.Namespace, out_dir: Path, console: Console) -> float:
     """Run (or pick up) every experiment of the study and write the report; wall seconds."""
     from server.study.pipeline import planned_cost, run_paper_study
+    from server.study.report import write_report
 
     budget = budget_for(args.budget, args.edition)
     cores = os.cpu_count() or 1
@@ -166,7 +174,7 @@ def _span_s(results: Any) -> float | None:
 
 def _differences(expected_dir: Path, actual_dir: Path) -> list[str]:
     problems = []
-    for name in COMPARED:
+    for name in _compared():
         expected, actual = expected_dir / name, actual_dir / name
         if not expected.is_file():
             problems.append(f"{expected} does not exist")
@@ -220,7 +228,7 @@ def _study(args: argparse.Namespace) -> int:
     if problems:
         print("\n".join(check_failure(out_dir, problems, args.budget)), file=sys.stderr)
         return 1
-    console.print(f"{out_dir}: {', '.join(COMPARED)} regenerate identically")
+    console.print(f"{out_dir}: {', '.join(_compared())} regenerate identically")
     return 0
 
 

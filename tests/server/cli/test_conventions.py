@@ -3,6 +3,8 @@
 from __future__ import annotations
 
 import argparse
+import subprocess
+import sys
 from collections.abc import Iterator
 from importlib.metadata import version
 from pathlib import Path
@@ -56,3 +58,16 @@ def test_a_folder_given_as_a_file_is_one_line_not_a_traceback(
     err = capsys.readouterr().err
     assert err.startswith("umevo: ") and "Is a directory" in err and str(tmp_path) in err
     assert "Traceback" not in err and "Try 'umevo token --help'." in err
+
+
+def test_the_command_starts_without_the_study_reports_libraries() -> None:
+    """Every `umevo` process (each worker, each `umevo serve`) imports the CLI: scipy.stats
+    and matplotlib, most of its import time, are loaded only by a study that writes a report."""
+    heavy = ["scipy.stats", "matplotlib", "server.study.report"]
+    probe = f"import sys, server.cli.main; print([m for m in {heavy!r} if m in sys.modules])"
+    root = Path(__file__).resolve().parents[3]
+    done = subprocess.run(
+        [sys.executable, "-c", probe], cwd=root, capture_output=True, text=True, check=False
+    )
+    assert done.returncode == 0, done.stderr
+    assert done.stdout.strip() == "[]"

@@ -39,5 +39,5 @@ def test_matching_or_unrecorded_releases_add_no_library_line(tmp_path: Path) -> 
 
 def test_provenance_records_every_numeric_library() -> None:
     versions = library_versions()
-    assert set(versions) == {"numpy", "scipy", "statsmodels", "numba"}
+    assert set(versions) == {"numpy", "scipy", "numba"}  # statsmodels computes nothing now
     assert all(v and v[0].isdigit() for v in versions.values())
