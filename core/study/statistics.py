@@ -1,4 +1,4 @@
-"""Statistics of the study report, pure functions of per-seed values (scipy.stats, numpy).
+"""Statistics of the study report, pure functions of per-seed values (scipy.stats, statsmodels).
 
 - `interval`: a percentile-bootstrap 95 % interval of a sample's mean (or median);
 - `mann_whitney`: two independent samples (e.g. evolved under measure I against measure II),
@@ -8,8 +8,8 @@
   hand-coded organiser, validated on the same episodes): Wilcoxon's signed-rank test, exact for
   small n; effect size the matched-pairs rank-biserial correlation;
 - `holm`: Holm's step-down correction across one table's p-values (statsmodels'
-  ``multipletests(method="holm")`` bit for bit, without the full garbage collection it runs
-  on every call, which costs seconds in a process holding a large heap);
+  ``multipletests(method="holm")``, with the heap frozen around the full garbage collection it
+  runs on every call, which costs seconds in a process holding a large heap);
 - `main_effects`: a 2^k factorial (the generality study) analysed by factor: per factor, the
   paired differences level 2 - level 1 over the settings of the other factors, their mean with
   its interval and a signed-rank test of them.
@@ -20,6 +20,7 @@ function of its inputs and its seed.
 
 from __future__ import annotations
 
+import gc
 import itertools
 import zlib
 from collections.abc import Callable, Mapping, Sequence
@@ -28,6 +29,7 @@ from typing import Any
 
 import numpy as np
 from scipy import stats
+from statsmodels.stats.multitest import multipletests
 
 CONFIDENCE = 0.95
 RESAMPLES = 9999
@@ -190,17 +192,18 @@ def signed_rank(a: Sequence[float], reference: float, rng: np.random.Generator) 
 
 
 def holm(p_values: Sequence[float]) -> list[float]:
-    """Holm's step-down adjusted p-values, in the order given."""
+    """Holm's step-down adjusted p-values, in the order given (statsmodels' multipletests)."""
     if len(p_values) == 0:
         return []
-    p = np.asarray(list(p_values))
-    order = np.argsort(p)
-    # the i-th smallest (from 0) of m times m - i, made non-decreasing, capped at 1
-    adjusted = np.maximum.accumulate(np.take(p, order) * np.arange(len(p), 0, -1))
-    adjusted[adjusted > 1] = 1
-    in_order = np.empty_like(adjusted)
-    in_order[order] = adjusted
-    return [float(v) for v in in_order]
+    # statsmodels' Holm branch calls gc.collect() on every call: a full collection costs
+    # seconds in a process with a large heap (a notebook, the test session). Frozen objects are
+    # outside every generation, so that collection only visits what the call itself made.
+    gc.freeze()
+    try:
+        adjusted = multipletests(list(p_values), alpha=ALPHA, method="holm")[1]
+    finally:
+        gc.unfreeze()
+    return [float(p) for p in adjusted]
 
 
 @dataclass(frozen=True)
