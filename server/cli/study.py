@@ -35,7 +35,7 @@ from server.study.runner import StudyError, embedded_client
 PROVENANCE = "provenance.json"
 #: The libraries whose releases can move a committed number: scipy's bootstrap and exact
 #: tests, numpy's generators (and Holm's correction), numba's compiled simulator.
-NUMERIC_LIBRARIES = ("numpy", "scipy", "numba")
+NUMERIC_LIBRARIES = ("numpy", "scipy", "statsmodels", "numba")
 
 
 def library_versions() -> dict[str, str]:
@@ -110,7 +110,9 @@ def _run(args: argparse.Namespace, out_dir: Path, console: Console) -> float:
 
             return report
 
-        outcome = run_paper_study(client, budget, phase, cores, _cache(args, out_dir, console))
+        outcome = run_paper_study(
+            client, budget, phase, cores, _cache(args, out_dir, console), _max_running(args)
+        )
     numbers = outcome.numbers
     wall_s = time.perf_counter() - started
     written = write_report(numbers, out_dir)
@@ -156,6 +158,15 @@ def _cache(args: argparse.Namespace, out_dir: Path, console: Console) -> RunCach
     folder = out_dir / RUNS
     console.print(f"completed runs are kept in {folder} (and loaded from it when they match)")
     return RunCache(folder, lambda line: console.print(line, markup=False, highlight=False))
+
+
+def _max_running(args: argparse.Namespace) -> int | None:
+    """Runs unfinished at once: --max-running, else 4 per core for an embedded server (enough
+    experiments to keep its cores busy across generation boundaries, few enough that runs end
+    one after another and are kept as they end), else all at once on a --server."""
+    if args.max_running is not None:
+        return int(args.max_running)
+    return None if args.server else 4 * (os.cpu_count() or 1)
 
 
 def _hours(hours: float) -> str:
@@ -279,4 +290,22 @@ def add_study_command(sub: Any) -> None:
         "matches, so the study can finish across machines (default: on for the full budget, "
         "off for reduced; never with --check). Delete OUT/runs/ after changing the model",
     )
+    study.add_argument(
+        "--max-running",
+        type=_positive,
+        default=None,
+        help="at most this many runs unfinished at once, the next submitted as one ends, so "
+        "an interrupted study has kept most of what it computed (default: 4 per core embedded, "
+        "all at once with --server)",
+    )
     study.set_defaults(handler=_study)
+
+
+def _positive(text: str) -> int:
+    try:
+        value = int(text)
+    except ValueError:
+        value = 0
+    if value < 1:
+        raise argparse.ArgumentTypeError(f"{text!r} is not a number of runs: give 1 or more")
+    return value

@@ -79,9 +79,11 @@ def run_paper_study(
     phases: Phases,
     cores: int = 2,
     cache: RunCache | None = None,
+    max_running: int | None = None,
 ) -> StudyOutcome:
     """The whole study; with `cache`, runs completed before (on any server) are loaded from
-    it, and each run completed now is written to it."""
+    it, and each run completed now is written to it. `max_running`: at most this many runs
+    unfinished at once (None: every run of a phase at once)."""
     fetch = fetch_plan(budget)
     settings, skipped = tuning_settings(budget)
     tuning_runs = tuning_plan(budget, settings)
@@ -89,7 +91,9 @@ def run_paper_study(
     tuning: dict[str, Any] | None = None
     results: dict[str, RunResult] = {}
     if tuning_runs:
-        tuned = run_study(client, tuning_runs, phases("tuning", tuning_runs), fetch, cache)
+        tuned = run_study(
+            client, tuning_runs, phases("tuning", tuning_runs), fetch, cache, max_running
+        )
         results |= tuned
         tuning, best = tuning_table(budget, tuned, settings, skipped)
         search = dict(best.overrides)
@@ -100,7 +104,8 @@ def run_paper_study(
     layout = genome_layout(runs[0].spec.organiser)
     hand = hand_coded_chromosome(layout, rule_tuning.rule if rule_tuning else None)
     seeded = seeded_plan(budget, hand, search) if budget.edition == 2 else []
-    main = run_study(client, [*runs, *seeded], phases("study", [*runs, *seeded]), fetch, cache)
+    everything = [*runs, *seeded]
+    main = run_study(client, everything, phases("study", everything), fetch, cache, max_running)
     results |= main
     seeded_results = {r.key: main.pop(r.key) for r in seeded}
     inputs = SearchInputs(

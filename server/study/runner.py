@@ -79,30 +79,39 @@ class FetchPlan:
 Progress = Callable[[int, int, int], None]  # (generations done, generations in all, runs done)
 
 
-def submit_all(client: Client, runs: Sequence[StudyRun]) -> dict[str, str]:
-    """Submit every run (idempotently); returns run key -> experiment id."""
-    ids = {}
-    for run in runs:
-        created = client.submit(run.spec.model_dump(mode="json"), run.idempotency_key())
-        ids[run.key] = created["id"]
-    return ids
-
-
-def wait_all(
+def submit_and_wait(
     client: Client,
     runs: Sequence[StudyRun],
-    ids: dict[str, str],
     progress: Progress | None = None,
+    on_done: Callable[[str, str], None] | None = None,
+    max_running: int | None = None,
     poll_interval_s: float = POLL_INTERVAL_S,
-    on_done: Callable[[str], None] | None = None,
 ) -> None:
-    """Block until every run has completed; a failed or cancelled run stops the study.
-    `on_done(key)` is called as each run completes."""
+    """Submit every run (idempotently, in order) and block until each has completed; a failed
+    or cancelled run stops the study. `on_done(key, experiment_id)` is called as each run
+    completes.
+
+    With `max_running`, at most that many runs are unfinished at once and the next is
+    submitted as one completes: runs then finish one after another instead of all together
+    at the end, so a study interrupted after hours has completed (and cached) most of what it
+    computed. None submits every run at once. Which runs share the machine never changes a
+    run's result (each is a pure function of its spec).
+    """
+    if max_running is not None and max_running < 1:
+        raise ValueError(f"max_running={max_running} must be at least 1 (or None for all)")
     total = sum(run.spec.ga.generations for run in runs)
-    pending = {run.key for run in runs}
-    done_generations = dict.fromkeys(pending, 0)
+    waiting = list(runs)
+    ids: dict[str, str] = {}
+    pending: list[str] = []
+    done_generations = {run.key: 0 for run in runs}
     while True:
-        for key in sorted(pending):
+        while waiting and (max_running is None or len(pending) < max_running):
+            run = waiting.pop(0)
+            created = client.submit(run.spec.model_dump(mode="json"), run.idempotency_key())
+            ids[run.key] = created["id"]
+            pending.append(run.key)
+        finished = False
+        for key in list(pending):
             experiment = client.experiment(ids[key])
             done_generations[key] = experiment["current_generation"]
             status = experiment["status"]
@@ -115,14 +124,17 @@ def wait_all(
                         "completed runs are reused"
                     )
                 done_generations[key] = experiment["generations"]
-                pending.discard(key)
+                pending.remove(key)
+                finished = True
                 if on_done is not None:
-                    on_done(key)
+                    on_done(key, ids[key])
         if progress is not None:
-            progress(sum(done_generations.values()), total, len(runs) - len(pending))
-        if not pending:
+            runs_done = len(runs) - len(pending) - len(waiting)
+            progress(sum(done_generations.values()), total, runs_done)
+        if not pending and not waiting:
             return
-        time.sleep(poll_interval_s)
+        if not (finished and waiting):  # a completed run makes room: submit the next at once
+            time.sleep(poll_interval_s)
 
 
 def _fitness_rows(client: Client, experiment_id: str, generation: int) -> list[Any]:
@@ -243,9 +255,11 @@ def run_study(
     progress: Progress | None = None,
     fetch_plan: FetchPlans | None = None,
     cache: RunCache | None = None,
+    max_running: int | None = None,
 ) -> dict[str, RunResult]:
     """Every run's result, by key in the order of `runs`: the cached ones loaded, the rest
-    submitted and fetched (and cached) as each completes."""
+    submitted (at most `max_running` unfinished at once; see `submit_and_wait`) and fetched
+    (and cached) as each completes."""
 
     def plan(run: StudyRun) -> FetchPlan:
         return fetch_plan(run) if fetch_plan else FetchPlan()
@@ -253,15 +267,14 @@ def run_study(
     results = cache.load(runs, plan) if cache is not None else {}
     todo = [run for run in runs if run.key not in results]
     by_key = {run.key: run for run in todo}
-    ids = submit_all(client, todo)
 
-    def done(key: str) -> None:
+    def done(key: str, experiment_id: str) -> None:
         run = by_key[key]
-        results[key] = fetch(client, run, ids[key], plan(run))
+        results[key] = fetch(client, run, experiment_id, plan(run))
         if cache is not None:
             cache.save(results[key], plan(run))
 
-    wait_all(client, todo, ids, progress, on_done=done)
+    submit_and_wait(client, todo, progress, on_done=done, max_running=max_running)
     return {run.key: results[run.key] for run in runs}
 
 

@@ -39,5 +39,16 @@ def test_matching_or_unrecorded_releases_add_no_library_line(tmp_path: Path) -> 
 
 def test_provenance_records_every_numeric_library() -> None:
     versions = library_versions()
-    assert set(versions) == {"numpy", "scipy", "numba"}  # statsmodels computes nothing now
+    assert set(versions) == {"numpy", "scipy", "statsmodels", "numba"}
     assert all(v and v[0].isdigit() for v in versions.values())
+
+
+def test_a_run_window_below_one_is_refused_naming_the_fix(capsys) -> None:  # type: ignore[no-untyped-def]
+    import pytest
+
+    from server.cli.main import main
+
+    with pytest.raises(SystemExit) as exit_:
+        main(["study", "paper", "--max-running", "0"])
+    assert exit_.value.code == 2
+    assert "'0' is not a number of runs: give 1 or more" in capsys.readouterr().err
