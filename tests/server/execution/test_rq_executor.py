@@ -36,13 +36,6 @@ from worker.worker import refusal
 pytestmark = pytest.mark.redis
 
 
-@pytest.fixture
-def executor(redis_sandbox: RedisSandbox) -> RQExecutor:
-    return RQExecutor(
-        redis_sandbox.url, queue=redis_sandbox.queue, results_key=redis_sandbox.results_key
-    )
-
-
 def test_worker_results_are_bit_identical_to_direct_evaluate(
     redis_sandbox: RedisSandbox, executor: RQExecutor
 ) -> None:

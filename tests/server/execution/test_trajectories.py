@@ -7,6 +7,7 @@ from __future__ import annotations
 
 import hashlib
 import json
+from typing import Any
 
 import numpy as np
 import pytest
@@ -31,11 +32,14 @@ from worker.worker import UmevoWorker
 pytestmark = pytest.mark.redis
 
 
-@pytest.fixture
-def executor(redis_sandbox: RedisSandbox) -> RQExecutor:
-    return RQExecutor(
-        redis_sandbox.url, queue=redis_sandbox.queue, results_key=redis_sandbox.results_key
-    )
+def _two_jobs(sandbox: RedisSandbox, spec: Any, rows: Any, split: int) -> list[EvaluationJob]:
+    """One generation's rows as two jobs, split at row `split`."""
+    return [
+        make_job(spec, rows[:split], experiment_id=sandbox.experiment_id, batch=0),
+        make_job(
+            spec, rows[split:], experiment_id=sandbox.experiment_id, batch=1, first_index=split
+        ),
+    ]
 
 
 def _trajectory_key(sandbox: RedisSandbox, job: EvaluationJob) -> str:
@@ -65,10 +69,7 @@ def test_the_trajectory_is_written_once_under_the_digest_of_its_bytes(
 ) -> None:
     spec = tiny_spec()
     rows = chromosomes(spec, 4)
-    jobs = [
-        make_job(spec, rows[:2], experiment_id=redis_sandbox.experiment_id, batch=0),
-        make_job(spec, rows[2:], experiment_id=redis_sandbox.experiment_id, batch=1, first_index=2),
-    ]
+    jobs = _two_jobs(redis_sandbox, spec, rows, 2)
     for job in jobs:
         executor.submit(job)
     key = _trajectory_key(redis_sandbox, jobs[0])
@@ -102,10 +103,7 @@ def test_a_worker_evaluates_with_the_carried_trajectory_bit_for_bit(
     spec = tiny_spec()
     rows = chromosomes(spec, 5)
     direct = evaluation.evaluate(spec, rows, GENERATION_SEED)
-    jobs = [
-        make_job(spec, rows[:3], experiment_id=redis_sandbox.experiment_id, batch=0),
-        make_job(spec, rows[3:], experiment_id=redis_sandbox.experiment_id, batch=1, first_index=3),
-    ]
+    jobs = _two_jobs(redis_sandbox, spec, rows, 3)
     for job in jobs:
         executor.submit(job)
     key = _trajectory_key(redis_sandbox, jobs[0])
