@@ -203,11 +203,17 @@ def test_control_a_plain_rq_worker_would_run_the_planted_job(
         args=(f"touch {tmp_path / 'system-ran'}",),
         job_id=f"control-{redis_sandbox.token}",
     )
+    # RQ's own job handling, without its pubsub listener: that thread sleeps 60 s between
+    # reads, and closing it on exit waited for the wake-up (the test took 62 s one run in
+    # three; UmevoWorker.subscribe shortens the sleep for the same reason).
     code = (
         "import sys\n"
         "from redis import Redis\n"
         "from rq import SimpleWorker\n"
-        "SimpleWorker([sys.argv[2]], connection=Redis.from_url(sys.argv[1]),"
+        "class PlainWorker(SimpleWorker):\n"
+        "    def subscribe(self): pass\n"
+        "    def unsubscribe(self): pass\n"
+        "PlainWorker([sys.argv[2]], connection=Redis.from_url(sys.argv[1]),"
         " serializer='json', name=sys.argv[3]).work(burst=True)\n"
     )
     worker = run_worker_process(redis_sandbox, code=code, role="plain")
