@@ -25,6 +25,10 @@ if TYPE_CHECKING:
     from server.study.run_cache import RunCache
 
 POLL_INTERVAL_S = 1.0
+# The longest pause between looks while every run is far from its end: each look costs an API
+# call per unfinished run, taken from the CPU the runs compute on (about a tenth of it at 1 s
+# in a full study with eight runs at once).
+MAX_POLL_INTERVAL_S = 10.0
 INDIVIDUALS_PAGE = 200  # the API's largest page of individuals without chromosomes
 
 
@@ -79,6 +83,30 @@ class FetchPlan:
 Progress = Callable[[int, int, int], None]  # (generations done, generations in all, runs done)
 
 
+@dataclass
+class _Pace:
+    """When a run was first seen at which generation: its rate since, and so when it ends."""
+
+    since_s: float
+    since_generation: int
+
+    def seconds_left(self, now_s: float, generation: int, generations: int) -> float | None:
+        if generation <= self.since_generation or now_s <= self.since_s:
+            return None  # no progress seen yet: no estimate
+        rate = (generation - self.since_generation) / (now_s - self.since_s)
+        return (generations - generation) / rate
+
+
+def poll_pause_s(seconds_left: Sequence[float | None], base_s: float, longest_s: float) -> float:
+    """How long to wait before the next look: half the time until the soonest run is expected
+    to end, between `base_s` and `longest_s`; `base_s` while any run has no estimate yet.
+    A run ends at most about half its remaining time (or `longest_s`) before it is seen."""
+    if not seconds_left or any(left is None for left in seconds_left):
+        return base_s
+    soonest = min(left for left in seconds_left if left is not None)
+    return min(max(soonest / 2, base_s), max(longest_s, base_s))
+
+
 def submit_and_wait(
     client: Client,
     runs: Sequence[StudyRun],
@@ -86,6 +114,7 @@ def submit_and_wait(
     on_done: Callable[[str, str], None] | None = None,
     max_running: int | None = None,
     poll_interval_s: float = POLL_INTERVAL_S,
+    max_poll_interval_s: float = MAX_POLL_INTERVAL_S,
 ) -> None:
     """Submit every run (idempotently, in order) and block until each has completed; a failed
     or cancelled run stops the study. `on_done(key, experiment_id)` is called as each run
@@ -96,6 +125,9 @@ def submit_and_wait(
     at the end, so a study interrupted after hours has completed (and cached) most of what it
     computed. None submits every run at once. Which runs share the machine never changes a
     run's result (each is a pure function of its spec).
+
+    Looks come every `poll_interval_s` near a run's expected end and up to
+    `max_poll_interval_s` apart while every run is far from it (`poll_pause_s`).
     """
     if max_running is not None and max_running < 1:
         raise ValueError(f"max_running={max_running} must be at least 1 (or None for all)")
@@ -104,6 +136,7 @@ def submit_and_wait(
     ids: dict[str, str] = {}
     pending: list[str] = []
     done_generations = {run.key: 0 for run in runs}
+    paces: dict[str, _Pace] = {}
     while True:
         while waiting and (max_running is None or len(pending) < max_running):
             run = waiting.pop(0)
@@ -111,30 +144,35 @@ def submit_and_wait(
             ids[run.key] = created["id"]
             pending.append(run.key)
         finished = False
+        seconds_left: list[float | None] = []
         for key in list(pending):
             experiment = client.experiment(ids[key])
-            done_generations[key] = experiment["current_generation"]
+            done_generations[key] = generation = experiment["current_generation"]
             status = experiment["status"]
-            if status in FINAL_STATUSES:
-                if status != "completed":
-                    raise StudyError(
-                        f"run {key} (experiment {ids[key]}) ended {status}: "
-                        f"{experiment.get('error') or 'no error recorded'}; see "
-                        f"'umevo status {ids[key]}'. Fix the cause and run the study again: "
-                        "completed runs are reused"
-                    )
-                done_generations[key] = experiment["generations"]
-                pending.remove(key)
-                finished = True
-                if on_done is not None:
-                    on_done(key, ids[key])
+            if status not in FINAL_STATUSES:
+                now_s = time.monotonic()
+                pace = paces.setdefault(key, _Pace(now_s, generation))
+                seconds_left.append(pace.seconds_left(now_s, generation, experiment["generations"]))
+                continue
+            if status != "completed":
+                raise StudyError(
+                    f"run {key} (experiment {ids[key]}) ended {status}: "
+                    f"{experiment.get('error') or 'no error recorded'}; see "
+                    f"'umevo status {ids[key]}'. Fix the cause and run the study again: "
+                    "completed runs are reused"
+                )
+            done_generations[key] = experiment["generations"]
+            pending.remove(key)
+            finished = True
+            if on_done is not None:
+                on_done(key, ids[key])
         if progress is not None:
             runs_done = len(runs) - len(pending) - len(waiting)
             progress(sum(done_generations.values()), total, runs_done)
         if not pending and not waiting:
             return
         if not (finished and waiting):  # a completed run makes room: submit the next at once
-            time.sleep(poll_interval_s)
+            time.sleep(poll_pause_s(seconds_left, poll_interval_s, max_poll_interval_s))
 
 
 def _fitness_rows(client: Client, experiment_id: str, generation: int) -> list[Any]:

@@ -9,7 +9,7 @@ from typing import Any
 import pytest
 
 from core.study import plan
-from server.study.runner import StudyError, submit_and_wait
+from server.study.runner import StudyError, _Pace, poll_pause_s, submit_and_wait
 
 RUNS = plan.study_plan(plan.BUDGETS["reduced"])[:7]
 
@@ -77,3 +77,17 @@ def test_a_failed_run_stops_the_study_naming_it() -> None:
 def test_a_window_below_one_is_refused() -> None:
     with pytest.raises(ValueError, match="max_running=0 must be at least 1"):
         submit_and_wait(FakeServer(), RUNS, max_running=0)  # type: ignore[arg-type]
+
+
+def test_looks_wait_half_the_time_until_the_soonest_expected_end_within_bounds() -> None:
+    assert poll_pause_s([100.0, 300.0], base_s=1.0, longest_s=10.0) == 10.0  # far away: longest
+    assert poll_pause_s([300.0, 6.0], base_s=1.0, longest_s=10.0) == 3.0  # half the soonest
+    assert poll_pause_s([0.4], base_s=1.0, longest_s=10.0) == 1.0  # never below the base
+    assert poll_pause_s([100.0, None], base_s=1.0, longest_s=10.0) == 1.0  # a run not yet timed
+    assert poll_pause_s([], base_s=1.0, longest_s=10.0) == 1.0
+
+
+def test_a_runs_expected_end_follows_its_rate_since_it_was_first_seen() -> None:
+    pace = _Pace(since_s=100.0, since_generation=10)
+    assert pace.seconds_left(110.0, 20, 200) == pytest.approx(180.0)  # 1 generation/s, 180 left
+    assert pace.seconds_left(110.0, 10, 200) is None  # no progress yet
