@@ -120,6 +120,7 @@ def _run(args: argparse.Namespace, out_dir: Path, console: Console) -> float:
     if budget.edition != 2:
         command += f" --edition {budget.edition}"
     span = _span_s(outcome.results.values())
+    busy = busy_s(outcome.results.values())
     steps = outcome.cost["total_robot_steps"]
     (out_dir / PROVENANCE).write_text(
         json.dumps(
@@ -129,8 +130,9 @@ def _run(args: argparse.Namespace, out_dir: Path, console: Console) -> float:
                 "finished_at": dt.datetime.now(dt.UTC).isoformat(timespec="seconds"),
                 "wall_s": round(wall_s, 1),
                 "experiments_span_s": span,
+                "experiments_busy_s": busy,
                 "robot_steps": steps,
-                "robot_steps_per_s": round(steps / span) if span else None,
+                "robot_steps_per_s": round(steps / busy) if busy else None,
                 "machine": {
                     "cores": os.cpu_count(),
                     "python": platform.python_version(),
@@ -144,8 +146,8 @@ def _run(args: argparse.Namespace, out_dir: Path, console: Console) -> float:
     for path in written[:2]:
         console.print(f"wrote {path}")
     console.print(f"and {len(written) - 2} figures in {out_dir / 'figures'}; {wall_s:.0f} s")
-    if span:
-        console.print(f"{steps:.3g} robot-steps planned, {steps / span:.3g} per second of the runs")
+    if busy:
+        console.print(f"{steps:.3g} robot-steps planned, {steps / busy:.3g} per second of the runs")
     return wall_s
 
 
@@ -181,6 +183,30 @@ def _span_s(results: Any) -> float | None:
     if not starts or not ends:
         return None
     return round((max(ends) - min(starts)).total_seconds(), 1)
+
+
+def busy_s(results: Any) -> float | None:
+    """The time at least one of the study's experiments was running, as the server recorded
+    them: the union of their (start, end) intervals. A study run across several sessions
+    (the full budget, from its kept runs) spans days, but computed only while a run was open;
+    the time a run lost with its machine computed is not counted."""
+    intervals = sorted(
+        (dt.datetime.fromisoformat(r.started_at), dt.datetime.fromisoformat(r.finished_at))
+        for r in results
+        if r.started_at and r.finished_at
+    )
+    if not intervals:
+        return None
+    total = 0.0
+    start, end = intervals[0]
+    for next_start, next_end in intervals[1:]:
+        if next_start > end:
+            total += (end - start).total_seconds()
+            start, end = next_start, next_end
+        else:
+            end = max(end, next_end)
+    total += (end - start).total_seconds()
+    return round(total, 1)
 
 
 def _differences(expected_dir: Path, actual_dir: Path) -> list[str]:
