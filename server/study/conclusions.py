@@ -271,6 +271,47 @@ def _seeded_conclusion(data: dict[str, Any]) -> str:
     )
 
 
+def _plateau(data: dict[str, Any]) -> str:
+    """Where the evolved organisers do not beat the designer: whether the search reaches the
+    designer's level (from random) and keeps it (seeded), the two halves of 'cannot find it'
+    and 'finds nothing better'."""
+    primary = _basic_record(data, "basic/I", "hand-coded")
+    seeded = next(
+        (r for r in _families(data).get("seeded", []) if r["against"] == "hand-coded"), None
+    )
+    reach = data.get("reach") or {}
+    if primary is None or decided(primary) == HIGHER or seeded is None or not reach.get("of"):
+        return ""
+    reached, of = reach.get("reached", 0), reach["of"]
+    median = reach.get("median_generations_to_reach")
+    found = (
+        f"{reached} of {of} runs from random reached the hand-coded organiser's score on "
+        "selection environments at some sampled generation"
+        + (f" (median generation {num(median, 0)})" if reached and median is not None else "")
+        + ", an optimistic count (the best of many looks)"
+    )
+    if decided(seeded) == NONE and reached * 2 > of:
+        return (
+            f"Why not beyond the designer: {found}, and a population seeded with the hand-coded "
+            "organiser ends with no detectable difference from it; the search reaches the "
+            "designer's level and keeps it but, at this budget, finds no organiser detectably "
+            "better: the evidence is of a plateau at the designer's rule, not of a search "
+            "that cannot get there."
+        )
+    if decided(seeded) == HIGHER:
+        return (
+            f"Why not beyond the designer from random: {found}, while a population seeded with "
+            "the hand-coded organiser improves on it; better organisers exist near the "
+            "designer's, and the search from random does not find them at this budget."
+        )
+    if reached * 2 <= of:
+        return (
+            f"Why not: {found}; at this budget the search from random does not reliably "
+            "reach the designer's level."
+        )
+    return f"Whether the search can reach the designer: {found}."
+
+
 def _generality_conclusion(data: dict[str, Any]) -> str:
     records = _families(data).get("generality", [])
     if not records:
@@ -319,6 +360,7 @@ def conclusion_text(data: dict[str, Any]) -> str:
         _primary(data),
         _against_random(data),
         _seeded_conclusion(data),
+        _plateau(data),
         _generality_conclusion(data),
     ]
     weak = []

@@ -167,3 +167,23 @@ def test_terms_of_a_scaled_run_say_what_each_variable_stands_for() -> None:
     data["analysis"]["scaled_variables"] = {"S0": "16·S0", "E": "4·E - 3"}
     text = render_markdown(data)
     assert "so in the terms above S0 stands for 16·S0 and E for 4·E - 3." in text
+
+
+def test_a_tie_with_the_designer_says_whether_the_search_reaches_and_keeps_its_level() -> None:
+    tie = [10.0 + d for d in (-1.5, 1.4, -0.3, 0.2, 0.9, -0.8)]
+    data = with_second_edition(synthetic_data(tie, hand_i=10.0), {"first-edition": [1.0]}, tie)
+    data["reach"] |= {"reached": 5, "of": 6, "median_generations_to_reach": 40.0}
+    plateau = conclusion(render_markdown(data))
+    assert "5 of 6 runs from random reached" in plateau and "(median generation 40)" in plateau
+    assert "evidence is of a plateau at the designer's rule" in plateau
+    data["reach"] |= {"reached": 1, "of": 6}
+    unreached = conclusion(render_markdown(data))
+    assert "does not reliably reach the designer's level" in unreached
+    assert "plateau" not in unreached
+
+
+def test_a_win_over_the_designer_needs_no_explanation_of_why_not() -> None:
+    data = synthetic_data([20.0 + 0.1 * k for k in range(10)], hand_i=10.0)
+    data = with_second_edition(data, {"first-edition": [1.0]}, seeded_i=[10.0] * 10)
+    text = conclusion(render_markdown(data))
+    assert WIN in text and "Why not" not in text and "plateau" not in text
