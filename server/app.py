@@ -23,6 +23,7 @@ from server.api.metrics import install_metrics
 from server.api.middleware import BodySizeLimit
 from server.api.openapi import install_openapi
 from server.api.query_params import refuse_unknown_query_parameters
+from server.api.read_cache import ReadCache
 from server.api.routes import experiments, results, system
 from server.api.text_guard import RefuseUnstorableInput
 from server.api.token import TokenTable, UserToken, ensure_token, load_tokens_file
@@ -60,6 +61,7 @@ def create_app(
         app.state.api_token = settings.api_token or ensure_token(settings.data_dir)
         app.state.tokens = TokenTable(app.state.api_token, users)
         app.state.storage = storage if storage is not None else _build_storage(settings)
+        app.state.read_cache = ReadCache(app.state.storage.write_epoch)
         coordinator = None
         try:
             if coordinator_factory is not None:

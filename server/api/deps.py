@@ -17,6 +17,7 @@ from fastapi import Depends, Request
 from fastapi.exceptions import RequestValidationError
 from fastapi.security import HTTPAuthorizationCredentials, HTTPBearer
 
+from server.api.read_cache import ReadCache
 from server.api.token import TokenTable
 from server.errors import Unauthorized
 from server.settings import Settings
@@ -44,7 +45,15 @@ async def get_app_settings(request: Request) -> Settings:
     return settings
 
 
+async def get_read_cache(request: Request) -> ReadCache:
+    cache: ReadCache | None = getattr(request.app.state, "read_cache", None)
+    if cache is None:
+        raise RuntimeError("the app has no read cache; was it started (lifespan) via create_app?")
+    return cache
+
+
 StorageDep = Annotated[Storage, Depends(get_storage)]
+ReadCacheDep = Annotated[ReadCache, Depends(get_read_cache)]
 SettingsDep = Annotated[Settings, Depends(get_app_settings)]
 Credentials = Annotated[HTTPAuthorizationCredentials | None, Depends(_bearer)]
 ReadCredentials = Annotated[HTTPAuthorizationCredentials | None, Depends(_read_bearer)]

@@ -152,6 +152,12 @@ class Storage(abc.ABC):
         Any call may also raise it when it finds a table missing (the schema was dropped or
         never created), instead of the driver's error."""
 
+    @abc.abstractmethod
+    def write_epoch(self) -> int:
+        """A number that moves after each write transaction of this instance ends (committed
+        or not), never back: an answer built from reads begun under one value may be stale
+        once it has moved. Writes by other instances or processes do not move it."""
+
     # -- generations ---------------------------------------------------------------------------
 
     @abc.abstractmethod

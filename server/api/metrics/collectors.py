@@ -1,13 +1,16 @@
 """Metrics read at scrape time: experiments and evaluations from storage, dispatch from Redis.
 
-Each collector answers ``collect()`` with fresh values every time Prometheus scrapes
-``GET /metrics``; nothing here counts events as they happen.
+Each collector answers ``collect()`` with values read at scrape time; nothing here counts
+events as they happen. The storage's figures are kept between writes like the dashboard's
+reads (server/api/read_cache.py): rescraped before the storage's write epoch moves and within
+its TTL, they are not read again.
 """
 
 from __future__ import annotations
 
 import logging
 import threading
+import time
 from collections.abc import Callable, Iterable
 from dataclasses import dataclass, field
 from datetime import UTC, datetime, timedelta
@@ -15,6 +18,7 @@ from datetime import UTC, datetime, timedelta
 from prometheus_client.core import CounterMetricFamily, GaugeMetricFamily
 from prometheus_client.metrics_core import Metric
 
+from server.api.read_cache import TTL_S
 from server.api.services.system import redis_connection
 from server.settings import Settings
 from server.storage.base import Storage
@@ -52,14 +56,29 @@ class SettledCache:
     lock: threading.Lock = field(default_factory=threading.Lock)
 
 
+@dataclass(frozen=True)
+class _Kept:
+    storage: Storage
+    epoch: int
+    read_at: float
+    families: list[Metric]
+
+
 class ExperimentCollector:
     """``umevo_experiments{status}``, ``umevo_evaluations_total``,
     ``umevo_evaluations_per_second``, ``umevo_rejected_results_total{reason}`` and
     ``umevo_quarantined_workers``."""
 
-    def __init__(self, storage: Callable[[], Storage | None]) -> None:
+    def __init__(
+        self,
+        storage: Callable[[], Storage | None],
+        *,
+        clock: Callable[[], float] = time.monotonic,
+    ) -> None:
         self._storage = storage
+        self._clock = clock
         self._cache = SettledCache()
+        self._kept: _Kept | None = None
 
     def describe(self) -> Iterable[Metric]:
         return _experiment_families()
@@ -68,6 +87,20 @@ class ExperimentCollector:
         storage = self._storage()
         if storage is None:  # not started (lifespan) yet: nothing to read
             return []
+        epoch, now = storage.write_epoch(), self._clock()  # before reading, as the read cache
+        kept = self._kept
+        if (
+            kept is not None
+            and kept.storage is storage
+            and kept.epoch == epoch
+            and now - kept.read_at < TTL_S
+        ):
+            return kept.families
+        families = self._read(storage)
+        self._kept = _Kept(storage, epoch, now, families)
+        return families
+
+    def _read(self, storage: Storage) -> list[Metric]:
         experiments, evaluations, rate, rejected, quarantined = _experiment_families()
         since = datetime.now(UTC) - timedelta(seconds=RATE_WINDOW_S)
         total = recent = refused = 0

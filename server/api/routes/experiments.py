@@ -8,7 +8,15 @@ from fastapi import APIRouter, Depends, Header, Path, Query, Request, Response
 from fastapi.concurrency import run_in_threadpool
 
 from core.spec import ExperimentSpec
-from server.api.deps import FiniteBody, SettingsDep, StorageDep, Writer, require_reader
+from server.api.deps import (
+    FiniteBody,
+    ReadCacheDep,
+    SettingsDep,
+    StorageDep,
+    Writer,
+    require_reader,
+)
+from server.api.read_cache import JSONBytes, json_bytes
 from server.api.schemas import ExperimentDetail, ExperimentPageOut, SpecCheckOut
 from server.api.services import experiments as service
 from server.api.services import spec_text
@@ -98,21 +106,35 @@ async def validate_spec(request: Request, settings: SettingsDep) -> SpecCheckOut
     return await run_in_threadpool(spec_text.check_spec_text, body, settings)
 
 
+# The reads a dashboard polls are kept between writes (server/api/read_cache.py): ``async``
+# so that a kept answer is handed back on the event loop, its build run in the thread pool.
+
+
 @router.get("", response_model=ExperimentPageOut, responses=_READ_ERRORS)
-def list_experiments(
+async def list_experiments(
     storage: StorageDep,
+    cache: ReadCacheDep,
     status: ExperimentStatus | None = None,
     limit: Annotated[int, Query(ge=1, le=service.MAX_PAGE)] = 50,
     offset: Annotated[int, Query(ge=0, le=10**9)] = 0,
-) -> ExperimentPageOut:
+) -> Response:
     """Experiments, newest first; ``total`` counts all matches."""
-    return service.page(storage, status, limit, offset)
+    body = await cache.get(
+        ("experiments", status, limit, offset),
+        lambda: json_bytes(service.page(storage, status, limit, offset)),
+    )
+    return JSONBytes(body)
 
 
 @router.get("/{experiment_id}", response_model=ExperimentDetail, responses=_READ_ERRORS)
-def get_experiment(experiment_id: ExperimentId, storage: StorageDep) -> ExperimentDetail:
+async def get_experiment(
+    experiment_id: ExperimentId, storage: StorageDep, cache: ReadCacheDep
+) -> Response:
     """Spec, status, progress, best so far, timings and rejected results of one experiment."""
-    return service.get(storage, experiment_id)
+    body = await cache.get(
+        ("experiment", experiment_id), lambda: json_bytes(service.get(storage, experiment_id))
+    )
+    return JSONBytes(body)
 
 
 @router.post("/{experiment_id}/cancel", response_model=ExperimentDetail, responses=_WRITE_ERRORS)

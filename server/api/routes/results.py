@@ -6,7 +6,8 @@ from typing import Annotated
 
 from fastapi import APIRouter, Depends, Path, Query, Response
 
-from server.api.deps import StorageDep, require_reader
+from server.api.deps import ReadCacheDep, StorageDep, require_reader
+from server.api.read_cache import JSONBytes, json_bytes
 from server.api.routes.experiments import ExperimentId
 from server.api.schemas import ArenaOut, BestOut, GenerationPage, IndividualPage, ReplayOut
 from server.api.services import results as service
@@ -35,14 +36,19 @@ class PNGResponse(Response):
 
 
 @router.get("/generations", response_model=GenerationPage, responses=_ERRORS)
-def list_generations(
+async def list_generations(
     experiment_id: ExperimentId,
     storage: StorageDep,
+    cache: ReadCacheDep,
     limit: Annotated[int, Query(ge=1, le=20_000)] = 1000,
     offset: Annotated[int, Query(ge=0, le=1_000_000)] = 0,
-) -> GenerationPage:
+) -> Response:
     """Per generation: best, mean, min, std, evaluations, wall time and status."""
-    return service.generations(storage, experiment_id, limit, offset)
+    body = await cache.get(
+        ("generations", experiment_id, limit, offset),
+        lambda: json_bytes(service.generations(storage, experiment_id, limit, offset)),
+    )
+    return JSONBytes(body)
 
 
 @router.get(
@@ -61,9 +67,14 @@ def list_individuals(
 
 
 @router.get("/best", response_model=BestOut, responses=_ERRORS)
-def get_best(experiment_id: ExperimentId, storage: StorageDep) -> BestOut:
+async def get_best(
+    experiment_id: ExperimentId, storage: StorageDep, cache: ReadCacheDep
+) -> Response:
     """The best individual so far with its utility polynomials and the genome layout."""
-    return service.best(storage, experiment_id)
+    body = await cache.get(
+        ("best", experiment_id), lambda: json_bytes(service.best(storage, experiment_id))
+    )
+    return JSONBytes(body)
 
 
 @router.get("/arena", response_model=ArenaOut, responses=_ERRORS)

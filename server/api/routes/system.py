@@ -3,10 +3,12 @@
 from __future__ import annotations
 
 from fastapi import APIRouter, Depends, Request, Response
+from fastapi.concurrency import run_in_threadpool
 from fastapi.responses import PlainTextResponse
 
 from server.api import metrics as app_metrics
-from server.api.deps import SettingsDep, StorageDep, require_reader
+from server.api.deps import ReadCacheDep, SettingsDep, StorageDep, require_reader
+from server.api.read_cache import JSONBytes, json_bytes
 from server.api.schemas import HealthOut, WorkersOut
 from server.api.services import system as service
 from server.errors import ErrorResponse
@@ -46,10 +48,16 @@ def health(storage: StorageDep, settings: SettingsDep, response: Response) -> He
         503: {"model": ErrorResponse, "description": "Redis is unreachable"},
     },
 )
-def workers(storage: StorageDep, settings: SettingsDep) -> WorkersOut:
+async def workers(storage: StorageDep, settings: SettingsDep, cache: ReadCacheDep) -> Response:
     """Live RQ workers (or the embedded local process pool), and the workers quarantined
     because a result of theirs did not survive the coordinator's re-evaluation."""
-    return service.workers(storage, settings)
+
+    def build() -> bytes:
+        return json_bytes(service.workers(storage, settings))
+
+    if settings.redis_url:  # live workers come from Redis' heartbeats, not from storage
+        return JSONBytes(await run_in_threadpool(build))
+    return JSONBytes(await cache.get(("workers",), build))
 
 
 @router.get(

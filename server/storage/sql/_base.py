@@ -2,6 +2,7 @@
 
 from __future__ import annotations
 
+import threading
 from collections.abc import Callable, Iterator
 from contextlib import AbstractContextManager, contextmanager
 from datetime import datetime
@@ -39,6 +40,8 @@ class SqlBase:
         self._writer = sessionmaker(
             engine.execution_options(**{WRITE_OPTION: True}), expire_on_commit=False
         )
+        self._epoch = 0
+        self._epoch_lock = threading.Lock()
 
     @property
     def engine(self) -> Engine:
@@ -51,8 +54,18 @@ class SqlBase:
     def _read(self) -> AbstractContextManager[Session]:
         return self._transaction(self._reader)
 
-    def _write(self) -> AbstractContextManager[Session]:
-        return self._transaction(self._writer)
+    @contextmanager
+    def _write(self) -> Iterator[Session]:
+        try:
+            with self._transaction(self._writer) as session:
+                yield session
+        finally:
+            # After the commit (or rollback): a read begun before it is stale from now on.
+            with self._epoch_lock:
+                self._epoch += 1
+
+    def write_epoch(self) -> int:
+        return self._epoch
 
     @contextmanager
     def _transaction(self, sessions: sessionmaker[Session]) -> Iterator[Session]:

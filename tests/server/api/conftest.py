@@ -1,4 +1,5 @@
-"""Fixtures: a fresh app on its own SQLite database per test, and a seeded generation."""
+"""Fixtures: a fresh app on its own SQLite database per test, a seeded generation, another
+process's storage on the same database, and a hand-moved clock for the read cache."""
 
 from __future__ import annotations
 
@@ -16,9 +17,10 @@ from core.evaluation.organiser import genome_layout
 from core.rng import generation_seed
 from core.sim.env import TERMINATION_NAMES
 from core.spec import ExperimentSpec
+from server.api.read_cache import ReadCache
 from server.app import create_app
 from server.settings import Settings
-from server.storage import BestSoFar, EvaluationRecord, GenerationStats, Storage
+from server.storage import BestSoFar, EvaluationRecord, GenerationStats, SqlStorage, Storage
 
 TOKEN = "t0k"
 AUTH = {"Authorization": f"Bearer {TOKEN}"}
@@ -126,3 +128,33 @@ def seeded(client: TestClient) -> Seeded:
     spec = tiny_spec()
     experiment_id = submit(client, spec)
     return seed_generation(storage_of(client), experiment_id, ExperimentSpec.model_validate(spec))
+
+
+class ReadClock:
+    """A clock that moves only when a test moves it (``now``, seconds)."""
+
+    def __init__(self) -> None:
+        self.now = 0.0
+
+    def __call__(self) -> float:
+        return self.now
+
+
+def hold_read_cache_clock(client: TestClient) -> ReadClock:
+    """Give the running app a read cache (server/api/read_cache.py) on a clock the test moves:
+    a kept answer then expires only when the test says so, or when a write moves the epoch."""
+    app: Any = client.app
+    clock = ReadClock()
+    app.state.read_cache = ReadCache(app.state.storage.write_epoch, clock=clock)
+    return clock
+
+
+@pytest.fixture
+def other_process(client: TestClient) -> Iterator[SqlStorage]:
+    """A second storage on the app's database, as another process (a separate coordinator, a
+    second server) has: its writes do not move the app's write epoch."""
+    app: Any = client.app
+    settings: Settings = app.state.settings
+    storage = SqlStorage.from_url(settings.resolved_database_url())
+    yield storage
+    storage.close()

@@ -178,6 +178,29 @@ def test_failing_an_experiment_stores_the_error(storage: SqlStorage) -> None:
     assert failed.finished_at is not None
 
 
+def test_the_write_epoch_moves_after_every_write_even_a_refused_one_and_never_on_reads(
+    storage: SqlStorage, database_url: str
+) -> None:
+    before = storage.write_epoch()
+    exp = new_experiment(storage).id
+    written = storage.write_epoch()
+    assert written > before
+    storage.get_experiment(exp)
+    storage.list_experiments()
+    storage.generation_history(exp)
+    assert storage.write_epoch() == written
+    with pytest.raises(InvalidTransition):
+        storage.set_status(exp, ExperimentStatus.COMPLETED)  # rolled back: it moves all the same
+    refused = storage.write_epoch()
+    assert refused > written
+    other = SqlStorage.from_url(database_url)  # another process's writes are not this one's
+    try:
+        other.set_status(exp, ExperimentStatus.PAUSED)
+    finally:
+        other.close()
+    assert storage.write_epoch() == refused
+
+
 # -- leases ------------------------------------------------------------------------------------
 
 
