@@ -268,6 +268,8 @@ def measure(
     wall, cpu = time.perf_counter() - wall, time.process_time() - cpu
     cpu -= executor.evaluation_cpu_s  # the workers' part, done here only for convenience
     storage.timing = False
+    # Its storage upkeep (the finished run's checkpoint) ends before the database goes.
+    coordinator.release_all()
     if final.status != "completed":
         raise RuntimeError(f"the run ended {final.status}: {final.error}")
     storage.close()
