@@ -8,7 +8,7 @@ from contextlib import AbstractContextManager, contextmanager
 from datetime import datetime
 from typing import Any
 
-from sqlalchemy import Engine, or_
+from sqlalchemy import Connection, Engine, or_
 from sqlalchemy.dialects.postgresql import insert as pg_insert
 from sqlalchemy.dialects.sqlite import insert as sqlite_insert
 from sqlalchemy.exc import DBAPIError
@@ -37,9 +37,8 @@ class SqlBase:
         self._engine = engine
         self._clock = clock
         self._reader = sessionmaker(engine, expire_on_commit=False)
-        self._writer = sessionmaker(
-            engine.execution_options(**{WRITE_OPTION: True}), expire_on_commit=False
-        )
+        self._write_engine = engine.execution_options(**{WRITE_OPTION: True})
+        self._writer = sessionmaker(self._write_engine, expire_on_commit=False)
         self._epoch = 0
         self._epoch_lock = threading.Lock()
 
@@ -60,9 +59,12 @@ class SqlBase:
             with self._transaction(self._writer) as session:
                 yield session
         finally:
-            # After the commit (or rollback): a read begun before it is stale from now on.
-            with self._epoch_lock:
-                self._epoch += 1
+            self._moved_epoch()
+
+    def _moved_epoch(self) -> None:
+        # After the commit (or rollback) of a write: a read begun before it is stale from now.
+        with self._epoch_lock:
+            self._epoch += 1
 
     def write_epoch(self) -> int:
         return self._epoch
@@ -77,6 +79,22 @@ class SqlBase:
             if problem is None:
                 raise
             raise problem from exc
+
+    @contextmanager
+    def _write_connection(self) -> Iterator[Connection]:
+        """A write transaction on a Core connection, without an ORM session: for the hot
+        paths of a run, which use Core statements only. It moves the write epoch as `_write`
+        does."""
+        try:
+            with self._write_engine.begin() as connection:
+                yield connection
+        except DBAPIError as exc:
+            problem = self._schema_error(exc)
+            if problem is None:
+                raise
+            raise problem from exc
+        finally:
+            self._moved_epoch()
 
     def _schema_error(self, exc: DBAPIError) -> SchemaNotReady | None:
         """A missing table means the schema is gone or was never migrated: say so (with the

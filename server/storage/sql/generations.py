@@ -1,4 +1,4 @@
-"""Generations and their individuals (chromosomes and results)."""
+"""Generations: their start and completion (their individuals' results: `individuals`)."""
 
 from __future__ import annotations
 
@@ -9,7 +9,7 @@ from dataclasses import dataclass
 from typing import Any
 
 import numpy.typing as npt
-from sqlalchemy import Connection, Table, bindparam, exists, func, select, update
+from sqlalchemy import Connection, Table, bindparam, func, select, update
 
 from server.storage import codec
 from server.storage.errors import (
@@ -20,9 +20,9 @@ from server.storage.errors import (
 )
 from server.storage.models import (
     NAME_LENGTH,
+    QUANTILE_COLUMNS,
     Base,
     GenerationRow,
-    IndividualRow,
 )
 from server.storage.records import (
     QUANTILE_LEVELS,
@@ -30,11 +30,9 @@ from server.storage.records import (
     Dispatch,
     EvaluationRecord,
     ExperimentStatus,
-    FloatArray,
     GenerationRecord,
     GenerationStats,
     GenerationStatus,
-    IndividualRecord,
     JSONValue,
     NextGeneration,
     TaskKey,
@@ -43,10 +41,15 @@ from server.storage.records import (
 )
 from server.storage.retry import retrying
 from server.storage.sql._base import (
-    SqlBase,
     check_index,
     experiment_row,
     generation_row,
+)
+from server.storage.sql.individuals import (
+    INSERT_INDIVIDUALS,
+    OF_GENERATION,
+    IndividualsMixin,
+    result_params,
 )
 
 _INDIVIDUALS: Table = Base.metadata.tables["individuals"]
@@ -67,51 +70,45 @@ _COUNT_UNEVALUATED = select(func.count()).where(
     _INDIVIDUALS.c.fitness.is_(None),
 )
 
-_OF_GENERATION = (
-    _GENERATIONS.c.experiment_id == bindparam("b_experiment_id"),
-    _GENERATIONS.c.generation == bindparam("b_generation"),
+_SELECT_GENERATION = select(_GENERATIONS).where(*OF_GENERATION)
+# The generation to complete, locked, and how many of its individuals lacked a result when
+# the statement began.
+_LOCK_GENERATION_TO_COMPLETE = (
+    select(_GENERATIONS, _COUNT_UNEVALUATED.scalar_subquery().label("unevaluated"))
+    .where(*OF_GENERATION)
+    .with_for_update(of=_GENERATIONS)
 )
-_SELECT_GENERATION = select(_GENERATIONS).where(*_OF_GENERATION)
-_LOCK_GENERATION = select(_GENERATIONS.c.evaluations).where(*_OF_GENERATION).with_for_update()
-_STORE_FITNESS = (
-    _INDIVIDUALS.update()
-    .where(
-        _INDIVIDUALS.c.experiment_id == bindparam("b_experiment_id"),
-        _INDIVIDUALS.c.generation == bindparam("b_generation"),
-        _INDIVIDUALS.c["index"] == bindparam("b_index"),
-        _INDIVIDUALS.c.fitness.is_(None),
-    )
-    .values(evaluated_at=bindparam("b_evaluated_at"), worker=bindparam("b_worker"))
-)
-_COUNT_EVALUATIONS = (
+# Once every individual has a result, the count of stored results is the size.
+_COMPLETE_GENERATION = (
     update(_GENERATIONS)
-    .where(*_OF_GENERATION)
-    .values(evaluations=_GENERATIONS.c.evaluations + bindparam("b_stored"))
-)
-_UNEVALUATED_IN_TASK = exists().where(
-    _INDIVIDUALS.c.experiment_id == _TASKS.c.experiment_id,
-    _INDIVIDUALS.c.generation == _TASKS.c.generation,
-    _INDIVIDUALS.c["index"] >= _TASKS.c.first_index,
-    _INDIVIDUALS.c["index"] < _TASKS.c.stop_index,
-    _INDIVIDUALS.c.fitness.is_(None),
-)
-_TASKS_DONE_NO_WORKER = (
-    update(_TASKS)
-    .where(
-        _TASKS.c.experiment_id == bindparam("b_experiment_id"),
-        _TASKS.c.generation == bindparam("b_generation"),
-        _TASKS.c.state != TaskState.DONE.value,
-        _TASKS.c.first_index <= bindparam("b_last"),
-        _TASKS.c.stop_index > bindparam("b_first"),
-        ~_UNEVALUATED_IN_TASK,
+    .where(*OF_GENERATION)
+    .values(
+        status=GenerationStatus.COMPLETE.value,
+        evaluations=_GENERATIONS.c.size,
+        finished_at=bindparam("b_finished_at"),
+        wall_s=bindparam("b_wall_s"),
+        **{name: bindparam(f"b_{name}") for name in ("best", "mean", "min", "std")},
+        **{name: bindparam(f"b_{name}") for name in QUANTILE_COLUMNS},
     )
-    .values(state=TaskState.DONE.value)
 )
-_TASKS_DONE = _TASKS_DONE_NO_WORKER.values(worker=bindparam("b_worker"))
+_ADVANCE_EXPERIMENT = (
+    update(_EXPERIMENTS)
+    .where(_EXPERIMENTS.c.id == bindparam("b_experiment_id"))
+    .values(
+        ga_state=bindparam("b_ga_state"),
+        current_generation=bindparam("b_current_generation"),
+        updated_at=bindparam("b_updated_at"),
+    )
+)
+_ADVANCE_EXPERIMENT_TO_BEST = _ADVANCE_EXPERIMENT.values(
+    best_fitness=bindparam("b_best_fitness"),
+    best_generation=bindparam("b_best_generation"),
+    best_individual=bindparam("b_best_individual"),
+)
 
 
-class GenerationsMixin(SqlBase):
-    """Generations and their individuals: start, results, completion."""
+class GenerationsMixin(IndividualsMixin):
+    """Generations: start, completion, and completion with the next one's start."""
 
     # -- generations ---------------------------------------------------------------------------
 
@@ -131,8 +128,7 @@ class GenerationsMixin(SqlBase):
     def _locked_experiment(self, key: dict[str, Any]) -> Iterator[tuple[Connection, Any]]:
         """A write transaction holding the lock on the experiment of ``key``, and its status
         and completed-generation count; NotFound if there is no such experiment."""
-        with self._write() as session:
-            connection = session.connection()
+        with self._write_connection() as connection:
             experiment = connection.execute(_LOCK_EXPERIMENT, key).first()
             if experiment is None:
                 raise NotFound("experiment", key["b_experiment_id"])
@@ -200,11 +196,8 @@ class GenerationsMixin(SqlBase):
                 "started_at": record.started_at,
             },
         )
+        INSERT_INDIVIDUALS.execute(connection, list(enumerate(start.rows)), key)
         ids = {"experiment_id": experiment_id, "generation": generation}
-        connection.execute(
-            _INDIVIDUALS.insert(),
-            [{**ids, "index": i, "chromosome": data} for i, data in enumerate(start.rows)],
-        )
         tasks = [
             {
                 **ids,
@@ -286,7 +279,7 @@ class GenerationsMixin(SqlBase):
             next_generation.batch_size,
             tuple(next_generation.dispatches),
         )
-        params = _result_params(last_results, worker)
+        params = result_params(last_results, worker)
         return self._complete_and_start(
             experiment_id, generation, completion, start, params, worker
         )
@@ -298,7 +291,7 @@ class GenerationsMixin(SqlBase):
         generation: int,
         completion: _Completion,
         start: _Start,
-        params: list[dict[str, Any]],
+        params: list[tuple[Any, ...]],
         worker: str | None,
     ) -> GenerationRecord | None:
         key = {"b_experiment_id": experiment_id, "b_generation": generation}
@@ -310,7 +303,8 @@ class GenerationsMixin(SqlBase):
                         f"experiment {experiment_id!r} is {experiment.status}, not running: "
                         "no generation of it starts now"
                     )
-                if self._store_results(connection, key, params, worker) != len(params):
+                stored = self._store_results(connection, key, params, worker, count=False)
+                if stored != len(params):
                     raise Conflict(
                         f"a result of generation {generation} of experiment {experiment_id!r} "
                         "was stored already; store them with record_results"
@@ -332,13 +326,16 @@ class GenerationsMixin(SqlBase):
     ) -> GenerationRecord:
         """Complete the generation under the experiment's lock (nothing if it already is)."""
         experiment_id, generation = key["b_experiment_id"], key["b_generation"]
-        row = connection.execute(_SELECT_GENERATION.with_for_update(), key).first()
+        row = connection.execute(_LOCK_GENERATION_TO_COMPLETE, key).first()
         if row is None:
             raise NotFound("generation", f"{experiment_id}/{generation}")
         stored = codec.generation_record(row._mapping)
         if stored.status == GenerationStatus.COMPLETE:
             return stored
-        missing = connection.execute(_COUNT_UNEVALUATED, key).scalar_one()
+        # The count is of the statement's snapshot, from before it waited for the lock: a
+        # result committed meanwhile is only seen by a count after it (results are never
+        # taken back, so none missing then is none missing now).
+        missing = row.unevaluated and connection.execute(_COUNT_UNEVALUATED, key).scalar_one()
         if missing:
             raise IncompleteGeneration(experiment_id, generation, missing)
         stats, best = completion.stats, completion.best
@@ -347,33 +344,34 @@ class GenerationsMixin(SqlBase):
             stats.wall_s if stats.wall_s is not None else (now - stored.started_at).total_seconds()
         )
         done = {
-            "status": GenerationStatus.COMPLETE.value,
-            "best": stats.best,
-            "mean": stats.mean,
-            "min": stats.min,
-            "std": stats.std,
-            "finished_at": now,
-            "wall_s": wall_s,
-            **codec.quantile_columns(stats.quantiles),
+            "b_best": stats.best,
+            "b_mean": stats.mean,
+            "b_min": stats.min,
+            "b_std": stats.std,
+            "b_finished_at": now,
+            "b_wall_s": wall_s,
+            **{f"b_{k}": v for k, v in codec.quantile_columns(stats.quantiles).items()},
         }
-        connection.execute(update(_GENERATIONS).where(*_OF_GENERATION).values(**done), key)
+        connection.execute(_COMPLETE_GENERATION, {**key, **done})
         advanced = {
-            "ga_state": completion.ga_state_json,
-            "current_generation": max(experiment.current_generation, generation + 1),
-            "updated_at": now,
+            "b_experiment_id": experiment_id,
+            "b_ga_state": completion.ga_state_json,
+            "b_current_generation": max(experiment.current_generation, generation + 1),
+            "b_updated_at": now,
         }
-        if best is not None:
-            advanced |= {
-                "best_fitness": best.fitness,
-                "best_generation": best.generation,
-                "best_individual": best.index,
+        if best is None:
+            connection.execute(_ADVANCE_EXPERIMENT, advanced)
+        else:
+            best_columns = {
+                "b_best_fitness": best.fitness,
+                "b_best_generation": best.generation,
+                "b_best_individual": best.index,
             }
-        connection.execute(
-            update(_EXPERIMENTS).where(_EXPERIMENTS.c.id == experiment_id).values(**advanced)
-        )
+            connection.execute(_ADVANCE_EXPERIMENT_TO_BEST, {**advanced, **best_columns})
         return dataclasses.replace(
             stored,
             status=GenerationStatus.COMPLETE,
+            evaluations=stored.size,
             best=stats.best,
             mean=stats.mean,
             min=stats.min,
@@ -382,138 +380,6 @@ class GenerationsMixin(SqlBase):
             wall_s=wall_s,
             quantiles=stats.quantiles,
         )
-
-    # -- individuals ---------------------------------------------------------------------------
-
-    @retrying
-    def get_chromosomes(self, experiment_id: str, generation: int) -> FloatArray:
-        rows = self._column_in_index_order(_INDIVIDUALS.c.chromosome, experiment_id, generation)
-        return codec.rows_to_chromosomes(rows)
-
-    @retrying
-    def get_fitness(self, experiment_id: str, generation: int) -> FloatArray:
-        values = self._column_in_index_order(_INDIVIDUALS.c.fitness, experiment_id, generation)
-        return codec.fitness_array(values)
-
-    def _column_in_index_order(
-        self, column: Any, experiment_id: str, generation: int
-    ) -> Sequence[Any]:
-        """One column of the generation's individuals, by index; NotFound if it is missing."""
-        query = (
-            select(column)
-            .where(
-                _INDIVIDUALS.c.experiment_id == experiment_id,
-                _INDIVIDUALS.c.generation == generation,
-            )
-            .order_by(_INDIVIDUALS.c["index"])
-        )
-        with self._read() as session:
-            values = session.connection().execute(query).scalars().all()
-            if not values:
-                generation_row(session, experiment_id, generation)  # NotFound if missing
-        return values
-
-    @retrying
-    def get_individuals(
-        self,
-        experiment_id: str,
-        generation: int,
-        *,
-        only_unevaluated: bool = False,
-        limit: int | None = None,
-        offset: int = 0,
-    ) -> tuple[IndividualRecord, ...]:
-        if limit is not None and limit < 0:
-            raise InvalidArgument(f"limit={limit} must be >= 0 (or None for all)")
-        check_index(offset, "offset")
-        query = select(IndividualRow).where(
-            IndividualRow.experiment_id == experiment_id, IndividualRow.generation == generation
-        )
-        if only_unevaluated:
-            query = query.where(IndividualRow.fitness.is_(None))
-        query = query.order_by(IndividualRow.index).offset(offset).limit(limit)
-        with self._read() as session:
-            return tuple(codec.individual_record(row) for row in session.scalars(query))
-
-    def record_results(
-        self,
-        experiment_id: str,
-        generation: int,
-        results: Sequence[EvaluationRecord],
-        worker: str | None,
-    ) -> int:
-        params = _result_params(results, worker)
-        return self._record_results(experiment_id, generation, params, worker)
-
-    @retrying
-    def _record_results(
-        self,
-        experiment_id: str,
-        generation: int,
-        params: list[dict[str, Any]],
-        worker: str | None,
-    ) -> int:
-        key = {"b_experiment_id": experiment_id, "b_generation": generation}
-        with self._write() as session:
-            connection = session.connection()
-            if connection.execute(_LOCK_GENERATION, key).first() is None:
-                raise NotFound("generation", f"{experiment_id}/{generation}")
-            return self._store_results(connection, key, params, worker)
-
-    def _store_results(
-        self,
-        connection: Connection,
-        key: dict[str, Any],
-        params: list[dict[str, Any]],
-        worker: str | None,
-    ) -> int:
-        """Store the results not stored yet, count them, mark the tasks they finish done;
-        how many were stored. Inside a write transaction."""
-        if not params:
-            return 0
-        now = self._now()
-        rows = [{**key, **p, "b_evaluated_at": now, "b_worker": worker} for p in params]
-        stored = int(connection.execute(_STORE_FITNESS, rows).rowcount)
-        if stored:
-            connection.execute(_COUNT_EVALUATIONS, {**key, "b_stored": stored})
-            # Only tasks overlapping the stored indices can have become done now.
-            indices = [p["b_index"] for p in params]
-            done = {"b_first": min(indices), "b_last": max(indices)}
-            statement = _TASKS_DONE if worker else _TASKS_DONE_NO_WORKER
-            connection.execute(statement, {**key, **done, "b_worker": worker})
-        return stored
-
-    @retrying
-    def best_individual(self, experiment_id: str) -> IndividualRecord | None:
-        with self._read() as session:
-            experiment = experiment_row(session, experiment_id)
-            if experiment.best_generation is None or experiment.best_individual is None:
-                return None
-            row = session.get(
-                IndividualRow,
-                (experiment_id, experiment.best_generation, experiment.best_individual),
-            )
-            return None if row is None else codec.individual_record(row)
-
-
-def _result_params(results: Sequence[EvaluationRecord], worker: str | None) -> list[dict[str, Any]]:
-    """The results checked and encoded outside the transaction, one per index (the first
-    result for an index wins)."""
-    if worker is not None:
-        codec.check_text(worker, "worker", NAME_LENGTH)
-    params: dict[int, dict[str, Any]] = {}
-    for result in results:
-        params.setdefault(
-            result.index,
-            {
-                "b_index": result.index,
-                "fitness": codec.check_finite(result.fitness, "fitness"),
-                "copy_fitness": codec.floats_to_bytes(result.copy_fitness),
-                "termination": codec.to_json_or_none(result.termination, "termination"),
-                "behaviour_share": codec.to_json_or_none(result.behaviour_share, "behaviour_share"),
-            },
-        )
-    return list(params.values())
 
 
 @dataclass(frozen=True, slots=True)

@@ -5,6 +5,7 @@ from __future__ import annotations
 import dataclasses
 import sqlite3
 import threading
+import time
 from collections.abc import Iterator
 from concurrent.futures import ThreadPoolExecutor
 from contextlib import contextmanager
@@ -14,7 +15,7 @@ from typing import Any
 
 import numpy as np
 import pytest
-from sqlalchemy import event, make_url
+from sqlalchemy import event, make_url, text, update
 from sqlalchemy.exc import OperationalError
 
 from server.storage import (
@@ -36,6 +37,7 @@ from server.storage import (
     TaskKey,
     TaskState,
 )
+from server.storage.models import Base
 from server.storage.records import QUARANTINED_WORKER, VERIFICATION_FAILED
 from tests.server.storage.conftest import FakeClock
 
@@ -199,6 +201,26 @@ def test_the_write_epoch_moves_after_every_write_even_a_refused_one_and_never_on
     finally:
         other.close()
     assert storage.write_epoch() == refused
+
+
+def test_the_write_epoch_moves_after_each_write_of_a_runs_generations_and_results(
+    storage: SqlStorage, clock: FakeClock
+) -> None:
+    exp = new_experiment(storage).id
+    storage.set_status(exp, ExperimentStatus.RUNNING)
+    stats = GenerationStats.from_fitness(np.arange(10.0))
+    next_generation = _next_generation(exp, clock)
+    writes = [
+        lambda: storage.start_generation(exp, 0, seed=5, chromosomes=population(10), batch_size=5),
+        lambda: storage.record_results(exp, 0, results(range(10)), worker="w"),
+        lambda: storage.complete_and_start_generation(exp, 0, stats, {}, None, next_generation),
+        lambda: storage.record_results(exp, 1, results(range(10)), worker="w"),
+        lambda: storage.complete_generation(exp, 1, stats, {}, None),
+    ]
+    for write in writes:
+        before = storage.write_epoch()
+        write()
+        assert storage.write_epoch() > before
 
 
 # -- leases ------------------------------------------------------------------------------------
@@ -501,6 +523,54 @@ def test_complete_generation_writes_stats_state_and_best_together(storage: SqlSt
         GenerationStatus.COMPLETE,
         GenerationStatus.PENDING,
     ]
+
+
+def test_a_generation_completes_when_its_last_result_is_committed_while_completion_waits(
+    storage: SqlStorage,
+) -> None:
+    exp = new_experiment(storage).id
+    storage.start_generation(exp, 0, seed=5, chromosomes=population(10), batch_size=5)
+    storage.record_results(exp, 0, results(range(9)), worker="w")
+    stats = GenerationStats.from_fitness(np.arange(10.0))
+    individuals, generations = (Base.metadata.tables[t] for t in ("individuals", "generations"))
+    of_generation = (generations.c.experiment_id == exp, generations.c.generation == 0)
+    # Another writer stores the last result, holding the generation's row (on SQLite: the
+    # database) until it commits; the completion asked for meanwhile waits for it.
+    with storage.engine.connect() as other, ThreadPoolExecutor(1) as pool:
+        transaction = other.begin()
+        other.execute(
+            update(individuals)
+            .where(individuals.c.experiment_id == exp, individuals.c["index"] == 9)
+            .values(fitness=9.0)
+        )
+        other.execute(
+            update(generations)
+            .where(*of_generation)
+            .values(evaluations=generations.c.evaluations + 1)
+        )
+        done = pool.submit(storage.complete_generation, exp, 0, stats, {}, None)
+        _wait_until_a_statement_waits_for_a_lock(storage)
+        assert not done.done()
+        transaction.commit()
+        assert done.result(timeout=60).status == GenerationStatus.COMPLETE
+    assert storage.get_generation(exp, 0).evaluations == 10
+
+
+def _wait_until_a_statement_waits_for_a_lock(storage: SqlStorage) -> None:
+    """On Postgres, until a backend waits for a row lock; on SQLite (no such view), a while."""
+    if storage.engine.dialect.name != "postgresql":
+        time.sleep(0.5)
+        return
+    waiting = text(
+        "SELECT count(*) FROM pg_stat_activity "
+        "WHERE datname = current_database() AND wait_event_type = 'Lock'"
+    )
+    deadline = time.monotonic() + 30
+    with storage.engine.connect() as connection:
+        while not connection.execute(waiting).scalar_one():
+            assert time.monotonic() < deadline, "the completion never waited for the lock"
+            connection.rollback()
+            time.sleep(0.02)
 
 
 def test_complete_generation_stores_the_fitness_quantiles(storage: SqlStorage) -> None:
