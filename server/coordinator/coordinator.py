@@ -27,6 +27,7 @@ checks. A disproved batch is rejected whole and its worker quarantined for the e
 from __future__ import annotations
 
 import dataclasses
+import math
 import time
 from concurrent.futures import ThreadPoolExecutor
 from typing import Any
@@ -91,8 +92,24 @@ class Coordinator(GenerationBoundary):
                 busy = True
                 continue
             busy |= self._look_at(experiment_id, now)
-        self._collect(self.config.poll_interval_s if busy else 0.0)
+        self._collect(self._wait_s(candidates, scanning=only is None) if busy else 0.0)
         return busy
+
+    def _wait_s(self, candidates: list[str], *, scanning: bool) -> float:
+        """How long this step waits for results: until the next look at one of the
+        candidates falls due, or the next scan for new work (a result that arrives ends the
+        wait sooner), so that waiting for a generation's results takes a few polls, not one
+        every `poll_interval_s`. No look is put off by it: until then a step would only
+        collect results. Never less than `poll_interval_s`, nor more than the larger of it
+        and `check_interval_s`."""
+        poll_s = self.config.poll_interval_s
+        due = self._next_scan if scanning else math.inf
+        for experiment_id in candidates:
+            active = self._active.get(experiment_id)
+            if active is None or active.looks_complete():
+                return poll_s  # looked at in every step
+            due = min(due, active.next_check)
+        return max(min(due - time.monotonic(), self.config.check_interval_s), poll_s)
 
     def _look_at(self, experiment_id: str, now: float) -> bool:
         try:

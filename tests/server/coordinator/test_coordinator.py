@@ -258,3 +258,62 @@ def test_a_held_deadline_that_passes_makes_the_next_check_read_storage_and_resen
     storage.counting = False
     assert storage.calls["pending_or_expired_tasks"] == 1
     assert storage.calls["mark_jobs_dispatched"] == 1  # the overdue batches went out again
+
+
+class Silent(InProcessExecutor):
+    """An executor that takes jobs and never answers; it records when each poll began and
+    how long it was allowed to wait."""
+
+    def __init__(self) -> None:
+        super().__init__()
+        self.waits: list[tuple[float, float]] = []
+
+    def submit(self, job: EvaluationJob) -> None:
+        pass
+
+    def poll(self, timeout_s: float) -> list[object]:
+        self.waits.append((time.monotonic(), timeout_s))
+        return []
+
+
+@pytest.mark.parametrize("only", [True, False])
+def test_a_step_waits_for_results_until_its_next_look_falls_due_not_one_poll_interval(
+    tmp_path: Any, only: bool
+) -> None:
+    url = f"sqlite:///{tmp_path / 'db.sqlite'}"
+    migrate.upgrade(url)
+    storage = SqlStorage.from_url(url)
+    experiment = storage.create_experiment(SPEC, SPEC["seed"], SPEC["name"])
+    config = CoordinatorConfig(poll_interval_s=0.05, check_interval_s=30, lease_ttl_s=3600)
+    executor = Silent()
+    coordinator = Coordinator(storage, executor, config)
+    for _ in range(3):  # dispatches generation 0, then waits on it
+        assert coordinator.step(only=experiment.id if only else None)
+    # Each wait lasts until the experiment's next look (scanning: also the next scan, due
+    # at the same time here), which an arriving result would cut short; not one poll.
+    due = coordinator._active[experiment.id].next_check
+    assert len(executor.waits) == 3
+    for began, wait in executor.waits:
+        assert wait > 1.0
+        assert began + wait == pytest.approx(due, abs=0.05)
+
+
+def test_a_step_waits_for_results_no_longer_than_until_the_next_scan_for_new_work(
+    tmp_path: Any,
+) -> None:
+    url = f"sqlite:///{tmp_path / 'db.sqlite'}"
+    migrate.upgrade(url)
+    storage = SqlStorage.from_url(url)
+    config = CoordinatorConfig(poll_interval_s=0.05, check_interval_s=30, lease_ttl_s=3600)
+    executor = Silent()
+    coordinator = Coordinator(storage, executor, config)
+    assert not coordinator.step()  # scans: nothing to do; the next scan is due in 30 s
+    real_sleep(0.5)
+    experiment = storage.create_experiment(SPEC, SPEC["seed"], SPEC["name"])
+    assert coordinator.step(only=experiment.id)  # dispatched: its next look in 30 s from now
+    assert coordinator.step()
+    # A new experiment submitted meanwhile is found at the next scan: the wait ends there,
+    # half a second before the held experiment's next look.
+    began, wait = executor.waits[-1]
+    assert began + wait == pytest.approx(coordinator._next_scan, abs=0.05)
+    assert began + wait < coordinator._active[experiment.id].next_check - 0.3
