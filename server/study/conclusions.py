@@ -251,10 +251,15 @@ def _against_random(data: dict[str, Any]) -> str:
     )
 
 
-def _seeded_conclusion(data: dict[str, Any]) -> str:
-    record = next(
+def _seeded_record(data: dict[str, Any]) -> dict[str, Any] | None:
+    """The seeded runs' test against the hand-coded organiser they started from."""
+    return next(
         (r for r in _families(data).get("seeded", []) if r["against"] == "hand-coded"), None
     )
+
+
+def _seeded_conclusion(data: dict[str, Any]) -> str:
+    record = _seeded_record(data)
     if record is None:
         return ""
     result = decided(record)
@@ -276,9 +281,7 @@ def _plateau(data: dict[str, Any]) -> str:
     designer's level (from random) and keeps it (seeded), the two halves of 'cannot find it'
     and 'finds nothing better'."""
     primary = _basic_record(data, "basic/I", "hand-coded")
-    seeded = next(
-        (r for r in _families(data).get("seeded", []) if r["against"] == "hand-coded"), None
-    )
+    seeded = _seeded_record(data)
     reach = data.get("reach") or {}
     if primary is None or decided(primary) == HIGHER or seeded is None or not reach.get("of"):
         return ""

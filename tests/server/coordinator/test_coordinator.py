@@ -44,13 +44,18 @@ class CountingStorage(SqlStorage):
         return counted
 
 
+def migrated_sqlite(tmp_path: Any) -> str:
+    """The URL of a fresh SQLite database in `tmp_path`, migrated to the current schema."""
+    url = f"sqlite:///{tmp_path / 'db.sqlite'}"
+    migrate.upgrade(url)
+    return url
+
+
 @pytest.mark.parametrize("batch_size", [3, 8])
 def test_a_generation_boundary_costs_one_write_and_no_look_whatever_the_number_of_jobs(
     tmp_path: Any, batch_size: int
 ) -> None:
-    url = f"sqlite:///{tmp_path / 'db.sqlite'}"
-    migrate.upgrade(url)
-    storage = CountingStorage.from_url(url)
+    storage = CountingStorage.from_url(migrated_sqlite(tmp_path))
     storage.calls = Counter()
     experiment = storage.create_experiment(SPEC, SPEC["seed"], SPEC["name"])
     generations = SPEC["ga"]["generations"]
@@ -103,9 +108,7 @@ class OneResultPerPoll(InProcessExecutor):
 def test_a_pause_before_a_generations_last_result_keeps_its_boundary_from_starting_the_next(
     tmp_path: Any,
 ) -> None:
-    url = f"sqlite:///{tmp_path / 'db.sqlite'}"
-    migrate.upgrade(url)
-    storage = SqlStorage.from_url(url)
+    storage = SqlStorage.from_url(migrated_sqlite(tmp_path))
     experiment = storage.create_experiment(SPEC, SPEC["seed"], SPEC["name"])
     config = CoordinatorConfig(batch_size=4, check_interval_s=3600, lease_ttl_s=3600)
     coordinator = Coordinator(storage, OneResultPerPoll(), config)
@@ -146,9 +149,7 @@ class DisagreeingDuplicates(InProcessExecutor):
 
 
 def test_the_ga_is_told_the_fitness_storage_kept_when_duplicates_disagree(tmp_path: Any) -> None:
-    url = f"sqlite:///{tmp_path / 'db.sqlite'}"
-    migrate.upgrade(url)
-    storage = SqlStorage.from_url(url)
+    storage = SqlStorage.from_url(migrated_sqlite(tmp_path))
     experiment = storage.create_experiment(SPEC, SPEC["seed"], SPEC["name"])
 
     final = Coordinator(storage, DisagreeingDuplicates()).run_until_done(experiment.id, 120)
@@ -199,9 +200,7 @@ def _checking_coordinator(
     0 dispatched by its first look: (clock, storage, experiment id, coordinator)."""
     clock = [1000.0]
     monkeypatch.setattr(time, "monotonic", lambda: clock[0])
-    url = f"sqlite:///{tmp_path / 'db.sqlite'}"
-    migrate.upgrade(url)
-    storage = CountingStorage.from_url(url)
+    storage = CountingStorage.from_url(migrated_sqlite(tmp_path))
     storage.calls = Counter()
     experiment = storage.create_experiment(SPEC, SPEC["seed"], SPEC["name"])
     config = CoordinatorConfig(
@@ -280,9 +279,7 @@ class Silent(InProcessExecutor):
 def test_a_step_waits_for_results_until_its_next_look_falls_due_not_one_poll_interval(
     tmp_path: Any, only: bool
 ) -> None:
-    url = f"sqlite:///{tmp_path / 'db.sqlite'}"
-    migrate.upgrade(url)
-    storage = SqlStorage.from_url(url)
+    storage = SqlStorage.from_url(migrated_sqlite(tmp_path))
     experiment = storage.create_experiment(SPEC, SPEC["seed"], SPEC["name"])
     config = CoordinatorConfig(poll_interval_s=0.05, check_interval_s=30, lease_ttl_s=3600)
     executor = Silent()
@@ -301,9 +298,7 @@ def test_a_step_waits_for_results_until_its_next_look_falls_due_not_one_poll_int
 def test_a_step_waits_for_results_no_longer_than_until_the_next_scan_for_new_work(
     tmp_path: Any,
 ) -> None:
-    url = f"sqlite:///{tmp_path / 'db.sqlite'}"
-    migrate.upgrade(url)
-    storage = SqlStorage.from_url(url)
+    storage = SqlStorage.from_url(migrated_sqlite(tmp_path))
     config = CoordinatorConfig(poll_interval_s=0.05, check_interval_s=30, lease_ttl_s=3600)
     executor = Silent()
     coordinator = Coordinator(storage, executor, config)
