@@ -21,7 +21,8 @@ the warm worker process keeps them loaded. With no horse to watch, a thread of t
 beats its heartbeat every ``heartbeat_s`` (the simulator's kernel releases the GIL), busy or
 idle, and the worker's Redis key lives only `STALE_BEATS` beats past the last one (RQ's own
 TTL is minutes): a dead worker drops out of RQ's worker list within seconds, and the
-coordinator re-dispatches the batch it held at once (`server.execution.rq_workers`).
+coordinator re-dispatches the batch it held at once (`server.execution.rq_workers`). The
+heartbeat is `worker.heartbeat.HeartbeatWorker`'s, the class `UmevoWorker` builds on.
 
 Each job's RQ bookkeeping takes two transactions (`worker.lifecycle`: start, and finish with
 the result pushed), not RQ's twenty round trips; the work loop's own heartbeats, state writes
@@ -42,19 +43,20 @@ from typing import Any
 
 from redis import Redis
 from redis.exceptions import ConnectionError as RedisConnectionError
-from redis.exceptions import RedisError
 from redis.exceptions import TimeoutError as RedisTimeoutError
-from rq import Queue, SimpleWorker, Worker, worker_registration
+from rq import Queue, SimpleWorker
 from rq.command import PUBSUB_CHANNEL_TEMPLATE, parse_payload
 from rq.exceptions import StopRequested
 from rq.job import Job, JobStatus
 from rq.registry import FailedJobRegistry
 from rq.serializers import JSONSerializer
-from rq.utils import current_timestamp, now, utcformat
+from rq.utils import current_timestamp, now
 
 import worker.jobs
 import worker.lifecycle
 from server.heap import freeze_startup_heap
+from worker.heartbeat import HEARTBEAT_S, HeartbeatWorker
+from worker.heartbeat import STALE_BEATS as STALE_BEATS  # where the tests read it
 from worker.refusal import refusal
 
 FAILURE_TTL_S = 7 * 86_400
@@ -63,8 +65,6 @@ RECONNECT_S = 1.0  # how often a worker that lost Redis tries again
 #: Exit status of a worker stopped by RQ's shutdown command over Redis (a SIGTERM stop is 0):
 #: EX_TEMPFAIL, "try again later", so that `restart: on-failure` policies restart it.
 SHUTDOWN_COMMAND_EXIT_STATUS = 75
-HEARTBEAT_S = 0.5  # how often a worker beats (UMEVO_WORKER_HEARTBEAT_S)
-STALE_BEATS = 3  # a worker's key expires this many beats after its last heartbeat
 
 log = logging.getLogger(__name__)
 
@@ -75,7 +75,7 @@ class ShutdownCommandError(Exception):
     exit_status = SHUTDOWN_COMMAND_EXIT_STATUS
 
 
-class UmevoWorker(Worker):
+class UmevoWorker(HeartbeatWorker):
     """An in-process RQ worker with the JSON serializer that refuses all but the allowlist."""
 
     def __init__(
@@ -97,16 +97,8 @@ class UmevoWorker(Worker):
             kwargs.setdefault("connection", listed[0].connection)
         # Rebuild the queues by name so none keeps another serializer.
         names = [q.name if isinstance(q, Queue) else q for q in listed]
-        super().__init__(names, serializer=JSONSerializer, **kwargs)
-        self.heartbeat_s = heartbeat_s
-        self._stop_beats = threading.Event()
-        self._beats: threading.Thread | None = None
+        super().__init__(names, serializer=JSONSerializer, heartbeat_s=heartbeat_s, **kwargs)
         self._suspension_checked = -math.inf
-
-    @property
-    def key_ttl_ms(self) -> int:
-        """How long the worker's key outlives its last heartbeat."""
-        return max(1, math.ceil(STALE_BEATS * self.heartbeat_s * 1000))
 
     def execute_job(self, job: Job, queue: Queue) -> None:
         reason = refusal(job)
@@ -167,72 +159,6 @@ class UmevoWorker(Worker):
         if self.stop_event is not None:
             self.stop_event.set()
         super().request_stop(signum, frame)
-
-    def register_birth(self) -> None:
-        """RQ's own, then the key's TTL cut to a few beats, and the heartbeat thread started."""
-        super().register_birth()
-        self.connection.pexpire(self.key, self.key_ttl_ms)
-        self._stop_beats.clear()
-        self._beats = threading.Thread(
-            target=self._beat_until_stopped, name=f"umevo-heartbeat-{self.name}", daemon=True
-        )
-        self._beats.start()
-
-    def register_death(self) -> None:
-        """The heartbeat thread stopped first (a late beat would bring the key back)."""
-        self.stop_beating()
-        super().register_death()
-
-    def stop_beating(self) -> None:
-        self._stop_beats.set()
-        if self._beats is not None and self._beats is not threading.current_thread():
-            self._beats.join(timeout=5.0)
-
-    def _beat_until_stopped(self) -> None:
-        while not self._stop_beats.wait(self.heartbeat_s):
-            try:
-                self.beat_now()
-            except (RedisError, OSError) as exc:  # Redis gone: the work loop reconnects
-                log.debug("worker %s: heartbeat failed (%s)", self.name, exc)
-
-    def heartbeat(self, timeout: int | None = None, pipeline: Any = None) -> None:
-        """RQ's heartbeat, but the key and the worker's executions live `STALE_BEATS` beats
-        from now whatever TTL RQ asks for (it asks for minutes). RQ's work loop beats before
-        and after each dequeue and after each job, a round trip each: those beats are left
-        to the heartbeat thread, which beats every ``heartbeat_s`` busy or idle (a beat
-        inside one of RQ's own pipelines costs nothing and is kept)."""
-        if pipeline is not None:
-            self._beat(pipeline)
-        elif self._beats is None or not self._beats.is_alive():
-            self.beat_now()
-
-    def beat_now(self) -> None:
-        """A heartbeat in one round trip. One that finds the key gone or without its birth
-        (the worker was stalled or cut off past its TTL, e.g. SIGSTOPped) registers the
-        worker again whole."""
-        with self.connection.pipeline() as pipe:
-            pipe.hexists(self.key, "birth")
-            self._beat(pipe)
-            registered = pipe.execute()[0]
-        # Not "did this beat add fields": after the key expired, a beat RQ makes inside one of
-        # its own pipelines recreates it with a few fields only, and no birth.
-        if not registered and not self._stop_beats.is_set():
-            self._register_again()
-
-    def _beat(self, pipe: Any) -> None:
-        self.last_heartbeat = now()
-        pipe.hset(self.key, "last_heartbeat", utcformat(self.last_heartbeat))
-        pipe.pexpire(self.key, self.key_ttl_ms)
-        pipe.pexpire(self.executions_key, self.key_ttl_ms)
-
-    def _register_again(self) -> None:
-        self.log.warning("Worker %s: its key had expired; registering again", self.name)
-        with self.connection.pipeline() as pipe:
-            pipe.hset(self.key, mapping=self.serialize())
-            pipe.hset(self.key, "state", self.get_state())
-            worker_registration.register(self, pipe)
-            pipe.pexpire(self.key, self.key_ttl_ms)
-            pipe.execute()
 
     def check_for_suspension(self, burst: bool) -> None:
         """RQ's (``rq suspend``), asked at most every ``heartbeat_s`` rather than before each
