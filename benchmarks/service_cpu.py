@@ -3,7 +3,11 @@
 
 - `PrivateRedis`: a redis-server of the benchmark's own on a free port, so that Redis's CPU
   (INFO's ``used_cpu_sys`` + ``used_cpu_user``) is the benchmark's alone and not the other
-  tests' on a shared server.
+  tests' on a shared server; `start_workers`: the `umevo worker` processes measured.
+- the clocks read from /proc and Redis: `process_cpu_s` (one process), `machine_cpu_s` (all
+  cores busy and idle), `redis_cpu_s`.
+- `executed_robot_steps`: the work an individual's evaluation did, which the CPU is set
+  against.
 - `EvaluationClock`: an `RQExecutor` that adds up, per generation, the CPU time the workers
   report their evaluations took (``BatchResult.evaluation_cpu_s``: the evaluation thread's
   CPU, the moving obstacles' trajectory left out).
@@ -17,9 +21,11 @@ import os
 import shutil
 import socket
 import subprocess
+import sys
 import tempfile
 import time
 from collections import defaultdict
+from collections.abc import Sequence
 from pathlib import Path
 from typing import Any
 
@@ -28,8 +34,10 @@ from redis import Redis
 from server.execution.rq_executor import RQExecutor
 from server.storage import SqlStorage
 
+REPO = Path(__file__).resolve().parents[1]
 CLOCK_TICK_S = 1.0 / os.sysconf("SC_CLK_TCK")
 TARGET_SHARE = 0.05  # issue 13: the service's CPU at most 5 % of the evaluation CPU
+DEFAULT_REDIS_URL = os.environ.get("UMEVO_TEST_REDIS_URL", "redis://127.0.0.1:6379/0")
 
 
 def process_cpu_s(pid: int) -> float:
@@ -38,9 +46,23 @@ def process_cpu_s(pid: int) -> float:
     return sum(int(v) for v in fields[11:15]) * CLOCK_TICK_S
 
 
+def machine_cpu_s() -> tuple[float, float]:
+    """Busy and idle CPU time of all cores since boot (from /proc/stat)."""
+    values = [int(v) for v in Path("/proc/stat").read_text().splitlines()[0].split()[1:]]
+    user, nice, system, idle, iowait, irq, softirq, steal = values[:8]
+    busy = user + nice + system + irq + softirq + steal
+    return busy * CLOCK_TICK_S, (idle + iowait) * CLOCK_TICK_S
+
+
 def redis_cpu_s(connection: Redis) -> float:
     info = connection.info("cpu")
     return float(info["used_cpu_sys"]) + float(info["used_cpu_user"])
+
+
+def executed_robot_steps(steps: int, termination_steps: Sequence[int]) -> int:
+    """Robot-steps one individual's copies executed: a copy stopped at step s ran s steps,
+    a survivor (-1) all of them."""
+    return sum(steps if s < 0 else s for s in termination_steps)
 
 
 def service_share(
@@ -142,6 +164,28 @@ class PrivateRedis:
         if self._dir is not None:
             self._dir.cleanup()
             self._dir = None
+
+
+def start_workers(
+    redis_url: str, queue: str, n: int, tree: Path | None = None
+) -> list[subprocess.Popen[bytes]]:
+    """``n`` `umevo worker` processes on ``queue`` (named ``{queue}-k``), each in a session
+    of its own, their output discarded: run from the checkout ``tree`` (its directory and
+    PYTHONPATH), else from this one with the environment's PYTHONPATH."""
+    env = os.environ | {"UMEVO_REDIS_URL": redis_url, "UMEVO_QUEUE": queue}
+    if tree is not None:
+        env["PYTHONPATH"] = str(tree)
+    return [
+        subprocess.Popen(
+            [sys.executable, "-m", "server.cli.main", "worker", "--name", f"{queue}-{k}"],
+            cwd=REPO if tree is None else tree,
+            env=env,
+            stdout=subprocess.DEVNULL,
+            stderr=subprocess.DEVNULL,
+            start_new_session=True,
+        )
+        for k in range(n)
+    ]
 
 
 class StorageClock(SqlStorage):
