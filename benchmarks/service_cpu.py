@@ -4,7 +4,8 @@
 - `PrivateRedis`: a redis-server of the benchmark's own on a free port, so that Redis's CPU
   (INFO's ``used_cpu_sys`` + ``used_cpu_user``) is the benchmark's alone and not the other
   tests' on a shared server; `start_workers`: the `umevo worker` processes measured.
-- the clocks read from /proc and Redis: `process_cpu_s` (one process), `machine_cpu_s` (all
+- the clocks read from /proc and Redis: `process_cpu_s` (one process), `processes_cpu_s`
+  (several), `schedstat_s` (main threads on a CPU and waiting for one), `machine_cpu_s` (all
   cores busy and idle), `redis_cpu_s`.
 - `executed_robot_steps`: the work an individual's evaluation did, which the CPU is set
   against.
@@ -17,6 +18,7 @@
 
 from __future__ import annotations
 
+import contextlib
 import os
 import shutil
 import socket
@@ -44,6 +46,25 @@ def process_cpu_s(pid: int) -> float:
     """User + system CPU of a process and its waited-for children (from /proc/PID/stat)."""
     fields = Path(f"/proc/{pid}/stat").read_text().rsplit(")", 1)[1].split()
     return sum(int(v) for v in fields[11:15]) * CLOCK_TICK_S
+
+
+def processes_cpu_s(pids: Sequence[int]) -> dict[int, float]:
+    """`process_cpu_s` of each of ``pids`` still running."""
+    out = {}
+    for pid in pids:
+        with contextlib.suppress(OSError):
+            out[pid] = process_cpu_s(pid)
+    return out
+
+
+def schedstat_s(pids: Sequence[int]) -> tuple[float, float]:
+    """Time on a CPU and time runnable on a runqueue of the main threads of ``pids``."""
+    run = wait = 0
+    for pid in pids:
+        with contextlib.suppress(OSError):
+            fields = Path(f"/proc/{pid}/schedstat").read_text().split()
+            run, wait = run + int(fields[0]), wait + int(fields[1])
+    return run / 1e9, wait / 1e9
 
 
 def machine_cpu_s() -> tuple[float, float]:

@@ -31,7 +31,6 @@ uses a fresh SQLite database and, for RQ, a private redis-server when one is ins
 from __future__ import annotations
 
 import argparse
-import contextlib
 import json
 import os
 import statistics
@@ -50,25 +49,33 @@ sys.path.insert(0, str(REPO))
 from redis import Redis  # noqa: E402
 
 from benchmarks.service_cpu import (  # noqa: E402
+    DEFAULT_REDIS_URL,
     EvaluationClock,
     PrivateRedis,
     StorageClock,
-    process_cpu_s,
+    executed_robot_steps,
+    machine_cpu_s,
+    processes_cpu_s,
     redis_cpu_s,
+    schedstat_s,
+    start_workers,
 )
+from benchmarks.study_throughput_executors import WarmLocal, wait_for_workers  # noqa: E402
+from benchmarks.study_throughput_figures import (  # noqa: E402
+    WORKERS,
+    core_seconds,
+    ratios,
+    worker_time,
+)
+from benchmarks.study_throughput_report import report  # noqa: E402
 from core.spec import ExperimentSpec  # noqa: E402
 from core.study.plan import BUDGETS, study_plan  # noqa: E402
 from server.cli.bench import bench_evaluate  # noqa: E402
 from server.coordinator import Coordinator, CoordinatorConfig  # noqa: E402
-from server.execution.local import LocalExecutor  # noqa: E402
-from server.execution.rq_workers import live_workers  # noqa: E402
 from server.heap import freeze_startup_heap  # noqa: E402
 from server.storage import migrate, sqlite_url_for  # noqa: E402
 
 TARGET_RATIO = 0.9
-WORKERS = 2
-DEFAULT_REDIS_URL = os.environ.get("UMEVO_TEST_REDIS_URL", "redis://127.0.0.1:6379/0")
-CLOCK_TICK_S = 1.0 / os.sysconf("SC_CLK_TCK")
 
 
 def main() -> int:
@@ -157,27 +164,6 @@ def measure(args: argparse.Namespace, modes: Sequence[str], redis_url: str) -> d
     }
 
 
-def ratios(run: dict[str, Any], reference: float, bench_per_cpu_s: float) -> dict[str, float]:
-    """The run's throughput against the reference (2 x bench), against what the cores other
-    processes left could give, its evaluation's own speed against the bench's (per CPU
-    second), and what it would be had its workers never waited for a core (their wall time
-    then only computing and waiting for work)."""
-    cores = run["core_s"]
-    throughput = run["robot_steps"] / run["wall_s"]
-    available_s = WORKERS * run["wall_s"] - cores["other processes"]
-    workers = run["workers_s"]
-    unhindered_wall_s = (workers["computing"] + workers["waiting for work"]) / WORKERS
-    return {
-        "robot_steps_per_s": throughput,
-        "ratio": throughput / reference,
-        "ratio_of_available_cores": run["robot_steps"] / (available_s * bench_per_cpu_s),
-        "evaluation_speed_of_bench": run["robot_steps"] / cores["evaluation"] / bench_per_cpu_s,
-        "ratio_without_waiting_for_a_core": run["robot_steps"]
-        / unhindered_wall_s
-        / (WORKERS * bench_per_cpu_s),
-    }
-
-
 def _bench(repeats: int) -> tuple[float, float]:
     """`umevo bench evaluate`'s figure (robot-steps per wall second, one process) and the
     same per CPU second of this process (what it is on a core of its own)."""
@@ -185,75 +171,6 @@ def _bench(repeats: int) -> tuple[float, float]:
     figures = bench_evaluate(repeats=repeats)
     cpu_s = time.process_time() - started
     return figures["robot_steps_per_s"], figures["robot_steps"] * repeats / cpu_s
-
-
-def worker_time(wall_s: float, workers: int, run_s: float, runqueue_s: float) -> dict[str, float]:
-    """How the workers' main threads spent ``workers`` x ``wall_s`` (s): computing, runnable
-    but waiting for a core (the machine's other load), and blocked: waiting for work."""
-    return {
-        "computing": run_s,
-        "waiting for a core": runqueue_s,
-        "waiting for work": max(0.0, workers * wall_s - run_s - runqueue_s),
-    }
-
-
-def _schedstat_s(pids: Sequence[int]) -> tuple[float, float]:
-    """Time on a CPU and time runnable on a runqueue of the main threads of ``pids``."""
-    run = wait = 0
-    for pid in pids:
-        with contextlib.suppress(OSError):
-            fields = Path(f"/proc/{pid}/schedstat").read_text().split()
-            run, wait = run + int(fields[0]), wait + int(fields[1])
-    return run / 1e9, wait / 1e9
-
-
-def executed_robot_steps(steps: int, termination_steps: Sequence[int]) -> int:
-    """Robot-steps one individual's copies executed: a copy stopped at step s ran s steps,
-    a survivor (-1) all of them."""
-    return sum(steps if s < 0 else s for s in termination_steps)
-
-
-def core_seconds(
-    wall_s: float,
-    cores: int,
-    evaluation_s: float,
-    workers_s: float,
-    coordinator_s: float,
-    redis_s: float,
-    machine_busy_s: float,
-    machine_idle_s: float,
-) -> dict[str, float]:
-    """Where ``cores`` x ``wall_s`` went (core-seconds): our processes' parts, the rest of
-    the machine's busy time (other processes) and its idle time, scaled to add up exactly
-    to cores x wall (/proc/stat counts in clock ticks)."""
-    ours = workers_s + coordinator_s + redis_s
-    parts = {
-        "evaluation": evaluation_s,
-        "workers beyond evaluation": workers_s - evaluation_s,
-        "coordinator": coordinator_s,
-        "redis": redis_s,
-        "other processes": max(0.0, machine_busy_s - ours),
-        "idle": machine_idle_s,
-    }
-    total = sum(parts.values())
-    scale = cores * wall_s / total if total > 0 else 1.0
-    return {name: value * scale for name, value in parts.items()}
-
-
-def _machine_s() -> tuple[float, float]:
-    """Busy and idle CPU time of all cores since boot (from /proc/stat)."""
-    values = [int(v) for v in Path("/proc/stat").read_text().splitlines()[0].split()[1:]]
-    user, nice, system, idle, iowait, irq, softirq, steal = values[:8]
-    busy = user + nice + system + irq + softirq + steal
-    return busy * CLOCK_TICK_S, (idle + iowait) * CLOCK_TICK_S
-
-
-def _cpu_of(pids: Sequence[int]) -> dict[int, float]:
-    out = {}
-    for pid in pids:
-        with contextlib.suppress(OSError):
-            out[pid] = process_cpu_s(pid)
-    return out
 
 
 def run_once(specs: Sequence[ExperimentSpec], mode: str, redis_url: str) -> dict[str, Any]:
@@ -270,11 +187,11 @@ def run_once(specs: Sequence[ExperimentSpec], mode: str, redis_url: str) -> dict
                 redis_url, queue=queue, results_key=f"umevo:results:{queue}"
             )
             redis = executor.connection
-            workers = _start_workers(redis_url, queue)
-            _wait_for_workers(executor.connection, queue)
+            workers = start_workers(redis_url, queue, WORKERS)
+            wait_for_workers(executor.connection, queue, WORKERS)
             config = CoordinatorConfig(verify_results=True)  # as `umevo serve` with Redis
         else:
-            executor = _WarmLocal(WORKERS)
+            executor = WarmLocal(WORKERS)
             config = CoordinatorConfig()
         coordinator: Coordinator | None = None
         try:
@@ -285,21 +202,21 @@ def run_once(specs: Sequence[ExperimentSpec], mode: str, redis_url: str) -> dict
             coordinator = Coordinator(storage, executor, config)
             freeze_startup_heap()
             pids = [p.pid for p in workers] or executor.process_ids()
-            worker_cpu = _cpu_of(pids)
+            worker_cpu = processes_cpu_s(pids)
             redis_cpu = redis_cpu_s(redis) if redis is not None else 0.0
-            busy, idle = _machine_s()
-            sched = _schedstat_s(pids)
+            busy, idle = machine_cpu_s()
+            sched = schedstat_s(pids)
             started, cpu_started = time.perf_counter(), time.process_time()
             while coordinator.step():
                 pass
             wall = time.perf_counter() - started
             coordinator_cpu = time.process_time() - cpu_started
             storage_cpu = storage.clock()
-            sched_end = _schedstat_s(pids)
-            workers_now = _cpu_of(pids)
+            sched_end = schedstat_s(pids)
+            workers_now = processes_cpu_s(pids)
             workers_cpu = sum(workers_now[p] - worker_cpu.get(p, 0.0) for p in workers_now)
             redis_cpu = redis_cpu_s(redis) - redis_cpu if redis is not None else 0.0
-            busy_end, idle_end = _machine_s()
+            busy_end, idle_end = machine_cpu_s()
             evaluation = sum(executor.evaluation_cpu_s.values())
             steps, generations, status = 0, 0, set()
             for experiment_id, spec in zip(ids, specs, strict=True):
@@ -341,124 +258,6 @@ def run_once(specs: Sequence[ExperimentSpec], mode: str, redis_url: str) -> dict
             idle_end - idle,
         ),
     }
-
-
-class _WarmLocal(LocalExecutor):
-    """The embedded executor, its processes started and their kernels loaded before the
-    clock starts (a serving process keeps its pool across experiments); it adds up the
-    evaluation CPU its results report."""
-
-    def __init__(self, processes: int) -> None:
-        super().__init__(processes)
-        self.evaluation_cpu_s: dict[tuple[str, int], float] = {}
-        from server.execution.batch import run_job
-
-        pool = self._get_pool()
-        warm = _warm_job()
-        for future in [pool.submit(run_job, warm, "warm") for _ in range(4 * processes)]:
-            future.result()
-
-    def process_ids(self) -> list[int]:
-        return list(self._get_pool()._processes)  # type: ignore[attr-defined]
-
-    def poll(self, timeout_s: float) -> list[object]:
-        raw = super().poll(timeout_s)
-        for item in raw:
-            if isinstance(item, dict) and "evaluation_cpu_s" in item:
-                key = (str(item["experiment_id"]), int(item["generation"]))
-                self.evaluation_cpu_s[key] = self.evaluation_cpu_s.get(key, 0.0) + float(
-                    item["evaluation_cpu_s"]
-                )
-        return raw
-
-
-def _warm_job() -> dict[str, Any]:
-    import numpy as np
-
-    from core.evaluation.organiser import genome_layout
-    from server.execution.messages import EvaluationJob
-
-    spec = ExperimentSpec.model_validate({"evaluation": {"copies": 1, "steps": 50}})
-    genes = genome_layout(spec.organiser).n_genes
-    return EvaluationJob.build(
-        experiment_id="warm",
-        generation=0,
-        batch=0,
-        first_index=0,
-        attempt=1,
-        spec=spec,
-        generation_seed=0,
-        chromosomes=np.zeros((1, genes)),
-    ).to_json_dict()
-
-
-def _start_workers(redis_url: str, queue: str) -> list[subprocess.Popen[bytes]]:
-    env = os.environ | {"UMEVO_REDIS_URL": redis_url, "UMEVO_QUEUE": queue}
-    return [
-        subprocess.Popen(
-            [sys.executable, "-m", "server.cli.main", "worker", "--name", f"{queue}-{k}"],
-            cwd=REPO,
-            env=env,
-            stdout=subprocess.DEVNULL,
-            stderr=subprocess.DEVNULL,
-            start_new_session=True,
-        )
-        for k in range(WORKERS)
-    ]
-
-
-def _wait_for_workers(connection: Redis, queue: str, timeout_s: float = 120.0) -> None:
-    """Until both workers have registered (they warm their kernels before they do)."""
-    from rq import Queue
-
-    deadline = time.monotonic() + timeout_s
-    while len(live_workers(connection, queue=Queue(queue, connection=connection))) < WORKERS:
-        if time.monotonic() > deadline:
-            raise RuntimeError(f"{WORKERS} workers did not register within {timeout_s:.0f} s")
-        time.sleep(0.2)
-
-
-def report(figures: dict[str, Any]) -> str:
-    bench = ", ".join(f"{v / 1e6:.2f}" for v in figures["bench_evaluate_robot_steps_per_s"])
-    per_cpu = ", ".join(f"{v / 1e6:.2f}" for v in figures["bench_evaluate_robot_steps_per_cpu_s"])
-    lines = [
-        f"study throughput: {figures['runs']} experiments of the {figures['budget']} budget at "
-        f"once, {figures['generations']} generations each, {figures['workers']} workers; load "
-        "average " + ", ".join(f"{v:.1f}" for v in figures["load_average"]),
-        f"reference: 2 x bench evaluate ({bench} M robot-steps/s, before and after) = "
-        f"{figures['reference_robot_steps_per_s'] / 1e6:.2f} M robot-steps/s (per CPU "
-        f"second: {per_cpu} M)",
-    ]
-    for mode, runs in figures["modes"].items():
-        summary = figures["summary"][mode]
-        met = "met" if figures["target_met"][mode] else "NOT met"
-        lines.append(
-            f"\n{mode}: ratio {summary['ratio_median']:.2f} (median of {len(runs)}; target "
-            f"{figures['target_ratio']}: {met}); on the cores others left "
-            f"{summary['ratio_of_available_cores_median']:.2f}; its workers never waiting "
-            f"for a core {summary['ratio_without_waiting_for_a_core_median']:.2f}; the "
-            f"evaluation itself runs at {summary['evaluation_speed_of_bench_median']:.2f} of "
-            "bench speed per CPU second"
-        )
-        for run in runs:
-            lines.append(
-                f"  {run['wall_s']:6.1f} s, {run['robot_steps'] / 1e6:6.1f} M robot-steps, "
-                f"{run['robot_steps_per_s'] / 1e6:5.2f} M/s, ratio {run['ratio']:.2f}; "
-                "core-s: "
-                + ", ".join(f"{name} {value:.1f}" for name, value in run["core_s"].items())
-                + "; workers' s: "
-                + ", ".join(f"{name} {value:.1f}" for name, value in run["workers_s"].items())
-            )
-            storage = list(run["coordinator_storage"].items())[:5]
-            lines.append(
-                "    coordinator's storage CPU per generation: "
-                + ", ".join(
-                    f"{name} {row['calls'] / run['generations']:.1f} calls "
-                    f"{1000 * row['cpu_s'] / run['generations']:.1f} ms"
-                    for name, row in storage
-                )
-            )
-    return "\n".join(lines)
 
 
 if __name__ == "__main__":
