@@ -1,5 +1,5 @@
 """What the service costs in CPU beyond the evaluations: shared by `service_overhead.py` and
-`study_throughput.py`.
+`study_throughput.py` (and `scaling_costs.py`'s Redis figures).
 
 - `PrivateRedis`: a redis-server of the benchmark's own on a free port, so that Redis's CPU
   (INFO's ``used_cpu_sys`` + ``used_cpu_user``) is the benchmark's alone and not the other
