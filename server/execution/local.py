@@ -4,7 +4,10 @@ The pool uses the forkserver start method (spawn where there is none): workers s
 clean interpreter instead of forking a parent that may hold numba, threads or open sockets.
 Its processes may run at a lower priority (``nice``) than the process that made the pool, so
 that a server sharing the cores with them (``umevo serve``) answers at once when it has work;
-the evaluations are the same, only scheduled behind it.
+the evaluations are the same, only scheduled behind it. A generation split into three jobs or
+more has its moving-obstacle trajectory computed once, here, and carried to the process of each
+of its jobs (as the RQ executor carries it through Redis), instead of computed again by each
+of them: the same array bit for bit, so the same results.
 """
 
 from __future__ import annotations
@@ -20,11 +23,19 @@ from concurrent.futures import FIRST_COMPLETED, Future, ProcessPoolExecutor, wai
 from concurrent.futures.process import BrokenProcessPool
 from typing import Any
 
-from server.execution.batch import run_job, worker_name
+import numpy as np
+
+from core.evaluation.evaluate import provide_trajectory, trajectory
+from server.execution.batch import evaluate_job, job_spec, run_job, worker_name
 from server.execution.messages import BatchFailure, EvaluationJob
 
 log = logging.getLogger(__name__)
 MAX_NICE = 19
+# Carrying a generation's trajectory (~2.2 ms to compute) saves each job but one its own
+# computation, and costs this process one, on the coordinator's path, and the copies: for a
+# paper-size generation in 8 jobs, 117 -> 106 ms of CPU in all; in 4, 101 -> 95; in 2 it
+# saved nothing (93 both ways) and made each generation 2.6 ms later.
+CARRY_FROM_JOBS = 3
 
 
 class LocalExecutor:
@@ -59,12 +70,13 @@ class LocalExecutor:
         if job_id in self._futures:
             return
         payload = job.to_json_dict()
+        poses = _carried_trajectory(job)
         try:
-            future = self._get_pool().submit(_run_here, payload)
+            future = self._get_pool().submit(_run_here, payload, poses)
         except BrokenProcessPool:
             log.warning("the local process pool broke; starting a new one")
             self._discard_pool()
-            future = self._get_pool().submit(_run_here, payload)
+            future = self._get_pool().submit(_run_here, payload, poses)
         self._futures[job_id] = (job, future)
 
     def poll(self, timeout_s: float) -> list[object]:
@@ -159,9 +171,25 @@ def lower_priority(nice: int) -> None:
         os.nice(nice)  # the kernel stops at 19
 
 
-def _run_here(job: dict[str, Any]) -> dict[str, Any]:
-    """``run_job`` in a pool process, named after that process."""
-    return run_job(job, worker_name())
+def _carried_trajectory(job: EvaluationJob) -> np.ndarray | None:
+    """The job's generation's trajectory, to carry to its process, where the generation is
+    split into `CARRY_FROM_JOBS` jobs or more (computed once in this process: `trajectory`'s
+    cache holds it for the next job); None otherwise, and its process computes it."""
+    if job.jobs_per_generation() < CARRY_FROM_JOBS:
+        return None
+    try:
+        return trajectory(job_spec(job), job.generation_seed)
+    except ValueError:  # a spec it cannot be evaluated under: its process reports why
+        return None
+
+
+def _run_here(job: dict[str, Any], poses: np.ndarray | None) -> dict[str, Any]:
+    """``run_job`` in a pool process, named after that process, with the generation's
+    trajectory ``poses`` where they were carried."""
+    request = EvaluationJob.model_validate(job)
+    if poses is not None:
+        provide_trajectory(job_spec(request), request.generation_seed, poses)
+    return evaluate_job(request, worker_name())
 
 
 def _outcome(job: EvaluationJob, future: Future[dict[str, Any]]) -> object:

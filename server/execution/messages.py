@@ -215,6 +215,16 @@ class EvaluationJob(BatchIds):
     def n_chromosomes(self) -> int:
         return self.chromosomes.rows
 
+    def jobs_per_generation(self) -> float:
+        """About how many jobs this job's generation is split into: its population, as its
+        spec says, over this job's chromosomes (a spec without one: as if the generation
+        were as large as one can be). Above 1, other jobs share the generation's
+        moving-obstacle trajectory, which is then worth computing once and carrying to
+        each job instead of computed by each."""
+        size = self.spec.get("ga", {}).get("population_size")
+        population = size if isinstance(size, int) else MAX_INDIVIDUALS + 1
+        return population / self.n_chromosomes
+
     def chromosome_array(self) -> np.ndarray:
         """The chromosomes as a (B, n_genes) float64 array."""
         return self.chromosomes.array()

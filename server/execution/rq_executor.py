@@ -25,7 +25,6 @@ from rq.job import Job, JobStatus
 from rq.serializers import JSONSerializer
 
 from server.execution.messages import (
-    MAX_INDIVIDUALS,
     RESULTS_KEY,
     EvaluationJob,
     check_results_key,
@@ -214,7 +213,7 @@ class RQExecutor:
         kwargs = {} if self.results_key == RESULTS_KEY else {"results_key": self.results_key}
         # A generation of one job is evaluated by one worker: carrying its trajectory would
         # only move the computation here, and add a write and a read.
-        if self._trajectories is not None and job.n_chromosomes < _population_size(job):
+        if self._trajectories is not None and job.jobs_per_generation() > 1:
             kwargs["trajectory"] = self._trajectories.key_for(job)
         return self.queue.enqueue_call(
             EVALUATE_FUNCTION,
@@ -227,12 +226,6 @@ class RQExecutor:
             job_id=job.job_id(),
             unique=True,
         )
-
-
-def _population_size(job: EvaluationJob) -> int:
-    """The job's generation's size, as its spec says (a spec without it: no bound)."""
-    size = job.spec.get("ga", {}).get("population_size")
-    return size if isinstance(size, int) else MAX_INDIVIDUALS + 1
 
 
 def _decode(item: bytes | str) -> object:

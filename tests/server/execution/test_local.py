@@ -8,7 +8,7 @@ import time
 import numpy as np
 import pytest
 
-from core.evaluation.evaluate import evaluate
+from core.evaluation.evaluate import evaluate, trajectory
 from core.spec import ExperimentSpec
 from server.execution import LocalExecutor, RQExecutor, make_executor
 from server.execution.errors import InvalidResult
@@ -144,3 +144,45 @@ def test_make_executor_passes_the_niceness_to_the_local_pool() -> None:
     local = make_executor(None, 2, nice=7)
     assert isinstance(local, LocalExecutor) and local.nice == 7
     local.close()
+
+
+def _unusable_trajectory(spec: ExperimentSpec, generation_seed: int) -> np.ndarray:
+    poses = np.array(trajectory(spec, generation_seed))
+    poses[-1, 0, 0] = np.nan  # provide_trajectory refuses it where it arrives
+    return poses
+
+
+def test_a_split_generation_carries_the_trajectory_computed_here_to_the_pool_processes(
+    monkeypatch: pytest.MonkeyPatch,
+) -> None:
+    spec = tiny_spec()
+    rows = chromosomes(spec, 4)
+    jobs = split_jobs(spec, rows, [2, 2])  # jobs of 2 in a generation of 100: about 50 jobs
+    monkeypatch.setattr("server.execution.local.trajectory", _unusable_trajectory)
+    with LocalExecutor(2) as executor:
+        for job in jobs:
+            executor.submit(job)
+        raws: list[object] = []
+        deadline = time.monotonic() + 60
+        while len(raws) < len(jobs) and time.monotonic() < deadline:
+            raws += executor.poll(timeout_s=5.0)
+    assert len(raws) == len(jobs), "not every batch came back"
+    # Each process used the array this process computed (and refused it), not its own.
+    for raw in raws:
+        assert isinstance(raw, dict) and "not finite" in raw["error"]
+
+
+def test_a_generation_in_two_jobs_computes_its_trajectory_in_each_pool_process(
+    monkeypatch: pytest.MonkeyPatch,
+) -> None:
+    spec = ExperimentSpec.model_validate(
+        {"evaluation": {"copies": 2, "steps": 100}, "ga": {"population_size": 4}}
+    )
+    rows = chromosomes(spec, 4)
+    jobs = split_jobs(spec, rows, [2, 2])  # carrying would save nothing here
+    monkeypatch.setattr("server.execution.local.trajectory", _unusable_trajectory)
+    with LocalExecutor(2) as executor:
+        for job in jobs:
+            executor.submit(job)
+        results = collect(executor, jobs)
+    assert_bit_identical(results, evaluate(spec, rows, GENERATION_SEED))
