@@ -32,8 +32,10 @@ from pathlib import Path
 from typing import Any
 
 from redis import Redis
+from rq import Queue
 
 from server.execution.rq_executor import RQExecutor
+from server.execution.rq_workers import live_workers
 from server.storage import SqlStorage
 
 REPO = Path(__file__).resolve().parents[1]
@@ -207,6 +209,16 @@ def start_workers(
         )
         for k in range(n)
     ]
+
+
+def wait_for_workers(connection: Redis, queue: str, workers: int, timeout_s: float = 120.0) -> None:
+    """Until ``workers`` workers have registered on ``queue`` (they warm their kernels before
+    they do): a run started before would size its first batches for fewer workers."""
+    deadline = time.monotonic() + timeout_s
+    while len(live_workers(connection, queue=Queue(queue, connection=connection))) < workers:
+        if time.monotonic() > deadline:
+            raise RuntimeError(f"{workers} workers did not register within {timeout_s:.0f} s")
+        time.sleep(0.2)
 
 
 class StorageClock(SqlStorage):

@@ -86,6 +86,7 @@ from benchmarks.service_cpu import (  # noqa: E402
     PrivateRedis,
     service_share,
     start_workers,
+    wait_for_workers,
 )
 from benchmarks.service_overhead_clocks import GarbageCollections, Recorder  # noqa: E402
 from benchmarks.service_overhead_figures import (  # noqa: E402
@@ -171,6 +172,7 @@ def measure(args: argparse.Namespace) -> dict[str, Any]:
         queue = f"umevo-bench-{uuid.uuid4().hex[:8]}"
         results_key = f"umevo:results:{queue}"
         workers = start_workers(args.redis_url, queue, args.workers, Path(args.worker_tree))
+        wait_for_workers(Redis.from_url(args.redis_url), queue, args.workers)
         recorder = Recorder(
             worker_pids=[p.pid for p in workers],
             redis=Redis.from_url(args.redis_url),

@@ -59,8 +59,9 @@ from benchmarks.service_cpu import (  # noqa: E402
     redis_cpu_s,
     schedstat_s,
     start_workers,
+    wait_for_workers,
 )
-from benchmarks.study_throughput_executors import WarmLocal, wait_for_workers  # noqa: E402
+from benchmarks.study_throughput_executors import WarmLocal  # noqa: E402
 from benchmarks.study_throughput_figures import (  # noqa: E402
     WORKERS,
     core_seconds,

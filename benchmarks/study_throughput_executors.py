@@ -1,17 +1,13 @@
 """The executors `study_throughput.py` runs its workload on, besides `EvaluationClock` (RQ):
 the embedded process pool warmed before the clock starts and adding up the evaluation CPU its
-results report, and the wait for the RQ workers to register."""
+results report."""
 
 from __future__ import annotations
 
-import time
 from typing import Any
-
-from redis import Redis
 
 from core.spec import ExperimentSpec
 from server.execution.local import LocalExecutor
-from server.execution.rq_workers import live_workers
 
 
 class WarmLocal(LocalExecutor):
@@ -61,14 +57,3 @@ def warm_job() -> dict[str, Any]:
         generation_seed=0,
         chromosomes=np.zeros((1, genes)),
     ).to_json_dict()
-
-
-def wait_for_workers(connection: Redis, queue: str, workers: int, timeout_s: float = 120.0) -> None:
-    """Until ``workers`` workers have registered (they warm their kernels before they do)."""
-    from rq import Queue
-
-    deadline = time.monotonic() + timeout_s
-    while len(live_workers(connection, queue=Queue(queue, connection=connection))) < workers:
-        if time.monotonic() > deadline:
-            raise RuntimeError(f"{workers} workers did not register within {timeout_s:.0f} s")
-        time.sleep(0.2)
