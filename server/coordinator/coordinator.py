@@ -81,7 +81,15 @@ class Coordinator(GenerationBoundary):
         busy = False
         for experiment_id in candidates:
             active = self._active.get(experiment_id)
-            if active is not None and now < active.next_check and not active.looks_complete():
+            # A boundary puts the next check off (it is as good as a look), so generations
+            # shorter than check_interval_s would never be looked at: the lease is renewed
+            # when due all the same.
+            if (
+                active is not None
+                and now < active.next_check
+                and now < active.lease_renew_at
+                and not active.looks_complete()
+            ):
                 busy = True
                 continue
             if active is not None and not active.needs_storage(now):
@@ -108,7 +116,7 @@ class Coordinator(GenerationBoundary):
             active = self._active.get(experiment_id)
             if active is None or active.looks_complete():
                 return poll_s  # looked at in every step
-            due = min(due, active.next_check)
+            due = min(due, active.next_check, active.lease_renew_at)
         return max(min(due - time.monotonic(), self.config.check_interval_s), poll_s)
 
     def _look_at(self, experiment_id: str, now: float) -> bool:

@@ -312,3 +312,35 @@ def test_a_step_waits_for_results_no_longer_than_until_the_next_scan_for_new_wor
     began, wait = executor.waits[-1]
     assert began + wait == pytest.approx(coordinator._next_scan, abs=0.05)
     assert began + wait < coordinator._active[experiment.id].next_check - 0.3
+
+
+class AnswersAtOnce(InProcessExecutor):
+    """Runs each job in this process when it is submitted; its results come at the next poll."""
+
+    def submit(self, job: EvaluationJob) -> None:
+        self.outbox.append(run_job(job.to_json_dict(), "test:1"))
+
+
+def test_the_lease_is_renewed_while_every_generation_ends_before_a_check_is_due(
+    tmp_path: Any, monkeypatch: pytest.MonkeyPatch
+) -> None:
+    clock = [1000.0]
+    monkeypatch.setattr(time, "monotonic", lambda: clock[0])
+    storage = CountingStorage.from_url(migrated_sqlite(tmp_path))
+    storage.calls = Counter()
+    spec = {**SPEC, "ga": {**SPEC["ga"], "generations": 40}}
+    experiment = storage.create_experiment(spec, spec["seed"], spec["name"])
+    config = CoordinatorConfig(
+        batch_size=4, lease_ttl_s=3.0, check_interval_s=0.25, poll_interval_s=0.0
+    )
+    coordinator = Coordinator(storage, AnswersAtOnce(), config)
+    storage.counting = True
+    for _ in range(30):  # a generation every 0.1 s: each boundary puts the next check off
+        assert coordinator.step(only=experiment.id)
+        clock[0] += 0.1
+    storage.counting = False
+    assert storage.get_generation(experiment.id, 29).status.value == "complete"
+    # The first look takes the lease for 3 s; it is extended every 1 s (a third of it) while
+    # the run goes on, or another coordinator could take the experiment over mid-run.
+    assert storage.calls["acquire_lease"] >= 3
+    assert storage.calls["complete_and_start_generation"] >= 29
