@@ -57,9 +57,9 @@ class Case:
     # database server's time included, as measured). None: cpu on SQLite, wall on Postgres.
     basis: str | None = None
     # What-if, to see where the loss is: "even" batches (no spread of individuals' times),
-    # or a "free coordinator" (none of its costs).
+    # or a "free coordinator" (none of its measured costs; the trajectory stays).
     ablate: str | None = None
-    check_interval_s: float | None = None  # None: the coordinator's 0.25 s
+    storage_look_every: int | None = None  # None: the coordinator's 4 (a look every 1 s)
 
 
 CASES = (
@@ -111,7 +111,7 @@ CASES = (
         "sqlite",
         STUDY,
         batch_size=50,
-        check_interval_s=2.0,
+        storage_look_every=8,
         group="remedy",
     ),
     Case("study, Postgres, 2 coordinators", "pg", STUDY, coordinators=2, group="remedy"),
@@ -222,13 +222,14 @@ def predict(
                 boundary_s=0.0,
                 result_s=0.0,
                 look_s=0.0,
+                check_s=0.0,
                 submit_s=0.0,
                 submit_s_per_chromosome=0.0,
                 submit_redis_s=0.0,
                 submit_redis_s_per_chromosome=0.0,
             )
-        if case.check_interval_s is not None:
-            costs = costs.scaled(check_interval_s=case.check_interval_s)
+        if case.storage_look_every is not None:
+            costs = costs.scaled(storage_look_every=case.storage_look_every)
         for w in workers:
             scenario = Scenario(
                 workers=w,

@@ -5,12 +5,20 @@ What each process does mirrors the service (server/coordinator/coordinator.py,
 server/execution/rq_executor.py, worker/):
 
 - A coordinator is one thread that serves, in arrival order, every result of its
-  experiments and every periodic look at them (each `check_interval_s`, while a generation
-  is out: get_experiment, get_generation, pending_or_expired_tasks). A result costs
-  `result_s` (validate, record_results, count). When a generation's last result is stored
-  the coordinator tells the GA, asks for the next population and stores both in one boundary
-  transaction (`boundary_s`), then submits the jobs one by one (`submit_s`, of which Redis
-  serves `submit_redis_s`); a job can start as soon as it is submitted.
+  experiments and every check of them. A result costs `result_s` (validate, record_results,
+  count). When a generation's last result is stored the coordinator tells the GA, asks for
+  the next population and stores both in one boundary transaction (`boundary_s`), then
+  submits the jobs one by one (`submit_s`, of which Redis serves `submit_redis_s`); a job
+  can start as soon as it is submitted. A generation of more than one job has its
+  moving-obstacle trajectory computed once, on the coordinator, as its first job is
+  submitted (`trajectory_s`: `TrajectoryPublisher.key_for`); its write to Redis, and each
+  worker's read of it, are not measured and not counted.
+- Checks (`Active.next_check`, `needs_storage`): each experiment whose generation is out is
+  checked `check_interval_s` after its boundary and after each check; a check reads storage
+  (get_experiment, get_generation, pending_or_expired_tasks: `look_s`) once
+  `check_interval_s` x `storage_look_every` has passed since the boundary or the last such
+  look; the checks between only ask the executor which jobs are lost (`check_s`, not
+  measured: 0 unless given). A generation shorter than `check_interval_s` is never checked.
 - Batches: UMEVO_BATCH_SIZE, or population / live workers (the coordinator counts all the
   workers, whatever number of experiments share them).
 - Redis is one single-threaded server: each job's Redis work (submission, the worker's
@@ -20,17 +28,20 @@ server/execution/rq_executor.py, worker/):
   concurrently (the measured per-call latency is inside the coordinator's own times).
 - A worker takes jobs from one FIFO queue: Redis work (one visit per job, for all of RQ's
   commands), its own per-job overhead (RQ bookkeeping, decoding, the waits of its Redis
-  round trips), the moving-obstacle trajectory
-  unless it has it (a cache of 8 per process, and an idle worker computes the next
-  generation of its last job's experiment ahead), then evaluates its batch. An individual's
+  round trips), the trajectory only for a generation of one job (carried otherwise) and
+  unless it has it (a cache of 8 per process; after such a job a worker that finds the
+  queue empty computes the next generation's ahead, `prepare_next_generation`, and a job
+  that arrives meanwhile waits for it), then evaluates its batch. An individual's
   evaluation time is drawn from a gamma distribution with the measured mean and spread
   (robots die young in a young population), so equal-sized batches take unequal times and a
   generation waits for its slowest batch.
 
 Left out: network latency beyond Redis's round trips, worker machines of unequal speed,
 Redis's memory and bandwidth, the database server's own CPU limit (Postgres), lease
-renewals and the coordinator's scan for new experiments, verification's re-evaluations,
-garbage collections, failures and re-dispatch.
+renewals (the first check 5 s after the last renewal: a look and a lease write) and the
+coordinator's scan for new experiments, a check's lateness when the coordinator's wait for
+results began just before it fell due (up to `poll_interval_s`), verification's
+re-evaluations, garbage collections, failures and re-dispatch.
 """
 
 from __future__ import annotations
@@ -56,7 +67,7 @@ class Costs:
     population: int = 100
     worker_s: float = 0.006  # a worker's own time per job beyond evaluating (CPU + waits)
     worker_s_per_chromosome: float = 0.0  # decoding grows with the batch
-    trajectory_s: float = 0.002  # the generation's moving obstacles, unless cached
+    trajectory_s: float = 0.002  # a generation's moving obstacles, computed once
     worker_redis_s: float = 0.0008  # Redis's time per job on the worker's side
     submit_s: float = 0.0006  # coordinator's time to submit a job (RQ enqueue)
     submit_s_per_chromosome: float = 0.0
@@ -64,8 +75,10 @@ class Costs:
     submit_redis_s_per_chromosome: float = 0.0
     boundary_s: float = 0.008  # tell, ask, the boundary transaction, building the jobs
     result_s: float = 0.004  # validating and storing one result
-    look_s: float = 0.003  # one periodic look at a running experiment
+    look_s: float = 0.003  # a check that reads storage (three reads)
+    check_s: float = 0.0  # a check that asks only which jobs are lost (not measured)
     check_interval_s: float = 0.25
+    storage_look_every: int = 4  # checks per look that reads storage (CoordinatorConfig's)
     write_share: float = 0.5  # of coordinator work, the part inside a write transaction
     single_writer: bool = True  # SQLite: one writer across all coordinators
 
@@ -125,6 +138,7 @@ class _Job:
     generation: int
     chromosomes: int
     evaluation_s: float
+    carried: bool  # its trajectory computed by the coordinator (a generation of > 1 job)
 
 
 @dataclass
@@ -134,6 +148,7 @@ class _Experiment:
     generation: int = 0
     outstanding: int = 0
     done: bool = False
+    next_storage_look: float = 0.0  # when a check next reads storage
     ends: list[float] = field(default_factory=list)  # each generation's end
     serial: list[float] = field(default_factory=list)  # each generation's serial time
 
@@ -164,7 +179,6 @@ class Model:
         self.experiments = [
             _Experiment(i, i % scenario.coordinators) for i in range(scenario.experiments)
         ]
-        self.looks_due = [False] * scenario.coordinators
         self.busy = _Busy()
         self.all_done = self.env.event()
         self.finished = 0
@@ -204,7 +218,8 @@ class Model:
     # -- processes --------------------------------------------------------------------------
 
     def _boundary(self, k: int, e: _Experiment) -> Generator[Any, Any, None]:
-        """Tell, ask, one boundary transaction, then submit the generation's jobs."""
+        """Tell, ask, one boundary transaction, then submit the generation's jobs; its
+        checks start over from here (`GenerationBoundary._complete_with`)."""
         yield from self._coordinator_work(k, self.c.boundary_s)
         pop = self.c.population
         mean = self.c.evaluation_s / pop
@@ -214,29 +229,49 @@ class Model:
         size = self.s.batch(pop)
         bounds = [(a, min(a + size, pop)) for a in range(0, pop, size)]
         e.outstanding = len(bounds)
-        for a, b in bounds:
+        carried = len(bounds) > 1  # RQExecutor._enqueue: jobs_per_generation() > 1
+        for i, (a, b) in enumerate(bounds):
             n = b - a
             redis_s = self.c.submit_redis_s + n * self.c.submit_redis_s_per_chromosome
             own = self.c.submit_s + n * self.c.submit_s_per_chromosome - redis_s
+            if carried and i == 0:  # the trajectory, computed as the first job is enqueued
+                own += self.c.trajectory_s
             start = self.env.now
             yield self.env.timeout(max(0.0, own))
             yield from self._redis(redis_s)
             self.busy.add(f"coordinator {k}", start, self.env.now)
-            self.queue.put(_Job(e.index, e.generation, n, float(times[a:b].sum())))
+            self.queue.put(_Job(e.index, e.generation, n, float(times[a:b].sum()), carried))
+        e.next_storage_look = self.env.now + self.c.check_interval_s * self.c.storage_look_every
+        self.env.process(self._check_later(e, e.generation))
+
+    def _check_later(self, e: _Experiment, generation: int) -> Generator[Any, Any, None]:
+        """The experiment's next check falls due (`Active.next_check`)."""
+        yield self.env.timeout(self.c.check_interval_s)
+        self.inboxes[e.coordinator].put(("check", e, generation))
+
+    def _check(self, k: int, e: _Experiment) -> Generator[Any, Any, None]:
+        """One check (`Coordinator.step`): a look that reads storage once its time has come
+        (`Active.needs_storage`), else only the executor's lost jobs."""
+        now = self.env.now
+        self.env.process(self._check_later(e, e.generation))  # next_check = now + interval
+        if now >= e.next_storage_look - 1e-9:  # (the timeouts' sums round)
+            e.next_storage_look = now + self.c.check_interval_s * self.c.storage_look_every
+            yield from self._coordinator_work(k, self.c.look_s)
+        else:
+            yield from self._hold(f"coordinator {k}", self.c.check_s)
 
     def coordinator(self, k: int) -> Generator[Any, Any, None]:
-        mine = [e for e in self.experiments if e.coordinator == k]
-        for e in mine:
-            yield from self._boundary(k, e)
+        for e in self.experiments:
+            if e.coordinator == k:
+                yield from self._boundary(k, e)
         inbox = self.inboxes[k]
         while True:
-            kind, e = yield inbox.get()
-            if e is not None and e.done:
+            kind, e, generation = yield inbox.get()
+            if e.done:
                 continue
-            if kind == "looks":
-                self.looks_due[k] = False
-                running = sum(1 for x in mine if x.outstanding and not x.done)
-                yield from self._coordinator_work(k, running * self.c.look_s)
+            if kind == "check":
+                if generation == e.generation:  # else a boundary since: its checks follow it
+                    yield from self._check(k, e)
                 continue
             yield from self._coordinator_work(k, self.c.result_s)
             e.outstanding -= 1
@@ -252,51 +287,38 @@ class Model:
                 continue
             yield from self._boundary(k, e)
 
-    def looks(self, k: int) -> Generator[Any, Any, None]:
-        """Every check_interval_s coordinator k looks at each of its experiments whose
-        generation is out, in one round of its loop (at most one round waits)."""
-        yield self.env.timeout(self.c.check_interval_s * self.rng.uniform())
-        while not self.all_done.triggered:
-            if not self.looks_due[k]:
-                self.looks_due[k] = True
-                self.inboxes[k].put(("looks", None))
-            yield self.env.timeout(self.c.check_interval_s)
-
     def worker(self, w: int) -> Generator[Any, Any, None]:
-        cached: OrderedDict[tuple[int, int], None] = OrderedDict()
-        ahead: tuple[int, int] | None = None  # what an idle wait prepares
+        name = f"worker {w}"
+        computed: OrderedDict[tuple[int, int], None] = OrderedDict()  # its trajectory cache
+        upcoming: tuple[int, int] | None = None  # what prepare_next_generation computes
         while True:
-            idle_from = self.env.now
+            if upcoming is not None and not self.queue.items:
+                # Nothing waits: compute ahead; a job that arrives meanwhile waits for it.
+                yield from self._hold(name, self.c.trajectory_s)
+                _remember(computed, upcoming)
             job: _Job = yield self.queue.get()
-            key = (job.experiment, job.generation)
-            if ahead is not None and self.env.now - idle_from >= self.c.trajectory_s:
-                cached[ahead] = None  # prepared while waiting
-            name = f"worker {w}"
             yield from self._redis(self.c.worker_redis_s)  # dequeue, bookkeeping, the push
             self.busy.add(name, self.env.now - self.c.worker_redis_s, self.env.now)
             own = self.c.worker_s + job.chromosomes * self.c.worker_s_per_chromosome
-            if key not in cached:
-                own += self.c.trajectory_s
-            cached[key] = None
-            cached.move_to_end(key)
-            while len(cached) > TRAJECTORY_CACHE:
-                cached.popitem(last=False)
+            key = (job.experiment, job.generation)
+            if not job.carried:
+                if key not in computed:
+                    own += self.c.trajectory_s
+                _remember(computed, key)
             start = self.env.now
             yield self.env.timeout(own + job.evaluation_s)
             self.busy.add(name, start, start + own)
             self.busy.add(f"evaluating {w}", start + own, self.env.now)
-            ahead = (job.experiment, job.generation + 1)
-            self.inboxes[self.experiments[job.experiment].coordinator].put(
-                ("result", self.experiments[job.experiment])
-            )
+            # A carried trajectory's next generation comes carried too: nothing to prepare.
+            upcoming = None if job.carried else (job.experiment, job.generation + 1)
+            e = self.experiments[job.experiment]
+            self.inboxes[e.coordinator].put(("result", e, job.generation))
 
     # -- running ----------------------------------------------------------------------------
 
     def run(self) -> Outcome:
         for k in range(self.s.coordinators):
             self.env.process(self.coordinator(k))
-        for k in range(self.s.coordinators):
-            self.env.process(self.looks(k))
         for w in range(self.s.workers):
             self.env.process(self.worker(w))
         self.env.run(until=self.all_done)
@@ -330,6 +352,14 @@ class Model:
             jobs_per_generation=math.ceil(self.c.population / self.s.batch(self.c.population)),
             bottleneck=_bottleneck(utilisation, self.c.single_writer and self.s.coordinators > 1),
         )
+
+
+def _remember(cache: OrderedDict[tuple[int, int], None], key: tuple[int, int]) -> None:
+    """Use ``key`` in a least-recently-used cache of TRAJECTORY_CACHE entries."""
+    cache[key] = None
+    cache.move_to_end(key)
+    while len(cache) > TRAJECTORY_CACHE:
+        cache.popitem(last=False)
 
 
 def _bottleneck(utilisation: dict[str, float], contended_lock: bool) -> str:

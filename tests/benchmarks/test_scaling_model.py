@@ -15,7 +15,7 @@ from benchmarks.scaling_sim import Costs, Scenario, simulate
 
 SCRIPT = Path(__file__).resolve().parents[2] / "benchmarks" / "scaling_model.py"
 
-# Even batches, no periodic looks, no trajectory: every cost is a plain sum.
+# Even batches, no checks costed, no trajectory: every cost is a plain sum.
 EXACT = Costs(
     evaluation_s=0.2,
     individual_cv=0.0,
@@ -107,6 +107,52 @@ def test_uneven_batches_make_a_generation_wait_for_its_slowest() -> None:
     assert single.efficiency == pytest.approx(
         simulate(EXACT, Scenario(workers=1, generations=8)).efficiency, rel=0.02
     )
+
+
+# Only one cost at a time: what it costs, and where it lands, is then exact.
+BARE = EXACT.scaled(
+    population=4,
+    worker_s=0.0,
+    worker_s_per_chromosome=0.0,
+    worker_redis_s=0.0,
+    submit_s=0.0,
+    submit_s_per_chromosome=0.0,
+    submit_redis_s=0.0,
+    boundary_s=0.0,
+    result_s=0.0,
+)
+
+
+@pytest.mark.parametrize("every", [1, 2, 4, 8])
+def test_a_check_reads_storage_once_every_storage_look_every_checks(every: int) -> None:
+    # A 10.1 s generation is checked 0.25, 0.5, ... 10.0 s after its boundary: 40 checks,
+    # of which 40 / every read storage (look_s) and the rest only ask for lost jobs (check_s).
+    costs = BARE.scaled(evaluation_s=10.1, look_s=0.01, check_s=0.001, storage_look_every=every)
+    outcome = simulate(costs, Scenario(workers=1, generations=4))
+    looks = 40 // every
+    per_generation = looks * costs.look_s + (40 - looks) * costs.check_s
+    assert outcome.utilisation["coordinator"] == pytest.approx(per_generation / 10.1, rel=1e-9)
+
+
+def test_a_generation_shorter_than_the_check_interval_is_never_checked() -> None:
+    # Each boundary puts the experiment's next check check_interval_s off.
+    costs = BARE.scaled(evaluation_s=0.2, look_s=0.01, check_s=0.001)
+    outcome = simulate(costs, Scenario(workers=1, generations=6))
+    assert outcome.utilisation["coordinator"] == 0.0
+
+
+def test_a_generation_of_several_jobs_has_its_trajectory_computed_once_by_the_coordinator() -> None:
+    costs = BARE.scaled(evaluation_s=1.0, trajectory_s=0.1)
+    # Two jobs: the coordinator computes it before submitting the first, no worker does.
+    two = simulate(costs, Scenario(workers=2, generations=5))
+    assert two.jobs_per_generation == 2
+    assert two.utilisation["coordinator"] == pytest.approx(0.1 / 0.6, rel=1e-9)
+    assert two.utilisation["workers"] == pytest.approx(two.efficiency, rel=1e-9)
+    # One job: its worker computes it, ahead of the next generation while it waits for it.
+    one = simulate(costs, Scenario(workers=1, generations=5))
+    assert one.utilisation["coordinator"] == 0.0
+    assert one.efficiency == pytest.approx(1.0 / 1.1, rel=1e-9)
+    assert one.utilisation["workers"] == pytest.approx(1.0, rel=1e-9)
 
 
 def test_batches_follow_the_services_split_or_the_configured_size() -> None:
