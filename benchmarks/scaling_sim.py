@@ -18,7 +18,8 @@ server/execution/rq_executor.py, worker/):
   (get_experiment, get_generation, pending_or_expired_tasks: `look_s`) once
   `check_interval_s` x `storage_look_every` has passed since the boundary or the last such
   look; the checks between only ask the executor which jobs are lost (`check_s`, not
-  measured: 0 unless given). A generation shorter than `check_interval_s` is never checked.
+  measured: 0 unless given). A generation shorter than `check_interval_s` is not checked
+  (but for the lease's renewal every 5 s, left out below).
 - Batches: UMEVO_BATCH_SIZE, or population / live workers (the coordinator counts all the
   workers, whatever number of experiments share them).
 - Redis is one single-threaded server: each job's Redis work (submission, the worker's
@@ -38,7 +39,7 @@ server/execution/rq_executor.py, worker/):
 
 Left out: network latency beyond Redis's round trips, worker machines of unequal speed,
 Redis's memory and bandwidth, the database server's own CPU limit (Postgres), lease
-renewals (the first check 5 s after the last renewal: a look and a lease write) and the
+renewals (a look and a lease write every 5 s, due even between checks) and the
 coordinator's scan for new experiments, a check's lateness when the coordinator's wait for
 results began just before it fell due (up to `poll_interval_s`), verification's
 re-evaluations, garbage collections, failures and re-dispatch.
