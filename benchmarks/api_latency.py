@@ -2,7 +2,8 @@
 `umevo serve` (SQLite in a fresh data dir, its local process pool, no Redis) whose evaluation
 keeps every pool process busy for the whole window.
 
-    python benchmarks/api_latency.py [--clients 50] [--seconds 30] [--think-s 0] [--json]
+    python benchmarks/api_latency.py [--clients 50] [--seconds 30] [--think-s 0]
+        [--coordinator-process] [--json]
 
 It starts `umevo serve` on a free port, submits a spec of 1000 x 5 x 2000 (ten times the
 paper's population, so evaluation dominates each generation) with 20 000 generations, waits
@@ -30,6 +31,11 @@ this process's CPU time). The clients run
 in this process, on the same machine: their own scheduling delay is part of each latency, as
 it is for any client on a loaded machine. `UMEVO_*` variables in the environment reach the
 server (e.g. `UMEVO_EVALUATION_NICE=0` to measure without the pool's lowered priority).
+
+`--coordinator-process`: the same work split over two processes on the same data directory,
+`umevo serve --no-coordinator` (the API) and `umevo coordinator` (the coordinator and its
+process pool), so that the coordinator's work does not hold the API process's GIL; the cores
+are then reported for the API process, the coordinator process and its pool.
 """
 
 from __future__ import annotations
@@ -78,15 +84,15 @@ def _free_port() -> int:
         return int(s.getsockname()[1])
 
 
-def _start_serve(data_dir: Path, port: int, log_path: Path) -> subprocess.Popen[bytes]:
-    """`umevo serve` in its own session (so killpg reaches its process pool)."""
+def _start(data_dir: Path, command: list[str], log_path: Path) -> subprocess.Popen[bytes]:
+    """`umevo <command>` in its own session (so killpg reaches its process pool)."""
     env = {
         k: v for k, v in os.environ.items() if k not in ("UMEVO_DATABASE_URL", "UMEVO_REDIS_URL")
     }
     env |= {"UMEVO_DATA_DIR": str(data_dir), "UMEVO_API_TOKEN": TOKEN}
     env["PYTHONPATH"] = os.pathsep.join(filter(None, [str(REPO), env.get("PYTHONPATH")]))
     return subprocess.Popen(
-        [sys.executable, "-m", "server.cli.main", "serve", "--port", str(port)],
+        [sys.executable, "-m", "server.cli.main", *command],
         cwd=REPO,
         env=env,
         stdout=log_path.open("wb"),
@@ -107,7 +113,7 @@ def _wait_for(
         except httpx.HTTPError:
             pass
         if server.poll() is not None:
-            raise SystemExit(f"umevo serve exited early:\n{log.read_text()[-3000:]}")
+            raise SystemExit(f"umevo {server.args[3]} exited early:\n{log.read_text()[-3000:]}")
         if time.monotonic() > deadline:
             raise SystemExit(f"timed out after {timeout_s:.0f} s waiting for {what}")
         time.sleep(0.1)
@@ -207,12 +213,40 @@ def _quantiles(values: list[float], seconds: float) -> dict[str, float | int]:
     }
 
 
-def measure(clients: int, seconds: float, think_s: float = 0.0) -> dict[str, Any]:
+def _cpu_s(
+    server: subprocess.Popen[bytes], coordinator: subprocess.Popen[bytes] | None
+) -> dict[str, float]:
+    """CPU seconds of the server (and its pool), or, with a coordinator process, of the API
+    process, the coordinator process and its pool."""
+    api = _group_cpu_s(server.pid)
+    if coordinator is None:
+        return api
+    evaluation = _group_cpu_s(coordinator.pid)
+    return {
+        "server": api["server"],
+        "coordinator": evaluation["server"],
+        "pool": evaluation["pool"],
+    }
+
+
+def measure(
+    clients: int, seconds: float, think_s: float = 0.0, coordinator_process: bool = False
+) -> dict[str, Any]:
     port = _free_port()
     base = f"http://127.0.0.1:{port}"
+    serve = ["serve", "--port", str(port), *(["--no-coordinator"] if coordinator_process else [])]
     with tempfile.TemporaryDirectory(prefix="umevo-api-latency-") as tmp:
         log = Path(tmp) / "serve.log"
-        server = _start_serve(Path(tmp) / "data", port, log)
+        server = _start(Path(tmp) / "data", serve, log)
+        coordinator = (
+            _start(Path(tmp) / "data", ["coordinator"], Path(tmp) / "coordinator.log")
+            if coordinator_process
+            else None
+        )
+        # The process whose pool evaluates, and its log.
+        evaluator, evaluator_log = (
+            (server, log) if coordinator is None else (coordinator, Path(tmp) / "coordinator.log")
+        )
         try:
             _wait_for(
                 "umevo serve to answer",
@@ -237,22 +271,23 @@ def measure(clients: int, seconds: float, think_s: float = 0.0) -> dict[str, Any
                     detail["status"] == "running" and (detail.get("current_generation") or 0) >= 1
                 )
 
-            _wait_for("generation 1 to complete", evaluating, server, log, 300)
+            _wait_for("generation 1 to complete", evaluating, evaluator, evaluator_log, 300)
             first = httpx.get(f"{base}/experiments/{experiment_id}", timeout=30).json()
-            cpu_before, wall_before = _group_cpu_s(server.pid), time.perf_counter()
+            cpu_before, wall_before = _cpu_s(server, coordinator), time.perf_counter()
             client_before = time.process_time()
             outcome = asyncio.run(_load(base, experiment_id, clients, seconds, think_s))
             wall = time.perf_counter() - wall_before
-            cpu_after = _group_cpu_s(server.pid)
+            cpu_after = _cpu_s(server, coordinator)
             client_cpu = time.process_time() - client_before
             last = httpx.get(f"{base}/experiments/{experiment_id}", timeout=30).json()
             workers = httpx.get(
                 f"{base}/workers", headers={"Authorization": f"Bearer {TOKEN}"}, timeout=30
             ).json()
         finally:
-            if server.poll() is None:
-                os.killpg(server.pid, signal.SIGTERM)
-                server.wait(timeout=60)
+            for process in (server, coordinator):
+                if process is not None and process.poll() is None:
+                    os.killpg(process.pid, signal.SIGTERM)
+                    process.wait(timeout=60)
     latencies: dict[str, list[float]] = outcome["latencies"]
     every = [value for values in latencies.values() for value in values]
     return {
@@ -260,13 +295,13 @@ def measure(clients: int, seconds: float, think_s: float = 0.0) -> dict[str, Any
         "clients": clients,
         "seconds": seconds,
         "think_s": think_s,
-        "pool_processes": workers.get("processes"),
+        "coordinator_process": coordinator_process,
+        "pool_processes": workers.get("processes") if coordinator is None else "its own",
         "evaluation_nice": os.environ.get("UMEVO_EVALUATION_NICE", "default"),
         "generations_during_window": int(last.get("current_generation") or 0)
         - int(first.get("current_generation") or 0),
         "cpu_cores_busy": {
-            "server": round((cpu_after["server"] - cpu_before["server"]) / wall, 2),
-            "pool": round((cpu_after["pool"] - cpu_before["pool"]) / wall, 2),
+            **{name: round((cpu_after[name] - cpu_before[name]) / wall, 2) for name in cpu_after},
             "clients": round(client_cpu / wall, 2),
         },
         "overall": _quantiles(every, seconds),
@@ -280,15 +315,16 @@ def _print(figures: dict[str, Any]) -> None:
     print(
         f"api latency: {figures['clients']} clients for {figures['seconds']:g} s "
         f"(think {figures['think_s']:g} s) against "
-        f"umevo serve (SQLite, {figures['pool_processes']} pool processes, "
-        f"UMEVO_EVALUATION_NICE={figures['evaluation_nice']}); "
+        + (
+            "umevo serve --no-coordinator and umevo coordinator (SQLite, its pool, "
+            if figures["coordinator_process"]
+            else f"umevo serve (SQLite, {figures['pool_processes']} pool processes, "
+        )
+        + f"UMEVO_EVALUATION_NICE={figures['evaluation_nice']}); "
         f"{figures['generations_during_window']} generations completed meanwhile"
     )
     cores = figures["cpu_cores_busy"]
-    print(
-        f"cores busy: server {cores['server']:.2f}, pool {cores['pool']:.2f}, "
-        f"clients {cores['clients']:.2f}"
-    )
+    print("cores busy: " + ", ".join(f"{name} {value:.2f}" for name, value in cores.items()))
     print(f"{'route':42} {'req/s':>7} {'p50 ms':>8} {'p90 ms':>8} {'p99 ms':>8} {'max ms':>8}")
     rows = [("overall", figures["overall"]), *figures["routes"].items()]
     for name, row in rows:
@@ -311,11 +347,16 @@ def main(argv: list[str] | None = None) -> int:
     parser.add_argument(
         "--think-s", type=float, default=0.0, help="each client's pause between requests"
     )
+    parser.add_argument(
+        "--coordinator-process",
+        action="store_true",
+        help="run the coordinator (and its pool) as `umevo coordinator`, apart from the API",
+    )
     parser.add_argument("--json", action="store_true", help="print the figures as JSON")
     args = parser.parse_args(argv)
     if args.clients < 1 or args.seconds <= 0 or args.think_s < 0:
         parser.error("--clients must be at least 1, --seconds above 0 and --think-s at least 0")
-    figures = measure(args.clients, args.seconds, args.think_s)
+    figures = measure(args.clients, args.seconds, args.think_s, args.coordinator_process)
     if args.json:
         print(json.dumps(figures))
     else:

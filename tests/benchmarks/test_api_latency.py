@@ -56,3 +56,15 @@ def test_the_api_latency_benchmark_reports_json_with_the_pool_busy() -> None:
     overall = figures["overall"]
     assert overall["requests"] > 0
     assert 0 < overall["p50_ms"] <= overall["p90_ms"] <= overall["p99_ms"] <= overall["max_ms"]
+
+
+def test_the_api_latency_benchmark_runs_the_coordinator_in_a_process_of_its_own() -> None:
+    done = _run("--coordinator-process", "--json")
+    assert done.returncode == 0, done.stdout + done.stderr
+    figures = json.loads(done.stdout)
+    assert figures["coordinator_process"] is True and figures["failures"] == 0
+    cores = figures["cpu_cores_busy"]
+    assert set(cores) == {"server", "coordinator", "pool", "clients"}
+    assert cores["coordinator"] > 0 and cores["pool"] > 0  # it evaluates, not the API process
+    assert figures["generations_during_window"] >= 0
+    assert set(figures["routes"]) == ROUTES
