@@ -2,7 +2,7 @@
 `umevo serve` (SQLite in a fresh data dir, its local process pool, no Redis) whose evaluation
 keeps every pool process busy for the whole window.
 
-    python benchmarks/api_latency.py [--clients 50] [--seconds 30] [--think-s 0]
+    python benchmarks/api_latency.py [--clients 50] [--seconds 30] [--think-s 0] [--in-step]
         [--coordinator-process] [--json]
 
 It starts `umevo serve` on a free port, submits a spec of 1000 x 5 x 2000 (ten times the
@@ -21,10 +21,16 @@ dashboard's browser or a script would) and poll for `--seconds`:
     GET /metrics                                5 %
 
 Each client sends its next request as soon as the last is answered (`--think-s 0`, the worst
-case: latency is then about clients / throughput), or waits `--think-s` seconds in between
-(0.75: a dashboard's experiment page, two requests per 1.5 s poll).
+case: latency is then about clients / throughput), or pauses `--think-s` seconds on average in
+between (0.75: a dashboard's experiment page, two requests per 1.5 s poll), each pause drawn
+from 0.5-1.5 x `--think-s` after a first one of 0-1 x (the clients' polls fall at different
+moments, as independent dashboards' do); `--in-step` makes every pause exactly `--think-s`
+from a common start, so all the clients ask at once, in bursts.
 
-Printed: requests/s, p50/p90/p99/max per route and overall, failures (any answer other than
+Printed: requests/s, p50/p90/p99/max per route and overall, the share of requests answered
+within 250 ms as the clients saw it and by the server's own request histogram (its time from
+a request's first byte in to its last out: the difference is time spent outside the app, in
+the event loop's queue, the kernel or the clients), failures (any answer other than
 200, or a transport error), the generations the run completed during the window, and the
 CPU the server process, its pool processes and the clients used (cores busy, from /proc and
 this process's CPU time). The clients run
@@ -46,11 +52,10 @@ import json
 import os
 import random
 import signal
-import socket
-import subprocess
 import sys
 import tempfile
 import time
+from dataclasses import dataclass
 from pathlib import Path
 from typing import Any
 
@@ -58,7 +63,19 @@ import httpx
 import numpy as np
 
 REPO = Path(__file__).resolve().parents[1]
-TOKEN = "api-latency-token"
+sys.path.insert(0, str(REPO))
+
+from benchmarks.api_latency_service import (  # noqa: E402
+    TOKEN,
+    answered_within,
+    cpu_s,
+    free_port,
+    share_within,
+    start_umevo,
+    wait_for,
+)
+
+TARGET_S = 0.25  # issue 13's p99 bound, one of the request histogram's bucket bounds
 SPEC: dict[str, Any] = {
     "name": "api-latency",
     "seed": 1,
@@ -78,68 +95,6 @@ ROUTES: tuple[tuple[str, float], ...] = (
 )
 
 
-def _free_port() -> int:
-    with socket.socket() as s:
-        s.bind(("127.0.0.1", 0))
-        return int(s.getsockname()[1])
-
-
-def _start(data_dir: Path, command: list[str], log_path: Path) -> subprocess.Popen[bytes]:
-    """`umevo <command>` in its own session (so killpg reaches its process pool)."""
-    env = {
-        k: v for k, v in os.environ.items() if k not in ("UMEVO_DATABASE_URL", "UMEVO_REDIS_URL")
-    }
-    env |= {"UMEVO_DATA_DIR": str(data_dir), "UMEVO_API_TOKEN": TOKEN}
-    env["PYTHONPATH"] = os.pathsep.join(filter(None, [str(REPO), env.get("PYTHONPATH")]))
-    return subprocess.Popen(
-        [sys.executable, "-m", "server.cli.main", *command],
-        cwd=REPO,
-        env=env,
-        stdout=log_path.open("wb"),
-        stderr=subprocess.STDOUT,
-        start_new_session=True,
-    )
-
-
-def _wait_for(
-    what: str, check: Any, server: subprocess.Popen[bytes], log: Path, timeout_s: float
-) -> Any:
-    deadline = time.monotonic() + timeout_s
-    while True:
-        try:
-            found = check()
-            if found:
-                return found
-        except httpx.HTTPError:
-            pass
-        if server.poll() is not None:
-            raise SystemExit(f"umevo {server.args[3]} exited early:\n{log.read_text()[-3000:]}")
-        if time.monotonic() > deadline:
-            raise SystemExit(f"timed out after {timeout_s:.0f} s waiting for {what}")
-        time.sleep(0.1)
-
-
-def _group_cpu_s(pgid: int) -> dict[str, float]:
-    """CPU seconds (user + system) of the server process and of the rest of its group."""
-    tick = os.sysconf("SC_CLK_TCK")
-    server = pool = 0.0
-    for entry in Path("/proc").iterdir():
-        if not entry.name.isdigit():
-            continue
-        try:
-            fields = (entry / "stat").read_text().rsplit(")", 1)[1].split()
-        except OSError:
-            continue
-        if int(fields[2]) != pgid:  # fields[2] is the process group (field 5 of stat)
-            continue
-        cpu = (int(fields[11]) + int(fields[12])) / tick
-        if int(entry.name) == pgid:
-            server += cpu
-        else:
-            pool += cpu
-    return {"server": server, "pool": pool}
-
-
 def _url(route: str, experiment_id: str, generations: int) -> str:
     if route == "/experiments":
         return "/experiments?limit=20"
@@ -156,11 +111,12 @@ async def _client(
     latencies: dict[str, list[float]],
     failures: list[str],
     progress: list[int],
-    think_s: float,
+    pacing: Pacing,
 ) -> None:
     rng = random.Random(seed)
     names = [name for name, _ in ROUTES]
     weights = [weight for _, weight in ROUTES]
+    await asyncio.sleep(pacing.first_pause_s(rng))
     while time.perf_counter() < until:
         route = rng.choices(names, weights)[0]
         started = time.perf_counter()
@@ -176,12 +132,29 @@ async def _client(
         latencies[route].append(elapsed)
         if route == "/experiments/{id}":
             progress[0] = int(response.json().get("current_generation") or 0)
-        if think_s > 0:
-            await asyncio.sleep(think_s)
+        await asyncio.sleep(pacing.pause_s(rng))
+
+
+@dataclass(frozen=True)
+class Pacing:
+    """Each client's pause after an answer: ``think_s`` on average, drawn uniformly from
+    0.5-1.5 x ``think_s`` after a first pause of 0-1 x ``think_s`` (dashboards open at
+    different moments and poll on timers of their own), or exactly ``think_s`` from a
+    common start with ``in_step`` (every client polls at the same moment: bursts of
+    ``--clients`` requests)."""
+
+    think_s: float
+    in_step: bool = False
+
+    def first_pause_s(self, rng: random.Random) -> float:
+        return 0.0 if self.in_step else self.think_s * rng.random()
+
+    def pause_s(self, rng: random.Random) -> float:
+        return self.think_s if self.in_step else self.think_s * rng.uniform(0.5, 1.5)
 
 
 async def _load(
-    base: str, experiment_id: str, clients: int, seconds: float, think_s: float
+    base: str, experiment_id: str, clients: int, seconds: float, pacing: Pacing
 ) -> dict[str, Any]:
     latencies: dict[str, list[float]] = {name: [] for name, _ in ROUTES}
     failures: list[str] = []
@@ -192,7 +165,7 @@ async def _load(
         until = time.perf_counter() + seconds
         await asyncio.gather(
             *(
-                _client(http, experiment_id, k, until, latencies, failures, progress, think_s)
+                _client(http, experiment_id, k, until, latencies, failures, progress, pacing)
                 for k in range(clients)
             )
         )
@@ -213,33 +186,21 @@ def _quantiles(values: list[float], seconds: float) -> dict[str, float | int]:
     }
 
 
-def _cpu_s(
-    server: subprocess.Popen[bytes], coordinator: subprocess.Popen[bytes] | None
-) -> dict[str, float]:
-    """CPU seconds of the server (and its pool), or, with a coordinator process, of the API
-    process, the coordinator process and its pool."""
-    api = _group_cpu_s(server.pid)
-    if coordinator is None:
-        return api
-    evaluation = _group_cpu_s(coordinator.pid)
-    return {
-        "server": api["server"],
-        "coordinator": evaluation["server"],
-        "pool": evaluation["pool"],
-    }
-
-
 def measure(
-    clients: int, seconds: float, think_s: float = 0.0, coordinator_process: bool = False
+    clients: int,
+    seconds: float,
+    think_s: float = 0.0,
+    coordinator_process: bool = False,
+    in_step: bool = False,
 ) -> dict[str, Any]:
-    port = _free_port()
+    port = free_port()
     base = f"http://127.0.0.1:{port}"
     serve = ["serve", "--port", str(port), *(["--no-coordinator"] if coordinator_process else [])]
     with tempfile.TemporaryDirectory(prefix="umevo-api-latency-") as tmp:
         log = Path(tmp) / "serve.log"
-        server = _start(Path(tmp) / "data", serve, log)
+        server = start_umevo(Path(tmp) / "data", serve, log)
         coordinator = (
-            _start(Path(tmp) / "data", ["coordinator"], Path(tmp) / "coordinator.log")
+            start_umevo(Path(tmp) / "data", ["coordinator"], Path(tmp) / "coordinator.log")
             if coordinator_process
             else None
         )
@@ -248,7 +209,7 @@ def measure(
             (server, log) if coordinator is None else (coordinator, Path(tmp) / "coordinator.log")
         )
         try:
-            _wait_for(
+            wait_for(
                 "umevo serve to answer",
                 lambda: httpx.get(f"{base}/health", timeout=2).status_code == 200,
                 server,
@@ -271,14 +232,17 @@ def measure(
                     detail["status"] == "running" and (detail.get("current_generation") or 0) >= 1
                 )
 
-            _wait_for("generation 1 to complete", evaluating, evaluator, evaluator_log, 300)
+            wait_for("generation 1 to complete", evaluating, evaluator, evaluator_log, 300)
             first = httpx.get(f"{base}/experiments/{experiment_id}", timeout=30).json()
-            cpu_before, wall_before = _cpu_s(server, coordinator), time.perf_counter()
+            answered_before = answered_within(base, TARGET_S)
+            cpu_before, wall_before = cpu_s(server, coordinator), time.perf_counter()
             client_before = time.process_time()
-            outcome = asyncio.run(_load(base, experiment_id, clients, seconds, think_s))
+            pacing = Pacing(think_s, in_step)
+            outcome = asyncio.run(_load(base, experiment_id, clients, seconds, pacing))
             wall = time.perf_counter() - wall_before
-            cpu_after = _cpu_s(server, coordinator)
+            cpu_after = cpu_s(server, coordinator)
             client_cpu = time.process_time() - client_before
+            answered_after = answered_within(base, TARGET_S)
             last = httpx.get(f"{base}/experiments/{experiment_id}", timeout=30).json()
             workers = httpx.get(
                 f"{base}/workers", headers={"Authorization": f"Bearer {TOKEN}"}, timeout=30
@@ -295,6 +259,7 @@ def measure(
         "clients": clients,
         "seconds": seconds,
         "think_s": think_s,
+        "in_step": in_step,
         "coordinator_process": coordinator_process,
         "pool_processes": workers.get("processes") if coordinator is None else "its own",
         "evaluation_nice": os.environ.get("UMEVO_EVALUATION_NICE", "default"),
@@ -305,6 +270,10 @@ def measure(
             "clients": round(client_cpu / wall, 2),
         },
         "overall": _quantiles(every, seconds),
+        "within_250_ms": {
+            "clients": round(float(np.mean(np.array(every) <= TARGET_S)), 4) if every else None,
+            "server": share_within(answered_before, answered_after),
+        },
         "routes": {name: _quantiles(values, seconds) for name, values in latencies.items()},
         "failures": len(outcome["failures"]),
         "failure_examples": outcome["failures"][:5],
@@ -314,7 +283,7 @@ def measure(
 def _print(figures: dict[str, Any]) -> None:
     print(
         f"api latency: {figures['clients']} clients for {figures['seconds']:g} s "
-        f"(think {figures['think_s']:g} s) against "
+        f"(think {figures['think_s']:g} s{', in step' if figures['in_step'] else ''}) against "
         + (
             "umevo serve --no-coordinator and umevo coordinator (SQLite, its pool, "
             if figures["coordinator_process"]
@@ -335,6 +304,11 @@ def _print(figures: dict[str, Any]) -> None:
             f"{name:42} {row['requests_per_s']:7.1f} {row['p50_ms']:8.1f} {row['p90_ms']:8.1f} "
             f"{row['p99_ms']:8.1f} {row['max_ms']:8.1f}"
         )
+    within = figures["within_250_ms"]
+    print(
+        f"answered within 250 ms: {within['clients']} as the clients saw it, "
+        f"{within['server']} by the server's own clock (GET /metrics)"
+    )
     print(f"failures: {figures['failures']}")
     for example in figures["failure_examples"]:
         print(f"  {example}")
@@ -348,6 +322,11 @@ def main(argv: list[str] | None = None) -> int:
         "--think-s", type=float, default=0.0, help="each client's pause between requests"
     )
     parser.add_argument(
+        "--in-step",
+        action="store_true",
+        help="every client pauses exactly --think-s, from a common start (bursts)",
+    )
+    parser.add_argument(
         "--coordinator-process",
         action="store_true",
         help="run the coordinator (and its pool) as `umevo coordinator`, apart from the API",
@@ -356,7 +335,9 @@ def main(argv: list[str] | None = None) -> int:
     args = parser.parse_args(argv)
     if args.clients < 1 or args.seconds <= 0 or args.think_s < 0:
         parser.error("--clients must be at least 1, --seconds above 0 and --think-s at least 0")
-    figures = measure(args.clients, args.seconds, args.think_s, args.coordinator_process)
+    figures = measure(
+        args.clients, args.seconds, args.think_s, args.coordinator_process, args.in_step
+    )
     if args.json:
         print(json.dumps(figures))
     else:

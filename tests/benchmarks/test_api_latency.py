@@ -4,6 +4,7 @@
 from __future__ import annotations
 
 import json
+import random
 import subprocess
 import sys
 from pathlib import Path
@@ -42,7 +43,8 @@ def test_the_api_latency_benchmark_prints_the_figures_per_route_and_no_failures(
     assert lines[2].split() == header
     overall = lines[3].split()
     assert overall[0] == "overall" and len(overall) == 6 and float(overall[1]) > 0
-    assert {line.split()[0] for line in lines[4:-1]} == ROUTES
+    assert {line.split()[0] for line in lines[4:-2]} == ROUTES
+    assert lines[-2].startswith("answered within 250 ms: ")
     assert lines[-1] == "failures: 0"
 
 
@@ -56,6 +58,9 @@ def test_the_api_latency_benchmark_reports_json_with_the_pool_busy() -> None:
     overall = figures["overall"]
     assert overall["requests"] > 0
     assert 0 < overall["p50_ms"] <= overall["p90_ms"] <= overall["p99_ms"] <= overall["max_ms"]
+    # The server's own histogram counts the window's requests (and the benchmark's scrape).
+    within = figures["within_250_ms"]
+    assert 0 <= within["clients"] <= 1 and 0 <= within["server"] <= 1
 
 
 def test_the_api_latency_benchmark_runs_the_coordinator_in_a_process_of_its_own() -> None:
@@ -68,3 +73,18 @@ def test_the_api_latency_benchmark_runs_the_coordinator_in_a_process_of_its_own(
     assert cores["coordinator"] > 0 and cores["pool"] > 0  # it evaluates, not the API process
     assert figures["generations_during_window"] >= 0
     assert set(figures["routes"]) == ROUTES
+
+
+def test_clients_pause_out_of_step_on_average_think_s_unless_asked_to_poll_in_step() -> None:
+    sys.path.insert(0, str(SCRIPT.parents[1]))
+    from benchmarks.api_latency import Pacing
+
+    rng = random.Random(5)
+    apart, together = Pacing(0.75), Pacing(0.75, in_step=True)
+    firsts = [apart.first_pause_s(rng) for _ in range(2000)]
+    pauses = [apart.pause_s(rng) for _ in range(2000)]
+    assert min(firsts) >= 0 and max(firsts) < 0.75 and len(set(firsts)) == len(firsts)
+    assert min(pauses) >= 0.375 and max(pauses) <= 1.125
+    assert abs(sum(pauses) / len(pauses) - 0.75) < 0.02  # the same mean rate as in step
+    assert {together.first_pause_s(rng) for _ in range(10)} == {0.0}
+    assert {together.pause_s(rng) for _ in range(10)} == {0.75}
