@@ -3,7 +3,8 @@
 
 - `PrivateRedis`: a redis-server of the benchmark's own on a free port, so that Redis's CPU
   (INFO's ``used_cpu_sys`` + ``used_cpu_user``) is the benchmark's alone and not the other
-  tests' on a shared server; `start_workers`: the `umevo worker` processes measured.
+  tests' on a shared server; `start_workers`: the `umevo worker` processes measured, and
+  `wait_for_workers` until they have registered.
 - the clocks read from /proc and Redis: `process_cpu_s` (one process), `processes_cpu_s`
   (several), `schedstat_s` (main threads on a CPU and waiting for one), `machine_cpu_s` (all
   cores busy and idle), `redis_cpu_s`.

@@ -18,11 +18,8 @@ brings it back.
 Jobs run inside the worker process (as RQ's SimpleWorker does), not in a forked work horse:
 a fork per job would reload numba's compiled kernels every time, about 300 ms a job, while
 the warm worker process keeps them loaded. With no horse to watch, a thread of the worker
-beats its heartbeat every ``heartbeat_s`` (the simulator's kernel releases the GIL), busy or
-idle, and the worker's Redis key lives only `STALE_BEATS` beats past the last one (RQ's own
-TTL is minutes): a dead worker drops out of RQ's worker list within seconds, and the
-coordinator re-dispatches the batch it held at once (`server.execution.rq_workers`). The
-heartbeat is `worker.heartbeat.HeartbeatWorker`'s, the class `UmevoWorker` builds on.
+beats its heartbeat, busy or idle (`worker.heartbeat.HeartbeatWorker`, the class
+`UmevoWorker` builds on): a dead worker drops out of RQ's worker list within seconds.
 
 Each job's RQ bookkeeping takes two transactions (`worker.lifecycle`: start, and finish with
 the result pushed), not RQ's twenty round trips; the work loop's own heartbeats, state writes
