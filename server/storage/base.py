@@ -12,6 +12,12 @@ from datetime import datetime
 
 import numpy.typing as npt
 
+from server.storage.group_records import (
+    ExperimentLabels,
+    GroupPage,
+    GroupRecord,
+    MemberInput,
+)
 from server.storage.records import (
     BestSoFar,
     Dispatch,
@@ -47,7 +53,8 @@ class Storage(abc.ABC):
       individuals and tasks or not at all, and completing it writes its statistics and the
       experiment's GA state together. Transient connection errors retry the whole transaction.
     - **Values, not rows**: results are frozen dataclasses from ``server.storage.records``.
-    - **Nothing is ever deleted**: there is no destructive method.
+    - **One destructive method**: ``delete_experiment`` removes every row of one final
+      experiment, in every table, in one transaction; nothing else deletes anything.
     - Datetimes are timezone-aware UTC. Missing objects raise
       :class:`~server.storage.errors.NotFound`; forbidden status changes raise
       :class:`~server.storage.errors.InvalidTransition`.
@@ -84,8 +91,12 @@ class Storage(abc.ABC):
         owner: str | None = None,
         limit: int = 50,
         offset: int = 0,
+        archived: bool | None = None,
+        tag: str | None = None,
+        group_id: str | None = None,
     ) -> ExperimentPage:
-        """Experiments, newest first, optionally filtered by status and/or owner."""
+        """Experiments, newest first, optionally filtered by status, owner, archived or not
+        (None: both), a tag and/or the group they belong to."""
 
     @abc.abstractmethod
     def set_status(
@@ -355,3 +366,67 @@ class Storage(abc.ABC):
         self, experiment_id: str | None = None, *, limit: int = 1000
     ) -> tuple[QuarantinedWorker, ...]:
         """The quarantined workers of one experiment (or of all), newest first."""
+
+    # -- groups (sweeps) -----------------------------------------------------------------------
+
+    @abc.abstractmethod
+    def create_group(
+        self,
+        name: str,
+        definition: Mapping[str, JSONValue],
+        members: Sequence[MemberInput],
+        owner: str | None = None,
+        *,
+        group_id: str | None = None,
+    ) -> GroupRecord:
+        """Store a group and all of its experiments (queued, owned by ``owner``) in one
+        transaction: all of them or none.
+
+        Pass ``group_id`` (e.g. from an idempotency key) to make a retry return the existing
+        group; its members' ids are then derived from it. The same id with another
+        definition, name or owner raises ``Conflict``. Without it a fresh ``swp-<12 hex>``
+        id is generated and each member gets a fresh experiment id.
+        """
+
+    @abc.abstractmethod
+    def get_group(self, group_id: str) -> GroupRecord:
+        """The group with its members in order, or ``NotFound``."""
+
+    @abc.abstractmethod
+    def list_groups(self, *, limit: int = 50, offset: int = 0) -> GroupPage:
+        """Groups, newest first."""
+
+    # -- tags, notes, archiving and deletion ---------------------------------------------------
+
+    @abc.abstractmethod
+    def labels(self, experiment_ids: Sequence[str]) -> dict[str, ExperimentLabels]:
+        """The labels of each experiment (empty ones for an experiment without any, or for
+        an id that does not exist), keyed by id."""
+
+    @abc.abstractmethod
+    def update_labels(
+        self,
+        experiment_id: str,
+        *,
+        add_tags: Sequence[str] = (),
+        remove_tags: Sequence[str] = (),
+        note: str | None = None,
+        archived: bool | None = None,
+    ) -> ExperimentLabels:
+        """Remove ``remove_tags``, add ``add_tags``, set the note (None: keep it; "": clear
+        it) and archive or unarchive (None: keep), in one transaction; the labels after it.
+
+        Idempotent; ``InvalidArgument`` for a malformed tag, a note above
+        ``MAX_NOTE_CHARS`` or more than ``MAX_TAGS`` tags (nothing written); ``NotFound``.
+        Archiving again keeps the first ``archived_at``.
+        """
+
+    @abc.abstractmethod
+    def delete_experiment(self, experiment_id: str) -> dict[str, int]:
+        """Remove every row of the experiment from every table (generations, individuals,
+        tasks, rejections, quarantines, labels, tags, its group membership; a group left
+        without members goes too) in one transaction; the rows removed per table.
+
+        Only a final (completed, cancelled, failed) experiment: else ``Conflict`` and nothing
+        removed. ``NotFound`` if it does not exist (so a repeated call raises it).
+        """

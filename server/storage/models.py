@@ -204,3 +204,60 @@ class QuarantinedRow(Base):
     batch: Mapped[int] = mapped_column(Integer)
     reason: Mapped[str] = mapped_column(Text)
     created_at: Mapped[datetime] = mapped_column(UTCDateTime())
+
+
+# -- sweeps, tags, notes and archiving (migration 0006) ----------------------------------------
+
+TAG_LENGTH = 64
+
+
+class GroupRow(Base):
+    """A group of experiments submitted together: a sweep's grid of configurations x seeds."""
+
+    __tablename__ = "experiment_groups"
+    __table_args__ = (Index("ix_experiment_groups_created_at", "created_at"),)
+
+    id: Mapped[str] = mapped_column(String(ID_LENGTH), primary_key=True)
+    name: Mapped[str] = mapped_column(String(NAME_LENGTH))
+    owner: Mapped[str | None] = mapped_column(String(NAME_LENGTH))
+    definition: Mapped[str] = mapped_column(Text)  # JSON: the base spec, the grid and the seeds
+    created_at: Mapped[datetime] = mapped_column(UTCDateTime())
+
+
+class GroupMemberRow(Base):
+    """One experiment of a group: its place, its configuration (JSON) and its seed."""
+
+    __tablename__ = "group_members"
+
+    group_id: Mapped[str] = mapped_column(
+        String(ID_LENGTH), ForeignKey("experiment_groups.id"), primary_key=True
+    )
+    position: Mapped[int] = mapped_column(Integer, primary_key=True)
+    experiment_id: Mapped[str] = mapped_column(
+        String(ID_LENGTH), ForeignKey("experiments.id"), unique=True
+    )
+    configuration: Mapped[str] = mapped_column(Text)  # JSON: {dotted field: value}
+    seed: Mapped[int] = mapped_column(BigInteger)
+
+
+class LabelRow(Base):
+    """What a person wrote on an experiment: a note, and whether it is archived (hidden from
+    the default list)."""
+
+    __tablename__ = "experiment_labels"
+
+    experiment_id: Mapped[str] = mapped_column(
+        String(ID_LENGTH), ForeignKey("experiments.id"), primary_key=True
+    )
+    note: Mapped[str | None] = mapped_column(Text)
+    archived_at: Mapped[datetime | None] = mapped_column(UTCDateTime())
+
+
+class TagRow(Base):
+    __tablename__ = "experiment_tags"
+    __table_args__ = (Index("ix_experiment_tags_tag", "tag"),)
+
+    experiment_id: Mapped[str] = mapped_column(
+        String(ID_LENGTH), ForeignKey("experiments.id"), primary_key=True
+    )
+    tag: Mapped[str] = mapped_column(String(TAG_LENGTH), primary_key=True)

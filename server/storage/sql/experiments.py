@@ -31,6 +31,7 @@ from server.storage.sql._base import (
     lease_available,
     rows_changed,
 )
+from server.storage.sql.labels import label_filters
 
 
 class ExperimentsMixin(SqlBase):
@@ -92,9 +93,12 @@ class ExperimentsMixin(SqlBase):
         owner: str | None = None,
         limit: int = 50,
         offset: int = 0,
+        archived: bool | None = None,
+        tag: str | None = None,
+        group_id: str | None = None,
     ) -> ExperimentPage:
         check_page(limit, offset)
-        query = select(ExperimentRow)
+        query = select(ExperimentRow).where(*label_filters(archived, tag, group_id))
         if status is not None:
             query = query.where(ExperimentRow.status == ExperimentStatus(status).value)
         if owner is not None:
