@@ -24,7 +24,7 @@ from server.api.middleware import BodySizeLimit
 from server.api.openapi import install_openapi
 from server.api.query_params import refuse_unknown_query_parameters
 from server.api.read_cache import ReadCache
-from server.api.routes import experiments, results, system
+from server.api.routes import experiments, results, sweeps, system
 from server.api.text_guard import RefuseUnstorableInput
 from server.api.token import TokenTable, UserToken, ensure_token, load_tokens_file
 from server.dashboard import install_dashboard
@@ -89,6 +89,7 @@ def create_app(
     install_openapi(app, settings)
     app.include_router(experiments.router)
     app.include_router(results.router)
+    app.include_router(sweeps.router)
     app.include_router(system.router)
     install_api_docs(app)  # GET /docs, /redoc and /docs/assets/*
     install_dashboard(app)  # GET / and /dashboard/*: static files calling the routes above
@@ -100,7 +101,7 @@ def create_app(
         app.add_middleware(
             CORSMiddleware,
             allow_origins=settings.cors_origins,
-            allow_methods=["GET", "POST"],
+            allow_methods=["GET", "POST", "PATCH", "DELETE"],
             allow_headers=["Authorization", "Content-Type", "Idempotency-Key"],
         )
     install_metrics(app, settings)  # outermost of all: counts and times every answer

@@ -74,6 +74,12 @@ class Settings(BaseSettings):
     max_robot_steps: int = Field(
         default=10**12, ge=1, description="population*generations*copies*steps"
     )
+    max_sweep_experiments: int = Field(
+        default=100,
+        ge=1,
+        le=10_000,
+        description="most experiments one sweep (its grid x its seeds) may expand to",
+    )
     robot_steps_per_core_s: float = Field(
         default=1.8e6,
         gt=0,

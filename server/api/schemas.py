@@ -43,6 +43,9 @@ class ExperimentSummary(BaseModel):
         "1 once completed (a fitness threshold may stop a run early)",
     )
     best_fitness: float | None
+    tags: list[str] = Field(default_factory=list, description="sorted")
+    archived: bool = Field(default=False, description="hidden from the default list")
+    group_id: str | None = Field(default=None, description="the sweep it was submitted in")
 
 
 class ExperimentDetail(ExperimentSummary):
@@ -53,6 +56,8 @@ class ExperimentDetail(ExperimentSummary):
     timings: Timings
     rejected_results: int = Field(description="worker results the coordinator refused")
     error: str | None
+    note: str | None = Field(default=None, description="what a person wrote on it")
+    archived_at: datetime | None = None
 
 
 class ExperimentPageOut(BaseModel):

@@ -35,6 +35,8 @@ FIX = "give the spec as one YAML or JSON mapping, e.g. 'name: run\\nga: {generat
 class SpecError(Exception):
     """A spec text that cannot be used, with every problem found and where it is."""
 
+    kind = "spec"  # what the text was meant to be, in the messages
+
     def __init__(
         self,
         source: str,
@@ -60,7 +62,7 @@ class SpecError(Exception):
             problem = item.message.removesuffix(f"; {item.fix}")
             return "\n".join([problem, *self._excerpt(), f"  fix: {item.fix}"])
         count = len(self.items)
-        out = [f"{self.source} is not a valid spec ({count} problem{'s' * (count > 1)}):"]
+        out = [f"{self.source} is not a valid {self.kind} ({count} problem{'s' * (count > 1)}):"]
         located = [(self._line_of(item.field), item) for item in self.items]
         for line, item in sorted(located, key=lambda pair: pair[0] or 1 << 30):
             out.append(f"  {'' if line is None else f'line {line}: '}{item.message}")

@@ -1,10 +1,10 @@
-"""Experiments: submit, list, read, cancel, pause and resume."""
+"""Experiments: submit, list, read, label, delete, cancel, pause and resume."""
 
 from __future__ import annotations
 
-from typing import Annotated
+from typing import Annotated, Any, Literal
 
-from fastapi import APIRouter, Depends, Header, Path, Query, Request, Response
+from fastapi import APIRouter, Body, Depends, Header, Path, Query, Request, Response
 from fastapi.concurrency import run_in_threadpool
 
 from core.spec import ExperimentSpec
@@ -16,10 +16,11 @@ from server.api.deps import (
     Writer,
     require_reader,
 )
+from server.api.group_schemas import DeletedOut, LabelsIn, LabelsOut
 from server.api.read_cache import JSONBytes, json_bytes
 from server.api.schemas import ExperimentDetail, ExperimentPageOut, SpecCheckOut
 from server.api.services import experiments as service
-from server.api.services import spec_text
+from server.api.services import labels, spec_text
 from server.errors import ErrorResponse
 from server.storage.records import ExperimentStatus
 
@@ -117,11 +118,25 @@ async def list_experiments(
     status: ExperimentStatus | None = None,
     limit: Annotated[int, Query(ge=1, le=service.MAX_PAGE)] = 50,
     offset: Annotated[int, Query(ge=0, le=10**9)] = 0,
+    archived: Annotated[
+        Literal["false", "true", "any"],
+        Query(description="false: hide archived experiments; true: only them; any: all"),
+    ] = "false",
+    tag: Annotated[
+        str | None, Query(min_length=1, max_length=64, description="only those with this tag")
+    ] = None,
+    sweep: Annotated[
+        str | None, Query(min_length=1, max_length=64, description="only this sweep's")
+    ] = None,
 ) -> Response:
-    """Experiments, newest first; ``total`` counts all matches."""
+    """Experiments, newest first; ``total`` counts all matches. Archived ones are left out
+    unless ``archived`` says otherwise."""
+    shown = {"false": False, "true": True, "any": None}[archived]
     body = await cache.get(
-        ("experiments", status, limit, offset),
-        lambda: json_bytes(service.page(storage, status, limit, offset)),
+        ("experiments", status, limit, offset, archived, tag, sweep),
+        lambda: json_bytes(
+            service.page(storage, status, limit, offset, archived=shown, tag=tag, group_id=sweep)
+        ),
     )
     return JSONBytes(body)
 
@@ -135,6 +150,44 @@ async def get_experiment(
         ("experiment", experiment_id), lambda: json_bytes(service.get(storage, experiment_id))
     )
     return JSONBytes(body)
+
+
+@router.patch(
+    "/{experiment_id}",
+    response_model=LabelsOut,
+    responses={**_WRITE_ERRORS, 409: {"model": ErrorResponse, "description": "unused"}},
+    openapi_extra={
+        "requestBody": {
+            "required": True,
+            "content": {"application/json": {"schema": LabelsIn.model_json_schema()}},
+        }
+    },
+)
+def label_experiment(
+    experiment_id: ExperimentId,
+    storage: StorageDep,
+    actor: Writer,
+    body: Annotated[Any, Body()] = None,
+) -> LabelsOut:
+    """Tag, untag, note, archive or unarchive (each field given, in one transaction).
+    Its owner or the administrator only."""
+    return labels.update(storage, experiment_id, body, actor)
+
+
+@router.delete(
+    "/{experiment_id}",
+    response_model=DeletedOut,
+    responses={
+        **_WRITE_ERRORS,
+        409: {"model": ErrorResponse, "description": "not final yet: cancel it first"},
+    },
+)
+def delete_experiment(
+    experiment_id: ExperimentId, storage: StorageDep, actor: Writer
+) -> DeletedOut:
+    """Delete a completed, cancelled or failed experiment: every row of it, in every table,
+    in one transaction. Irreversible. Its owner or the administrator only."""
+    return labels.delete(storage, experiment_id, actor)
 
 
 @router.post("/{experiment_id}/cancel", response_model=ExperimentDetail, responses=_WRITE_ERRORS)

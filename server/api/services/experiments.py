@@ -21,6 +21,7 @@ from server.errors import ConflictError, ErrorItem, Forbidden, InvalidRequest
 from server.settings import Settings
 from server.storage.base import Storage
 from server.storage.errors import Conflict
+from server.storage.group_records import ExperimentLabels
 from server.storage.records import ExperimentRecord, ExperimentStatus
 
 MAX_PAGE = 200
@@ -126,7 +127,7 @@ def _generations(record: ExperimentRecord) -> int:
     return int(value) if isinstance(value, int) and value > 0 else 1
 
 
-def summary(record: ExperimentRecord) -> ExperimentSummary:
+def summary(record: ExperimentRecord, labels: ExperimentLabels | None = None) -> ExperimentSummary:
     generations = _generations(record)
     if record.status == ExperimentStatus.COMPLETED:
         progress = 1.0
@@ -141,6 +142,9 @@ def summary(record: ExperimentRecord) -> ExperimentSummary:
         generations=generations,
         progress=progress,
         best_fitness=record.best_fitness,
+        tags=list(labels.tags) if labels else [],
+        archived=bool(labels and labels.archived),
+        group_id=labels.group_id if labels else None,
     )
 
 
@@ -160,8 +164,9 @@ def detail(storage: Storage, record: ExperimentRecord) -> ExperimentDetail:
     if record.started_at is not None:
         end = record.finished_at or datetime.now(UTC)
         elapsed = max(0.0, (end - record.started_at).total_seconds())
+    labels = storage.labels([record.id])[record.id]
     return ExperimentDetail(
-        **summary(record).model_dump(),
+        **summary(record, labels).model_dump(),
         seed=record.seed,
         owner=record.owner,
         spec=record.spec,
@@ -175,6 +180,8 @@ def detail(storage: Storage, record: ExperimentRecord) -> ExperimentDetail:
         ),
         rejected_results=storage.count_rejected(record.id),
         error=record.error,
+        note=labels.note,
+        archived_at=labels.archived_at,
     )
 
 
@@ -183,11 +190,22 @@ def get(storage: Storage, experiment_id: str) -> ExperimentDetail:
 
 
 def page(
-    storage: Storage, status: ExperimentStatus | None, limit: int, offset: int
+    storage: Storage,
+    status: ExperimentStatus | None,
+    limit: int,
+    offset: int,
+    *,
+    archived: bool | None = False,
+    tag: str | None = None,
+    group_id: str | None = None,
 ) -> ExperimentPageOut:
-    result = storage.list_experiments(status=status, limit=limit, offset=offset)
+    """A page of summaries; archived experiments only with ``archived`` True or None (both)."""
+    result = storage.list_experiments(
+        status=status, limit=limit, offset=offset, archived=archived, tag=tag, group_id=group_id
+    )
+    labels = storage.labels([r.id for r in result.items])
     return ExperimentPageOut(
-        items=[summary(r) for r in result.items],
+        items=[summary(r, labels[r.id]) for r in result.items],
         total=result.total,
         limit=result.limit,
         offset=result.offset,

@@ -61,14 +61,15 @@ class GroupsMixin(SqlBase):
                 f"a group of {len(members)} experiments is above the limit {MAX_GROUP_SIZE}"
             )
         given = group_id is not None
-        group = {
-            "id": codec.check_text(group_id or new_group_id(), "id", ID_LENGTH),
+        chosen = codec.check_text(group_id or new_group_id(), "id", ID_LENGTH)
+        group: dict[str, str | None] = {
+            "id": chosen,
             "name": codec.check_text(name, "name", NAME_LENGTH),
             "owner": None if owner is None else codec.check_text(owner, "owner", NAME_LENGTH),
             "definition": codec.to_json(dict(definition), "definition"),
         }
         ids = (
-            member_ids(group["id"], len(members))
+            member_ids(chosen, len(members))
             if given
             else [codec.new_experiment_id() for _ in members]
         )
