@@ -5,10 +5,10 @@ from __future__ import annotations
 from datetime import datetime
 from typing import Any
 
-from pydantic import BaseModel, ConfigDict, Field
+from pydantic import BaseModel, ConfigDict, Field, field_validator
 
 from server.api.schemas import ExperimentSummary
-from server.storage.group_records import MAX_NOTE_CHARS, MAX_TAGS
+from server.storage.group_records import MAX_NOTE_CHARS, MAX_TAGS, check_tag
 
 
 class LabelsIn(BaseModel):
@@ -31,6 +31,11 @@ class LabelsIn(BaseModel):
         description="true hides it from the default list (GET /experiments?archived=any "
         "shows it); false brings it back",
     )
+
+    @field_validator("add_tags", "remove_tags")
+    @classmethod
+    def _tags(cls, tags: list[str]) -> list[str]:
+        return [check_tag(tag) for tag in tags]  # its ValueError names the tag and the rule
 
 
 class LabelsOut(BaseModel):

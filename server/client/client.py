@@ -7,6 +7,8 @@
     done = client.wait(experiment["id"], progress=True, timeout=600)
     history = client.history(done["id"])         # numpy arrays: .best .mean .min .std
     frame = client.generations_frame(done["id"]) # pandas, when installed
+    sweep = client.submit_sweep("examples/sweep.yaml")  # a grid of experiments, one group
+    table = client.sweep_frame(sweep["id"])      # one row per experiment: fields, seed, best
     print(client.best_organiser(done["id"]))     # fitness and the utility polynomials
     trace = client.replay(done["id"])
 
@@ -35,6 +37,7 @@ from server.client.errors import (
     api_error,
     is_umevo_error,
 )
+from server.client.groups import GroupCalls
 from server.client.progress import ProgressCallback, printer
 from server.client.results import History, Organiser, dataframe, import_pandas
 from server.client.specs import SpecLike, spec_payload
@@ -70,7 +73,7 @@ def local_token_file() -> Path:
     return token_path(get_settings().data_dir).resolve()
 
 
-class Client:
+class Client(GroupCalls):
     """A client of one umevo server.
 
     ``server`` is its URL (default ``UMEVO_SERVER`` or http://127.0.0.1:8000), or an
@@ -160,11 +163,28 @@ class Client:
     def experiment(self, experiment_id: str) -> Any:
         return self._call("GET", f"/experiments/{_segment(experiment_id)}")
 
-    def experiments(self, limit: int = 50, offset: int = 0, status: str | None = None) -> Any:
-        """A page ``{items, total, limit, offset}`` of experiments, newest first."""
+    def experiments(
+        self,
+        limit: int = 50,
+        offset: int = 0,
+        status: str | None = None,
+        *,
+        archived: str = "false",
+        tag: str | None = None,
+        sweep: str | None = None,
+    ) -> Any:
+        """A page ``{items, total, limit, offset}`` of experiments, newest first: not
+        archived ones unless ``archived`` is "true" (only those) or "any"; only those with
+        ``tag`` or of the ``sweep``, if given."""
         params: dict[str, Any] = {"limit": limit, "offset": offset}
         if status is not None:
             params["status"] = status
+        if archived != "false":
+            params["archived"] = archived
+        if tag is not None:
+            params["tag"] = tag
+        if sweep is not None:
+            params["sweep"] = sweep
         return self._call("GET", "/experiments", params=params)
 
     def pause(self, experiment_id: str) -> Any:

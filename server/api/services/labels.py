@@ -30,7 +30,12 @@ def parse_labels(body: Any) -> LabelsIn:
     try:
         return LabelsIn.model_validate(body)
     except ValidationError as exc:
-        items = describe_validation_errors(exc.errors(), LabelsIn)
+        items = [
+            item.model_copy(
+                update={"message": item.message.replace("is not a spec field", "is not a label")}
+            )
+            for item in describe_validation_errors(exc.errors(), LabelsIn)
+        ]
         raise InvalidRequest(items[0].message, items=items) from None
 
 
