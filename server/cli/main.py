@@ -15,9 +15,11 @@ from pydantic import ValidationError
 from pydantic_settings import SettingsError
 
 from server.cli.compute import YES_HELP, NeedsConfirmation
+from server.cli.labels import add_label_commands
 from server.cli.remote import add_remote_commands
 from server.cli.service import add_service_commands
 from server.cli.study import add_study_command
+from server.cli.sweep import add_sweep_command
 from server.cli.tokens import add_token_commands
 from server.specs import SpecError, describe_validation_errors
 
@@ -127,6 +129,8 @@ def build_parser() -> argparse.ArgumentParser:
     )
     add_service_commands(sub)
     add_remote_commands(sub)
+    add_sweep_command(sub)
+    add_label_commands(sub)
     add_study_command(sub)
     add_token_commands(sub)
     return parser
