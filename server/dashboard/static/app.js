@@ -3,7 +3,8 @@
 // Routes: #/ (experiments), #/experiments/<id>, #/replay/<id>?generation=&individual=,
 // #/study?ids=a,b, #/submit, #/workers. Each view's mount(root, arg, query) returns a cleanup
 // function that stops its polling.
-// Also #/compare?ids=a,b&x=field (the spec fields the experiments differ in).
+// Also #/compare?ids=a,b&x=field (the spec fields the experiments differ in), #/sweeps and
+// #/sweeps/<id> (a sweep's curves by configuration).
 
 import { api, ApiError, canWrite, getToken, poll, setToken, TOKEN_EVENT } from "./api.js";
 import { applyWriteState, errorBox, h, replace } from "./dom.js";
@@ -13,6 +14,7 @@ import * as list from "./list.js";
 import * as replay from "./replay.js";
 import * as study from "./study.js";
 import * as submit from "./submit.js";
+import * as sweep from "./sweep.js";
 import * as workers from "./workers.js";
 
 const ROUTES = [
@@ -20,6 +22,8 @@ const ROUTES = [
   [/^\/experiments\/?$/, "list", list],
   [/^\/experiments\/([^/]+)$/, "list", experiment],
   [/^\/replay\/([^/]+)$/, "list", replay],
+  [/^\/sweeps\/?$/, "sweeps", sweep],
+  [/^\/sweeps\/([^/]+)$/, "sweeps", sweep],
   [/^\/study$/, "study", study],
   [/^\/compare$/, "compare", compare],
   [/^\/submit$/, "submit", submit],

@@ -1,6 +1,7 @@
 // #/experiments/<id> : live fitness curves over the population's fitness distribution (zoom,
 // pan, SVG / PNG export), the generations (CSV export), the best individual's utility
-// polynomials, the individuals of a chosen generation, and pause / resume / cancel.
+// polynomials, the individuals of a chosen generation, pause / resume / cancel, and its tags,
+// note, archiving and deletion (labels.js).
 
 import { api, poll } from "./api.js";
 import { colourOf, nameOf, outcome, SERIES, shareBar } from "./behaviours.js";
@@ -10,6 +11,7 @@ import {
   statusBadge, table, writeButton,
 } from "./dom.js";
 import { csv, download, fileName, pngBlob, svgMarkup } from "./export.js";
+import { labelsPanel } from "./labels.js";
 
 const POLL_MS = 1500;
 const INDIVIDUALS_PAGE = 200;
@@ -83,11 +85,16 @@ export function mount(root, id) {
   const bestBox = h("div", { id: "best" });
   const indBox = h("div", { id: "individuals" });
   const specBox = h("pre", { class: "spec" });
+  const labels = labelsPanel(id, async () => {
+    exp = await api(path);
+    renderHead();
+  });
+  const sweepLink = h("span", { id: "sweep-link" });
 
   replace(
     root,
     h("p", { class: "crumbs" }, h("a", { href: "#/" }, "Experiments"), " / ", id),
-    h("div", { class: "page-head" }, title, badge, h("span", { class: "spacer" }), pause, resume, cancel),
+    h("div", { class: "page-head" }, title, badge, sweepLink, h("span", { class: "spacer" }), pause, resume, cancel),
     notice,
     links,
     stats,
@@ -107,6 +114,7 @@ export function mount(root, id) {
         h("p", { class: "muted small" }, "Click a generation to list its individuals."), genBox),
       h("section", { class: "panel" }, h("h2", {}, "Best individual"), bestBox)),
     h("section", { class: "panel", id: "individuals-panel" }, indBox),
+    labels.element,
     h("details", { class: "panel" }, h("summary", {}, "Spec (with defaults filled in)"), specBox),
   );
 
@@ -136,6 +144,11 @@ export function mount(root, id) {
       exp.best ? h("a", { class: "button", href: `${path}/replay/arena.png`, target: "_blank", rel: "noopener" }, "Trails (PNG)") : null,
       h("a", { class: "button", href: `#/study?ids=${encodeURIComponent(id)}` }, "Compare in a study"));
     specBox.textContent = JSON.stringify(exp.spec, null, 2);
+    labels.update(exp);
+    replace(sweepLink, exp.group_id ? h("a", { href: `#/sweeps/${encodeURIComponent(exp.group_id)}`, class: "small" },
+      "part of a sweep") : null,
+    exp.archived ? h("span", { class: "badge", id: "archived-badge" }, "archived") : null,
+    exp.tags.map((tag) => h("span", { class: "tag" }, tag)));
     applyWriteState(root);
   }
 

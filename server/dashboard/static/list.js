@@ -1,12 +1,15 @@
-// #/?status=&page= : the experiments, a page of 200 at a time (the API's largest page), with
-// their status, progress and best fitness; the workers in use. The status filter and the page
-// are kept in the URL hash, so a page is linkable and Back returns to it.
+// #/?status=&archived=&tag=&page= : the experiments, a page of 200 at a time (the API's
+// largest page), with their status, progress, best fitness and tags; the workers in use.
+// Archived experiments are hidden unless the archived filter says otherwise; a click on a
+// tag shows only the experiments with it. The filters and the page are kept in the URL hash,
+// so a page is linkable and Back returns to it.
 
 import { api, parseMetrics, poll } from "./api.js";
 import { dateTime, errorBox, h, num, progressBar, replace, statusBadge, table } from "./dom.js";
 
 const STATUSES = ["", "queued", "running", "paused", "completed", "cancelled", "failed"];
 const PAGE = 200;
+const ARCHIVED = [["false", "not archived"], ["true", "archived"], ["any", "archived or not"]];
 
 /** The number of pages for `total` items (at least 1) and the 1-based page `offset` is on. */
 export function pageOf(offset, total, size = PAGE) {
@@ -18,7 +21,10 @@ export function mount(root, _arg, query) {
   let items = [];
   let total = 0;
   const wanted = query?.get("status") || "";
-  const filter = { status: STATUSES.includes(wanted) ? wanted : "", text: "" };
+  const shownArchived = query?.get("archived") || "false";
+  const filter = { status: STATUSES.includes(wanted) ? wanted : "", text: "",
+    archived: ARCHIVED.some(([value]) => value === shownArchived) ? shownArchived : "false",
+    tag: query?.get("tag") || "" };
   let offset = Math.max(0, (Number.parseInt(query?.get("page") || "1", 10) || 1) - 1) * PAGE;
 
   const summary = h("div", { class: "cards", id: "summary" });
@@ -30,6 +36,17 @@ export function mount(root, _arg, query) {
     { id: "status-filter", "aria-label": "status", onchange: (e) => { filter.status = e.target.value; goTo(0); } },
     STATUSES.map((st) => h("option", { value: st, selected: st === filter.status }, st || "any status")),
   );
+  const archivedSelect = h(
+    "select",
+    { id: "archived-filter", "aria-label": "archived", onchange: (e) => { filter.archived = e.target.value; goTo(0); } },
+    ARCHIVED.map(([value, label]) => h("option", { value, selected: value === filter.archived }, label)),
+  );
+  const tagFilter = h("span", { id: "tag-filter" });
+  const renderTagFilter = () => replace(tagFilter, filter.tag ? h("button", {
+    type: "button", class: "tag", title: "show every tag again",
+    onclick: () => { filter.tag = ""; renderTagFilter(); goTo(0); } }, `tag: ${filter.tag} ×`) : null);
+  renderTagFilter();
+  const filterTag = (tag) => { filter.tag = tag; renderTagFilter(); goTo(0); };
   // the same pager above and below the (up to 200-row) table; ids on the top one
   const pagers = ["", "-bottom"].map((suffix) => {
     const info = h("span", { class: "page-info", id: suffix ? null : "page-info" });
@@ -50,7 +67,7 @@ export function mount(root, _arg, query) {
       h("span", { class: "spacer" }),
       h("a", { class: "button primary", href: "#/submit" }, "New experiment")),
     summary,
-    h("div", { class: "toolbar" }, statusSelect, search, pagers[0].box, h("span", { class: "spacer" }),
+    h("div", { class: "toolbar" }, statusSelect, archivedSelect, tagFilter, search, pagers[0].box, h("span", { class: "spacer" }),
       compare, study),
     body,
     pagers[1].box,
@@ -71,6 +88,8 @@ export function mount(root, _arg, query) {
     offset = Math.max(0, Math.min(to, (pageOf(0, total).pages - 1) * PAGE));
     const params = new URLSearchParams();
     if (filter.status) params.set("status", filter.status);
+    if (filter.archived !== "false") params.set("archived", filter.archived);
+    if (filter.tag) params.set("tag", filter.tag);
     if (offset) params.set("page", String(pageOf(offset, total).page));
     const text = params.toString();
     window.history.replaceState(null, "", `#/${text ? `?${text}` : ""}`); // no remount
@@ -97,13 +116,16 @@ export function mount(root, _arg, query) {
       goTo(offset); // clamps to the last page there is
       return;
     }
-    if (!items.length && filter.status) {
-      replace(body, h("p", { class: "empty" }, `No ${filter.status} experiments.`));
+    if (!items.length && (filter.status || filter.tag || filter.archived !== "false")) {
+      const what = [filter.status, filter.archived === "true" ? "archived" : ""].filter(Boolean).join(" ");
+      replace(body, h("p", { class: "empty" },
+        `No ${what ? `${what} ` : ""}experiments${filter.tag ? ` tagged ${filter.tag}` : ""}.`));
       return;
     }
     if (!items.length) {
       replace(body, h("p", { class: "empty" }, "No experiments yet. ",
-        h("a", { href: "#/submit" }, "Submit one"), " or run ", h("code", {}, "umevo submit SPEC"), "."));
+        h("a", { href: "#/submit" }, "Submit one"), " or run ", h("code", {}, "umevo submit SPEC"), ". ",
+        h("span", { class: "muted" }, "(Archived experiments are hidden: choose “archived” above to see them.)")));
       return;
     }
     const rows = shown.map((e) => h("tr", { "data-id": e.id, class: `row-${e.status}` },
@@ -112,7 +134,12 @@ export function mount(root, _arg, query) {
         onchange: (ev) => { if (ev.target.checked) selected.add(e.id); else selected.delete(e.id); updateCompare(); },
       })),
       h("td", {}, h("a", { href: `#/experiments/${encodeURIComponent(e.id)}`, class: "exp-link" }, e.name),
-        h("div", { class: "muted small" }, e.id)),
+        h("div", { class: "muted small" }, e.id,
+          e.group_id ? [" · ", h("a", { href: `#/sweeps/${encodeURIComponent(e.group_id)}`, class: "sweep-of" }, "its sweep")] : null,
+          e.archived ? [" · ", h("span", { class: "archived-mark" }, "archived")] : null),
+        e.tags.length ? h("div", { class: "tags-row" }, e.tags.map((tag) => h("button", {
+          type: "button", class: "tag", title: `show only the experiments tagged ${tag}`,
+          onclick: () => filterTag(tag) }, tag))) : null),
       h("td", {}, statusBadge(e.status)),
       h("td", { class: "progress-cell" }, progressBar(e.progress, `${e.current_generation} / ${e.generations}`)),
       h("td", { class: "num" }, num(e.best_fitness)),
@@ -167,6 +194,8 @@ export function mount(root, _arg, query) {
   const refresh = async (signal) => {
     const query = new URLSearchParams({ limit: String(PAGE), offset: String(offset) });
     if (filter.status) query.set("status", filter.status);
+    if (filter.archived !== "false") query.set("archived", filter.archived);
+    if (filter.tag) query.set("tag", filter.tag);
     try {
       const page = await api(`/experiments?${query}`, { signal });
       items = page.items;
