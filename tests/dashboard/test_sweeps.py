@@ -3,8 +3,6 @@ real browser against a real server."""
 
 from __future__ import annotations
 
-import os
-import shutil
 import statistics
 from pathlib import Path
 from typing import Any
@@ -27,9 +25,6 @@ LABELS = [
     "ga.mutation_sigma=0.3, organiser.degree=1",
     "ga.mutation_sigma=0.3, organiser.degree=2",
 ]
-#: Where the README's screenshot of the grouped view is kept (refreshed by
-#: UMEVO_DOCS_SCREENSHOTS=1 pytest tests/dashboard/test_sweeps.py).
-DOCS_PNG = Path(__file__).resolve().parents[2] / "docs" / "dashboard-sweep.png"
 
 
 def test_sweep_view_draws_one_chart_per_configuration_with_the_band_across_seeds(
@@ -79,8 +74,6 @@ def test_sweep_view_draws_one_chart_per_configuration_with_the_band_across_seeds
     assert page.locator("#sweep-member-table tbody tr").count() == 12
 
     page.screenshot(path=str(screenshots / "dashboard-sweep.png"), full_page=True)
-    if os.environ.get("UMEVO_DOCS_SCREENSHOTS") == "1":
-        shutil.copyfile(screenshots / "dashboard-sweep.png", DOCS_PNG)
 
     # into the compare view across all 12: the swept fields (and the seed) are what differ
     page.click("#sweep-compare")

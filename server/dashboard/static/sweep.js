@@ -152,7 +152,7 @@ function mountSweep(root, id, query) {
       const finals = c.experiment_ids.map(finalBest).filter(Number.isFinite);
       const done = c.experiment_ids.filter((e) => FINAL.has(statusOf(e))).length;
       return h("div", { class: "multiple", "data-configuration": c.index, "data-seeds": c.experiment_ids.length },
-        h("div", { class: "multiple-head" },
+        h("div", { class: "multiple-head sweep-head" },
           h("span", { class: "multiple-title" }, h("span", { class: "swatch", style: { background: colour } }), c.label),
           h("span", { class: "multiple-best muted small" },
             `median final best ${num(median(finals))} · ${done}/${c.experiment_ids.length} done`)),
