@@ -8,7 +8,9 @@ from typing import Any
 from pydantic import BaseModel, ConfigDict, Field, field_validator
 
 from server.api.schemas import ExperimentSummary
-from server.storage.group_records import MAX_NOTE_CHARS, MAX_TAGS, check_tag
+from server.storage.group_records import MAX_NOTE_CHARS, MAX_TAGS, TAG_PATTERN, check_tag
+
+_TAGS_SCHEMA = {"items": {"type": "string", "pattern": f"^{TAG_PATTERN.pattern}$"}}
 
 
 class LabelsIn(BaseModel):
@@ -19,9 +21,13 @@ class LabelsIn(BaseModel):
         default_factory=list,
         max_length=MAX_TAGS,
         description="tags to add: 1-64 letters, digits or _ . : / + -, e.g. 'baseline'",
+        json_schema_extra=_TAGS_SCHEMA,
     )
     remove_tags: list[str] = Field(
-        default_factory=list, max_length=MAX_TAGS, description="tags to remove"
+        default_factory=list,
+        max_length=MAX_TAGS,
+        description="tags to remove",
+        json_schema_extra=_TAGS_SCHEMA,
     )
     note: str | None = Field(
         default=None, max_length=MAX_NOTE_CHARS, description='the note; "" clears it'

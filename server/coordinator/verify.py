@@ -22,7 +22,7 @@ experiment (`Storage.quarantine_worker`) and its later results for it are refuse
 
 Not verified: individuals of a batch that are neither its best above the record nor drawn.
 A worker that lowers the fitness of some individuals in batches that escape the draw gets
-those values stored (first writer wins, and nothing is deleted).
+those values stored (first writer wins; only deleting the experiment removes them).
 """
 
 from __future__ import annotations

@@ -4,7 +4,8 @@ what is accepted and what is refused), with reads open and with reads behind the
 
 One thing JSON Schema cannot state is configured rather than checked: a spec can match the
 schema and still break a rule across fields (more copies than the arena's robot starts, a
-genome above its limit) or a server limit; both routes that take a spec document that 422.
+genome above its limit) or a server limit; the routes that take a spec (or a sweep) document
+that 422.
 """
 
 from __future__ import annotations
@@ -33,8 +34,18 @@ include-path = "{path}"
 include-method = "POST"
 checks.positive_data_acceptance.expected-statuses = {_SPEC_ACCEPTANCE}
 """
-        for path in ("/experiments", "/experiments/validate")
+        for path in ("/experiments", "/experiments/validate", "/sweeps", "/sweeps/validate")
     )
+    # Schemathesis's negative case for GET /sweeps adds a query parameter whose value is an
+    # empty list, which httpx sends as nothing at all: the request it calls schema-violating
+    # is `GET /sweeps?offset=N`, rightly answered 200. (An unknown parameter that is sent is
+    # a 422: tests/server/api/test_sweeps.py.)
+    + """
+[[operations]]
+include-path = "/sweeps"
+include-method = "GET"
+checks.negative_data_rejection.enabled = false
+"""
 )
 
 
