@@ -15,12 +15,12 @@ from server.api.group_schemas import (
     SweepSummary,
 )
 from server.api.services.experiments import check_server_limits, summary
-from server.errors import ConflictError, InvalidRequest
+from server.errors import ConflictError, InvalidRequest, NotFoundError
 from server.settings import Settings
 from server.specs import ComputeEstimate, SpecError
 from server.specs.sweep import Sweep, describe_configuration, grid_fields, load_sweep_text
 from server.storage.base import Storage
-from server.storage.errors import Conflict
+from server.storage.errors import Conflict, NotFound
 from server.storage.group_records import GroupRecord, MemberInput
 from server.storage.records import ExperimentRecord
 
@@ -175,7 +175,16 @@ def detail(storage: Storage, group: GroupRecord) -> SweepOut:
 
 
 def get(storage: Storage, group_id: str) -> SweepOut:
-    return detail(storage, storage.get_group(group_id))
+    try:
+        group = storage.get_group(group_id)
+    except NotFound:
+        raise NotFoundError(
+            f"no sweep {group_id!r}",
+            field="sweep",
+            value=group_id,
+            fix="check the id; GET /sweeps lists the sweeps",
+        ) from None
+    return detail(storage, group)
 
 
 def page(storage: Storage, limit: int, offset: int) -> SweepPageOut:

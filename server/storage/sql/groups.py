@@ -102,6 +102,14 @@ class GroupsMixin(SqlBase):
                         "or owner; choose another id"
                     )
                 return _group_record(session, stored)
+            ids = [experiment["id"] for experiment, _ in rows]
+            taken = session.scalars(select(ExperimentRow.id).where(ExperimentRow.id.in_(ids)))
+            clash = next(iter(taken), None)
+            if clash is not None:
+                raise Conflict(
+                    f"experiment {clash!r} of group {group['id']!r} already exists; "
+                    "nothing of the group was stored: choose another group id"
+                )
             for position, (experiment, configuration) in enumerate(rows):
                 session.add(
                     ExperimentRow(
