@@ -12,8 +12,8 @@ evaluation:
   charging: while_moving
   task_credit: path
 ga:
-  population_size: 30
-  generations: 40
+  population_size: 24
+  generations: 30
   mutation: gaussian         # mutation_sigma is the width of its steps
 sweep:
   grid:                      # every combination of these values ...
