@@ -6,11 +6,12 @@ from datetime import datetime
 from typing import Any
 
 from pydantic import BaseModel, ConfigDict, Field, field_validator
+from pydantic.config import JsonDict
 
 from server.api.schemas import ExperimentSummary
 from server.storage.group_records import MAX_NOTE_CHARS, MAX_TAGS, TAG_PATTERN, check_tag
 
-_TAGS_SCHEMA = {"items": {"type": "string", "pattern": f"^{TAG_PATTERN.pattern}$"}}
+_TAGS_SCHEMA: JsonDict = {"items": {"type": "string", "pattern": f"^{TAG_PATTERN.pattern}$"}}
 
 
 class LabelsIn(BaseModel):

@@ -68,9 +68,7 @@ def test_labels_and_deletion_need_the_token(client: TestClient):
     assert client.get(f"/experiments/{experiment_id}").json()["note"] is None
 
 
-def test_deleting_removes_the_experiment_and_everything_of_it(
-    client: TestClient, seeded: Seeded
-):
+def test_deleting_removes_the_experiment_and_everything_of_it(client: TestClient, seeded: Seeded):
     experiment_id = seeded.experiment_id
     _patch(client, experiment_id, {"add_tags": ["doomed"], "note": "bye"})
     busy = client.delete(f"/experiments/{experiment_id}", headers=AUTH)

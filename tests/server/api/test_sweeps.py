@@ -88,8 +88,9 @@ def test_an_unknown_grid_field_is_a_422_naming_it_and_the_closest_one(client: Te
     body = sweep_body(grid={"ga.mutaton_sigma": [0.1]})
     [problem] = _problems(client.post("/sweeps", json=body, headers=AUTH))
     assert problem["field"] == "sweep.grid.ga.mutaton_sigma"
-    assert "'mutaton_sigma' is not a field of ga; did you mean ga.mutation_sigma?" in (
-        problem["message"]
+    assert (
+        "'mutaton_sigma' is not a field of ga; did you mean ga.mutation_sigma?"
+        in (problem["message"])
     )
     assert client.get("/experiments").json()["total"] == 0  # nothing stored
 

@@ -124,9 +124,7 @@ def test_a_bad_sweep_file_names_the_line_the_field_and_the_fix(tmp_path: Path) -
 
 
 def test_a_grid_above_the_confirmation_threshold_needs_yes(tmp_path: Path) -> None:
-    result = umevo(
-        "sweep", _file(tmp_path), tmp_path=tmp_path, UMEVO_ROBOT_STEPS_PER_CORE_S="0.1"
-    )
+    result = umevo("sweep", _file(tmp_path), tmp_path=tmp_path, UMEVO_ROBOT_STEPS_PER_CORE_S="0.1")
     assert result.returncode == 2
     assert "over its 4 experiments: more than UMEVO_CONFIRM_CORE_HOURS=1" in result.stderr
     assert f"umevo sweep {tmp_path / 'sweep.yaml'} --yes" in result.stderr

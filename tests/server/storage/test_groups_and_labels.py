@@ -24,9 +24,7 @@ from server.storage.sql.labels import experiment_tables
 
 def _members(n: int) -> list[MemberInput]:
     return [
-        MemberInput(
-            spec={"name": f"m{k}", "k": k}, seed=k, name=f"m{k}", configuration={"ga.x": k}
-        )
+        MemberInput(spec={"name": f"m{k}", "k": k}, seed=k, name=f"m{k}", configuration={"ga.x": k})
         for k in range(n)
     ]
 
@@ -75,7 +73,7 @@ def test_a_group_and_all_its_experiments_are_created_together(storage: SqlStorag
 
 
 def test_a_group_that_cannot_be_stored_whole_stores_nothing(storage: SqlStorage) -> None:
-    members = _members(2) + [MemberInput(spec={}, seed=-1, name="bad", configuration={})]
+    members = [*_members(2), MemberInput(spec={}, seed=-1, name="bad", configuration={})]
     with pytest.raises(InvalidArgument):
         storage.create_group("sweep", {}, members)
     # the third member's id is taken: neither the group nor its first two are stored
@@ -159,6 +157,6 @@ def test_an_experiment_that_is_not_final_cannot_be_deleted(storage: SqlStorage) 
     experiment = storage.create_experiment({"s": 1}, 1, "one").id
     _fill(storage, experiment)
     storage.set_status(experiment, ExperimentStatus.RUNNING)
-    with pytest.raises(Conflict, match="is running.*cancel it first"):
+    with pytest.raises(Conflict, match=r"is running.*cancel it first"):
         storage.delete_experiment(experiment)
     assert storage.get_generation(experiment, 0).size == 4
