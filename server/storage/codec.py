@@ -17,7 +17,6 @@ from server.storage.models import (
     QUANTILE_COLUMNS,
     ExperimentRow,
     GenerationRow,
-    IndividualRow,
     QuarantinedRow,
     RejectedRow,
     TaskRow,
@@ -28,7 +27,6 @@ from server.storage.records import (
     FloatArray,
     GenerationRecord,
     GenerationStatus,
-    IndividualRecord,
     JSONValue,
     QuarantinedWorker,
     RejectedResult,
@@ -51,9 +49,9 @@ def new_experiment_id() -> str:
 # -- arrays ------------------------------------------------------------------------------------
 
 
-def chromosomes_to_rows(chromosomes: npt.ArrayLike) -> list[bytes]:
-    """One float64 little-endian byte string per row of a finite 2-D array."""
-    array = np.asarray(chromosomes, dtype=np.float64)
+def checked_chromosomes(chromosomes: npt.ArrayLike) -> FloatArray:
+    """A read-only float64 copy of a finite 2-D array of chromosomes, one per row."""
+    array = np.array(chromosomes, dtype=np.float64)
     if array.ndim != 2 or array.shape[0] == 0 or array.shape[1] == 0:
         raise InvalidArgument(
             f"chromosomes has shape {array.shape}; expected (n_individuals, n_genes), both >= 1"
@@ -64,17 +62,6 @@ def chromosomes_to_rows(chromosomes: npt.ArrayLike) -> list[bytes]:
             f"chromosomes[{bad[0]}, {bad[1]}]={array[tuple(bad)]!r} is not finite; "
             "every gene must be a finite float"
         )
-    little = np.ascontiguousarray(array, dtype=_LITTLE_F8)
-    return [row.tobytes() for row in little]
-
-
-def rows_to_chromosomes(rows: Sequence[bytes]) -> FloatArray:
-    """The read-only (n, n_genes) float64 array of rows stored by ``chromosomes_to_rows``."""
-    if not rows:
-        array = np.zeros((0, 0))
-    else:
-        flat = np.frombuffer(b"".join(rows), dtype=_LITTLE_F8)
-        array = flat.reshape(len(rows), -1).astype(np.float64, copy=False)
     array.flags.writeable = False
     return array
 
@@ -231,23 +218,6 @@ def quantile_columns(quantiles: tuple[float, ...] | None) -> dict[str, float | N
     if quantiles is None:
         return dict.fromkeys(QUANTILE_COLUMNS)
     return dict(zip(QUANTILE_COLUMNS, quantiles, strict=True))
-
-
-def individual_record(row: IndividualRow) -> IndividualRecord:
-    chromosome = bytes_to_floats(row.chromosome)
-    assert chromosome is not None
-    return IndividualRecord(
-        experiment_id=row.experiment_id,
-        generation=row.generation,
-        index=row.index,
-        chromosome=chromosome,
-        fitness=row.fitness,
-        copy_fitness=bytes_to_floats(row.copy_fitness),
-        termination=from_json(row.termination),
-        behaviour_share=from_json(row.behaviour_share),
-        evaluated_at=row.evaluated_at,
-        worker=row.worker,
-    )
 
 
 def task_record(row: TaskRow | Mapping[Any, Any]) -> TaskRecord:

@@ -130,6 +130,8 @@ class GenerationRow(Base):
     p50: Mapped[float | None] = mapped_column(Double())
     p75: Mapped[float | None] = mapped_column(Double())
     p90: Mapped[float | None] = mapped_column(Double())
+    # Which individuals have a stored result: one bit each, numpy.packbits order (0005).
+    evaluated: Mapped[bytes] = mapped_column(LargeBinary)
 
 
 def _generation_fk() -> ForeignKeyConstraint:
@@ -138,18 +140,33 @@ def _generation_fk() -> ForeignKeyConstraint:
     )
 
 
-class IndividualRow(Base):
-    __tablename__ = "individuals"
+class PopulationRow(Base):
+    """A generation's chromosomes in one byte string (``server.storage.population_codec``),
+    coded against the chromosomes of generation ``reference`` (None: on its own)."""
+
+    __tablename__ = "populations"
     __table_args__ = (_generation_fk(),)
 
     experiment_id: Mapped[str] = mapped_column(String(ID_LENGTH), primary_key=True)
     generation: Mapped[int] = mapped_column(Integer, primary_key=True)
-    index: Mapped[int] = mapped_column(Integer, primary_key=True)
-    chromosome: Mapped[bytes] = mapped_column(LargeBinary)  # float64 little-endian
-    fitness: Mapped[float | None] = mapped_column(Double())
-    copy_fitness: Mapped[bytes | None] = mapped_column(LargeBinary)  # float64 little-endian
-    termination: Mapped[str | None] = mapped_column(Text)  # JSON
-    behaviour_share: Mapped[str | None] = mapped_column(Text)  # JSON
+    reference: Mapped[int | None] = mapped_column(Integer)
+    checksum: Mapped[int] = mapped_column(BigInteger)  # zlib.crc32 of data
+    data: Mapped[bytes] = mapped_column(LargeBinary)
+
+
+class ResultChunkRow(Base):
+    """The results one write stored (``server.storage.result_codec``): ``count`` individuals
+    of the generation, the lowest of them ``first_index`` (each index is in one chunk)."""
+
+    __tablename__ = "result_chunks"
+    __table_args__ = (_generation_fk(),)
+
+    experiment_id: Mapped[str] = mapped_column(String(ID_LENGTH), primary_key=True)
+    generation: Mapped[int] = mapped_column(Integer, primary_key=True)
+    first_index: Mapped[int] = mapped_column(Integer, primary_key=True)
+    count: Mapped[int] = mapped_column(Integer)
+    data: Mapped[bytes] = mapped_column(LargeBinary)
+    # None only for results migrated from a database that did not record the time.
     evaluated_at: Mapped[datetime | None] = mapped_column(UTCDateTime())
     worker: Mapped[str | None] = mapped_column(String(NAME_LENGTH))
 

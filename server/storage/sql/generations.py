@@ -9,7 +9,7 @@ from dataclasses import dataclass
 from typing import Any
 
 import numpy.typing as npt
-from sqlalchemy import Connection, Table, bindparam, func, select, update
+from sqlalchemy import Connection, Table, bindparam, select, update
 
 from server.storage import codec
 from server.storage.errors import (
@@ -30,6 +30,7 @@ from server.storage.records import (
     Dispatch,
     EvaluationRecord,
     ExperimentStatus,
+    FloatArray,
     GenerationRecord,
     GenerationStats,
     GenerationStatus,
@@ -39,6 +40,7 @@ from server.storage.records import (
     TaskState,
     batch_bounds,
 )
+from server.storage.result_codec import StoredResult
 from server.storage.retry import retrying
 from server.storage.sql._base import (
     check_index,
@@ -46,13 +48,20 @@ from server.storage.sql._base import (
     generation_row,
 )
 from server.storage.sql.individuals import (
-    INSERT_INDIVIDUALS,
     OF_GENERATION,
     IndividualsMixin,
+    evaluated_mask,
+    no_results,
     result_params,
 )
+from server.storage.sql.populations import (
+    EncodedPopulation,
+    encode_population,
+    read_population,
+    stored_checksum,
+)
 
-_INDIVIDUALS: Table = Base.metadata.tables["individuals"]
+_POPULATIONS: Table = Base.metadata.tables["populations"]
 _TASKS: Table = Base.metadata.tables["evaluation_tasks"]
 _GENERATIONS: Table = Base.metadata.tables["generations"]
 _EXPERIMENTS: Table = Base.metadata.tables["experiments"]
@@ -64,20 +73,9 @@ _LOCK_EXPERIMENT = (
     .where(_EXPERIMENTS.c.id == bindparam("b_experiment_id"))
     .with_for_update()
 )
-_COUNT_UNEVALUATED = select(func.count()).where(
-    _INDIVIDUALS.c.experiment_id == bindparam("b_experiment_id"),
-    _INDIVIDUALS.c.generation == bindparam("b_generation"),
-    _INDIVIDUALS.c.fitness.is_(None),
-)
-
 _SELECT_GENERATION = select(_GENERATIONS).where(*OF_GENERATION)
-# The generation to complete, locked, and how many of its individuals lacked a result when
-# the statement began.
-_LOCK_GENERATION_TO_COMPLETE = (
-    select(_GENERATIONS, _COUNT_UNEVALUATED.scalar_subquery().label("unevaluated"))
-    .where(*OF_GENERATION)
-    .with_for_update(of=_GENERATIONS)
-)
+# The generation to complete, locked: its `evaluated` bits are then the latest.
+_LOCK_GENERATION_TO_COMPLETE = select(_GENERATIONS).where(*OF_GENERATION).with_for_update()
 # Once every individual has a result, the count of stored results is the size.
 _COMPLETE_GENERATION = (
     update(_GENERATIONS)
@@ -122,7 +120,22 @@ class GenerationsMixin(IndividualsMixin):
     ) -> GenerationRecord:
         check_index(generation, "generation")
         start = _checked_start(seed, chromosomes, batch_size)
+        start = self._encoded_start(experiment_id, generation, start)
         return self._start_generation(experiment_id, generation, start)
+
+    @retrying
+    def _encoded_start(self, experiment_id: str, generation: int, start: _Start) -> _Start:
+        """``start`` with its chromosomes coded, outside the transaction that stores them,
+        against the stored chromosomes of the generation before (read from the cache when
+        this instance wrote or read them)."""
+        reference = None
+        if generation > 0:
+            with self._read() as session:
+                reference = read_population(
+                    session.connection(), self._populations, experiment_id, generation - 1
+                )
+        encoded = encode_population(start.chromosomes, generation, reference)
+        return dataclasses.replace(start, population=encoded)
 
     @contextmanager
     def _locked_experiment(self, key: dict[str, Any]) -> Iterator[tuple[Connection, Any]]:
@@ -143,9 +156,18 @@ class GenerationsMixin(IndividualsMixin):
             existing = connection.execute(_SELECT_GENERATION, key).first()
             if existing is not None:
                 return codec.generation_record(existing._mapping)
-            return self._insert_generation(
+            record = self._insert_generation(
                 connection, experiment.status, experiment.current_generation, key, start
             )
+        self._cache_population(experiment_id, generation, start)
+        return record
+
+    def _cache_population(self, experiment_id: str, generation: int, start: _Start) -> None:
+        """Keep a committed generation's chromosomes: the next one is coded against them."""
+        assert start.population is not None
+        self._populations.put(
+            experiment_id, generation, start.population.checksum, start.population.chromosomes
+        )
 
     def _insert_generation(
         self,
@@ -174,7 +196,7 @@ class GenerationsMixin(IndividualsMixin):
             generation=generation,
             seed=start.seed,
             status=status,
-            size=len(start.rows),
+            size=len(start.chromosomes),
             evaluations=0,
             best=None,
             mean=None,
@@ -194,9 +216,19 @@ class GenerationsMixin(IndividualsMixin):
                 "size": record.size,
                 "evaluations": 0,
                 "started_at": record.started_at,
+                "evaluated": no_results(record.size),
             },
         )
-        INSERT_INDIVIDUALS.execute(connection, list(enumerate(start.rows)), key)
+        population = start.population
+        assert population is not None
+        if population.reference is not None and population.reference_checksum != stored_checksum(
+            connection, experiment_id, population.reference
+        ):
+            raise Conflict(
+                f"the chromosomes of generation {population.reference} of experiment "
+                f"{experiment_id!r} changed while generation {generation} was being stored; retry"
+            )
+        connection.execute(_POPULATIONS.insert(), population.row(experiment_id, generation))
         ids = {"experiment_id": experiment_id, "generation": generation}
         tasks = [
             {
@@ -279,6 +311,7 @@ class GenerationsMixin(IndividualsMixin):
             next_generation.batch_size,
             tuple(next_generation.dispatches),
         )
+        start = self._encoded_start(experiment_id, generation + 1, start)
         params = result_params(last_results, worker)
         return self._complete_and_start(
             experiment_id, generation, completion, start, params, worker
@@ -291,7 +324,7 @@ class GenerationsMixin(IndividualsMixin):
         generation: int,
         completion: _Completion,
         start: _Start,
-        params: list[tuple[Any, ...]],
+        params: list[StoredResult],
         worker: str | None,
     ) -> GenerationRecord | None:
         key = {"b_experiment_id": experiment_id, "b_generation": generation}
@@ -313,9 +346,11 @@ class GenerationsMixin(IndividualsMixin):
             if connection.execute(_SELECT_GENERATION, next_key).first() is not None:
                 return None
             current_generation = max(experiment.current_generation, generation + 1)
-            return self._insert_generation(
+            record = self._insert_generation(
                 connection, experiment.status, current_generation, next_key, start
             )
+        self._cache_population(experiment_id, generation + 1, start)
+        return record
 
     def _complete(
         self,
@@ -332,10 +367,7 @@ class GenerationsMixin(IndividualsMixin):
         stored = codec.generation_record(row._mapping)
         if stored.status == GenerationStatus.COMPLETE:
             return stored
-        # The count is of the statement's snapshot, from before it waited for the lock: a
-        # result committed meanwhile is only seen by a count after it (results are never
-        # taken back, so none missing then is none missing now).
-        missing = row.unevaluated and connection.execute(_COUNT_UNEVALUATED, key).scalar_one()
+        missing = stored.size - int(evaluated_mask(row.evaluated, stored.size).sum())
         if missing:
             raise IncompleteGeneration(experiment_id, generation, missing)
         stats, best = completion.stats, completion.best
@@ -387,9 +419,10 @@ class _Start:
     """A new generation, checked and encoded outside the transaction."""
 
     seed: int
-    rows: list[bytes]
+    chromosomes: FloatArray
     bounds: list[tuple[int, int]]
     dispatches: tuple[Dispatch, ...] = ()
+    population: EncodedPopulation | None = None  # set by `_encoded_start`
 
 
 def _checked_start(
@@ -400,8 +433,8 @@ def _checked_start(
 ) -> _Start:
     if batch_size < 1:
         raise InvalidArgument(f"batch_size={batch_size} must be at least 1")
-    rows = codec.chromosomes_to_rows(chromosomes)
-    bounds = batch_bounds(len(rows), batch_size)
+    checked_chromosomes = codec.checked_chromosomes(chromosomes)
+    bounds = batch_bounds(len(checked_chromosomes), batch_size)
     if dispatches and len(dispatches) != len(bounds):
         raise InvalidArgument(
             f"{len(dispatches)} dispatches for {len(bounds)} tasks; give one per task, in order"
@@ -414,7 +447,7 @@ def _checked_start(
         )
         for d in dispatches
     )
-    return _Start(codec.check_seed(seed), rows, bounds, checked)
+    return _Start(codec.check_seed(seed), checked_chromosomes, bounds, checked)
 
 
 @dataclass(frozen=True, slots=True)

@@ -1,31 +1,35 @@
-"""Individuals: their chromosomes, and the results stored for them."""
+"""Individuals: their chromosomes (``populations``), and the results stored for them.
+
+A generation's results are stored a write at a time: each write is one ``result_chunks``
+row holding every result it stored (``server.storage.result_codec``), and the generation's
+``evaluated`` bits say which individuals have one, so the first result for an individual
+wins without a row per individual.
+"""
 
 from __future__ import annotations
 
 from collections.abc import Sequence
+from datetime import datetime
 from typing import Any
 
-from sqlalchemy import Connection, Table, bindparam, exists, select, update
+import numpy as np
+from sqlalchemy import Connection, Table, bindparam, select, update
 
-from server.storage import codec
+from server.storage import codec, result_codec
 from server.storage.errors import InvalidArgument, NotFound
-from server.storage.models import NAME_LENGTH, Base, IndividualRow
+from server.storage.models import NAME_LENGTH, Base
 from server.storage.records import (
     EvaluationRecord,
     FloatArray,
     IndividualRecord,
     TaskState,
 )
+from server.storage.result_codec import StoredResult
 from server.storage.retry import retrying
-from server.storage.sql._base import (
-    SqlBase,
-    check_index,
-    experiment_row,
-    generation_row,
-)
-from server.storage.sql.driver import ManyRows
+from server.storage.sql._base import SqlBase, check_index, experiment_row
+from server.storage.sql.populations import PopulationCache, read_population
 
-_INDIVIDUALS: Table = Base.metadata.tables["individuals"]
+_CHUNKS: Table = Base.metadata.tables["result_chunks"]
 _TASKS: Table = Base.metadata.tables["evaluation_tasks"]
 _GENERATIONS: Table = Base.metadata.tables["generations"]
 
@@ -33,95 +37,83 @@ OF_GENERATION = (
     _GENERATIONS.c.experiment_id == bindparam("b_experiment_id"),
     _GENERATIONS.c.generation == bindparam("b_generation"),
 )
-_LOCK_GENERATION = select(_GENERATIONS.c.evaluations).where(*OF_GENERATION).with_for_update()
-# A new generation's individuals, one row each, through the DB-API's executemany (`driver`).
-INSERT_INDIVIDUALS = ManyRows(
-    _INDIVIDUALS.insert().values(
-        experiment_id=bindparam("b_experiment_id"),
-        generation=bindparam("b_generation"),
-        index=bindparam("b_index"),
-        chromosome=bindparam("b_chromosome"),
-    ),
-    row_names=("b_index", "b_chromosome"),
-    constant_names=("b_experiment_id", "b_generation"),
+_LOCK_GENERATION = (
+    select(_GENERATIONS.c.size, _GENERATIONS.c.evaluated).where(*OF_GENERATION).with_for_update()
 )
-# A result's values, one row per individual, through the DB-API's executemany (`driver`).
-STORE_FITNESS = ManyRows(
-    _INDIVIDUALS.update()
+_GENERATION_SIZE = select(_GENERATIONS.c.size).where(*OF_GENERATION)
+_STORE_EVALUATED = (
+    update(_GENERATIONS).where(*OF_GENERATION).values(evaluated=bindparam("b_evaluated"))
+)
+_STORE_EVALUATED_AND_COUNT = _STORE_EVALUATED.values(
+    evaluations=_GENERATIONS.c.evaluations + bindparam("b_stored")
+)
+_CHUNKS_OF_GENERATION = (
+    select(_CHUNKS.c.data, _CHUNKS.c.evaluated_at, _CHUNKS.c.worker)
     .where(
-        _INDIVIDUALS.c.experiment_id == bindparam("b_experiment_id"),
-        _INDIVIDUALS.c.generation == bindparam("b_generation"),
-        _INDIVIDUALS.c["index"] == bindparam("b_index"),
-        _INDIVIDUALS.c.fitness.is_(None),
+        _CHUNKS.c.experiment_id == bindparam("b_experiment_id"),
+        _CHUNKS.c.generation == bindparam("b_generation"),
     )
-    .values(
-        fitness=bindparam("b_fitness"),
-        copy_fitness=bindparam("b_copy_fitness"),
-        termination=bindparam("b_termination"),
-        behaviour_share=bindparam("b_behaviour_share"),
-        evaluated_at=bindparam("b_evaluated_at"),
-        worker=bindparam("b_worker"),
-    ),
-    row_names=("b_index", "b_fitness", "b_copy_fitness", "b_termination", "b_behaviour_share"),
-    constant_names=("b_experiment_id", "b_generation", "b_evaluated_at", "b_worker"),
+    .order_by(_CHUNKS.c.first_index)
 )
-_COUNT_EVALUATIONS = (
-    update(_GENERATIONS)
-    .where(*OF_GENERATION)
-    .values(evaluations=_GENERATIONS.c.evaluations + bindparam("b_stored"))
-)
-_UNEVALUATED_IN_TASK = exists().where(
-    _INDIVIDUALS.c.experiment_id == _TASKS.c.experiment_id,
-    _INDIVIDUALS.c.generation == _TASKS.c.generation,
-    _INDIVIDUALS.c["index"] >= _TASKS.c.first_index,
-    _INDIVIDUALS.c["index"] < _TASKS.c.stop_index,
-    _INDIVIDUALS.c.fitness.is_(None),
+_OPEN_TASKS = select(_TASKS.c.batch, _TASKS.c.first_index, _TASKS.c.stop_index).where(
+    _TASKS.c.experiment_id == bindparam("b_experiment_id"),
+    _TASKS.c.generation == bindparam("b_generation"),
+    _TASKS.c.state != TaskState.DONE.value,
+    _TASKS.c.first_index <= bindparam("b_last"),
+    _TASKS.c.stop_index > bindparam("b_first"),
 )
 _TASKS_DONE_NO_WORKER = (
     update(_TASKS)
     .where(
         _TASKS.c.experiment_id == bindparam("b_experiment_id"),
         _TASKS.c.generation == bindparam("b_generation"),
-        _TASKS.c.state != TaskState.DONE.value,
-        _TASKS.c.first_index <= bindparam("b_last"),
-        _TASKS.c.stop_index > bindparam("b_first"),
-        ~_UNEVALUATED_IN_TASK,
+        _TASKS.c.batch.in_(bindparam("b_batches", expanding=True)),
     )
     .values(state=TaskState.DONE.value)
 )
 _TASKS_DONE = _TASKS_DONE_NO_WORKER.values(worker=bindparam("b_worker"))
 
 
+def no_results(size: int) -> bytes:
+    """The ``evaluated`` bits of a generation of ``size`` individuals none of which has a
+    result yet."""
+    return bytes((size + 7) // 8)
+
+
+def evaluated_mask(bits: bytes, size: int) -> np.ndarray:
+    return np.unpackbits(np.frombuffer(bits, dtype=np.uint8), count=size).astype(bool)
+
+
 class IndividualsMixin(SqlBase):
     """Individuals: chromosomes and fitness read back, results stored."""
 
+    @property
+    def _populations(self) -> PopulationCache:
+        cache: PopulationCache | None = self.__dict__.get("_population_cache")
+        if cache is None:
+            cache = self.__dict__.setdefault("_population_cache", PopulationCache())
+        return cache
+
     @retrying
     def get_chromosomes(self, experiment_id: str, generation: int) -> FloatArray:
-        rows = self._column_in_index_order(_INDIVIDUALS.c.chromosome, experiment_id, generation)
-        return codec.rows_to_chromosomes(rows)
+        with self._read() as session:
+            connection = session.connection()
+            population = read_population(connection, self._populations, experiment_id, generation)
+            if population is None:
+                _size(connection, experiment_id, generation)  # NotFound if missing
+                return _frozen(np.zeros((0, 0)))
+        return population[0]
 
     @retrying
     def get_fitness(self, experiment_id: str, generation: int) -> FloatArray:
-        values = self._column_in_index_order(_INDIVIDUALS.c.fitness, experiment_id, generation)
-        return codec.fitness_array(values)
-
-    def _column_in_index_order(
-        self, column: Any, experiment_id: str, generation: int
-    ) -> Sequence[Any]:
-        """One column of the generation's individuals, by index; NotFound if it is missing."""
-        query = (
-            select(column)
-            .where(
-                _INDIVIDUALS.c.experiment_id == experiment_id,
-                _INDIVIDUALS.c.generation == generation,
-            )
-            .order_by(_INDIVIDUALS.c["index"])
-        )
         with self._read() as session:
-            values = session.connection().execute(query).scalars().all()
-            if not values:
-                generation_row(session, experiment_id, generation)  # NotFound if missing
-        return values
+            connection = session.connection()
+            size = _size(connection, experiment_id, generation)
+            results, _ = _stored_results(connection, experiment_id, generation)
+        fitness = np.full(size, np.nan)
+        for index, (result, _) in results.items():
+            fitness[index] = result.fitness
+        return _frozen(fitness)
 
     @retrying
     def get_individuals(
@@ -136,14 +128,19 @@ class IndividualsMixin(SqlBase):
         if limit is not None and limit < 0:
             raise InvalidArgument(f"limit={limit} must be >= 0 (or None for all)")
         check_index(offset, "offset")
-        query = select(IndividualRow).where(
-            IndividualRow.experiment_id == experiment_id, IndividualRow.generation == generation
-        )
-        if only_unevaluated:
-            query = query.where(IndividualRow.fitness.is_(None))
-        query = query.order_by(IndividualRow.index).offset(offset).limit(limit)
         with self._read() as session:
-            return tuple(codec.individual_record(row) for row in session.scalars(query))
+            connection = session.connection()
+            population = read_population(connection, self._populations, experiment_id, generation)
+            if population is None:
+                return ()
+            results, workers = _stored_results(connection, experiment_id, generation)
+        chromosomes = population[0]
+        indices = [i for i in range(len(chromosomes)) if not (only_unevaluated and i in results)]
+        stop = None if limit is None else offset + limit
+        return tuple(
+            _record(experiment_id, generation, i, chromosomes[i], results.get(i), workers)
+            for i in indices[offset:stop]
+        )
 
     def record_results(
         self,
@@ -152,75 +149,165 @@ class IndividualsMixin(SqlBase):
         results: Sequence[EvaluationRecord],
         worker: str | None,
     ) -> int:
-        params = result_params(results, worker)
-        return self._record_results(experiment_id, generation, params, worker)
+        return self._record_results(
+            experiment_id, generation, result_params(results, worker), worker
+        )
 
     @retrying
     def _record_results(
         self,
         experiment_id: str,
         generation: int,
-        params: list[tuple[Any, ...]],
+        params: list[StoredResult],
         worker: str | None,
     ) -> int:
         key = {"b_experiment_id": experiment_id, "b_generation": generation}
         with self._write_connection() as connection:
-            if connection.execute(_LOCK_GENERATION, key).first() is None:
-                raise NotFound("generation", f"{experiment_id}/{generation}")
             return self._store_results(connection, key, params, worker)
 
     def _store_results(
         self,
         connection: Connection,
         key: dict[str, Any],
-        params: list[tuple[Any, ...]],
+        params: list[StoredResult],
         worker: str | None,
         *,
         count: bool = True,
     ) -> int:
-        """Store the results not stored yet, count them in their generation (unless
-        ``count`` is False: its completion, in the same transaction, counts them), mark the
-        tasks they finish done; how many were stored. Inside a write transaction."""
-        if not params:
+        """Store the results not stored yet as one chunk, count them in their generation
+        (unless ``count`` is False: its completion, in the same transaction, counts them),
+        mark the tasks they finish done; how many were stored. Inside a write transaction;
+        NotFound if the generation does not exist."""
+        row = connection.execute(_LOCK_GENERATION, key).first()
+        if row is None:
+            raise NotFound("generation", f"{key['b_experiment_id']}/{key['b_generation']}")
+        evaluated = evaluated_mask(row.evaluated, row.size)
+        new = [p for p in params if p.index < row.size and not evaluated[p.index]]
+        if not new:
             return 0
-        constants = {**key, "b_evaluated_at": self._now(), "b_worker": worker}
-        stored = STORE_FITNESS.execute(connection, params, constants)
-        if stored:
-            if count:
-                connection.execute(_COUNT_EVALUATIONS, {**key, "b_stored": stored})
-            # Only tasks overlapping the stored indices can have become done now.
-            indices = [p[0] for p in params]
-            done = {"b_first": min(indices), "b_last": max(indices)}
+        indices = [p.index for p in new]
+        evaluated[indices] = True
+        connection.execute(
+            _CHUNKS.insert(),
+            {
+                "experiment_id": key["b_experiment_id"],
+                "generation": key["b_generation"],
+                "first_index": min(indices),
+                "count": len(new),
+                "data": result_codec.encode(new),
+                "evaluated_at": self._now(),
+                "worker": worker,
+            },
+        )
+        bits = {"b_evaluated": np.packbits(evaluated).tobytes()}
+        if count:
+            connection.execute(_STORE_EVALUATED_AND_COUNT, {**key, **bits, "b_stored": len(new)})
+        else:
+            connection.execute(_STORE_EVALUATED, {**key, **bits})
+        span = {"b_first": min(indices), "b_last": max(indices)}
+        finished = [
+            task.batch
+            for task in connection.execute(_OPEN_TASKS, {**key, **span})
+            if evaluated[task.first_index : task.stop_index].all()
+        ]
+        if finished:
             statement = _TASKS_DONE if worker else _TASKS_DONE_NO_WORKER
-            connection.execute(statement, {**key, **done, "b_worker": worker})
-        return stored
+            connection.execute(statement, {**key, "b_batches": finished, "b_worker": worker})
+        return len(new)
 
     @retrying
     def best_individual(self, experiment_id: str) -> IndividualRecord | None:
         with self._read() as session:
             experiment = experiment_row(session, experiment_id)
-            if experiment.best_generation is None or experiment.best_individual is None:
-                return None
-            row = session.get(
-                IndividualRow,
-                (experiment_id, experiment.best_generation, experiment.best_individual),
-            )
-            return None if row is None else codec.individual_record(row)
+            generation, index = experiment.best_generation, experiment.best_individual
+        if generation is None or index is None:
+            return None
+        found = self.get_individuals(experiment_id, generation, limit=1, offset=index)
+        return found[0] if found else None
 
 
-def result_params(results: Sequence[EvaluationRecord], worker: str | None) -> list[tuple[Any, ...]]:
+def result_params(results: Sequence[EvaluationRecord], worker: str | None) -> list[StoredResult]:
     """The results checked and encoded outside the transaction, one per index (the first
-    result for an index wins), as the rows of ``STORE_FITNESS``."""
+    result for an index wins)."""
     if worker is not None:
         codec.check_text(worker, "worker", NAME_LENGTH)
-    params: dict[int, tuple[Any, ...]] = {}
+    params: dict[int, StoredResult] = {}
     for result in results:
+        check_index(result.index, "index")
         if result.index not in params:
-            params[result.index] = (
-                result.index,
-                codec.check_finite(result.fitness, "fitness"),
-                codec.floats_to_bytes(result.copy_fitness),
-                codec.to_json_or_none(result.termination, "termination"),
-                codec.to_json_or_none(result.behaviour_share, "behaviour_share"),
+            params[result.index] = StoredResult(
+                index=result.index,
+                fitness=codec.check_finite(result.fitness, "fitness"),
+                copy_fitness=codec.floats_to_bytes(result.copy_fitness),
+                termination=codec.to_json_or_none(result.termination, "termination"),
+                behaviour_share=codec.to_json_or_none(result.behaviour_share, "behaviour_share"),
             )
     return list(params.values())
+
+
+_Workers = list[tuple[datetime | None, str | None]]
+
+
+def _stored_results(
+    connection: Connection, experiment_id: str, generation: int
+) -> tuple[dict[int, tuple[StoredResult, int]], _Workers]:
+    """Every stored result of the generation by index, with the position of its chunk's
+    (evaluated_at, worker) in the list returned beside."""
+    key = {"b_experiment_id": experiment_id, "b_generation": generation}
+    results: dict[int, tuple[StoredResult, int]] = {}
+    workers: _Workers = []
+    for chunk in connection.execute(_CHUNKS_OF_GENERATION, key):
+        for result in result_codec.decode(chunk.data):
+            results[result.index] = (result, len(workers))
+        workers.append((chunk.evaluated_at, chunk.worker))
+    return results, workers
+
+
+def _record(
+    experiment_id: str,
+    generation: int,
+    index: int,
+    chromosome: FloatArray,
+    stored: tuple[StoredResult, int] | None,
+    workers: _Workers,
+) -> IndividualRecord:
+    if stored is None:
+        return IndividualRecord(
+            experiment_id=experiment_id,
+            generation=generation,
+            index=index,
+            chromosome=chromosome,
+            fitness=None,
+            copy_fitness=None,
+            termination=None,
+            behaviour_share=None,
+            evaluated_at=None,
+            worker=None,
+        )
+    result, chunk = stored
+    evaluated_at, worker = workers[chunk]
+    return IndividualRecord(
+        experiment_id=experiment_id,
+        generation=generation,
+        index=index,
+        chromosome=chromosome,
+        fitness=result.fitness,
+        copy_fitness=codec.bytes_to_floats(result.copy_fitness),
+        termination=codec.from_json(result.termination),
+        behaviour_share=codec.from_json(result.behaviour_share),
+        evaluated_at=evaluated_at,
+        worker=worker,
+    )
+
+
+def _size(connection: Connection, experiment_id: str, generation: int) -> int:
+    key = {"b_experiment_id": experiment_id, "b_generation": generation}
+    size = connection.execute(_GENERATION_SIZE, key).scalar_one_or_none()
+    if size is None:
+        raise NotFound("generation", f"{experiment_id}/{generation}")
+    return int(size)
+
+
+def _frozen(array: np.ndarray) -> FloatArray:
+    array.flags.writeable = False
+    return array

@@ -15,7 +15,7 @@ from typing import Any
 
 import numpy as np
 import pytest
-from sqlalchemy import event, make_url, text, update
+from sqlalchemy import event, make_url, text
 from sqlalchemy.exc import OperationalError
 
 from server.storage import (
@@ -37,8 +37,8 @@ from server.storage import (
     TaskKey,
     TaskState,
 )
-from server.storage.models import Base
 from server.storage.records import QUARANTINED_WORKER, VERIFICATION_FAILED
+from server.storage.sql.individuals import result_params
 from tests.server.storage.conftest import FakeClock
 
 SPEC: dict[str, Any] = {"ga": {"population": 10, "generations": 5}, "sim": {"arena": "box"}}
@@ -532,22 +532,13 @@ def test_a_generation_completes_when_its_last_result_is_committed_while_completi
     storage.start_generation(exp, 0, seed=5, chromosomes=population(10), batch_size=5)
     storage.record_results(exp, 0, results(range(9)), worker="w")
     stats = GenerationStats.from_fitness(np.arange(10.0))
-    individuals, generations = (Base.metadata.tables[t] for t in ("individuals", "generations"))
-    of_generation = (generations.c.experiment_id == exp, generations.c.generation == 0)
+    key = {"b_experiment_id": exp, "b_generation": 0}
     # Another writer stores the last result, holding the generation's row (on SQLite: the
     # database) until it commits; the completion asked for meanwhile waits for it.
     with storage.engine.connect() as other, ThreadPoolExecutor(1) as pool:
         transaction = other.begin()
-        other.execute(
-            update(individuals)
-            .where(individuals.c.experiment_id == exp, individuals.c["index"] == 9)
-            .values(fitness=9.0)
-        )
-        other.execute(
-            update(generations)
-            .where(*of_generation)
-            .values(evaluations=generations.c.evaluations + 1)
-        )
+        last = result_params(results([9]), "w")
+        assert storage._store_results(other, key, last, "w") == 1
         done = pool.submit(storage.complete_generation, exp, 0, stats, {}, None)
         _wait_until_a_statement_waits_for_a_lock(storage)
         assert not done.done()

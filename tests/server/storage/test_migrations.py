@@ -21,7 +21,8 @@ from tests.serving import REPO
 TABLES = {
     "experiments",
     "generations",
-    "individuals",
+    "populations",
+    "result_chunks",
     "evaluation_tasks",
     "rejected_results",
     "quarantined_workers",
