@@ -44,7 +44,16 @@ class Settings(BaseSettings):
         default=None,
         ge=1,
         le=10_000,
-        description="chromosomes per evaluation job; unset: population / live workers",
+        description="chromosomes per evaluation job; unset: population x running "
+        "experiments / live workers (each experiment's share of the workers)",
+    )
+    coordinator_max_experiments: int | None = Field(
+        default=None,
+        ge=1,
+        le=100_000,
+        description="experiments one coordinator advances at once; unset: all it can lease. "
+        "With several coordinators on one database, set about experiments / coordinators so "
+        "that they share a study (docs/SCALING.md)",
     )
     task_timeout_s: float = Field(
         default=6.0, gt=0, le=86_400, description="minimum deadline of a dispatched job"

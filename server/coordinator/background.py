@@ -19,6 +19,7 @@ IDLE_WAIT_S = 0.25
 def config_from(settings: Settings) -> CoordinatorConfig:
     return CoordinatorConfig(
         batch_size=settings.batch_size,
+        max_experiments=settings.coordinator_max_experiments,
         task_timeout_s=settings.task_timeout_s,
         lease_ttl_s=settings.lease_ttl_s,
         poll_interval_s=settings.poll_interval_s,

@@ -34,6 +34,9 @@ from server.storage import (
 
 log = logging.getLogger(__name__)
 
+#: How long a count of the running experiments sizes batches before it is counted again.
+RUNNING_COUNT_TTL_S = 5.0
+
 
 class CoordinatorBase:
     """State shared by the coordinator's parts, and their bookkeeping."""
@@ -58,6 +61,7 @@ class CoordinatorBase:
         self.config = config or CoordinatorConfig()
         self.owner = owner or f"{socket.gethostname()}:{uuid.uuid4().hex[:8]}"
         self._active: dict[str, Active] = {}
+        self._running_count = (1, 0.0)  # (experiments running, monotonic expiry)
         self._jobs: dict[str, EvaluationJob] = {}
         self._recovered: set[str] = set()  # ids of lost jobs already sent again
         self._predecessors = tuple(predecessors)
@@ -132,11 +136,24 @@ class CoordinatorBase:
         return active.chromosomes
 
     def _batch_size(self, population: int) -> int:
-        """The configured size, or an even split over the workers there are now (fewer, larger
-        jobs cost less overhead; the results are the same for every split)."""
+        """The configured size, or the population split over the experiment's share of the
+        live workers: with E experiments running (on every coordinator) and W workers, each
+        gets W / E of them, so a generation is max(1, W / E) jobs. Fewer, larger jobs cost
+        less overhead, and the results are the same for every split."""
         if self.config.batch_size is not None:
             return self.config.batch_size
-        return max(1, math.ceil(population / self.executor.parallelism()))
+        share = self.executor.parallelism() // max(1, self._running_experiments())
+        return max(1, math.ceil(population / max(1, share)))
+
+    def _running_experiments(self) -> int:
+        """How many experiments run now, on every coordinator of the database: counted at
+        most every `RUNNING_COUNT_TTL_S` (a batch size is right for any count; it only
+        sizes messages)."""
+        now = time.monotonic()
+        if now >= self._running_count[1]:
+            page = self.storage.list_experiments(status=ExperimentStatus.RUNNING, limit=1)
+            self._running_count = (max(page.total, len(self._active)), now + RUNNING_COUNT_TTL_S)
+        return self._running_count[0]
 
     def _job_for(
         self, task: TaskRecord, spec_json: dict[str, Any], seed: int, chromosomes: np.ndarray

@@ -129,6 +129,8 @@ class Coordinator(GenerationBoundary):
             self._drop(experiment.id)
             return False
         active = self._active.get(experiment_id)
+        if active is None and self._at_capacity():
+            return False  # left for another coordinator, or for when one of ours ends
         renew = active is None or now >= active.lease_renew_at
         if renew and not self.storage.acquire_lease(
             experiment.id, self.owner, self.config.lease_ttl_s
@@ -151,6 +153,10 @@ class Coordinator(GenerationBoundary):
             # Deadlines that passed were looked at just now (sent again, extended or done).
             active.deadlines = {b: d for b, d in active.deadlines.items() if d > now}
         return busy
+
+    def _at_capacity(self) -> bool:
+        cap = self.config.max_experiments
+        return cap is not None and len(self._active) >= cap
 
     def run_until_done(
         self, experiment_id: str, max_seconds: float | None = None

@@ -21,7 +21,11 @@ from server.storage import Dispatch
 
 @dataclass(frozen=True)
 class CoordinatorConfig:
-    batch_size: int | None = None  # chromosomes per job; None: one job per worker available
+    # Chromosomes per job; None: the experiment's share of the live workers (`_batch_size`).
+    batch_size: int | None = None
+    # Experiments this coordinator advances at once; None: every one it can lease. With
+    # several coordinators on one database, a cap is what makes them share a study.
+    max_experiments: int | None = None
     task_timeout_s: float = 6.0  # the least time a job gets before it is re-dispatched
     lease_ttl_s: float = 15.0
     poll_interval_s: float = 0.05

@@ -142,7 +142,7 @@ def read_population(
         assert array is not None
         return array, chain[-1].checksum
     held = chain[start - 1].generation if start else None
-    blobs = connection.execute(_BYTES, {**key, "b_after": -1 if held is None else held}).all()
+    blobs = connection.execute(_BYTES, {**key, "b_after": chain[start].generation - 1}).all()
     if [b.generation for b in blobs] != [link.generation for link in chain[start:]]:
         raise Conflict(f"generation {generation} of {experiment_id!r} changed while read; retry")
     for link, blob in zip(chain[start:], blobs, strict=True):

@@ -36,6 +36,7 @@ from server.storage import (
     SqlStorage,
     TaskKey,
     TaskState,
+    population_codec,
 )
 from server.storage.records import QUARANTINED_WORKER, VERIFICATION_FAILED
 from server.storage.sql.individuals import result_params
@@ -974,3 +975,30 @@ def test_checkpoint_moves_committed_writes_into_the_database_file(
     with sqlite3.connect(alone) as connection:
         rows = connection.execute("SELECT size FROM generations WHERE experiment_id = ?", (exp,))
         assert rows.fetchall() == [(10,)]
+
+
+def test_every_generation_reads_back_bit_for_bit_across_keyframes_with_a_cold_cache(
+    storage: SqlStorage, monkeypatch: pytest.MonkeyPatch
+) -> None:
+    monkeypatch.setattr(population_codec, "KEYFRAME_INTERVAL", 3)
+    exp = new_experiment(storage).id
+    rng = np.random.default_rng(4)
+    populations = [population(12, 40)]
+    for _ in range(7):  # each generation mostly copies rows of the one before
+        parents = populations[-1]
+        children = parents[rng.integers(0, 12, 12)].copy()
+        children[rng.random(children.shape) < 0.1] += 1.0
+        populations.append(children)
+    for generation, chromosomes in enumerate(populations):
+        storage.start_generation(
+            exp, generation, seed=generation, chromosomes=chromosomes, batch_size=5
+        )
+        evaluate_all(storage, exp, generation, n=12)
+        storage.complete_generation(
+            exp, generation, GenerationStats.from_fitness(np.arange(12.0)), {}, None
+        )
+    for order in (range(8), reversed(range(8)), [5, 1, 7, 3]):
+        cold = SqlStorage(storage.engine)  # a fresh cache, as another process reads
+        for generation in order:
+            stored = cold.get_chromosomes(exp, generation)
+            assert stored.tobytes() == populations[generation].tobytes()
