@@ -23,6 +23,7 @@ from __future__ import annotations
 import struct
 import zlib
 
+import numba
 import numpy as np
 import numpy.typing as npt
 
@@ -36,8 +37,6 @@ _MAGIC = b"UP"
 _HEADER = struct.Struct("<2sBBIII")
 _F8 = np.dtype("<f8")
 _U8 = np.dtype("<u8")
-# Mixes a gene's position into its bits, so that one sorted array looks up every position.
-_POSITION_SALT = np.uint64(0x9E3779B97F4A7C15)
 # Bytes per source row number: its dtype, and the value that marks a literal.
 _SOURCES: dict[int, np.dtype[np.unsignedinteger]] = {1: np.dtype("u1"), 2: np.dtype("<u2")}
 _MARKERS = {1: 255, 2: 65535}
@@ -95,17 +94,32 @@ def _source_width(reference: npt.NDArray[np.float64] | None, genes: int) -> int:
 def _sources(
     bits: npt.NDArray[np.uint64], ref_bits: npt.NDArray[np.uint64]
 ) -> npt.NDArray[np.intp]:
-    """For each gene, the lowest reference row holding the same bits at the same position,
-    or -1. One sort of the reference's (position, bits) keys serves every lookup; a key that
-    two positions share is checked, and at worst costs a literal."""
-    genes = bits.shape[1]
-    salt = np.arange(genes, dtype=np.uint64) * _POSITION_SALT
-    ref_keys = (ref_bits ^ salt).ravel()
-    order = np.argsort(ref_keys, kind="stable")
-    ordered = ref_keys[order]
-    keys = (bits ^ salt).ravel()
-    flat = order[np.minimum(np.searchsorted(ordered, keys), len(ordered) - 1)]
-    ref_row, ref_gene = np.divmod(flat, genes)
-    same_place = ref_gene == np.tile(np.arange(genes), bits.shape[0])
-    found = same_place & (ref_bits.ravel()[flat] == bits.ravel())
-    return np.where(found, ref_row, -1).reshape(bits.shape)
+    """For each gene, a reference row holding the same bits at the same position, or -1."""
+    source = np.empty(bits.shape, dtype=np.intp)
+    _find_sources(bits, ref_bits, source)
+    return source
+
+
+@numba.njit(cache=True, nogil=True)
+def _find_sources(
+    bits: npt.NDArray[np.uint64], ref_bits: npt.NDArray[np.uint64], source: npt.NDArray[np.intp]
+) -> None:  # pragma: no cover - compiled
+    # A child's run of genes from one parent goes on while that parent's next gene matches;
+    # only where it stops (a crossover point, a mutation) are the reference's rows scanned,
+    # lowest first, so a generation costs about one comparison per gene.
+    rows, genes = bits.shape
+    for i in range(rows):
+        current = -1
+        for j in range(genes):
+            value = bits[i, j]
+            if current >= 0 and ref_bits[current, j] == value:
+                source[i, j] = current
+                continue
+            found = -1
+            for r in range(ref_bits.shape[0]):
+                if ref_bits[r, j] == value:
+                    found = r
+                    break
+            source[i, j] = found
+            if found >= 0:
+                current = found

@@ -61,8 +61,14 @@ def test_a_generation_boundary_costs_one_write_and_no_look_whatever_the_number_o
     generations = SPEC["ga"]["generations"]
     jobs = generations * -(-SPEC["ga"]["population_size"] // batch_size)
     # No looks on a timer: only results that complete a generation make the coordinator look;
-    # and storage upkeep once, at the first result that leaves a generation waiting.
-    config = CoordinatorConfig(batch_size=batch_size, check_interval_s=3600, upkeep_interval_s=3600)
+    # and storage upkeep once, at the first result that leaves a generation waiting. No job
+    # outlives its deadline either, however loaded the machine (a passed one means a look).
+    config = CoordinatorConfig(
+        batch_size=batch_size,
+        check_interval_s=3600,
+        upkeep_interval_s=3600,
+        task_timeout_s=3600,
+    )
     with LocalExecutor(1) as executor:
         storage.counting = True
         coordinator = Coordinator(storage, executor, config)
