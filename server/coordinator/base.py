@@ -138,12 +138,14 @@ class CoordinatorBase:
     def _batch_size(self, population: int) -> int:
         """The configured size, or the population split over the experiment's share of the
         live workers: with E experiments running (on every coordinator) and W workers, each
-        gets W / E of them, so a generation is max(1, W / E) jobs. Fewer, larger jobs cost
-        less overhead, and the results are the same for every split."""
+        gets W / E of them, so a batch is ceil(population x E / W), at most the population
+        (`benchmarks/scaling_sim.py`'s `Scenario.batch` with ``share_workers``). Fewer,
+        larger jobs cost less overhead, and the results are the same for every split."""
         if self.config.batch_size is not None:
             return self.config.batch_size
-        share = self.executor.parallelism() // max(1, self._running_experiments())
-        return max(1, math.ceil(population / max(1, share)))
+        running = self._running_experiments()
+        share = math.ceil(population * running / max(1, self.executor.parallelism()))
+        return min(population, max(1, share))
 
     def _running_experiments(self) -> int:
         """How many experiments run now, on every coordinator of the database: counted at
