@@ -11,10 +11,10 @@ from typing import Any
 
 import numpy as np
 from rich.console import Console
-from rich.progress import BarColumn, MofNCompleteColumn, Progress, TextColumn, TimeElapsedColumn
 
 from core.evolution import EvolutionResult, GenerationSummary
 from core.spec import ExperimentSpec
+from server.cli.progress import ExperimentBar
 from server.cli.summary import print_summary, replay_best, summary_json, write_pictures
 from server.specs import load_spec_file
 from server.storage.records import ExperimentRecord, ExperimentStatus
@@ -56,23 +56,14 @@ def run_spec_file(
     coordinator = Coordinator(storage, executor, config_from(settings))
     freeze_startup_heap()
     try:
-        with Progress(
-            TextColumn("[bold]{task.description}"),
-            BarColumn(),
-            MofNCompleteColumn(),
-            TextColumn("best {task.fields[best]:.3f} m"),
-            TimeElapsedColumn(),
-            console=console,
-            disable=as_json,
-        ) as progress:
-            task = progress.add_task(
-                f"{spec.name} ({experiment.id})", total=spec.ga.generations, best=0.0
-            )
+        description = f"{spec.name} ({experiment.id})"
+        with ExperimentBar(console, description, spec.ga.generations, disable=as_json) as bar:
+            bar.show(0, None, "running")
             while coordinator.step(only=experiment.id):
                 record = storage.get_experiment(experiment.id)
-                progress.update(
-                    task, completed=record.current_generation, best=record.best_fitness or 0.0
-                )
+                bar.show(record.current_generation, record.best_fitness, record.status.value)
+            record = storage.get_experiment(experiment.id)  # the last step's generation
+            bar.show(record.current_generation, record.best_fitness, record.status.value)
     finally:
         coordinator.release_all()
         executor.close()
@@ -84,7 +75,7 @@ def run_spec_file(
         return 1
     result = stored_result(storage, experiment.id, spec)
     best = replay_best(result)
-    pictures = write_pictures(result, best, out_dir)
+    pictures = write_pictures(spec, best, out_dir)
     if as_json:
         summary = summary_json(result, best, wall_s, pictures)
         print(json.dumps(summary | {"experiment_id": experiment.id}))

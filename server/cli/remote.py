@@ -1,4 +1,5 @@
-"""`umevo submit | status | watch | results`: httpx clients of a running umevo server.
+"""`umevo submit | status | watch | results | pause | resume | cancel`: httpx clients of a
+running umevo server.
 
 The server is ``--server`` (default ``UMEVO_SERVER`` or http://127.0.0.1:8000); the token is
 ``--token`` (default ``UMEVO_API_TOKEN``, else the token file of a local server's data_dir).
@@ -18,11 +19,13 @@ from pathlib import Path
 from typing import Any
 
 from rich.console import Console
-from rich.progress import BarColumn, MofNCompleteColumn, Progress, TextColumn, TimeElapsedColumn
 from rich.table import Table
 
 from server import specs
 from server.cli.compute import YES_HELP, NeedsConfirmation, confirm_compute, estimate_line
+from server.cli.progress import ExperimentBar, RunningClock
+from server.cli.results import add_results_arguments, results_command
+from server.cli.steer import HELP, RefusedTransition, steer_command
 from server.client import (
     DEFAULT_SERVER,
     FINAL_STATUSES,
@@ -144,27 +147,19 @@ def _status(args: argparse.Namespace, client: Client, console: Console) -> int:
 
 def _watch(args: argparse.Namespace, client: Client, console: Console) -> int:
     experiment = client.experiment(args.id)
-    with Progress(
-        TextColumn("[bold]{task.description}"),
-        BarColumn(),
-        MofNCompleteColumn(),
-        TextColumn("best {task.fields[best]}"),
-        TextColumn("{task.fields[status]}"),
-        TimeElapsedColumn(),
-        console=console,
-    ) as progress:
-        task = progress.add_task(
-            experiment["name"],
-            total=experiment["generations"],
-            best="-",
-            status=experiment["status"],
-        )
+    # The clock starts from the stored generations' own time: the time paused is not in it.
+    already_s = sum(g["wall_s"] or 0.0 for g in client.all_generations(args.id))
+    bar = ExperimentBar(
+        console,
+        experiment["name"],
+        experiment["generations"],
+        running=RunningClock(already_s),
+        show_status=True,
+    )
+    with bar:
         while True:
-            progress.update(
-                task,
-                completed=experiment["current_generation"],
-                best=_fmt(experiment["best_fitness"]),
-                status=experiment["status"],
+            bar.show(
+                experiment["current_generation"], experiment["best_fitness"], experiment["status"]
             )
             if experiment["status"] in FINAL_STATUSES:
                 break
@@ -175,50 +170,6 @@ def _watch(args: argparse.Namespace, client: Client, console: Console) -> int:
     if experiment["error"]:
         console.print(f"error: {experiment['error']}")
     return 0 if status == "completed" else 1
-
-
-def _results(args: argparse.Namespace, client: Client, console: Console) -> int:
-    experiment = client.experiment(args.id)
-    generations = client.generations(args.id)
-    best = client.best(args.id)
-    if args.json:
-        print(
-            json.dumps(
-                {"experiment": experiment, "generations": generations["items"], "best": best}
-            )
-        )
-        return 0
-    table = Table(
-        "generation",
-        "best",
-        "mean",
-        "min",
-        "std",
-        "evaluations",
-        "wall s",
-        title=f"{experiment['name']} ({experiment['id']}, {experiment['status']})",
-    )
-    for g in generations["items"]:
-        table.add_row(
-            str(g["generation"]),
-            _fmt(g["best"]),
-            _fmt(g["mean"]),
-            _fmt(g["min"]),
-            _fmt(g["std"]),
-            str(g["evaluations"]),
-            _fmt(g["wall_s"], ".2f"),
-        )
-    console.print(table)
-    if best is None:
-        console.print("no generation has completed yet")
-        return 0
-    console.print(
-        f"[bold]best[/] fitness {best['fitness']:.3f} (generation "
-        f"{best['generation']}, individual {best['index']})"
-    )
-    for line in [*best["utilities"].values(), *best["abstract_variables"].values()]:
-        console.print(f"  {line}", markup=False, highlight=False)
-    return 0
 
 
 # -- wiring ------------------------------------------------------------------------------------
@@ -238,6 +189,9 @@ def _handler(command: Command) -> Callable[[argparse.Namespace], int]:
         except NeedsConfirmation as exc:
             print(f"umevo: {exc}", file=sys.stderr)
             return exc.exit_code
+        except RefusedTransition as exc:
+            print(f"umevo: {exc}", file=sys.stderr)
+            return 2
         except KeyboardInterrupt:
             return 130
 
@@ -245,7 +199,7 @@ def _handler(command: Command) -> Callable[[argparse.Namespace], int]:
 
 
 def add_remote_commands(subparsers: Any) -> None:
-    """Add submit, status, watch and results to the ``umevo`` subcommand parsers."""
+    """Add submit, status, watch, results, pause, resume and cancel to ``umevo``."""
     common = argparse.ArgumentParser(add_help=False)
     common.add_argument(
         "--server",
@@ -285,8 +239,14 @@ def add_remote_commands(subparsers: Any) -> None:
     watch.set_defaults(handler=_handler(_watch))
 
     results = subparsers.add_parser(
-        "results", parents=[common], help="generation statistics and the best individual"
+        "results",
+        parents=[common],
+        help="what an experiment found: status, best fitness, its copies and dominant terms",
     )
-    results.add_argument("id", help="the experiment's id (umevo status lists them)")
-    results.add_argument("--json", action="store_true", help="print one JSON object")
-    results.set_defaults(handler=_handler(_results))
+    add_results_arguments(results)
+    results.set_defaults(handler=_handler(results_command))
+
+    for action in ("pause", "resume", "cancel"):
+        steering = subparsers.add_parser(action, parents=[common], help=HELP[action])
+        steering.add_argument("id", help="the experiment's id (umevo status lists them)")
+        steering.set_defaults(handler=_handler(steer_command(action)))

@@ -1,6 +1,6 @@
-"""What `umevo run` / `umevo demo` prints and draws once an experiment has finished: the
-fitness table, how each copy of the best organiser ended, its dominant terms, and PNGs of its
-replay (the arena and one timeline per copy)."""
+"""What `umevo run` / `umevo demo` (and `umevo results`) print and draw once an experiment has
+finished: the fitness table, how each copy of the best organiser ended, its dominant terms,
+and PNGs of its replay (the arena and one timeline per copy)."""
 
 from __future__ import annotations
 
@@ -16,6 +16,7 @@ from core.evaluation.evaluate import Trace, replay, world_for
 from core.evaluation.organiser import genome_layout
 from core.evaluation.outcome import CopyOutcome, copy_outcomes, outcome_counts
 from core.evolution import EvolutionResult
+from core.spec import ExperimentSpec
 from core.um.genome import render_abstract_variables, render_utilities
 
 DOMINANT_TERMS = 6
@@ -27,32 +28,52 @@ class BestReplay:
 
     trace: Trace
     outcomes: list[CopyOutcome]
+    generation: int
+
+
+def replay_organiser(
+    spec: ExperimentSpec, chromosome: np.ndarray, generation: int, generation_seed: int
+) -> BestReplay:
+    """One chromosome re-run in generation ``generation``'s environment (its seed)."""
+    trace = replay(spec, chromosome, generation_seed)
+    return BestReplay(trace, copy_outcomes(trace, spec.resolved_arena()), generation)
 
 
 def replay_best(result: EvolutionResult) -> BestReplay:
     best = result.best
-    trace = replay(result.spec, best.best_chromosome, best.seed)
-    return BestReplay(trace, copy_outcomes(trace, result.spec.resolved_arena()))
+    return replay_organiser(result.spec, best.best_chromosome, best.generation, best.seed)
 
 
-def outcome_lines(result: EvolutionResult, best: BestReplay) -> list[str]:
+def outcome_lines(best: BestReplay) -> list[str]:
     """How each copy of the best organiser ended, in plain words."""
     n = len(best.outcomes)
     lines = [
         f"how the best organiser's {n} copies ended, replayed in generation "
-        f"{result.best.generation}'s environment: {outcome_counts(best.outcomes)}",
+        f"{best.generation}'s environment: {outcome_counts(best.outcomes)}",
     ]
     lines += [f"  copy {o.copy}: {o.describe()}" for o in best.outcomes]
     lines.append("  (distance: metres travelled while a task behaviour ran; the fitness sums them)")
     return lines
 
 
-def write_pictures(result: EvolutionResult, best: BestReplay, out_dir: Path) -> list[Path]:
+def dominant_term_lines(spec: ExperimentSpec, chromosome: np.ndarray) -> list[str]:
+    """The organiser's largest terms per utility polynomial, then its abstract variables."""
+    layout = genome_layout(spec.organiser)
+    lines = [f"dominant terms of the best organiser (largest {DOMINANT_TERMS} per utility):"]
+    for code in layout.utility_behaviours:
+        coefficients = np.abs(chromosome[layout.gene_slice(code)][: layout.n_monomials])
+        threshold = float(np.sort(coefficients)[-min(DOMINANT_TERMS, len(coefficients))])
+        text = render_utilities(layout, chromosome, precision=2, min_abs=threshold)[code]
+        lines.append(f"  {text}")
+    lines += [f"  {text}" for text in render_abstract_variables(layout, chromosome).values()]
+    return lines
+
+
+def write_pictures(spec: ExperimentSpec, best: BestReplay, out_dir: Path) -> list[Path]:
     """best-arena.png and best-timeline-copy{c}.png for every copy, in out_dir."""
     from core.render.replay import render_replay  # late: matplotlib is slow to import
     from core.render.timeline import render_timeline
 
-    spec = result.spec
     world = world_for(spec)
     utility_behaviours = genome_layout(spec.organiser).utility_behaviours
     out_dir.mkdir(parents=True, exist_ok=True)
@@ -117,19 +138,12 @@ def print_summary(
         table.add_row(str(g.generation), f"{g.best:.3f}", f"{g.mean:.3f}", f"{g.min:.3f}", *shares)
     console.print(table)
     top = result.best
-    layout = genome_layout(result.spec.organiser)
     console.print(
         f"best fitness {top.best:.3f} m in generation {top.generation}; {wall_s:.1f} s wall"
     )
-    for line in outcome_lines(result, best):
+    for line in outcome_lines(best):
         console.print(line, highlight=False)
-    console.print(f"dominant terms of the best organiser (largest {DOMINANT_TERMS} per utility):")
-    for code in layout.utility_behaviours:
-        coefficients = np.abs(top.best_chromosome[layout.gene_slice(code)][: layout.n_monomials])
-        threshold = float(np.sort(coefficients)[-min(DOMINANT_TERMS, len(coefficients))])
-        text = render_utilities(layout, top.best_chromosome, precision=2, min_abs=threshold)[code]
-        console.print(f"  {text}")
-    for text in render_abstract_variables(layout, top.best_chromosome).values():
-        console.print(f"  {text}")
+    for line in dominant_term_lines(result.spec, top.best_chromosome):
+        console.print(line, markup=False, highlight=False)
     for path in pictures:
         console.print(f"wrote {path}")

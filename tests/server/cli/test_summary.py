@@ -85,7 +85,7 @@ def test_the_demo_ends_with_an_organiser_that_survives_in_most_copies():
     result = evolve(spec)
     best = replay_best(result)
     survived = sum(o.ending == "survived" for o in best.outcomes)
-    told = "\n".join(outcome_lines(result, best))
+    told = "\n".join(outcome_lines(best))
     hint = (
         "the demo no longer ends with an organiser worth showing; if the simulator or the GA "
         "changed, pick the seed again as examples/demo.yaml's comments describe:\n" + told
