@@ -4,6 +4,7 @@ summary and PNGs of the best individual's evaluation are `server.cli.summary`'s.
 from __future__ import annotations
 
 import json
+import os
 import sys
 import time
 from pathlib import Path
@@ -33,6 +34,7 @@ def run_spec_file(
     The spec's estimated compute is printed first; above UMEVO_CONFIRM_CORE_HOURS nothing
     starts unless ``yes`` (:class:`~server.cli.compute.NeedsConfirmation`).
     """
+    from server.cli.compile_cache import compile_note, kernels_compiled
     from server.cli.compute import confirm_compute, estimate_line
     from server.cli.service import open_storage
     from server.coordinator import Coordinator
@@ -46,9 +48,10 @@ def run_spec_file(
     processes = settings.workers if workers is None else workers
     estimate = confirm_compute(spec, str(path), settings, yes, command)
     console = Console(stderr=as_json)
-    console.print(
-        estimate_line(estimate, processes or 1), markup=False, highlight=False, soft_wrap=True
-    )
+    line = estimate_line(estimate, processes or 1)
+    if kernels_compiled() is False:
+        line += "; " + compile_note(processes or 1, os.cpu_count() or 1)
+    console.print(line, markup=False, highlight=False, soft_wrap=True)
     storage = open_storage(settings, migrate=False)
     experiment = storage.create_experiment(spec.model_dump(mode="json"), spec.seed, spec.name)
     started = time.perf_counter()
