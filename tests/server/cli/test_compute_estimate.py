@@ -2,6 +2,10 @@
 
 from __future__ import annotations
 
+import os
+import signal
+import subprocess
+import sys
 from collections.abc import Callable
 from pathlib import Path
 
@@ -10,6 +14,7 @@ from fastapi.testclient import TestClient
 
 from server.cli.main import main
 from tests.server.cli.conftest import write
+from tests.serving import REPO
 
 WEEK = (  # 10^12 robot-steps: about a week on one core
     "name: week\nga: {population_size: 2000, generations: 20000}\n"
@@ -74,3 +79,48 @@ def test_the_threshold_and_the_throughput_are_settings(
     err = capsys.readouterr().err
     assert "about 0.22 CPU core-hours (13 min on one core at 1 robot-steps/s)" in err
     assert "more than UMEVO_CONFIRM_CORE_HOURS=0.0001" in err
+
+
+def _umevo_run(spec: Path, data_dir: Path, **env: str) -> subprocess.Popen[str]:
+    variables = {
+        k: v for k, v in os.environ.items() if k not in ("UMEVO_DATABASE_URL", "UMEVO_REDIS_URL")
+    }
+    variables |= {"UMEVO_DATA_DIR": str(data_dir), "UMEVO_WORKERS": "1", **env}
+    return subprocess.Popen(
+        [sys.executable, "-m", "server.cli.main", "run", str(spec), "--out", str(data_dir)],
+        cwd=REPO,
+        env=variables,
+        stdout=subprocess.PIPE,
+        stderr=subprocess.STDOUT,
+        text=True,
+        start_new_session=True,  # so the kill reaches its process pool
+    )
+
+
+def _estimate_line(process: subprocess.Popen[str]) -> str:
+    """The first line `umevo run` prints, the run then stopped (it need not compile)."""
+    assert process.stdout is not None
+    line = process.stdout.readline()
+    os.killpg(process.pid, signal.SIGKILL)
+    process.wait(timeout=60)
+    return line
+
+
+@pytest.mark.slow
+def test_the_first_runs_estimate_adds_the_compile_when_numbas_cache_is_cold(
+    tmp_path: Path,
+) -> None:
+    spec = Path(write(tmp_path / "tiny.yaml", TINY))
+    cold = _estimate_line(_umevo_run(spec, tmp_path / "cold", NUMBA_CACHE_DIR=str(tmp_path / "nb")))
+    assert cold.startswith("estimated compute: up to 800 robot-steps"), cold
+    assert cold.rstrip().endswith(
+        "; plus about 20 s first to compile the simulator, whose numba cache is cold (20 s of "
+        "CPU per process, measured; longer on a busy machine; later runs load it)"
+    ), cold
+
+    from worker.jobs import warm_up
+
+    warm_up()  # this process's cache is the one a `umevo run` here loads
+    warm = _estimate_line(_umevo_run(spec, tmp_path / "warm"))
+    assert warm.startswith("estimated compute: up to 800 robot-steps"), warm
+    assert "compile" not in warm
