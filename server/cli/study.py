@@ -29,10 +29,10 @@ from rich.progress import BarColumn, MofNCompleteColumn, Progress, TextColumn, T
 from core.study.plan import BUDGETS, EDITIONS, budget_for
 from server.cli.remote import cli_failure, make_client
 from server.client import DEFAULT_SERVER, Client, ClientError
+from server.study.provenance import PROVENANCE, evolved_since, write_provenance
 from server.study.run_cache import RUNS, RunCache
 from server.study.runner import StudyError, embedded_client
 
-PROVENANCE = "provenance.json"
 #: The libraries whose releases can move a committed number: scipy's bootstrap and exact
 #: tests, numpy's generators (and Holm's correction), numba's compiled simulator.
 NUMERIC_LIBRARIES = ("numpy", "scipy", "statsmodels", "numba")
@@ -86,6 +86,7 @@ def _run(args: argparse.Namespace, out_dir: Path, console: Console) -> float:
     cores = os.cpu_count() or 1
     cost = planned_cost(budget, cores)
     started = time.perf_counter()
+    since = dt.datetime.now(dt.UTC).replace(microsecond=0)  # the server's times are to the s
     console.print(
         f"study paper, {budget.name} budget, edition {budget.edition}, on "
         f"{args.server or 'an embedded server'}: {cost['total_robot_steps']:.3g} robot-steps "
@@ -122,30 +123,27 @@ def _run(args: argparse.Namespace, out_dir: Path, console: Console) -> float:
     span = _span_s(outcome.results.values())
     busy = busy_s(outcome.results.values())
     steps = outcome.cost["total_robot_steps"]
-    (out_dir / PROVENANCE).write_text(
-        json.dumps(
-            {
-                "command": command,
-                "server": args.server or "embedded",
-                "finished_at": dt.datetime.now(dt.UTC).isoformat(timespec="seconds"),
-                "wall_s": round(wall_s, 1),
-                "experiments_span_s": span,
-                "experiments_busy_s": busy,
-                "robot_steps": steps,
-                "robot_steps_per_s": round(steps / busy) if busy else None,
-                "machine": {
-                    "cores": os.cpu_count(),
-                    "python": platform.python_version(),
-                    "libraries": library_versions(),
-                },
-            },
-            indent=1,
-        )
-        + "\n"
-    )
+    entry = {
+        "command": command,
+        "server": args.server or "embedded",
+        "finished_at": dt.datetime.now(dt.UTC).isoformat(timespec="seconds"),
+        "wall_s": round(wall_s, 1),
+        "experiments_span_s": span,
+        "experiments_busy_s": busy,
+        "robot_steps": steps,
+        "robot_steps_per_s": round(steps / busy) if busy else None,
+        "machine": {
+            "cores": os.cpu_count(),
+            "python": platform.python_version(),
+            "libraries": library_versions(),
+        },
+    }
+    evolved = evolved_since(outcome.results.values(), since)
+    said = write_provenance(out_dir, entry, evolved)
     for path in written[:2]:
         console.print(f"wrote {path}")
     console.print(f"and {len(written) - 2} figures in {out_dir / 'figures'}; {wall_s:.0f} s")
+    console.print(said, markup=False, highlight=False, soft_wrap=True)
     if busy:
         console.print(f"{steps:.3g} robot-steps planned, {steps / busy:.3g} per second of the runs")
     return wall_s
