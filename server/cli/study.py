@@ -267,11 +267,31 @@ def _study(args: argparse.Namespace) -> int:
     return 0
 
 
+def _spec(args: argparse.Namespace) -> int:
+    from server.study.run_specs import study_run_spec
+
+    budget = budget_for(args.budget, args.edition)
+    command = f"umevo study spec {args.key}"
+    command += f" --budget {args.budget}" if args.budget != "full" else ""
+    command += f" --edition {args.edition}" if args.edition != 2 else ""
+    try:
+        text = study_run_spec(budget, args.key, Path(args.report) if args.report else None, command)
+    except StudyError as exc:
+        print(f"umevo: {exc}", file=sys.stderr)
+        return 2
+    sys.stdout.write(text)
+    return 0
+
+
 def add_study_command(sub: Any) -> None:
-    study = sub.add_parser(
-        "study", help="run the paper's study through the service and write its report"
+    parent = sub.add_parser(
+        "study",
+        help="run the paper's study and write its report; print the spec of one of its runs",
     )
-    study.add_argument("which", choices=["paper"], help="the study to run")
+    which = parent.add_subparsers(dest="which", required=True, metavar="WHAT")
+    study = which.add_parser(
+        "paper", help="run the paper's study through the service and write its report"
+    )
     study.add_argument(
         "--budget",
         choices=sorted(BUDGETS),
@@ -323,6 +343,26 @@ def add_study_command(sub: Any) -> None:
         "all at once with --server)",
     )
     study.set_defaults(handler=_study)
+
+    spec = which.add_parser(
+        "spec",
+        help="print the exact, complete spec (YAML) of one run of the study, for umevo run",
+    )
+    spec.add_argument("key", help="the run, e.g. basic/I/seed-1 (an unknown one lists them)")
+    spec.add_argument(
+        "--budget",
+        choices=sorted(BUDGETS),
+        default="full",
+        help="the study's budget (default %(default)s: the paper's Table I sizes)",
+    )
+    spec.add_argument("--edition", type=int, choices=EDITIONS, default=2, help="1 or 2")
+    spec.add_argument(
+        "--report",
+        default=None,
+        help="the study's report folder, whose data.json records the search options its "
+        "tuning chose (default: the committed one, docs/results/BUDGET)",
+    )
+    spec.set_defaults(handler=_spec)
 
 
 def _positive(text: str) -> int:

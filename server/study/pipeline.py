@@ -22,7 +22,8 @@ from core.study.budgets import Budget
 from core.study.cost import study_cost
 from core.study.environments import tuning_seeds
 from core.study.plan import StudyRun, seeded_plan, seeding_supported, study_plan
-from core.study.tuning import GRIDS, SearchSetting, available, tuning_plan
+from core.study.runs import seeded_runs, tuning_settings
+from core.study.tuning import tuning_plan
 from server.client import Client
 from server.study.numbers import SearchInputs, StudyNumbers, study_numbers
 from server.study.run_cache import RunCache
@@ -54,12 +55,6 @@ def fetch_plan(budget: Budget) -> Callable[[StudyRun], FetchPlan]:
         )
 
     return plan
-
-
-def tuning_settings(budget: Budget) -> tuple[list[SearchSetting], list[dict[str, Any]]]:
-    if budget.tuning is None or budget.edition == 1:
-        return [], []
-    return available(GRIDS[budget.tuning.grid])
 
 
 def planned_cost(budget: Budget, cores: int) -> dict[str, Any]:
@@ -101,9 +96,7 @@ def run_paper_study(
     rule_tuning: RuleTuning | None = None
     if budget.edition == 2 and budget.baseline_tuning_episodes:
         rule_tuning = tune_hand_coded(runs[0].spec, tuning_seeds(budget.baseline_tuning_episodes))
-    layout = genome_layout(runs[0].spec.organiser)
-    hand = hand_coded_chromosome(layout, rule_tuning.rule if rule_tuning else None)
-    seeded = seeded_plan(budget, hand, search) if budget.edition == 2 else []
+    seeded = seeded_runs(budget, runs, rule_tuning.rule if rule_tuning else None, search)
     everything = [*runs, *seeded]
     main = run_study(client, everything, phases("study", everything), fetch, cache, max_running)
     results |= main
