@@ -3,6 +3,7 @@
 from __future__ import annotations
 
 import argparse
+import os
 import subprocess
 import sys
 from collections.abc import Iterator
@@ -71,3 +72,26 @@ def test_the_command_starts_without_the_study_reports_libraries() -> None:
     )
     assert done.returncode == 0, done.stderr
     assert done.stdout.strip() == "[]"
+
+
+def test_help_lists_pause_resume_cancel_and_study_spec() -> None:
+    def helped(*args: str) -> str:
+        done = subprocess.run(
+            [sys.executable, "-m", "server.cli.main", *args, "--help"],
+            env=os.environ | {"COLUMNS": "100"},
+            capture_output=True,
+            text=True,
+            timeout=120,
+        )
+        assert done.returncode == 0, done.stderr
+        return done.stdout
+
+    top = helped()
+    for command, words in [
+        ("pause", "pause a queued or running experiment"),
+        ("resume", "continue a paused experiment"),
+        ("cancel", "stop an experiment for good"),
+        ("results", "what an experiment found"),
+    ]:
+        assert f"    {command:<11}{words}" in top, top
+    assert "spec" in helped("study") and "exact, complete spec" in helped("study")
