@@ -34,7 +34,7 @@ def refusal(action: Action, experiment: dict[str, Any]) -> str:
     return (
         f"cannot {action} {eid}: it is {status} ({_progress(experiment)}), which is final; "
         f"its stored results stay (umevo results {eid}). To run it again, submit its spec "
-        "anew (umevo status ID --json shows it)"
+        f"anew (umevo status {eid} --json shows it)"
     )
 
 
