@@ -15,7 +15,7 @@ from typing import Any
 
 import numpy as np
 import pytest
-from sqlalchemy import event, make_url, text, update
+from sqlalchemy import event, make_url, text
 from sqlalchemy.exc import OperationalError
 
 from server.storage import (
@@ -36,9 +36,10 @@ from server.storage import (
     SqlStorage,
     TaskKey,
     TaskState,
+    population_codec,
 )
-from server.storage.models import Base
 from server.storage.records import QUARANTINED_WORKER, VERIFICATION_FAILED
+from server.storage.sql.individuals import result_params
 from tests.server.storage.conftest import FakeClock
 
 SPEC: dict[str, Any] = {"ga": {"population": 10, "generations": 5}, "sim": {"arena": "box"}}
@@ -532,22 +533,13 @@ def test_a_generation_completes_when_its_last_result_is_committed_while_completi
     storage.start_generation(exp, 0, seed=5, chromosomes=population(10), batch_size=5)
     storage.record_results(exp, 0, results(range(9)), worker="w")
     stats = GenerationStats.from_fitness(np.arange(10.0))
-    individuals, generations = (Base.metadata.tables[t] for t in ("individuals", "generations"))
-    of_generation = (generations.c.experiment_id == exp, generations.c.generation == 0)
+    key = {"b_experiment_id": exp, "b_generation": 0}
     # Another writer stores the last result, holding the generation's row (on SQLite: the
     # database) until it commits; the completion asked for meanwhile waits for it.
     with storage.engine.connect() as other, ThreadPoolExecutor(1) as pool:
         transaction = other.begin()
-        other.execute(
-            update(individuals)
-            .where(individuals.c.experiment_id == exp, individuals.c["index"] == 9)
-            .values(fitness=9.0)
-        )
-        other.execute(
-            update(generations)
-            .where(*of_generation)
-            .values(evaluations=generations.c.evaluations + 1)
-        )
+        last = result_params(results([9]), "w")
+        assert storage._store_results(other, key, last, "w") == 1
         done = pool.submit(storage.complete_generation, exp, 0, stats, {}, None)
         _wait_until_a_statement_waits_for_a_lock(storage)
         assert not done.done()
@@ -983,3 +975,30 @@ def test_checkpoint_moves_committed_writes_into_the_database_file(
     with sqlite3.connect(alone) as connection:
         rows = connection.execute("SELECT size FROM generations WHERE experiment_id = ?", (exp,))
         assert rows.fetchall() == [(10,)]
+
+
+def test_every_generation_reads_back_bit_for_bit_across_keyframes_with_a_cold_cache(
+    storage: SqlStorage, monkeypatch: pytest.MonkeyPatch
+) -> None:
+    monkeypatch.setattr(population_codec, "KEYFRAME_INTERVAL", 3)
+    exp = new_experiment(storage).id
+    rng = np.random.default_rng(4)
+    populations = [population(12, 40)]
+    for _ in range(7):  # each generation mostly copies rows of the one before
+        parents = populations[-1]
+        children = parents[rng.integers(0, 12, 12)].copy()
+        children[rng.random(children.shape) < 0.1] += 1.0
+        populations.append(children)
+    for generation, chromosomes in enumerate(populations):
+        storage.start_generation(
+            exp, generation, seed=generation, chromosomes=chromosomes, batch_size=5
+        )
+        evaluate_all(storage, exp, generation, n=12)
+        storage.complete_generation(
+            exp, generation, GenerationStats.from_fitness(np.arange(12.0)), {}, None
+        )
+    for order in (range(8), reversed(range(8)), [5, 1, 7, 3]):
+        cold = SqlStorage(storage.engine)  # a fresh cache, as another process reads
+        for generation in order:
+            stored = cold.get_chromosomes(exp, generation)
+            assert stored.tobytes() == populations[generation].tobytes()
