@@ -12,6 +12,7 @@ from __future__ import annotations
 
 import argparse
 import json
+import sys
 from pathlib import Path
 from typing import Any
 
@@ -20,6 +21,7 @@ from rich.console import Console
 from rich.table import Table
 
 from core.spec import ExperimentSpec
+from server.cli.compile_cache import COLD_COMPILE_CPU_S, kernels_compiled
 from server.client import Client
 
 
@@ -41,6 +43,12 @@ def results_command(args: argparse.Namespace, client: Client, console: Console) 
     if best is None:
         console.print("no generation has completed yet, so there is no best organiser to show")
         return 0
+    if kernels_compiled() is False:
+        print(
+            "replaying the best here: numba compiles the simulator first (about "
+            f"{COLD_COMPILE_CPU_S:.0f} s, once; later commands load it)",
+            file=sys.stderr,
+        )
     for line in best_lines(experiment, generations, best, Path(args.png) if args.png else None):
         console.print(line, markup=False, highlight=False)
     if not args.generations:
