@@ -8,6 +8,7 @@ from datetime import UTC, datetime, timedelta
 from typing import Any
 
 import numpy as np
+import pytest
 from alembic import command
 from sqlalchemy import text
 
@@ -132,13 +133,18 @@ def _raw_individuals(url: str) -> list[tuple[Any, ...]]:
         engine.dispose()
 
 
-def test_individuals_stored_before_compaction_read_back_bit_for_bit(
-    empty_database_url: str,
-) -> None:
-    old = _old_individuals()
+@pytest.fixture
+def old(empty_database_url: str) -> list[list[dict[str, Any]]]:
+    """The individuals stored in ``empty_database_url``, migrated to 0004 (before 0005)."""
+    individuals = _old_individuals()
     upgrade(empty_database_url, "0004")
-    _insert_0004(empty_database_url, old)
+    _insert_0004(empty_database_url, individuals)
+    return individuals
 
+
+def test_individuals_stored_before_compaction_read_back_bit_for_bit(
+    empty_database_url: str, old: list[list[dict[str, Any]]]
+) -> None:
     upgrade(empty_database_url)
 
     storage = SqlStorage.from_url(empty_database_url)
@@ -167,12 +173,10 @@ def test_individuals_stored_before_compaction_read_back_bit_for_bit(
         storage.close()
 
 
+@pytest.mark.usefixtures("old")
 def test_generations_after_the_first_are_stored_against_the_one_before(
     empty_database_url: str,
 ) -> None:
-    old = _old_individuals()
-    upgrade(empty_database_url, "0004")
-    _insert_0004(empty_database_url, old)
     upgrade(empty_database_url)
     engine = create_engine_for(empty_database_url)
     try:
@@ -187,10 +191,8 @@ def test_generations_after_the_first_are_stored_against_the_one_before(
     assert all(len(r.data) < raw / 2 for r in rows[1:])  # most genes come from the parents
 
 
+@pytest.mark.usefixtures("old")
 def test_a_downgrade_rebuilds_the_individuals_exactly(empty_database_url: str) -> None:
-    old = _old_individuals()
-    upgrade(empty_database_url, "0004")
-    _insert_0004(empty_database_url, old)
     before = _raw_individuals(empty_database_url)
     upgrade(empty_database_url)
 
