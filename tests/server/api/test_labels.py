@@ -81,7 +81,8 @@ def test_deleting_removes_the_experiment_and_everything_of_it(client: TestClient
     assert response.status_code == 200, response.text
     rows = response.json()["rows"]
     assert rows["experiments"] == 1 and rows["generations"] == 1
-    assert rows["individuals"] == 4 and rows["experiment_tags"] == 1
+    assert rows["populations"] == 1 and rows["result_chunks"] >= 1
+    assert rows["experiment_tags"] == 1
     for path in ("", "/generations", "/best", "/generations/0/individuals"):
         assert client.get(f"/experiments/{experiment_id}{path}").status_code == 404
     assert client.get("/experiments", params={"archived": "any"}).json()["total"] == 0
