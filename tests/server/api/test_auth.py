@@ -318,3 +318,30 @@ def test_token_add_refuses_a_user_already_in_the_file(
     assert cli_main(["token", "add", "default", "--file", str(path)]) == 2
     assert "reserved" in capsys.readouterr().err
     assert path.read_text() == before
+
+
+def test_another_users_labels_and_delete_are_403_and_change_nothing(lab: TestClient) -> None:
+    experiment_id = submit(lab, headers=ALICE)
+    assert lab.post(f"/experiments/{experiment_id}/cancel", headers=ALICE).status_code == 200
+    patched = lab.patch(f"/experiments/{experiment_id}", json={"note": "bob's"}, headers=BOB)
+    assert patched.status_code == 403
+    assert "may not label it" in patched.json()["detail"][0]["message"]
+    deleted = lab.delete(f"/experiments/{experiment_id}", headers=BOB)
+    assert deleted.status_code == 403
+    assert "belongs to 'alice'" in deleted.json()["detail"][0]["message"]
+    assert lab.get(f"/experiments/{experiment_id}").json()["note"] is None
+    assert (
+        lab.patch(f"/experiments/{experiment_id}", json={"note": "a"}, headers=ALICE).json()["note"]
+        == "a"
+    )
+    assert lab.delete(f"/experiments/{experiment_id}", headers=AUTH).status_code == 200  # admin
+
+
+def test_a_users_sweep_belongs_to_them(lab: TestClient) -> None:
+    body = {**tiny_spec(), "sweep": {"grid": {"ga.elitism": [0, 1]}}}
+    sweep = lab.post("/sweeps", json=body, headers=ALICE).json()
+    assert sweep["owner"] == "alice"
+    for member in sweep["members"]:
+        experiment_id = member["experiment"]["id"]
+        assert lab.get(f"/experiments/{experiment_id}").json()["owner"] == "alice"
+        assert lab.post(f"/experiments/{experiment_id}/cancel", headers=BOB).status_code == 403
