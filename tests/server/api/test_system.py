@@ -112,6 +112,12 @@ def test_openapi_lists_every_route_with_documented_responses(client: TestClient)
         ("get", "/experiments/{experiment_id}/replay/arena.png"),
         ("get", "/experiments/{experiment_id}/arena"),
         ("post", "/experiments/validate"),
+        ("patch", "/experiments/{experiment_id}"),
+        ("delete", "/experiments/{experiment_id}"),
+        ("post", "/sweeps"),
+        ("post", "/sweeps/validate"),
+        ("get", "/sweeps"),
+        ("get", "/sweeps/{sweep_id}"),
         ("get", "/health"),
         ("get", "/workers"),
         ("get", "/metrics"),
@@ -119,7 +125,9 @@ def test_openapi_lists_every_route_with_documented_responses(client: TestClient)
     listed = {(method, path) for path, item in paths.items() for method in item}
     assert listed == expected
     for method, path in expected:
-        status = "201" if (method, path) == ("post", "/experiments") else "200"
+        status = (
+            "201" if (method, path) in {("post", "/experiments"), ("post", "/sweeps")} else "200"
+        )
         assert paths[path][method]["responses"][status]["content"], (method, path)
     body = paths["/experiments"]["post"]["requestBody"]["content"]["application/json"]["schema"]
     assert body["$ref"].endswith("/ExperimentSpec")
