@@ -103,6 +103,12 @@ class EvaluationSpec(SpecModel):
         description="what a task behaviour earns: the forward motion its own wheel references "
         "cause (second edition), or the path length while it is active ('path', first edition)",
     )
+    kernel: Literal[1, 2] = Field(
+        default=2,
+        description="the rollout kernel: 2 (robots in SIMD lanes, the default) or 1 (the "
+        "kernel of experiments stored before it; they keep 1 and replay exactly); the two "
+        "agree to rounding, not bit for bit (docs/PERFORMANCE.md)",
+    )
 
 
 class ExperimentSpec(SpecModel):
