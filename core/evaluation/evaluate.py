@@ -17,6 +17,7 @@ import numpy as np
 
 from core.evaluation.organiser import OrganiserTables, genome_layout
 from core.evaluation.rollout import rollout
+from core.evaluation.rollout2 import rollout_v2
 from core.rng import STREAM_ROBOT, chromosome_entropy, stream_keys
 from core.sim.env import TERMINATION_NAMES
 from core.sim.obstacles import moving_obstacle_trajectory
@@ -120,9 +121,12 @@ def prepare(spec: ExperimentSpec, generation_seed: int) -> None:
 
 
 def evaluate(
-    spec: ExperimentSpec, chromosomes: np.ndarray, generation_seed: int
+    spec: ExperimentSpec,
+    chromosomes: np.ndarray,
+    generation_seed: int,
 ) -> EvaluationResult:
-    """Evaluate chromosomes (B, n_genes) with the generation's shared moving obstacles."""
+    """Evaluate chromosomes (B, n_genes) with the generation's shared moving obstacles, on
+    the spec's kernel (`evaluation.kernel`)."""
     return _run(spec, chromosomes, generation_seed, trace=False)[0]
 
 
@@ -195,7 +199,7 @@ def _run(
         np.zeros((rows, steps + 1)),
         np.zeros((rows, steps, n_sensors)),
     )
-    rollout(
+    kernel_args = (
         coefficients,
         abstract,
         layout.monomial_vars,
@@ -224,6 +228,8 @@ def _run(
         trace,
         *arrays,
     )
+    # Kernel 1 stays selectable and exact: experiments stored before kernel 2 name it.
+    (rollout if ev.kernel == 1 else rollout_v2)(*kernel_args)
     copy_fitness = fitness.reshape(n_individuals, ev.copies)
     combined = copy_fitness.sum(axis=1) if ev.fitness_measure == "sum" else copy_fitness.min(axis=1)
     executed = behaviour_steps.reshape(n_individuals, ev.copies, n_available).sum(axis=1)
