@@ -46,7 +46,8 @@ from core.sim.env import (
     EMPTY_BATTERY,
     RUNNING,
 )
-from core.sim.sensors import HIT_MOVING_OBSTACLE, HIT_NOTHING, scratch_size, sense
+from core.sim.sensors import HIT_MOVING_OBSTACLE, HIT_NOTHING, scratch_size
+from core.sim.sensors2 import N_WORK_ROWS, ray_table, sense_v2
 from core.sim.sincos import sincos
 from core.um.utility import (
     LANES,
@@ -66,7 +67,8 @@ def drive_step_v2(state, ref_left, ref_right, dv, cos_heading, sin_heading):  # 
     mean_speed, mean_turn = advance_speeds(state, 0, ref_left, ref_right, dv)
     heading = state[0, s.HEADING]
     dtheta = mean_turn * dt
-    sin_after, cos_after = sincos(heading + dtheta)
+    sin_after = math.sin(heading + dtheta)
+    cos_after = math.cos(heading + dtheta)
     if abs(dtheta) < 1e-9:
         state[0, s.X] += mean_speed * dt * cos_heading
         state[0, s.Y] += mean_speed * dt * sin_heading
@@ -134,6 +136,8 @@ def rollout_v2(  # type: ignore[no-untyped-def]
     lanes = np.zeros((coefficients.shape[2], LANES))
     quadratic = 0 < n_util <= LANES and monomial_vars.shape[1] <= 2
     near = np.empty(scratch_size(geometry, trajectories.shape[2]), dtype=np.int64)
+    table = ray_table(geometry)
+    work = np.zeros((N_WORK_ROWS, table.shape[1]))
     plan = utility_plan(monomial_vars)
     decay = np.zeros(max(n_util, 1))  # exp(-|b3| dt) per utility behaviour
 
@@ -164,8 +168,9 @@ def rollout_v2(  # type: ignore[no-untyped-def]
         for a in range(n_available):
             behaviour_steps[r, a] = 0
         # cos and sin of the heading: the sensors read with them, the next drive step too.
-        sin_h, cos_h = sincos(state[0, s.HEADING])
-        sense(
+        sin_h = math.sin(state[0, s.HEADING])
+        cos_h = math.cos(state[0, s.HEADING])
+        sense_v2(
             state[0, s.X],
             state[0, s.Y],
             cos_h,
@@ -175,9 +180,10 @@ def rollout_v2(  # type: ignore[no-untyped-def]
             traj,
             0,
             traj.shape[1],
-            -1,
             sensors,
             near,
+            table,
+            work,
         )
         if trace:
             trace_poses[r, 0, 0] = state[0, s.X]
@@ -288,7 +294,7 @@ def rollout_v2(  # type: ignore[no-untyped-def]
             if slot_now >= 0:
                 expo *= decay[slot_now]
 
-            hit = sense(
+            hit = sense_v2(
                 state[0, s.X],
                 state[0, s.Y],
                 cos_h,
@@ -298,9 +304,10 @@ def rollout_v2(  # type: ignore[no-untyped-def]
                 traj,
                 t + 1,
                 traj.shape[1],
-                -1,
                 sensors,
                 near,
+                table,
+                work,
             )
             if trace:
                 trace_poses[r, t + 1, 0] = state[0, s.X]
