@@ -1,18 +1,19 @@
 """Kernel 2 (`evaluation.kernel: 2`, the default): kernel 1's rollout with less work per step.
 
 The same model, robot by robot, step by step, as `core.evaluation.rollout.rollout` (kernel 1,
-kept unchanged so that experiments stored before kernel 2 replay exactly). Per robot-step it
-saves two trigonometric calls and an exponential, which changes results in the last bits:
+kept unchanged so that experiments stored before kernel 2 replay exactly). It differs in
+three places, each of which may change results in the last bits:
 
-- the heading's sine and cosine come from `core.sim.sincos.sincos` (one inlined call for
-  both) and only once per step, at the unwrapped heading + dtheta; they serve both the
-  step's arc and the next step's sensing (kernel 1: four libm calls, the next step's two at
-  the wrapped heading);
+- sensing is `core.sim.sensors2.sense_v2`: the robot's 40 rays are the SIMD lanes of
+  branch-free loops, one near object at a time (kernel 1: sensor by sensor, with branches);
+- the heading's sine and cosine are computed once per step, at the unwrapped heading +
+  dtheta, and serve both the step's arc and the next step's sensing (kernel 1: four libm
+  calls per step, the next step's two at the wrapped heading);
 - an abstract variable's exp(-|b3| t_active) is a running product of exp(-|b3| dt), reset
   to 1 at each activation (kernel 1: one exp per step).
 
-Everything else (sensing, polynomial, behaviours, drive equations, credit, battery) is
-kernel 1's code. tests/core/evaluation/test_kernels.py bounds the difference.
+The polynomial, behaviours, drive equations, credit and battery are kernel 1's code.
+tests/core/evaluation/test_kernels.py bounds the difference and pins kernel 2's determinism.
 """
 
 from __future__ import annotations
@@ -48,7 +49,6 @@ from core.sim.env import (
 )
 from core.sim.sensors import HIT_MOVING_OBSTACLE, HIT_NOTHING, scratch_size
 from core.sim.sensors2 import N_WORK_ROWS, ray_table, sense_v2
-from core.sim.sincos import sincos
 from core.um.utility import (
     LANES,
     evaluate_quadratic,
@@ -62,7 +62,7 @@ from core.um.utility import (
 @njit(cache=True, inline="always", error_model="numpy")
 def drive_step_v2(state, ref_left, ref_right, dv, cos_heading, sin_heading):  # type: ignore[no-untyped-def]
     """`core.sim.drive.drive_step_at` for row 0, returning (mean speed, cos and sin of the
-    new heading): one `sincos` of heading + dtheta serves the arc and the next step."""
+    new heading): one sine and cosine of heading + dtheta serve the arc and the next step."""
     dt = dv[0]
     mean_speed, mean_turn = advance_speeds(state, 0, ref_left, ref_right, dv)
     heading = state[0, s.HEADING]

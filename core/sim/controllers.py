@@ -8,14 +8,18 @@ from __future__ import annotations
 import numpy as np
 from numba import njit
 
+THRESHOLD = 0.01  # the defaults of `wander_and_avoid`
+FLEE_SPEED = 0.4
+TURN_SPEED = 0.3
+
 
 def wander_and_avoid(
     sensors: np.ndarray,
     cruise: np.ndarray,
     out: np.ndarray,
-    threshold: float = 0.01,
-    flee_speed: float = 0.4,
-    turn_speed: float = 0.3,
+    threshold: float = THRESHOLD,
+    flee_speed: float = FLEE_SPEED,
+    turn_speed: float = TURN_SPEED,
 ) -> np.ndarray:
     """Write (left, right) references into out (n, 2) from readings (n, 8); cruise (n,).
 

@@ -16,6 +16,7 @@ import numpy as np
 from numba import njit
 
 from core.sim import state as s
+from core.sim.controllers import FLEE_SPEED, THRESHOLD, TURN_SPEED, _wander_and_avoid
 from core.sim.drive import at_rest_through_step, drive_step
 from core.sim.obstacles import moving_obstacle_trajectory
 from core.sim.sensors import HIT_MOVING_OBSTACLE, HIT_NOTHING, scratch_size, sense
@@ -169,6 +170,37 @@ class KheperaVectorEnv:
         )
         return self._observation()
 
+    def run_wander_and_avoid(self, cruise: np.ndarray, refs: np.ndarray) -> int:
+        """Drive every robot with `core.sim.controllers.wander_and_avoid` (default
+        thresholds) to the end of the episode in one compiled call: what calling
+        `step(wander_and_avoid(obs.sensors, cruise, refs))` until `steps` does, bit for bit,
+        without Python between the steps. Returns the robot-steps executed (robots running
+        before each step, summed)."""
+        w = self.world
+        executed = _run_wander_and_avoid(
+            self.steps - self._t,
+            self._t,
+            np.ascontiguousarray(cruise, dtype=np.float64),
+            refs,
+            self.state,
+            self._no_charging,
+            self._no_gain,
+            self.drain_per_step,
+            self.charge_at_rest,
+            self.copies,
+            self._trajectories,
+            self._env_index,
+            w.drive,
+            w.geometry,
+            self.sensors,
+            self.reason,
+            self.termination_step,
+            self._distance,
+            self._at_rest,
+        )
+        self._t = self.steps
+        return int(executed)
+
     def _sense_all(self) -> None:
         w = self.world
         _sense_only(
@@ -180,6 +212,10 @@ class KheperaVectorEnv:
             w.geometry,
             self.sensors,
         )
+
+    def observation(self) -> Observation:
+        """What the last `reset` or `step` (or run) left, as `step` returns it."""
+        return self._observation()
 
     def _observation(self) -> Observation:
         return Observation(
@@ -296,3 +332,52 @@ def _step_all(  # type: ignore[no-untyped-def]
         elif state[i, s.BATTERY] <= EMPTY_BATTERY:
             reason[i] = BATTERY_DEPLETED
             termination_step[i] = t
+
+
+@njit(cache=True, error_model="numpy")
+def _run_wander_and_avoid(  # type: ignore[no-untyped-def]
+    steps,
+    t_start,
+    cruise,
+    refs,
+    state,
+    charging,
+    gain,
+    drain,
+    charge_at_rest,
+    copies,
+    trajectories,
+    env_index,
+    dv,
+    geometry,
+    sensors,
+    reason,
+    termination_step,
+    distance,
+    at_rest,
+):
+    executed = 0
+    for k in range(steps):
+        for i in range(reason.shape[0]):
+            executed += reason[i] == RUNNING
+        _wander_and_avoid(sensors, cruise, refs, THRESHOLD, FLEE_SPEED, TURN_SPEED)
+        _step_all(
+            state,
+            refs,
+            charging,
+            gain,
+            drain,
+            charge_at_rest,
+            t_start + k + 1,
+            copies,
+            trajectories,
+            env_index,
+            dv,
+            geometry,
+            sensors,
+            reason,
+            termination_step,
+            distance,
+            at_rest,
+        )
+    return executed

@@ -19,6 +19,7 @@ from typing import Any
 import numpy as np
 from numba import njit
 
+from core.sim.geometry import point_segment_distance
 from core.sim.sensors import (
     HIT_MOVING_OBSTACLE,
     HIT_NOTHING,
@@ -27,7 +28,6 @@ from core.sim.sensors import (
     _circle_beyond,
     _segment_beyond,
 )
-from core.sim.geometry import point_segment_distance
 
 # Rows of `ray_table` and of the per-ray work array.
 ORIGIN_X = 0  # sensor position in the robot frame (table) / the world (work)
@@ -223,13 +223,7 @@ def _rays_to_segment(work, n_lanes, sensor_range, ax, ay, bx, by):  # type: igno
         qy = ay - py
         along_ray = (qx * ey - qy * ex) * inv
         along = (qx * uy - qy * ux) * inv
-        hits = (
-            seen
-            & (abs(denom) >= 1e-15)
-            & (along_ray >= 0.0)
-            & (along >= 0.0)
-            & (along <= 1.0)
-        )
+        hits = seen & (abs(denom) >= 1e-15) & (along_ray >= 0.0) & (along >= 0.0) & (along <= 1.0)
         nearest = work[NEAREST, i]
         work[NEAREST, i] = along_ray if hits & (along_ray < nearest) else nearest
 

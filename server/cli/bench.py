@@ -34,9 +34,13 @@ def _machine() -> dict[str, Any]:
 
 
 def bench_sim(
-    individuals: int = 100, copies: int = 5, steps: int = 2000, repeats: int = 3
+    individuals: int = 100, copies: int = 5, steps: int = 2000, repeats: int = 3, kernel: int = 2
 ) -> dict[str, Any]:
-    """The bare simulator: default arena and moving obstacles, wander-and-avoid controller."""
+    """The bare simulator: default arena and moving obstacles, wander-and-avoid controller.
+
+    kernel 2 runs each episode in one compiled call (`KheperaVectorEnv.run_wander_and_avoid`);
+    kernel 1 calls `step` from Python each step, as before kernel 2. Same physics, bit for
+    bit: only the Python between the steps differs."""
     start = time.perf_counter()
     world = World.build()
     warm = KheperaVectorEnv(world, 1, 1, 2, battery_life_s=1e6)
@@ -57,10 +61,14 @@ def bench_sim(
         t0 = time.perf_counter()
         c0 = time.process_time()
         obs = env.reset(seed=repeat)
-        alive = 0
-        for _ in range(steps):
-            alive += int(n - np.count_nonzero(obs.terminated))
-            obs = env.step(wander_and_avoid(obs.sensors, cruise, refs))
+        if kernel == 2:
+            alive = env.run_wander_and_avoid(cruise, refs)
+            obs = env.observation()
+        else:
+            alive = 0
+            for _ in range(steps):
+                alive += int(n - np.count_nonzero(obs.terminated))
+                obs = env.step(wander_and_avoid(obs.sensors, cruise, refs))
         elapsed = time.perf_counter() - t0
         cpu = time.process_time() - c0
         if elapsed < best:
@@ -68,6 +76,7 @@ def bench_sim(
             survivors = float(np.mean(~obs.terminated))
     return {
         "benchmark": "sim",
+        "kernel": kernel,
         "individuals": individuals,
         "copies": copies,
         "steps": steps,
@@ -100,11 +109,19 @@ def wander_avoid_chromosome(spec: ExperimentSpec) -> np.ndarray:
 
 
 def bench_evaluate(
-    population: int = 100, copies: int = 5, steps: int = 2000, repeats: int = 3
+    population: int = 100, copies: int = 5, steps: int = 2000, repeats: int = 3, kernel: int = 2
 ) -> dict[str, Any]:
-    """A paper-size generation: `evaluate` with the organiser in the loop."""
+    """A paper-size generation: `evaluate` with the organiser in the loop, on the kernel
+    given (`evaluation.kernel`)."""
     spec = ExperimentSpec.model_validate(
-        {"evaluation": {"copies": copies, "steps": steps, "battery_life_s": 1e6}}
+        {
+            "evaluation": {
+                "copies": copies,
+                "steps": steps,
+                "battery_life_s": 1e6,
+                "kernel": kernel,
+            }
+        }
     )
     start = time.perf_counter()
     layout = genome_layout(spec.organiser)
@@ -127,6 +144,7 @@ def bench_evaluate(
     executed = int(np.where(result.termination_step < 0, steps, result.termination_step).sum())
     return {
         "benchmark": "evaluate",
+        "kernel": kernel,
         "population": population,
         "copies": copies,
         "steps": steps,

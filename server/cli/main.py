@@ -26,9 +26,11 @@ def _bench(args: argparse.Namespace) -> int:
     from server.cli.bench import bench_evaluate, bench_sim
 
     if args.what == "sim":
-        figures = bench_sim(args.individuals, args.copies, args.steps, args.repeats)
+        figures = bench_sim(args.individuals, args.copies, args.steps, args.repeats, args.kernel)
     else:
-        figures = bench_evaluate(args.individuals, args.copies, args.steps, args.repeats)
+        figures = bench_evaluate(
+            args.individuals, args.copies, args.steps, args.repeats, args.kernel
+        )
     if args.json:
         print(json.dumps(figures))
     else:
@@ -96,6 +98,14 @@ def build_parser() -> argparse.ArgumentParser:
     )
     bench.add_argument(
         "--repeats", type=int, default=3, help="timed repeats, the best kept (default %(default)s)"
+    )
+    bench.add_argument(
+        "--kernel",
+        type=int,
+        choices=[1, 2],
+        default=2,
+        help="evaluate: the rollout kernel (evaluation.kernel); sim: 2 runs each episode in "
+        "one compiled call, 1 steps it from Python (default %(default)s)",
     )
     bench.add_argument("--json", action="store_true", help="print one JSON object")
     bench.set_defaults(handler=_bench)

@@ -4,8 +4,10 @@ Every change that makes the kernels faster must leave these unchanged (the full 
 runs by spec digest, so a changed bit would silently mix two models in one study). The cases
 cover both polynomial kernels (degree <= 2 and above), the scaled and unscaled variables, every
 behaviour, both charging and task-credit models, both fitness measures, an arena with circles,
-the replay trace, the moving obstacles and the bare vector env. Regenerate (only for an
-intended model change) with `python -m tests.core.evaluation.test_pinned_results`.
+the replay trace, the moving obstacles and the bare vector env. PINNED is kernel 1's
+(`evaluation.kernel: 1`, which must never change); PINNED_KERNEL_2 pins kernel 2 from its
+introduction. Regenerate (only for an intended model change of kernel 2) with
+`python -m tests.core.evaluation.test_pinned_results`.
 """
 
 from __future__ import annotations
@@ -75,6 +77,15 @@ PINNED = {
     "replay": "e378e8d1d06d7d9a533cdffe175388a5ce2b07700da4e74d00a1f8b0757cc6d5",
     "vector_env": "a4297cd7711c0ab6ba09c45dfab0451f887f3e0e71d50bc0c12d5e32f39682d7",
 }
+# Kernel 2 (on 2026-12-25): the same evaluations bit for bit on these cases; the replay
+# differs in its trace of the abstract variables (a running product, not exp per step).
+PINNED_KERNEL_2 = {
+    "default": "d96dbf30a13622d09f892b5aadb2d26894522f24e44742bf53c78c2fe4610750",
+    "degree3_normalised_all": "d762c54f080249362f643162e993926a5738f6b08d414224de8b786c80f86fe8",
+    "first_edition_degree1": "b87de326c7438a6a35e5637b59f69e0f3fcd8253555e0a47bd8b2f7adaef1387",
+    "pillars_min": "450733776b9635fd25dda671f2c8c8c702c7004559213908c18d40ffc64ecbce",
+    "replay": "e5e548fa8d08a8d255dfc32c2d5fc81d24ec9be5626f8c040de6b301a54a2b90",
+}
 
 
 def _population(spec: ExperimentSpec) -> np.ndarray:
@@ -92,14 +103,20 @@ def _digest(*arrays: np.ndarray) -> str:
     return digest.hexdigest()
 
 
-def evaluation_digest(case: str) -> str:
-    spec = ExperimentSpec.model_validate(CASES[case])
+def _spec(case: str, kernel: int) -> ExperimentSpec:
+    return ExperimentSpec.model_validate(
+        merge_overrides(CASES[case], {"evaluation": {"kernel": kernel}})
+    )
+
+
+def evaluation_digest(case: str, kernel: int = 1) -> str:
+    spec = _spec(case, kernel)
     r = evaluate(spec, _population(spec), generation_seed=77)
     return _digest(r.fitness, r.copy_fitness, r.termination, r.termination_step, r.behaviour_share)
 
 
-def replay_digest() -> str:
-    spec = ExperimentSpec.model_validate(CASES["default"])
+def replay_digest(kernel: int = 1) -> str:
+    spec = _spec("default", kernel)
     t = replay(spec, _population(spec)[7], generation_seed=78)
     return _digest(
         t.result.copy_fitness,
@@ -129,17 +146,24 @@ def vector_env_digest() -> str:
     return _digest(*[a for frame in frames for a in frame])
 
 
-def digests() -> dict[str, str]:
-    out = {case: evaluation_digest(case) for case in CASES}
-    out["replay"] = replay_digest()
-    out["vector_env"] = vector_env_digest()
+def digests(kernel: int = 1) -> dict[str, str]:
+    out = {case: evaluation_digest(case, kernel) for case in CASES}
+    out["replay"] = replay_digest(kernel)
+    if kernel == 1:
+        out["vector_env"] = vector_env_digest()
     return out
 
 
-def test_results_are_bit_identical_to_the_pinned_digests():
-    assert digests() == PINNED
+def test_kernel_1_results_are_bit_identical_to_the_pinned_digests():
+    assert digests(1) == PINNED
+
+
+def test_kernel_2_results_are_bit_identical_to_its_pinned_digests():
+    assert digests(2) == PINNED_KERNEL_2
 
 
 if __name__ == "__main__":
-    for name, value in digests().items():
-        print(f'    "{name}": "{value}",')
+    for kernel in (1, 2):
+        print(f"kernel {kernel}")
+        for name, value in digests(kernel).items():
+            print(f'    "{name}": "{value}",')

@@ -13,7 +13,7 @@ import pytest
 from alembic import command
 from sqlalchemy import text
 
-from core.editions import first_edition, first_edition_overrides
+from core.editions import first_edition, first_edition_overrides, merge_overrides
 from core.evaluation.evaluate import evaluate
 from core.evaluation.organiser import genome_layout
 from core.spec import ExperimentSpec
@@ -40,7 +40,16 @@ USER_SPEC: dict[str, Any] = {
     "organiser": {"behaviours": list(QUARTET)},
     "evaluation": {"copies": 3, "steps": 1000, "battery_life_s": 6.0},
 }
-NEW_FIELDS = {"evaluation": ("charging", "task_credit"), "behaviour": ("drunkard_clock",)}
+NEW_FIELDS = {
+    "evaluation": ("charging", "task_credit", "kernel"),  # kernel: newer still (0009)
+    "behaviour": ("drunkard_clock",),
+}
+
+
+def kernel_1(spec: ExperimentSpec) -> ExperimentSpec:
+    """The spec on kernel 1, which every experiment stored before 0009 ran on."""
+    data = merge_overrides(spec.model_dump(mode="json"), {"evaluation": {"kernel": 1}})
+    return ExperimentSpec.model_validate(data)
 
 
 def pre_change_dump() -> dict[str, Any]:
@@ -65,7 +74,7 @@ def hand_coded() -> np.ndarray:
 def stored_fitness() -> float:
     """The fitness the first edition gave the hand-coded organiser (what the database holds),
     computed with the first-edition overrides, checked against the old model's copy fitness."""
-    spec = first_edition(ExperimentSpec.model_validate(USER_SPEC))
+    spec = kernel_1(first_edition(ExperimentSpec.model_validate(USER_SPEC)))
     result = evaluate(spec, hand_coded()[None], GENERATION_SEED)
     assert [float(x).hex() for x in result.copy_fitness[0]] == list(FIRST_EDITION[QUARTET])
     return float(result.fitness[0])
@@ -144,7 +153,7 @@ def test_a_migrated_pre_change_experiment_replays_its_stored_fitness_exactly(
 
     upgrade(empty_database_url)
 
-    assert current_revision(empty_database_url) == head_revision() == "0004"
+    assert current_revision(empty_database_url) == head_revision()
     storage = SqlStorage.from_url(empty_database_url)
     try:
         stored, replayed = replayed_fitness(storage, "exp-old")
@@ -164,8 +173,8 @@ def test_the_migrated_spec_is_the_full_first_edition_spec_so_a_retry_is_the_same
     upgrade(empty_database_url, "0003")
     insert_0003_experiment(empty_database_url, "exp-old", to_json(pre_change_dump(), "spec"))
     upgrade(empty_database_url)
-    first = first_edition(ExperimentSpec.model_validate(USER_SPEC))
-    second = ExperimentSpec.model_validate(USER_SPEC)
+    first = kernel_1(first_edition(ExperimentSpec.model_validate(USER_SPEC)))
+    second = kernel_1(ExperimentSpec.model_validate(USER_SPEC))
 
     assert stored_specs(empty_database_url)["exp-old"] == to_json(
         first.model_dump(mode="json"), "spec"
@@ -210,10 +219,18 @@ def test_only_the_missing_fields_are_filled_and_newer_specs_are_left_alone(
             "drunkard_run_min_s": 1.5,  # set by the user: kept
             "drunkard_run_max_s": 4.0,
         },
-        "evaluation": {"copies": 2, "charging": "while_moving", "task_credit": "path"},
+        # 0009 then names the kernel it ran on
+        "evaluation": {
+            "copies": 2,
+            "charging": "while_moving",
+            "task_credit": "path",
+            "kernel": 1,
+        },
     }
     assert after["exp-partial"] == to_json(json.loads(after["exp-partial"]), "spec")
-    assert json.loads(after["exp-empty"]) == first_edition_overrides()
+    assert json.loads(after["exp-empty"]) == merge_overrides(
+        first_edition_overrides(), {"evaluation": {"kernel": 1}}
+    )
     assert after["exp-new"] == second_edition  # written since the change: already complete
     assert after["exp-odd"] == inputs["exp-odd"]  # not a spec of sections: not guessed at
 
