@@ -1,0 +1,41 @@
+"""Kernel 2's sensing (`sense_v2`) reads what kernel 1's `sense` reads, to rounding, and
+touches what it touches, over robots near walls, pillars and moving obstacles."""
+
+from __future__ import annotations
+
+import math
+
+import numpy as np
+
+from core.sim.obstacles import moving_obstacle_trajectory
+from core.sim.sensors import scratch_size, sense
+from core.sim.sensors2 import N_WORK_ROWS, ray_table, sense_v2
+from core.sim.world import World
+
+
+def test_sense_v2_agrees_with_sense_everywhere_in_the_default_arena() -> None:
+    world = World.build()
+    geometry = world.geometry
+    movers = moving_obstacle_trajectory(world, 3, 50, len(world.arena.moving_starts))
+    rng = np.random.default_rng(7)
+    near = np.empty(scratch_size(geometry, movers.shape[1]), dtype=np.int64)
+    table = ray_table(geometry)
+    work = np.zeros((N_WORK_ROWS, table.shape[1]))
+    one = np.zeros(8)
+    two = np.zeros(8)
+    seen = 0
+    touched = 0
+    for _ in range(4000):
+        x, y = rng.uniform(0.0, 1.0, size=2)
+        heading = rng.uniform(-math.pi, math.pi)
+        c, s = math.cos(heading), math.sin(heading)
+        frame = int(rng.integers(0, 51))
+        hit_one = sense(x, y, c, s, 8, geometry, movers, frame, movers.shape[1], -1, one, near)
+        hit_two = sense_v2(
+            x, y, c, s, 8, geometry, movers, frame, movers.shape[1], two, near, table, work
+        )
+        assert hit_two == hit_one
+        np.testing.assert_allclose(two, one, rtol=0.0, atol=1e-12)
+        seen += bool(one.any())
+        touched += hit_one != 0
+    assert seen > 1000 and touched > 100  # walls, obstacles and contacts were all exercised
