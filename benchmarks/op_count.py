@@ -111,7 +111,11 @@ def count(individuals: int = 6) -> dict[str, Any]:
                         totals["pairs_seen"] += d < sensor_range
                 if t + 1 < executed:
                     z = np.concatenate(
-                        [trace.sensors[c, t + 1], [trace.battery[c, t + 1]], trace.abstract[c, t + 1]]
+                        [
+                            trace.sensors[c, t + 1],
+                            [trace.battery[c, t + 1]],
+                            trace.abstract[c, t + 1],
+                        ]
                     )
                     nonzero = int(np.count_nonzero(z))
                     # constant + linear + pairs, each term a multiply and an add per utility
