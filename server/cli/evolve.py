@@ -4,6 +4,7 @@ summary and PNGs of the best individual's evaluation are `server.cli.summary`'s.
 from __future__ import annotations
 
 import json
+import os
 import sys
 import time
 from pathlib import Path
@@ -11,10 +12,10 @@ from typing import Any
 
 import numpy as np
 from rich.console import Console
-from rich.progress import BarColumn, MofNCompleteColumn, Progress, TextColumn, TimeElapsedColumn
 
 from core.evolution import EvolutionResult, GenerationSummary
 from core.spec import ExperimentSpec
+from server.cli.progress import ExperimentBar
 from server.cli.summary import print_summary, replay_best, summary_json, write_pictures
 from server.specs import load_spec_file
 from server.storage.records import ExperimentRecord, ExperimentStatus
@@ -33,6 +34,7 @@ def run_spec_file(
     The spec's estimated compute is printed first; above UMEVO_CONFIRM_CORE_HOURS nothing
     starts unless ``yes`` (:class:`~server.cli.compute.NeedsConfirmation`).
     """
+    from server.cli.compile_cache import compile_note, kernels_compiled
     from server.cli.compute import confirm_compute, estimate_line
     from server.cli.service import open_storage
     from server.coordinator import Coordinator
@@ -46,9 +48,10 @@ def run_spec_file(
     processes = settings.workers if workers is None else workers
     estimate = confirm_compute(spec, str(path), settings, yes, command)
     console = Console(stderr=as_json)
-    console.print(
-        estimate_line(estimate, processes or 1), markup=False, highlight=False, soft_wrap=True
-    )
+    line = estimate_line(estimate, processes or 1)
+    if kernels_compiled() is False:
+        line += "; " + compile_note(processes or 1, os.cpu_count() or 1)
+    console.print(line, markup=False, highlight=False, soft_wrap=True)
     storage = open_storage(settings, migrate=False)
     experiment = storage.create_experiment(spec.model_dump(mode="json"), spec.seed, spec.name)
     started = time.perf_counter()
@@ -56,23 +59,14 @@ def run_spec_file(
     coordinator = Coordinator(storage, executor, config_from(settings))
     freeze_startup_heap()
     try:
-        with Progress(
-            TextColumn("[bold]{task.description}"),
-            BarColumn(),
-            MofNCompleteColumn(),
-            TextColumn("best {task.fields[best]:.3f} m"),
-            TimeElapsedColumn(),
-            console=console,
-            disable=as_json,
-        ) as progress:
-            task = progress.add_task(
-                f"{spec.name} ({experiment.id})", total=spec.ga.generations, best=0.0
-            )
+        description = f"{spec.name} ({experiment.id})"
+        with ExperimentBar(console, description, spec.ga.generations, disable=as_json) as bar:
+            bar.show(0, None, "running")
             while coordinator.step(only=experiment.id):
                 record = storage.get_experiment(experiment.id)
-                progress.update(
-                    task, completed=record.current_generation, best=record.best_fitness or 0.0
-                )
+                bar.show(record.current_generation, record.best_fitness, record.status.value)
+            record = storage.get_experiment(experiment.id)  # the last step's generation
+            bar.show(record.current_generation, record.best_fitness, record.status.value)
     finally:
         coordinator.release_all()
         executor.close()
@@ -84,7 +78,7 @@ def run_spec_file(
         return 1
     result = stored_result(storage, experiment.id, spec)
     best = replay_best(result)
-    pictures = write_pictures(result, best, out_dir)
+    pictures = write_pictures(spec, best, out_dir)
     if as_json:
         summary = summary_json(result, best, wall_s, pictures)
         print(json.dumps(summary | {"experiment_id": experiment.id}))

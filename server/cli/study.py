@@ -29,10 +29,10 @@ from rich.progress import BarColumn, MofNCompleteColumn, Progress, TextColumn, T
 from core.study.plan import BUDGETS, EDITIONS, budget_for
 from server.cli.remote import cli_failure, make_client
 from server.client import DEFAULT_SERVER, Client, ClientError
+from server.study.provenance import PROVENANCE, evolved_since, write_provenance
 from server.study.run_cache import RUNS, RunCache
 from server.study.runner import StudyError, embedded_client
 
-PROVENANCE = "provenance.json"
 #: The libraries whose releases can move a committed number: scipy's bootstrap and exact
 #: tests, numpy's generators (and Holm's correction), numba's compiled simulator.
 NUMERIC_LIBRARIES = ("numpy", "scipy", "statsmodels", "numba")
@@ -86,6 +86,7 @@ def _run(args: argparse.Namespace, out_dir: Path, console: Console) -> float:
     cores = os.cpu_count() or 1
     cost = planned_cost(budget, cores)
     started = time.perf_counter()
+    since = dt.datetime.now(dt.UTC).replace(microsecond=0)  # the server's times are to the s
     console.print(
         f"study paper, {budget.name} budget, edition {budget.edition}, on "
         f"{args.server or 'an embedded server'}: {cost['total_robot_steps']:.3g} robot-steps "
@@ -122,30 +123,27 @@ def _run(args: argparse.Namespace, out_dir: Path, console: Console) -> float:
     span = _span_s(outcome.results.values())
     busy = busy_s(outcome.results.values())
     steps = outcome.cost["total_robot_steps"]
-    (out_dir / PROVENANCE).write_text(
-        json.dumps(
-            {
-                "command": command,
-                "server": args.server or "embedded",
-                "finished_at": dt.datetime.now(dt.UTC).isoformat(timespec="seconds"),
-                "wall_s": round(wall_s, 1),
-                "experiments_span_s": span,
-                "experiments_busy_s": busy,
-                "robot_steps": steps,
-                "robot_steps_per_s": round(steps / busy) if busy else None,
-                "machine": {
-                    "cores": os.cpu_count(),
-                    "python": platform.python_version(),
-                    "libraries": library_versions(),
-                },
-            },
-            indent=1,
-        )
-        + "\n"
-    )
+    entry = {
+        "command": command,
+        "server": args.server or "embedded",
+        "finished_at": dt.datetime.now(dt.UTC).isoformat(timespec="seconds"),
+        "wall_s": round(wall_s, 1),
+        "experiments_span_s": span,
+        "experiments_busy_s": busy,
+        "robot_steps": steps,
+        "robot_steps_per_s": round(steps / busy) if busy else None,
+        "machine": {
+            "cores": os.cpu_count(),
+            "python": platform.python_version(),
+            "libraries": library_versions(),
+        },
+    }
+    evolved = evolved_since(outcome.results.values(), since)
+    said = write_provenance(out_dir, entry, evolved)
     for path in written[:2]:
         console.print(f"wrote {path}")
     console.print(f"and {len(written) - 2} figures in {out_dir / 'figures'}; {wall_s:.0f} s")
+    console.print(said, markup=False, highlight=False, soft_wrap=True)
     if busy:
         console.print(f"{steps:.3g} robot-steps planned, {steps / busy:.3g} per second of the runs")
     return wall_s
@@ -269,11 +267,31 @@ def _study(args: argparse.Namespace) -> int:
     return 0
 
 
+def _spec(args: argparse.Namespace) -> int:
+    from server.study.run_specs import study_run_spec
+
+    budget = budget_for(args.budget, args.edition)
+    command = f"umevo study spec {args.key}"
+    command += f" --budget {args.budget}" if args.budget != "full" else ""
+    command += f" --edition {args.edition}" if args.edition != 2 else ""
+    try:
+        text = study_run_spec(budget, args.key, Path(args.report) if args.report else None, command)
+    except StudyError as exc:
+        print(f"umevo: {exc}", file=sys.stderr)
+        return 2
+    sys.stdout.write(text)
+    return 0
+
+
 def add_study_command(sub: Any) -> None:
-    study = sub.add_parser(
-        "study", help="run the paper's study through the service and write its report"
+    parent = sub.add_parser(
+        "study",
+        help="run the paper's study and write its report; print the spec of one of its runs",
     )
-    study.add_argument("which", choices=["paper"], help="the study to run")
+    which = parent.add_subparsers(dest="which", required=True, metavar="WHAT")
+    study = which.add_parser(
+        "paper", help="run the paper's study through the service and write its report"
+    )
     study.add_argument(
         "--budget",
         choices=sorted(BUDGETS),
@@ -325,6 +343,26 @@ def add_study_command(sub: Any) -> None:
         "all at once with --server)",
     )
     study.set_defaults(handler=_study)
+
+    spec = which.add_parser(
+        "spec",
+        help="print the exact, complete spec (YAML) of one run of the study, for umevo run",
+    )
+    spec.add_argument("key", help="the run, e.g. basic/I/seed-1 (an unknown one lists them)")
+    spec.add_argument(
+        "--budget",
+        choices=sorted(BUDGETS),
+        default="full",
+        help="the study's budget (default %(default)s: the paper's Table I sizes)",
+    )
+    spec.add_argument("--edition", type=int, choices=EDITIONS, default=2, help="1 or 2")
+    spec.add_argument(
+        "--report",
+        default=None,
+        help="the study's report folder, whose data.json records the search options its "
+        "tuning chose (default: the committed one, docs/results/BUDGET)",
+    )
+    spec.set_defaults(handler=_spec)
 
 
 def _positive(text: str) -> int:
