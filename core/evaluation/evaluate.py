@@ -121,9 +121,7 @@ def prepare(spec: ExperimentSpec, generation_seed: int) -> None:
 
 
 def evaluate(
-    spec: ExperimentSpec,
-    chromosomes: np.ndarray,
-    generation_seed: int,
+    spec: ExperimentSpec, chromosomes: np.ndarray, generation_seed: int
 ) -> EvaluationResult:
     """Evaluate chromosomes (B, n_genes) with the generation's shared moving obstacles, on
     the spec's kernel (`evaluation.kernel`)."""
