@@ -45,13 +45,32 @@ class ExperimentSummary(BaseModel):
     best_fitness: float | None
 
 
+class WorkerRejectionsOut(BaseModel):
+    worker: str | None = Field(
+        description="the worker name the refused results claimed (null: none could be read)"
+    )
+    total: int
+    by_reason: dict[str, int] = Field(description="verification, quarantined, invalid")
+
+
 class ExperimentDetail(ExperimentSummary):
     seed: int
     owner: str | None
     spec: dict[str, Any]
     best: BestSoFarOut | None
     timings: Timings
-    rejected_results: int = Field(description="worker results the coordinator refused")
+    rejected_results: int = Field(
+        description="worker results the coordinator refused, each counted (twenty forgeries "
+        "for one batch are twenty)"
+    )
+    rejected_by_reason: dict[str, int] = Field(
+        description="rejected_results by reason: verification (disproved by re-evaluation), "
+        "quarantined (from a quarantined worker), invalid (malformed)"
+    )
+    rejected_workers: int = Field(description="distinct worker names with a refused result")
+    rejected_by_worker: list[WorkerRejectionsOut] = Field(
+        description="the 20 worker names with the most refused results, most first"
+    )
     error: str | None
 
 

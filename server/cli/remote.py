@@ -134,12 +134,24 @@ def _status(args: argparse.Namespace, client: Client, console: Console) -> int:
         ),
         ("best fitness", _fmt(experiment["best_fitness"])),
         ("elapsed", _fmt(experiment["timings"]["elapsed_s"], ".1f") + " s"),
-        ("rejected results", str(experiment["rejected_results"])),
+        ("rejected results", _rejections(experiment)),
         ("error", experiment["error"] or "-"),
     ]:
         table.add_row(f"[bold]{key}", str(value))
     console.print(table)
     return 0
+
+
+def _rejections(experiment: dict[str, Any]) -> str:
+    """'20 (verification 1, quarantined 19) from 20 worker names', or '0'."""
+    total = int(experiment["rejected_results"])
+    by_reason = experiment.get("rejected_by_reason") or {}
+    parts = [f"{reason} {count}" for reason, count in by_reason.items() if count]
+    if not total or not parts:
+        return str(total)
+    workers = int(experiment.get("rejected_workers") or 0)
+    named = f" from {workers} worker name{'s' if workers != 1 else ''}" if workers else ""
+    return f"{total} ({', '.join(parts)}){named}"
 
 
 def _watch(args: argparse.Namespace, client: Client, console: Console) -> int:

@@ -27,6 +27,7 @@ from server.storage.records import (
     NextGeneration,
     QuarantinedWorker,
     RejectedResult,
+    RejectionTally,
     TaskKey,
     TaskRecord,
 )
@@ -317,15 +318,23 @@ class Storage(abc.ABC):
         *,
         worker: str | None = None,
     ) -> bool:
-        """Count an invalid worker result for the batch's current dispatch attempt.
+        """Count one refused worker result of the batch, with the batch's current dispatch
+        attempt, its kind (``records.rejection_kind(reason)``) and the worker it claimed.
 
-        At most one rejection is kept per (generation, batch, attempt); returns whether this
-        call stored it.
+        Every call stores a row of its own (twenty forgeries for one batch are twenty), and
+        returns True.
         """
 
     @abc.abstractmethod
     def count_rejected(self, experiment_id: str, *, generation: int | None = None) -> int:
-        """How many results of the experiment (or of one generation) were rejected."""
+        """How many results of the experiment (or of one generation) were refused."""
+
+    @abc.abstractmethod
+    def rejection_tallies(
+        self, experiment_id: str, *, limit: int = 20
+    ) -> tuple[int, tuple[RejectionTally, ...]]:
+        """How many distinct worker names had a result of the experiment refused, and the
+        ``limit`` with the most refusals (most first, then by name), each by kind."""
 
     @abc.abstractmethod
     def rejected_results(
@@ -338,6 +347,11 @@ class Storage(abc.ABC):
         """How many results were rejected over all experiments (only those whose reason
         starts with ``reason_prefix``, if given: ``records.VERIFICATION_FAILED``,
         ``records.QUARANTINED_WORKER``)."""
+
+    @abc.abstractmethod
+    def count_rejected_by_kind(self, experiment_id: str | None = None) -> dict[str, int]:
+        """Refused results by kind, over all experiments or of one: every kind of
+        ``records.REJECTION_KINDS`` (0 where none), then any other kind stored."""
 
     # -- quarantined workers -------------------------------------------------------------------
 

@@ -276,6 +276,7 @@ def rejected_record(row: RejectedRow) -> RejectedResult:
         reason=row.reason,
         worker=row.worker,
         created_at=row.created_at,
+        kind=row.kind,
     )
 
 

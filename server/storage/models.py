@@ -40,6 +40,7 @@ NAMING_CONVENTION = {
 ID_LENGTH = 64
 NAME_LENGTH = 200
 STATUS_LENGTH = 16
+KIND_LENGTH = 32
 #: The generations columns holding the fitness at records.QUANTILE_LEVELS, in that order.
 QUANTILE_COLUMNS = ("p10", "p25", "p50", "p75", "p90")
 
@@ -176,16 +177,20 @@ class TaskRow(Base):
 
 
 class RejectedRow(Base):
-    """One rejected result per (generation, batch, dispatch attempt) of an experiment."""
+    """One row per refused worker result: twenty forgeries for one batch are twenty rows."""
 
     __tablename__ = "rejected_results"
-
-    experiment_id: Mapped[str] = mapped_column(
-        String(ID_LENGTH), ForeignKey("experiments.id"), primary_key=True
+    __table_args__ = (
+        Index("ix_rejected_results_experiment_id_generation", "experiment_id", "generation"),
+        Index("ix_rejected_results_kind", "kind"),
     )
-    generation: Mapped[int] = mapped_column(Integer, primary_key=True)
-    batch: Mapped[int] = mapped_column(Integer, primary_key=True)
-    attempt: Mapped[int] = mapped_column(Integer, primary_key=True)
+
+    id: Mapped[int] = mapped_column(Integer, primary_key=True, autoincrement=True)
+    experiment_id: Mapped[str] = mapped_column(String(ID_LENGTH), ForeignKey("experiments.id"))
+    generation: Mapped[int] = mapped_column(Integer)
+    batch: Mapped[int] = mapped_column(Integer)
+    attempt: Mapped[int] = mapped_column(Integer)
+    kind: Mapped[str] = mapped_column(String(KIND_LENGTH))
     reason: Mapped[str] = mapped_column(Text)
     worker: Mapped[str | None] = mapped_column(String(NAME_LENGTH))
     created_at: Mapped[datetime] = mapped_column(UTCDateTime())

@@ -287,6 +287,19 @@ class BestSoFar:
 VERIFICATION_FAILED = "verification failed"
 QUARANTINED_WORKER = "quarantined worker"
 
+#: The kinds a refused result is counted under (``RejectedResult.kind``, ``/metrics``' reason
+#: label): disproved by re-evaluation, from a quarantined worker, or malformed.
+REJECTION_KINDS = ("verification", "quarantined", "invalid")
+
+
+def rejection_kind(reason: str) -> str:
+    """The kind a refusal is counted under, from how its reason starts."""
+    if reason.startswith(VERIFICATION_FAILED):
+        return "verification"
+    if reason.startswith(QUARANTINED_WORKER):
+        return "quarantined"
+    return "invalid"
+
 
 @dataclass(frozen=True, slots=True)
 class QuarantinedWorker:
@@ -304,7 +317,8 @@ class QuarantinedWorker:
 
 @dataclass(frozen=True, slots=True)
 class RejectedResult:
-    """A worker result the coordinator refused; ``attempt`` is the task's dispatch count."""
+    """A worker result the coordinator refused; ``attempt`` is the task's dispatch count,
+    ``kind`` one of ``REJECTION_KINDS`` (``rejection_kind(reason)``)."""
 
     experiment_id: str
     generation: int
@@ -313,3 +327,19 @@ class RejectedResult:
     reason: str
     worker: str | None
     created_at: datetime
+    kind: str = "invalid"
+
+
+@dataclass(frozen=True, slots=True)
+class RejectionTally:
+    """How many of one worker's results for an experiment were refused, by kind.
+
+    ``worker`` is the name the refused results claimed (None: a result too malformed to
+    name one)."""
+
+    worker: str | None
+    by_kind: tuple[tuple[str, int], ...]
+
+    @property
+    def total(self) -> int:
+        return sum(count for _, count in self.by_kind)

@@ -22,12 +22,7 @@ from server.api.read_cache import TTL_S
 from server.api.services.system import redis_connection
 from server.settings import Settings
 from server.storage.base import Storage
-from server.storage.records import (
-    QUARANTINED_WORKER,
-    VERIFICATION_FAILED,
-    ExperimentRecord,
-    ExperimentStatus,
-)
+from server.storage.records import ExperimentRecord, ExperimentStatus
 
 log = logging.getLogger("umevo.api")
 
@@ -37,12 +32,11 @@ _SCAN_PAGE = 200
 
 @dataclass(frozen=True)
 class Tally:
-    """What one experiment contributed: all its evaluations, those of generations completed
-    in the rate window, and its rejected worker results."""
+    """What one experiment contributed: all its evaluations and those of generations
+    completed in the rate window."""
 
     evaluations: int
     recent: int
-    rejected: int
 
 
 @dataclass
@@ -103,7 +97,7 @@ class ExperimentCollector:
     def _read(self, storage: Storage) -> list[Metric]:
         experiments, evaluations, rate, rejected, quarantined = _experiment_families()
         since = datetime.now(UTC) - timedelta(seconds=RATE_WINDOW_S)
-        total = recent = refused = 0
+        total = recent = 0
         # One pass over the experiments counts them by status too (no query per status).
         by_status = dict.fromkeys(ExperimentStatus, 0)
         for record in _all_experiments(storage):
@@ -111,17 +105,13 @@ class ExperimentCollector:
             tally = self._tally(storage, record, since)
             total += tally.evaluations
             recent += tally.recent
-            refused += tally.rejected
         for status, count in by_status.items():
             experiments.add_metric([status.value], count)
         evaluations.add_metric([], total)
         rate.add_metric([], recent / RATE_WINDOW_S)
-        # By the start of their reason (`Storage.count_rejected_total`); the rest is invalid.
-        verification = storage.count_rejected_total(reason_prefix=VERIFICATION_FAILED)
-        refused_unchecked = storage.count_rejected_total(reason_prefix=QUARANTINED_WORKER)
-        rejected.add_metric(["verification"], verification)
-        rejected.add_metric(["quarantined"], refused_unchecked)
-        rejected.add_metric(["invalid"], max(0, refused - verification - refused_unchecked))
+        # Every refusal is a row of its own, counted under its kind (records.rejection_kind).
+        for kind, count in storage.count_rejected_by_kind().items():
+            rejected.add_metric([kind], count)
         quarantined.add_metric([], len({q.worker for q in storage.quarantined_workers()}))
         return [experiments, evaluations, rate, rejected, quarantined]
 
@@ -135,11 +125,11 @@ class ExperimentCollector:
             total += generation.evaluations
             if generation.finished_at is not None and generation.finished_at >= since:
                 recent += generation.evaluations
-        tally = Tally(total, recent, storage.count_rejected(record.id))
+        tally = Tally(total, recent)
         settled = record.finished_at is not None and record.finished_at < since
         if record.status.is_final and settled:
             with self._cache.lock:
-                self._cache.tallies[record.id] = Tally(total, 0, tally.rejected)
+                self._cache.tallies[record.id] = Tally(total, 0)
         return tally
 
 

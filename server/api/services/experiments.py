@@ -15,6 +15,7 @@ from server.api.schemas import (
     ExperimentPageOut,
     ExperimentSummary,
     Timings,
+    WorkerRejectionsOut,
 )
 from server.api.token import is_admin
 from server.errors import ConflictError, ErrorItem, Forbidden, InvalidRequest
@@ -173,9 +174,29 @@ def detail(storage: Storage, record: ExperimentRecord) -> ExperimentDetail:
             finished_at=record.finished_at,
             elapsed_s=elapsed,
         ),
-        rejected_results=storage.count_rejected(record.id),
+        **rejections(storage, record.id),
         error=record.error,
     )
+
+
+#: How many workers ``GET /experiments/{id}`` names in its refusals (their names are claims:
+#: a forger may use any number of them).
+REJECTIONS_BY_WORKER = 20
+
+
+def rejections(storage: Storage, experiment_id: str) -> dict[str, Any]:
+    """The experiment's refused results: how many, by reason, and by worker (the most)."""
+    by_reason = storage.count_rejected_by_kind(experiment_id)
+    workers, tallies = storage.rejection_tallies(experiment_id, limit=REJECTIONS_BY_WORKER)
+    return {
+        "rejected_results": sum(by_reason.values()),
+        "rejected_by_reason": by_reason,
+        "rejected_workers": workers,
+        "rejected_by_worker": [
+            WorkerRejectionsOut(worker=t.worker, total=t.total, by_reason=dict(t.by_kind))
+            for t in tallies
+        ],
+    }
 
 
 def get(storage: Storage, experiment_id: str) -> ExperimentDetail:

@@ -25,6 +25,15 @@ const MEDIAN = "#3e4d60";
 const CSV_COLUMNS = ["generation", "status", "size", "evaluations", "best", "mean", "min", "std",
   "p10", "p25", "p50", "p75", "p90", "started_at", "finished_at", "wall_s"];
 
+/** "verification 20, from 20 worker names", or the plain label when nothing was refused. */
+function rejectedNote(exp) {
+  const parts = Object.entries(exp.rejected_by_reason || {})
+    .filter(([, n]) => n > 0).map(([reason, n]) => `${reason} ${n}`);
+  if (!exp.rejected_results || !parts.length) return "worker results refused";
+  const w = exp.rejected_workers || 0;
+  return `${parts.join(", ")}${w ? `, from ${w} worker name${w === 1 ? "" : "s"}` : ""}`;
+}
+
 export function mount(root, id) {
   const path = `/experiments/${encodeURIComponent(id)}`;
   let exp = null;
@@ -128,7 +137,7 @@ export function mount(root, id) {
         exp.best ? `generation ${exp.best.generation}, individual ${exp.best.index}` : "none yet"),
       card("elapsed", duration(t.elapsed_s), t.started_at ? `started ${dateTime(t.started_at)}` : "not started"),
       card("seed", String(exp.seed), exp.owner ? `owner ${exp.owner}` : ""),
-      card("rejected results", String(exp.rejected_results), "worker results refused"),
+      card("rejected results", String(exp.rejected_results), rejectedNote(exp)),
     );
     if (exp.error) stats.append(errorBox({ message: exp.error }, { title: "The experiment failed" }));
     replace(links,

@@ -7,7 +7,18 @@ from collections.abc import Sequence
 from datetime import datetime
 from typing import Any
 
-from sqlalchemy import BindParameter, Table, and_, bindparam, func, or_, select, update
+from sqlalchemy import (
+    BindParameter,
+    ColumnElement,
+    Table,
+    and_,
+    bindparam,
+    false,
+    func,
+    or_,
+    select,
+    update,
+)
 
 from server.storage import codec
 from server.storage.errors import NotFound
@@ -19,13 +30,16 @@ from server.storage.models import (
     TaskRow,
 )
 from server.storage.records import (
+    REJECTION_KINDS,
     Dispatch,
     GenerationStatus,
     QuarantinedWorker,
     RejectedResult,
+    RejectionTally,
     TaskKey,
     TaskRecord,
     TaskState,
+    rejection_kind,
 )
 from server.storage.retry import retrying
 from server.storage.sql._base import (
@@ -181,19 +195,19 @@ class TasksMixin(SqlBase):
                     TaskRow.batch == batch,
                 )
             )
-            return self._insert_ignore(
-                session,
-                RejectedRow,
-                {
-                    "experiment_id": experiment_id,
-                    "generation": generation,
-                    "batch": batch,
-                    "attempt": attempt or 0,
-                    "reason": reason[:MAX_REASON_LENGTH],
-                    "worker": worker,
-                    "created_at": self._now(),
-                },
+            session.add(
+                RejectedRow(
+                    experiment_id=experiment_id,
+                    generation=generation,
+                    batch=batch,
+                    attempt=attempt or 0,
+                    kind=rejection_kind(reason),
+                    reason=reason[:MAX_REASON_LENGTH],
+                    worker=None if worker is None else worker[:NAME_LENGTH],
+                    created_at=self._now(),
+                )
             )
+            return True
 
     @retrying
     def count_rejected(self, experiment_id: str, *, generation: int | None = None) -> int:
@@ -207,6 +221,41 @@ class TasksMixin(SqlBase):
             return count
 
     @retrying
+    def rejection_tallies(
+        self, experiment_id: str, *, limit: int = 20
+    ) -> tuple[int, tuple[RejectionTally, ...]]:
+        check_page(limit, 0)
+        per_worker = (
+            select(RejectedRow.worker, func.count().label("n"))
+            .where(RejectedRow.experiment_id == experiment_id)
+            .group_by(RejectedRow.worker)
+        )
+        with self._read() as session:
+            experiment_row(session, experiment_id)
+            workers = session.scalar(select(func.count()).select_from(per_worker.subquery())) or 0
+            top = session.execute(
+                # Most refused first; by name among equals (None, a nameless result, first).
+                per_worker.order_by(
+                    func.count().desc(), RejectedRow.worker.is_not(None), RejectedRow.worker
+                ).limit(limit)
+            ).all()
+            names = [row.worker for row in top]
+            kinds: dict[str | None, dict[str, int]] = {name: {} for name in names}
+            named = [name for name in names if name is not None]
+            of_top: ColumnElement[bool] = RejectedRow.worker.in_(named) if named else false()
+            if None in kinds:
+                of_top = or_(of_top, RejectedRow.worker.is_(None))
+            rows = session.execute(
+                select(RejectedRow.worker, RejectedRow.kind, func.count())
+                .where(RejectedRow.experiment_id == experiment_id, of_top)
+                .group_by(RejectedRow.worker, RejectedRow.kind)
+            ).all()
+            for name, kind, count in rows:
+                kinds[name][kind] = int(count)
+        tallies = tuple(RejectionTally(name, tuple(sorted(kinds[name].items()))) for name in names)
+        return int(workers), tallies
+
+    @retrying
     def rejected_results(
         self, experiment_id: str, *, limit: int = 100
     ) -> tuple[RejectedResult, ...]:
@@ -216,11 +265,7 @@ class TasksMixin(SqlBase):
             rows = session.scalars(
                 select(RejectedRow)
                 .where(RejectedRow.experiment_id == experiment_id)
-                .order_by(
-                    RejectedRow.created_at.desc(),
-                    RejectedRow.generation.desc(),
-                    RejectedRow.batch.desc(),
-                )
+                .order_by(RejectedRow.id.desc())
                 .limit(limit)
             )
             return tuple(codec.rejected_record(row) for row in rows)
@@ -232,6 +277,17 @@ class TasksMixin(SqlBase):
             query = query.where(RejectedRow.reason.startswith(reason_prefix, autoescape=True))
         with self._read() as session:
             return session.scalar(query) or 0
+
+    @retrying
+    def count_rejected_by_kind(self, experiment_id: str | None = None) -> dict[str, int]:
+        query = select(RejectedRow.kind, func.count()).group_by(RejectedRow.kind)
+        if experiment_id is not None:
+            query = query.where(RejectedRow.experiment_id == experiment_id)
+        with self._read() as session:
+            if experiment_id is not None:
+                experiment_row(session, experiment_id)
+            found = {str(kind): int(count) for kind, count in session.execute(query)}
+        return {kind: found.pop(kind, 0) for kind in REJECTION_KINDS} | found
 
     # -- quarantined workers -------------------------------------------------------------------
 

@@ -145,9 +145,13 @@ class Forger(InProcessExecutor):
         honest = run_job(job.to_json_dict(), "honest:1")
         if (job.generation, job.batch, job.attempt) == (1, 0, 1):
             self.outbox.append(_forged(honest, 1, 75.0, "mallory:1"))
+            self.mallory_sent += 1
         elif job.generation == 2 and job.attempt == 1:
             self.outbox.append(honest | {"worker": "mallory:1"})  # true, but quarantined
+            self.mallory_sent += 1
         self.outbox.append(honest)
+
+    mallory_sent = 0
 
 
 def _storage(tmp_path: Any) -> SqlStorage:
@@ -161,7 +165,8 @@ def test_a_forged_best_is_rejected_whole_and_its_worker_quarantined(tmp_path: An
     experiment = storage.create_experiment(SPEC, SPEC["seed"], SPEC["name"])
     config = CoordinatorConfig(batch_size=3, verify_results=True, verify_rate=0.0)
 
-    final = Coordinator(storage, Forger(), config).run_until_done(experiment.id, 120)
+    forger = Forger()
+    final = Coordinator(storage, forger, config).run_until_done(experiment.id, 120)
 
     assert final.status == ExperimentStatus.COMPLETED
     reference = reference_run()
@@ -174,9 +179,11 @@ def test_a_forged_best_is_rejected_whole_and_its_worker_quarantined(tmp_path: An
     assert (quarantined.worker, quarantined.generation, quarantined.batch) == ("mallory:1", 1, 0)
     assert quarantined.reason.startswith(f"{VERIFICATION_FAILED}: individual 1: the result")
     assert storage.count_rejected_total(reason_prefix=VERIFICATION_FAILED) == 1
-    # Its later results, true or not, are refused: one per batch of generation 2.
+    # Its later results, true or not, are refused, each one counted: at least one per batch
+    # of generation 2 (a refused batch goes out again as it was, and mallory answers again).
     refused = storage.count_rejected_total(reason_prefix=QUARANTINED_WORKER)
-    assert refused == math.ceil(SPEC["ga"]["population_size"] / 3)
+    assert refused >= math.ceil(SPEC["ga"]["population_size"] / 3)
+    assert storage.count_rejected(experiment.id) == refused + 1 == forger.mallory_sent
     # No attempt was spent on them: each batch's job went out again as it was.
     attempts = {
         t.attempts
@@ -187,12 +194,17 @@ def test_a_forged_best_is_rejected_whole_and_its_worker_quarantined(tmp_path: An
 
 
 class Flooder(Forger):
-    """Before generation 0's batch 0 comes in, eight forgeries of it under fresh names."""
+    """Before generation 0's batch 0 comes in, ``forgeries`` (eight) forgeries of it under
+    fresh names."""
+
+    forgeries = 8
 
     def submit(self, job: EvaluationJob) -> None:
         honest = run_job(job.to_json_dict(), "honest:1")
         if (job.generation, job.batch) == (0, 0) and not self.outbox:
-            self.outbox += [_forged(honest, 0, 75.0 + k, f"sybil-{k}:1") for k in range(8)]
+            self.outbox += [
+                _forged(honest, 0, 75.0 + k, f"sybil-{k}:1") for k in range(self.forgeries)
+            ]
         self.outbox.append(honest)
 
 

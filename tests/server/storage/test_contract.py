@@ -877,7 +877,7 @@ def test_extend_deadline_moves_only_the_deadline_of_the_same_job(
     assert task.deadline == later
 
 
-def test_rejected_results_are_counted_once_per_dispatch_attempt(
+def test_every_rejected_result_is_counted_with_its_dispatch_attempt(
     storage: SqlStorage, clock: FakeClock
 ) -> None:
     exp = new_experiment(storage).id
@@ -885,20 +885,59 @@ def test_rejected_results_are_counted_once_per_dispatch_attempt(
     storage.mark_dispatched([TaskKey(exp, 0, 1)], "job-1", clock.now + timedelta(seconds=5))
 
     assert storage.record_rejected(exp, 0, 1, "fitness is NaN", worker="w1")
-    assert not storage.record_rejected(exp, 0, 1, "fitness is NaN", worker="w1")
+    assert storage.record_rejected(exp, 0, 1, "fitness is NaN", worker="w1")  # counted again
     storage.mark_dispatched([TaskKey(exp, 0, 1)], "job-2", clock.now + timedelta(seconds=5))
     assert storage.record_rejected(exp, 0, 1, "wrong chromosome count")
 
-    assert storage.count_rejected(exp) == 2
-    assert storage.count_rejected(exp, generation=0) == 2
+    assert storage.count_rejected(exp) == 3
+    assert storage.count_rejected(exp, generation=0) == 3
     assert storage.count_rejected(exp, generation=1) == 0
     rejected = storage.rejected_results(exp)
-    assert [(r.attempt, r.reason) for r in rejected] == [
-        (2, "wrong chromosome count"),
-        (1, "fitness is NaN"),
+    assert [(r.attempt, r.reason, r.kind) for r in rejected] == [
+        (2, "wrong chromosome count", "invalid"),
+        (1, "fitness is NaN", "invalid"),
+        (1, "fitness is NaN", "invalid"),
     ]
     with pytest.raises(NotFound):
         storage.count_rejected("exp-missing")
+
+
+def test_twenty_forgeries_for_one_batch_under_twenty_names_count_twenty_per_name_and_reason(
+    storage: SqlStorage,
+) -> None:
+    # The red team's case: forgeries spend no attempt, so all twenty share one dispatch
+    # attempt; the old key (generation, batch, attempt) kept one of them.
+    exp = new_experiment(storage).id
+    storage.start_generation(exp, 0, seed=5, chromosomes=population(4), batch_size=4)
+    storage.record_rejected(exp, 0, 0, f"{VERIFICATION_FAILED}: individual 0", worker="m0")
+    for n in range(1, 20):
+        storage.record_rejected(exp, 0, 0, f"{QUARANTINED_WORKER} 'm{n}'", worker=f"m{n}")
+    storage.record_rejected(exp, 0, 0, f"{QUARANTINED_WORKER} 'm0'", worker="m0")
+    storage.record_rejected(exp, 0, 0, "not JSON")  # no worker name could be read
+
+    assert storage.count_rejected(exp) == 22
+    assert storage.count_rejected_by_kind(exp) == {
+        "verification": 1,
+        "quarantined": 20,
+        "invalid": 1,
+    }
+    workers, tallies = storage.rejection_tallies(exp, limit=3)
+    assert workers == 21  # m0 ... m19 and the nameless one
+    assert [(t.worker, t.total, dict(t.by_kind)) for t in tallies] == [
+        ("m0", 2, {"quarantined": 1, "verification": 1}),
+        (None, 1, {"invalid": 1}),
+        ("m1", 1, {"quarantined": 1}),
+    ]
+    _, everyone = storage.rejection_tallies(exp, limit=100)
+    assert sum(t.total for t in everyone) == 22
+    other = new_experiment(storage).id
+    assert storage.count_rejected_by_kind(other) == dict.fromkeys(
+        ("verification", "quarantined", "invalid"), 0
+    )
+    assert storage.rejection_tallies(other) == (0, ())
+    assert storage.count_rejected_by_kind()["quarantined"] == 20
+    with pytest.raises(NotFound):
+        storage.rejection_tallies("exp-missing")
 
 
 def test_rejections_are_counted_over_all_experiments_by_the_start_of_their_reason(

@@ -135,3 +135,53 @@ def test_docs_name_the_next_free_revision_id_for_a_new_migration() -> None:
     text = (REPO / "docs" / "STORAGE.md").read_text()
     documented = re.findall(r"--rev-id (\d{4})", text)
     assert documented == [f"{int(head_revision()) + 1:04d}"]
+
+
+def test_upgrade_to_0007_carries_every_rejected_result_with_its_kind_and_counts_new_ones_apart(
+    empty_database_url: str,
+) -> None:
+    upgrade(empty_database_url, "0004")
+    _insert_0001_experiment(empty_database_url, [[1.0, 2.0]])
+    old = [
+        (0, 0, 1, "verification failed: individual 0: the result claims 75.0", "mallory:1"),
+        (0, 1, 0, "quarantined worker 'mallory:1': refused unchecked", "mallory:1"),
+        (0, 1, 1, "fitness is NaN", None),
+    ]
+    engine = create_engine_for(empty_database_url)
+    try:
+        with engine.begin() as connection:
+            connection.execute(
+                text(
+                    "INSERT INTO rejected_results (experiment_id, generation, batch, attempt, "
+                    "reason, worker, created_at) VALUES ('exp-old', :g, :b, :a, :reason, "
+                    ":worker, :at)"
+                ),
+                [
+                    {"g": g, "b": b, "a": a, "reason": reason, "worker": worker, "at": at}
+                    for (g, b, a, reason, worker), at in zip(
+                        old, [datetime(2030, 1, 1, 0, 0, s) for s in (1, 2, 3)], strict=True
+                    )
+                ],
+            )
+    finally:
+        engine.dispose()
+
+    upgrade(empty_database_url)
+
+    storage = SqlStorage.from_url(empty_database_url)
+    try:
+        carried = storage.rejected_results("exp-old")
+        assert [(r.batch, r.attempt, r.reason, r.worker) for r in reversed(carried)] == [
+            (b, a, reason, worker) for _, b, a, reason, worker in old
+        ]
+        assert [r.kind for r in reversed(carried)] == ["verification", "quarantined", "invalid"]
+        # The same batch and attempt again, as a forgery under another name: a row of its own.
+        storage.record_rejected("exp-old", 0, 0, "quarantined worker 'eve'", worker="eve")
+        assert storage.count_rejected("exp-old") == 4
+        assert storage.count_rejected_by_kind("exp-old") == {
+            "verification": 1,
+            "quarantined": 2,
+            "invalid": 1,
+        }
+    finally:
+        storage.close()
