@@ -27,6 +27,7 @@ from server.api.read_cache import ReadCache
 from server.api.routes import experiments, results, system
 from server.api.text_guard import RefuseUnstorableInput
 from server.api.token import TokenTable, UserToken, ensure_token, load_tokens_file
+from server.api.write_auth import AuthBeforePaths
 from server.dashboard import install_dashboard
 from server.errors import install_error_handlers
 from server.settings import Settings, get_settings
@@ -94,8 +95,10 @@ def create_app(
     install_dashboard(app)  # GET / and /dashboard/*: static files calling the routes above
     # Inside the body limit, which bounds what it buffers.
     app.add_middleware(RefuseUnstorableInput)
-    # Added last = outermost: CORS headers reach even the body-limit's 413.
     app.add_middleware(BodySizeLimit, max_bytes=settings.max_body_bytes)
+    # Outside both: a write without a valid token is a 401 whatever its path or body holds.
+    app.add_middleware(AuthBeforePaths)
+    # Added last = outermost: CORS headers reach even the 401s and the body-limit's 413.
     if settings.cors_origins:
         app.add_middleware(
             CORSMiddleware,

@@ -61,17 +61,23 @@ ReadCredentials = Annotated[HTTPAuthorizationCredentials | None, Depends(_read_b
 
 def _check_token(request: Request, credentials: HTTPAuthorizationCredentials | None) -> str:
     tokens: TokenTable = request.app.state.tokens
+    return identify_bearer(tokens, None if credentials is None else credentials.credentials)
+
+
+def identify_bearer(tokens: TokenTable, token: str | None) -> str:
+    """The identity of a bearer ``token`` (None: none was sent); :class:`Unauthorized`
+    naming the header and where the token is otherwise."""
     server_token = "UMEVO_API_TOKEN or the file api-token in the server's data_dir"
     where = f"the token is in {server_token}"
     if tokens.per_user:
         where = f"use your own token (from the server's operator) or the one in {server_token}"
-    if credentials is None:
+    if token is None:
         raise Unauthorized(
             "this request needs the API token",
             field="Authorization",
             fix=f"send 'Authorization: Bearer <token>'; {where}",
         )
-    identity = tokens.identify(credentials.credentials)
+    identity = tokens.identify(token)
     if identity is None:
         raise Unauthorized(
             "the bearer token is not valid for this server",
