@@ -104,7 +104,7 @@ def create_app(
             CORSMiddleware,
             allow_origins=settings.cors_origins,
             allow_methods=["GET", "POST"],
-            allow_headers=["Authorization", "Content-Type", "Idempotency-Key"],
+            allow_headers=["Authorization", "Content-Type", "Idempotency-Key", "Confirm-Compute"],
         )
     install_metrics(app, settings)  # outermost of all: counts and times every answer
     return app

@@ -10,6 +10,8 @@ Routes raise; :func:`install_error_handlers` turns every error into the same JSO
     ├── NotFoundError       404 no such experiment, generation or individual
     ├── ConflictError       409 contradicts what is stored (idempotency key reused, bad transition)
     ├── PayloadTooLarge     413 the request body exceeds UMEVO_MAX_BODY_BYTES
+    ├── ConfirmationRequired 428 a submission above UMEVO_CONFIRM_CORE_HOURS, unconfirmed
+    ├── QuotaExceeded       429 the token's experiments or core-hours in flight are at a quota
     └── ServiceUnavailable  503 a backing service (Redis) cannot be reached
 
 Storage errors map too (``NotFound`` 404, ``InvalidTransition``/``Conflict`` 409,
@@ -47,6 +49,7 @@ from server.storage.errors import (
 )
 
 __all__ = [
+    "ConfirmationRequired",
     "ConflictError",
     "ErrorItem",
     "ErrorResponse",
@@ -54,6 +57,7 @@ __all__ = [
     "InvalidRequest",
     "NotFoundError",
     "PayloadTooLarge",
+    "QuotaExceeded",
     "ServiceUnavailable",
     "UmevoError",
     "Unauthorized",
@@ -141,6 +145,16 @@ class ConflictError(UmevoError):
 class PayloadTooLarge(UmevoError):  # noqa: N818
     status_code = 413
     code = "payload_too_large"
+
+
+class ConfirmationRequired(UmevoError):  # noqa: N818
+    status_code = 428
+    code = "confirmation_required"
+
+
+class QuotaExceeded(UmevoError):  # noqa: N818
+    status_code = 429
+    code = "quota_exceeded"
 
 
 class ServiceUnavailable(UmevoError):  # noqa: N818

@@ -85,7 +85,22 @@ class Settings(BaseSettings):
         default=1.0,
         ge=0,
         description="umevo run/submit refuse a spec estimated above this many CPU core-hours "
-        "unless given --yes",
+        "unless given --yes; POST /experiments answers 428 unless sent 'Confirm-Compute: yes'",
+    )
+    quota_experiments: int = Field(
+        default=20,
+        ge=0,
+        le=1_000_000,
+        description="unfinished experiments (queued, running, paused) one user's token may "
+        "have at once (429 above it); the administrator's token is not limited; 0: no quota",
+    )
+    quota_core_hours: float = Field(
+        default=200.0,
+        ge=0,
+        le=1e9,
+        description="estimated CPU core-hours one user's token may have in flight: the "
+        "generations its unfinished experiments have left (429 above it); the "
+        "administrator's token is not limited; 0: no quota",
     )
     max_body_bytes: int = Field(
         default=1_000_000, ge=1_000, description="largest accepted request body"

@@ -91,7 +91,9 @@ def _submit(args: argparse.Namespace, client: Client, console: Console) -> int:
         raise SpecError(exc.render()) from None
     estimate = confirm_compute(loaded.spec, args.spec, get_settings(), args.yes, "submit")
     print(estimate_line(estimate), file=sys.stderr)  # stdout is the id alone
-    created = client.submit(loaded.data, args.idempotency_key)
+    # Asked here already (--yes, or within this machine's threshold); the server asks by its
+    # own UMEVO_CONFIRM_CORE_HOURS, and only --yes answers it.
+    created = client.submit(loaded.data, args.idempotency_key, confirm=args.yes)
     print(created["id"])
     return 0
 

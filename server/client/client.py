@@ -146,12 +146,18 @@ class Client:
 
     # -- experiments ---------------------------------------------------------------------------
 
-    def submit(self, spec: SpecLike, idempotency_key: str | None = None) -> Any:
+    def submit(
+        self, spec: SpecLike, idempotency_key: str | None = None, *, confirm: bool = False
+    ) -> Any:
         """Submit ``spec`` (a dict, an ``ExperimentSpec``, or a YAML/JSON file path); returns
         the new experiment. With ``idempotency_key``, submitting again (after a lost answer,
-        or from a rerun notebook) returns the experiment the first call created."""
+        or from a rerun notebook) returns the experiment the first call created.
+        ``confirm=True`` starts a spec estimated above the server's UMEVO_CONFIRM_CORE_HOURS
+        (else :class:`ConfirmationRequired`), as ``umevo submit --yes``."""
         payload = spec_payload(spec)
         headers = {"Idempotency-Key": idempotency_key} if idempotency_key else {}
+        if confirm:
+            headers["Confirm-Compute"] = "yes"
         try:
             return self._call("POST", "/experiments", json=payload, headers=headers)
         except ValueError as exc:  # httpx refuses what JSON cannot carry

@@ -10,6 +10,8 @@
     │   ├── NotFound            404 no such experiment, generation or individual
     │   ├── Conflict            409 contradicts what is stored (idempotency key reused, ...)
     │   ├── PayloadTooLarge     413 the spec is larger than the server accepts
+    │   ├── ConfirmationRequired 428 the spec's compute needs confirming (submit(confirm=True))
+    │   ├── QuotaExceeded       429 the token's experiments or core-hours in flight are at a quota
     │   └── ServerError         5xx the server or a service behind it (Redis) failed
     ├── SpecError               a spec the client cannot read or send (missing file, NaN, ...)
     ├── MissingDependency       an optional package a call needs (pandas) is not installed
@@ -115,6 +117,16 @@ class PayloadTooLarge(ApiError):  # noqa: N818
     """413: the request body is larger than the server accepts."""
 
 
+class ConfirmationRequired(ApiError):  # noqa: N818
+    """428: the spec is estimated above the server's UMEVO_CONFIRM_CORE_HOURS; submit it with
+    ``confirm=True`` to start it anyway."""
+
+
+class QuotaExceeded(ApiError):  # noqa: N818
+    """429: the token's unfinished experiments or core-hours in flight are at a quota; wait for
+    one to finish (``field`` names the setting)."""
+
+
 class ServerError(ApiError):
     """5xx: the server, or a service behind it, failed; retrying later may help."""
 
@@ -151,6 +163,8 @@ _BY_STATUS: dict[int, type[ApiError]] = {
     409: Conflict,
     413: PayloadTooLarge,
     422: InvalidRequest,
+    428: ConfirmationRequired,
+    429: QuotaExceeded,
 }
 
 

@@ -19,7 +19,7 @@ import numpy as np
 
 from core.study.plan import StudyRun
 from core.study.selection import Candidate, distinct, ranked_rows
-from server.client import FINAL_STATUSES, Client
+from server.client import FINAL_STATUSES, Client, QuotaExceeded
 
 if TYPE_CHECKING:
     from server.study.run_cache import RunCache
@@ -137,10 +137,21 @@ def submit_and_wait(
     pending: list[str] = []
     done_generations = {run.key: 0 for run in runs}
     paces: dict[str, _Pace] = {}
+    at_quota = False  # the server refused the last one for the token's quota (429)
     while True:
-        while waiting and (max_running is None or len(pending) < max_running):
-            run = waiting.pop(0)
-            created = client.submit(run.spec.model_dump(mode="json"), run.idempotency_key())
+        while waiting and not at_quota and (max_running is None or len(pending) < max_running):
+            run = waiting[0]
+            try:
+                # The study printed its whole cost before it started: its runs are confirmed.
+                created = client.submit(
+                    run.spec.model_dump(mode="json"), run.idempotency_key(), confirm=True
+                )
+            except QuotaExceeded:
+                if not pending:
+                    raise  # nothing of ours to wait for: the quota is someone else's work
+                at_quota = True  # submitted again as one of ours ends
+                break
+            waiting.pop(0)
             ids[run.key] = created["id"]
             pending.append(run.key)
         finished = False
@@ -164,6 +175,7 @@ def submit_and_wait(
             done_generations[key] = experiment["generations"]
             pending.remove(key)
             finished = True
+            at_quota = False
             if on_done is not None:
                 on_done(key, ids[key])
         if progress is not None:

@@ -9,6 +9,7 @@ from typing import Any
 import pytest
 
 from core.study import plan
+from server.client import ErrorItem, QuotaExceeded
 from server.study.runner import StudyError, _Pace, poll_pause_s, submit_and_wait
 
 RUNS = plan.study_plan(plan.BUDGETS["reduced"])[:7]
@@ -18,14 +19,21 @@ class FakeServer:
     """Each submitted experiment completes after `polls` looks at it; records what is
     unfinished at each submission."""
 
-    def __init__(self, polls: int = 3, fail: str | None = None) -> None:
-        self.polls, self.fail = polls, fail
+    def __init__(self, polls: int = 3, fail: str | None = None, quota: int | None = None) -> None:
+        self.polls, self.fail, self.quota = polls, fail, quota
         self.looks: dict[str, int] = {}
         self.order: list[str] = []
         self.unfinished_at_submit: list[int] = []
+        self.confirmed: list[bool] = []
+        self.refused = 0
 
-    def submit(self, spec: dict[str, Any], key: str) -> dict[str, str]:
-        self.unfinished_at_submit.append(sum(n < self.polls for n in self.looks.values()))
+    def submit(self, spec: dict[str, Any], key: str, *, confirm: bool = False) -> dict[str, str]:
+        unfinished = sum(n < self.polls for n in self.looks.values())
+        if self.quota is not None and unfinished >= self.quota:
+            self.refused += 1
+            raise QuotaExceeded(429, "quota_exceeded", [ErrorItem("UMEVO_QUOTA_EXPERIMENTS", "")])
+        self.confirmed.append(confirm)
+        self.unfinished_at_submit.append(unfinished)
         experiment_id = f"exp-{len(self.order)}"
         self.order.append(key)
         self.looks[experiment_id] = 0
@@ -91,3 +99,19 @@ def test_a_runs_expected_end_follows_its_rate_since_it_was_first_seen() -> None:
     pace = _Pace(since_s=100.0, since_generation=10)
     assert pace.seconds_left(110.0, 20, 200) == pytest.approx(180.0)  # 1 generation/s, 180 left
     assert pace.seconds_left(110.0, 10, 200) is None  # no progress yet
+
+
+def test_runs_refused_for_the_tokens_quota_wait_for_one_of_theirs_to_end_and_all_are_run() -> None:
+    server = FakeServer(quota=2)
+    submit_and_wait(server, RUNS, poll_interval_s=0.0)  # type: ignore[arg-type]
+    assert server.order == [run.idempotency_key() for run in RUNS]
+    assert max(server.unfinished_at_submit) == 1  # never above the server's quota of 2
+    assert server.refused >= 1  # the quota was met, and waited out
+    assert all(server.confirmed)  # the study's runs are confirmed: it printed its cost first
+
+
+def test_a_quota_full_of_other_work_stops_the_study_with_the_servers_answer() -> None:
+    server = FakeServer(quota=0)
+    with pytest.raises(QuotaExceeded):
+        submit_and_wait(server, RUNS, poll_interval_s=0.0)  # type: ignore[arg-type]
+    assert server.order == []

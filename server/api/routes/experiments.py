@@ -20,6 +20,7 @@ from server.api.read_cache import JSONBytes, json_bytes
 from server.api.schemas import ExperimentDetail, ExperimentPageOut, SpecCheckOut
 from server.api.services import experiments as service
 from server.api.services import spec_text
+from server.api.services.quotas import CONFIRM_HEADER, confirmed
 from server.errors import ErrorResponse
 from server.storage.records import ExperimentStatus
 
@@ -53,6 +54,15 @@ _WRITE_ERRORS: dict[int | str, dict[str, object]] = {
         409: {"model": ErrorResponse, "description": "Idempotency-Key reused for another spec"},
         413: {"model": ErrorResponse, "description": "body above UMEVO_MAX_BODY_BYTES"},
         422: {"model": ErrorResponse, "description": "invalid spec or above a server limit"},
+        428: {
+            "model": ErrorResponse,
+            "description": "estimated above UMEVO_CONFIRM_CORE_HOURS: send 'Confirm-Compute: yes'",
+        },
+        429: {
+            "model": ErrorResponse,
+            "description": "the token's unfinished experiments or core-hours in flight are at "
+            "UMEVO_QUOTA_EXPERIMENTS or UMEVO_QUOTA_CORE_HOURS",
+        },
     },
 )
 def submit_experiment(
@@ -71,9 +81,21 @@ def submit_experiment(
             description="retrying a POST with the same key returns the same experiment",
         ),
     ] = None,
+    confirm_compute: Annotated[
+        str | None,
+        Header(
+            alias=CONFIRM_HEADER,
+            max_length=16,
+            description="'yes' confirms a spec estimated above UMEVO_CONFIRM_CORE_HOURS "
+            "(as `umevo submit --yes` does)",
+        ),
+    ] = None,
 ) -> ExperimentDetail:
-    """Queue an experiment; the body is the spec, validated and checked against server limits."""
-    created = service.submit(storage, settings, spec, owner, idempotency_key)
+    """Queue an experiment; the body is the spec, validated and checked against server limits,
+    the confirmation its estimated compute needs and the token's quotas."""
+    created = service.submit(
+        storage, settings, spec, owner, idempotency_key, confirmed(confirm_compute)
+    )
     response.headers["Location"] = f"/experiments/{created.id}"
     return created
 

@@ -17,11 +17,12 @@ from server.api.schemas import (
     Timings,
     WorkerRejectionsOut,
 )
+from server.api.services import quotas
 from server.api.token import is_admin
 from server.errors import ConflictError, ErrorItem, Forbidden, InvalidRequest
 from server.settings import Settings
 from server.storage.base import Storage
-from server.storage.errors import Conflict
+from server.storage.errors import Conflict, NotFound
 from server.storage.records import ExperimentRecord, ExperimentStatus
 
 MAX_PAGE = 200
@@ -82,18 +83,27 @@ def submit(
     spec: ExperimentSpec,
     owner: str,
     idempotency_key: str | None,
+    confirm: bool = False,
 ) -> ExperimentDetail:
-    """Store a validated spec as a queued experiment (or return the one its key created)."""
+    """Store a validated spec as a queued experiment (or return the one its key created).
+
+    Refused first: a server limit (422), an unconfirmed spec above UMEVO_CONFIRM_CORE_HOURS
+    (428), then the owner's quotas (429; not for a retry of a stored submission).
+    """
     check_server_limits(spec, settings)
+    quotas.check_confirmation(spec, settings, confirm)
     experiment_id = None if idempotency_key is None else experiment_id_for(owner, idempotency_key)
     try:
-        record = storage.create_experiment(
-            spec.model_dump(mode="json"),
-            seed=spec.seed,
-            name=spec.name,
-            owner=owner,
-            experiment_id=experiment_id,
-        )
+        with quotas.SUBMITTING:
+            if experiment_id is None or not _exists(storage, experiment_id):
+                quotas.check_quotas(storage, settings, spec, owner)
+            record = storage.create_experiment(
+                spec.model_dump(mode="json"),
+                seed=spec.seed,
+                name=spec.name,
+                owner=owner,
+                experiment_id=experiment_id,
+            )
     except Conflict as exc:
         raise ConflictError(
             f"Idempotency-Key {idempotency_key!r} was already used for a different spec "
@@ -103,6 +113,14 @@ def submit(
             fix="use a new Idempotency-Key for a new experiment",
         ) from exc
     return detail(storage, record)
+
+
+def _exists(storage: Storage, experiment_id: str) -> bool:
+    try:
+        storage.get_experiment(experiment_id)
+    except NotFound:
+        return False
+    return True
 
 
 # -- reading -----------------------------------------------------------------------------------

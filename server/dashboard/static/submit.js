@@ -196,8 +196,17 @@ export function mount(root) {
     const checked = await check();
     if (!checked) return;
     status.textContent = "submitting…";
+    const post = (headers) => api("/experiments", { method: "POST", body: checked.spec, headers: { "Idempotency-Key": key, ...headers } });
     try {
-      const created = await api("/experiments", { method: "POST", body: checked.spec, headers: { "Idempotency-Key": key } });
+      let created;
+      try {
+        created = await post({});
+      } catch (error) {
+        // Above the server's UMEVO_CONFIRM_CORE_HOURS: ask, as `umevo submit` asks for --yes.
+        if (!(error instanceof ApiError && error.status === 428)) throw error;
+        if (!window.confirm(`${error.message}\n\nStart it anyway?`)) { status.textContent = "not submitted"; return; }
+        created = await post({ "Confirm-Compute": "yes" });
+      }
       status.textContent = "";
       window.location.hash = `#/experiments/${encodeURIComponent(created.id)}`;
     } catch (error) {

@@ -8,7 +8,10 @@ from pathlib import Path
 import pytest
 from fastapi.testclient import TestClient
 
+from server.cli import remote
 from server.cli.main import main
+from server.client import Client
+from tests.server.api.conftest import AUTH
 from tests.server.cli.conftest import write
 
 WEEK = (  # 10^12 robot-steps: about a week on one core
@@ -74,3 +77,24 @@ def test_the_threshold_and_the_throughput_are_settings(
     err = capsys.readouterr().err
     assert "about 0.22 CPU core-hours (13 min on one core at 1 robot-steps/s)" in err
     assert "more than UMEVO_CONFIRM_CORE_HOURS=0.0001" in err
+
+
+def test_submit_to_a_server_with_a_lower_threshold_prints_its_refusal_and_yes_confirms_it(
+    tmp_path: Path,
+    settings_env: Callable[..., None],
+    make_client: Callable[..., TestClient],
+    monkeypatch: pytest.MonkeyPatch,
+    capsys: pytest.CaptureFixture[str],
+) -> None:
+    server = make_client(confirm_core_hours=0)  # the server asks for everything; this CLI not
+    server.headers.update(AUTH)
+    monkeypatch.setattr(remote, "make_client", lambda args: Client(server))
+    path = write(tmp_path / "tiny.yaml", TINY)
+    assert main(["submit", path]) == 2
+    err = capsys.readouterr().err
+    assert "428 confirmation_required" in err
+    assert "more than UMEVO_CONFIRM_CORE_HOURS=0, so it needs confirming" in err
+    assert "'Confirm-Compute: yes' (umevo submit --yes" in err
+    assert server.get("/experiments").json()["total"] == 0
+    assert main(["submit", path, "--yes"]) == 0
+    assert server.get("/experiments").json()["total"] == 1
