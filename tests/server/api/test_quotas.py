@@ -17,6 +17,7 @@ from server.api.services.quotas import core_hours_left
 from server.api.token import hash_token
 from server.settings import Settings
 from tests.server.api.conftest import AUTH, storage_of, submit, tiny_spec
+from tests.serving import REPO
 
 ALICE_TOKEN = "alice-quota-token"
 ALICE = {"Authorization": f"Bearer {ALICE_TOKEN}"}
@@ -143,7 +144,9 @@ def test_an_experiments_core_hours_in_flight_are_those_of_the_generations_it_has
     assert core_hours_left(later, settings) == pytest.approx(0.1)
 
 
-def test_the_quota_defaults_are_documented_and_on() -> None:
+def test_the_quotas_are_on_by_default_and_the_readme_lists_their_defaults() -> None:
     settings = Settings()
     assert (settings.quota_experiments, settings.quota_core_hours) == (20, 200.0)
-    assert settings.confirm_core_hours == 1.0
+    readme = (REPO / "README.md").read_text()
+    assert "| `UMEVO_QUOTA_EXPERIMENTS` | 20 |" in readme
+    assert "| `UMEVO_QUOTA_CORE_HOURS` | 200 |" in readme
