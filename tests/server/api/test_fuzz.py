@@ -24,7 +24,9 @@ from server.app import create_app
 from server.settings import Settings
 
 TOKEN = "fuzz-token"
-_SPEC_ACCEPTANCE = '["2xx", "401", "403", "404", "409", "422", "429"]'
+# A schema-valid spec may still be refused as documented: above a server limit (422), costly
+# and unconfirmed (428: Confirm-Compute), or above its token's quota (429).
+_SPEC_ACCEPTANCE = '["2xx", "401", "403", "404", "409", "422", "428", "429"]'
 _CONFIG = SchemathesisConfig.from_str(
     "".join(
         f"""

@@ -15,7 +15,7 @@ from fastapi.testclient import TestClient
 
 from server.cli import remote
 from server.client import Client
-from tests.server.api.conftest import AUTH, Seeded, tiny_spec
+from tests.server.api.conftest import AUTH, Seeded, storage_of, tiny_spec
 
 
 def run_cli(argv: list[str]) -> int:
@@ -68,6 +68,19 @@ def test_status_lists_and_shows(
     assert run_cli(["status", seeded.experiment_id, "--json"]) == 0
     shown = json.loads(capsys.readouterr().out)
     assert shown["current_generation"] == 1
+
+
+def test_status_of_one_experiment_counts_its_refused_results_by_reason_and_worker_names(
+    api: TestClient, seeded: Seeded, capsys: pytest.CaptureFixture[str]
+) -> None:
+    storage = storage_of(api)
+    storage.record_rejected(seeded.experiment_id, 0, 0, "verification failed: x", worker="m1")
+    for _ in range(2):
+        storage.record_rejected(seeded.experiment_id, 0, 0, "quarantined worker 'm1'", worker="m1")
+    storage.record_rejected(seeded.experiment_id, 0, 0, "fitness is NaN", worker="m2")
+    assert run_cli(["status", seeded.experiment_id]) == 0
+    shown = " ".join(capsys.readouterr().out.split())  # as read, whatever the table's wrapping
+    assert "rejected results 4 (verification 1, quarantined 2, invalid 1) from 2 worker" in shown
 
 
 def test_results_json_has_generations_and_best(
