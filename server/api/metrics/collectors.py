@@ -149,7 +149,8 @@ def _experiment_families() -> tuple[
         ),
         CounterMetricFamily(
             "umevo_rejected_results",
-            "Worker results the coordinator refused, over all experiments, by reason: "
+            "Worker results the coordinator refused, each counted, over all experiments, by "
+            "reason: "
             "disproved by re-evaluation (verification), from a quarantined worker "
             "(quarantined), or malformed (invalid).",
             labels=["reason"],

@@ -2,9 +2,13 @@
 
 from __future__ import annotations
 
+import os
+import subprocess
+import sys
 from collections.abc import Callable
 from pathlib import Path
 
+import httpx
 import pytest
 from fastapi.testclient import TestClient
 
@@ -13,6 +17,7 @@ from server.cli.main import main
 from server.client import Client
 from tests.server.api.conftest import AUTH
 from tests.server.cli.conftest import write
+from tests.serving import serving
 
 WEEK = (  # 10^12 robot-steps: about a week on one core
     "name: week\nga: {population_size: 2000, generations: 20000}\n"
@@ -98,3 +103,41 @@ def test_submit_to_a_server_with_a_lower_threshold_prints_its_refusal_and_yes_co
     assert server.get("/experiments").json()["total"] == 0
     assert main(["submit", path, "--yes"]) == 0
     assert server.get("/experiments").json()["total"] == 1
+
+
+def test_umevo_submit_against_a_real_server_that_asks_for_confirmation_says_so_and_yes_starts_it(
+    tmp_path: Path,
+) -> None:
+    data = tmp_path / "server"
+    data.mkdir()
+    env = {"UMEVO_API_TOKEN": "cli-confirm", "UMEVO_CONFIRM_CORE_HOURS": "0", "UMEVO_WORKERS": "1"}
+    spec = write(tmp_path / "tiny.yaml", TINY)
+    with serving(data, tmp_path / "serve.log", env) as url:
+        cli_env = os.environ | {
+            "UMEVO_SERVER": url,
+            "UMEVO_API_TOKEN": "cli-confirm",
+            "UMEVO_CONFIRM_CORE_HOURS": "1",  # this machine would not ask
+            "UMEVO_DATA_DIR": str(tmp_path / "cli"),
+        }
+
+        def umevo(*args: str) -> subprocess.CompletedProcess[str]:
+            return subprocess.run(
+                [sys.executable, "-m", "server.cli.main", *args],
+                env=cli_env,
+                capture_output=True,
+                text=True,
+                timeout=120,
+            )
+
+        refused = umevo("submit", spec)
+        assert refused.returncode == 2, refused.stderr
+        assert "428 confirmation_required" in refused.stderr
+        assert "more than UMEVO_CONFIRM_CORE_HOURS=0, so it needs confirming" in refused.stderr
+        assert "umevo submit --yes" in refused.stderr
+        assert refused.stdout == ""
+        started = umevo("submit", spec, "--yes")
+        assert started.returncode == 0, started.stderr
+        experiment_id = started.stdout.strip()
+        shown = httpx.get(f"{url}/experiments/{experiment_id}", timeout=30).json()
+        assert shown["name"] == "tiny"
+        assert httpx.get(f"{url}/experiments", timeout=30).json()["total"] == 1
