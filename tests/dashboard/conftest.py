@@ -53,6 +53,8 @@ class LiveServer:
     names: list[str] = field(default_factory=list)
     #: the server's own Storage, for fixtures that need many experiments without running them
     storage: Any = None
+    #: the server's Settings (a test that changes one puts it back)
+    settings: Any = None
 
     def submit(self, name: str, **overrides: Any) -> str:
         """Submit TINY (with overrides per section) and return the new experiment's id."""
@@ -100,7 +102,7 @@ def live_server(tmp_path_factory: pytest.TempPathFactory) -> Iterator[LiveServer
         time.sleep(0.02)
     url = f"http://127.0.0.1:{port}"
     with httpx.Client(base_url=url, timeout=30) as client:
-        yield LiveServer(url=url, client=client, storage=app.state.storage)
+        yield LiveServer(url=url, client=client, storage=app.state.storage, settings=settings)
     server.should_exit = True
     thread.join(20)
     sock.close()

@@ -6,6 +6,8 @@ import time
 from pathlib import Path
 from typing import Any
 
+import pytest
+
 from core.render.colours import BEHAVIOUR_COLOURS
 from tests.dashboard.conftest import AUTH, LiveServer, save_token
 
@@ -204,3 +206,58 @@ def test_study_compares_experiments_and_workers_page_lists_the_pool(
         "() => document.querySelector('#quarantine-card .card-value')?.textContent === '1'"
     )
     page.screenshot(path=str(screenshots / "workers.png"), full_page=True)
+
+
+@pytest.mark.parametrize("answer", ["accept", "dismiss"])
+def test_a_costly_spec_is_submitted_only_once_the_user_confirms_the_servers_question(
+    page: Any, live_server: LiveServer, answer: str
+):
+    before = live_server.client.get("/experiments").json()["total"]
+    threshold = live_server.settings.confirm_core_hours
+    live_server.settings.confirm_core_hours = 0.0  # every spec needs confirming
+    asked: list[str] = []
+
+    def reply(dialog: Any) -> None:
+        asked.append(dialog.message)
+        dialog.accept() if answer == "accept" else dialog.dismiss()
+
+    try:
+        page.goto("/#/submit")
+        save_token(page)
+        page.wait_for_selector("#submit:enabled")
+        page.fill(
+            "#spec-text",
+            f"name: confirmed-{answer}\nga: {{population_size: 6, generations: 5}}\n"
+            "evaluation: {steps: 100, copies: 2}\n",
+        )
+        page.on("dialog", reply)
+        page.click("#submit")
+        if answer == "accept":
+            page.wait_for_url("**/#/experiments/exp-*")
+        else:
+            page.wait_for_selector('#spec-status:text-is("not submitted")')
+    finally:
+        live_server.settings.confirm_core_hours = threshold
+    (question,) = asked
+    assert "more than UMEVO_CONFIRM_CORE_HOURS=0, so it needs confirming" in question
+    assert question.endswith("Start it anyway?")
+    stored = live_server.client.get("/experiments").json()["total"] - before
+    assert stored == (1 if answer == "accept" else 0)
+
+
+def test_the_experiment_page_splits_its_rejected_results_by_reason_and_worker_names(
+    page: Any, live_server: LiveServer
+):
+    experiment_id = live_server.submit("refused-results")
+    live_server.wait_status(experiment_id, {"completed"})
+    storage = live_server.storage
+    storage.record_rejected(experiment_id, 0, 0, "verification failed: x", worker="m1")
+    storage.record_rejected(experiment_id, 0, 0, "quarantined worker 'm1'", worker="m1")
+    storage.record_rejected(experiment_id, 0, 0, "quarantined worker 'm2'", worker="m2")
+    page.goto(f"/#/experiments/{experiment_id}")
+    card = page.locator(".card", has_text="rejected results")
+    card.wait_for()
+    assert card.locator(".card-value").inner_text() == "3"
+    assert card.locator(".card-note").inner_text() == (
+        "verification 1, quarantined 2, from 2 worker names"
+    )
