@@ -1,7 +1,7 @@
 """every refused result counted: rejected_results gets a surrogate id and a kind
 
 Revision ID: 0007
-Revises: 0004
+Revises: 0005
 Create Date: 2026-12-25 00:10:00
 
 The table's key was (experiment, generation, batch, attempt) with insert-or-ignore, so twenty
@@ -28,7 +28,7 @@ from alembic import op
 
 # revision identifiers, used by Alembic.
 revision: str = "0007"
-down_revision: Union[str, Sequence[str], None] = "0004"
+down_revision: Union[str, Sequence[str], None] = "0005"
 branch_labels: Union[str, Sequence[str], None] = None
 depends_on: Union[str, Sequence[str], None] = None
 
