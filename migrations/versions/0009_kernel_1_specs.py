@@ -1,7 +1,7 @@
 """kernel-1 specs: stored specs from before `evaluation.kernel` name the kernel they ran on
 
 Revision ID: 0009
-Revises: 0005
+Revises: 0007
 Create Date: 2026-12-25 00:00:00
 
 Kernel 2 (robots in SIMD lanes, docs/PERFORMANCE.md) agrees with kernel 1 to rounding, not
@@ -29,7 +29,7 @@ from alembic import op
 
 # revision identifiers, used by Alembic.
 revision: str = "0009"
-down_revision: Union[str, Sequence[str], None] = "0005"
+down_revision: Union[str, Sequence[str], None] = "0007"
 branch_labels: Union[str, Sequence[str], None] = None
 depends_on: Union[str, Sequence[str], None] = None
 

@@ -151,7 +151,7 @@ def test_downgrade_keeps_the_explicit_kernel(empty_database_url: str) -> None:
     config = alembic_config(empty_database_url)
     with migration_connection(empty_database_url) as connection:
         config.attributes["connection"] = connection
-        command.downgrade(config, "0005")
+        command.downgrade(config, "0007")
 
-    assert current_revision(empty_database_url) == "0005"
+    assert current_revision(empty_database_url) == "0007"
     assert stored_specs(empty_database_url) == migrated
