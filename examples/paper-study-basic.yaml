@@ -24,6 +24,7 @@ evaluation:
   moving_obstacles: null
   charging: at_rest
   task_credit: own_motion
+  kernel: 1
 ga:
   population_size: 100
   generations: 500

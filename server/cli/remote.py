@@ -94,7 +94,9 @@ def _submit(args: argparse.Namespace, client: Client, console: Console) -> int:
         raise SpecError(exc.render()) from None
     estimate = confirm_compute(loaded.spec, args.spec, get_settings(), args.yes, "submit")
     print(estimate_line(estimate), file=sys.stderr)  # stdout is the id alone
-    created = client.submit(loaded.data, args.idempotency_key)
+    # Asked here already (--yes, or within this machine's threshold); the server asks by its
+    # own UMEVO_CONFIRM_CORE_HOURS, and only --yes answers it.
+    created = client.submit(loaded.data, args.idempotency_key, confirm=args.yes)
     print(created["id"])
     return 0
 
@@ -137,12 +139,24 @@ def _status(args: argparse.Namespace, client: Client, console: Console) -> int:
         ),
         ("best fitness", _fmt(experiment["best_fitness"])),
         ("elapsed", _fmt(experiment["timings"]["elapsed_s"], ".1f") + " s"),
-        ("rejected results", str(experiment["rejected_results"])),
+        ("rejected results", _rejections(experiment)),
         ("error", experiment["error"] or "-"),
     ]:
         table.add_row(f"[bold]{key}", str(value))
     console.print(table)
     return 0
+
+
+def _rejections(experiment: dict[str, Any]) -> str:
+    """'20 (verification 1, quarantined 19) from 20 worker names', or '0'."""
+    total = int(experiment["rejected_results"])
+    by_reason = experiment.get("rejected_by_reason") or {}
+    parts = [f"{reason} {count}" for reason, count in by_reason.items() if count]
+    if not total or not parts:
+        return str(total)
+    workers = int(experiment.get("rejected_workers") or 0)
+    named = f" from {workers} worker name{'s' if workers != 1 else ''}" if workers else ""
+    return f"{total} ({', '.join(parts)}){named}"
 
 
 def _watch(args: argparse.Namespace, client: Client, console: Console) -> int:

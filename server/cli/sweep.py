@@ -77,7 +77,9 @@ def _submit(args: argparse.Namespace, server: str, err: Console) -> int:
 
     try:
         with Client(server, args.token) as client:
-            created = client.submit_sweep(read_spec_file(Path(args.file)), args.idempotency_key)
+            created = client.submit_sweep(
+                read_spec_file(Path(args.file)), args.idempotency_key, confirm=args.yes
+            )
     except ClientError as exc:
         message, code = cli_failure(exc, args.token)
         print(f"umevo: {message}", file=sys.stderr)

@@ -40,11 +40,16 @@ class GroupCalls:
 
     # -- sweeps --------------------------------------------------------------------------------
 
-    def submit_sweep(self, sweep: SpecLike, idempotency_key: str | None = None) -> Any:
+    def submit_sweep(
+        self, sweep: SpecLike, idempotency_key: str | None = None, *, confirm: bool = False
+    ) -> Any:
         """Submit a spec with a ``sweep`` section (a dict or a YAML/JSON file path): every
         experiment of its grid, as one group, or none. Returns the sweep (``id``,
-        ``configurations``, ``members``)."""
+        ``configurations``, ``members``). ``confirm=True`` starts a grid estimated above the
+        server's UMEVO_CONFIRM_CORE_HOURS in all (``umevo sweep --yes``)."""
         headers = {"Idempotency-Key": idempotency_key} if idempotency_key else {}
+        if confirm:
+            headers["Confirm-Compute"] = "yes"
         try:
             return self._call("POST", "/sweeps", json=spec_payload(sweep), headers=headers)
         except ValueError as exc:

@@ -11,6 +11,7 @@ from server.api.deps import ReadCacheDep, SettingsDep, StorageDep, Writer, requi
 from server.api.group_schemas import SweepCheckOut, SweepOut, SweepPageOut
 from server.api.read_cache import JSONBytes, json_bytes
 from server.api.services import sweeps as service
+from server.api.services.quotas import CONFIRM_HEADER, confirmed
 from server.errors import ErrorResponse
 
 router = APIRouter(prefix="/sweeps", tags=["sweeps"], dependencies=[Depends(require_reader)])
@@ -41,6 +42,15 @@ _READ_ERRORS: dict[int | str, dict[str, object]] = {
     responses={
         401: {"model": ErrorResponse, "description": "token missing or wrong"},
         409: {"model": ErrorResponse, "description": "Idempotency-Key reused for another sweep"},
+        428: {
+            "model": ErrorResponse,
+            "description": "the grid is estimated above UMEVO_CONFIRM_CORE_HOURS in all: "
+            "send 'Confirm-Compute: yes'",
+        },
+        429: {
+            "model": ErrorResponse,
+            "description": "the token's quota of unfinished experiments or core-hours",
+        },
         413: {"model": ErrorResponse, "description": "body above UMEVO_MAX_BODY_BYTES"},
         422: {
             "model": ErrorResponse,
@@ -65,11 +75,26 @@ async def submit_sweep(
             description="retrying a POST with the same key returns the same sweep",
         ),
     ] = None,
+    confirm_compute: Annotated[
+        str | None,
+        Header(
+            alias=CONFIRM_HEADER,
+            max_length=16,
+            description="'yes' confirms a grid estimated above UMEVO_CONFIRM_CORE_HOURS",
+        ),
+    ] = None,
 ) -> SweepOut:
-    """Queue every experiment of the sweep as one group: all of them, or none."""
+    """Queue every experiment of the sweep as one group: all of them, or none; with the
+    confirmation its estimated compute needs and within the token's quotas."""
     body = await request.body()
     created = await run_in_threadpool(
-        service.submit, storage, settings, body, owner, idempotency_key
+        service.submit,
+        storage,
+        settings,
+        body,
+        owner,
+        idempotency_key,
+        confirmed(confirm_compute),
     )
     response.headers["Location"] = f"/sweeps/{created.id}"
     return created

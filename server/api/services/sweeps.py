@@ -14,10 +14,19 @@ from server.api.group_schemas import (
     SweepPageOut,
     SweepSummary,
 )
+from server.api.services import quotas
 from server.api.services.experiments import check_server_limits, summary
-from server.errors import ConflictError, InvalidRequest, NotFoundError
+from server.api.token import is_admin
+from server.errors import (
+    ConfirmationRequired,
+    ConflictError,
+    ErrorItem,
+    InvalidRequest,
+    NotFoundError,
+    QuotaExceeded,
+)
 from server.settings import Settings
-from server.specs import ComputeEstimate, SpecError
+from server.specs import ComputeEstimate, SpecError, describe_estimate
 from server.specs.sweep import Sweep, describe_configuration, grid_fields, load_sweep_text
 from server.storage.base import Storage
 from server.storage.errors import Conflict, NotFound
@@ -69,18 +78,84 @@ def group_id_for(owner: str, idempotency_key: str) -> str:
     return f"swp-{digest[:24]}"
 
 
+def check_confirmation(sweep: Sweep, settings: Settings, confirm: bool) -> None:
+    """:class:`ConfirmationRequired` (428) for a grid estimated above
+    ``UMEVO_CONFIRM_CORE_HOURS`` in all, unless confirmed."""
+    estimate = ComputeEstimate(sweep.robot_steps(), settings.robot_steps_per_core_s)
+    limit = settings.confirm_core_hours
+    if confirm or estimate.cpu_core_hours <= limit:
+        return
+    raise ConfirmationRequired(
+        f"the sweep's {len(sweep.points)} experiments would take {describe_estimate(estimate)}: "
+        f"more than UMEVO_CONFIRM_CORE_HOURS={limit:g}, so it needs confirming; nothing was "
+        "stored",
+        field=quotas.CONFIRM_HEADER,
+        value=round(estimate.cpu_core_hours, 3),
+        fix=f"to start it anyway, send the header '{quotas.CONFIRM_HEADER}: yes' (umevo sweep "
+        "--yes; Client.submit_sweep(sweep, confirm=True)); to make it cheaper, sweep fewer "
+        "values or seeds or lower the base spec's budget",
+    )
+
+
+def check_quotas(storage: Storage, settings: Settings, sweep: Sweep, owner: str) -> None:
+    """:class:`QuotaExceeded` (429) when the sweep's experiments would take ``owner`` above a
+    quota of work in flight (the administrator has none)."""
+    if is_admin(owner) or not (settings.quota_experiments or settings.quota_core_hours):
+        return
+    use = quotas.in_flight(storage, settings, owner)
+    adds = ComputeEstimate(sweep.robot_steps(), settings.robot_steps_per_core_s).cpu_core_hours
+    items = []
+    limit = settings.quota_experiments
+    if limit and use.experiments + len(sweep.points) > limit:
+        items.append(
+            ErrorItem(
+                field="UMEVO_QUOTA_EXPERIMENTS",
+                message=f"{owner!r} has {use.experiments} unfinished experiments and the sweep "
+                f"adds {len(sweep.points)}: {use.experiments + len(sweep.points)} is above the "
+                f"quota UMEVO_QUOTA_EXPERIMENTS={limit}; nothing was stored",
+                value=use.experiments,
+                fix="sweep fewer values or seeds, or wait for your experiments to finish; the "
+                "server's operator may raise UMEVO_QUOTA_EXPERIMENTS",
+            )
+        )
+    hours = settings.quota_core_hours
+    if hours and use.core_hours + adds > hours:
+        items.append(
+            ErrorItem(
+                field="UMEVO_QUOTA_CORE_HOURS",
+                message=f"{owner!r} has {use.core_hours:.2f} estimated CPU core-hours in flight "
+                f"and the sweep adds {adds:.2f}: {use.core_hours + adds:.2f} is above the quota "
+                f"UMEVO_QUOTA_CORE_HOURS={hours:g}; nothing was stored",
+                value=round(use.core_hours, 3),
+                fix="sweep fewer values or seeds or a smaller budget, or wait for your "
+                "experiments to finish; the server's operator may raise UMEVO_QUOTA_CORE_HOURS",
+            )
+        )
+    if items:
+        raise QuotaExceeded(items[0].message, items=items)
+
+
 def submit(
     storage: Storage,
     settings: Settings,
     body: bytes,
     owner: str,
     idempotency_key: str | None,
+    confirm: bool = False,
 ) -> SweepOut:
-    """Store the sweep's experiments as one group, all or none."""
+    """Store the sweep's experiments as one group, all or none.
+
+    Refused first: an invalid sweep or a server limit (422), an unconfirmed grid above
+    UMEVO_CONFIRM_CORE_HOURS (428), then the owner's quotas (429; not for a retry of a stored
+    sweep)."""
     sweep = read_sweep(body, settings)
+    check_confirmation(sweep, settings, confirm)
     group_id = None if idempotency_key is None else group_id_for(owner, idempotency_key)
     try:
-        group = store(storage, sweep, owner, group_id)
+        with quotas.SUBMITTING:
+            if group_id is None or not _exists(storage, group_id):
+                check_quotas(storage, settings, sweep, owner)
+            group = store(storage, sweep, owner, group_id)
     except Conflict as exc:
         raise ConflictError(
             f"Idempotency-Key {idempotency_key!r} was already used for a different sweep "
@@ -90,6 +165,14 @@ def submit(
             fix="use a new Idempotency-Key for a new sweep",
         ) from exc
     return detail(storage, group)
+
+
+def _exists(storage: Storage, group_id: str) -> bool:
+    try:
+        storage.get_group(group_id)
+    except NotFound:
+        return False
+    return True
 
 
 def store(storage: Storage, sweep: Sweep, owner: str | None, group_id: str | None) -> GroupRecord:

@@ -345,3 +345,20 @@ def test_a_users_sweep_belongs_to_them(lab: TestClient) -> None:
         experiment_id = member["experiment"]["id"]
         assert lab.get(f"/experiments/{experiment_id}").json()["owner"] == "alice"
         assert lab.post(f"/experiments/{experiment_id}/cancel", headers=BOB).status_code == 403
+
+
+def test_a_sweep_that_would_pass_a_users_quota_is_429_and_stores_nothing(
+    tmp_path: Path, make_client: Callable[..., TestClient]
+) -> None:
+    path = _tokens_file(tmp_path, f"alice: {hash_token(ALICE_TOKEN)}\n")
+    client = make_client(api_tokens_file=path, quota_experiments=3)
+    submit(client, headers=ALICE)
+    body = {**tiny_spec(), "sweep": {"grid": {"ga.elitism": [0, 1]}, "seeds": [1, 2]}}
+    refused = client.post("/sweeps", json=body, headers=ALICE)
+    assert refused.status_code == 429
+    assert (
+        "has 1 unfinished experiments and the sweep adds 4: 5 is above the quota"
+        in (refused.json()["detail"][0]["message"])
+    )
+    assert client.get("/experiments").json()["total"] == 1
+    assert client.post("/sweeps", json=body, headers=AUTH).status_code == 201  # the admin's

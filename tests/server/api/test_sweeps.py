@@ -157,3 +157,19 @@ def test_an_unknown_sweep_or_query_parameter_is_named(client: TestClient):
     unknown = client.get("/sweeps", params={"offest": 1})
     assert unknown.status_code == 422
     assert "did you mean 'offset'?" in unknown.json()["detail"][0]["message"]
+
+
+def test_a_grid_above_the_confirmation_threshold_in_all_needs_confirming(make_client: Any):
+    # each experiment is 4 x 5 x 2 x 50 = 2,000 robot-steps: 12 of them 24,000, above 20,000
+    client = make_client(confirm_core_hours=20_000 / 3600, robot_steps_per_core_s=1.0)
+    refused = client.post("/sweeps", json=sweep_body(), headers=AUTH)
+    assert refused.status_code == 428
+    [problem] = refused.json()["detail"]
+    assert problem["field"] == "Confirm-Compute"
+    assert problem["message"].startswith("the sweep's 12 experiments would take up to 24,000")
+    assert "umevo sweep --yes" in problem["fix"]
+    assert client.get("/experiments").json()["total"] == 0
+    confirmed = client.post(
+        "/sweeps", json=sweep_body(), headers={**AUTH, "Confirm-Compute": "yes"}
+    )
+    assert confirmed.status_code == 201

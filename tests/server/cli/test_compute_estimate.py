@@ -9,12 +9,16 @@ import sys
 from collections.abc import Callable
 from pathlib import Path
 
+import httpx
 import pytest
 from fastapi.testclient import TestClient
 
+from server.cli import remote
 from server.cli.main import main
+from server.client import Client
+from tests.server.api.conftest import AUTH
 from tests.server.cli.conftest import write
-from tests.serving import REPO
+from tests.serving import REPO, serving
 
 WEEK = (  # 10^12 robot-steps: about a week on one core
     "name: week\nga: {population_size: 2000, generations: 20000}\n"
@@ -79,6 +83,65 @@ def test_the_threshold_and_the_throughput_are_settings(
     err = capsys.readouterr().err
     assert "about 0.22 CPU core-hours (13 min on one core at 1 robot-steps/s)" in err
     assert "more than UMEVO_CONFIRM_CORE_HOURS=0.0001" in err
+
+
+def test_submit_to_a_server_with_a_lower_threshold_prints_its_refusal_and_yes_confirms_it(
+    tmp_path: Path,
+    settings_env: Callable[..., None],
+    make_client: Callable[..., TestClient],
+    monkeypatch: pytest.MonkeyPatch,
+    capsys: pytest.CaptureFixture[str],
+) -> None:
+    server = make_client(confirm_core_hours=0)  # the server asks for everything; this CLI not
+    server.headers.update(AUTH)
+    monkeypatch.setattr(remote, "make_client", lambda args: Client(server))
+    path = write(tmp_path / "tiny.yaml", TINY)
+    assert main(["submit", path]) == 2
+    err = capsys.readouterr().err
+    assert "428 confirmation_required" in err
+    assert "more than UMEVO_CONFIRM_CORE_HOURS=0, so it needs confirming" in err
+    assert "'Confirm-Compute: yes' (umevo submit --yes" in err
+    assert server.get("/experiments").json()["total"] == 0
+    assert main(["submit", path, "--yes"]) == 0
+    assert server.get("/experiments").json()["total"] == 1
+
+
+def test_umevo_submit_against_a_real_server_that_asks_for_confirmation_says_so_and_yes_starts_it(
+    tmp_path: Path,
+) -> None:
+    data = tmp_path / "server"
+    data.mkdir()
+    env = {"UMEVO_API_TOKEN": "cli-confirm", "UMEVO_CONFIRM_CORE_HOURS": "0", "UMEVO_WORKERS": "1"}
+    spec = write(tmp_path / "tiny.yaml", TINY)
+    with serving(data, tmp_path / "serve.log", env) as url:
+        cli_env = os.environ | {
+            "UMEVO_SERVER": url,
+            "UMEVO_API_TOKEN": "cli-confirm",
+            "UMEVO_CONFIRM_CORE_HOURS": "1",  # this machine would not ask
+            "UMEVO_DATA_DIR": str(tmp_path / "cli"),
+        }
+
+        def umevo(*args: str) -> subprocess.CompletedProcess[str]:
+            return subprocess.run(
+                [sys.executable, "-m", "server.cli.main", *args],
+                env=cli_env,
+                capture_output=True,
+                text=True,
+                timeout=120,
+            )
+
+        refused = umevo("submit", spec)
+        assert refused.returncode == 2, refused.stderr
+        assert "428 confirmation_required" in refused.stderr
+        assert "more than UMEVO_CONFIRM_CORE_HOURS=0, so it needs confirming" in refused.stderr
+        assert "umevo submit --yes" in refused.stderr
+        assert refused.stdout == ""
+        started = umevo("submit", spec, "--yes")
+        assert started.returncode == 0, started.stderr
+        experiment_id = started.stdout.strip()
+        shown = httpx.get(f"{url}/experiments/{experiment_id}", timeout=30).json()
+        assert shown["name"] == "tiny"
+        assert httpx.get(f"{url}/experiments", timeout=30).json()["total"] == 1
 
 
 def _umevo_run(spec: Path, data_dir: Path, **env: str) -> subprocess.Popen[str]:

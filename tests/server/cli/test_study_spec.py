@@ -9,6 +9,7 @@ import os
 import subprocess
 import sys
 from pathlib import Path
+from typing import Any
 
 import pytest
 
@@ -32,9 +33,13 @@ def umevo(*args: str) -> subprocess.CompletedProcess[str]:
     )
 
 
-def digest(spec_json: object) -> str:
-    """The digest a study run's idempotency key carries (core.study.plan.StudyRun)."""
-    return hashlib.sha256(json.dumps(spec_json, sort_keys=True).encode()).hexdigest()[:16]
+def digest(spec_json: dict[str, Any]) -> str:
+    """The digest a study run's idempotency key carries (core.study.plan.spec_digest): of
+    the full dump, without `evaluation.kernel` on kernel 1 (the key it had before)."""
+    dump = json.loads(json.dumps(spec_json))
+    if dump["evaluation"].get("kernel") == 1:
+        del dump["evaluation"]["kernel"]
+    return hashlib.sha256(json.dumps(dump, sort_keys=True).encode()).hexdigest()[:16]
 
 
 def test_the_study_basic_example_is_what_study_spec_prints_for_basic_i_seed_1() -> None:
