@@ -9,8 +9,9 @@ from __future__ import annotations
 import os
 from functools import lru_cache
 from pathlib import Path
+from typing import Literal
 
-from pydantic import Field, field_validator
+from pydantic import Field, SecretStr, field_validator
 from pydantic_settings import BaseSettings, SettingsConfigDict
 
 
@@ -55,6 +56,24 @@ class Settings(BaseSettings):
         le=1,
         description="share of each RQ worker's batches the coordinator spot-checks by "
         "re-evaluating one individual (besides every would-be best so far); 0: no spot checks",
+    )
+    verify_probation_batches: int = Field(
+        default=4,
+        ge=0,
+        le=10_000,
+        description="a new worker identity's first batches, every individual of which the "
+        "coordinator re-evaluates; after them the share checked falls with the identity's "
+        "record of verified batches, down to verify_rate",
+    )
+    worker_auth: Literal["auto", "required"] = Field(
+        default="auto",
+        description="'required': refuse every RQ result not signed by a worker identity "
+        "(umevo worker-token create); 'auto': required once any identity has been issued",
+    )
+    worker_token: SecretStr | None = Field(
+        default=None,
+        description="umevo worker: the token of this worker's identity (umevo worker-token "
+        "create NAME prints it); its results are signed with it",
     )
     lease_ttl_s: float = Field(
         default=15.0, gt=0, le=3_600, description="coordinator lease per experiment"

@@ -30,6 +30,7 @@ from server.execution.messages import (
     EvaluationJob,
     check_results_key,
 )
+from server.execution.signing import WorkerToken, sign
 from server.execution.trajectories import trajectory_digest, trajectory_poses
 
 __all__ = [
@@ -38,10 +39,25 @@ __all__ = [
     "evaluate_batch",
     "prepare_next_generation",
     "push_onto",
+    "use_token",
     "warm_up",
 ]
 
 RESULTS_TTL_S = 86_400  # an unread results list expires a day after its last push
+
+# The worker identity this process signs its results as (`use_token`); None: unsigned.
+_token: list[WorkerToken] = []
+
+
+def use_token(token: WorkerToken | None) -> None:
+    """Sign every result and failure this process sends from now on with ``token`` (the
+    worker identity an operator issued: `server.execution.signing`); None: send them unsigned."""
+    _token[:] = [] if token is None else [token]
+
+
+def _signed(message: dict[str, Any]) -> dict[str, Any]:
+    return sign(message, _token[0]) if _token else message
+
 
 log = logging.getLogger(__name__)
 
@@ -61,11 +77,12 @@ def evaluate_batch(
     name = worker_name()
     try:
         carried = trajectory is not None and _receive_trajectory(request, trajectory)
-        message = evaluate_job(request, name)
+        message = _signed(evaluate_job(request, name))
         text = _encode(message)
     except Exception as exc:
         failure = BatchFailure.for_job(request, name, exc).model_dump(mode="json")
-        _push(results_key, _encode(failure))
+        failure = {k: v for k, v in failure.items() if v is not None}
+        _push(results_key, _encode(_signed(failure)))
         raise
     _push(results_key, text)
     if carried:  # the next generation's will come with its jobs too: nothing to prepare

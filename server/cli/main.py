@@ -19,6 +19,7 @@ from server.cli.remote import add_remote_commands
 from server.cli.service import add_service_commands
 from server.cli.study import add_study_command
 from server.cli.tokens import add_token_commands
+from server.cli.worker_tokens import add_worker_token_commands
 from server.specs import SpecError, describe_validation_errors
 
 
@@ -129,6 +130,7 @@ def build_parser() -> argparse.ArgumentParser:
     add_remote_commands(sub)
     add_study_command(sub)
     add_token_commands(sub)
+    add_worker_token_commands(sub)
     return parser
 
 

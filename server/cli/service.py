@@ -144,12 +144,16 @@ def _coordinator(args: argparse.Namespace) -> int:
 def _worker(args: argparse.Namespace) -> int:
     """0 when stopped by a signal (or an emptied queue with --burst); 75 when stopped by RQ's
     shutdown command over Redis, so that `restart: on-failure` policies restart it."""
+    import worker.jobs
+    from server.execution.signing import parse_token
     from worker.worker import ShutdownCommandError, run_worker
 
     settings = get_settings()
     url = args.redis_url or settings.redis_url
     if not url:
         raise ValueError("a worker needs Redis: set UMEVO_REDIS_URL or pass --redis-url")
+    if settings.worker_token is not None:
+        worker.jobs.use_token(parse_token(settings.worker_token.get_secret_value()))
     try:
         run_worker(
             url,

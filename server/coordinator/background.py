@@ -26,6 +26,8 @@ def config_from(settings: Settings) -> CoordinatorConfig:
         # process pool is the server's own.
         verify_results=settings.redis_url is not None,
         verify_rate=settings.verify_rate,
+        verify_probation=settings.verify_probation_batches,
+        worker_auth=settings.worker_auth,
     )
 
 

@@ -21,6 +21,7 @@ from server.coordinator.state import (
     Active,
     CoordinatorConfig,
 )
+from server.coordinator.trust import Identities, TrustSchedule
 from server.coordinator.verify import SpotChecks, Verifier, warm_up
 from server.execution.base import Executor
 from server.execution.messages import EvaluationJob
@@ -71,7 +72,12 @@ class CoordinatorBase:
         self._upkeep_due = 0.0  # monotonic time from which the next upkeep may start
         self._verifier: Verifier | None = None
         if self.config.verify_results:
-            self._verifier = Verifier(storage, SpotChecks(self.config.verify_rate))
+            self._verifier = Verifier(
+                storage,
+                SpotChecks(self.config.verify_rate),
+                identities=Identities(storage, self.config.worker_auth),
+                schedule=TrustSchedule(self.config.verify_probation, self.config.verify_rate),
+            )
             warm_up()
 
     def _event(self, name: str, job: EvaluationJob) -> None:
@@ -139,7 +145,12 @@ class CoordinatorBase:
         return max(1, math.ceil(population / self.executor.parallelism()))
 
     def _job_for(
-        self, task: TaskRecord, spec_json: dict[str, Any], seed: int, chromosomes: np.ndarray
+        self,
+        task: TaskRecord,
+        spec_json: dict[str, Any],
+        seed: int,
+        chromosomes: np.ndarray,
+        epoch: int = 0,
     ) -> EvaluationJob:
         rows = chromosomes[task.first_index : task.stop_index]
         return EvaluationJob.build(
@@ -151,6 +162,7 @@ class CoordinatorBase:
             spec=spec_json,
             generation_seed=seed,
             chromosomes=rows,
+            epoch=epoch,
         )
 
     def _timeout_s(self, spec: ExperimentSpec, chromosomes: int) -> float:

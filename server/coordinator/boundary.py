@@ -154,6 +154,7 @@ class GenerationBoundary(ResultIntake):
                 spec=active.spec_json,
                 generation_seed=seed,
                 chromosomes=population[first:stop],
+                epoch=active.epoch,
             )
             for batch, (first, stop) in enumerate(batch_bounds(len(population), batch_size))
         ]

@@ -39,7 +39,7 @@ from core.evolution import ask_spec
 from core.ga import GAState, initial_state
 from core.rng import generation_seed
 from core.spec import ExperimentSpec
-from server.coordinator.boundary import GenerationBoundary
+from server.coordinator.rollback import IdentityCaught, Rollbacks
 from server.coordinator.state import (
     Active,
     CoordinatorConfig,
@@ -56,7 +56,7 @@ from server.storage import (
 __all__ = ["Coordinator", "CoordinatorConfig"]
 
 
-class Coordinator(GenerationBoundary):
+class Coordinator(Rollbacks):
     """Advances experiments; `step()` does one bounded round of work and returns quickly."""
 
     def step(self, only: str | None = None) -> bool:
@@ -170,6 +170,7 @@ class Coordinator(GenerationBoundary):
         self._upkeep = ThreadPoolExecutor(max_workers=1, thread_name_prefix="umevo-upkeep")
 
     def _advance(self, experiment: ExperimentRecord) -> bool:
+        experiment = self._rolled_back(experiment)
         active = self._active.get(experiment.id)
         if active is None or active.state.generation != experiment.current_generation:
             active = self._load(experiment)  # first sight, or another coordinator moved it on
@@ -178,6 +179,19 @@ class Coordinator(GenerationBoundary):
         if experiment.status == ExperimentStatus.QUEUED:
             self.storage.set_status(experiment.id, ExperimentStatus.RUNNING)
         # Finishing a generation flows straight into starting the next: no idle poll between.
+        try:
+            waiting = self._run_generations(experiment, active)
+        except IdentityCaught:  # an elite did not reproduce: roll back at the next look
+            active.next_check = active.next_storage_look = 0.0
+            return True
+        if waiting is not None:
+            return waiting
+        self._finish(experiment.id, ExperimentStatus.COMPLETED)
+        return False
+
+    def _run_generations(self, experiment: ExperimentRecord, active: Active) -> bool | None:
+        """Complete, start and dispatch generations until one waits for results (True; False
+        if the experiment had to be failed) or the run stops (None)."""
         best = active.best_so_far = experiment.best_fitness
         just_completed = False
         while not active.state.stopped:
@@ -201,8 +215,7 @@ class Coordinator(GenerationBoundary):
                 return self._dispatch(experiment.id, active, generation)
             best = self._complete_generation(experiment.id, active, g, best)
             just_completed = True
-        self._finish(experiment.id, ExperimentStatus.COMPLETED)
-        return False
+        return None
 
     def _load(self, experiment: ExperimentRecord) -> Active | None:
         try:
@@ -216,6 +229,8 @@ class Coordinator(GenerationBoundary):
         else:
             state = self._stored_state(experiment.id, experiment.ga_state)
         active = Active(spec=spec, state=state, spec_json=spec.model_dump(mode="json"))
+        if self._verifier is not None:
+            active.epoch = self.storage.rollback_epoch(experiment.id)
         self._active[experiment.id] = active
         return active
 

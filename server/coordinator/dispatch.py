@@ -70,7 +70,10 @@ class Dispatching(CoordinatorBase):
                 )
                 return False
             chromosomes = self._chromosomes(experiment_id, active, g)
-            jobs = [self._job_for(t, active.spec_json, generation.seed, chromosomes) for t in tasks]
+            jobs = [
+                self._job_for(t, active.spec_json, generation.seed, chromosomes, active.epoch)
+                for t in tasks
+            ]
             self._send(jobs, active)
         self._recover_lost(experiment_id, active, g)
         return True

@@ -17,6 +17,7 @@ from server.coordinator.state import (
     best_of,
     highest,
 )
+from server.coordinator.trust import Sender
 from server.execution.messages import BatchIds, BatchResult, EvaluationJob
 from server.execution.validate import InvalidResult, claimed_job_id, validate_result
 from server.storage import (
@@ -54,21 +55,35 @@ class ResultIntake(Dispatching):
         if job is None:
             log.warning("ignored a result for no known job")
             return
+        sender: Sender | None = None
+        if self._verifier is not None:
+            # Who sent it, before anything it says is believed (an unsigned failure report
+            # would otherwise spend the batch's attempts).
+            who = self._verifier.identities.authenticate(raw)
+            if isinstance(who, str):
+                self._reject(job, who, _claimed_worker(raw), spend_attempt=False)
+                return
+            sender = who
         try:
             result: BatchResult = validate_result(job, raw)
         except InvalidResult as error:
-            worker = raw.get("worker") if isinstance(raw, dict) else None
-            self._reject(job, str(error), worker if isinstance(worker, str) else None)
+            name = sender.name if sender is not None else _claimed_worker(raw)
+            self._reject(job, str(error), name)
             return
-        if self._verifier is not None:
-            refusal = self._verifier.refusal(job, result, lambda: self._record(job))
-            if refusal is not None:
+        worker = result.worker
+        if self._verifier is not None and sender is not None:
+            verdict = self._verifier.check(job, result, lambda: self._record(job), sender)
+            if verdict.refusal is not None:
                 # No attempt is spent on a forgery: the batch's job is sent again as it is
                 # (its true answer may still come), so forgeries cannot wear the batch out.
-                self._reject(job, refusal, result.worker, spend_attempt=False)
-                if refusal.startswith(VERIFICATION_FAILED):  # quarantined just now
+                self._reject(job, verdict.refusal, sender.name, spend_attempt=False)
+                if verdict.refusal.startswith(VERIFICATION_FAILED):  # quarantined just now
                     self._recall(job.experiment_id, result.worker)
+                    self._taint_found(job.experiment_id)
                 return
+            worker = sender.name
+            if sender.identity_id is not None:
+                self._note_unverified(job, result, verdict.verified, sender.identity_id)
         records = [
             EvaluationRecord(
                 index=r.index,
@@ -85,13 +100,11 @@ class ResultIntake(Dispatching):
         if active is not None:
             fitness = _completed_fitness(active, job, records)
             if fitness is not None and self._complete_with(
-                active, LastResults(job, records, result.worker), fitness
+                active, LastResults(job, records, worker), fitness
             ):
                 return
         try:
-            stored = self.storage.record_results(
-                job.experiment_id, job.generation, records, result.worker
-            )
+            stored = self.storage.record_results(job.experiment_id, job.generation, records, worker)
         except NotFound:
             log.warning("result for a generation that does not exist: %s", job.job_id())
             return
@@ -103,6 +116,8 @@ class ResultIntake(Dispatching):
                 # another copy's values were kept instead, storage knows the highest.
                 best = max(r.fitness for r in records)
                 active.generation_best = max(active.generation_best, best) if every_value else None
+            if not every_value:
+                active.unverified_known = False  # which copy's values were kept: storage knows
             if active.fitness is not None:
                 if every_value:
                     for r in records:
@@ -141,13 +156,13 @@ class ResultIntake(Dispatching):
                 self._redispatch_now(job)
 
     def _record(self, job: EvaluationJob) -> float | None:
-        """The highest fitness stored so far in the job's experiment, through the job's
-        generation: a claim that reaches it could become the best so far, so it is verified.
+        """The highest fitness stored so far in the job's generation: a claim that reaches
+        it could become the generation's best (and the experiment's), so it is verified.
 
-        Every stored value is verified or below a verified one (this is how they were
-        admitted), so the record is a verified value. From memory while this coordinator
-        evaluates the generation; from storage otherwise (infinity once the generation is
-        complete: nothing of it can be stored any more, only spot checks apply).
+        Every stored value is verified or below a verified one of its generation (this is how
+        they were admitted), so the generation's best is a verified value. From memory while
+        this coordinator evaluates the generation; from storage otherwise (infinity once the
+        generation is complete: nothing of it can be stored any more, only spot checks apply).
         """
         active = self._active.get(job.experiment_id)
         if active is not None and active.counted_generation == job.generation:
@@ -155,7 +170,7 @@ class ResultIntake(Dispatching):
                 active.generation_best = highest(
                     self.storage.get_fitness(job.experiment_id, job.generation)
                 )
-            return best_of(active.best_so_far, active.generation_best)
+            return best_of(None, active.generation_best)
         try:
             experiment = self.storage.get_experiment(job.experiment_id)
             if experiment.current_generation > job.generation:
@@ -163,7 +178,32 @@ class ResultIntake(Dispatching):
             stored = self.storage.get_fitness(job.experiment_id, job.generation)
         except NotFound:
             return math.inf  # nothing can be stored for it
-        return best_of(experiment.best_fitness, highest(stored))
+        return best_of(None, highest(stored))
+
+    def _note_unverified(
+        self, job: EvaluationJob, result: BatchResult, verified: tuple[int, ...], identity: str
+    ) -> None:
+        """Record, before the values are stored, which of them an identity delivered that were
+        not re-evaluated: if it is caught later, the generations holding them are computed
+        again (`rollback`), and its elites among them are re-evaluated at the boundary."""
+        unverified = [r.index for k, r in enumerate(result.results) if k not in set(verified)]
+        if not unverified:
+            return
+        self.storage.record_provenance(
+            job.experiment_id, job.generation, job.batch, identity, len(unverified)
+        )
+        active = self._active.get(job.experiment_id)
+        if active is not None and active.counted_generation == job.generation:
+            for index in unverified:
+                active.unverified.setdefault(index, identity)
+
+    def _taint_found(self, experiment_id: str) -> None:
+        """An identity was caught: the experiment is looked at now, and rolled back first if
+        it stored results of the identity unverified."""
+        active = self._active.get(experiment_id)
+        if active is not None:
+            active.next_check = 0.0
+            active.next_storage_look = 0.0
 
     def _job_of(self, raw: object) -> EvaluationJob | None:
         """The job a raw result claims to answer, from memory or rebuilt from storage.
@@ -177,8 +217,12 @@ class ResultIntake(Dispatching):
         if job is not None:
             return job
         assert isinstance(raw, dict)
-        ids = BatchIds.model_validate({name: raw.get(name) for name in BatchIds.model_fields})
+        ids = BatchIds.model_validate(
+            {name: raw[name] for name in BatchIds.model_fields if name in raw}
+        )
         try:
+            if ids.epoch != self.storage.rollback_epoch(ids.experiment_id):
+                return None  # the chromosomes it answers were rolled back
             experiment = self.storage.get_experiment(ids.experiment_id)
             spec = ExperimentSpec.model_validate(experiment.spec)
             record = self.storage.get_generation(ids.experiment_id, ids.generation)
@@ -189,7 +233,7 @@ class ResultIntake(Dispatching):
         if task is None:
             return None
         chromosomes = self.storage.get_chromosomes(ids.experiment_id, ids.generation)
-        job = self._job_for(task, spec.model_dump(mode="json"), record.seed, chromosomes)
+        job = self._job_for(task, spec.model_dump(mode="json"), record.seed, chromosomes, ids.epoch)
         return job.model_copy(update={"attempt": ids.attempt})
 
 
@@ -214,3 +258,8 @@ def _completed_fitness(
         return None
     fitness.flags.writeable = False
     return fitness
+
+
+def _claimed_worker(raw: object) -> str | None:
+    worker = raw.get("worker") if isinstance(raw, dict) else None
+    return worker if isinstance(worker, str) else None

@@ -14,6 +14,7 @@ import numpy as np
 
 from core.ga import GAState
 from core.spec import ExperimentSpec
+from server.coordinator.trust import DEFAULT_PROBATION
 from server.coordinator.verify import DEFAULT_RATE
 from server.execution.messages import EvaluationJob
 from server.storage import Dispatch
@@ -37,6 +38,9 @@ class CoordinatorConfig:
     # processes): every would-be best so far, and spot checks at this rate (`verify`).
     verify_results: bool = False
     verify_rate: float = DEFAULT_RATE
+    # A new worker identity's first batches are re-evaluated whole (`trust.TrustSchedule`).
+    verify_probation: int = DEFAULT_PROBATION
+    worker_auth: str = "auto"  # "required": unsigned results refused even without identities
 
 
 @dataclass
@@ -74,6 +78,14 @@ class Active:
     # it from storage). A claim that reaches the higher of the two is re-evaluated.
     best_so_far: float | None = None
     generation_best: float | None = None
+    # Rollbacks of the experiment so far (jobs carry it), and which values of the counted
+    # generation an identity delivered unverified (index -> identity id; complete only while
+    # ``unverified_known``, else read from storage): the elites among them are re-evaluated
+    # before the generation is told to the GA.
+    epoch: int = 0
+    unverified: dict[int, str] = field(default_factory=dict)
+    unverified_known: bool = False
+    taint_version: int = -1  # `Identities.quarantine_version` last looked for taints at
 
     def looks_complete(self) -> bool:
         return self.counted_generation == self.state.generation and self.evaluated >= self.size
@@ -85,6 +97,8 @@ class Active:
             self.fitness = np.full(size, np.nan)
             self.deadlines = {}
             self.generation_best = -math.inf if evaluated == 0 else None
+            self.unverified = {}
+            self.unverified_known = evaluated == 0
         self.counted_generation, self.evaluated, self.size = generation, evaluated, size
 
     def hold_deadlines(self, dispatches: Sequence[Dispatch]) -> None:

@@ -8,21 +8,23 @@ function of (spec, generation seed, chromosome), so a claim is checked by evalua
 same chromosome again and comparing every value bit for bit. Checked, before a batch counts:
 
 - the batch's best individual, whenever its fitness reaches the highest fitness stored so far
-  in the experiment (the best of earlier generations, and of this one so far): every value
-  that could become the experiment's best so far is re-evaluated, so the reported best is
-  always a verified one;
-- one individual, drawn at random, of the first batch each worker delivers for an
-  experiment, and of a share ``rate`` of its batches after that (spot checks).
+  in its generation: every value that could become a generation's best (and so the
+  experiment's record) is re-evaluated, so every reported best is a verified one;
+- from a worker identity (`trust`): every individual of its first batches, then one
+  individual of a share of its batches that falls with its record of verified batches;
+- without identities, from a claimed worker name: one individual, drawn at random, of the
+  first batch each name delivers for an experiment, and of a share ``rate`` of its later
+  batches (spot checks).
 
-The draws come from a keyed hash of the job and the worker with a key of this process: a
-worker cannot tell which of its batches will be checked, and the draws decide only what is
-checked, never what is stored, so a run of honest workers is bit-identical with or without
-verification. A disproved batch is not stored at all; the worker is quarantined for the
-experiment (`Storage.quarantine_worker`) and its later results for it are refused.
+The elites a generation carries into the next are checked at the boundary
+(`rollback.Rollbacks`). The draws decide only what is checked, never what is stored, so a run
+of honest workers is bit-identical with or without verification. A disproved batch is not
+stored at all; an identity is quarantined everywhere (a claimed name for the experiment) and
+its later results refused; the generations that stored its results unverified are computed
+again (`rollback`).
 
-Not verified: individuals of a batch that are neither its best above the record nor drawn.
-A worker that lowers the fitness of some individuals in batches that escape the draw gets
-those values stored (first writer wins, and nothing is deleted).
+Not verified: individuals of a batch that are neither its best above the generation's nor
+drawn. What an identity stored so stays only until it is caught; under claimed names it stays.
 """
 
 from __future__ import annotations
@@ -40,6 +42,7 @@ import numpy as np
 from core.evaluation.evaluate import EvaluationResult, evaluate
 from core.evaluation.organiser import genome_layout
 from core.spec import ExperimentSpec
+from server.coordinator.trust import Identities, Sender, TrustSchedule
 from server.execution.batch import job_spec
 from server.execution.messages import BatchResult, EvaluationJob, IndividualResult
 from server.storage import Storage
@@ -150,12 +153,30 @@ class _Quarantine:
     reasons: dict[str, str]
 
 
+@dataclass(frozen=True)
+class Verdict:
+    """What checking a result found: why it must be refused (None: it may be stored), and
+    the positions of the batch that were re-evaluated and agreed."""
+
+    refusal: str | None
+    verified: tuple[int, ...] = ()
+
+
 class Verifier:
     """The coordinator's re-evaluation of worker results (see the module docstring)."""
 
-    def __init__(self, storage: Storage, spot_checks: SpotChecks | None = None) -> None:
+    def __init__(
+        self,
+        storage: Storage,
+        spot_checks: SpotChecks | None = None,
+        *,
+        identities: Identities | None = None,
+        schedule: TrustSchedule | None = None,
+    ) -> None:
         self.storage = storage
         self.spot_checks = spot_checks or SpotChecks()
+        self.identities = identities or Identities(storage)
+        self.schedule = schedule or TrustSchedule(floor=self.spot_checks.rate)
         self._quarantine: dict[str, _Quarantine] = {}
         self._seen: dict[str, set[str]] = {}  # workers whose batches of an experiment came in
         self.verified = 0  # individuals re-evaluated so far (for benchmarks and logs)
@@ -164,16 +185,71 @@ class Verifier:
     def refusal(
         self, job: EvaluationJob, result: BatchResult, record: Callable[[], float | None]
     ) -> str | None:
-        """Why ``result`` must not be stored, or None if it may.
+        """Why ``result`` must not be stored, or None if it may (`check` under the worker
+        name the result claims)."""
+        return self.check(job, result, record, Sender(result.worker)).refusal
 
-        ``record()`` gives the highest fitness stored so far in the experiment, up to and
-        including the job's generation (None if none; called only when needed). A result
-        whose check fails quarantines its worker for the experiment.
+    def check(
+        self,
+        job: EvaluationJob,
+        result: BatchResult,
+        record: Callable[[], float | None],
+        sender: Sender,
+    ) -> Verdict:
+        """Check ``result`` from ``sender`` before it counts.
+
+        ``record()`` gives the value a claim must reach to be re-evaluated whatever the
+        draw: the highest fitness stored so far in the job's generation, or more (None if
+        none; called only when needed). A claim that does not reproduce quarantines its
+        sender: an identity everywhere, a claimed name for the experiment.
         """
-        experiment_id, worker = job.experiment_id, result.worker
+        if sender.identity_id is None:
+            return self._check_claimed(job, result, record, sender.name)
+        rows = len(result.results)
+        drawn = self.schedule.positions(job.job_id(), sender, rows)
+        fitness = [r.fitness for r in result.results]
+        positions = tuple(sorted(set(drawn) | set(rows_to_verify(fitness, record(), None))))
+        problem = self._disagreement(job, result, positions)
+        if problem is None:
+            if positions:
+                self.identities.verified(sender)
+            return Verdict(None, positions)
+        reason = f"{VERIFICATION_FAILED}: {problem}"
+        where = f"generation {job.generation} batch {job.batch} of {job.experiment_id}"
+        self.catch(sender, job.experiment_id, job.generation, job.batch, f"{where}: {reason}")
+        return Verdict(reason)
+
+    def catch(
+        self, sender: Sender, experiment_id: str, generation: int, batch: int, reason: str
+    ) -> None:
+        """Quarantine the sender's identity everywhere (and show it for the experiment in
+        ``/workers``); every identity's record falls back to the probation's end."""
+        self.identities.quarantine(sender, reason, self.schedule.probation)
+        self.storage.quarantine_worker(experiment_id, sender.name, generation, batch, reason)
+        log.warning("quarantined worker identity %r: %s", sender.name, reason)
+
+    def _disagreement(
+        self, job: EvaluationJob, result: BatchResult, positions: Sequence[int]
+    ) -> str | None:
+        self.verified += len(positions)
+        started = time.thread_time()
+        problem = disagreement(job_spec(job), job, result, positions)
+        self.cpu_s += time.thread_time() - started
+        return problem
+
+    def _check_claimed(
+        self,
+        job: EvaluationJob,
+        result: BatchResult,
+        record: Callable[[], float | None],
+        worker: str,
+    ) -> Verdict:
+        """Without identities: quarantine per experiment under the claimed name, the first
+        batch of each name and a share ``rate`` of the later ones spot-checked."""
+        experiment_id = job.experiment_id
         quarantined = self._quarantined(experiment_id)
         if worker in quarantined:
-            return (
+            return Verdict(
                 f"{QUARANTINED_WORKER} {worker!r}: its results for this experiment are "
                 f"refused since {quarantined[worker]}"
             )
@@ -182,18 +258,15 @@ class Verifier:
         seen.add(worker)
         fitness = [r.fitness for r in result.results]
         positions = rows_to_verify(fitness, record(), spot)
-        self.verified += len(positions)
-        started = time.thread_time()
-        problem = disagreement(job_spec(job), job, result, positions)
-        self.cpu_s += time.thread_time() - started
+        problem = self._disagreement(job, result, positions)
         if problem is None:
-            return None
+            return Verdict(None, positions)
         reason = f"{VERIFICATION_FAILED}: {problem}"
         where = f"generation {job.generation} batch {job.batch}"
         self.storage.quarantine_worker(experiment_id, worker, job.generation, job.batch, reason)
         quarantined[worker] = f"{where}: {reason}"
         log.warning("quarantined worker %r for %s: %s", worker, experiment_id, reason)
-        return reason
+        return Verdict(reason)
 
     def forget(self, experiment_id: str) -> None:
         """Drop what is cached about an experiment this coordinator gave up."""

@@ -66,6 +66,7 @@ def evaluate_job(request: EvaluationJob, worker_name: str) -> dict[str, Any]:
         "batch": request.batch,
         "first_index": request.first_index,
         "attempt": request.attempt,
+        "epoch": request.epoch,
         "worker": worker_name,
         "elapsed_s": elapsed_s,
         "evaluation_cpu_s": evaluation_cpu_s,

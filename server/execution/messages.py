@@ -65,10 +65,18 @@ class BatchIds(_Message):
     batch: int = Field(ge=0, lt=MAX_INDIVIDUALS)
     first_index: int = Field(ge=0, lt=MAX_INDIVIDUALS)
     attempt: int = Field(ge=1, le=MAX_ATTEMPT, description="dispatch count of the batch")
+    epoch: int = Field(
+        default=0,
+        ge=0,
+        le=MAX_ATTEMPT,
+        description="rollbacks of the experiment before the job: a result of an earlier epoch "
+        "answers chromosomes that are no longer the generation's",
+    )
 
     def job_id(self) -> str:
         """The RQ job id: deterministic, so a duplicate submission can be recognised."""
-        return f"umevo-{self.experiment_id}-g{self.generation}-b{self.batch}-a{self.attempt}"
+        base = f"umevo-{self.experiment_id}-g{self.generation}-b{self.batch}-a{self.attempt}"
+        return base if self.epoch == 0 else f"{base}-r{self.epoch}"
 
 
 _MAX_DATA_LENGTH = 4 * (MAX_JOB_VALUES * 8 + 2) // 3 + 4
@@ -192,6 +200,7 @@ class EvaluationJob(BatchIds):
         spec: BaseModel | dict[str, Any],
         generation_seed: int,
         chromosomes: np.ndarray | Sequence[Sequence[float]],
+        epoch: int = 0,
     ) -> EvaluationJob:
         """A job from a validated ``ExperimentSpec`` (or its JSON dict) and a float64 array."""
         return cls(
@@ -200,6 +209,7 @@ class EvaluationJob(BatchIds):
             batch=batch,
             first_index=first_index,
             attempt=attempt,
+            epoch=epoch,
             spec=spec.model_dump(mode="json") if isinstance(spec, BaseModel) else spec,
             generation_seed=generation_seed,
             chromosomes=Chromosomes.of(chromosomes),
@@ -254,6 +264,12 @@ class BatchResult(BatchIds):
         "trajectory left out (what the service costs beyond it is measured against it)",
     )
     results: list[IndividualResult] = Field(min_length=1, max_length=MAX_BATCH_ROWS)
+    identity: str | None = Field(
+        default=None, max_length=MAX_ID_LENGTH, description="the signing worker identity's id"
+    )
+    signature: str | None = Field(
+        default=None, max_length=128, description="HMAC-SHA256 (hex) by the identity's secret"
+    )
 
     def fitness(self) -> np.ndarray:
         """Fitness of each result, in order: (B,) float64."""
@@ -265,6 +281,12 @@ class BatchFailure(BatchIds):
 
     worker: WorkerName
     error: str = Field(max_length=MAX_ERROR_LENGTH)
+    identity: str | None = Field(
+        default=None, max_length=MAX_ID_LENGTH, description="the signing worker identity's id"
+    )
+    signature: str | None = Field(
+        default=None, max_length=128, description="HMAC-SHA256 (hex) by the identity's secret"
+    )
 
     @classmethod
     def for_job(cls, job: EvaluationJob, worker: str, error: BaseException | str) -> BatchFailure:
@@ -277,6 +299,7 @@ class BatchFailure(BatchIds):
             batch=job.batch,
             first_index=job.first_index,
             attempt=job.attempt,
+            epoch=job.epoch,
             worker=worker[:MAX_WORKER_LENGTH],
             error=text,
         )

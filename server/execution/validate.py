@@ -33,7 +33,7 @@ from server.execution.messages import (
 MAX_RESULT_BYTES = 64 * 1024 * 1024
 SUM_REL_TOL = 1e-9  # numpy's pairwise sum may differ from another summation order by ulps
 SHARE_TOL = 1e-6
-_ID_FIELDS = ("experiment_id", "generation", "batch", "first_index", "attempt")
+_ID_FIELDS = ("experiment_id", "generation", "batch", "first_index", "attempt", "epoch")
 
 
 @dataclass(frozen=True)
@@ -103,7 +103,7 @@ def claimed_job_id(raw: object) -> str | None:
     if not isinstance(raw, Mapping):
         return None
     try:
-        ids = BatchIds.model_validate({k: raw.get(k) for k in _ID_FIELDS}, strict=True)
+        ids = BatchIds.model_validate({k: raw[k] for k in _ID_FIELDS if k in raw}, strict=True)
     except ValidationError:
         return None
     return ids.job_id()

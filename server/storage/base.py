@@ -30,6 +30,7 @@ from server.storage.records import (
     TaskKey,
     TaskRecord,
 )
+from server.storage.trust_records import Rollback, Taint, WorkerIdentity
 
 
 class Storage(abc.ABC):
@@ -47,7 +48,8 @@ class Storage(abc.ABC):
       individuals and tasks or not at all, and completing it writes its statistics and the
       experiment's GA state together. Transient connection errors retry the whole transaction.
     - **Values, not rows**: results are frozen dataclasses from ``server.storage.records``.
-    - **Nothing is ever deleted**: there is no destructive method.
+    - **Nothing is ever deleted**, but by `roll_back`: the generations of an experiment that
+      used results of a worker identity caught later go, to be computed again.
     - Datetimes are timezone-aware UTC. Missing objects raise
       :class:`~server.storage.errors.NotFound`; forbidden status changes raise
       :class:`~server.storage.errors.InvalidTransition`.
@@ -355,3 +357,65 @@ class Storage(abc.ABC):
         self, experiment_id: str | None = None, *, limit: int = 1000
     ) -> tuple[QuarantinedWorker, ...]:
         """The quarantined workers of one experiment (or of all), newest first."""
+
+    # -- worker identities, provenance and rollbacks ---------------------------------------------
+
+    @abc.abstractmethod
+    def add_worker_identity(
+        self, identity_id: str, name: str, secret: str, verify_key: str
+    ) -> WorkerIdentity:
+        """Record a worker credential an operator issues; ``Conflict`` if the name or id is
+        taken (by a revoked identity too: a name is never given twice)."""
+
+    @abc.abstractmethod
+    def worker_identities(self) -> tuple[WorkerIdentity, ...]:
+        """Every identity ever issued, oldest first (revoked and quarantined ones too)."""
+
+    @abc.abstractmethod
+    def revoke_worker_identity(self, name: str) -> WorkerIdentity:
+        """Refuse the identity's results from now on; ``NotFound`` for an unknown name."""
+
+    @abc.abstractmethod
+    def quarantine_identity(self, identity_id: str, reason: str, *, trust_cap: int) -> bool:
+        """Quarantine the identity everywhere (its results refused, in every experiment);
+        every identity's record of verified batches is capped at ``trust_cap``. True if this
+        call quarantined it."""
+
+    @abc.abstractmethod
+    def record_verified_batch(self, identity_id: str) -> None:
+        """One more batch of the identity's whose re-evaluation agreed (its record)."""
+
+    @abc.abstractmethod
+    def record_provenance(
+        self, experiment_id: str, generation: int, batch: int, identity_id: str, unverified: int
+    ) -> None:
+        """Before its values are stored: the identity delivered the batch with ``unverified``
+        values not re-evaluated (kept once per experiment, generation, batch, identity)."""
+
+    @abc.abstractmethod
+    def tainted_generation(self, experiment_id: str) -> Taint | None:
+        """The first generation of the experiment that stored values of a quarantined identity
+        unverified, or None."""
+
+    @abc.abstractmethod
+    def roll_back(
+        self,
+        experiment_id: str,
+        from_generation: int,
+        ga_state: Mapping[str, JSONValue],
+        best: BestSoFar | None,
+        identity: str,
+        reason: str,
+    ) -> Rollback:
+        """In one transaction: delete the experiment's generations from ``from_generation``
+        on (individuals, tasks, provenance, ...; refusals and quarantines stay), set its
+        current generation to ``from_generation`` with ``ga_state`` and ``best`` (both as
+        they were after ``from_generation - 1``), and record the rollback."""
+
+    @abc.abstractmethod
+    def rollbacks(self, experiment_id: str) -> tuple[Rollback, ...]:
+        """The experiment's rollbacks, first first."""
+
+    @abc.abstractmethod
+    def rollback_epoch(self, experiment_id: str) -> int:
+        """How many times the experiment was rolled back (0: never); jobs carry it."""

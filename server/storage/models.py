@@ -204,3 +204,52 @@ class QuarantinedRow(Base):
     batch: Mapped[int] = mapped_column(Integer)
     reason: Mapped[str] = mapped_column(Text)
     created_at: Mapped[datetime] = mapped_column(UTCDateTime())
+
+
+class WorkerIdentityRow(Base):
+    """A worker credential issued by an operator (migration 0008)."""
+
+    __tablename__ = "worker_identities"
+
+    id: Mapped[str] = mapped_column(String(ID_LENGTH), primary_key=True)
+    name: Mapped[str] = mapped_column(String(NAME_LENGTH), unique=True)
+    secret: Mapped[str] = mapped_column(String(128))
+    verify_key: Mapped[str] = mapped_column(String(128))
+    verified_batches: Mapped[int] = mapped_column(Integer)
+    created_at: Mapped[datetime] = mapped_column(UTCDateTime())
+    revoked_at: Mapped[datetime | None] = mapped_column(UTCDateTime())
+    quarantined_at: Mapped[datetime | None] = mapped_column(UTCDateTime())
+    quarantine_reason: Mapped[str | None] = mapped_column(Text)
+
+
+class ProvenanceRow(Base):
+    """A batch result an identity delivered with values stored unverified (migration 0008)."""
+
+    __tablename__ = "result_provenance"
+
+    experiment_id: Mapped[str] = mapped_column(
+        String(ID_LENGTH), ForeignKey("experiments.id"), primary_key=True
+    )
+    generation: Mapped[int] = mapped_column(Integer, primary_key=True)
+    batch: Mapped[int] = mapped_column(Integer, primary_key=True)
+    identity_id: Mapped[str] = mapped_column(
+        String(ID_LENGTH), ForeignKey("worker_identities.id"), primary_key=True
+    )
+    unverified: Mapped[int] = mapped_column(Integer)
+    created_at: Mapped[datetime] = mapped_column(UTCDateTime())
+
+
+class RollbackRow(Base):
+    """An experiment sent back to an earlier generation (migration 0008)."""
+
+    __tablename__ = "experiment_rollbacks"
+
+    experiment_id: Mapped[str] = mapped_column(
+        String(ID_LENGTH), ForeignKey("experiments.id"), primary_key=True
+    )
+    epoch: Mapped[int] = mapped_column(Integer, primary_key=True)
+    from_generation: Mapped[int] = mapped_column(Integer)
+    reached_generation: Mapped[int] = mapped_column(Integer)
+    identity: Mapped[str] = mapped_column(String(NAME_LENGTH))
+    reason: Mapped[str] = mapped_column(Text)
+    created_at: Mapped[datetime] = mapped_column(UTCDateTime())

@@ -17,10 +17,11 @@ from server.storage.base import Storage
 from server.storage.engine import create_engine_for
 from server.storage.sql.experiments import ExperimentsMixin
 from server.storage.sql.generations import GenerationsMixin
+from server.storage.sql.identities import IdentitiesMixin
 from server.storage.sql.tasks import TasksMixin
 
 
-class SqlStorage(ExperimentsMixin, GenerationsMixin, TasksMixin, Storage):
+class SqlStorage(ExperimentsMixin, GenerationsMixin, TasksMixin, IdentitiesMixin, Storage):
     """:class:`Storage` on a SQLAlchemy engine; see the contract for the guarantees.
 
     Build it with ``SqlStorage(create_engine_for(url))`` or ``SqlStorage.from_url(url)`` on a

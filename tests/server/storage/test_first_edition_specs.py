@@ -144,7 +144,7 @@ def test_a_migrated_pre_change_experiment_replays_its_stored_fitness_exactly(
 
     upgrade(empty_database_url)
 
-    assert current_revision(empty_database_url) == head_revision() == "0004"
+    assert current_revision(empty_database_url) == head_revision()
     storage = SqlStorage.from_url(empty_database_url)
     try:
         stored, replayed = replayed_fitness(storage, "exp-old")

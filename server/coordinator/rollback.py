@@ -1,0 +1,172 @@
+"""Rollback: an experiment that used results of a worker identity later caught is sent back
+to the first generation holding such results unverified, and goes on from there.
+
+Every generation's chromosomes and fitness are stored, and the GA is a pure function of them
+(`core.ga.tell`), so the GA state before generation g is rebuilt exactly by telling the GA
+generations 0..g-1 again (`state_before`); from there the run is computed again with the
+forger's results refused, and ends bit-identical to an honest run. The jobs of the new epoch
+carry its number (`EvaluationJob.epoch`), so that a late result for the chromosomes rolled back
+is ignored rather than stored against the new ones.
+
+The boundary's part: before a generation is told to the GA, its elites (the individuals the
+GA carries unchanged into the next generation) that an identity delivered unverified are
+re-evaluated here; a mismatch catches the identity (`IdentityCaught`) and the generation is
+not completed.
+"""
+
+from __future__ import annotations
+
+import dataclasses
+import logging
+
+import numpy as np
+
+from core.evaluation.evaluate import evaluate
+from core.evaluation.organiser import genome_layout
+from core.ga import GAState, initial_state, tell
+from core.rng import generation_seed
+from core.spec import ExperimentSpec
+from server.coordinator.boundary import GenerationBoundary, Told
+from server.coordinator.intake import LastResults
+from server.coordinator.state import Active
+from server.coordinator.trust import Sender
+from server.storage import BestSoFar, ExperimentRecord, Storage
+from server.storage.records import VERIFICATION_FAILED
+
+log = logging.getLogger(__name__)
+
+
+class IdentityCaught(Exception):  # noqa: N818
+    """An elite's stored fitness did not reproduce: its identity is quarantined."""
+
+
+def state_before(
+    storage: Storage, experiment_id: str, spec: ExperimentSpec, generation: int
+) -> tuple[GAState, BestSoFar | None]:
+    """The GA state before ``generation`` and the experiment's best individual by then, as the
+    coordinator had them: generations 0..generation-1 told again from storage."""
+    state = initial_state(spec.ga, genome_layout(spec.organiser).n_genes, spec.seed)
+    best: BestSoFar | None = None
+    for g in range(generation):
+        fitness = storage.get_fitness(experiment_id, g)
+        state = tell(spec.ga, state, storage.get_chromosomes(experiment_id, g), fitness)
+        index = int(np.argmax(fitness))
+        if best is None or fitness[index] > best.fitness:
+            best = BestSoFar(float(fitness[index]), g, index)
+    return state, best
+
+
+class Rollbacks(GenerationBoundary):
+    """Checks elites at the boundary and rolls experiments back (module docstring)."""
+
+    def _tell(
+        self,
+        experiment_id: str,
+        active: Active,
+        g: int,
+        best_so_far: float | None,
+        fitness: np.ndarray | None = None,
+    ) -> Told:
+        told = super()._tell(experiment_id, active, g, best_so_far, fitness)
+        self._check_elites(experiment_id, active, g, told.fitness)
+        return told
+
+    def _complete_with(self, active: Active, last: LastResults, fitness: np.ndarray) -> bool:
+        try:
+            return super()._complete_with(active, last, fitness)
+        except IdentityCaught:
+            active.next_check = active.next_storage_look = 0.0  # roll back at the next look
+            return False
+
+    def _check_elites(
+        self, experiment_id: str, active: Active, g: int, fitness: np.ndarray
+    ) -> None:
+        """Re-evaluate the elites of generation g that an identity delivered unverified;
+        raise `IdentityCaught` (the identity quarantined) if one does not reproduce."""
+        if self._verifier is None or active.spec.ga.elitism == 0:
+            return
+        elites = np.argsort(-fitness, kind="stable")[: active.spec.ga.elitism]
+        senders = self._unverified_senders(experiment_id, active, g, elites)
+        if not senders:
+            return
+        indices = sorted(senders)
+        chromosomes = self._chromosomes(experiment_id, active, g)[indices]
+        truth = evaluate(active.spec, chromosomes, generation_seed(active.spec.seed, g))
+        self._verifier.verified += len(indices)
+        for k, index in enumerate(indices):
+            if truth.fitness[k] == fitness[index]:
+                active.unverified.pop(index, None)
+                continue
+            sender = senders[index]
+            reason = (
+                f"{VERIFICATION_FAILED}: elite {index} of generation {g} of {experiment_id}: "
+                f"stored fitness={float(fitness[index])!r}, re-evaluating its chromosome "
+                f"gives {float(truth.fitness[k])!r}"
+            )
+            tasks = self.storage.tasks_for_generation(experiment_id, g)
+            batch = next((t.batch for t in tasks if t.first_index <= index < t.stop_index), 0)
+            self._verifier.catch(sender, experiment_id, g, batch, reason)
+            raise IdentityCaught(reason)
+
+    def _unverified_senders(
+        self, experiment_id: str, active: Active, g: int, elites: np.ndarray
+    ) -> dict[int, Sender]:
+        """The identities that delivered the given individuals of generation g unverified:
+        from memory while this coordinator saw every result of g stored, else every elite
+        stored by an identity (from storage) counts as unverified."""
+        assert self._verifier is not None
+        identities = self._verifier.identities
+        if active.unverified_known and active.counted_generation == g:
+            by_id = {i: active.unverified[i] for i in map(int, elites) if i in active.unverified}
+            named = {i.id: i for i in identities.all()}
+            return {
+                index: Sender(named[identity].name, identity)
+                for index, identity in by_id.items()
+                if identity in named
+            }
+        wanted = set(map(int, elites))
+        senders = {}
+        for individual in self.storage.get_individuals(experiment_id, g):
+            if individual.index in wanted and individual.worker is not None:
+                identity = identities.by_name(individual.worker)
+                if identity is not None:
+                    senders[individual.index] = Sender(identity.name, identity.id)
+        return senders
+
+    def _rolled_back(self, experiment: ExperimentRecord) -> ExperimentRecord:
+        """The experiment as stored after rolling it back to its first generation that holds
+        results of a quarantined identity unverified; as it is if there is none."""
+        if self._verifier is None:
+            return experiment
+        version = self._verifier.identities.refreshed_version()
+        active = self._active.get(experiment.id)
+        if active is not None and active.taint_version == version:
+            return experiment
+        if active is not None:
+            active.taint_version = version
+        taint = self.storage.tainted_generation(experiment.id)
+        if taint is None:
+            return experiment
+        start = min(taint.generation, experiment.current_generation)
+        spec = ExperimentSpec.model_validate(experiment.spec)
+        state, best = state_before(self.storage, experiment.id, spec, start)
+        stored_state = dataclasses.replace(state, parents=None, parent_fitness=None).to_dict()
+        reason = (
+            f"worker identity {taint.identity!r} was caught ({taint.reason}); generations "
+            f"{start} to {experiment.current_generation} used its results unverified and are "
+            "computed again"
+        )
+        rollback = self.storage.roll_back(
+            experiment.id, start, stored_state, best, taint.identity, reason
+        )
+        log.warning(
+            "rolled %s back from generation %d to %d (epoch %d): %s",
+            experiment.id,
+            rollback.reached_generation,
+            start,
+            rollback.epoch,
+            reason,
+        )
+        self._active.pop(experiment.id, None)  # the lease stays: it is loaded again at once
+        self._forget_jobs(experiment.id)
+        return self.storage.get_experiment(experiment.id)
