@@ -81,7 +81,6 @@ def evaluate_batch(
         text = _encode(message)
     except Exception as exc:
         failure = BatchFailure.for_job(request, name, exc).model_dump(mode="json")
-        failure = {k: v for k, v in failure.items() if v is not None}
         _push(results_key, _encode(_signed(failure)))
         raise
     _push(results_key, text)

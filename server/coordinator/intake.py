@@ -19,14 +19,21 @@ from server.coordinator.state import (
 )
 from server.coordinator.trust import Sender
 from server.execution.messages import BatchIds, BatchResult, EvaluationJob
-from server.execution.validate import InvalidResult, claimed_job_id, validate_result
+from server.execution.validate import (
+    DecodedJSON,
+    InvalidResult,
+    claimed_job_id,
+    validate_result,
+)
 from server.storage import (
     EvaluationRecord,
     NotFound,
 )
 from server.storage.records import VERIFICATION_FAILED
+from server.storage.trust_records import UNAUTHENTICATED
 
 log = logging.getLogger(__name__)
+MAX_SIGNED_BYTES = 8 * 1024 * 1024  # a failed result's signature is checked up to this size
 
 
 @dataclass(frozen=True)
@@ -55,23 +62,24 @@ class ResultIntake(Dispatching):
         if job is None:
             log.warning("ignored a result for no known job")
             return
-        sender: Sender | None = None
-        if self._verifier is not None:
-            # Who sent it, before anything it says is believed (an unsigned failure report
-            # would otherwise spend the batch's attempts).
-            who = self._verifier.identities.authenticate(raw)
-            if isinstance(who, str):
-                self._reject(job, who, _claimed_worker(raw), spend_attempt=False)
-                return
-            sender = who
         try:
             result: BatchResult = validate_result(job, raw)
         except InvalidResult as error:
-            name = sender.name if sender is not None else _claimed_worker(raw)
-            self._reject(job, str(error), name)
+            # Only an authenticated sender's failure spends one of the batch's attempts: an
+            # anonymous one could otherwise wear the batch out.
+            who = self._sender(raw)
+            if isinstance(who, str):
+                self._reject(job, f"{error} ({who})", _claimed_worker(raw), spend_attempt=False)
+            else:
+                self._reject(job, str(error), who.name if who else _claimed_worker(raw))
+            return
+        # Who sent it, before anything it says is believed.
+        sender = self._sender(raw)
+        if isinstance(sender, str):
+            self._reject(job, sender, _claimed_worker(raw), spend_attempt=False)
             return
         worker = result.worker
-        if self._verifier is not None and sender is not None:
+        if self._verifier is not None and isinstance(sender, Sender):
             verdict = self._verifier.check(job, result, lambda: self._record(job), sender)
             if verdict.refusal is not None:
                 # No attempt is spent on a forgery: the batch's job is sent again as it is
@@ -127,6 +135,15 @@ class ResultIntake(Dispatching):
             if active.evaluated < active.size:
                 self._tidy(active, job.generation)
         self._event("stored", job)
+
+    def _sender(self, raw: object) -> Sender | str | None:
+        """Who sent ``raw`` (`trust.Identities`), why it is refused, or None where results
+        are not checked (the server's own local processes)."""
+        if self._verifier is None:
+            return None
+        if isinstance(raw, DecodedJSON) and raw.json_bytes > MAX_SIGNED_BYTES:
+            return f"{UNAUTHENTICATED}: {raw.json_bytes} bytes is too large to be a result"
+        return self._verifier.identities.authenticate(raw)
 
     def _reject(
         self, job: EvaluationJob, reason: str, worker: str | None, *, spend_attempt: bool = True

@@ -264,12 +264,6 @@ class BatchResult(BatchIds):
         "trajectory left out (what the service costs beyond it is measured against it)",
     )
     results: list[IndividualResult] = Field(min_length=1, max_length=MAX_BATCH_ROWS)
-    identity: str | None = Field(
-        default=None, max_length=MAX_ID_LENGTH, description="the signing worker identity's id"
-    )
-    signature: str | None = Field(
-        default=None, max_length=128, description="HMAC-SHA256 (hex) by the identity's secret"
-    )
 
     def fitness(self) -> np.ndarray:
         """Fitness of each result, in order: (B,) float64."""
@@ -281,12 +275,6 @@ class BatchFailure(BatchIds):
 
     worker: WorkerName
     error: str = Field(max_length=MAX_ERROR_LENGTH)
-    identity: str | None = Field(
-        default=None, max_length=MAX_ID_LENGTH, description="the signing worker identity's id"
-    )
-    signature: str | None = Field(
-        default=None, max_length=128, description="HMAC-SHA256 (hex) by the identity's secret"
-    )
 
     @classmethod
     def for_job(cls, job: EvaluationJob, worker: str, error: BaseException | str) -> BatchFailure:

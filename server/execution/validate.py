@@ -29,6 +29,7 @@ from server.execution.messages import (
     EvaluationJob,
     IndividualResult,
 )
+from server.execution.signing import SIGNATURE_FIELDS
 
 MAX_RESULT_BYTES = 64 * 1024 * 1024
 SUM_REL_TOL = 1e-9  # numpy's pairwise sum may differ from another summation order by ulps
@@ -78,6 +79,8 @@ def validate_result(
         raise InvalidResult(
             f"the result is a JSON {_json_kind(data)}, not an object with the BatchResult fields"
         )
+    # The signature is the envelope's (`signing`), checked before: not part of the result.
+    data = {k: v for k, v in data.items() if k not in SIGNATURE_FIELDS}
     if "error" in data:
         raise InvalidResult(_failure_reason(data))
     try:
