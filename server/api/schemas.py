@@ -29,6 +29,18 @@ class Timings(BaseModel):
     elapsed_s: float | None = Field(description="started_at to finished_at (or to now)")
 
 
+class RollbackOut(BaseModel):
+    """The run was sent back to ``from_generation`` at ``reached_generation``: the
+    generations between used results of ``identity`` unverified, and were computed again."""
+
+    epoch: int = Field(description="1 for the first rollback, 2 for the next, ...")
+    from_generation: int
+    reached_generation: int
+    identity: str = Field(description="the worker identity caught")
+    reason: str
+    at: datetime
+
+
 class ExperimentSummary(BaseModel):
     id: str
     name: str
@@ -53,6 +65,11 @@ class ExperimentDetail(ExperimentSummary):
     timings: Timings
     rejected_results: int = Field(description="worker results the coordinator refused")
     error: str | None
+    rollbacks: list[RollbackOut] = Field(
+        default_factory=list,
+        description="each time the run was sent back to an earlier generation because a "
+        "worker identity whose results it used unverified was caught, first first",
+    )
 
 
 class ExperimentPageOut(BaseModel):

@@ -14,6 +14,7 @@ from server.api.schemas import (
     ExperimentDetail,
     ExperimentPageOut,
     ExperimentSummary,
+    RollbackOut,
     Timings,
 )
 from server.api.token import is_admin
@@ -175,6 +176,17 @@ def detail(storage: Storage, record: ExperimentRecord) -> ExperimentDetail:
         ),
         rejected_results=storage.count_rejected(record.id),
         error=record.error,
+        rollbacks=[
+            RollbackOut(
+                epoch=r.epoch,
+                from_generation=r.from_generation,
+                reached_generation=r.reached_generation,
+                identity=r.identity,
+                reason=r.reason,
+                at=r.created_at,
+            )
+            for r in storage.rollbacks(record.id)
+        ],
     )
 
 

@@ -131,6 +131,11 @@ export function mount(root, id) {
       card("rejected results", String(exp.rejected_results), "worker results refused"),
     );
     if (exp.error) stats.append(errorBox({ message: exp.error }, { title: "The experiment failed" }));
+    for (const r of exp.rollbacks || []) {
+      stats.append(h("div", { class: "rollback-box", role: "status", "data-epoch": String(r.epoch) },
+        h("strong", {}, `Rolled back to generation ${r.from_generation} (from ${r.reached_generation}), ${dateTime(r.at)}`),
+        h("div", {}, `worker identity ${r.identity} was caught: ${r.reason}`)));
+    }
     replace(links,
       exp.best ? h("a", { class: "button", href: `#/replay/${encodeURIComponent(id)}`, id: "replay-best" }, "Replay the best") : null,
       exp.best ? h("a", { class: "button", href: `${path}/replay/arena.png`, target: "_blank", rel: "noopener" }, "Trails (PNG)") : null,
