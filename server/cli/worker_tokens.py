@@ -117,7 +117,9 @@ def add_worker_token_commands(sub: Any) -> None:
     create.add_argument("name", help="the identity's name: letters, digits and ._@+-")
     create.set_defaults(handler=_guarded(_create))
     revoke = actions.add_parser("revoke", help="refuse the results of identity NAME from now on")
-    revoke.add_argument("name", help="the identity to revoke, as `umevo worker-token list` shows it")
+    revoke.add_argument(
+        "name", help="the identity to revoke, as `umevo worker-token list` shows it"
+    )
     revoke.set_defaults(handler=_guarded(_revoke))
     listing = actions.add_parser("list", help="every identity, its state and its record")
     listing.set_defaults(handler=_guarded(_list))

@@ -143,9 +143,10 @@ def test_the_ga_state_before_a_generation_is_rebuilt_from_the_stored_history(
         final.best_generation,
         final.best_individual,
     )
-    assert state.to_dict() | {"parents": None, "parent_fitness": None} == (
-        final.ga_state or {}
-    ) | {"parents": None, "parent_fitness": None}
+    assert state.to_dict() | {"parents": None, "parent_fitness": None} == (final.ga_state or {}) | {
+        "parents": None,
+        "parent_fitness": None,
+    }
 
 
 class _Honest(InProcessExecutor):
