@@ -25,6 +25,12 @@ verification. Reported: the coordinator's CPU per generation both ways, the indi
 re-evaluated, the CPU re-evaluating them took, and both as a share of the evaluation CPU the
 workers spend per generation. Each repeat evaluates every generation (0.1 to 1 s of CPU
 each): try `--generations 20`.
+
+`--identity-record N` (with `--verify`): the results come signed by a worker identity
+(`umevo worker-token create`) whose record is N verified batches, as an honest established
+worker's (1000: the share spot-checked is at its floor, `UMEVO_VERIFY_RATE`) or a new one's
+(0: its first `UMEVO_VERIFY_PROBATION_BATCHES` batches re-evaluated whole); the verified
+runs then also pay the identity's bookkeeping (signatures, provenance, its record).
 """
 
 from __future__ import annotations
@@ -33,6 +39,7 @@ import argparse
 import hashlib
 import json
 import math
+import secrets
 import sys
 import tempfile
 import time
@@ -42,6 +49,7 @@ from pathlib import Path
 from typing import Any
 
 import numpy as np
+from sqlalchemy import update
 
 REPO = Path(__file__).resolve().parents[1]
 sys.path.insert(0, str(REPO))
@@ -50,8 +58,10 @@ from core.spec import ExperimentSpec  # noqa: E402
 from server.coordinator import Coordinator, CoordinatorConfig  # noqa: E402
 from server.execution.batch import run_job  # noqa: E402
 from server.execution.messages import EvaluationJob  # noqa: E402
+from server.execution.signing import WorkerToken, new_token, sign  # noqa: E402
 from server.heap import freeze_startup_heap  # noqa: E402
 from server.storage import SqlStorage, migrate, sqlite_url_for  # noqa: E402
+from server.storage.models import WorkerIdentityRow  # noqa: E402
 
 WORKERS = 2  # jobs per generation unless --jobs says otherwise
 TERMINATIONS = ["collision", "collision_moving", "battery", "collision", "running"]
@@ -62,17 +72,22 @@ class InstantResults:
     made-up fitness, or (``honest``) with the true evaluation, whose CPU time it adds up in
     ``evaluation_cpu_s``."""
 
-    def __init__(self, honest: bool = False, workers: int = WORKERS) -> None:
+    def __init__(
+        self, honest: bool = False, workers: int = WORKERS, token: WorkerToken | None = None
+    ) -> None:
         self.outbox: list[object] = []
         self.honest = honest
         self.workers = workers
         self.evaluation_cpu_s = 0.0
+        self.token = token
 
     def submit(self, job: EvaluationJob) -> None:
         if self.honest:
             started = time.process_time()
-            self.outbox.append(run_job(job.to_json_dict(), "bench:1"))
+            result = run_job(job.to_json_dict(), "bench:1")
             self.evaluation_cpu_s += time.process_time() - started
+            # Signing is the worker's cost, not the coordinator's: left out like evaluation.
+            self.outbox.append(result if self.token is None else sign(result, self.token))
             return
         rows = job.chromosome_array()
         steps = job.spec["evaluation"]["steps"]
@@ -156,6 +171,13 @@ def main() -> int:
     parser.add_argument("--database-url")
     parser.add_argument("--json", action="store_true")
     parser.add_argument(
+        "--identity-record",
+        type=int,
+        default=None,
+        help="with --verify: results signed by a worker identity with this many verified "
+        "batches (default: unsigned, under a claimed worker name)",
+    )
+    parser.add_argument(
         "--verify", action="store_true", help="compare true results without and with verification"
     )
     args = parser.parse_args()
@@ -197,7 +219,14 @@ def verification_cost(args: argparse.Namespace) -> int:
         for _ in range(args.repeats):  # interleaved, so a busy spell hits both alike
             plain.append(measure(url, args.generations, honest=True, jobs=args.jobs))
             verified.append(
-                measure(url, args.generations, honest=True, verify=True, jobs=args.jobs)
+                measure(
+                    url,
+                    args.generations,
+                    honest=True,
+                    verify=True,
+                    jobs=args.jobs,
+                    identity_record=args.identity_record,
+                )
             )
     without = min(plain, key=lambda run: run["cpu_ms_per_generation"])
     with_ = min(verified, key=lambda run: run["cpu_ms_per_generation"])
@@ -210,6 +239,7 @@ def verification_cost(args: argparse.Namespace) -> int:
         "generations": args.generations,
         "jobs_per_generation": args.jobs,
         "repeats": args.repeats,
+        "identity_record": args.identity_record,
         "cpu_ms_per_generation": without["cpu_ms_per_generation"],
         "cpu_ms_per_generation_verified": with_["cpu_ms_per_generation"],
         "verification_cpu_ms_per_generation": extra,
@@ -229,6 +259,11 @@ def verification_cost(args: argparse.Namespace) -> int:
         f"verification cost: {args.generations} generations of 100 x 5 x 2000 on "
         f"{figures['database']}, {args.jobs} jobs per generation, true results (best of "
         f"{args.repeats})"
+        + (
+            ""
+            if args.identity_record is None
+            else f", signed by an identity with {args.identity_record} verified batches"
+        )
     )
     print(
         f"  coordinator CPU per generation: {without['cpu_ms_per_generation']:.2f} ms without, "
@@ -245,7 +280,12 @@ def verification_cost(args: argparse.Namespace) -> int:
 
 
 def measure(
-    url: str, generations: int, honest: bool = False, verify: bool = False, jobs: int = WORKERS
+    url: str,
+    generations: int,
+    honest: bool = False,
+    verify: bool = False,
+    jobs: int = WORKERS,
+    identity_record: int | None = None,
 ) -> dict[str, Any]:
     spec = ExperimentSpec.model_validate(
         {
@@ -258,7 +298,19 @@ def measure(
     storage = TimedStorage.from_url(url)
     storage.durations = defaultdict(list)
     experiment = storage.create_experiment(spec.model_dump(mode="json"), spec.seed, spec.name)
-    executor = InstantResults(honest, jobs)
+    token = None
+    if verify and identity_record is not None:
+        token = new_token()
+        storage.add_worker_identity(
+            token.identity, f"bench-{token.identity}", token.secret, secrets.token_hex(32)
+        )
+        with storage.engine.begin() as connection:
+            connection.execute(
+                update(WorkerIdentityRow)
+                .where(WorkerIdentityRow.id == token.identity)
+                .values(verified_batches=identity_record)
+            )
+    executor = InstantResults(honest, jobs, token)
     config = CoordinatorConfig(poll_interval_s=0.0, verify_results=verify)
     coordinator = Coordinator(storage, executor, config)
     freeze_startup_heap()  # as the service's processes do
