@@ -173,13 +173,15 @@ class ResultIntake(Dispatching):
                 self._redispatch_now(job)
 
     def _record(self, job: EvaluationJob) -> float | None:
-        """The highest fitness stored so far in the job's generation: a claim that reaches
-        it could become the generation's best (and the experiment's), so it is verified.
+        """The highest fitness stored so far in the job's experiment, through the job's
+        generation: a claim that reaches it could become the best so far, so it is verified.
 
-        Every stored value is verified or below a verified one of its generation (this is how
-        they were admitted), so the generation's best is a verified value. From memory while
-        this coordinator evaluates the generation; from storage otherwise (infinity once the
-        generation is complete: nothing of it can be stored any more, only spot checks apply).
+        Every stored value is verified or below a verified one (this is how they were
+        admitted), so the record is a verified value. From memory while this coordinator
+        evaluates the generation; from storage otherwise (infinity once the generation is
+        complete: nothing of it can be stored any more, only spot checks apply). A value
+        below the record that becomes its generation's best, or an elite, is verified at the
+        boundary (`rollback.Rollbacks`) where it came from an identity.
         """
         active = self._active.get(job.experiment_id)
         if active is not None and active.counted_generation == job.generation:
@@ -187,7 +189,7 @@ class ResultIntake(Dispatching):
                 active.generation_best = highest(
                     self.storage.get_fitness(job.experiment_id, job.generation)
                 )
-            return best_of(None, active.generation_best)
+            return best_of(active.best_so_far, active.generation_best)
         try:
             experiment = self.storage.get_experiment(job.experiment_id)
             if experiment.current_generation > job.generation:
@@ -195,7 +197,7 @@ class ResultIntake(Dispatching):
             stored = self.storage.get_fitness(job.experiment_id, job.generation)
         except NotFound:
             return math.inf  # nothing can be stored for it
-        return best_of(None, highest(stored))
+        return best_of(experiment.best_fitness, highest(stored))
 
     def _note_unverified(
         self, job: EvaluationJob, result: BatchResult, verified: tuple[int, ...], identity: str
@@ -203,7 +205,8 @@ class ResultIntake(Dispatching):
         """Record, before the values are stored, which of them an identity delivered that were
         not re-evaluated: if it is caught later, the generations holding them are computed
         again (`rollback`), and its elites among them are re-evaluated at the boundary."""
-        unverified = [r.index for k, r in enumerate(result.results) if k not in set(verified)]
+        checked = set(verified)
+        unverified = [r.index for k, r in enumerate(result.results) if k not in checked]
         if not unverified:
             return
         self.storage.record_provenance(

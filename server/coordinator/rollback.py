@@ -8,10 +8,11 @@ forger's results refused, and ends bit-identical to an honest run. The jobs of t
 carry its number (`EvaluationJob.epoch`), so that a late result for the chromosomes rolled back
 is ignored rather than stored against the new ones.
 
-The boundary's part: before a generation is told to the GA, its elites (the individuals the
-GA carries unchanged into the next generation) that an identity delivered unverified are
-re-evaluated here; a mismatch catches the identity (`IdentityCaught`) and the generation is
-not completed.
+The boundary's part: before a generation is told to the GA, its best individual and its elites
+(the individuals the GA carries unchanged into the next generation) that an identity delivered
+unverified are re-evaluated here; a mismatch catches the identity (`IdentityCaught`) and the
+generation is not completed. (A value that would become the experiment's record is checked
+earlier, as it comes in: `verify`.)
 """
 
 from __future__ import annotations
@@ -81,11 +82,12 @@ class Rollbacks(GenerationBoundary):
     def _check_elites(
         self, experiment_id: str, active: Active, g: int, fitness: np.ndarray
     ) -> None:
-        """Re-evaluate the elites of generation g that an identity delivered unverified;
-        raise `IdentityCaught` (the identity quarantined) if one does not reproduce."""
-        if self._verifier is None or active.spec.ga.elitism == 0:
+        """Re-evaluate the best and the elites of generation g that an identity delivered
+        unverified; raise `IdentityCaught` (the identity quarantined) if one does not
+        reproduce."""
+        if self._verifier is None:
             return
-        elites = np.argsort(-fitness, kind="stable")[: active.spec.ga.elitism]
+        elites = np.argsort(-fitness, kind="stable")[: max(1, active.spec.ga.elitism)]
         senders = self._unverified_senders(experiment_id, active, g, elites)
         if not senders:
             return

@@ -8,23 +8,26 @@ function of (spec, generation seed, chromosome), so a claim is checked by evalua
 same chromosome again and comparing every value bit for bit. Checked, before a batch counts:
 
 - the batch's best individual, whenever its fitness reaches the highest fitness stored so far
-  in its generation: every value that could become a generation's best (and so the
-  experiment's record) is re-evaluated, so every reported best is a verified one;
+  in the experiment (the best of earlier generations, and of this one so far): every value
+  that could become the experiment's best so far is re-evaluated, so the reported best is
+  always a verified one;
 - from a worker identity (`trust`): every individual of its first batches, then one
   individual of a share of its batches that falls with its record of verified batches;
 - without identities, from a claimed worker name: one individual, drawn at random, of the
   first batch each name delivers for an experiment, and of a share ``rate`` of its later
   batches (spot checks).
 
-The elites a generation carries into the next are checked at the boundary
-(`rollback.Rollbacks`). The draws decide only what is checked, never what is stored, so a run
-of honest workers is bit-identical with or without verification. A disproved batch is not
+From identities, a generation's best and the elites it carries into the next are checked at
+the boundary, before the GA is told the generation (`rollback.Rollbacks`). The draws decide
+only what is checked, never what is stored, so a run of honest workers is bit-identical with
+or without verification. A disproved batch is not
 stored at all; an identity is quarantined everywhere (a claimed name for the experiment) and
 its later results refused; the generations that stored its results unverified are computed
 again (`rollback`).
 
-Not verified: individuals of a batch that are neither its best above the generation's nor
-drawn. What an identity stored so stays only until it is caught; under claimed names it stays.
+Not verified: individuals of a batch that are neither its best above the record, nor drawn,
+nor (from an identity) their generation's best or an elite. What an identity stored so
+stays only until it is caught; under claimed names it stays.
 """
 
 from __future__ import annotations
@@ -199,8 +202,8 @@ class Verifier:
         """Check ``result`` from ``sender`` before it counts.
 
         ``record()`` gives the value a claim must reach to be re-evaluated whatever the
-        draw: the highest fitness stored so far in the job's generation, or more (None if
-        none; called only when needed). A claim that does not reproduce quarantines its
+        draw: the highest fitness stored so far in the experiment, up to and including the
+        job's generation (None if none). A claim that does not reproduce quarantines its
         sender: an identity everywhere, a claimed name for the experiment.
         """
         if sender.identity_id is None:

@@ -9,7 +9,9 @@ from __future__ import annotations
 
 from collections.abc import Mapping
 
-from sqlalchemy import Table, delete, func, select, update
+from sqlalchemy import Table, bindparam, delete, func, select, update
+from sqlalchemy.dialects.postgresql import insert as pg_insert
+from sqlalchemy.dialects.sqlite import insert as sqlite_insert
 from sqlalchemy.exc import IntegrityError
 
 from server.storage import codec
@@ -27,6 +29,13 @@ from server.storage.sql._base import SqlBase, experiment_row, rows_changed
 from server.storage.trust_records import Rollback, Taint, WorkerIdentity
 
 MAX_REASON_LENGTH = 4000
+_IDENTITIES: Table = Base.metadata.tables["worker_identities"]
+_PROVENANCE: Table = Base.metadata.tables["result_provenance"]
+_ONE_MORE_VERIFIED = (
+    update(_IDENTITIES)
+    .where(_IDENTITIES.c.id == bindparam("b_id"))
+    .values(verified_batches=_IDENTITIES.c.verified_batches + 1)
+)
 # Kept through a rollback: what was refused and who was quarantined stays on record.
 _HISTORY = frozenset({"rejected_results", "quarantined_workers", "experiment_rollbacks"})
 
@@ -139,12 +148,9 @@ class IdentitiesMixin(SqlBase):
 
     @retrying
     def record_verified_batch(self, identity_id: str) -> None:
-        with self._write() as session:
-            session.execute(
-                update(WorkerIdentityRow)
-                .where(WorkerIdentityRow.id == identity_id)
-                .values(verified_batches=WorkerIdentityRow.verified_batches + 1)
-            )
+        # Core statements on a connection: a result's hot path, without the ORM's session.
+        with self._write_connection() as connection:
+            connection.execute(_ONE_MORE_VERIFIED, {"b_id": identity_id})
 
     # -- provenance ----------------------------------------------------------------------------
 
@@ -152,19 +158,17 @@ class IdentitiesMixin(SqlBase):
     def record_provenance(
         self, experiment_id: str, generation: int, batch: int, identity_id: str, unverified: int
     ) -> None:
-        with self._write() as session:
-            self._insert_ignore(
-                session,
-                ProvenanceRow,
-                {
-                    "experiment_id": experiment_id,
-                    "generation": generation,
-                    "batch": batch,
-                    "identity_id": identity_id,
-                    "unverified": unverified,
-                    "created_at": self._now(),
-                },
-            )
+        values = {
+            "experiment_id": experiment_id,
+            "generation": generation,
+            "batch": batch,
+            "identity_id": identity_id,
+            "unverified": unverified,
+            "created_at": self._now(),
+        }
+        with self._write_connection() as connection:
+            insert = pg_insert if connection.dialect.name == "postgresql" else sqlite_insert
+            connection.execute(insert(_PROVENANCE).values(**values).on_conflict_do_nothing())
 
     @retrying
     def tainted_generation(self, experiment_id: str) -> Taint | None:
