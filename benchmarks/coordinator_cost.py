@@ -58,7 +58,8 @@ from core.spec import ExperimentSpec  # noqa: E402
 from server.coordinator import Coordinator, CoordinatorConfig  # noqa: E402
 from server.execution.batch import run_job  # noqa: E402
 from server.execution.messages import EvaluationJob  # noqa: E402
-from server.execution.signing import WorkerToken, new_token, sign  # noqa: E402
+from server.execution.signing import WorkerToken, encode, new_token, sign  # noqa: E402
+from server.execution.validate import DecodedJSON  # noqa: E402
 from server.heap import freeze_startup_heap  # noqa: E402
 from server.storage import SqlStorage, migrate, sqlite_url_for  # noqa: E402
 from server.storage.models import WorkerIdentityRow  # noqa: E402
@@ -79,15 +80,22 @@ class InstantResults:
         self.honest = honest
         self.workers = workers
         self.evaluation_cpu_s = 0.0
+        self.signing_cpu_s = 0.0
         self.token = token
 
     def submit(self, job: EvaluationJob) -> None:
         if self.honest:
             started = time.process_time()
             result = run_job(job.to_json_dict(), "bench:1")
-            self.evaluation_cpu_s += time.process_time() - started
-            # Signing is the worker's cost, not the coordinator's: left out like evaluation.
-            self.outbox.append(result if self.token is None else sign(result, self.token))
+            evaluated = time.process_time()
+            self.evaluation_cpu_s += evaluated - started
+            if self.token is not None:
+                result = sign(result, self.token)
+            text = encode(result)  # signing and encoding: the worker's cost too
+            self.signing_cpu_s += time.process_time() - evaluated
+            # Decoded as the RQ executor decodes what Redis delivers (the signature is checked
+            # on the bytes as they came).
+            self.outbox.append(DecodedJSON(json.loads(text), json_bytes=len(text), text=text))
             return
         rows = job.chromosome_array()
         steps = job.spec["evaluation"]["steps"]
@@ -318,7 +326,8 @@ def measure(
     wall, cpu = time.perf_counter(), time.process_time()
     final = coordinator.run_until_done(experiment.id, max_seconds=600)
     wall, cpu = time.perf_counter() - wall, time.process_time() - cpu
-    cpu -= executor.evaluation_cpu_s  # the workers' part, done here only for convenience
+    # The workers' part, done here only for convenience.
+    cpu -= executor.evaluation_cpu_s + executor.signing_cpu_s
     storage.timing = False
     # Its storage upkeep (the finished run's checkpoint) ends before the database goes.
     coordinator.release_all()

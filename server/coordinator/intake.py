@@ -202,20 +202,24 @@ class ResultIntake(Dispatching):
     def _note_unverified(
         self, job: EvaluationJob, result: BatchResult, verified: tuple[int, ...], identity: str
     ) -> None:
-        """Record, before the values are stored, which of them an identity delivered that were
-        not re-evaluated: if it is caught later, the generations holding them are computed
-        again (`rollback`), and its elites among them are re-evaluated at the boundary."""
+        """Note which values an identity delivered that were not re-evaluated: if it is caught
+        later, the generations holding them are computed again (`rollback`), and its best and
+        elites among them are re-evaluated at the boundary. Written to storage before the
+        generation is told to the GA (at once for a generation this coordinator does not
+        count)."""
         checked = set(verified)
         unverified = [r.index for k, r in enumerate(result.results) if k not in checked]
         if not unverified:
             return
-        self.storage.record_provenance(
-            job.experiment_id, job.generation, job.batch, identity, len(unverified)
-        )
         active = self._active.get(job.experiment_id)
-        if active is not None and active.counted_generation == job.generation:
-            for index in unverified:
-                active.unverified.setdefault(index, identity)
+        if active is None or active.counted_generation != job.generation:
+            entry = (job.batch, identity, len(unverified))
+            self.storage.record_provenance(job.experiment_id, job.generation, [entry])
+            return
+        for index in unverified:
+            active.unverified.setdefault(index, identity)
+        key = (job.batch, identity)
+        active.pending_provenance[key] = max(active.pending_provenance.get(key, 0), len(unverified))
 
     def _taint_found(self, experiment_id: str) -> None:
         """An identity was caught: the experiment is looked at now, and rolled back first if

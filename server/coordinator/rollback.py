@@ -70,7 +70,27 @@ class Rollbacks(GenerationBoundary):
     ) -> Told:
         told = super()._tell(experiment_id, active, g, best_so_far, fitness)
         self._check_elites(experiment_id, active, g, told.fitness)
+        self._write_provenance(experiment_id, active, g)
         return told
+
+    def _write_provenance(self, experiment_id: str, active: Active, g: int) -> None:
+        """Store who delivered generation g's values unverified, before they count: as noted
+        in memory, or (a generation this coordinator did not see whole) every value of g an
+        identity stored, as storage has them."""
+        if self._verifier is None:
+            return
+        if active.unverified_known and active.counted_generation == g:
+            entries = [(b, i, n) for (b, i), n in active.pending_provenance.items()]
+        else:
+            identities = {i.name: i.id for i in self._verifier.identities.all()}
+            counts: dict[str, int] = {}
+            for individual in self.storage.get_individuals(experiment_id, g):
+                identity = identities.get(individual.worker or "")
+                if identity is not None:
+                    counts[identity] = counts.get(identity, 0) + 1
+            entries = [(-1, identity, n) for identity, n in counts.items()]
+        self.storage.record_provenance(experiment_id, g, entries)
+        active.pending_provenance = {}
 
     def _complete_with(self, active: Active, last: LastResults, fitness: np.ndarray) -> bool:
         try:
@@ -146,6 +166,8 @@ class Rollbacks(GenerationBoundary):
             return experiment
         if active is not None:
             active.taint_version = version
+            if active.counted_generation == active.state.generation:
+                self._write_provenance(experiment.id, active, active.counted_generation)
         taint = self.storage.tainted_generation(experiment.id)
         if taint is None:
             return experiment

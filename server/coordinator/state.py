@@ -85,6 +85,9 @@ class Active:
     epoch: int = 0
     unverified: dict[int, str] = field(default_factory=dict)
     unverified_known: bool = False
+    # (batch, identity id) -> values stored unverified, not yet written as provenance: written
+    # before the generation is told to the GA, or before looking for taints.
+    pending_provenance: dict[tuple[int, str], int] = field(default_factory=dict)
     taint_version: int = -1  # `Identities.quarantine_version` last looked for taints at
 
     def looks_complete(self) -> bool:
@@ -99,6 +102,7 @@ class Active:
             self.generation_best = -math.inf if evaluated == 0 else None
             self.unverified = {}
             self.unverified_known = evaluated == 0
+            self.pending_provenance = {}
         self.counted_generation, self.evaluated, self.size = generation, evaluated, size
 
     def hold_deadlines(self, dispatches: Sequence[Dispatch]) -> None:

@@ -120,7 +120,7 @@ class Identities:
                 "operator issues identities (`umevo worker-token create NAME`)"
             )
         assert isinstance(raw, Mapping)
-        if not signed_by(raw, identity.secret):
+        if not signed_by(raw, identity.secret, getattr(raw, "text", None)):
             return (
                 f"{UNAUTHENTICATED}: the signature does not match identity {identity.name!r}; "
                 "the result was not signed with its token"

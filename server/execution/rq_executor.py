@@ -240,5 +240,5 @@ def _decode(item: bytes | str) -> object:
         return item
     if isinstance(value, dict):
         size = len(item) if isinstance(item, bytes) else len(item.encode("utf-8", "surrogatepass"))
-        return DecodedJSON(value, json_bytes=size)
+        return DecodedJSON(value, json_bytes=size, text=item if isinstance(item, bytes) else None)
     return value

@@ -2,8 +2,8 @@
 
 An operator issues a worker identity (`umevo worker-token create NAME`); its token,
 ``<identity id>.<secret>``, is given to that worker only. The worker signs every message it
-pushes (`sign`): an HMAC-SHA256, keyed with the secret, of the message's canonical JSON (keys
-sorted, the signature left out), carried in the message with the identity's id. The
+pushes (`sign`): an HMAC-SHA256, keyed with the secret, of the message's JSON text up to the
+signature, which comes last, carried in the message with the identity's id. The
 coordinator holds the secrets (in the database, never in Redis) and checks the signature
 (`signed_by`) before it believes anything else the message says, so a result is known to come
 from the identity it names, and a worker cannot take another name: a new identity needs the
@@ -56,21 +56,22 @@ def parse_token(text: str) -> WorkerToken:
     return WorkerToken(identity, secret)
 
 
-def canonical(message: Mapping[str, Any]) -> bytes:
-    """The bytes a signature covers: the message as JSON with sorted keys, its signature left
-    out. Floats are written as Python's repr, so a decoded message gives the same bytes."""
-    body = {k: v for k, v in message.items() if k != "signature"}
-    return json.dumps(body, sort_keys=True, separators=(",", ":"), allow_nan=False).encode()
+def encode(message: Mapping[str, Any]) -> bytes:
+    """The JSON text workers push (compact, keys in their order, finite numbers only)."""
+    return json.dumps(message, separators=(",", ":"), allow_nan=False).encode()
 
 
-def _mac(secret: str, message: Mapping[str, Any]) -> str:
-    return hmac.new(secret.encode(), canonical(message), hashlib.sha256).hexdigest()
+def _mac(secret: str, body: bytes) -> str:
+    return hmac.new(secret.encode(), body, hashlib.sha256).hexdigest()
 
 
 def sign(message: dict[str, Any], token: WorkerToken) -> dict[str, Any]:
-    """``message`` with the token's identity and the signature over both."""
-    signed = {**message, "identity": token.identity}
-    signed["signature"] = _mac(token.secret, signed)
+    """``message`` with the token's identity and, last, the signature over the JSON text of
+    everything before it (`encode`): pushed as `encode` writes it, the text signed is the
+    pushed text up to its signature."""
+    signed = {k: v for k, v in message.items() if k not in SIGNATURE_FIELDS}
+    signed["identity"] = token.identity
+    signed["signature"] = _mac(token.secret, encode(signed))
     return signed
 
 
@@ -82,13 +83,20 @@ def claimed_identity(raw: object) -> str | None:
     return identity if isinstance(identity, str) else None
 
 
-def signed_by(raw: Mapping[str, Any], secret: str) -> bool:
-    """Whether ``raw`` carries a valid signature made with ``secret``."""
+def signed_by(raw: Mapping[str, Any], secret: str, text: bytes | None = None) -> bool:
+    """Whether ``raw`` carries a valid signature made with ``secret``. ``text``: the JSON text
+    ``raw`` was decoded from, if known: the signature is then checked over its bytes as they
+    came (no encoding again); otherwise over ``raw`` encoded again, which gives the same text
+    (JSON keeps the keys' order, and floats round-trip exactly)."""
     signature = raw.get("signature")
-    if not isinstance(signature, str):
+    if not isinstance(signature, str) or len(signature) != 64:
         return False
-    try:
-        expected = _mac(secret, raw)
-    except (TypeError, ValueError):  # not JSON-encodable as signed: not signed
-        return False
-    return hmac.compare_digest(signature, expected)
+    suffix = f',"signature":"{signature}"}}'.encode()
+    if text is not None and text.endswith(suffix):
+        body = text[: -len(suffix)] + b"}"
+    else:
+        try:
+            body = encode({k: v for k, v in raw.items() if k != "signature"})
+        except (TypeError, ValueError):  # not JSON-encodable as signed: not signed
+            return False
+    return hmac.compare_digest(signature, _mac(secret, body))

@@ -113,12 +113,15 @@ def claimed_job_id(raw: object) -> str | None:
 
 
 class DecodedJSON(dict[str, Any]):
-    """A JSON object decoded from ``json_bytes`` bytes of text: its size is checked without
-    encoding it again."""
+    """A JSON object decoded from ``json_bytes`` bytes of text (``text``, if kept): its size
+    and its signature are checked without encoding it again."""
 
-    def __init__(self, value: Mapping[str, Any], *, json_bytes: int) -> None:
+    def __init__(
+        self, value: Mapping[str, Any], *, json_bytes: int, text: bytes | None = None
+    ) -> None:
         super().__init__(value)
         self.json_bytes = json_bytes
+        self.text = text
 
 
 def _decode(raw: object, limit: int) -> object:

@@ -387,10 +387,12 @@ class Storage(abc.ABC):
 
     @abc.abstractmethod
     def record_provenance(
-        self, experiment_id: str, generation: int, batch: int, identity_id: str, unverified: int
+        self, experiment_id: str, generation: int, entries: Sequence[tuple[int, str, int]]
     ) -> None:
-        """Before its values are stored: the identity delivered the batch with ``unverified``
-        values not re-evaluated (kept once per experiment, generation, batch, identity)."""
+        """Before the generation's values count: each (batch, identity id, unverified) says
+        the identity delivered the batch with that many values stored without re-evaluation
+        (the first row per experiment, generation, batch and identity is kept; batch -1: some
+        batch of the generation)."""
 
     @abc.abstractmethod
     def tainted_generation(self, experiment_id: str) -> Taint | None:

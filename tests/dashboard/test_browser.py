@@ -204,3 +204,23 @@ def test_study_compares_experiments_and_workers_page_lists_the_pool(
         "() => document.querySelector('#quarantine-card .card-value')?.textContent === '1'"
     )
     page.screenshot(path=str(screenshots / "workers.png"), full_page=True)
+
+
+def test_experiment_page_says_a_rollback_happened_from_which_generation_and_why(
+    page: Any, live_server: LiveServer, screenshots: Path
+):
+    experiment_id = live_server.submit("rolled", ga={"population_size": 4, "generations": 3})
+    live_server.wait_status(experiment_id, {"completed"})
+    live_server.storage.roll_back(
+        experiment_id, 1, {}, None, "mallory", "worker identity 'mallory' was caught (a lie)"
+    )
+
+    page.goto(f"/#/experiments/{experiment_id}")
+    box = page.locator('.rollback-box[data-epoch="1"]')
+    box.wait_for()
+    text = box.inner_text()
+    assert "Rolled back to generation 1 (from 3)" in text
+    assert "worker identity mallory was caught: worker identity 'mallory' was caught (a lie)" in (
+        text
+    )
+    page.screenshot(path=str(screenshots / "rollback.png"), full_page=True)

@@ -7,7 +7,7 @@ generation, except the history of refusals and quarantines), and the rollback it
 
 from __future__ import annotations
 
-from collections.abc import Mapping
+from collections.abc import Mapping, Sequence
 
 from sqlalchemy import Table, bindparam, delete, func, select, update
 from sqlalchemy.dialects.postgresql import insert as pg_insert
@@ -156,19 +156,25 @@ class IdentitiesMixin(SqlBase):
 
     @retrying
     def record_provenance(
-        self, experiment_id: str, generation: int, batch: int, identity_id: str, unverified: int
+        self, experiment_id: str, generation: int, entries: Sequence[tuple[int, str, int]]
     ) -> None:
-        values = {
-            "experiment_id": experiment_id,
-            "generation": generation,
-            "batch": batch,
-            "identity_id": identity_id,
-            "unverified": unverified,
-            "created_at": self._now(),
-        }
+        if not entries:
+            return
+        now = self._now()
+        rows = [
+            {
+                "experiment_id": experiment_id,
+                "generation": generation,
+                "batch": batch,
+                "identity_id": identity_id,
+                "unverified": unverified,
+                "created_at": now,
+            }
+            for batch, identity_id, unverified in entries
+        ]
         with self._write_connection() as connection:
             insert = pg_insert if connection.dialect.name == "postgresql" else sqlite_insert
-            connection.execute(insert(_PROVENANCE).values(**values).on_conflict_do_nothing())
+            connection.execute(insert(_PROVENANCE).values(rows).on_conflict_do_nothing())
 
     @retrying
     def tainted_generation(self, experiment_id: str) -> Taint | None:

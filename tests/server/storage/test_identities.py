@@ -53,8 +53,9 @@ def test_a_rollback_deletes_the_generations_from_the_tainted_one_and_keeps_the_h
     storage.add_worker_identity("wt-m", "mallory", "s", "k")
     for g in range(3):
         _generation(storage, experiment.id, g)
-    storage.record_provenance(experiment.id, 2, 1, "wt-m", 2)
-    storage.record_provenance(experiment.id, 1, 0, "wt-m", 1)
+    storage.record_provenance(experiment.id, 2, [(1, "wt-m", 2), (0, "wt-m", 1)])
+    storage.record_provenance(experiment.id, 1, [(0, "wt-m", 1)])
+    storage.record_provenance(experiment.id, 1, [(0, "wt-m", 1)])  # kept once
     storage.record_rejected(experiment.id, 2, 0, "verification failed: x", worker="mallory")
     assert storage.tainted_generation(experiment.id) is None  # not caught yet
     storage.quarantine_identity("wt-m", "verification failed: x", trust_cap=4)
