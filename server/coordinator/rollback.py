@@ -89,7 +89,8 @@ class Rollbacks(GenerationBoundary):
                 if identity is not None:
                     counts[identity] = counts.get(identity, 0) + 1
             entries = [(-1, identity, n) for identity, n in counts.items()]
-        self.storage.record_provenance(experiment_id, g, entries)
+        verified = self._verifier.identities.take_verified()
+        self.storage.record_provenance(experiment_id, g, entries, verified=verified)
         active.pending_provenance = {}
 
     def _complete_with(self, active: Active, last: LastResults, fitness: np.ndarray) -> bool:

@@ -92,6 +92,7 @@ class Identities:
         self._by_id: dict[str, WorkerIdentity] = {}
         self._fresh_until = 0.0
         self._quarantined: frozenset[str] = frozenset()
+        self._verified: dict[str, int] = {}  # batches verified here, not stored yet
         #: Moves whenever the set of quarantined identities grows: experiments look for
         #: generations that used their results unverified (`Storage.tainted_generation`).
         self.quarantine_version = 0
@@ -157,20 +158,28 @@ class Identities:
     def quarantine(self, sender: Sender, reason: str, trust_cap: int) -> None:
         """Quarantine the sender's identity everywhere, at once in this process too."""
         assert sender.identity_id is not None
+        self._verified = {}  # every record is capped now
         self.storage.quarantine_identity(sender.identity_id, reason, trust_cap=trust_cap)
         self._fresh_until = 0.0
         self._refresh()
 
     def verified(self, sender: Sender) -> None:
-        """One more verified batch on the sender's record (seen here at the next refresh)."""
+        """One more verified batch on the sender's record: counted here at once, stored with
+        the next provenance (`take_verified`; a crash loses at most those, which only means
+        a few more checks)."""
         if sender.identity_id is None:
             return
-        self.storage.record_verified_batch(sender.identity_id)
+        self._verified[sender.identity_id] = self._verified.get(sender.identity_id, 0) + 1
         cached = self._by_id.get(sender.identity_id)
         if cached is not None:  # the next draw counts it, without waiting for a refresh
             self._by_id[cached.id] = dataclasses.replace(
                 cached, verified_batches=cached.verified_batches + 1
             )
+
+    def take_verified(self) -> dict[str, int]:
+        """The verified batches counted since the last call, per identity id, to store."""
+        taken, self._verified = self._verified, {}
+        return taken
 
     def _refresh(self, at_most_every_s: float | None = None) -> None:
         now = time.monotonic()
@@ -180,7 +189,13 @@ class Identities:
         elif now < self._fresh_until:
             return
         identities: Any = self.storage.worker_identities()
-        self._by_id = {i.id: i for i in identities}
+        # Batches verified here but not stored yet still count.
+        self._by_id = {
+            i.id: dataclasses.replace(
+                i, verified_batches=i.verified_batches + self._verified.get(i.id, 0)
+            )
+            for i in identities
+        }
         self._fresh_until = now + REFRESH_S
         quarantined = frozenset(i.id for i in identities if i.quarantined_at is not None)
         if quarantined - self._quarantined:

@@ -387,12 +387,18 @@ class Storage(abc.ABC):
 
     @abc.abstractmethod
     def record_provenance(
-        self, experiment_id: str, generation: int, entries: Sequence[tuple[int, str, int]]
+        self,
+        experiment_id: str,
+        generation: int,
+        entries: Sequence[tuple[int, str, int]],
+        *,
+        verified: Mapping[str, int] | None = None,
     ) -> None:
         """Before the generation's values count: each (batch, identity id, unverified) says
         the identity delivered the batch with that many values stored without re-evaluation
         (the first row per experiment, generation, batch and identity is kept; batch -1: some
-        batch of the generation)."""
+        batch of the generation). ``verified``: identity id -> batches to add to its record,
+        in the same transaction."""
 
     @abc.abstractmethod
     def tainted_generation(self, experiment_id: str) -> Taint | None:

@@ -31,10 +31,10 @@ from server.storage.trust_records import Rollback, Taint, WorkerIdentity
 MAX_REASON_LENGTH = 4000
 _IDENTITIES: Table = Base.metadata.tables["worker_identities"]
 _PROVENANCE: Table = Base.metadata.tables["result_provenance"]
-_ONE_MORE_VERIFIED = (
+_MORE_VERIFIED = (
     update(_IDENTITIES)
     .where(_IDENTITIES.c.id == bindparam("b_id"))
-    .values(verified_batches=_IDENTITIES.c.verified_batches + 1)
+    .values(verified_batches=_IDENTITIES.c.verified_batches + bindparam("b_batches"))
 )
 # Kept through a rollback: what was refused and who was quarantined stays on record.
 _HISTORY = frozenset({"rejected_results", "quarantined_workers", "experiment_rollbacks"})
@@ -146,19 +146,21 @@ class IdentitiesMixin(SqlBase):
             )
             return bool(changed)
 
-    @retrying
     def record_verified_batch(self, identity_id: str) -> None:
-        # Core statements on a connection: a result's hot path, without the ORM's session.
-        with self._write_connection() as connection:
-            connection.execute(_ONE_MORE_VERIFIED, {"b_id": identity_id})
+        self.record_provenance("", 0, [], verified={identity_id: 1})
 
     # -- provenance ----------------------------------------------------------------------------
 
     @retrying
     def record_provenance(
-        self, experiment_id: str, generation: int, entries: Sequence[tuple[int, str, int]]
+        self,
+        experiment_id: str,
+        generation: int,
+        entries: Sequence[tuple[int, str, int]],
+        *,
+        verified: Mapping[str, int] | None = None,
     ) -> None:
-        if not entries:
+        if not entries and not verified:
             return
         now = self._now()
         rows = [
@@ -172,9 +174,13 @@ class IdentitiesMixin(SqlBase):
             }
             for batch, identity_id, unverified in entries
         ]
+        # Core statements on a connection, one transaction: this is on a generation's path.
         with self._write_connection() as connection:
-            insert = pg_insert if connection.dialect.name == "postgresql" else sqlite_insert
-            connection.execute(insert(_PROVENANCE).values(rows).on_conflict_do_nothing())
+            if rows:
+                insert = pg_insert if connection.dialect.name == "postgresql" else sqlite_insert
+                connection.execute(insert(_PROVENANCE).values(rows).on_conflict_do_nothing())
+            for identity_id, batches in sorted((verified or {}).items()):
+                connection.execute(_MORE_VERIFIED, {"b_id": identity_id, "b_batches": batches})
 
     @retrying
     def tainted_generation(self, experiment_id: str) -> Taint | None:
