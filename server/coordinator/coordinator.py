@@ -22,6 +22,9 @@ With ``verify_results`` (on for RQ workers, whose results anyone who can write t
 forge), a valid result is also checked by re-evaluation before it counts (`verify.Verifier`):
 its best individual whenever that reaches the experiment's highest stored fitness, and spot
 checks. A disproved batch is rejected whole and its worker quarantined for the experiment.
+Results of worker identities (`trust`) are authenticated first; a caught identity's
+unverified results send the experiment back to the first generation holding them
+(`rollback`).
 """
 
 from __future__ import annotations
