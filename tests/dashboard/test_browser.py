@@ -220,7 +220,5 @@ def test_experiment_page_says_a_rollback_happened_from_which_generation_and_why(
     box.wait_for()
     text = box.inner_text()
     assert "Rolled back to generation 1 (from 3)" in text
-    assert "worker identity mallory was caught: worker identity 'mallory' was caught (a lie)" in (
-        text
-    )
+    assert "worker identity 'mallory' was caught (a lie)" in text
     page.screenshot(path=str(screenshots / "rollback.png"), full_page=True)

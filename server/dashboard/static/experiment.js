@@ -134,7 +134,7 @@ export function mount(root, id) {
     for (const r of exp.rollbacks || []) {
       stats.append(h("div", { class: "rollback-box", role: "status", "data-epoch": String(r.epoch) },
         h("strong", {}, `Rolled back to generation ${r.from_generation} (from ${r.reached_generation}), ${dateTime(r.at)}`),
-        h("div", {}, `worker identity ${r.identity} was caught: ${r.reason}`)));
+        h("div", {}, r.reason)));
     }
     replace(links,
       exp.best ? h("a", { class: "button", href: `#/replay/${encodeURIComponent(id)}`, id: "replay-best" }, "Replay the best") : null,
