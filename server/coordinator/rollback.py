@@ -19,6 +19,7 @@ from __future__ import annotations
 
 import dataclasses
 import logging
+import time
 
 import numpy as np
 
@@ -114,7 +115,9 @@ class Rollbacks(GenerationBoundary):
             return
         indices = sorted(senders)
         chromosomes = self._chromosomes(experiment_id, active, g)[indices]
+        started = time.thread_time()
         truth = evaluate(active.spec, chromosomes, generation_seed(active.spec.seed, g))
+        self._verifier.cpu_s += time.thread_time() - started
         self._verifier.verified += len(indices)
         for k, index in enumerate(indices):
             if truth.fitness[k] == fitness[index]:
