@@ -3,6 +3,7 @@
 from __future__ import annotations
 
 import argparse
+import re
 import os
 import subprocess
 import sys
@@ -93,5 +94,6 @@ def test_help_lists_pause_resume_cancel_and_study_spec() -> None:
         ("cancel", "stop an experiment for good"),
         ("results", "what an experiment found"),
     ]:
-        assert f"    {command:<11}{words}" in top, top
+        # One line per command, its help beside it (the column is as wide as the longest name).
+        assert re.search(rf"\n    {command} +{re.escape(words)}", top), top
     assert "spec" in helped("study") and "exact, complete spec" in helped("study")
