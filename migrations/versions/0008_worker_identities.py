@@ -2,7 +2,7 @@
 unverified, and rollbacks of experiments that used results of an identity later caught
 
 Revision ID: 0008
-Revises: 0005
+Revises: 0009
 Create Date: 2026-12-25 00:10:00.000000
 
 Frozen history, like 0001: every type and constraint name is spelled out here.
@@ -16,7 +16,7 @@ import sqlalchemy as sa
 
 # revision identifiers, used by Alembic.
 revision: str = "0008"
-down_revision: Union[str, Sequence[str], None] = "0005"
+down_revision: Union[str, Sequence[str], None] = "0009"
 branch_labels: Union[str, Sequence[str], None] = None
 depends_on: Union[str, Sequence[str], None] = None
 
