@@ -1,7 +1,7 @@
 """groups, tags, notes and archiving: sweeps submitted as one group; labels people put on runs
 
 Revision ID: 0006
-Revises: 0009
+Revises: 0008
 Create Date: 2026-12-25 00:00:00
 
 Four new tables, nothing changed in the existing ones: ``experiment_groups`` (a sweep: its
@@ -18,7 +18,7 @@ from alembic import op
 
 # revision identifiers, used by Alembic.
 revision: str = "0006"
-down_revision: str | Sequence[str] | None = "0009"
+down_revision: str | Sequence[str] | None = "0008"
 branch_labels: str | Sequence[str] | None = None
 depends_on: str | Sequence[str] | None = None
 

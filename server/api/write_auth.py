@@ -1,9 +1,10 @@
 """ASGI middleware: a write needs a valid bearer token before anything looks at its path.
 
 Every method but GET, HEAD and OPTIONS is a write, except ``POST /experiments/validate`` and
-``POST /sweeps/validate`` (reads that take a body, open unless ``UMEVO_AUTH_READS``). Without a valid token a write is
-answered 401, whatever its path holds: a control character, a malformed id, or no route at
-all, so a stranger learns nothing of which paths exist or what they accept. With one, the
+``POST /sweeps/validate`` (reads that take a body, open unless ``UMEVO_AUTH_READS``).
+Without a valid token a write is answered 401, whatever its path holds: a control
+character, a malformed id, or no route at all, so a stranger learns nothing of which paths
+exist or what they accept. With one, the
 request goes on to the path and body checks (``text_guard``) and to its route, whose
 ``require_writer`` checks the token again and says whose it is.
 """

@@ -21,6 +21,7 @@ from server.cli.service import add_service_commands
 from server.cli.study import add_study_command
 from server.cli.sweep import add_sweep_command
 from server.cli.tokens import add_token_commands
+from server.cli.worker_tokens import add_worker_token_commands
 from server.specs import SpecError, describe_validation_errors
 
 
@@ -143,6 +144,7 @@ def build_parser() -> argparse.ArgumentParser:
     add_label_commands(sub)
     add_study_command(sub)
     add_token_commands(sub)
+    add_worker_token_commands(sub)
     return parser
 
 

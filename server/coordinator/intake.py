@@ -17,15 +17,23 @@ from server.coordinator.state import (
     best_of,
     highest,
 )
+from server.coordinator.trust import Sender
 from server.execution.messages import BatchIds, BatchResult, EvaluationJob
-from server.execution.validate import InvalidResult, claimed_job_id, validate_result
+from server.execution.validate import (
+    DecodedJSON,
+    InvalidResult,
+    claimed_job_id,
+    validate_result,
+)
 from server.storage import (
     EvaluationRecord,
     NotFound,
 )
 from server.storage.records import VERIFICATION_FAILED
+from server.storage.trust_records import UNAUTHENTICATED
 
 log = logging.getLogger(__name__)
+MAX_SIGNED_BYTES = 8 * 1024 * 1024  # a failed result's signature is checked up to this size
 
 
 @dataclass(frozen=True)
@@ -57,18 +65,33 @@ class ResultIntake(Dispatching):
         try:
             result: BatchResult = validate_result(job, raw)
         except InvalidResult as error:
-            worker = raw.get("worker") if isinstance(raw, dict) else None
-            self._reject(job, str(error), worker if isinstance(worker, str) else None)
+            # Only an authenticated sender's failure spends one of the batch's attempts: an
+            # anonymous one could otherwise wear the batch out.
+            who = self._sender(raw)
+            if isinstance(who, str):
+                self._reject(job, f"{error} ({who})", _claimed_worker(raw), spend_attempt=False)
+            else:
+                self._reject(job, str(error), who.name if who else _claimed_worker(raw))
             return
-        if self._verifier is not None:
-            refusal = self._verifier.refusal(job, result, lambda: self._record(job))
-            if refusal is not None:
+        # Who sent it, before anything it says is believed.
+        sender = self._sender(raw)
+        if isinstance(sender, str):
+            self._reject(job, sender, _claimed_worker(raw), spend_attempt=False)
+            return
+        worker = result.worker
+        if self._verifier is not None and isinstance(sender, Sender):
+            verdict = self._verifier.check(job, result, lambda: self._record(job), sender)
+            if verdict.refusal is not None:
                 # No attempt is spent on a forgery: the batch's job is sent again as it is
                 # (its true answer may still come), so forgeries cannot wear the batch out.
-                self._reject(job, refusal, result.worker, spend_attempt=False)
-                if refusal.startswith(VERIFICATION_FAILED):  # quarantined just now
+                self._reject(job, verdict.refusal, sender.name, spend_attempt=False)
+                if verdict.refusal.startswith(VERIFICATION_FAILED):  # quarantined just now
                     self._recall(job.experiment_id, result.worker)
+                    self._taint_found(job.experiment_id)
                 return
+            worker = sender.name
+            if sender.identity_id is not None:
+                self._note_unverified(job, result, verdict.verified, sender.identity_id)
         records = [
             EvaluationRecord(
                 index=r.index,
@@ -85,13 +108,11 @@ class ResultIntake(Dispatching):
         if active is not None:
             fitness = _completed_fitness(active, job, records)
             if fitness is not None and self._complete_with(
-                active, LastResults(job, records, result.worker), fitness
+                active, LastResults(job, records, worker), fitness
             ):
                 return
         try:
-            stored = self.storage.record_results(
-                job.experiment_id, job.generation, records, result.worker
-            )
+            stored = self.storage.record_results(job.experiment_id, job.generation, records, worker)
         except NotFound:
             log.warning("result for a generation that does not exist: %s", job.job_id())
             return
@@ -103,6 +124,8 @@ class ResultIntake(Dispatching):
                 # another copy's values were kept instead, storage knows the highest.
                 best = max(r.fitness for r in records)
                 active.generation_best = max(active.generation_best, best) if every_value else None
+            if not every_value:
+                active.unverified_known = False  # which copy's values were kept: storage knows
             if active.fitness is not None:
                 if every_value:
                     for r in records:
@@ -112,6 +135,15 @@ class ResultIntake(Dispatching):
             if active.evaluated < active.size:
                 self._tidy(active, job.generation)
         self._event("stored", job)
+
+    def _sender(self, raw: object) -> Sender | str | None:
+        """Who sent ``raw`` (`trust.Identities`), why it is refused, or None where results
+        are not checked (the server's own local processes)."""
+        if self._verifier is None:
+            return None
+        if isinstance(raw, DecodedJSON) and raw.json_bytes > MAX_SIGNED_BYTES:
+            return f"{UNAUTHENTICATED}: {raw.json_bytes} bytes is too large to be a result"
+        return self._verifier.identities.authenticate(raw)
 
     def _reject(
         self, job: EvaluationJob, reason: str, worker: str | None, *, spend_attempt: bool = True
@@ -147,7 +179,9 @@ class ResultIntake(Dispatching):
         Every stored value is verified or below a verified one (this is how they were
         admitted), so the record is a verified value. From memory while this coordinator
         evaluates the generation; from storage otherwise (infinity once the generation is
-        complete: nothing of it can be stored any more, only spot checks apply).
+        complete: nothing of it can be stored any more, only spot checks apply). A value
+        below the record that becomes its generation's best, or an elite, is verified at the
+        boundary (`rollback.Rollbacks`) where it came from an identity.
         """
         active = self._active.get(job.experiment_id)
         if active is not None and active.counted_generation == job.generation:
@@ -165,6 +199,36 @@ class ResultIntake(Dispatching):
             return math.inf  # nothing can be stored for it
         return best_of(experiment.best_fitness, highest(stored))
 
+    def _note_unverified(
+        self, job: EvaluationJob, result: BatchResult, verified: tuple[int, ...], identity: str
+    ) -> None:
+        """Note which values an identity delivered that were not re-evaluated: if it is caught
+        later, the generations holding them are computed again (`rollback`), and its best and
+        elites among them are re-evaluated at the boundary. Written to storage before the
+        generation is told to the GA (at once for a generation this coordinator does not
+        count)."""
+        checked = set(verified)
+        unverified = [r.index for k, r in enumerate(result.results) if k not in checked]
+        if not unverified:
+            return
+        active = self._active.get(job.experiment_id)
+        if active is None or active.counted_generation != job.generation:
+            entry = (job.batch, identity, len(unverified))
+            self.storage.record_provenance(job.experiment_id, job.generation, [entry])
+            return
+        for index in unverified:
+            active.unverified.setdefault(index, identity)
+        key = (job.batch, identity)
+        active.pending_provenance[key] = max(active.pending_provenance.get(key, 0), len(unverified))
+
+    def _taint_found(self, experiment_id: str) -> None:
+        """An identity was caught: the experiment is looked at now, and rolled back first if
+        it stored results of the identity unverified."""
+        active = self._active.get(experiment_id)
+        if active is not None:
+            active.next_check = 0.0
+            active.next_storage_look = 0.0
+
     def _job_of(self, raw: object) -> EvaluationJob | None:
         """The job a raw result claims to answer, from memory or rebuilt from storage.
 
@@ -177,8 +241,12 @@ class ResultIntake(Dispatching):
         if job is not None:
             return job
         assert isinstance(raw, dict)
-        ids = BatchIds.model_validate({name: raw.get(name) for name in BatchIds.model_fields})
+        ids = BatchIds.model_validate(
+            {name: raw[name] for name in BatchIds.model_fields if name in raw}
+        )
         try:
+            if ids.epoch != self.storage.rollback_epoch(ids.experiment_id):
+                return None  # the chromosomes it answers were rolled back
             experiment = self.storage.get_experiment(ids.experiment_id)
             spec = ExperimentSpec.model_validate(experiment.spec)
             record = self.storage.get_generation(ids.experiment_id, ids.generation)
@@ -189,7 +257,7 @@ class ResultIntake(Dispatching):
         if task is None:
             return None
         chromosomes = self.storage.get_chromosomes(ids.experiment_id, ids.generation)
-        job = self._job_for(task, spec.model_dump(mode="json"), record.seed, chromosomes)
+        job = self._job_for(task, spec.model_dump(mode="json"), record.seed, chromosomes, ids.epoch)
         return job.model_copy(update={"attempt": ids.attempt})
 
 
@@ -214,3 +282,8 @@ def _completed_fitness(
         return None
     fitness.flags.writeable = False
     return fitness
+
+
+def _claimed_worker(raw: object) -> str | None:
+    worker = raw.get("worker") if isinstance(raw, dict) else None
+    return worker if isinstance(worker, str) else None

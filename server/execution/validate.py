@@ -29,11 +29,12 @@ from server.execution.messages import (
     EvaluationJob,
     IndividualResult,
 )
+from server.execution.signing import SIGNATURE_FIELDS
 
 MAX_RESULT_BYTES = 64 * 1024 * 1024
 SUM_REL_TOL = 1e-9  # numpy's pairwise sum may differ from another summation order by ulps
 SHARE_TOL = 1e-6
-_ID_FIELDS = ("experiment_id", "generation", "batch", "first_index", "attempt")
+_ID_FIELDS = ("experiment_id", "generation", "batch", "first_index", "attempt", "epoch")
 
 
 @dataclass(frozen=True)
@@ -78,6 +79,8 @@ def validate_result(
         raise InvalidResult(
             f"the result is a JSON {_json_kind(data)}, not an object with the BatchResult fields"
         )
+    # The signature is the envelope's (`signing`), checked before: not part of the result.
+    data = {k: v for k, v in data.items() if k not in SIGNATURE_FIELDS}
     if "error" in data:
         raise InvalidResult(_failure_reason(data))
     try:
@@ -103,19 +106,22 @@ def claimed_job_id(raw: object) -> str | None:
     if not isinstance(raw, Mapping):
         return None
     try:
-        ids = BatchIds.model_validate({k: raw.get(k) for k in _ID_FIELDS}, strict=True)
+        ids = BatchIds.model_validate({k: raw[k] for k in _ID_FIELDS if k in raw}, strict=True)
     except ValidationError:
         return None
     return ids.job_id()
 
 
 class DecodedJSON(dict[str, Any]):
-    """A JSON object decoded from ``json_bytes`` bytes of text: its size is checked without
-    encoding it again."""
+    """A JSON object decoded from ``json_bytes`` bytes of text (``text``, if kept): its size
+    and its signature are checked without encoding it again."""
 
-    def __init__(self, value: Mapping[str, Any], *, json_bytes: int) -> None:
+    def __init__(
+        self, value: Mapping[str, Any], *, json_bytes: int, text: bytes | None = None
+    ) -> None:
         super().__init__(value)
         self.json_bytes = json_bytes
+        self.text = text
 
 
 def _decode(raw: object, limit: int) -> object:

@@ -14,6 +14,7 @@ from server.api.schemas import (
     ExperimentDetail,
     ExperimentPageOut,
     ExperimentSummary,
+    RollbackOut,
     Timings,
     WorkerRejectionsOut,
 )
@@ -199,6 +200,17 @@ def detail(storage: Storage, record: ExperimentRecord) -> ExperimentDetail:
         ),
         **rejections(storage, record.id),
         error=record.error,
+        rollbacks=[
+            RollbackOut(
+                epoch=r.epoch,
+                from_generation=r.from_generation,
+                reached_generation=r.reached_generation,
+                identity=r.identity,
+                reason=r.reason,
+                at=r.created_at,
+            )
+            for r in storage.rollbacks(record.id)
+        ],
         note=labels.note,
         archived_at=labels.archived_at,
     )

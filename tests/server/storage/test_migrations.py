@@ -133,11 +133,11 @@ def test_upgrade_from_0001_fills_the_quantiles_of_complete_generations(
 def test_docs_name_the_next_free_revision_id_for_a_new_migration() -> None:
     # STORAGE.md told to autogenerate --rev-id 0003 after 0003 existed: a copied command
     # would have made a second 0003.
-    # Revision ids are handed out to work in parallel, so the head need not be the highest
-    # number (0006 follows 0009): the next free one is after the highest taken.
+    # Revision ids are handed out by task, so the head need not be the highest: the next free
+    # one is above every id taken.
     text = (REPO / "docs" / "STORAGE.md").read_text()
     documented = re.findall(r"--rev-id (\d{4})", text)
-    taken = [int(p.name[:4]) for p in (migrations_dir() / "versions").glob("[0-9]*_*.py")]
+    taken = [int(p.name[:4]) for p in (REPO / "migrations" / "versions").glob("[0-9]*.py")]
     assert documented == [f"{max(taken) + 1:04d}"]
 
 
