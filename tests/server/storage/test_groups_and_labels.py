@@ -43,6 +43,10 @@ def _fill(storage: SqlStorage, experiment_id: str) -> None:
         ga_state={},
         best=BestSoFar(fitness=3.0, generation=0, index=3),
     )
+    identity = f"id-{experiment_id}"
+    storage.add_worker_identity(identity, f"worker-{experiment_id}", "secret", "key")
+    storage.record_provenance(experiment_id, 0, [(0, identity, 1)])
+    storage.roll_back(experiment_id, 1, {}, None, identity=f"worker-{experiment_id}", reason="x")
     storage.update_labels(experiment_id, add_tags=["a", "b"], note="n", archived=True)
 
 
