@@ -131,6 +131,9 @@ def _run_here(sweep: Sweep, settings: Settings, processes: int, as_json: bool, e
                     progress.update(task, completed=done + record.current_generation)
                 done += point.spec.ga.generations
                 progress.update(task, completed=done)
+    except KeyboardInterrupt:
+        print(f"umevo: {_interrupted(storage, group, settings)}", file=sys.stderr)
+        return 130
     finally:
         coordinator.release_all()
         executor.close()
@@ -163,6 +166,20 @@ def _run_here(sweep: Sweep, settings: Settings, processes: int, as_json: bool, e
         print(f"umevo: {len(unfinished)} experiment(s) did not complete: {ids}", file=sys.stderr)
         return 1
     return 0
+
+
+def _interrupted(storage: Any, group: Any, settings: Settings) -> str:
+    """What an interrupted local sweep left stored, and how to go on."""
+    records = [storage.get_experiment(m.experiment_id) for m in group.members]
+    completed = sum(r.status.value == "completed" for r in records)
+    left = [r.id for r in records if not r.status.is_final]
+    return (
+        f"interrupted: sweep {group.id} has {completed} of {len(records)} experiments "
+        f"completed in {settings.resolved_database_url()}; the other {len(left)} are stored "
+        "unfinished, and a 'umevo serve' on this data directory runs them (its coordinator "
+        "picks up queued and running experiments); to drop them instead, cancel each "
+        "(umevo cancel ID with the server up, or the dashboard)"
+    )
 
 
 def _print_table(console: Console, sweep: Sweep, rows: list[dict[str, Any]]) -> None:
