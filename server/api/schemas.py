@@ -5,7 +5,7 @@ from __future__ import annotations
 from datetime import datetime
 from typing import Any, Literal
 
-from pydantic import BaseModel, Field
+from pydantic import BaseModel, ConfigDict, Field
 
 from server.storage.records import (
     ExperimentStatus,
@@ -281,6 +281,19 @@ class ArenaOut(BaseModel):
     sensor_range_m: float
     sensor_aperture_rad: float
     moving_obstacle_sensors: int = Field(description="moving obstacles carry the first n sensors")
+
+
+class ExtendIn(BaseModel):
+    """The body of ``POST /experiments/{id}/extend``."""
+
+    model_config = ConfigDict(extra="forbid")
+
+    generations: int = Field(
+        ge=1,
+        le=20_000,
+        description="the new total of generations (more than the stored spec's "
+        "ga.generations); the stored spec's ga.generations becomes this number",
+    )
 
 
 class SpecCheckOut(BaseModel):

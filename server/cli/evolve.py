@@ -4,8 +4,12 @@ summary and PNGs of the best individual's evaluation are `server.cli.summary`'s.
 from __future__ import annotations
 
 import json
+import signal
 import sys
+import threading
 import time
+from collections.abc import Iterator
+from contextlib import contextmanager, suppress
 from pathlib import Path
 from typing import Any
 
@@ -19,6 +23,9 @@ from server.cli.summary import print_summary, replay_best, summary_json, write_p
 from server.specs import load_spec_file
 from server.storage.records import ExperimentRecord, ExperimentStatus
 
+#: What ends `umevo run` cleanly: Ctrl-C, `kill`, and a closed terminal.
+STOP_SIGNALS = (signal.SIGINT, signal.SIGTERM, signal.SIGHUP)
+
 
 def run_spec_file(
     path: Path,
@@ -27,21 +34,31 @@ def run_spec_file(
     workers: int | None = None,
     yes: bool = False,
     command: str = "run",
+    resume: bool = False,
+    generations: int | None = None,
 ) -> int:
     """Store the experiment, drive it with the coordinator and local processes, summarise.
 
     The spec's estimated compute is printed first; above UMEVO_CONFIRM_CORE_HOURS nothing
-    starts unless ``yes`` (:class:`~server.cli.compute.NeedsConfirmation`).
+    starts unless ``yes`` (:class:`~server.cli.compute.NeedsConfirmation`). ``resume`` goes on
+    with the stored experiment of the same name instead of starting one
+    (`server.cli.resume`); ``generations`` replaces the spec's ``ga.generations``. A SIGINT
+    (Ctrl-C), SIGTERM or SIGHUP stops the run: its processes end, the experiment is paused,
+    and one line says what is stored and how to go on (exit 130).
     """
     from server.cli.compute import confirm_compute, estimate_line
+    from server.cli.resume import ResumeRefused, resume_target
     from server.cli.service import open_storage
     from server.coordinator import Coordinator
     from server.coordinator.background import config_from
+    from server.coordinator.identity import claim_identity
     from server.execution.local import LocalExecutor
     from server.heap import freeze_startup_heap
     from server.settings import get_settings
 
     spec = load_spec_file(path).spec
+    if generations is not None:
+        spec = with_generations(spec, generations)
     settings = get_settings()
     processes = settings.workers if workers is None else workers
     estimate = confirm_compute(spec, str(path), settings, yes, command)
@@ -50,32 +67,68 @@ def run_spec_file(
         estimate_line(estimate, processes or 1), markup=False, highlight=False, soft_wrap=True
     )
     storage = open_storage(settings, migrate=False)
-    experiment = storage.create_experiment(spec.model_dump(mode="json"), spec.seed, spec.name)
+    if resume:
+        try:
+            experiment = resume_target(storage, spec, str(path), generations is not None)
+        except ResumeRefused as refused:
+            print(f"umevo: {refused}", file=sys.stderr)
+            return 2
+        console.print(
+            f"resuming experiment {experiment.id} ({experiment.status}) at generation "
+            f"{experiment.current_generation} of {spec.ga.generations}",
+            markup=False,
+            highlight=False,
+        )
+    else:
+        experiment = storage.create_experiment(spec.model_dump(mode="json"), spec.seed, spec.name)
     started = time.perf_counter()
     executor = LocalExecutor(processes)
-    coordinator = Coordinator(storage, executor, config_from(settings))
+    # The deployment's identity (its data directory's lock): a run killed outright leaves its
+    # lease behind, and the next process of this data directory takes it back at once.
+    identity = claim_identity(settings.data_dir)
+    coordinator = Coordinator(
+        storage,
+        executor,
+        config_from(settings),
+        owner=identity.owner,
+        predecessors=identity.predecessors,
+    )
     freeze_startup_heap()
+    stop = threading.Event()
     try:
-        with Progress(
-            TextColumn("[bold]{task.description}"),
-            BarColumn(),
-            MofNCompleteColumn(),
-            TextColumn("best {task.fields[best]:.3f} m"),
-            TimeElapsedColumn(),
-            console=console,
-            disable=as_json,
-        ) as progress:
+        with (
+            stopping_on_signals(stop),
+            Progress(
+                TextColumn("[bold]{task.description}"),
+                BarColumn(),
+                MofNCompleteColumn(),
+                TextColumn("best {task.fields[best]:.3f} m"),
+                TimeElapsedColumn(),
+                console=console,
+                disable=as_json,
+            ) as progress,
+        ):
             task = progress.add_task(
-                f"{spec.name} ({experiment.id})", total=spec.ga.generations, best=0.0
+                f"{spec.name} ({experiment.id})",
+                total=spec.ga.generations,
+                completed=experiment.current_generation,
+                best=experiment.best_fitness or 0.0,
             )
-            while coordinator.step(only=experiment.id):
+            while not stop.is_set() and coordinator.step(only=experiment.id):
                 record = storage.get_experiment(experiment.id)
                 progress.update(
                     task, completed=record.current_generation, best=record.best_fitness or 0.0
                 )
+    except KeyboardInterrupt:  # a second Ctrl-C: stop at once, all the same
+        stop.set()
     finally:
+        if stop.is_set():
+            executor.terminate()
         coordinator.release_all()
         executor.close()
+        identity.release()
+    if stop.is_set():
+        return _interrupted(storage, experiment.id, str(path), generations)
     wall_s = time.perf_counter() - started
     record = storage.get_experiment(experiment.id)
     if record.status != ExperimentStatus.COMPLETED:
@@ -92,6 +145,58 @@ def run_spec_file(
         print_summary(console, result, best, wall_s, pictures)
         console.print(f"stored as experiment {experiment.id} in {settings.resolved_database_url()}")
     return 0
+
+
+def with_generations(spec: ExperimentSpec, generations: int) -> ExperimentSpec:
+    """``spec`` asking for ``generations`` (ValidationError naming ga.generations if out of
+    bounds)."""
+    data = spec.model_dump(mode="json")
+    data["ga"]["generations"] = generations
+    return ExperimentSpec.model_validate(data)
+
+
+@contextmanager
+def stopping_on_signals(stop: threading.Event) -> Iterator[None]:
+    """Within: SIGINT, SIGTERM and SIGHUP set ``stop`` (the run stops between two steps); a
+    second SIGINT raises KeyboardInterrupt, for a step that does not return soon (a batch
+    run inline)."""
+
+    def handle(signum: int, frame: object) -> None:
+        if stop.is_set() and signum == signal.SIGINT:
+            raise KeyboardInterrupt
+        stop.set()
+
+    previous = {sig: signal.signal(sig, handle) for sig in STOP_SIGNALS}
+    try:
+        yield
+    finally:
+        for sig, handler in previous.items():
+            signal.signal(sig, handler)
+
+
+def _interrupted(storage: Any, experiment_id: str, spec_path: str, generations: int | None) -> int:
+    """Pause the interrupted experiment and say in one line what is stored and how to go on."""
+    from server.cli.resume import go_on_command, stored_range
+    from server.events import experiment_event
+    from server.storage import InvalidTransition
+
+    record = storage.get_experiment(experiment_id)
+    if record.status in (ExperimentStatus.QUEUED, ExperimentStatus.RUNNING):
+        try:
+            record = storage.set_status(experiment_id, ExperimentStatus.PAUSED)
+            experiment_event("paused", experiment_id, record.current_generation, by="interrupt")
+        except InvalidTransition:  # it ended (completed, cancelled) in the meantime
+            record = storage.get_experiment(experiment_id)
+    total = record.spec["ga"]["generations"]
+    line = (
+        f"umevo: interrupted; experiment {record.id} is {record.status} with "
+        f"{stored_range(record)} stored ({record.current_generation}/{total})"
+    )
+    if record.status == ExperimentStatus.PAUSED:
+        line += f"; go on with: {go_on_command(spec_path, generations)}"
+    with suppress(OSError):  # the terminal is gone (SIGHUP): the stored state says it all
+        print(line, file=sys.stderr, flush=True)
+    return 130
 
 
 def _unfinished(record: ExperimentRecord, generations: int, database: str) -> str:

@@ -59,6 +59,8 @@ def _run(args: argparse.Namespace) -> int:
         workers=args.workers,
         yes=args.yes,
         command=args.command,
+        resume=getattr(args, "resume", False),
+        generations=getattr(args, "generations", None),
     )
 
 
@@ -114,6 +116,20 @@ def build_parser() -> argparse.ArgumentParser:
         "--workers", type=int, help="local evaluation processes (default UMEVO_WORKERS)"
     )
     run.add_argument("--yes", action="store_true", help=YES_HELP)
+    run.add_argument(
+        "--resume",
+        action="store_true",
+        help="go on with the stored experiment of this spec's name in this data directory "
+        "(an interrupted or paused run; with --generations, a finished one) instead of "
+        "starting a new one",
+    )
+    run.add_argument(
+        "--generations",
+        type=int,
+        metavar="N",
+        help="ask for N generations in all instead of the spec's ga.generations (with "
+        "--resume: extends a completed or cancelled experiment to N)",
+    )
     run.set_defaults(handler=_run)
 
     demo = sub.add_parser("demo", help="a small real experiment end to end (examples/demo.yaml)")

@@ -1,4 +1,4 @@
-"""`umevo submit | status | watch | results`: httpx clients of a running umevo server.
+"""`umevo submit | status | watch | results | extend`: httpx clients of a running umevo server.
 
 The server is ``--server`` (default ``UMEVO_SERVER`` or http://127.0.0.1:8000); the token is
 ``--token`` (default ``UMEVO_API_TOKEN``, else the token file of a local server's data_dir).
@@ -221,6 +221,19 @@ def _results(args: argparse.Namespace, client: Client, console: Console) -> int:
     return 0
 
 
+def _extend(args: argparse.Namespace, client: Client, console: Console) -> int:
+    before = client.experiment(args.id)
+    after = client.extend(args.id, args.generations)
+    console.print(
+        f"{after['id']} extended from {before['generations']} to {after['generations']} "
+        f"generations; {after['status']} at generation {after['current_generation']} "
+        f"(follow it with umevo watch {after['id']})",
+        markup=False,
+        highlight=False,
+    )
+    return 0
+
+
 # -- wiring ------------------------------------------------------------------------------------
 
 Command = Callable[[argparse.Namespace, Client, Console], int]
@@ -245,7 +258,7 @@ def _handler(command: Command) -> Callable[[argparse.Namespace], int]:
 
 
 def add_remote_commands(subparsers: Any) -> None:
-    """Add submit, status, watch and results to the ``umevo`` subcommand parsers."""
+    """Add submit, status, watch, results and extend to the ``umevo`` subcommand parsers."""
     common = argparse.ArgumentParser(add_help=False)
     common.add_argument(
         "--server",
@@ -290,3 +303,18 @@ def add_remote_commands(subparsers: Any) -> None:
     results.add_argument("id", help="the experiment's id (umevo status lists them)")
     results.add_argument("--json", action="store_true", help="print one JSON object")
     results.set_defaults(handler=_handler(_results))
+
+    extend = subparsers.add_parser(
+        "extend",
+        parents=[common],
+        help="give a completed, cancelled or paused experiment more generations",
+    )
+    extend.add_argument("id", help="the experiment's id (umevo status lists them)")
+    extend.add_argument(
+        "--generations",
+        type=int,
+        required=True,
+        metavar="N",
+        help="the new total of generations (more than it asks for now)",
+    )
+    extend.set_defaults(handler=_handler(_extend))

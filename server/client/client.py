@@ -176,6 +176,15 @@ class Client:
     def cancel(self, experiment_id: str) -> Any:
         return self._call("POST", f"/experiments/{_segment(experiment_id)}/cancel")
 
+    def extend(self, experiment_id: str, generations: int) -> Any:
+        """Give a completed, cancelled or paused experiment ``generations`` generations in
+        all; it goes on from its stored GA state (``POST /experiments/{id}/extend``)."""
+        return self._call(
+            "POST",
+            f"/experiments/{_segment(experiment_id)}/extend",
+            json={"generations": generations},
+        )
+
     def wait(
         self,
         experiment_id: str,

@@ -22,6 +22,7 @@ from server.coordinator.state import (
     CoordinatorConfig,
 )
 from server.coordinator.verify import SpotChecks, Verifier, warm_up
+from server.events import experiment_event
 from server.execution.base import Executor
 from server.execution.messages import EvaluationJob
 from server.storage import (
@@ -101,8 +102,11 @@ class CoordinatorBase:
     def _finish(
         self, experiment_id: str, status: ExperimentStatus, error: str | None = None
     ) -> None:
-        self.storage.set_status(experiment_id, status, error=error)
+        record = self.storage.set_status(experiment_id, status, error=error)
         ended = experiment_id in self._active  # (a completed run may be finished twice)
+        if ended and status in (ExperimentStatus.COMPLETED, ExperimentStatus.FAILED):
+            fields = {"error": error} if error else {"best": record.best_fitness}
+            experiment_event(str(status), experiment_id, record.current_generation, **fields)
         self._drop(experiment_id)
         if status.is_final and ended:  # its write-ahead log can go now (release_all waits)
             self._upkeep.submit(self._checkpoint, truncate=True)

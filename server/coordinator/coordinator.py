@@ -44,6 +44,7 @@ from server.coordinator.state import (
     Active,
     CoordinatorConfig,
 )
+from server.events import experiment_event
 from server.storage import (
     ExperimentRecord,
     ExperimentStatus,
@@ -177,6 +178,7 @@ class Coordinator(GenerationBoundary):
             return False
         if experiment.status == ExperimentStatus.QUEUED:
             self.storage.set_status(experiment.id, ExperimentStatus.RUNNING)
+            experiment_event("started", experiment.id, experiment.current_generation)
         # Finishing a generation flows straight into starting the next: no idle poll between.
         best = active.best_so_far = experiment.best_fitness
         just_completed = False

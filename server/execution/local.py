@@ -15,12 +15,14 @@ from __future__ import annotations
 import logging
 import multiprocessing
 import os
+import signal
 import socket
 import time
 from collections import deque
-from collections.abc import Sequence
+from collections.abc import Iterator, Sequence
 from concurrent.futures import FIRST_COMPLETED, Future, ProcessPoolExecutor, wait
 from concurrent.futures.process import BrokenProcessPool
+from contextlib import contextmanager
 from typing import Any
 
 import numpy as np
@@ -36,6 +38,8 @@ MAX_NICE = 19
 # paper-size generation in 8 jobs, 117 -> 106 ms of CPU in all; in 4, 101 -> 95; in 2 it
 # saved nothing (93 both ways) and made each generation 2.6 ms later.
 CARRY_FROM_JOBS = 3
+#: How long `LocalExecutor.terminate` waits for a pool process to end after each signal.
+TERMINATE_WAIT_S = 5.0
 
 
 class LocalExecutor:
@@ -72,11 +76,13 @@ class LocalExecutor:
         payload = job.to_json_dict()
         poses = _carried_trajectory(job)
         try:
-            future = self._get_pool().submit(_run_here, payload, poses)
+            with _sigint_blocked():
+                future = self._get_pool().submit(_run_here, payload, poses)
         except BrokenProcessPool:
             log.warning("the local process pool broke; starting a new one")
             self._discard_pool()
-            future = self._get_pool().submit(_run_here, payload, poses)
+            with _sigint_blocked():
+                future = self._get_pool().submit(_run_here, payload, poses)
         self._futures[job_id] = (job, future)
 
     def poll(self, timeout_s: float) -> list[object]:
@@ -120,6 +126,32 @@ class LocalExecutor:
         self._inline.clear()
         self._futures.clear()
         self._discard_pool()
+
+    def terminate(self) -> None:
+        """Close at once, ending the pool's processes mid-batch (SIGTERM, then SIGKILL for any
+        still alive after ``TERMINATE_WAIT_S``) instead of waiting for their batches: what an
+        interrupted run needs. Their batches are not lost: storage still holds them as
+        dispatched, and whoever resumes the experiment sends them again."""
+        pool = self._pool
+        self._closed = True
+        self._inline.clear()
+        self._futures.clear()
+        self._pool = None
+        if pool is None:
+            return
+        # ProcessPoolExecutor keeps its processes in `_processes` (pid -> Process); it has no
+        # public way to end them before Python 3.14's terminate_workers().
+        handles = dict(getattr(pool, "_processes", None) or {})
+        for process in handles.values():
+            if process.is_alive():
+                process.terminate()
+        for process in handles.values():
+            process.join(TERMINATE_WAIT_S)
+            if process.is_alive():
+                log.warning("pool process %s ignored SIGTERM; killing it", process.pid)
+                process.kill()
+                process.join(TERMINATE_WAIT_S)
+        pool.shutdown(wait=True, cancel_futures=True)
 
     def __enter__(self) -> LocalExecutor:
         return self
@@ -165,8 +197,28 @@ class LocalExecutor:
             raise RuntimeError("this LocalExecutor is closed; create a new one")
 
 
+@contextmanager
+def _sigint_blocked() -> Iterator[None]:
+    """SIGINT blocked in this thread while it submits: a pool's processes (and the forkserver
+    they are forked from) start here when it does, and inherit the blocked signal, so a
+    terminal's Ctrl-C, which reaches every process of its foreground group, never interrupts
+    them, not even while they are still importing, before `lower_priority` runs. Their parent
+    stops them (`LocalExecutor.terminate`). A SIGINT that arrives meanwhile is delivered to
+    this process when the block is lifted."""
+    previous = signal.pthread_sigmask(signal.SIG_BLOCK, {signal.SIGINT})
+    try:
+        yield
+    finally:
+        signal.pthread_sigmask(signal.SIG_SETMASK, previous)
+
+
 def lower_priority(nice: int) -> None:
-    """Lower this process's priority by ``nice`` (the pool's initializer)."""
+    """The pool's initializer: lower this process's priority by ``nice``, and leave SIGINT to
+    the process that made the pool. A terminal's Ctrl-C reaches every process of its
+    foreground group; the pool's processes would each print a KeyboardInterrupt traceback and
+    carry on with their batch, while their parent stops them itself
+    (:meth:`LocalExecutor.terminate`)."""
+    signal.signal(signal.SIGINT, signal.SIG_IGN)
     if nice > 0:
         os.nice(nice)  # the kernel stops at 19
 

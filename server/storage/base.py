@@ -97,6 +97,26 @@ class Storage(abc.ABC):
         The first move to running sets ``started_at``; a final status sets ``finished_at``.
         """
 
+    @abc.abstractmethod
+    def extend_experiment(
+        self,
+        experiment_id: str,
+        *,
+        expected_spec: Mapping[str, JSONValue],
+        spec: Mapping[str, JSONValue],
+        ga_state: Mapping[str, JSONValue] | None,
+        status: ExperimentStatus,
+    ) -> ExperimentRecord:
+        """Give the experiment a new spec and GA state (more generations) and ``status``, in
+        one transaction: the only way out of ``completed`` or ``cancelled``.
+
+        Allowed from completed, cancelled or paused to running, and from paused to paused.
+        ``Conflict`` unless the stored spec is still ``expected_spec`` (someone extended it
+        since it was read); ``InvalidTransition`` from any other status. Clears
+        ``finished_at``; the generations, individuals and best so far stay as stored. Calling
+        it again once done (the spec already ``spec``, the status ``status``) changes nothing.
+        """
+
     # -- leases (one coordinator works on an experiment at a time) -----------------------------
 
     @abc.abstractmethod

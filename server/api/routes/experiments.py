@@ -1,4 +1,4 @@
-"""Experiments: submit, list, read, cancel, pause and resume."""
+"""Experiments: submit, list, read, cancel, pause, resume and extend."""
 
 from __future__ import annotations
 
@@ -17,7 +17,7 @@ from server.api.deps import (
     require_reader,
 )
 from server.api.read_cache import JSONBytes, json_bytes
-from server.api.schemas import ExperimentDetail, ExperimentPageOut, SpecCheckOut
+from server.api.schemas import ExperimentDetail, ExperimentPageOut, ExtendIn, SpecCheckOut
 from server.api.services import experiments as service
 from server.api.services import spec_text
 from server.errors import ErrorResponse
@@ -159,3 +159,28 @@ def resume_experiment(
 ) -> ExperimentDetail:
     """Continue a paused experiment (a queued one stays queued). Owner or administrator only."""
     return service.steer(storage, experiment_id, "resume", actor)
+
+
+@router.post(
+    "/{experiment_id}/extend",
+    response_model=ExperimentDetail,
+    responses={
+        **_WRITE_ERRORS,
+        409: {
+            "model": ErrorResponse,
+            "description": "not completed, cancelled or paused; no more generations than "
+            "stored; or a fitness threshold ended it",
+        },
+    },
+)
+def extend_experiment(
+    experiment_id: ExperimentId,
+    body: ExtendIn,
+    storage: StorageDep,
+    settings: SettingsDep,
+    actor: Writer,
+) -> ExperimentDetail:
+    """Give a completed, cancelled or paused experiment more generations: ``generations`` is
+    the new total. It goes on from its stored GA state (running again; a paused one stays
+    paused), exactly as a run asked for that many from the start. Owner or administrator only."""
+    return service.extend(storage, settings, experiment_id, body.generations, actor)

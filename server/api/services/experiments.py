@@ -9,6 +9,7 @@ from typing import Any, Literal
 from pydantic import ValidationError
 
 from core.spec import ExperimentSpec
+from server import extension
 from server.api.schemas import (
     BestSoFarOut,
     ExperimentDetail,
@@ -18,9 +19,10 @@ from server.api.schemas import (
 )
 from server.api.token import is_admin
 from server.errors import ConflictError, ErrorItem, Forbidden, InvalidRequest
+from server.events import experiment_event
 from server.settings import Settings
 from server.storage.base import Storage
-from server.storage.errors import Conflict
+from server.storage.errors import Conflict, NotFound
 from server.storage.records import ExperimentRecord, ExperimentStatus
 
 MAX_PAGE = 200
@@ -85,6 +87,7 @@ def submit(
     """Store a validated spec as a queued experiment (or return the one its key created)."""
     check_server_limits(spec, settings)
     experiment_id = None if idempotency_key is None else experiment_id_for(owner, idempotency_key)
+    replayed = experiment_id is not None and _exists(storage, experiment_id)
     try:
         record = storage.create_experiment(
             spec.model_dump(mode="json"),
@@ -101,7 +104,17 @@ def submit(
             value=idempotency_key,
             fix="use a new Idempotency-Key for a new experiment",
         ) from exc
+    if not replayed:
+        experiment_event("submitted", record.id, 0, name=record.name, owner=owner)
     return detail(storage, record)
+
+
+def _exists(storage: Storage, experiment_id: str) -> bool:
+    try:
+        storage.get_experiment(experiment_id)
+    except NotFound:
+        return False
+    return True
 
 
 # -- reading -----------------------------------------------------------------------------------
@@ -196,6 +209,7 @@ def page(
 
 # -- steering ----------------------------------------------------------------------------------
 
+_EVENT = {"cancel": "cancelled", "pause": "paused", "resume": "resumed"}
 _TARGET = {
     "cancel": ExperimentStatus.CANCELLED,
     "pause": ExperimentStatus.PAUSED,
@@ -216,6 +230,22 @@ def check_owner(record: ExperimentRecord, actor: str, action: str) -> None:
     )
 
 
+def extend(
+    storage: Storage, settings: Settings, experiment_id: str, generations: int, actor: str
+) -> ExperimentDetail:
+    """More generations for a completed, cancelled or paused experiment (`server.extension`);
+    the new spec is checked against the server's limits like a submission."""
+    current = storage.get_experiment(experiment_id)
+    check_owner(current, actor, "extend")
+    extension.check_extendable(current, generations)
+    check_server_limits(
+        ExperimentSpec.model_validate(extension.extended_spec(current, generations)), settings
+    )
+    paused = current.status == ExperimentStatus.PAUSED
+    status = ExperimentStatus.PAUSED if paused else ExperimentStatus.RUNNING
+    return detail(storage, extension.extend(storage, current, generations, status))
+
+
 def steer(storage: Storage, experiment_id: str, action: Action, actor: str) -> ExperimentDetail:
     """Cancel, pause or resume; an invalid move raises ``InvalidTransition`` (409).
 
@@ -226,4 +256,7 @@ def steer(storage: Storage, experiment_id: str, action: Action, actor: str) -> E
     check_owner(current, actor, action)
     if action == "resume" and current.status == ExperimentStatus.QUEUED:
         return detail(storage, current)
-    return detail(storage, storage.set_status(experiment_id, _TARGET[action]))
+    record = storage.set_status(experiment_id, _TARGET[action])
+    if record.status != current.status:
+        experiment_event(_EVENT[action], record.id, record.current_generation, by=actor)
+    return detail(storage, record)

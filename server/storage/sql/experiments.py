@@ -9,7 +9,7 @@ from typing import Any
 from sqlalchemy import func, select, update
 
 from server.storage import codec
-from server.storage.errors import Conflict, InvalidArgument
+from server.storage.errors import Conflict, InvalidArgument, InvalidTransition
 from server.storage.models import (
     ID_LENGTH,
     NAME_LENGTH,
@@ -31,6 +31,14 @@ from server.storage.sql._base import (
     lease_available,
     rows_changed,
 )
+
+_S = ExperimentStatus
+#: The moves `extend_experiment` makes (the lifecycle's `set_status` never leaves a final one).
+EXTEND_TARGETS: Mapping[ExperimentStatus, tuple[ExperimentStatus, ...]] = {
+    _S.COMPLETED: (_S.RUNNING,),
+    _S.CANCELLED: (_S.RUNNING,),
+    _S.PAUSED: (_S.RUNNING, _S.PAUSED),
+}
 
 
 class ExperimentsMixin(SqlBase):
@@ -129,6 +137,56 @@ class ExperimentsMixin(SqlBase):
                 row.started_at = now
             if new.is_final and row.finished_at is None:
                 row.finished_at = now
+            session.flush()
+            return codec.experiment_record(row)
+
+    def extend_experiment(
+        self,
+        experiment_id: str,
+        *,
+        expected_spec: Mapping[str, JSONValue],
+        spec: Mapping[str, JSONValue],
+        ga_state: Mapping[str, JSONValue] | None,
+        status: ExperimentStatus,
+    ) -> ExperimentRecord:
+        for name, value in (("expected_spec", expected_spec), ("spec", spec)):
+            if not isinstance(value, Mapping):
+                raise InvalidArgument(f"{name} must be a mapping, not {type(value).__name__}")
+        return self._extend_experiment(
+            experiment_id,
+            codec.to_json(dict(expected_spec), "expected_spec"),
+            codec.to_json(dict(spec), "spec"),
+            codec.to_json_or_none(None if ga_state is None else dict(ga_state), "ga_state"),
+            ExperimentStatus(status),
+        )
+
+    @retrying
+    def _extend_experiment(
+        self, experiment_id: str, expected: str, spec: str, ga_state: str | None, new: Any
+    ) -> ExperimentRecord:
+        with self._write() as session:
+            row = experiment_row(session, experiment_id, lock=True)
+            current = ExperimentStatus(row.status)
+            if row.spec == spec and current == new:
+                return codec.experiment_record(row)  # done already: a retry
+            if new not in EXTEND_TARGETS.get(current, ()):
+                raise InvalidTransition(
+                    experiment_id,
+                    current.value,
+                    new.value,
+                    "only a completed, cancelled or paused experiment can be given more "
+                    "generations",
+                )
+            if row.spec != expected:
+                raise Conflict(
+                    f"experiment {experiment_id!r} was changed since it was read (its spec is "
+                    "no longer the one this extension started from); read it and try again"
+                )
+            row.spec = spec
+            row.ga_state = ga_state
+            row.status = new.value
+            row.finished_at = None
+            row.updated_at = self._now()
             session.flush()
             return codec.experiment_record(row)
 

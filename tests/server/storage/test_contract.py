@@ -173,6 +173,51 @@ def test_status_transitions_are_enforced(storage: SqlStorage) -> None:
     assert storage.get_experiment(exp).status == ExperimentStatus.COMPLETED
 
 
+def test_extending_reopens_a_completed_or_cancelled_experiment_only_from_the_spec_read(
+    storage: SqlStorage,
+) -> None:
+    exp = new_experiment(storage).id
+    storage.set_status(exp, ExperimentStatus.RUNNING)
+    with pytest.raises(InvalidTransition, match="'running' to 'running'"):
+        storage.extend_experiment(
+            exp,
+            expected_spec=SPEC,
+            spec={**SPEC, "more": 1},
+            ga_state=None,
+            status=ExperimentStatus.RUNNING,
+        )
+    storage.set_status(exp, ExperimentStatus.COMPLETED)
+    longer = {**SPEC, "more": 1}
+    with pytest.raises(Conflict, match="changed since it was read"):
+        storage.extend_experiment(
+            exp,
+            expected_spec={"not": "it"},
+            spec=longer,
+            ga_state=None,
+            status=ExperimentStatus.RUNNING,
+        )
+    state = {"generation": 3}
+    again = storage.extend_experiment(
+        exp, expected_spec=SPEC, spec=longer, ga_state=state, status=ExperimentStatus.RUNNING
+    )
+    assert (again.status, again.spec, again.ga_state) == (ExperimentStatus.RUNNING, longer, state)
+    assert again.finished_at is None
+    # A retry of the same extension changes nothing; a final status still is final to set_status.
+    assert (
+        storage.extend_experiment(
+            exp, expected_spec=SPEC, spec=longer, ga_state=state, status=ExperimentStatus.RUNNING
+        )
+        == again
+    )
+    storage.set_status(exp, ExperimentStatus.CANCELLED)
+    with pytest.raises(InvalidTransition):
+        storage.set_status(exp, ExperimentStatus.RUNNING)
+    with pytest.raises(InvalidTransition, match="'cancelled' to 'paused'"):
+        storage.extend_experiment(
+            exp, expected_spec=longer, spec=SPEC, ga_state=None, status=ExperimentStatus.PAUSED
+        )
+
+
 def test_failing_an_experiment_stores_the_error(storage: SqlStorage) -> None:
     exp = new_experiment(storage).id
     failed = storage.set_status(exp, ExperimentStatus.FAILED, error="worker crashed: boom")
