@@ -230,6 +230,7 @@ def _extend(args: argparse.Namespace, client: Client, console: Console) -> int:
         f"(follow it with umevo watch {after['id']})",
         markup=False,
         highlight=False,
+        soft_wrap=True,
     )
     return 0
 

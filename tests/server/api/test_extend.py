@@ -84,3 +84,32 @@ def test_a_run_that_its_fitness_threshold_ended_is_not_extended(client: TestClie
     assert "reached ga.fitness_threshold=-1.0" in item["message"]
     assert "would have stopped there too" in item["message"]
     assert storage.get_experiment(experiment_id).status == ExperimentStatus.COMPLETED
+
+
+def test_umevo_extend_says_from_what_to_what_and_refusals_name_the_fix(
+    client: TestClient, capsys: pytest.CaptureFixture[str], monkeypatch: pytest.MonkeyPatch
+) -> None:
+    import argparse
+
+    from server.cli import remote
+    from server.client import Client
+
+    client.headers.update(AUTH)
+    monkeypatch.setattr(remote, "make_client", lambda args: Client(client))
+
+    def umevo(*argv: str) -> int:
+        parser = argparse.ArgumentParser(prog="umevo")
+        remote.add_remote_commands(parser.add_subparsers(dest="command", required=True))
+        args = parser.parse_args(argv)
+        return int(args.handler(args))
+
+    experiment_id = submit(client, SPEC)
+    assert umevo("extend", experiment_id, "--generations", "9") == 2
+    err = capsys.readouterr().err
+    assert "queued" in err and "cannot be extended" in err and "pause it first" in err
+    run_to_the_end(storage_of(client), experiment_id)
+    assert umevo("extend", experiment_id, "--generations", "9") == 0
+    assert capsys.readouterr().out.strip() == (
+        f"{experiment_id} extended from 4 to 9 generations; running at generation 4 "
+        f"(follow it with umevo watch {experiment_id})"
+    )

@@ -67,5 +67,10 @@ def test_ctrl_c_during_a_run_is_one_line_and_exit_130(
     path = write(tmp_path / "tiny.yaml", TINY)
     assert main(["run", path, "--out", str(tmp_path / "out")]) == 130
     err = capsys.readouterr().err
-    assert err.strip().splitlines()[-1] == "umevo: interrupted"
+    last = err.strip().splitlines()[-1]
+    assert last.startswith("umevo: interrupted; experiment exp-")
+    assert last.endswith(
+        f"is paused with no complete generation yet stored (0/2); go on with: umevo run {path} "
+        "--resume"
+    )
     assert "Traceback" not in err

@@ -17,6 +17,7 @@ from pathlib import Path
 import pytest
 
 from server.storage import ExperimentStatus, SqlStorage, sqlite_url_for
+from tests.e2e.support import SPEC as E2E_SPEC
 from tests.e2e.support import assert_same_run, reference_run, stored_run
 from tests.serving import REPO
 
@@ -177,3 +178,62 @@ def _id(interrupted: Interrupted) -> str:
         return storage.list_experiments().items[0].id
     finally:
         storage.close()
+
+
+TINY_YAML = (
+    "name: e2e\nseed: 3\nga: {population_size: 8, generations: 4}\n"
+    "evaluation: {copies: 2, steps: 120, battery_life_s: 1.5}\n"
+)
+
+
+def test_resume_with_more_generations_extends_a_finished_run_to_the_longer_run_bit_for_bit(
+    tmp_path: Path,
+) -> None:
+    spec_path = tmp_path / "e2e.yaml"
+    spec_path.write_text(TINY_YAML)
+    data_dir = tmp_path / "data"
+    first = umevo(["run", str(spec_path), "--workers", "1", "--json"], data_dir)
+    _, stderr = first.communicate(timeout=START_TIMEOUT_S)
+    assert first.returncode == 0, stderr
+    again = umevo(
+        ["run", str(spec_path), "--resume", "--generations", "7", "--workers", "1", "--json"],
+        data_dir,
+    )
+    stdout, stderr = again.communicate(timeout=START_TIMEOUT_S)
+    assert again.returncode == 0, stderr
+    experiment_id = json.loads(stdout)["experiment_id"]
+    assert f"resuming experiment {experiment_id} (running) at generation 4 of 7" in stderr
+    storage = SqlStorage.from_url(sqlite_url_for(data_dir))
+    try:
+        record = storage.get_experiment(experiment_id)
+        assert (record.status, record.spec["ga"]["generations"]) == (
+            ExperimentStatus.COMPLETED,
+            7,
+        )
+        want = {**E2E_SPEC, "ga": {**E2E_SPEC["ga"], "generations": 7}}
+        assert_same_run(stored_run(storage, experiment_id), reference_run(want))
+    finally:
+        storage.close()
+
+
+def test_resume_refuses_a_spec_that_differs_from_the_stored_one_naming_the_fields(
+    tmp_path: Path,
+) -> None:
+    data_dir = tmp_path / "data"
+    spec_path = tmp_path / "e2e.yaml"
+    spec_path.write_text(TINY_YAML)
+    first = umevo(["run", str(spec_path), "--workers", "1", "--json"], data_dir)
+    _, stderr = first.communicate(timeout=START_TIMEOUT_S)
+    assert first.returncode == 0, stderr
+    spec_path.write_text(TINY_YAML.replace("seed: 3", "seed: 4").replace("steps: 120", "steps: 99"))
+    again = umevo(["run", str(spec_path), "--resume", "--generations", "7"], data_dir)
+    _, stderr = again.communicate(timeout=START_TIMEOUT_S)
+    assert again.returncode == 2
+    line = stderr.strip().splitlines()[-1]
+    assert line.startswith(f"umevo: {spec_path} is not the spec of the stored experiment exp-")
+    assert "evaluation.steps (stored 120, SPEC 99); seed (stored 3, SPEC 4)" in line
+    assert "Traceback" not in stderr
+    missing = umevo(["run", str(spec_path), "--resume"], tmp_path / "elsewhere")
+    _, stderr = missing.communicate(timeout=START_TIMEOUT_S)
+    assert missing.returncode == 2
+    assert "no experiment named 'e2e' is stored in this data directory" in stderr
