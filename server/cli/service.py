@@ -3,6 +3,8 @@
 from __future__ import annotations
 
 import argparse
+import copy
+import logging
 import signal
 import sys
 import threading
@@ -13,6 +15,8 @@ from typing import Any
 
 from server.heap import freeze_startup_heap
 from server.settings import Settings, get_settings
+
+UMEVO_LOGGER = "umevo"
 
 
 def open_storage(settings: Settings, migrate: bool) -> Any:
@@ -112,6 +116,7 @@ def _serve(args: argparse.Namespace) -> int:
         host=args.host or settings.host,
         port=args.port or settings.port,
         log_level="info",
+        log_config=serve_log_config(),
         # Clients close idle pooled connections themselves before this (their expiry is
         # shorter), so none sends a request on a connection the server is closing.
         timeout_keep_alive=settings.keep_alive_s,
@@ -119,12 +124,38 @@ def _serve(args: argparse.Namespace) -> int:
     return 0
 
 
+def serve_log_config() -> dict[str, Any]:
+    """uvicorn's logging, and the service's own ``umevo.*`` loggers (experiment events, the
+    coordinator's lines, the API's) at INFO through the same handler."""
+    from uvicorn.config import LOGGING_CONFIG
+
+    config = copy.deepcopy(LOGGING_CONFIG)
+    config["loggers"][UMEVO_LOGGER] = {"handlers": ["default"], "level": "INFO", "propagate": False}
+    return config
+
+
+def show_umevo_logs() -> None:
+    """The ``umevo.*`` loggers at INFO on stderr, for a process without uvicorn."""
+    handler = logging.StreamHandler(sys.stderr)
+    handler.setFormatter(logging.Formatter("%(levelname)s: %(message)s"))
+    logger = logging.getLogger(UMEVO_LOGGER)
+    logger.addHandler(handler)
+    logger.setLevel(logging.INFO)
+    logger.propagate = False
+
+
 def _coordinator(args: argparse.Namespace) -> int:
-    from server.coordinator.background import deployment_coordinator, run_loop
+    from server.coordinator.background import (
+        announce_left_running,
+        deployment_coordinator,
+        run_loop,
+    )
 
     settings = get_settings()
+    show_umevo_logs()
     storage = open_storage(settings, migrate=False)
     coordinator, identity = deployment_coordinator(storage, settings)
+    announce_left_running(storage, identity.predecessors)
     executor = coordinator.executor
     stop = threading.Event()
     for sig in (signal.SIGINT, signal.SIGTERM):
@@ -132,7 +163,7 @@ def _coordinator(args: argparse.Namespace) -> int:
     freeze_startup_heap()
     print(f"umevo coordinator {coordinator.owner} started", file=sys.stderr, flush=True)
     try:
-        run_loop(coordinator, stop)
+        run_loop(coordinator, stop, settings.redis_url)
     finally:
         executor.close()
         storage.checkpoint(truncate=True)

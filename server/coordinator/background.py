@@ -5,14 +5,16 @@ from __future__ import annotations
 
 import logging
 import threading
+from datetime import UTC, datetime
 
+from server.coordinator.backoff import Backoff
 from server.coordinator.coordinator import Coordinator, CoordinatorConfig
 from server.coordinator.identity import Identity, claim_identity
 from server.execution import make_executor
 from server.settings import Settings
-from server.storage import SchemaNotReady, Storage
+from server.storage import ExperimentStatus, SchemaNotReady, Storage
 
-log = logging.getLogger(__name__)
+log = logging.getLogger("umevo.coordinator")
 IDLE_WAIT_S = 0.25
 
 
@@ -50,25 +52,58 @@ def deployment_coordinator(storage: Storage, settings: Settings) -> tuple[Coordi
     return coordinator, identity
 
 
-def run_loop(coordinator: Coordinator, stop: threading.Event) -> None:
-    """Step until stop is set; a failing step is logged and retried, never fatal. A schema
-    gone missing (the operator's fix, not a bug) is logged once, as one line naming it."""
+def run_loop(coordinator: Coordinator, stop: threading.Event, redis_url: str | None = None) -> None:
+    """Step until stop is set; a failing step is logged and retried, never fatal, after an
+    exponential back-off with one line per wait (`backoff.Backoff`: an unreachable Redis at
+    ``redis_url`` is named with its fix, never a traceback). A schema gone missing (the
+    operator's fix, not a bug) is logged once, as one line naming it."""
     told: str | None = None
+    backoff = Backoff(redis_url)
     while not stop.is_set():
+        wait_s = IDLE_WAIT_S
         try:
             busy = coordinator.step()
             told = None
+            backoff.succeeded()
         except SchemaNotReady as exc:
             if str(exc) != told:
                 log.error("coordinator waiting: %s", exc)
                 told = str(exc)
             busy = False
-        except Exception:  # the loop must survive a database blip; the step is idempotent
-            log.exception("coordinator step failed; retrying")
+        except Exception as exc:  # the loop must survive a blip; the step is idempotent
+            wait_s = backoff.failed(exc)
             busy = False
         if not busy:
-            stop.wait(IDLE_WAIT_S)
+            stop.wait(wait_s)
     coordinator.release_all()
+
+
+def announce_left_running(storage: Storage, predecessors: tuple[str, ...]) -> None:
+    """One log line for each experiment left running by a process of this deployment that
+    has ended (a `umevo run` killed outright, an earlier `umevo serve`), or whose lease has
+    expired: this coordinator resumes it."""
+    ended = set(predecessors)
+    now = datetime.now(UTC)
+    for record in storage.list_experiments(status=ExperimentStatus.RUNNING, limit=200).items:
+        holder, expires = record.lease_owner, record.lease_expires_at
+        if holder is not None and holder not in ended and expires is not None and expires > now:
+            continue  # a live coordinator works on it
+        why = (
+            "no process holds it"
+            if holder is None
+            else f"its last coordinator {holder} has ended"
+            if holder in ended
+            else f"the lease of its last coordinator {holder} has expired"
+        )
+        log.warning(
+            "experiment %s (%r) was left running at generation %d (%s): this coordinator "
+            "resumes it; pause it (dashboard, POST /experiments/%s/pause) to stop it",
+            record.id,
+            record.name,
+            record.current_generation,
+            why,
+            record.id,
+        )
 
 
 class BackgroundCoordinator:
@@ -78,9 +113,10 @@ class BackgroundCoordinator:
         self.coordinator, self._identity = deployment_coordinator(storage, settings)
         self.executor = self.coordinator.executor
         self._stop = threading.Event()
+        announce_left_running(storage, self._identity.predecessors)
         self._thread = threading.Thread(
             target=run_loop,
-            args=(self.coordinator, self._stop),
+            args=(self.coordinator, self._stop, settings.redis_url),
             name="umevo-coordinator",
             daemon=True,
         )
