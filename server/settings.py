@@ -66,6 +66,14 @@ class Settings(BaseSettings):
         description="how often an RQ worker beats its heartbeat; it counts as dead (gone from "
         "/workers, its batch re-dispatched) 3 beats after its last",
     )
+    worker_redis_give_up_s: float = Field(
+        default=300.0,
+        ge=0,
+        le=7 * 86_400,
+        description="how long an RQ worker keeps trying to reach Redis (at start, or after "
+        "losing it) before it exits with status 69 and a message naming the URL and the fix; "
+        "0: it never gives up",
+    )
     poll_interval_s: float = Field(default=0.05, gt=0, le=10, description="coordinator result poll")
     max_population: int = Field(default=2_000, ge=2, le=10_000)
     max_generations: int = Field(default=20_000, ge=1, le=20_000)

@@ -33,6 +33,7 @@ from __future__ import annotations
 
 import logging
 import math
+import re
 import threading
 import time
 from collections.abc import Sequence
@@ -62,8 +63,18 @@ RECONNECT_S = 1.0  # how often a worker that lost Redis tries again
 #: Exit status of a worker stopped by RQ's shutdown command over Redis (a SIGTERM stop is 0):
 #: EX_TEMPFAIL, "try again later", so that `restart: on-failure` policies restart it.
 SHUTDOWN_COMMAND_EXIT_STATUS = 75
+#: Exit status of a worker that gave up on an unreachable Redis: EX_UNAVAILABLE.
+REDIS_GAVE_UP_EXIT_STATUS = 69
+#: How long a worker keeps trying to reach Redis before it gives up (UMEVO_WORKER_REDIS_GIVE_UP_S).
+REDIS_GIVE_UP_S = 300.0
 
 log = logging.getLogger(__name__)
+
+
+class RedisUnreachableError(Exception):
+    """The worker gave up: Redis did not answer for its whole give-up time."""
+
+    exit_status = REDIS_GAVE_UP_EXIT_STATUS
 
 
 class ShutdownCommandError(Exception):
@@ -250,13 +261,16 @@ def run_worker(
     name: str | None = None,
     reconnect_s: float = RECONNECT_S,
     heartbeat_s: float = HEARTBEAT_S,
+    give_up_s: float = REDIS_GIVE_UP_S,
 ) -> bool:
     """Work on ``queues`` until stopped (or until they are empty, with ``burst``); returns
     whether any job was processed.
 
     Losing Redis (a restart, a cut link) does not end the worker: it reconnects every
     ``reconnect_s`` seconds and registers again (under a fresh name if its old registration
-    is still alive); the coordinator re-dispatches whatever was lost with Redis.
+    is still alive); the coordinator re-dispatches whatever was lost with Redis. Once Redis
+    has not answered for ``give_up_s`` seconds in a row (0: never), it raises
+    `RedisUnreachableError` naming the URL and the fix.
 
     Raises `ShutdownCommandError` once stopped if the stop came as RQ's shutdown command over
     Redis rather than as a signal.
@@ -266,7 +280,7 @@ def run_worker(
     stop = threading.Event()
     commanded = threading.Event()
     processed = _work_until_stopped(
-        redis_url, queues, burst, name, reconnect_s, stop, commanded, heartbeat_s
+        redis_url, queues, burst, name, reconnect_s, stop, commanded, heartbeat_s, give_up_s
     )
     if commanded.is_set():
         message = (
@@ -287,14 +301,18 @@ def _work_until_stopped(
     stop: threading.Event,
     commanded: threading.Event,
     heartbeat_s: float = HEARTBEAT_S,
+    give_up_s: float = REDIS_GIVE_UP_S,
 ) -> bool:
     attempt = 0
     processed = False
+    failing_since: float | None = None
     while not stop.is_set():
         connection = Redis.from_url(redis_url)
         this_name = name if attempt == 0 or name is None else f"{name}-{attempt}"
         umevo_worker: UmevoWorker | None = None
         try:
+            connection.ping()  # the give-up time counts from the first unanswered try
+            failing_since = None
             umevo_worker = UmevoWorker(
                 list(queues), name=this_name, connection=connection, heartbeat_s=heartbeat_s
             )
@@ -309,8 +327,23 @@ def _work_until_stopped(
             if not stop.is_set():
                 log.warning("the work loop ended without a stop request; reconnecting")
         except (RedisConnectionError, RedisTimeoutError) as exc:
+            now = time.monotonic()
+            failing_since = now if failing_since is None else failing_since
+            if give_up_s > 0 and now - failing_since >= give_up_s:
+                message = (
+                    f"giving up: Redis at {_shown(redis_url)} has not answered for "
+                    f"{now - failing_since:.0f} s (UMEVO_WORKER_REDIS_GIVE_UP_S={give_up_s:g}): "
+                    f"{str(exc).rstrip('.')}. Start redis-server there or correct "
+                    "UMEVO_REDIS_URL (or --redis-url), then start the worker again"
+                )
+                raise RedisUnreachableError(message) from None
             log.warning(
-                "lost Redis at %s (%s); reconnecting in %.1f s", redis_url, exc, reconnect_s
+                "Redis at %s does not answer (%s); trying again in %.1f s (giving up after %g s "
+                "without it, UMEVO_WORKER_REDIS_GIVE_UP_S)",
+                _shown(redis_url),
+                exc,
+                reconnect_s,
+                give_up_s,
             )
         except StopRequested:  # a SIGTERM caught outside RQ's own loop
             stop.set()
@@ -324,3 +357,8 @@ def _work_until_stopped(
         except StopRequested:
             stop.set()
     return processed
+
+
+def _shown(url: str) -> str:
+    """``url`` with its password replaced by ``***``, for logs."""
+    return re.sub(r"(//[^/@:]*:)[^/@]*@", r"\1***@", url)

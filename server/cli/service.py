@@ -174,8 +174,9 @@ def _coordinator(args: argparse.Namespace) -> int:
 
 def _worker(args: argparse.Namespace) -> int:
     """0 when stopped by a signal (or an emptied queue with --burst); 75 when stopped by RQ's
-    shutdown command over Redis, so that `restart: on-failure` policies restart it."""
-    from worker.worker import ShutdownCommandError, run_worker
+    shutdown command over Redis, so that `restart: on-failure` policies restart it; 69 when
+    Redis did not answer for UMEVO_WORKER_REDIS_GIVE_UP_S."""
+    from worker.worker import RedisUnreachableError, ShutdownCommandError, run_worker
 
     settings = get_settings()
     url = args.redis_url or settings.redis_url
@@ -188,9 +189,13 @@ def _worker(args: argparse.Namespace) -> int:
             burst=args.burst,
             name=args.name,
             heartbeat_s=settings.worker_heartbeat_s,
+            give_up_s=settings.worker_redis_give_up_s,
         )
     except ShutdownCommandError as stopped:
         return stopped.exit_status
+    except RedisUnreachableError as gave_up:
+        print(f"umevo: {gave_up}", file=sys.stderr)
+        return gave_up.exit_status
     return 0
 
 

@@ -24,11 +24,13 @@ def shown_url(url: str) -> str:
     return re.sub(r"(//[^/@:]*:)[^/@]*@", r"\1***@", url)
 
 
-def redis_fix(url: str | None) -> str:
-    where = f"Redis at {shown_url(url)}" if url else "Redis"
+def redis_problem(url: str | None, exc: Exception) -> str:
+    """What is wrong with Redis and the fix, in one line without the wait."""
+    where = f"Redis at {shown_url(url)} (UMEVO_REDIS_URL)" if url else "Redis"
     return (
-        f"{where} (UMEVO_REDIS_URL): start redis-server there, or correct UMEVO_REDIS_URL "
-        "(unset it to evaluate in local processes instead)"
+        f"cannot reach {where}: {_one_line(exc).rstrip('.')}; nothing is dispatched until it "
+        "answers. Fix: start redis-server there, or correct UMEVO_REDIS_URL (unset, the server "
+        "evaluates in local processes)"
     )
 
 
@@ -46,10 +48,8 @@ class Backoff:
         self.failures += 1
         if isinstance(exc, REDIS_ERRORS):
             log.error(
-                "cannot reach %s: %s; nothing is dispatched until it answers; retrying in "
-                "%.1f s (failure %d)",
-                redis_fix(self.redis_url),
-                _one_line(exc),
+                "%s; retrying in %.1f s (failure %d)",
+                redis_problem(self.redis_url, exc),
                 wait_s,
                 self.failures,
             )

@@ -14,7 +14,7 @@ import httpx
 
 from server.storage import ExperimentStatus, SqlStorage, sqlite_url_for
 from tests.server.cli.test_run_resume import SPEC_YAML, START_TIMEOUT_S, stored_generations, umevo
-from tests.serving import serving
+from tests.serving import free_port, serving, start_serve, stop
 
 TOKEN = "log-test-token"
 AUTH = {"Authorization": f"Bearer {TOKEN}"}
@@ -100,3 +100,27 @@ def test_the_server_log_has_one_line_per_experiment_event(tmp_path: Path) -> Non
     ], log
     steered = [e.split()[0] for e in events(log, long_id) if not e.startswith("started")]
     assert steered == ["submitted", "paused", "resumed", "cancelled"], log
+
+
+def test_a_server_told_to_use_an_unreachable_redis_logs_one_line_per_growing_back_off(
+    tmp_path: Path,
+) -> None:
+    url = f"redis://:secret@127.0.0.1:{free_port()}/0"  # nothing listens there
+    log_path = tmp_path / "serve.log"
+    server = start_serve(tmp_path / "data", free_port(), log_path, {"UMEVO_REDIS_URL": url})
+    try:
+        deadline = time.monotonic() + START_TIMEOUT_S
+        while log_path.read_text().count("retrying in") < 4:
+            assert server.poll() is None, log_path.read_text()
+            assert time.monotonic() < deadline, log_path.read_text()
+            time.sleep(0.2)
+    finally:
+        stop(server)
+    log = log_path.read_text()
+    lines = [line for line in log.splitlines() if "retrying in" in line]
+    shown = url.replace(":secret@", ":***@")
+    for n, (line, wait) in enumerate(zip(lines, ["0.5", "1.0", "2.0", "4.0"], strict=False), 1):
+        assert f"cannot reach Redis at {shown} (UMEVO_REDIS_URL): " in line
+        assert "Fix: start redis-server there, or correct UMEVO_REDIS_URL" in line
+        assert line.endswith(f"retrying in {wait} s (failure {n})"), line
+    assert "Traceback" not in log and "secret" not in log
