@@ -245,6 +245,11 @@ class WorkerOut(BaseModel):
 class WorkersOut(BaseModel):
     kind: Literal["local", "rq"]
     processes: int | None = Field(description="local evaluation processes (kind=local)")
+    queue: str | None = Field(
+        default=None,
+        description="the RQ queue this server dispatches to (kind=rq): a worker evaluates its "
+        "experiments when its queues include it",
+    )
     workers: list[WorkerOut]
     quarantined: list[QuarantineOut] = Field(
         default_factory=list,

@@ -96,6 +96,39 @@ def _submit(args: argparse.Namespace, client: Client, console: Console) -> int:
     return 0
 
 
+WAITING = ("queued", "running")
+NO_WORKERS = (
+    "no live workers: nothing evaluates this experiment until a worker serves the server's "
+    "queue {queue!r} (start one with umevo worker where Redis is reachable; README, Going "
+    "distributed)"
+)
+
+
+def workers_note(client: Client, experiment: dict[str, Any]) -> str | None:
+    """Why nothing may be computing a queued or running experiment: no live RQ worker serves
+    the server's queue, or the server cannot tell (Redis unreachable); None otherwise."""
+    if experiment["status"] not in WAITING:
+        return None
+    try:
+        found = client.workers()
+    except ServerUnreachable:
+        raise
+    except ClientError as exc:  # 503: the server cannot reach Redis
+        return f"workers unknown: {exc}"
+    if found.get("kind") != "rq":
+        return None
+    queue = found.get("queue")
+    if any(queue in worker.get("queues", []) for worker in found.get("workers", [])):
+        return None
+    return NO_WORKERS.format(queue=queue)
+
+
+def _short_note(note: str | None) -> str:
+    if note is None:
+        return ""
+    return "; no live workers" if note.startswith("no live") else "; workers unknown"
+
+
 def _fmt(value: Any, spec: str = ".3f") -> str:
     return "-" if value is None else format(value, spec)
 
@@ -138,6 +171,9 @@ def _status(args: argparse.Namespace, client: Client, console: Console) -> int:
         ("error", experiment["error"] or "-"),
     ]:
         table.add_row(f"[bold]{key}", str(value))
+    note = workers_note(client, experiment)
+    if note is not None:
+        table.add_row("[bold]workers", note)
     console.print(table)
     return 0
 
@@ -159,12 +195,17 @@ def _watch(args: argparse.Namespace, client: Client, console: Console) -> int:
             best="-",
             status=experiment["status"],
         )
+        told: str | None = None
         while True:
+            note = workers_note(client, experiment)
+            if note != told and note is not None:
+                progress.console.print(note, markup=False, highlight=False, soft_wrap=True)
+            told = note
             progress.update(
                 task,
                 completed=experiment["current_generation"],
                 best=_fmt(experiment["best_fitness"]),
-                status=experiment["status"],
+                status=experiment["status"] + _short_note(note),
             )
             if experiment["status"] in FINAL_STATUSES:
                 break

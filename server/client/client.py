@@ -176,6 +176,11 @@ class Client:
     def cancel(self, experiment_id: str) -> Any:
         return self._call("POST", f"/experiments/{_segment(experiment_id)}/cancel")
 
+    def workers(self) -> Any:
+        """The server's evaluation workers (``GET /workers``): its local pool, or the live RQ
+        workers and the queue it dispatches to."""
+        return self._call("GET", "/workers")
+
     def extend(self, experiment_id: str, generations: int) -> Any:
         """Give a completed, cancelled or paused experiment ``generations`` generations in
         all; it goes on from its stored GA state (``POST /experiments/{id}/extend``)."""

@@ -91,7 +91,9 @@ def workers(storage: Storage, settings: Settings) -> WorkersOut:
             field="redis",
             fix="start Redis or check UMEVO_REDIS_URL; GET /health shows what is reachable",
         ) from exc
-    return WorkersOut(kind="rq", processes=None, workers=found, quarantined=quarantined)
+    return WorkersOut(
+        kind="rq", processes=None, queue=settings.queue, workers=found, quarantined=quarantined
+    )
 
 
 def _quarantine_out(q: QuarantinedWorker) -> QuarantineOut:

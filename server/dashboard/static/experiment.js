@@ -12,6 +12,7 @@ import {
 import { csv, download, fileName, pngBlob, svgMarkup } from "./export.js";
 
 const POLL_MS = 1500;
+const WAITING = new Set(["queued", "running"]);
 const INDIVIDUALS_PAGE = 200;
 const TABLE_ROWS = 300; // newest generations listed until 'show all'
 // The population's fitness distribution behind the curves, widest band first.
@@ -37,6 +38,7 @@ export function mount(root, id) {
   const title = h("h1", {}, id);
   const badge = h("span");
   const notice = h("div", { id: "notice" });
+  const workersNote = h("div", { id: "workers-note" });
   const act = (action) => async () => {
     replace(notice);
     try {
@@ -89,6 +91,7 @@ export function mount(root, id) {
     h("p", { class: "crumbs" }, h("a", { href: "#/" }, "Experiments"), " / ", id),
     h("div", { class: "page-head" }, title, badge, h("span", { class: "spacer" }), pause, resume, cancel),
     notice,
+    workersNote,
     links,
     stats,
     h("section", { class: "panel" },
@@ -273,6 +276,7 @@ export function mount(root, id) {
       bestKey = key;
       renderBest();
     }
+    await renderWorkers(signal);
     const last = gens[gens.length - 1];
     const signature = `${exp.timings.updated_at}|${exp.status}|${gens.length}|${last?.evaluations}|${last?.status}`;
     if (signature !== lastSignature) { // re-draw only on news: keeps hover readouts and selections
@@ -283,6 +287,29 @@ export function mount(root, id) {
     }
     return !FINAL.has(exp.status);
   };
+
+  // While the experiment waits for evaluation, say so when no live RQ worker serves the
+  // server's queue (GET /workers): nothing computes it then, however long one waits.
+  async function renderWorkers(signal) {
+    if (!WAITING.has(exp.status)) {
+      replace(workersNote);
+      return;
+    }
+    let found;
+    try {
+      found = await api("/workers", { signal });
+    } catch (error) {
+      if (error.name === "AbortError") throw error;
+      replace(workersNote, errorBox(error, { title: "Workers unknown" }));
+      return;
+    }
+    const serving = found.kind !== "rq" || found.workers.some((w) => w.queues.includes(found.queue));
+    replace(workersNote, serving ? null : errorBox({ detail: [{
+      field: null,
+      message: `No live workers: nothing evaluates this experiment until a worker serves the server's queue "${found.queue}".`,
+      fix: "start one with umevo worker on a machine that reaches the server's Redis (README, Going distributed); the Workers page lists them",
+    }] }, { title: "Waiting for workers" }));
+  }
 
   let stopped = false;
   let stop = null;
