@@ -122,13 +122,22 @@ def run_spec_file(
     except KeyboardInterrupt:  # a second Ctrl-C: stop at once, all the same
         stop.set()
     finally:
-        if stop.is_set():
-            executor.terminate()
-        coordinator.release_all()
-        executor.close()
-        identity.release()
+        # Once stopping, more Ctrl-C must not cut the cleanup short (orphaned processes, an
+        # experiment left running).
+        previous = signal.signal(signal.SIGINT, signal.SIG_IGN) if stop.is_set() else None
+        try:
+            if stop.is_set():
+                executor.terminate()
+            coordinator.release_all()
+            executor.close()
+            identity.release()
+            if stop.is_set():
+                interrupted = _interrupted(storage, experiment.id, str(path), generations)
+        finally:
+            if previous is not None:
+                signal.signal(signal.SIGINT, previous)
     if stop.is_set():
-        return _interrupted(storage, experiment.id, str(path), generations)
+        return interrupted
     wall_s = time.perf_counter() - started
     record = storage.get_experiment(experiment.id)
     if record.status != ExperimentStatus.COMPLETED:
@@ -158,8 +167,8 @@ def with_generations(spec: ExperimentSpec, generations: int) -> ExperimentSpec:
 @contextmanager
 def stopping_on_signals(stop: threading.Event) -> Iterator[None]:
     """Within: SIGINT, SIGTERM and SIGHUP set ``stop`` (the run stops between two steps); a
-    second SIGINT raises KeyboardInterrupt, for a step that does not return soon (a batch
-    run inline)."""
+    second SIGINT raises KeyboardInterrupt, which ends a step waiting in Python at once (a
+    batch run inline, in a compiled kernel, still finishes first)."""
 
     def handle(signum: int, frame: object) -> None:
         if stop.is_set() and signum == signal.SIGINT:

@@ -105,7 +105,8 @@ class CoordinatorBase:
         record = self.storage.set_status(experiment_id, status, error=error)
         ended = experiment_id in self._active  # (a completed run may be finished twice)
         if ended and status in (ExperimentStatus.COMPLETED, ExperimentStatus.FAILED):
-            fields = {"error": error} if error else {"best": record.best_fitness}
+            best = record.best_fitness
+            fields = {"error": error} if error else {"best": "-" if best is None else f"{best:.3f}"}
             experiment_event(str(status), experiment_id, record.current_generation, **fields)
         self._drop(experiment_id)
         if status.is_final and ended:  # its write-ahead log can go now (release_all waits)

@@ -113,3 +113,25 @@ def test_umevo_extend_says_from_what_to_what_and_refusals_name_the_fix(
         f"{experiment_id} extended from 4 to 9 generations; running at generation 4 "
         f"(follow it with umevo watch {experiment_id})"
     )
+
+
+def test_a_run_cancelled_mid_generation_extended_equals_the_longer_run_from_the_start(
+    client: TestClient,
+) -> None:
+    storage = storage_of(client)
+    experiment_id = submit(client, SPEC)
+    with LocalExecutor(1) as executor:
+        coordinator = Coordinator(storage, executor, CoordinatorConfig(batch_size=3))
+        while storage.get_experiment(experiment_id).current_generation < 2:
+            assert coordinator.step(only=experiment_id)
+        coordinator.step(only=experiment_id)  # generation 2 partly evaluated, as a rule
+        cancelled = client.post(f"/experiments/{experiment_id}/cancel", headers=AUTH)
+        assert cancelled.status_code == 200
+        coordinator.release_all()
+    response = client.post(
+        f"/experiments/{experiment_id}/extend", json={"generations": 6}, headers=AUTH
+    )
+    assert response.status_code == 200, response.text
+    assert response.json()["status"] == "running"
+    assert run_to_the_end(storage, experiment_id).status == ExperimentStatus.COMPLETED
+    assert_same_run(stored_run(storage, experiment_id), reference_run(with_generations(SPEC, 6)))
