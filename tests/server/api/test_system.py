@@ -43,6 +43,7 @@ def test_workers_local_pool(client: TestClient) -> None:
     assert client.get("/workers").json() == {
         "kind": "local",
         "processes": 2,
+        "queue": None,
         "workers": [],
         "quarantined": [],
     }
