@@ -80,6 +80,7 @@ def run_spec_file(
             highlight=False,
         )
     else:
+        _hint_paused(console, storage, spec, str(path), generations)
         experiment = storage.create_experiment(spec.model_dump(mode="json"), spec.seed, spec.name)
     started = time.perf_counter()
     executor = LocalExecutor(processes)
@@ -124,7 +125,11 @@ def run_spec_file(
     finally:
         # Once stopping, more Ctrl-C must not cut the cleanup short (orphaned processes, an
         # experiment left running).
-        previous = signal.signal(signal.SIGINT, signal.SIG_IGN) if stop.is_set() else None
+        previous = (
+            signal.signal(signal.SIGINT, signal.SIG_IGN)
+            if stop.is_set() and threading.current_thread() is threading.main_thread()
+            else None
+        )
         try:
             if stop.is_set():
                 executor.terminate()
@@ -175,12 +180,34 @@ def stopping_on_signals(stop: threading.Event) -> Iterator[None]:
             raise KeyboardInterrupt
         stop.set()
 
+    if threading.current_thread() is not threading.main_thread():
+        yield  # only the main thread may handle signals (a run driven from a library's thread)
+        return
     previous = {sig: signal.signal(sig, handle) for sig in STOP_SIGNALS}
     try:
         yield
     finally:
         for sig, handler in previous.items():
             signal.signal(sig, handler)
+
+
+def _hint_paused(
+    console: Console, storage: Any, spec: ExperimentSpec, spec_path: str, generations: int | None
+) -> None:
+    """Say so when the newest experiment of this name is paused (an interrupted run, say):
+    this command starts a new one, --resume would go on with it."""
+    from server.cli.resume import go_on_command, latest_named
+
+    latest = latest_named(storage, spec.name)
+    if latest is not None and latest.status == ExperimentStatus.PAUSED:
+        console.print(
+            f"note: experiment {latest.id} of this name is paused at generation "
+            f"{latest.current_generation}; this starts a new one from generation 0 "
+            f"({go_on_command(spec_path, generations)} goes on with it instead)",
+            markup=False,
+            highlight=False,
+            soft_wrap=True,
+        )
 
 
 def _interrupted(storage: Any, experiment_id: str, spec_path: str, generations: int | None) -> int:

@@ -74,3 +74,26 @@ def test_ctrl_c_during_a_run_is_one_line_and_exit_130(
         "--resume"
     )
     assert "Traceback" not in err
+
+
+def test_running_a_spec_again_without_resume_says_that_its_interrupted_run_is_paused(
+    tmp_path: Path,
+    settings_env: Callable[..., None],
+    monkeypatch: pytest.MonkeyPatch,
+    capsys: pytest.CaptureFixture[str],
+) -> None:
+    from server.coordinator import Coordinator
+
+    def pressed_ctrl_c(self: Coordinator, only: str | None = None) -> bool:
+        raise KeyboardInterrupt
+
+    monkeypatch.setattr(Coordinator, "step", pressed_ctrl_c)
+    path = write(tmp_path / "tiny.yaml", TINY)
+    assert main(["run", path, "--out", str(tmp_path / "out")]) == 130
+    first = capsys.readouterr().err.split("experiment ")[1].split()[0]
+    assert main(["run", path, "--out", str(tmp_path / "out")]) == 130
+    out = " ".join(capsys.readouterr().out.split())
+    assert (
+        f"note: experiment {first} of this name is paused at generation 0; this starts a new "
+        f"one from generation 0 (umevo run {path} --resume goes on with it instead)"
+    ) in out
