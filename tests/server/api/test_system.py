@@ -106,6 +106,7 @@ def test_openapi_lists_every_route_with_documented_responses(client: TestClient)
         ("post", "/experiments/{experiment_id}/cancel"),
         ("post", "/experiments/{experiment_id}/pause"),
         ("post", "/experiments/{experiment_id}/resume"),
+        ("post", "/experiments/{experiment_id}/extend"),
         ("get", "/experiments/{experiment_id}/generations"),
         ("get", "/experiments/{experiment_id}/generations/{generation}/individuals"),
         ("get", "/experiments/{experiment_id}/best"),
