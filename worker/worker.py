@@ -311,14 +311,16 @@ def _work_until_stopped(
         this_name = name if attempt == 0 or name is None else f"{name}-{attempt}"
         umevo_worker: UmevoWorker | None = None
         try:
-            connection.ping()  # the give-up time counts from the first unanswered try
-            failing_since = None
             umevo_worker = UmevoWorker(
                 list(queues), name=this_name, connection=connection, heartbeat_s=heartbeat_s
             )
             umevo_worker.stop_event = stop
             umevo_worker.shutdown_commanded = commanded
             processed |= umevo_worker.work(burst=burst, logging_level="INFO")
+            # RQ's work() registers the worker in Redis before its loop, and raises if it
+            # cannot: having returned, it reached Redis. The give-up time counts from the
+            # first try that did not.
+            failing_since = None
             # RQ's loop also *returns* (rather than raising) on a Redis timeout or an
             # unexpected error, e.g. after a long network partition: only a stop request or
             # an emptied burst queue may end the worker.

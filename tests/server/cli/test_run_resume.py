@@ -25,11 +25,11 @@ SPEC = {
     "name": "interrupt-me",
     "seed": 5,
     "evaluation": {"copies": 2, "steps": 2000},
-    "ga": {"population_size": 20, "generations": 40},
+    "ga": {"population_size": 20, "generations": 60},
 }
 SPEC_YAML = (
     "name: interrupt-me\nseed: 5\nevaluation: {copies: 2, steps: 2000}\n"
-    "ga: {population_size: 20, generations: 40}\n"
+    "ga: {population_size: 20, generations: 60}\n"
 )
 START_TIMEOUT_S = 600.0  # a loaded machine's pool imports for minutes before its first batch
 
@@ -141,11 +141,11 @@ def test_ctrl_c_to_the_process_group_ends_every_process_and_says_how_to_go_on(
     assert "Traceback" not in interrupted.stderr + interrupted.stdout
     assert "KeyboardInterrupt" not in interrupted.stderr + interrupted.stdout
     k = interrupted.current_generation
-    assert 1 <= k < 40, "the run ended before the interrupt"
+    assert 1 <= k < 60, "the run ended before the interrupt"
     stored = "generation 0" if k == 1 else f"generations 0..{k - 1}"
     assert interrupted.stderr.strip().splitlines() == [
         f"umevo: interrupted; experiment {_id(interrupted)} is paused with {stored} stored "
-        f"({k}/40); go on with: umevo run {interrupted.spec_path} --resume"
+        f"({k}/60); go on with: umevo run {interrupted.spec_path} --resume"
     ], interrupted.stderr
     assert interrupted.status == ExperimentStatus.PAUSED
 
@@ -161,7 +161,7 @@ def test_resume_goes_on_to_the_uninterrupted_run_bit_for_bit(interrupted: Interr
     assert json.loads(stdout)["experiment_id"] == experiment_id
     assert (
         f"resuming experiment {experiment_id} (running) at generation "
-        f"{interrupted.current_generation} of 40"
+        f"{interrupted.current_generation} of 60"
     ) in stderr
     storage = SqlStorage.from_url(sqlite_url_for(interrupted.data_dir))
     try:

@@ -66,7 +66,7 @@ def test_serve_says_in_one_line_that_it_resumes_what_a_killed_run_left_running(
         "this coordinator resumes it",
         lines[0],
     ), lines[0]
-    assert f"experiment completed id={record.id} generation=40" in log
+    assert f"experiment completed id={record.id} generation=60" in log
 
 
 def test_the_server_log_has_one_line_per_experiment_event(tmp_path: Path) -> None:
