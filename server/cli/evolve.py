@@ -4,6 +4,7 @@ summary and PNGs of the best individual's evaluation are `server.cli.summary`'s.
 from __future__ import annotations
 
 import json
+import os
 import signal
 import sys
 import threading
@@ -15,10 +16,10 @@ from typing import Any
 
 import numpy as np
 from rich.console import Console
-from rich.progress import BarColumn, MofNCompleteColumn, Progress, TextColumn, TimeElapsedColumn
 
 from core.evolution import EvolutionResult, GenerationSummary
 from core.spec import ExperimentSpec
+from server.cli.progress import ExperimentBar, RunningClock
 from server.cli.summary import print_summary, replay_best, summary_json, write_pictures
 from server.specs import load_spec_file
 from server.storage.records import ExperimentRecord, ExperimentStatus
@@ -46,6 +47,7 @@ def run_spec_file(
     (Ctrl-C), SIGTERM or SIGHUP stops the run: its processes end, the experiment is paused,
     and one line says what is stored and how to go on (exit 130).
     """
+    from server.cli.compile_cache import compile_note, kernels_compiled
     from server.cli.compute import confirm_compute, estimate_line
     from server.cli.resume import ResumeRefused, resume_target
     from server.cli.service import open_storage
@@ -63,9 +65,10 @@ def run_spec_file(
     processes = settings.workers if workers is None else workers
     estimate = confirm_compute(spec, str(path), settings, yes, command)
     console = Console(stderr=as_json)
-    console.print(
-        estimate_line(estimate, processes or 1), markup=False, highlight=False, soft_wrap=True
-    )
+    line = estimate_line(estimate, processes or 1)
+    if kernels_compiled() is False:
+        line += "; " + compile_note(processes or 1, os.cpu_count() or 1)
+    console.print(line, markup=False, highlight=False, soft_wrap=True)
     storage = open_storage(settings, migrate=False)
     if resume:
         try:
@@ -97,29 +100,26 @@ def run_spec_file(
     freeze_startup_heap()
     stop = threading.Event()
     try:
+        description = f"{spec.name} ({experiment.id})"
+        # A resumed run's clock starts from its stored generations' own time, so the ETA is
+        # the pace of the whole run, not of this process's share of it.
+        already_s = sum(g.wall_s or 0.0 for g in storage.generation_history(experiment.id))
         with (
             stopping_on_signals(stop),
-            Progress(
-                TextColumn("[bold]{task.description}"),
-                BarColumn(),
-                MofNCompleteColumn(),
-                TextColumn("best {task.fields[best]:.3f} m"),
-                TimeElapsedColumn(),
-                console=console,
+            ExperimentBar(
+                console,
+                description,
+                spec.ga.generations,
+                running=RunningClock(already_s),
                 disable=as_json,
-            ) as progress,
+            ) as bar,
         ):
-            task = progress.add_task(
-                f"{spec.name} ({experiment.id})",
-                total=spec.ga.generations,
-                completed=experiment.current_generation,
-                best=experiment.best_fitness or 0.0,
-            )
+            bar.show(experiment.current_generation, experiment.best_fitness, "running")
             while not stop.is_set() and coordinator.step(only=experiment.id):
                 record = storage.get_experiment(experiment.id)
-                progress.update(
-                    task, completed=record.current_generation, best=record.best_fitness or 0.0
-                )
+                bar.show(record.current_generation, record.best_fitness, record.status.value)
+            record = storage.get_experiment(experiment.id)  # the last step's generation
+            bar.show(record.current_generation, record.best_fitness, record.status.value)
     except KeyboardInterrupt:  # a second Ctrl-C: stop at once, all the same
         stop.set()
     finally:
@@ -151,7 +151,7 @@ def run_spec_file(
         return 1
     result = stored_result(storage, experiment.id, spec)
     best = replay_best(result)
-    pictures = write_pictures(result, best, out_dir)
+    pictures = write_pictures(spec, best, out_dir)
     if as_json:
         summary = summary_json(result, best, wall_s, pictures)
         print(json.dumps(summary | {"experiment_id": experiment.id}))
