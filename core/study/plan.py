@@ -106,10 +106,24 @@ class StudyRun:
 
     def idempotency_key(self) -> str:
         """Changes whenever the spec does, so an edited plan never reuses a stale run."""
-        digest = hashlib.sha256(
-            json.dumps(self.spec.model_dump(mode="json"), sort_keys=True).encode()
-        ).hexdigest()
-        return f"umevo-study:{self.key}:{digest[:16]}"
+        return f"umevo-study:{self.key}:{spec_digest(self.spec)}"
+
+
+def spec_digest(spec: ExperimentSpec) -> str:
+    """16 hex digits of the SHA-256 of the spec's full dump (sorted keys).
+
+    A spec on kernel 1 is digested without `evaluation.kernel`: its runs were submitted
+    before the field existed, under keys of the dump without it (migration 0009 then wrote
+    `kernel: 1` into their stored specs), so an interrupted study still finds them."""
+    dump = spec.model_dump(mode="json")
+    if dump["evaluation"].get("kernel") == 1:
+        del dump["evaluation"]["kernel"]
+    return hashlib.sha256(json.dumps(dump, sort_keys=True).encode()).hexdigest()[:16]
+
+
+#: The rollout kernel each edition's runs ran on (`evaluation.kernel`, docs/PERFORMANCE.md):
+#: both editions predate kernel 2, and their kept results are kernel 1's.
+EDITION_KERNEL: dict[int, int] = {1: 1, 2: 1}
 
 
 def combination_code(behaviours: tuple[str, ...]) -> str:
@@ -143,6 +157,7 @@ def make_spec(
             "steps": budget.steps,
             "battery_life_s": budget.battery_life_s,
             "fitness_measure": MEASURES[measure],
+            "kernel": EDITION_KERNEL[budget.edition],
         },
         "ga": {"population_size": budget.population, "generations": generations},
     }

@@ -16,7 +16,9 @@ from server.api.schemas import (
     ExperimentPageOut,
     ExperimentSummary,
     Timings,
+    WorkerRejectionsOut,
 )
+from server.api.services import quotas
 from server.api.token import is_admin
 from server.errors import ConflictError, ErrorItem, Forbidden, InvalidRequest
 from server.events import experiment_event
@@ -83,19 +85,28 @@ def submit(
     spec: ExperimentSpec,
     owner: str,
     idempotency_key: str | None,
+    confirm: bool = False,
 ) -> ExperimentDetail:
-    """Store a validated spec as a queued experiment (or return the one its key created)."""
+    """Store a validated spec as a queued experiment (or return the one its key created).
+
+    Refused first: a server limit (422), an unconfirmed spec above UMEVO_CONFIRM_CORE_HOURS
+    (428), then the owner's quotas (429; not for a retry of a stored submission).
+    """
     check_server_limits(spec, settings)
+    quotas.check_confirmation(spec, settings, confirm)
     experiment_id = None if idempotency_key is None else experiment_id_for(owner, idempotency_key)
     replayed = experiment_id is not None and _exists(storage, experiment_id)
     try:
-        record = storage.create_experiment(
-            spec.model_dump(mode="json"),
-            seed=spec.seed,
-            name=spec.name,
-            owner=owner,
-            experiment_id=experiment_id,
-        )
+        with quotas.SUBMITTING:
+            if experiment_id is None or not _exists(storage, experiment_id):
+                quotas.check_quotas(storage, settings, spec, owner)
+            record = storage.create_experiment(
+                spec.model_dump(mode="json"),
+                seed=spec.seed,
+                name=spec.name,
+                owner=owner,
+                experiment_id=experiment_id,
+            )
     except Conflict as exc:
         raise ConflictError(
             f"Idempotency-Key {idempotency_key!r} was already used for a different spec "
@@ -186,9 +197,29 @@ def detail(storage: Storage, record: ExperimentRecord) -> ExperimentDetail:
             finished_at=record.finished_at,
             elapsed_s=elapsed,
         ),
-        rejected_results=storage.count_rejected(record.id),
+        **rejections(storage, record.id),
         error=record.error,
     )
+
+
+#: How many workers ``GET /experiments/{id}`` names in its refusals (their names are claims:
+#: a forger may use any number of them).
+REJECTIONS_BY_WORKER = 20
+
+
+def rejections(storage: Storage, experiment_id: str) -> dict[str, Any]:
+    """The experiment's refused results: how many, by reason, and by worker (the most)."""
+    by_reason = storage.count_rejected_by_kind(experiment_id)
+    workers, tallies = storage.rejection_tallies(experiment_id, limit=REJECTIONS_BY_WORKER)
+    return {
+        "rejected_results": sum(by_reason.values()),
+        "rejected_by_reason": by_reason,
+        "rejected_workers": workers,
+        "rejected_by_worker": [
+            WorkerRejectionsOut(worker=t.worker, total=t.total, by_reason=dict(t.by_kind))
+            for t in tallies
+        ],
+    }
 
 
 def get(storage: Storage, experiment_id: str) -> ExperimentDetail:
