@@ -261,3 +261,21 @@ def test_the_experiment_page_splits_its_rejected_results_by_reason_and_worker_na
     assert card.locator(".card-note").inner_text() == (
         "verification 1, quarantined 2, from 2 worker names"
     )
+
+
+def test_experiment_page_says_a_rollback_happened_from_which_generation_and_why(
+    page: Any, live_server: LiveServer, screenshots: Path
+):
+    experiment_id = live_server.submit("rolled", ga={"population_size": 4, "generations": 3})
+    live_server.wait_status(experiment_id, {"completed"})
+    live_server.storage.roll_back(
+        experiment_id, 1, {}, None, "mallory", "worker identity 'mallory' was caught (a lie)"
+    )
+
+    page.goto(f"/#/experiments/{experiment_id}")
+    box = page.locator('.rollback-box[data-epoch="1"]')
+    box.wait_for()
+    text = box.inner_text()
+    assert "Rolled back to generation 1 (from 3)" in text
+    assert "worker identity 'mallory' was caught (a lie)" in text
+    page.screenshot(path=str(screenshots / "rollback.png"), full_page=True)

@@ -133,9 +133,12 @@ def test_upgrade_from_0001_fills_the_quantiles_of_complete_generations(
 def test_docs_name_the_next_free_revision_id_for_a_new_migration() -> None:
     # STORAGE.md told to autogenerate --rev-id 0003 after 0003 existed: a copied command
     # would have made a second 0003.
+    # Revision ids are handed out by task, so the head need not be the highest: the next free
+    # one is above every id taken.
     text = (REPO / "docs" / "STORAGE.md").read_text()
     documented = re.findall(r"--rev-id (\d{4})", text)
-    assert documented == [f"{int(head_revision()) + 1:04d}"]
+    taken = [int(p.name[:4]) for p in (REPO / "migrations" / "versions").glob("[0-9]*.py")]
+    assert documented == [f"{max(taken) + 1:04d}"]
 
 
 def test_upgrade_to_0007_carries_every_rejected_result_with_its_kind_and_counts_new_ones_apart(
