@@ -1,5 +1,5 @@
-"""`umevo submit | status | watch | results | pause | resume | cancel`: httpx clients of a
-running umevo server.
+"""`umevo submit | status | watch | results | pause | resume | cancel | extend`: httpx clients
+of a running umevo server.
 
 The server is ``--server`` (default ``UMEVO_SERVER`` or http://127.0.0.1:8000); the token is
 ``--token`` (default ``UMEVO_API_TOKEN``, else the token file of a local server's data_dir).
@@ -101,6 +101,33 @@ def _submit(args: argparse.Namespace, client: Client, console: Console) -> int:
     return 0
 
 
+WAITING = ("queued", "running")
+NO_WORKERS = (
+    "no live workers: nothing evaluates this experiment until a worker serves the server's "
+    "queue {queue!r} (start one with umevo worker where Redis is reachable; README, Going "
+    "distributed)"
+)
+
+
+def workers_note(client: Client, experiment: dict[str, Any]) -> str | None:
+    """Why nothing may be computing a queued or running experiment: no live RQ worker serves
+    the server's queue, or the server cannot tell (Redis unreachable); None otherwise."""
+    if experiment["status"] not in WAITING:
+        return None
+    try:
+        found = client.workers()
+    except ServerUnreachable:
+        raise
+    except ClientError as exc:  # 503: the server cannot reach Redis
+        return f"workers unknown: {exc}"
+    if found.get("kind") != "rq":
+        return None
+    queue = found.get("queue")
+    if any(queue in worker.get("queues", []) for worker in found.get("workers", [])):
+        return None
+    return NO_WORKERS.format(queue=queue)
+
+
 def _fmt(value: Any, spec: str = ".3f") -> str:
     return "-" if value is None else format(value, spec)
 
@@ -143,6 +170,9 @@ def _status(args: argparse.Namespace, client: Client, console: Console) -> int:
         ("error", experiment["error"] or "-"),
     ]:
         table.add_row(f"[bold]{key}", str(value))
+    note = workers_note(client, experiment)
+    if note is not None:
+        table.add_row("[bold]workers", note)
     console.print(table)
     return 0
 
@@ -171,7 +201,12 @@ def _watch(args: argparse.Namespace, client: Client, console: Console) -> int:
         show_status=True,
     )
     with bar:
+        told: str | None = None
         while True:
+            note = workers_note(client, experiment)
+            if note != told and note is not None:  # once, above the bar, when it begins
+                console.print(note, markup=False, highlight=False, soft_wrap=True)
+            told = note
             bar.show(
                 experiment["current_generation"], experiment["best_fitness"], experiment["status"]
             )
@@ -184,6 +219,20 @@ def _watch(args: argparse.Namespace, client: Client, console: Console) -> int:
     if experiment["error"]:
         console.print(f"error: {experiment['error']}")
     return 0 if status == "completed" else 1
+
+
+def _extend(args: argparse.Namespace, client: Client, console: Console) -> int:
+    before = client.experiment(args.id)
+    after = client.extend(args.id, args.generations)
+    console.print(
+        f"{after['id']} extended from {before['generations']} to {after['generations']} "
+        f"generations; {after['status']} at generation {after['current_generation']} "
+        f"(follow it with umevo watch {after['id']})",
+        markup=False,
+        highlight=False,
+        soft_wrap=True,
+    )
+    return 0
 
 
 # -- wiring ------------------------------------------------------------------------------------
@@ -213,7 +262,7 @@ def _handler(command: Command) -> Callable[[argparse.Namespace], int]:
 
 
 def add_remote_commands(subparsers: Any) -> None:
-    """Add submit, status, watch, results, pause, resume and cancel to ``umevo``."""
+    """Add submit, status, watch, results, pause, resume, cancel and extend to ``umevo``."""
     common = argparse.ArgumentParser(add_help=False)
     common.add_argument(
         "--server",
@@ -264,3 +313,18 @@ def add_remote_commands(subparsers: Any) -> None:
         steering = subparsers.add_parser(action, parents=[common], help=HELP[action])
         steering.add_argument("id", help="the experiment's id (umevo status lists them)")
         steering.set_defaults(handler=_handler(steer_command(action)))
+
+    extend = subparsers.add_parser(
+        "extend",
+        parents=[common],
+        help="give a completed, cancelled or paused experiment more generations",
+    )
+    extend.add_argument("id", help="the experiment's id (umevo status lists them)")
+    extend.add_argument(
+        "--generations",
+        type=int,
+        required=True,
+        metavar="N",
+        help="the new total of generations (more than it asks for now)",
+    )
+    extend.set_defaults(handler=_handler(_extend))

@@ -3,6 +3,8 @@
 from __future__ import annotations
 
 import argparse
+import copy
+import logging
 import signal
 import sys
 import threading
@@ -13,6 +15,8 @@ from typing import Any
 
 from server.heap import freeze_startup_heap
 from server.settings import Settings, get_settings
+
+UMEVO_LOGGER = "umevo"
 
 
 def open_storage(settings: Settings, migrate: bool) -> Any:
@@ -112,6 +116,7 @@ def _serve(args: argparse.Namespace) -> int:
         host=args.host or settings.host,
         port=args.port or settings.port,
         log_level="info",
+        log_config=serve_log_config(),
         # Clients close idle pooled connections themselves before this (their expiry is
         # shorter), so none sends a request on a connection the server is closing.
         timeout_keep_alive=settings.keep_alive_s,
@@ -119,12 +124,38 @@ def _serve(args: argparse.Namespace) -> int:
     return 0
 
 
+def serve_log_config() -> dict[str, Any]:
+    """uvicorn's logging, and the service's own ``umevo.*`` loggers (experiment events, the
+    coordinator's lines, the API's) at INFO through the same handler."""
+    from uvicorn.config import LOGGING_CONFIG
+
+    config = copy.deepcopy(LOGGING_CONFIG)
+    config["loggers"][UMEVO_LOGGER] = {"handlers": ["default"], "level": "INFO", "propagate": False}
+    return config
+
+
+def show_umevo_logs() -> None:
+    """The ``umevo.*`` loggers at INFO on stderr, for a process without uvicorn."""
+    handler = logging.StreamHandler(sys.stderr)
+    handler.setFormatter(logging.Formatter("%(levelname)s: %(message)s"))
+    logger = logging.getLogger(UMEVO_LOGGER)
+    logger.addHandler(handler)
+    logger.setLevel(logging.INFO)
+    logger.propagate = False
+
+
 def _coordinator(args: argparse.Namespace) -> int:
-    from server.coordinator.background import deployment_coordinator, run_loop
+    from server.coordinator.background import (
+        announce_left_running,
+        deployment_coordinator,
+        run_loop,
+    )
 
     settings = get_settings()
+    show_umevo_logs()
     storage = open_storage(settings, migrate=False)
     coordinator, identity = deployment_coordinator(storage, settings)
+    announce_left_running(storage, identity.predecessors)
     executor = coordinator.executor
     stop = threading.Event()
     for sig in (signal.SIGINT, signal.SIGTERM):
@@ -132,7 +163,7 @@ def _coordinator(args: argparse.Namespace) -> int:
     freeze_startup_heap()
     print(f"umevo coordinator {coordinator.owner} started", file=sys.stderr, flush=True)
     try:
-        run_loop(coordinator, stop)
+        run_loop(coordinator, stop, settings.redis_url)
     finally:
         executor.close()
         storage.checkpoint(truncate=True)
@@ -143,10 +174,11 @@ def _coordinator(args: argparse.Namespace) -> int:
 
 def _worker(args: argparse.Namespace) -> int:
     """0 when stopped by a signal (or an emptied queue with --burst); 75 when stopped by RQ's
-    shutdown command over Redis, so that `restart: on-failure` policies restart it."""
+    shutdown command over Redis, so that `restart: on-failure` policies restart it; 69 when
+    Redis did not answer for UMEVO_WORKER_REDIS_GIVE_UP_S."""
     import worker.jobs
     from server.execution.signing import parse_token
-    from worker.worker import ShutdownCommandError, run_worker
+    from worker.worker import RedisUnreachableError, ShutdownCommandError, run_worker
 
     settings = get_settings()
     url = args.redis_url or settings.redis_url
@@ -161,9 +193,13 @@ def _worker(args: argparse.Namespace) -> int:
             burst=args.burst,
             name=args.name,
             heartbeat_s=settings.worker_heartbeat_s,
+            give_up_s=settings.worker_redis_give_up_s,
         )
     except ShutdownCommandError as stopped:
         return stopped.exit_status
+    except RedisUnreachableError as gave_up:
+        print(f"umevo: {gave_up}", file=sys.stderr)
+        return gave_up.exit_status
     return 0
 
 

@@ -23,6 +23,7 @@ from server.coordinator.state import (
 )
 from server.coordinator.trust import Identities, TrustSchedule
 from server.coordinator.verify import SpotChecks, Verifier, warm_up
+from server.events import experiment_event
 from server.execution.base import Executor
 from server.execution.messages import EvaluationJob
 from server.storage import (
@@ -111,8 +112,12 @@ class CoordinatorBase:
     def _finish(
         self, experiment_id: str, status: ExperimentStatus, error: str | None = None
     ) -> None:
-        self.storage.set_status(experiment_id, status, error=error)
+        record = self.storage.set_status(experiment_id, status, error=error)
         ended = experiment_id in self._active  # (a completed run may be finished twice)
+        if ended and status in (ExperimentStatus.COMPLETED, ExperimentStatus.FAILED):
+            best = record.best_fitness
+            fields = {"error": error} if error else {"best": "-" if best is None else f"{best:.3f}"}
+            experiment_event(str(status), experiment_id, record.current_generation, **fields)
         self._drop(experiment_id)
         if status.is_final and ended:  # its write-ahead log can go now (release_all waits)
             self._upkeep.submit(self._checkpoint, truncate=True)

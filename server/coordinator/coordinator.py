@@ -47,6 +47,7 @@ from server.coordinator.state import (
     Active,
     CoordinatorConfig,
 )
+from server.events import experiment_event
 from server.storage import (
     ExperimentRecord,
     ExperimentStatus,
@@ -187,6 +188,7 @@ class Coordinator(Rollbacks):
             return False
         if experiment.status == ExperimentStatus.QUEUED:
             self.storage.set_status(experiment.id, ExperimentStatus.RUNNING)
+            experiment_event("started", experiment.id, experiment.current_generation)
         # Finishing a generation flows straight into starting the next: no idle poll between.
         try:
             waiting = self._run_generations(experiment, active)

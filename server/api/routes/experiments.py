@@ -1,4 +1,4 @@
-"""Experiments: submit, list, read, label, delete, cancel, pause and resume."""
+"""Experiments: submit, list, read, label, delete, cancel, pause, resume and extend."""
 
 from __future__ import annotations
 
@@ -18,7 +18,7 @@ from server.api.deps import (
 )
 from server.api.group_schemas import DeletedOut, LabelsIn, LabelsOut
 from server.api.read_cache import JSONBytes, json_bytes
-from server.api.schemas import ExperimentDetail, ExperimentPageOut, SpecCheckOut
+from server.api.schemas import ExperimentDetail, ExperimentPageOut, ExtendIn, SpecCheckOut
 from server.api.services import experiments as service
 from server.api.services import labels, spec_text
 from server.api.services.quotas import CONFIRM_HEADER, confirmed
@@ -234,3 +234,28 @@ def resume_experiment(
 ) -> ExperimentDetail:
     """Continue a paused experiment (a queued one stays queued). Owner or administrator only."""
     return service.steer(storage, experiment_id, "resume", actor)
+
+
+@router.post(
+    "/{experiment_id}/extend",
+    response_model=ExperimentDetail,
+    responses={
+        **_WRITE_ERRORS,
+        409: {
+            "model": ErrorResponse,
+            "description": "not completed, cancelled or paused; no more generations than "
+            "stored; or a fitness threshold ended it",
+        },
+    },
+)
+def extend_experiment(
+    experiment_id: ExperimentId,
+    body: ExtendIn,
+    storage: StorageDep,
+    settings: SettingsDep,
+    actor: Writer,
+) -> ExperimentDetail:
+    """Give a completed, cancelled or paused experiment more generations: ``generations`` is
+    the new total. It goes on from its stored GA state (running again; a paused one stays
+    paused), exactly as a run asked for that many from the start. Owner or administrator only."""
+    return service.extend(storage, settings, experiment_id, body.generations, actor)
