@@ -15,6 +15,7 @@ import json
 import os
 import statistics
 import sys
+import threading
 import time
 from pathlib import Path
 from typing import Any
@@ -100,6 +101,7 @@ def _submit(args: argparse.Namespace, server: str, err: Console) -> int:
 
 def _run_here(sweep: Sweep, settings: Settings, processes: int, as_json: bool, err: Console) -> int:
     from server.api.services.sweeps import store
+    from server.cli.evolve import stopping_on_signals
     from server.cli.service import open_storage
     from server.coordinator import Coordinator
     from server.coordinator.background import config_from
@@ -112,31 +114,41 @@ def _run_here(sweep: Sweep, settings: Settings, processes: int, as_json: bool, e
     executor = LocalExecutor(processes)
     coordinator = Coordinator(storage, executor, config_from(settings))
     generations = sum(point.spec.ga.generations for point in sweep.points)
+    stop = threading.Event()
     try:
-        with Progress(
-            TextColumn("[bold]{task.description}"),
-            BarColumn(),
-            MofNCompleteColumn(),
-            TextColumn("{task.fields[current]}"),
-            TimeElapsedColumn(),
-            console=err,
-            disable=as_json,
-        ) as progress:
+        with (
+            stopping_on_signals(stop),
+            Progress(
+                TextColumn("[bold]{task.description}"),
+                BarColumn(),
+                MofNCompleteColumn(),
+                TextColumn("{task.fields[current]}"),
+                TimeElapsedColumn(),
+                console=err,
+                disable=as_json,
+            ) as progress,
+        ):
             task = progress.add_task(f"sweep {group.id}", total=generations, current="")
             done = 0
             for member, point in zip(group.members, sweep.points, strict=True):
+                if stop.is_set():
+                    break
                 progress.update(task, current=point.spec.name)
-                while coordinator.step(only=member.experiment_id):
+                while not stop.is_set() and coordinator.step(only=member.experiment_id):
                     record = storage.get_experiment(member.experiment_id)
                     progress.update(task, completed=done + record.current_generation)
                 done += point.spec.ga.generations
                 progress.update(task, completed=done)
-    except KeyboardInterrupt:
-        print(f"umevo: {_interrupted(storage, group, settings)}", file=sys.stderr)
-        return 130
+    except KeyboardInterrupt:  # a second Ctrl-C: stop at once, all the same
+        stop.set()
     finally:
+        if stop.is_set():
+            executor.terminate()
         coordinator.release_all()
         executor.close()
+    if stop.is_set():
+        print(f"umevo: {_interrupted(storage, group, settings)}", file=sys.stderr)
+        return 130
     wall_s = time.perf_counter() - started
     records = [storage.get_experiment(m.experiment_id) for m in group.members]
     rows = [
@@ -169,16 +181,26 @@ def _run_here(sweep: Sweep, settings: Settings, processes: int, as_json: bool, e
 
 
 def _interrupted(storage: Any, group: Any, settings: Settings) -> str:
-    """What an interrupted local sweep left stored, and how to go on."""
-    records = [storage.get_experiment(m.experiment_id) for m in group.members]
-    completed = sum(r.status.value == "completed" for r in records)
-    left = [r.id for r in records if not r.status.is_final]
+    """Pause the interrupted sweep's unfinished experiments (so that no coordinator takes
+    them up unasked) and say what is stored and how to go on."""
+    from server.storage import ExperimentStatus, InvalidTransition
+
+    paused = 0
+    completed = 0
+    for member in group.members:
+        record = storage.get_experiment(member.experiment_id)
+        if record.status in (ExperimentStatus.QUEUED, ExperimentStatus.RUNNING):
+            try:
+                record = storage.set_status(record.id, ExperimentStatus.PAUSED)
+            except InvalidTransition:  # it ended meanwhile
+                record = storage.get_experiment(record.id)
+        paused += record.status == ExperimentStatus.PAUSED
+        completed += record.status == ExperimentStatus.COMPLETED
     return (
-        f"interrupted: sweep {group.id} has {completed} of {len(records)} experiments "
-        f"completed in {settings.resolved_database_url()}; the other {len(left)} are stored "
-        "unfinished, and a 'umevo serve' on this data directory runs them (its coordinator "
-        "picks up queued and running experiments); to drop them instead, cancel each "
-        "(umevo cancel ID with the server up, or the dashboard)"
+        f"interrupted; sweep {group.id} has {completed} of {len(group.members)} experiments "
+        f"completed and {paused} paused in {settings.resolved_database_url()}; to go on, "
+        "resume them on a server of this data directory (umevo serve, then umevo resume ID "
+        "or the dashboard's Resume), or cancel them"
     )
 
 

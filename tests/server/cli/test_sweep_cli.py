@@ -5,13 +5,14 @@ from __future__ import annotations
 
 import json
 import os
+import signal
 import subprocess
 import sys
 from pathlib import Path
 
 import httpx
 
-from server.storage import SqlStorage, sqlite_url_for
+from server.storage import SchemaNotReady, SqlStorage, sqlite_url_for
 from tests.serving import REPO, serving
 
 SWEEP = """\
@@ -174,3 +175,48 @@ def test_a_sweep_goes_to_a_server_and_its_experiments_are_labelled_and_deleted(
         again = umevo("delete", experiment_id, "--yes", tmp_path=tmp_path, **remote)
         assert again.returncode == 2
         assert "umevo status lists the experiments" in again.stderr
+
+
+def test_ctrl_c_pauses_the_sweeps_unfinished_experiments_and_says_how_to_go_on(
+    tmp_path: Path,
+) -> None:
+    long = SWEEP.replace("generations: 3", "generations: 5000")
+    variables = {k: v for k, v in os.environ.items() if not k.startswith("UMEVO_")}
+    variables |= {"UMEVO_DATA_DIR": str(tmp_path / "data"), "UMEVO_WORKERS": "1"}
+    process = subprocess.Popen(
+        [sys.executable, "-m", "server.cli.main", "sweep", _file(tmp_path, long), "--yes"],
+        cwd=REPO,
+        env=variables,
+        stdout=subprocess.PIPE,
+        stderr=subprocess.PIPE,
+        text=True,
+        start_new_session=True,
+    )
+    try:
+        database = tmp_path / "data" / "umevo.sqlite"
+        while process.poll() is None:  # until the first experiment has stored a generation
+            if database.exists():
+                storage = SqlStorage.from_url(sqlite_url_for(tmp_path / "data"))
+                try:
+                    if any(e.current_generation for e in storage.list_experiments().items):
+                        break
+                except SchemaNotReady:  # the command is still migrating the new database
+                    pass
+                finally:
+                    storage.close()
+        os.killpg(process.pid, signal.SIGINT)  # as a terminal's Ctrl-C reaches the group
+        _, err = process.communicate(timeout=120)
+    finally:
+        if process.poll() is None:
+            os.killpg(process.pid, signal.SIGKILL)
+    assert process.returncode == 130, err
+    assert "Traceback" not in err
+    [line] = [line for line in err.splitlines() if line.startswith("umevo: ")]
+    assert line.startswith("umevo: interrupted; sweep swp-")
+    assert "has 0 of 4 experiments completed and 4 paused" in line
+    assert "umevo resume ID" in line
+    storage = SqlStorage.from_url(sqlite_url_for(tmp_path / "data"))
+    try:
+        assert {e.status.value for e in storage.list_experiments().items} == {"paused"}
+    finally:
+        storage.close()
