@@ -16,6 +16,8 @@ from pathlib import Path
 
 import httpx
 
+from tests.services import deadline_s
+
 REPO = Path(__file__).resolve().parents[1]
 
 
@@ -46,7 +48,8 @@ def start_serve(
 def wait_until_serving(
     url: str, process: subprocess.Popen[bytes], log_path: Path, timeout_s: float = 60.0
 ) -> None:
-    deadline = time.monotonic() + timeout_s
+    limit_s = deadline_s(timeout_s)
+    deadline = time.monotonic() + limit_s
     while True:
         try:
             if httpx.get(f"{url}/health", timeout=1).status_code == 200:
@@ -54,7 +57,9 @@ def wait_until_serving(
         except httpx.HTTPError:
             pass
         assert process.poll() is None, f"umevo serve exited early: {log_path.read_text()}"
-        assert time.monotonic() < deadline, f"timed out waiting for umevo serve at {url}"
+        assert time.monotonic() < deadline, (
+            f"timed out after {limit_s:g} s waiting for umevo serve at {url}"
+        )
         time.sleep(0.1)
 
 

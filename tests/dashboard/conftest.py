@@ -7,8 +7,6 @@ under ``CI=true``. Every page's screenshot is saved under the test's ``screensho
 
 from __future__ import annotations
 
-import os
-import shutil
 import socket
 import threading
 import time
@@ -24,11 +22,10 @@ import uvicorn
 from server.app import create_app
 from server.coordinator.background import BackgroundCoordinator
 from server.settings import Settings
-from tests.services import service_missing
+from tests.services import chromium_path, service_missing
 
 TOKEN = "dashboard-test-token"
 AUTH = {"Authorization": f"Bearer {TOKEN}"}
-CHROMIUM = os.environ.get("UMEVO_CHROMIUM", "/usr/bin/chromium")
 CHROMIUM_ARGS = [
     "--no-sandbox",
     "--disable-background-networking",
@@ -113,13 +110,10 @@ def browser() -> Iterator[Any]:
         from playwright.sync_api import sync_playwright
     except ImportError:
         service_missing("the playwright package is not installed; pip install playwright")
-    if shutil.which(CHROMIUM) is None and not Path(CHROMIUM).is_file():
-        service_missing(
-            f"Chromium is not at {CHROMIUM}; apt-get install chromium (or set UMEVO_CHROMIUM)"
-        )
+    executable = chromium_path()
     with sync_playwright() as playwright:
         instance = playwright.chromium.launch(
-            executable_path=CHROMIUM, args=CHROMIUM_ARGS, headless=True
+            executable_path=executable, args=CHROMIUM_ARGS, headless=True
         )
         try:
             yield instance

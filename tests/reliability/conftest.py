@@ -6,6 +6,8 @@ from __future__ import annotations
 import contextlib
 import os
 import signal
+import subprocess
+import sys
 import threading
 import time
 import uuid
@@ -16,17 +18,21 @@ from typing import Any
 
 import pytest
 from redis import Redis
-from redis.exceptions import RedisError
 from rq.registry import StartedJobRegistry
 
 from server.coordinator import Coordinator, CoordinatorConfig
 from server.execution.rq_executor import RQExecutor
 from server.storage import ExperimentRecord, SqlStorage, migrate
 from tests.e2e.test_determinism import _start_worker, _stop_workers
-from tests.services import service_missing
+from tests.services import FAULT_REDIS_URL, FAULT_REDIS_URL_ENV, deadline_s, redis_connection
+from tests.serving import REPO
 
 # A Redis database of its own, so FLUSHDB here cannot touch other tests' keys.
-REDIS_URL = os.environ.get("UMEVO_TEST_FAULT_REDIS_URL", "redis://127.0.0.1:6379/7")
+REDIS_URL = FAULT_REDIS_URL
+
+#: A task deadline or lease far beyond every bound the tests wait within, so that only the
+#: fast recovery paths can pass them (3,600 s: the most UMEVO_LEASE_TTL_S takes).
+LONG_S = min(deadline_s(600), 3_600.0)
 
 FAULT_SPEC: dict[str, Any] = {
     "name": "faults",
@@ -51,11 +57,31 @@ class Cluster:
     result: list[ExperimentRecord] = field(default_factory=list)
     thread: threading.Thread | None = None
 
-    def start_worker(self, name: str) -> int:
+    def start_worker(self, name: str, *, freeze_on_first_job: bool = False) -> int:
+        """A real `umevo worker` on the queue; with ``freeze_on_first_job`` it stops itself
+        (SIGSTOP) once it holds its first job (`FREEZING_WORKER`): wait with `wait_frozen`."""
         log = self.tmp / f"{name}.log"
-        proc = _start_worker(REDIS_URL, self.queue, f"{self.queue}-{name}", log)
+        if freeze_on_first_job:
+            proc = _start_freezing_worker(self.queue, f"{self.queue}-{name}", log)
+        else:
+            proc = _start_worker(REDIS_URL, self.queue, f"{self.queue}-{name}", log)
         self.workers[name], self.logs[name] = proc, log
         return int(proc.pid)
+
+    def wait_frozen(self, name: str) -> str:
+        """Wait until worker ``name`` (started with ``freeze_on_first_job``) has stopped itself
+        inside its first job; return that job's id, which RQ has marked started."""
+        proc = self.workers[name]
+
+        def frozen() -> bool:
+            if proc.poll() is not None:
+                pytest.fail(f"{name} exited ({proc.returncode}): {self.logs[name].read_text()}")
+            return _process_state(proc.pid) == "T"
+
+        self.wait_for(frozen, 120, f"{name} to take a job and stop itself", poll_s=0.05)
+        job = self.started_job()
+        assert job is not None, f"{name} stopped inside a job that is not in the started registry"
+        return job
 
     def started_job(self) -> str | None:
         """A job some worker of the queue is running now (RQ's started registry), if any."""
@@ -66,10 +92,12 @@ class Cluster:
     def wait_for(
         self, condition: Callable[[], bool], timeout_s: float, what: str, poll_s: float = 0.001
     ) -> None:
-        deadline = time.monotonic() + timeout_s
+        """Poll ``condition`` until it holds; fail after ``deadline_s(timeout_s)``."""
+        limit_s = deadline_s(timeout_s)
+        deadline = time.monotonic() + limit_s
         while not condition():
             if time.monotonic() > deadline:
-                pytest.fail(f"timed out after {timeout_s} s waiting for {what}")
+                pytest.fail(f"timed out after {limit_s:g} s waiting for {what}")
             time.sleep(poll_s)
 
     def run_coordinator(self, config: CoordinatorConfig) -> None:
@@ -80,7 +108,8 @@ class Cluster:
 
         def drive() -> None:
             try:
-                self.result.append(coordinator.run_until_done(self.experiment.id, max_seconds=180))
+                done = coordinator.run_until_done(self.experiment.id, max_seconds=deadline_s(240))
+                self.result.append(done)
             finally:
                 executor.close()
 
@@ -88,21 +117,61 @@ class Cluster:
         self.thread.start()
 
     def finish(self, timeout_s: float = 180.0) -> ExperimentRecord:
+        """The experiment's record once the coordinator is done; fail after
+        ``deadline_s(timeout_s)``."""
         assert self.thread is not None
-        self.thread.join(timeout_s)
+        limit_s = deadline_s(timeout_s)
+        self.thread.join(limit_s)
         if self.thread.is_alive() or not self.result:
             logs = "\n".join(f"--- {n}\n{p.read_text()[-1500:]}" for n, p in self.logs.items())
-            pytest.fail(f"the coordinator did not finish in {timeout_s} s; worker logs:\n{logs}")
+            pytest.fail(f"the coordinator did not finish in {limit_s:g} s; worker logs:\n{logs}")
         return self.result[0]
+
+
+#: A `umevo worker` that stops itself (SIGSTOP) at the start of its first job, after RQ has
+#: marked the job started and named the worker in it: a worker caught in the middle of a job
+#: whatever the machine's load. (A job of FAULT_SPEC takes milliseconds: caught from outside,
+#: by polling the started registry, a loaded machine's test often saw none of them.)
+FREEZING_WORKER = """
+import os, signal, sys
+import worker.jobs
+evaluate_batch = worker.jobs.evaluate_batch
+def freeze_once(*args, **kwargs):
+    worker.jobs.evaluate_batch = evaluate_batch
+    os.kill(os.getpid(), signal.SIGSTOP)
+    return evaluate_batch(*args, **kwargs)
+worker.jobs.evaluate_batch = freeze_once
+from server.cli.main import main
+sys.exit(main(sys.argv[1:]))
+"""
+
+
+def _start_freezing_worker(queue: str, name: str, log: Path) -> subprocess.Popen[bytes]:
+    env = os.environ | {"UMEVO_REDIS_URL": REDIS_URL, "UMEVO_QUEUE": queue}
+    env.pop("UMEVO_DATABASE_URL", None)  # workers need only Redis
+    with log.open("wb") as out:
+        return subprocess.Popen(
+            [sys.executable, "-c", FREEZING_WORKER, "worker", "--name", name],
+            cwd=REPO,
+            env=env,
+            stdout=out,
+            stderr=subprocess.STDOUT,
+            start_new_session=True,
+        )
+
+
+def _process_state(pid: int) -> str:
+    """The state letter of ``pid`` in /proc (``T``: stopped), ``?`` once it is gone."""
+    try:
+        stat = Path(f"/proc/{pid}/stat").read_text()
+    except FileNotFoundError:
+        return "?"
+    return stat.rsplit(")", 1)[1].split()[0]
 
 
 @pytest.fixture
 def cluster(tmp_path: Path) -> Iterator[Cluster]:
-    redis = Redis.from_url(REDIS_URL, socket_timeout=5)
-    try:
-        redis.ping()
-    except RedisError as exc:
-        service_missing(f"Redis is not reachable at {REDIS_URL} ({exc}); start it")
+    redis = redis_connection(REDIS_URL, FAULT_REDIS_URL_ENV, socket_timeout=5)
     url = f"sqlite:///{tmp_path / 'faults.sqlite'}"
     migrate.upgrade(url)
     storage = SqlStorage.from_url(url)

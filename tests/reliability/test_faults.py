@@ -26,19 +26,6 @@ def undisturbed():
     return reference_run(FAULT_SPEC)
 
 
-def _freeze_worker_mid_job(cluster: Cluster, name: str) -> str:
-    """SIGSTOP the (only) worker while it holds a job; return that job's id."""
-    pid = cluster.workers[name].pid
-    for _ in range(200):
-        cluster.wait_for(lambda: cluster.started_job() is not None, 60, f"{name} to take a job")
-        os.kill(pid, signal.SIGSTOP)
-        job = cluster.started_job()
-        if job is not None:
-            return job
-        os.kill(pid, signal.SIGCONT)  # it finished between our look and the signal
-    pytest.fail("could not catch the worker in the middle of a job")
-
-
 def _attempts(cluster: Cluster) -> list[int]:
     return [
         t.attempts
@@ -48,9 +35,9 @@ def _attempts(cluster: Cluster) -> list[int]:
 
 
 def test_sigkilled_worker_mid_job_is_redispatched_and_nothing_is_lost(cluster, undisturbed):
-    cluster.start_worker("doomed")
+    cluster.start_worker("doomed", freeze_on_first_job=True)
     cluster.run_coordinator(FAST)
-    _freeze_worker_mid_job(cluster, "doomed")
+    cluster.wait_frozen("doomed")  # stopped while it holds a job
     os.kill(cluster.workers["doomed"].pid, signal.SIGKILL)
     cluster.start_worker("rescuer")
     final = cluster.finish()
@@ -60,9 +47,9 @@ def test_sigkilled_worker_mid_job_is_redispatched_and_nothing_is_lost(cluster, u
 
 
 def test_late_duplicate_from_a_stopped_worker_is_ignored(cluster, undisturbed):
-    cluster.start_worker("sleepy")
+    cluster.start_worker("sleepy", freeze_on_first_job=True)
     cluster.run_coordinator(FAST)
-    job_id = _freeze_worker_mid_job(cluster, "sleepy")
+    job_id = cluster.wait_frozen("sleepy")  # stopped while it holds this job
     generation = int(job_id.rsplit("-g", 1)[1].split("-")[0])
     cluster.start_worker("rescuer")
     # Once another worker has finished the frozen batch's generation, wake the stale worker:

@@ -19,8 +19,7 @@ from server.execution.messages import RESULTS_KEY
 from server.storage import ExperimentStatus
 from server.storage.records import QUARANTINED_WORKER, VERIFICATION_FAILED
 from tests.e2e.support import assert_same_run, reference_run, stored_run
-from tests.reliability.conftest import FAULT_SPEC, REDIS_URL, Cluster
-from tests.reliability.test_faults import _freeze_worker_mid_job
+from tests.reliability.conftest import FAULT_SPEC, LONG_S, REDIS_URL, Cluster
 from tests.serving import free_port, start_serve, stop, wait_until_serving
 
 pytestmark = pytest.mark.redis
@@ -144,13 +143,13 @@ def test_a_forged_result_is_rejected_its_worker_quarantined_and_the_run_undistur
 def test_the_batch_a_quarantined_worker_holds_is_sent_again_at_once(cluster: Cluster) -> None:
     """A forgery in the name of a live worker (names are claimed, not proven) quarantines that
     worker: the batch it is running goes out again at once, not at its deadline."""
-    cluster.start_worker("impersonated")
+    cluster.start_worker("impersonated", freeze_on_first_job=True)
     cluster.run_coordinator(
         CoordinatorConfig(
-            batch_size=2, task_timeout_s=300, check_interval_s=0.05, verify_results=True
+            batch_size=2, task_timeout_s=LONG_S, check_interval_s=0.05, verify_results=True
         )
     )
-    held = _freeze_worker_mid_job(cluster, "impersonated")
+    held = cluster.wait_frozen("impersonated")  # stopped while it holds this job
     generation, batch = (int(part[1:]) for part in held.split("-")[-3:-1])
     name = f"{socket.gethostname()}:{cluster.workers['impersonated'].pid}"
     other = (batch + 1) % (FAULT_SPEC["ga"]["population_size"] // 2)
@@ -163,7 +162,7 @@ def test_the_batch_a_quarantined_worker_holds_is_sent_again_at_once(cluster: Clu
 
     cluster.wait_for(lambda: attempts() >= 2, 30, f"{held} to be sent again", 0.02)
     # Stopped by its operator once /workers shows it; a rescuer finishes long before any
-    # deadline (300 s) could have recovered the held batch.
+    # deadline (LONG_S) could have recovered the held batch.
     os.kill(cluster.workers["impersonated"].pid, signal.SIGKILL)
     cluster.start_worker("rescuer")
     final = cluster.finish(timeout_s=120)

@@ -49,7 +49,7 @@ from server.settings import Settings
 from server.storage import ExperimentRecord, ExperimentStatus, SqlStorage, migrate
 from tests.e2e.support import assert_same_run, reference_run, stored_run
 from tests.e2e.test_determinism import REPO_ROOT, _start_worker, _stop_workers
-from tests.services import service_missing
+from tests.services import service_missing, tool_missing
 
 pytestmark = pytest.mark.redis
 
@@ -127,7 +127,7 @@ def _unused_subnet() -> tuple[str, str]:
 @pytest.fixture
 def link() -> Iterator[Link]:
     if shutil.which("ip") is None:
-        service_missing("`ip` (iproute2) is not installed, so no network namespace can be made")
+        tool_missing("ip", "iproute2", "no network namespace can be made")
     tag = uuid.uuid4().hex[:6]
     netns, host_if, peer_if = f"umevo-np-{tag}", f"uvh{tag}", f"uvp{tag}"
     added = _ip("netns", "add", netns)
@@ -252,7 +252,7 @@ KEEPS_CLIENTS, DROPS_SILENT_CLIENTS = 300, 1
 def partition(request: pytest.FixtureRequest, link: Link, tmp_path: Path) -> Iterator[Partition]:
     tcp_keepalive_s = int(request.param)
     if shutil.which("redis-server") is None:
-        service_missing("redis-server is not installed, so the test cannot run a Redis of its own")
+        tool_missing("redis-server", "redis-server", "the test cannot run a Redis of its own")
     url = f"sqlite:///{tmp_path / 'partition.sqlite'}"
     migrate.upgrade(url)
     port = _free_port()

@@ -1,7 +1,8 @@
 """Recovery in seconds, with real processes: a dead worker is seen dead from its lapsed
 heartbeat (gone from ``/workers`` and ``umevo_live_workers``, its batch sent again at once,
 not at its deadline), and a restarted server takes its own leases back at once. Deadlines
-and leases are long here (minutes) so that only those paths can pass within the bounds."""
+and leases are long here (``LONG_S``) so that only those paths can pass within the bounds,
+which, like them, scale with UMEVO_TEST_TIME_FACTOR (`tests.services.deadline_s`)."""
 
 from __future__ import annotations
 
@@ -16,13 +17,13 @@ import pytest
 from server.coordinator import CoordinatorConfig
 from server.storage import ExperimentStatus, SqlStorage
 from tests.e2e.support import assert_same_run, reference_run, stored_run
-from tests.reliability.conftest import FAULT_SPEC, REDIS_URL, Cluster
+from tests.reliability.conftest import FAULT_SPEC, LONG_S, REDIS_URL, Cluster
 from tests.reliability.test_processes import LONGER_SPEC
+from tests.services import deadline_s
 from tests.serving import free_port, start_serve, stop, wait_until_serving
 
 pytestmark = pytest.mark.redis
 
-LONG_S = 300  # a deadline or lease far beyond every bound below
 
 
 def _workers(url: str) -> list[str]:
@@ -37,9 +38,10 @@ def _live_metric(url: str) -> float:
 
 
 def _wait(condition, timeout_s: float, what: str) -> None:  # type: ignore[no-untyped-def]
-    deadline = time.monotonic() + timeout_s
+    limit_s = deadline_s(timeout_s)
+    deadline = time.monotonic() + limit_s
     while not condition():
-        assert time.monotonic() < deadline, f"timed out after {timeout_s} s waiting for {what}"
+        assert time.monotonic() < deadline, f"timed out after {limit_s:g} s waiting for {what}"
         time.sleep(0.05)
 
 
@@ -67,20 +69,17 @@ def test_a_sigkilled_worker_disappears_from_workers_and_live_workers(cluster: Cl
 def test_a_sigkilled_workers_batch_is_sent_again_at_once_not_at_its_deadline(
     cluster: Cluster,
 ) -> None:
-    cluster.start_worker("doomed")
+    cluster.start_worker("doomed", freeze_on_first_job=True)
     cluster.run_coordinator(
         CoordinatorConfig(batch_size=2, task_timeout_s=LONG_S, check_interval_s=0.05)
     )
-    cluster.wait_for(lambda: cluster.started_job() is not None, 60, "doomed to take a job")
-    os.kill(cluster.workers["doomed"].pid, signal.SIGSTOP)  # hold it mid-job, then kill it
-    held = cluster.started_job()
+    held = cluster.wait_frozen("doomed")  # it holds the job, stopped: now kill it
     os.kill(cluster.workers["doomed"].pid, signal.SIGKILL)
     cluster.start_worker("rescuer")
-    # Any batch left to its 300 s deadline would outlast this bound.
-    final = cluster.finish(timeout_s=120)
+    # Any batch left to its LONG_S deadline would outlast this bound.
+    final = cluster.finish(timeout_s=240)
     assert final.status == ExperimentStatus.COMPLETED
     assert_same_run(stored_run(cluster.storage, cluster.experiment.id), reference_run(FAULT_SPEC))
-    assert held is not None
     generation = int(held.rsplit("-g", 1)[1].split("-")[0])
     batch = int(held.rsplit("-b", 1)[1].split("-")[0])
     task = next(
@@ -118,7 +117,7 @@ def test_a_restarted_server_takes_its_own_lease_back_at_once(tmp_path: Path) -> 
         stop(server, signal.SIGKILL)  # the API, its coordinator and its pool at once
         storage = SqlStorage.from_url(f"sqlite:///{tmp_path / 'data' / 'umevo.sqlite'}")
         killed = storage.get_experiment(experiment_id)
-        assert killed.lease_owner is not None  # the dead process's lease, 300 s to go
+        assert killed.lease_owner is not None  # the dead process's lease, LONG_S to go
         assert killed.current_generation < LONGER_SPEC["ga"]["generations"]
         server = start_serve(tmp_path / "data", port, tmp_path / "serve-1.log", env)
         wait_until_serving(url, server, tmp_path / "serve-1.log")

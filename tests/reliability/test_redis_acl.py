@@ -25,7 +25,7 @@ from server.storage import ExperimentStatus, SqlStorage, migrate
 from tests.e2e.support import assert_same_run, reference_run, stored_run
 from tests.e2e.test_determinism import _start_worker, _stop_workers
 from tests.reliability.conftest import FAULT_SPEC
-from tests.services import service_missing
+from tests.services import tool_missing
 from tests.serving import REPO
 
 pytestmark = pytest.mark.redis
@@ -47,7 +47,7 @@ def _free_port() -> int:
 def acl_redis(tmp_path: Path) -> Iterator[int]:
     """A redis-server started with the recipe (its passwords replaced); yields its port."""
     if shutil.which("redis-server") is None:
-        service_missing("redis-server is not installed, so the ACL recipe cannot be started")
+        tool_missing("redis-server", "redis-server", "the ACL recipe cannot be started")
     text = RECIPE.read_text()
     for placeholder, password in PASSWORDS.items():
         assert placeholder in text

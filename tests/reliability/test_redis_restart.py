@@ -23,7 +23,7 @@ from server.storage import ExperimentStatus, SqlStorage, migrate
 from tests.e2e.support import assert_same_run, reference_run, stored_run
 from tests.e2e.test_determinism import _start_worker, _stop_workers
 from tests.reliability.conftest import FAULT_SPEC
-from tests.services import service_missing
+from tests.services import tool_missing
 
 pytestmark = pytest.mark.redis
 SPEC = FAULT_SPEC | {"ga": {"population_size": 8, "generations": 8}}
@@ -82,8 +82,7 @@ class PrivateRedis:
 @pytest.fixture
 def private_redis(tmp_path: Path) -> Iterator[PrivateRedis]:
     if shutil.which("redis-server") is None:
-        reason = "redis-server is not installed, so Redis cannot be restarted by the test"
-        service_missing(reason)
+        tool_missing("redis-server", "redis-server", "Redis cannot be restarted by the test")
     server = PrivateRedis(tmp_path)
     server.start()
     yield server

@@ -16,16 +16,14 @@ from typing import Any
 import numpy as np
 import pytest
 from redis import Redis
-from redis.exceptions import RedisError
 
 from core.evaluation.evaluate import EvaluationResult
 from core.evaluation.organiser import genome_layout
 from core.spec import ExperimentSpec
 from server.execution.messages import RESULTS_KEY, BatchResult, EvaluationJob
-from tests.services import service_missing
+from tests.services import REDIS_URL, redis_connection
 
 REPO_ROOT = Path(__file__).resolve().parents[2]
-REDIS_URL = os.environ.get("UMEVO_TEST_REDIS_URL", "redis://127.0.0.1:6379/0")
 GENERATION_SEED = 7
 
 
@@ -112,15 +110,7 @@ class RedisSandbox:
 
 def open_sandbox() -> Iterator[RedisSandbox]:
     """Yield a sandbox on ``UMEVO_TEST_REDIS_URL``; skip without Redis (fail under CI=true)."""
-    connection = Redis.from_url(REDIS_URL, socket_connect_timeout=2)
-    try:
-        connection.ping()
-    except RedisError as exc:
-        message = (
-            f"Redis is not reachable at {REDIS_URL} ({exc}); start it "
-            "(e.g. `redis-server`) or set UMEVO_TEST_REDIS_URL"
-        )
-        service_missing(message)
+    connection = redis_connection()
     sandbox = RedisSandbox(REDIS_URL, connection, uuid.uuid4().hex[:12])
     try:
         yield sandbox

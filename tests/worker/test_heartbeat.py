@@ -14,10 +14,11 @@ from core.evaluation.evaluate import evaluate
 from core.evaluation.organiser import genome_layout
 from core.spec import ExperimentSpec
 from server.execution.rq_workers import live_workers, lost_jobs
+from tests.services import deadline_s
 from tests.worker.support import RedisSandbox
 from worker.worker import STALE_BEATS, UmevoWorker
 
-BEAT_S = 0.05
+BEAT_S = 0.1  # short for the tests, and yet a key lives 0.3 s: enough for a loaded machine
 
 
 def _worker(sandbox: RedisSandbox, name: str) -> UmevoWorker:
@@ -31,14 +32,20 @@ def _worker(sandbox: RedisSandbox, name: str) -> UmevoWorker:
     return worker
 
 
+#: No moving obstacles and a battery that outlasts the run: the robots of ``LONG_ROW`` (a
+#: controller that keeps clear of the walls) never stop early, so the batch is always
+#: 64 x 4 x 30,000 robot steps, about 1.5 s alone on a 2-core machine and longer under load.
+LONG_SPEC = ExperimentSpec.model_validate(
+    {"evaluation": {"copies": 4, "steps": 30_000, "battery_life_s": 1e6, "moving_obstacles": 0}}
+)
+LONG_ROW = np.random.default_rng(1).uniform(-1, 1, genome_layout(LONG_SPEC.organiser).n_genes)
+
+
 def test_the_worker_beats_while_a_long_batch_evaluates_in_its_process(
     redis_sandbox: RedisSandbox,
 ) -> None:
-    spec = ExperimentSpec.model_validate(
-        {"evaluation": {"copies": 4, "steps": 20_000, "battery_life_s": 1e6}}
-    )
-    rows = np.random.default_rng(1).uniform(-1, 1, (64, genome_layout(spec.organiser).n_genes))
-    evaluate(spec, rows[:1], 0)  # compiled or loaded before the clock starts
+    rows = np.repeat(LONG_ROW[None, :], 64, axis=0)
+    evaluate(LONG_SPEC, rows[:1, :], 0)  # compiled or loaded before counting
     worker = _worker(redis_sandbox, "busy")
     beats: list[datetime] = []
     original = worker._beat
@@ -50,13 +57,14 @@ def test_the_worker_beats_while_a_long_batch_evaluates_in_its_process(
 
     worker._beat = counted  # type: ignore[method-assign]
     try:
-        started = time.monotonic()
-        evaluate(spec, rows, 0)  # one call into the simulator's kernel, seconds long
-        took = time.monotonic() - started
-        during = len(beats)
-        assert took > STALE_BEATS * BEAT_S, "the batch was too short to prove anything"
-        # Without the beats during the kernel the key would have expired meanwhile.
-        assert during >= int(took / BEAT_S) // 2, (during, took)
+        before = len(beats)
+        result = evaluate(LONG_SPEC, rows, 0)  # one call into the simulator's kernel
+        during = len(beats) - before
+        assert (result.termination_step == -1).all(), "a robot stopped early: the batch is short"
+        # Beats are at least BEAT_S apart, so STALE_BEATS + 1 of them inside the call mean it
+        # outlasted the key's life (STALE_BEATS beats): without them the key would have
+        # expired meanwhile. A kernel holding the GIL would let no beat through at all.
+        assert during >= STALE_BEATS + 1, f"{during} beats during the batch"
         assert worker.name in [w.name for w in live_workers(redis_sandbox.connection)]
     finally:
         worker.register_death()
@@ -75,7 +83,7 @@ def test_a_worker_that_stops_beating_is_dead_within_three_beats_and_its_job_lost
     try:
         assert lost_jobs(connection, list(jobs.values())) == []
         doomed._stop_beats.set()  # as if SIGKILLed: nothing beats for it any more
-        deadline = time.monotonic() + 60 * STALE_BEATS * BEAT_S
+        deadline = time.monotonic() + deadline_s(30 * STALE_BEATS * BEAT_S)
         while doomed.name in [w.name for w in live_workers(connection)]:
             assert time.monotonic() < deadline, "the silent worker still counts as live"
             time.sleep(BEAT_S)

@@ -18,11 +18,11 @@ from sqlalchemy import Engine, text
 from sqlalchemy.engine import make_url
 
 from tests.server.storage.conftest import (  # noqa: F401
-    POSTGRES_URL,
     fresh_postgres_database,
     postgres_admin,
 )
 from tests.server.storage.test_readiness import HEAD
+from tests.services import POSTGRES_URL, postgres_database_url, postgres_server
 from tests.serving import REPO, free_port, start_serve, stop, wait_until_serving
 
 TOKEN = "cli-test-token"
@@ -71,10 +71,6 @@ def assert_one_line_refusal(result: subprocess.CompletedProcess[str], *phrases: 
     return lines[0]
 
 
-def url_of(database: str) -> str:
-    return make_url(POSTGRES_URL).set(database=database).render_as_string(hide_password=False)
-
-
 @pytest.fixture
 def unmigrated_postgres(postgres_admin: Engine) -> object:  # noqa: F811
     with fresh_postgres_database(postgres_admin) as url:
@@ -85,7 +81,7 @@ def unmigrated_postgres(postgres_admin: Engine) -> object:  # noqa: F811
 def missing_postgres(postgres_admin: Engine) -> object:  # noqa: F811
     """The URL of a database that does not exist (and is dropped again if a test creates it)."""
     name = f"umevo_test_missing_{os.getpid()}"
-    yield url_of(name)
+    yield postgres_database_url(name)
     with postgres_admin.connect() as connection:
         connection.execute(text(f'DROP DATABASE IF EXISTS "{name}" WITH (FORCE)'))
 
@@ -112,10 +108,11 @@ def test_db_upgrade_names_a_missing_database_and_how_to_create_it(
 ) -> None:
     result = umevo("db", "upgrade", tmp_path=tmp_path, database_url=missing_postgres)
     name = make_url(missing_postgres).database
+    host, port = postgres_server()
     assert_one_line_refusal(
         result,
         f'the database "{name}" does not exist',
-        f"createdb -h 127.0.0.1 -p 5432 -U {make_url(missing_postgres).username} {name}",
+        f"createdb -h {host} -p {port} -U {make_url(missing_postgres).username} {name}",
         f'CREATE DATABASE "{name}"',
         "umevo db upgrade --create",
     )
@@ -127,8 +124,9 @@ def test_db_upgrade_create_creates_the_missing_database_then_serve_accepts_it(
     result = umevo("db", "upgrade", "--create", tmp_path=tmp_path, database_url=missing_postgres)
     assert result.returncode == 0, result.stderr
     name = make_url(missing_postgres).database
+    host, port = postgres_server()
     assert result.stdout.splitlines() == [
-        f'created database "{name}" on 127.0.0.1:5432',
+        f'created database "{name}" on {host}:{port}',
         f"database at revision {HEAD}",
     ]
     again = umevo("db", "upgrade", "--create", tmp_path=tmp_path, database_url=missing_postgres)

@@ -204,10 +204,11 @@ def test_an_id_with_url_characters_is_sent_as_one_path_segment(api: Client, odd_
 
 
 def test_a_server_url_without_its_scheme_says_so_not_is_it_running() -> None:
-    # "localhost:8000" was "cannot reach the umevo server at localhost:8000/ (Request URL is
+    # "localhost:PORT" was "cannot reach the umevo server at localhost:PORT/ (Request URL is
     # missing an 'http://' or 'https://' protocol.); is it running?"
-    with Client("localhost:8000", token="t") as client, pytest.raises(ServerUnreachable) as caught:
+    typed = f"localhost:{free_port()}"
+    with Client(typed, token="t") as client, pytest.raises(ServerUnreachable) as caught:
         client.experiments()
     message = str(caught.value)
     assert "does not start with http:// or https://" in message
-    assert "http://localhost:8000" in message and "is it running" not in message
+    assert f"http://{typed}" in message and "is it running" not in message

@@ -14,6 +14,7 @@ from server.execution import LocalExecutor, RQExecutor, make_executor
 from server.execution.errors import InvalidResult
 from server.execution.messages import BatchResult, EvaluationJob
 from server.execution.validate import validate_result
+from tests.services import REDIS_URL
 from tests.worker.support import (
     GENERATION_SEED,
     assert_bit_identical,
@@ -104,7 +105,7 @@ def test_make_executor_picks_by_redis_url() -> None:
     local = make_executor(None, 1)
     assert isinstance(local, LocalExecutor)
     local.close()
-    remote = make_executor("redis://127.0.0.1:6379/0", 4)  # connects lazily
+    remote = make_executor(REDIS_URL, 4)  # connects lazily
     assert isinstance(remote, RQExecutor)
     remote.close()
 

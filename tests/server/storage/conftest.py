@@ -1,14 +1,13 @@
 """Fixtures running the storage contract suite against every backend.
 
 ``backend`` is parametrised over SQLite (a fresh file per test) and Postgres (a fresh,
-uniquely named database per test on ``UMEVO_TEST_POSTGRES_URL``, default the local server,
-dropped afterwards). Without a reachable Postgres the postgres tests skip, except under
-``CI=true``, where they fail: CI must not pass by skipping them.
+uniquely named database per test on the server of ``UMEVO_TEST_POSTGRES_URL``, see
+``tests.services``, dropped afterwards). Without a usable Postgres the postgres tests skip
+saying why, except under ``CI=true``, where they fail: CI must not pass by skipping them.
 """
 
 from __future__ import annotations
 
-import os
 import uuid
 from collections.abc import Iterator
 from contextlib import contextmanager
@@ -16,18 +15,13 @@ from datetime import UTC, datetime, timedelta
 from pathlib import Path
 
 import pytest
-from sqlalchemy import Engine, create_engine, text
-from sqlalchemy.engine import make_url
-from sqlalchemy.exc import OperationalError
-from sqlalchemy.pool import NullPool
+from sqlalchemy import Engine, text
 
 from server.storage import SqlStorage, sqlite_url_for
 from server.storage.migrate import upgrade
-from tests.services import service_missing
+from tests.services import POSTGRES_URL, postgres_admin_engine, postgres_database_url
 
-POSTGRES_URL = os.environ.get(
-    "UMEVO_TEST_POSTGRES_URL", "postgresql+psycopg://postgres@127.0.0.1:5432/test"
-)
+__all__ = ["POSTGRES_URL"]  # where older tests import it from
 BACKENDS = ["sqlite", pytest.param("postgres", marks=pytest.mark.postgres)]
 
 
@@ -48,23 +42,8 @@ class FakeClock:
 
 @pytest.fixture(scope="session")
 def postgres_admin() -> Iterator[Engine]:
-    """An AUTOCOMMIT engine on the maintenance database, to create and drop test databases."""
-    engine = create_engine(
-        POSTGRES_URL,
-        isolation_level="AUTOCOMMIT",
-        poolclass=NullPool,
-        connect_args={"connect_timeout": 3},
-    )
-    try:
-        with engine.connect() as connection:
-            connection.execute(text("SELECT 1"))
-    except OperationalError as exc:
-        where = make_url(POSTGRES_URL).render_as_string(hide_password=True)
-        reason = (
-            f"PostgreSQL is not reachable at {where} ({exc.orig}); start it or point "
-            "UMEVO_TEST_POSTGRES_URL at a server"
-        )
-        service_missing(reason)
+    """An AUTOCOMMIT engine on the test server, to create and drop test databases."""
+    engine = postgres_admin_engine()
     yield engine
     engine.dispose()
 
@@ -95,7 +74,7 @@ def fresh_postgres_database(admin: Engine) -> Iterator[str]:
     with admin.connect() as connection:
         connection.execute(text(f'CREATE DATABASE "{name}"'))
     try:
-        yield make_url(POSTGRES_URL).set(database=name).render_as_string(hide_password=False)
+        yield postgres_database_url(name)
     finally:
         with admin.connect() as connection:
             connection.execute(text(f'DROP DATABASE IF EXISTS "{name}" WITH (FORCE)'))

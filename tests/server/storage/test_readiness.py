@@ -21,7 +21,7 @@ from server.storage.migrate import (
     upgrade,
 )
 from server.storage.models import Base
-from tests.server.storage.conftest import POSTGRES_URL
+from tests.services import POSTGRES_URL, postgres_server
 
 HEAD = head_revision()
 LATER = "9999_later"
@@ -122,7 +122,8 @@ def test_a_missing_postgres_database_is_named_with_how_to_create_it(
     message = str(refused.value)
     assert refused.value.missing_database
     assert message.startswith('the database "umevo_never_created_h1" does not exist on PostgreSQL')
-    assert "createdb -h 127.0.0.1 -p 5432" in message and "umevo_never_created_h1" in message
+    host, port = postgres_server()
+    assert f"createdb -h {host} -p {port}" in message and "umevo_never_created_h1" in message
     assert "umevo db upgrade --create" in message
 
 
