@@ -98,15 +98,17 @@ def deadline_s(seconds: float) -> float:
     return seconds * TIME_FACTOR
 
 
-def postgres_server(url: str = POSTGRES_URL) -> tuple[str, int]:
-    """The host and port of ``url`` as psql and createdb default them."""
-    parsed = make_url(url)
+def postgres_server(url: str | None = None) -> tuple[str, int]:
+    """The host and port of ``url`` (``UMEVO_TEST_POSTGRES_URL``) as psql defaults them."""
+    parsed = make_url(url or POSTGRES_URL)
     return parsed.host or "localhost", parsed.port or 5432
 
 
-def postgres_database_url(database: str, url: str = POSTGRES_URL) -> str:
-    """``UMEVO_TEST_POSTGRES_URL`` with its database replaced (password kept)."""
-    return make_url(url).set(database=database).render_as_string(hide_password=False)
+def postgres_database_url(database: str, url: str | None = None) -> str:
+    """``url`` (``UMEVO_TEST_POSTGRES_URL``) with its database replaced (password kept)."""
+    return (
+        make_url(url or POSTGRES_URL).set(database=database).render_as_string(hide_password=False)
+    )
 
 
 def _first_line(exc: DBAPIError) -> str:
@@ -177,7 +179,7 @@ def postgres_admin_engine() -> Engine:
             break
         if not may_create:
             engine.dispose()
-            host, port = postgres_server()
+            host, port = postgres_server(POSTGRES_URL)
             service_missing(
                 f"user {parsed.username!r} of {POSTGRES_URL_ENV} may not create databases on "
                 f"PostgreSQL at {host}:{port}, and every postgres test needs a fresh one; run "
