@@ -53,6 +53,7 @@ CHROMIUM_INSTALL = "apt-get update && apt-get install -y chromium"
 
 
 def service_missing(reason: str) -> NoReturn:
+    """Skip with ``reason`` (what is missing and the fix); fail with it under CI=true."""
     if os.environ.get("CI") == "true":
         pytest.fail(f"{reason}. CI=true, so this test must run, not skip.")
     pytest.skip(reason)
