@@ -8,6 +8,7 @@ from __future__ import annotations
 
 import os
 import signal
+import subprocess
 import time
 from pathlib import Path
 
@@ -15,7 +16,7 @@ import httpx
 import pytest
 
 from server.coordinator import CoordinatorConfig
-from server.storage import ExperimentStatus, SqlStorage
+from server.storage import ExperimentRecord, ExperimentStatus, SqlStorage
 from tests.e2e.support import assert_same_run, reference_run, stored_run
 from tests.reliability.conftest import FAULT_SPEC, LONG_S, REDIS_URL, Cluster
 from tests.reliability.test_processes import LONGER_SPEC
@@ -23,7 +24,6 @@ from tests.services import deadline_s
 from tests.serving import free_port, start_serve, stop, wait_until_serving
 
 pytestmark = pytest.mark.redis
-
 
 
 def _workers(url: str) -> list[str]:
@@ -91,6 +91,25 @@ def test_a_sigkilled_workers_batch_is_sent_again_at_once_not_at_its_deadline(
     assert task.job_id is not None and task.job_id != held
 
 
+def _kill_mid_run(
+    server: subprocess.Popen[bytes], storage: SqlStorage, experiment_id: str, after_generations: int
+) -> ExperimentRecord:
+    """SIGKILL the server's process group (the API, its coordinator and its pool at once) once
+    ``after_generations`` are stored. Each look is taken with the group stopped (SIGSTOP), so
+    the run cannot finish between what the look saw and the kill, however loaded the machine
+    (looking over HTTP, a loaded machine's test saw generation 2 only after the last)."""
+    deadline = time.monotonic() + deadline_s(60)
+    while True:
+        os.killpg(server.pid, signal.SIGSTOP)
+        record = storage.get_experiment(experiment_id)
+        if record.current_generation >= after_generations:
+            stop(server, signal.SIGKILL)
+            return record
+        os.killpg(server.pid, signal.SIGCONT)
+        assert time.monotonic() < deadline, f"{after_generations} generations not stored in time"
+        time.sleep(0.05)
+
+
 def test_a_restarted_server_takes_its_own_lease_back_at_once(tmp_path: Path) -> None:
     port = free_port()
     url = f"http://127.0.0.1:{port}"
@@ -103,20 +122,14 @@ def test_a_restarted_server_takes_its_own_lease_back_at_once(tmp_path: Path) -> 
         "UMEVO_TASK_TIMEOUT_S": str(LONG_S),  # the dead pool's batches must not wait either
     }
 
-    def generation(experiment_id: str) -> int:
-        body = httpx.get(f"{url}/experiments/{experiment_id}", timeout=5).json()
-        return int(body["current_generation"])
-
     server = start_serve(tmp_path / "data", port, tmp_path / "serve-0.log", env)
     try:
         wait_until_serving(url, server, tmp_path / "serve-0.log")
         created = httpx.post(f"{url}/experiments", json=LONGER_SPEC, headers=auth, timeout=10)
         assert created.status_code == 201, created.text
         experiment_id = created.json()["id"]
-        _wait(lambda: generation(experiment_id) >= 2, 60, "progress")
-        stop(server, signal.SIGKILL)  # the API, its coordinator and its pool at once
         storage = SqlStorage.from_url(f"sqlite:///{tmp_path / 'data' / 'umevo.sqlite'}")
-        killed = storage.get_experiment(experiment_id)
+        killed = _kill_mid_run(server, storage, experiment_id, after_generations=2)
         assert killed.lease_owner is not None  # the dead process's lease, LONG_S to go
         assert killed.current_generation < LONGER_SPEC["ga"]["generations"]
         server = start_serve(tmp_path / "data", port, tmp_path / "serve-1.log", env)
