@@ -9,8 +9,9 @@ from __future__ import annotations
 import os
 from functools import lru_cache
 from pathlib import Path
+from typing import Literal
 
-from pydantic import Field, field_validator
+from pydantic import Field, SecretStr, field_validator
 from pydantic_settings import BaseSettings, SettingsConfigDict
 
 
@@ -44,7 +45,16 @@ class Settings(BaseSettings):
         default=None,
         ge=1,
         le=10_000,
-        description="chromosomes per evaluation job; unset: population / live workers",
+        description="chromosomes per evaluation job; unset: population x running "
+        "experiments / live workers (each experiment's share of the workers)",
+    )
+    coordinator_max_experiments: int | None = Field(
+        default=None,
+        ge=1,
+        le=100_000,
+        description="experiments one coordinator advances at once; unset: all it can lease. "
+        "With several coordinators on one database, set about experiments / coordinators so "
+        "that they share a study (docs/SCALING.md)",
     )
     task_timeout_s: float = Field(
         default=6.0, gt=0, le=86_400, description="minimum deadline of a dispatched job"
@@ -55,6 +65,24 @@ class Settings(BaseSettings):
         le=1,
         description="share of each RQ worker's batches the coordinator spot-checks by "
         "re-evaluating one individual (besides every would-be best so far); 0: no spot checks",
+    )
+    verify_probation_batches: int = Field(
+        default=4,
+        ge=0,
+        le=10_000,
+        description="a new worker identity's first batches, every individual of which the "
+        "coordinator re-evaluates; after them the share checked falls with the identity's "
+        "record of verified batches, down to verify_rate",
+    )
+    worker_auth: Literal["auto", "required"] = Field(
+        default="auto",
+        description="'required': refuse every RQ result not signed by a worker identity "
+        "(umevo worker-token create); 'auto': required once any identity has been issued",
+    )
+    worker_token: SecretStr | None = Field(
+        default=None,
+        description="umevo worker: the token of this worker's identity (umevo worker-token "
+        "create NAME prints it); its results are signed with it",
     )
     lease_ttl_s: float = Field(
         default=15.0, gt=0, le=3_600, description="coordinator lease per experiment"
@@ -85,7 +113,22 @@ class Settings(BaseSettings):
         default=1.0,
         ge=0,
         description="umevo run/submit refuse a spec estimated above this many CPU core-hours "
-        "unless given --yes",
+        "unless given --yes; POST /experiments answers 428 unless sent 'Confirm-Compute: yes'",
+    )
+    quota_experiments: int = Field(
+        default=20,
+        ge=0,
+        le=1_000_000,
+        description="unfinished experiments (queued, running, paused) one user's token may "
+        "have at once (429 above it); the administrator's token is not limited; 0: no quota",
+    )
+    quota_core_hours: float = Field(
+        default=200.0,
+        ge=0,
+        le=1e9,
+        description="estimated CPU core-hours one user's token may have in flight: the "
+        "generations its unfinished experiments have left (429 above it); the "
+        "administrator's token is not limited; 0: no quota",
     )
     max_body_bytes: int = Field(
         default=1_000_000, ge=1_000, description="largest accepted request body"

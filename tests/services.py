@@ -12,6 +12,9 @@ under CI=true, where a missing service must never pass as a skip.
 ``UMEVO_TEST_FAULT_REDIS_URL``  a Redis database of its own that the fault tests empty
                                 (FLUSHDB); default database ``FAULT_REDIS_DATABASE`` on the
                                 server of ``UMEVO_TEST_REDIS_URL``.
+``UMEVO_TEST_ATTACK_REDIS_URL`` a Redis database of its own for the identity-attack tests
+                                (they empty it too); default database
+                                ``ATTACK_REDIS_DATABASE`` on the same server.
 ``UMEVO_TEST_CHROMIUM``         the Chromium the dashboard tests drive; default
                                 ``DEFAULT_CHROMIUM``.
 ``UMEVO_TEST_TIME_FACTOR``      multiplies every deadline a test waits on (``deadline_s``);
@@ -39,6 +42,7 @@ from sqlalchemy.pool import NullPool
 POSTGRES_URL_ENV = "UMEVO_TEST_POSTGRES_URL"
 REDIS_URL_ENV = "UMEVO_TEST_REDIS_URL"
 FAULT_REDIS_URL_ENV = "UMEVO_TEST_FAULT_REDIS_URL"
+ATTACK_REDIS_URL_ENV = "UMEVO_TEST_ATTACK_REDIS_URL"
 CHROMIUM_ENV = "UMEVO_TEST_CHROMIUM"
 TIME_FACTOR_ENV = "UMEVO_TEST_TIME_FACTOR"
 
@@ -46,6 +50,7 @@ DEFAULT_POSTGRES_URL = "postgresql+psycopg://postgres@127.0.0.1:5432/test"
 DEFAULT_REDIS_URL = "redis://127.0.0.1:6379/0"
 DEFAULT_CHROMIUM = "/usr/bin/chromium"
 FAULT_REDIS_DATABASE = 7
+ATTACK_REDIS_DATABASE = 11
 #: Where the tests connect to create their databases when the URL's own does not exist.
 MAINTENANCE_DATABASE = "postgres"
 CONNECT_TIMEOUT_S = 3
@@ -59,19 +64,20 @@ def service_missing(reason: str) -> NoReturn:
     pytest.skip(reason)
 
 
-def _fault_redis_url(redis_url: str) -> str:
-    explicit = os.environ.get(FAULT_REDIS_URL_ENV)
+def _own_redis_url(redis_url: str, variable: str, database: int) -> str:
+    """``variable``, else database ``database`` on the server of ``redis_url``."""
+    explicit = os.environ.get(variable)
     if explicit:
         return explicit
     base = Redis.from_url(redis_url).connection_pool.connection_kwargs.get("db", 0)
-    if int(base) == FAULT_REDIS_DATABASE:
+    if int(base) == database:
         raise pytest.UsageError(
-            f"{REDIS_URL_ENV}={redis_url} uses database {FAULT_REDIS_DATABASE}, which the fault "
-            f"tests empty; choose another database or set {FAULT_REDIS_URL_ENV}"
+            f"{REDIS_URL_ENV}={redis_url} uses database {database}, which some tests empty; "
+            f"choose another database or set {variable}"
         )
     scheme, _, rest = redis_url.partition("://")
     server = rest.split("/", 1)[0].split("?", 1)[0]
-    return f"{scheme}://{server}/{FAULT_REDIS_DATABASE}"
+    return f"{scheme}://{server}/{database}"
 
 
 def _time_factor() -> float:
@@ -89,7 +95,8 @@ def _time_factor() -> float:
 
 POSTGRES_URL = os.environ.get(POSTGRES_URL_ENV) or DEFAULT_POSTGRES_URL
 REDIS_URL = os.environ.get(REDIS_URL_ENV) or DEFAULT_REDIS_URL
-FAULT_REDIS_URL = _fault_redis_url(REDIS_URL)
+FAULT_REDIS_URL = _own_redis_url(REDIS_URL, FAULT_REDIS_URL_ENV, FAULT_REDIS_DATABASE)
+ATTACK_REDIS_URL = _own_redis_url(REDIS_URL, ATTACK_REDIS_URL_ENV, ATTACK_REDIS_DATABASE)
 CHROMIUM = os.environ.get(CHROMIUM_ENV) or DEFAULT_CHROMIUM
 TIME_FACTOR = _time_factor()
 

@@ -29,6 +29,18 @@ class Timings(BaseModel):
     elapsed_s: float | None = Field(description="started_at to finished_at (or to now)")
 
 
+class RollbackOut(BaseModel):
+    """The run was sent back to ``from_generation`` at ``reached_generation``: the
+    generations between used results of ``identity`` unverified, and were computed again."""
+
+    epoch: int = Field(description="1 for the first rollback, 2 for the next, ...")
+    from_generation: int
+    reached_generation: int
+    identity: str = Field(description="the worker identity caught")
+    reason: str
+    at: datetime
+
+
 class ExperimentSummary(BaseModel):
     id: str
     name: str
@@ -45,14 +57,38 @@ class ExperimentSummary(BaseModel):
     best_fitness: float | None
 
 
+class WorkerRejectionsOut(BaseModel):
+    worker: str | None = Field(
+        description="the worker name the refused results claimed (null: none could be read)"
+    )
+    total: int
+    by_reason: dict[str, int] = Field(description="verification, quarantined, invalid")
+
+
 class ExperimentDetail(ExperimentSummary):
     seed: int
     owner: str | None
     spec: dict[str, Any]
     best: BestSoFarOut | None
     timings: Timings
-    rejected_results: int = Field(description="worker results the coordinator refused")
+    rejected_results: int = Field(
+        description="worker results the coordinator refused, each counted (twenty forgeries "
+        "for one batch are twenty)"
+    )
+    rejected_by_reason: dict[str, int] = Field(
+        description="rejected_results by reason: verification (disproved by re-evaluation), "
+        "quarantined (from a quarantined worker), invalid (malformed)"
+    )
+    rejected_workers: int = Field(description="distinct worker names with a refused result")
+    rejected_by_worker: list[WorkerRejectionsOut] = Field(
+        description="the 20 worker names with the most refused results, most first"
+    )
     error: str | None
+    rollbacks: list[RollbackOut] = Field(
+        default_factory=list,
+        description="each time the run was sent back to an earlier generation because a "
+        "worker identity whose results it used unverified was caught, first first",
+    )
 
 
 class ExperimentPageOut(BaseModel):

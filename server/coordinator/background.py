@@ -19,6 +19,7 @@ IDLE_WAIT_S = 0.25
 def config_from(settings: Settings) -> CoordinatorConfig:
     return CoordinatorConfig(
         batch_size=settings.batch_size,
+        max_experiments=settings.coordinator_max_experiments,
         task_timeout_s=settings.task_timeout_s,
         lease_ttl_s=settings.lease_ttl_s,
         poll_interval_s=settings.poll_interval_s,
@@ -26,6 +27,8 @@ def config_from(settings: Settings) -> CoordinatorConfig:
         # process pool is the server's own.
         verify_results=settings.redis_url is not None,
         verify_rate=settings.verify_rate,
+        verify_probation=settings.verify_probation_batches,
+        worker_auth=settings.worker_auth,
     )
 
 

@@ -40,6 +40,7 @@ NAMING_CONVENTION = {
 ID_LENGTH = 64
 NAME_LENGTH = 200
 STATUS_LENGTH = 16
+KIND_LENGTH = 32
 #: The generations columns holding the fitness at records.QUANTILE_LEVELS, in that order.
 QUANTILE_COLUMNS = ("p10", "p25", "p50", "p75", "p90")
 
@@ -130,6 +131,8 @@ class GenerationRow(Base):
     p50: Mapped[float | None] = mapped_column(Double())
     p75: Mapped[float | None] = mapped_column(Double())
     p90: Mapped[float | None] = mapped_column(Double())
+    # Which individuals have a stored result: one bit each, numpy.packbits order (0005).
+    evaluated: Mapped[bytes] = mapped_column(LargeBinary)
 
 
 def _generation_fk() -> ForeignKeyConstraint:
@@ -138,18 +141,33 @@ def _generation_fk() -> ForeignKeyConstraint:
     )
 
 
-class IndividualRow(Base):
-    __tablename__ = "individuals"
+class PopulationRow(Base):
+    """A generation's chromosomes in one byte string (``server.storage.population_codec``),
+    coded against the chromosomes of generation ``reference`` (None: on its own)."""
+
+    __tablename__ = "populations"
     __table_args__ = (_generation_fk(),)
 
     experiment_id: Mapped[str] = mapped_column(String(ID_LENGTH), primary_key=True)
     generation: Mapped[int] = mapped_column(Integer, primary_key=True)
-    index: Mapped[int] = mapped_column(Integer, primary_key=True)
-    chromosome: Mapped[bytes] = mapped_column(LargeBinary)  # float64 little-endian
-    fitness: Mapped[float | None] = mapped_column(Double())
-    copy_fitness: Mapped[bytes | None] = mapped_column(LargeBinary)  # float64 little-endian
-    termination: Mapped[str | None] = mapped_column(Text)  # JSON
-    behaviour_share: Mapped[str | None] = mapped_column(Text)  # JSON
+    reference: Mapped[int | None] = mapped_column(Integer)
+    checksum: Mapped[int] = mapped_column(BigInteger)  # zlib.crc32 of data
+    data: Mapped[bytes] = mapped_column(LargeBinary)
+
+
+class ResultChunkRow(Base):
+    """The results one write stored (``server.storage.result_codec``): ``count`` individuals
+    of the generation, the lowest of them ``first_index`` (each index is in one chunk)."""
+
+    __tablename__ = "result_chunks"
+    __table_args__ = (_generation_fk(),)
+
+    experiment_id: Mapped[str] = mapped_column(String(ID_LENGTH), primary_key=True)
+    generation: Mapped[int] = mapped_column(Integer, primary_key=True)
+    first_index: Mapped[int] = mapped_column(Integer, primary_key=True)
+    count: Mapped[int] = mapped_column(Integer)
+    data: Mapped[bytes] = mapped_column(LargeBinary)
+    # None only for results migrated from a database that did not record the time.
     evaluated_at: Mapped[datetime | None] = mapped_column(UTCDateTime())
     worker: Mapped[str | None] = mapped_column(String(NAME_LENGTH))
 
@@ -176,16 +194,20 @@ class TaskRow(Base):
 
 
 class RejectedRow(Base):
-    """One rejected result per (generation, batch, dispatch attempt) of an experiment."""
+    """One row per refused worker result: twenty forgeries for one batch are twenty rows."""
 
     __tablename__ = "rejected_results"
-
-    experiment_id: Mapped[str] = mapped_column(
-        String(ID_LENGTH), ForeignKey("experiments.id"), primary_key=True
+    __table_args__ = (
+        Index("ix_rejected_results_experiment_id_generation", "experiment_id", "generation"),
+        Index("ix_rejected_results_kind", "kind"),
     )
-    generation: Mapped[int] = mapped_column(Integer, primary_key=True)
-    batch: Mapped[int] = mapped_column(Integer, primary_key=True)
-    attempt: Mapped[int] = mapped_column(Integer, primary_key=True)
+
+    id: Mapped[int] = mapped_column(Integer, primary_key=True, autoincrement=True)
+    experiment_id: Mapped[str] = mapped_column(String(ID_LENGTH), ForeignKey("experiments.id"))
+    generation: Mapped[int] = mapped_column(Integer)
+    batch: Mapped[int] = mapped_column(Integer)
+    attempt: Mapped[int] = mapped_column(Integer)
+    kind: Mapped[str] = mapped_column(String(KIND_LENGTH))
     reason: Mapped[str] = mapped_column(Text)
     worker: Mapped[str | None] = mapped_column(String(NAME_LENGTH))
     created_at: Mapped[datetime] = mapped_column(UTCDateTime())
@@ -202,5 +224,54 @@ class QuarantinedRow(Base):
     worker: Mapped[str] = mapped_column(String(NAME_LENGTH), primary_key=True)
     generation: Mapped[int] = mapped_column(Integer)
     batch: Mapped[int] = mapped_column(Integer)
+    reason: Mapped[str] = mapped_column(Text)
+    created_at: Mapped[datetime] = mapped_column(UTCDateTime())
+
+
+class WorkerIdentityRow(Base):
+    """A worker credential issued by an operator (migration 0008)."""
+
+    __tablename__ = "worker_identities"
+
+    id: Mapped[str] = mapped_column(String(ID_LENGTH), primary_key=True)
+    name: Mapped[str] = mapped_column(String(NAME_LENGTH), unique=True)
+    secret: Mapped[str] = mapped_column(String(128))
+    verify_key: Mapped[str] = mapped_column(String(128))
+    verified_batches: Mapped[int] = mapped_column(Integer)
+    created_at: Mapped[datetime] = mapped_column(UTCDateTime())
+    revoked_at: Mapped[datetime | None] = mapped_column(UTCDateTime())
+    quarantined_at: Mapped[datetime | None] = mapped_column(UTCDateTime())
+    quarantine_reason: Mapped[str | None] = mapped_column(Text)
+
+
+class ProvenanceRow(Base):
+    """A batch result an identity delivered with values stored unverified (migration 0008)."""
+
+    __tablename__ = "result_provenance"
+
+    experiment_id: Mapped[str] = mapped_column(
+        String(ID_LENGTH), ForeignKey("experiments.id"), primary_key=True
+    )
+    generation: Mapped[int] = mapped_column(Integer, primary_key=True)
+    batch: Mapped[int] = mapped_column(Integer, primary_key=True)
+    identity_id: Mapped[str] = mapped_column(
+        String(ID_LENGTH), ForeignKey("worker_identities.id"), primary_key=True
+    )
+    unverified: Mapped[int] = mapped_column(Integer)
+    created_at: Mapped[datetime] = mapped_column(UTCDateTime())
+
+
+class RollbackRow(Base):
+    """An experiment sent back to an earlier generation (migration 0008)."""
+
+    __tablename__ = "experiment_rollbacks"
+
+    experiment_id: Mapped[str] = mapped_column(
+        String(ID_LENGTH), ForeignKey("experiments.id"), primary_key=True
+    )
+    epoch: Mapped[int] = mapped_column(Integer, primary_key=True)
+    from_generation: Mapped[int] = mapped_column(Integer)
+    reached_generation: Mapped[int] = mapped_column(Integer)
+    identity: Mapped[str] = mapped_column(String(NAME_LENGTH))
     reason: Mapped[str] = mapped_column(Text)
     created_at: Mapped[datetime] = mapped_column(UTCDateTime())

@@ -15,7 +15,7 @@ from typing import Any
 
 import numpy as np
 import pytest
-from sqlalchemy import event, make_url, text, update
+from sqlalchemy import event, make_url, text
 from sqlalchemy.exc import OperationalError
 
 from server.storage import (
@@ -36,9 +36,10 @@ from server.storage import (
     SqlStorage,
     TaskKey,
     TaskState,
+    population_codec,
 )
-from server.storage.models import Base
 from server.storage.records import QUARANTINED_WORKER, VERIFICATION_FAILED
+from server.storage.sql.individuals import result_params
 from tests.server.storage.conftest import FakeClock
 
 SPEC: dict[str, Any] = {"ga": {"population": 10, "generations": 5}, "sim": {"arena": "box"}}
@@ -532,22 +533,13 @@ def test_a_generation_completes_when_its_last_result_is_committed_while_completi
     storage.start_generation(exp, 0, seed=5, chromosomes=population(10), batch_size=5)
     storage.record_results(exp, 0, results(range(9)), worker="w")
     stats = GenerationStats.from_fitness(np.arange(10.0))
-    individuals, generations = (Base.metadata.tables[t] for t in ("individuals", "generations"))
-    of_generation = (generations.c.experiment_id == exp, generations.c.generation == 0)
+    key = {"b_experiment_id": exp, "b_generation": 0}
     # Another writer stores the last result, holding the generation's row (on SQLite: the
     # database) until it commits; the completion asked for meanwhile waits for it.
     with storage.engine.connect() as other, ThreadPoolExecutor(1) as pool:
         transaction = other.begin()
-        other.execute(
-            update(individuals)
-            .where(individuals.c.experiment_id == exp, individuals.c["index"] == 9)
-            .values(fitness=9.0)
-        )
-        other.execute(
-            update(generations)
-            .where(*of_generation)
-            .values(evaluations=generations.c.evaluations + 1)
-        )
+        last = result_params(results([9]), "w")
+        assert storage._store_results(other, key, last, "w") == 1
         done = pool.submit(storage.complete_generation, exp, 0, stats, {}, None)
         _wait_until_a_statement_waits_for_a_lock(storage)
         assert not done.done()
@@ -877,7 +869,7 @@ def test_extend_deadline_moves_only_the_deadline_of_the_same_job(
     assert task.deadline == later
 
 
-def test_rejected_results_are_counted_once_per_dispatch_attempt(
+def test_every_rejected_result_is_counted_with_its_dispatch_attempt(
     storage: SqlStorage, clock: FakeClock
 ) -> None:
     exp = new_experiment(storage).id
@@ -885,20 +877,59 @@ def test_rejected_results_are_counted_once_per_dispatch_attempt(
     storage.mark_dispatched([TaskKey(exp, 0, 1)], "job-1", clock.now + timedelta(seconds=5))
 
     assert storage.record_rejected(exp, 0, 1, "fitness is NaN", worker="w1")
-    assert not storage.record_rejected(exp, 0, 1, "fitness is NaN", worker="w1")
+    assert storage.record_rejected(exp, 0, 1, "fitness is NaN", worker="w1")  # counted again
     storage.mark_dispatched([TaskKey(exp, 0, 1)], "job-2", clock.now + timedelta(seconds=5))
     assert storage.record_rejected(exp, 0, 1, "wrong chromosome count")
 
-    assert storage.count_rejected(exp) == 2
-    assert storage.count_rejected(exp, generation=0) == 2
+    assert storage.count_rejected(exp) == 3
+    assert storage.count_rejected(exp, generation=0) == 3
     assert storage.count_rejected(exp, generation=1) == 0
     rejected = storage.rejected_results(exp)
-    assert [(r.attempt, r.reason) for r in rejected] == [
-        (2, "wrong chromosome count"),
-        (1, "fitness is NaN"),
+    assert [(r.attempt, r.reason, r.kind) for r in rejected] == [
+        (2, "wrong chromosome count", "invalid"),
+        (1, "fitness is NaN", "invalid"),
+        (1, "fitness is NaN", "invalid"),
     ]
     with pytest.raises(NotFound):
         storage.count_rejected("exp-missing")
+
+
+def test_twenty_forgeries_for_one_batch_under_twenty_names_count_twenty_per_name_and_reason(
+    storage: SqlStorage,
+) -> None:
+    # The red team's case: forgeries spend no attempt, so all twenty share one dispatch
+    # attempt; the old key (generation, batch, attempt) kept one of them.
+    exp = new_experiment(storage).id
+    storage.start_generation(exp, 0, seed=5, chromosomes=population(4), batch_size=4)
+    storage.record_rejected(exp, 0, 0, f"{VERIFICATION_FAILED}: individual 0", worker="m0")
+    for n in range(1, 20):
+        storage.record_rejected(exp, 0, 0, f"{QUARANTINED_WORKER} 'm{n}'", worker=f"m{n}")
+    storage.record_rejected(exp, 0, 0, f"{QUARANTINED_WORKER} 'm0'", worker="m0")
+    storage.record_rejected(exp, 0, 0, "not JSON")  # no worker name could be read
+
+    assert storage.count_rejected(exp) == 22
+    assert storage.count_rejected_by_kind(exp) == {
+        "verification": 1,
+        "quarantined": 20,
+        "invalid": 1,
+    }
+    workers, tallies = storage.rejection_tallies(exp, limit=3)
+    assert workers == 21  # m0 ... m19 and the nameless one
+    assert [(t.worker, t.total, dict(t.by_kind)) for t in tallies] == [
+        ("m0", 2, {"quarantined": 1, "verification": 1}),
+        (None, 1, {"invalid": 1}),
+        ("m1", 1, {"quarantined": 1}),
+    ]
+    _, everyone = storage.rejection_tallies(exp, limit=100)
+    assert sum(t.total for t in everyone) == 22
+    other = new_experiment(storage).id
+    assert storage.count_rejected_by_kind(other) == dict.fromkeys(
+        ("verification", "quarantined", "invalid"), 0
+    )
+    assert storage.rejection_tallies(other) == (0, ())
+    assert storage.count_rejected_by_kind()["quarantined"] == 20
+    with pytest.raises(NotFound):
+        storage.rejection_tallies("exp-missing")
 
 
 def test_rejections_are_counted_over_all_experiments_by_the_start_of_their_reason(
@@ -983,3 +1014,30 @@ def test_checkpoint_moves_committed_writes_into_the_database_file(
     with sqlite3.connect(alone) as connection:
         rows = connection.execute("SELECT size FROM generations WHERE experiment_id = ?", (exp,))
         assert rows.fetchall() == [(10,)]
+
+
+def test_every_generation_reads_back_bit_for_bit_across_keyframes_with_a_cold_cache(
+    storage: SqlStorage, monkeypatch: pytest.MonkeyPatch
+) -> None:
+    monkeypatch.setattr(population_codec, "KEYFRAME_INTERVAL", 3)
+    exp = new_experiment(storage).id
+    rng = np.random.default_rng(4)
+    populations = [population(12, 40)]
+    for _ in range(7):  # each generation mostly copies rows of the one before
+        parents = populations[-1]
+        children = parents[rng.integers(0, 12, 12)].copy()
+        children[rng.random(children.shape) < 0.1] += 1.0
+        populations.append(children)
+    for generation, chromosomes in enumerate(populations):
+        storage.start_generation(
+            exp, generation, seed=generation, chromosomes=chromosomes, batch_size=5
+        )
+        evaluate_all(storage, exp, generation, n=12)
+        storage.complete_generation(
+            exp, generation, GenerationStats.from_fitness(np.arange(12.0)), {}, None
+        )
+    for order in (range(8), reversed(range(8)), [5, 1, 7, 3]):
+        cold = SqlStorage(storage.engine)  # a fresh cache, as another process reads
+        for generation in order:
+            stored = cold.get_chromosomes(exp, generation)
+            assert stored.tobytes() == populations[generation].tobytes()
