@@ -6,6 +6,7 @@ no reason to skip: the tests create their own from the server's ``postgres`` dat
 from __future__ import annotations
 
 import uuid
+from collections.abc import Callable
 
 import pytest
 from sqlalchemy import Engine, text
@@ -16,7 +17,7 @@ from tests.server.storage.conftest import postgres_admin  # noqa: F401
 from tests.serving import free_port
 
 
-def skip_reason(monkeypatch: pytest.MonkeyPatch, call, *args) -> str:  # type: ignore[no-untyped-def]
+def skip_reason(monkeypatch: pytest.MonkeyPatch, call: Callable[..., object], *args: str) -> str:
     monkeypatch.delenv("CI", raising=False)
     with pytest.raises(pytest.skip.Exception) as skipped:
         call(*args)
