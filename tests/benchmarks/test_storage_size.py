@@ -5,22 +5,17 @@ figures are the README's)."""
 from __future__ import annotations
 
 import json
-import os
 import subprocess
 import sys
 from pathlib import Path
 
 import pytest
 import yaml
-from sqlalchemy import create_engine, text
-from sqlalchemy.exc import OperationalError
+from sqlalchemy import Engine
 
-from tests.services import service_missing
+from tests.server.storage.conftest import postgres_admin  # noqa: F401
 
 SCRIPT = Path(__file__).resolve().parents[2] / "benchmarks" / "storage_size.py"
-POSTGRES_URL = os.environ.get(
-    "UMEVO_TEST_POSTGRES_URL", "postgresql+psycopg://postgres@127.0.0.1:5432/test"
-)
 TINY = {
     "name": "tiny",
     "seed": 2,
@@ -52,12 +47,11 @@ def test_the_storage_benchmark_reports_bytes_per_evaluated_individual(tmp_path: 
 
 
 @pytest.mark.postgres
-def test_the_storage_benchmark_replays_the_run_into_postgres(tmp_path: Path) -> None:
-    try:
-        with create_engine(POSTGRES_URL).connect() as connection:
-            connection.execute(text("SELECT 1"))
-    except OperationalError as exc:
-        service_missing(f"PostgreSQL at UMEVO_TEST_POSTGRES_URL is not reachable ({exc})")
-    figures = _measure(tmp_path, "--postgres", POSTGRES_URL)
+def test_the_storage_benchmark_replays_the_run_into_postgres(
+    tmp_path: Path,
+    postgres_admin: Engine,  # noqa: F811
+) -> None:
+    admin_url = postgres_admin.url.render_as_string(hide_password=False)
+    figures = _measure(tmp_path, "--postgres", admin_url)
     assert figures["postgres"]["evaluated_individuals"] == 6 * 3
     assert figures["postgres"]["bytes"] > 0

@@ -22,22 +22,18 @@ from typing import Any
 import httpx
 import pytest
 from redis import Redis
-from redis.exceptions import RedisError
 
 from server.storage import ExperimentStatus, SqlStorage, migrate
 from server.storage.records import QUARANTINED_WORKER, VERIFICATION_FAILED
 from server.storage.trust_records import UNAUTHENTICATED
 from tests.e2e.support import assert_same_run, reference_run, stored_run
-from tests.reliability.conftest import REDIS_URL
-from tests.services import service_missing
+from tests.services import ATTACK_REDIS_URL, ATTACK_REDIS_URL_ENV, redis_connection
 from tests.serving import REPO, free_port, start_serve, stop, wait_until_serving
 
 pytestmark = pytest.mark.redis
 
-# A Redis database of its own: the server pops the shared results list of its database.
-ATTACK_REDIS_URL = os.environ.get(
-    "UMEVO_TEST_ATTACK_REDIS_URL", REDIS_URL.rsplit("/", 1)[0] + "/11"
-)
+# ATTACK_REDIS_URL is a Redis database of its own: the server pops the shared results list
+# of its database.
 ATTACK_SPEC: dict[str, Any] = {
     "name": "attack",
     "seed": 11,
@@ -83,11 +79,7 @@ def _spawn(args: list[str], env: dict[str, str], log: Path) -> subprocess.Popen[
 
 @pytest.fixture
 def redis() -> Iterator[Redis]:
-    connection = Redis.from_url(ATTACK_REDIS_URL, socket_timeout=5)
-    try:
-        connection.ping()
-    except RedisError as exc:
-        service_missing(f"Redis is not reachable at {ATTACK_REDIS_URL} ({exc}); start it")
+    connection = redis_connection(ATTACK_REDIS_URL, ATTACK_REDIS_URL_ENV, socket_timeout=5)
     connection.flushdb()
     yield connection
     connection.flushdb()
