@@ -219,7 +219,8 @@ def measure(
             created = httpx.post(
                 f"{base}/experiments",
                 json=SPEC,
-                headers={"Authorization": f"Bearer {TOKEN}"},
+                # A long run, on purpose: it only has to keep the server busy while timed.
+                headers={"Authorization": f"Bearer {TOKEN}", "Confirm-Compute": "yes"},
                 timeout=30,
             )
             if created.status_code != 201:

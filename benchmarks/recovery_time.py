@@ -183,7 +183,7 @@ def restart_once() -> dict[str, float]:
             created = httpx.post(
                 f"{base}/experiments",
                 json=RESTART_SPEC,
-                headers={"Authorization": "Bearer bench"},
+                headers={"Authorization": "Bearer bench", "Confirm-Compute": "yes"},
                 timeout=10,
             )
             experiment_id = created.json()["id"]
