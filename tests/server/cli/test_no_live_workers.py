@@ -18,10 +18,9 @@ import pytest
 from redis import Redis
 from redis.exceptions import RedisError
 
-from tests.services import service_missing
+from tests.services import REDIS_URL, service_missing
 from tests.serving import REPO, serving
 
-REDIS_URL = os.environ.get("UMEVO_TEST_REDIS_URL", "redis://127.0.0.1:6379/0")
 TOKEN = "no-workers-token"
 AUTH = {"Authorization": f"Bearer {TOKEN}"}
 SPEC = {
