@@ -5,7 +5,7 @@ from __future__ import annotations
 import json
 import math
 import secrets
-from collections.abc import Callable, Mapping, Sequence
+from collections.abc import Callable, Mapping
 from datetime import UTC, datetime
 from typing import Any
 
@@ -62,13 +62,6 @@ def checked_chromosomes(chromosomes: npt.ArrayLike) -> FloatArray:
             f"chromosomes[{bad[0]}, {bad[1]}]={array[tuple(bad)]!r} is not finite; "
             "every gene must be a finite float"
         )
-    array.flags.writeable = False
-    return array
-
-
-def fitness_array(values: Sequence[float | None]) -> FloatArray:
-    """A read-only float64 array of stored fitness values, NaN for None (not evaluated)."""
-    array = np.array([math.nan if v is None else v for v in values], dtype=np.float64)
     array.flags.writeable = False
     return array
 

@@ -27,7 +27,7 @@ from server.storage.records import (
 from server.storage.result_codec import StoredResult
 from server.storage.retry import retrying
 from server.storage.sql._base import SqlBase, check_index, experiment_row
-from server.storage.sql.populations import PopulationCache, read_population
+from server.storage.sql.populations import PopulationCache, frozen, read_population
 
 _CHUNKS: Table = Base.metadata.tables["result_chunks"]
 _TASKS: Table = Base.metadata.tables["evaluation_tasks"]
@@ -101,7 +101,7 @@ class IndividualsMixin(SqlBase):
             population = read_population(connection, self._populations, experiment_id, generation)
             if population is None:
                 _size(connection, experiment_id, generation)  # NotFound if missing
-                return _frozen(np.zeros((0, 0)))
+                return frozen(np.zeros((0, 0)))
         return population[0]
 
     @retrying
@@ -113,7 +113,7 @@ class IndividualsMixin(SqlBase):
         fitness = np.full(size, np.nan)
         for index, (result, _) in results.items():
             fitness[index] = result.fitness
-        return _frozen(fitness)
+        return frozen(fitness)
 
     @retrying
     def get_individuals(
@@ -306,8 +306,3 @@ def _size(connection: Connection, experiment_id: str, generation: int) -> int:
     if size is None:
         raise NotFound("generation", f"{experiment_id}/{generation}")
     return int(size)
-
-
-def _frozen(array: np.ndarray) -> FloatArray:
-    array.flags.writeable = False
-    return array
