@@ -111,6 +111,10 @@ def test_the_experiment_page_tags_notes_archives_and_deletes(page: Any, live_ser
     row = f'#experiment-table tr[data-id="{experiment_id}"]'
     page.click(f"{row} button.tag:text('baseline')")
     page.wait_for_selector("#tag-filter .tag:text('tag: baseline ×')")
+    # The filter's button is drawn before the filtered list arrives: wait for the list itself.
+    page.wait_for_function(
+        "() => document.querySelectorAll('#experiment-table a.exp-link').length === 1"
+    )
     assert page.locator("#experiment-table a.exp-link").all_inner_texts() == ["labelled"]
     assert page.evaluate("location.hash") == "#/?tag=baseline"
 
