@@ -58,6 +58,8 @@ from core.spec import ExperimentSpec  # noqa: E402
 from server.coordinator import Coordinator, CoordinatorConfig  # noqa: E402
 from server.execution.batch import run_job  # noqa: E402
 from server.execution.messages import EvaluationJob  # noqa: E402
+from server.execution.result_arrays import TERMINATION_CODES, ResultArrays  # noqa: E402
+from server.execution.rq_executor import decode_result  # noqa: E402
 from server.execution.signing import WorkerToken, encode, new_token, sign  # noqa: E402
 from server.execution.validate import DecodedJSON  # noqa: E402
 from server.heap import freeze_startup_heap  # noqa: E402
@@ -66,6 +68,7 @@ from server.storage.models import WorkerIdentityRow  # noqa: E402
 
 WORKERS = 2  # jobs per generation unless --jobs says otherwise
 TERMINATIONS = ["collision", "collision_moving", "battery", "collision", "running"]
+TERMINATION_CODES_OF_BENCH = [TERMINATION_CODES.index(name) for name in TERMINATIONS]
 
 
 class InstantResults:
@@ -81,6 +84,7 @@ class InstantResults:
         self.workers = workers
         self.evaluation_cpu_s = 0.0
         self.signing_cpu_s = 0.0
+        self.executor_cpu_s = 0.0  # building the made-up results: the workers' part
         self.token = token
 
     def submit(self, job: EvaluationJob) -> None:
@@ -97,38 +101,41 @@ class InstantResults:
             # on the bytes as they came).
             self.outbox.append(DecodedJSON(json.loads(text), json_bytes=len(text), text=text))
             return
+        started = time.process_time()
         rows = job.chromosome_array()
         steps = job.spec["evaluation"]["steps"]
-        results = []
-        for b, row in enumerate(rows):
-            draw = int.from_bytes(hashlib.blake2b(row.tobytes(), digest_size=8).digest(), "big")
-            copies = [((draw >> (8 * k)) % 251) / 100.0 for k in range(5)]
-            results.append(
-                {
-                    "index": job.first_index + b,
-                    "fitness": math.fsum(copies),
-                    "copy_fitness": copies,
-                    "termination": TERMINATIONS,
-                    "termination_step": [steps // (k + 2) for k in range(4)] + [-1],
-                    "behaviour_share": [0.4, 0.3, 0.2, 0.1],
-                }
-            )
-        self.outbox.append(
-            {
-                "experiment_id": job.experiment_id,
-                "generation": job.generation,
-                "batch": job.batch,
-                "first_index": job.first_index,
-                "attempt": job.attempt,
-                "worker": "bench:1",
-                "elapsed_s": 0.1,
-                "results": results,
-            }
+        draws = [
+            int.from_bytes(hashlib.blake2b(row.tobytes(), digest_size=8).digest(), "big")
+            for row in rows
+        ]
+        copy_fitness = np.array(
+            [[((draw >> (8 * k)) % 251) / 100.0 for k in range(5)] for draw in draws]
         )
+        n = len(rows)
+        arrays = ResultArrays.encode(
+            copy_fitness.sum(axis=1),
+            copy_fitness,
+            np.tile([0.4, 0.3, 0.2, 0.1], (n, 1)),
+            np.tile([steps // (k + 2) for k in range(4)] + [-1], (n, 1)),
+            np.tile(TERMINATION_CODES_OF_BENCH, (n, 1)),
+        )
+        message = {
+            "experiment_id": job.experiment_id,
+            "generation": job.generation,
+            "batch": job.batch,
+            "first_index": job.first_index,
+            "attempt": job.attempt,
+            "worker": "bench:1",
+            "elapsed_s": 0.1,
+            "arrays": arrays,
+        }
+        self.outbox.append(encode(message))  # the bytes a worker pushes onto Redis
+        self.executor_cpu_s += time.process_time() - started
 
     def poll(self, timeout_s: float) -> list[object]:
         delivered, self.outbox = self.outbox[:1], self.outbox[1:]  # one result per poll
-        return delivered
+        # Decoded as `RQExecutor.poll` decodes what Redis delivers: the coordinator's cost.
+        return [raw if isinstance(raw, DecodedJSON) else decode_result(raw) for raw in delivered]
 
     def queue_depth(self) -> int:
         return len(self.outbox)
@@ -209,6 +216,7 @@ def main() -> int:
         "cpu_ms_per_generation": best["cpu_ms_per_generation"],
         "wall_ms_per_generation": best["wall_ms_per_generation"],
         "cpu_ms_per_generation_all_runs": [r["cpu_ms_per_generation"] for r in runs],
+        "excluded_executor_cpu_ms_per_generation": best["executor_cpu_ms_per_generation"],
         "storage_per_generation": best["storage_per_generation"],
     }
     if args.json:
@@ -327,7 +335,7 @@ def measure(
     final = coordinator.run_until_done(experiment.id, max_seconds=600)
     wall, cpu = time.perf_counter() - wall, time.process_time() - cpu
     # The workers' part, done here only for convenience.
-    cpu -= executor.evaluation_cpu_s + executor.signing_cpu_s
+    cpu -= executor.evaluation_cpu_s + executor.signing_cpu_s + executor.executor_cpu_s
     storage.timing = False
     # Its storage upkeep (the finished run's checkpoint) ends before the database goes.
     coordinator.release_all()
@@ -342,6 +350,7 @@ def measure(
         * (verifier.cpu_s if verifier else 0)
         / generations,
         "cpu_ms_per_generation": 1000 * cpu / generations,
+        "executor_cpu_ms_per_generation": 1000 * executor.executor_cpu_s / generations,
         "wall_ms_per_generation": 1000 * wall / generations,
         "storage_per_generation": {
             name: {

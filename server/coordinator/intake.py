@@ -25,9 +25,10 @@ from server.execution.validate import (
     claimed_job_id,
     validate_result,
 )
+from server.execution.result_arrays import TERMINATION_CODES
 from server.storage import (
-    EvaluationRecord,
     NotFound,
+    ResultBatch,
 )
 from server.storage.records import VERIFICATION_FAILED
 from server.storage.trust_records import UNAUTHENTICATED
@@ -41,7 +42,7 @@ class LastResults:
     """A valid result that completes its generation, as the records to store."""
 
     job: EvaluationJob
-    records: list[EvaluationRecord]
+    records: ResultBatch
     worker: str
 
 
@@ -92,18 +93,7 @@ class ResultIntake(Dispatching):
             worker = sender.name
             if sender.identity_id is not None:
                 self._note_unverified(job, result, verdict.verified, sender.identity_id)
-        records = [
-            EvaluationRecord(
-                index=r.index,
-                fitness=r.fitness,
-                copy_fitness=np.asarray(r.copy_fitness, dtype=np.float64),
-                termination={"reason": list(r.termination), "step": list(r.termination_step)},
-                behaviour_share=dict(
-                    zip(job.spec["organiser"]["behaviours"], r.behaviour_share, strict=True)
-                ),
-            )
-            for r in result.results
-        ]
+        records = _batch_of(job, result)
         active = self._active.get(job.experiment_id)
         if active is not None:
             fitness = _completed_fitness(active, job, records)
@@ -118,18 +108,17 @@ class ResultIntake(Dispatching):
             return
         if active is not None and active.counted_generation == job.generation:
             active.evaluated += stored
-            every_value = stored == len({r.index for r in records})
+            every_value = stored == len(records)
             if active.generation_best is not None:
                 # Every value stored is verified or below one that is (see `_record`); where
                 # another copy's values were kept instead, storage knows the highest.
-                best = max(r.fitness for r in records)
+                best = float(records.fitness.max())
                 active.generation_best = max(active.generation_best, best) if every_value else None
             if not every_value:
                 active.unverified_known = False  # which copy's values were kept: storage knows
             if active.fitness is not None:
                 if every_value:
-                    for r in records:
-                        active.fitness[r.index] = r.fitness
+                    active.fitness[records.indices] = records.fitness
                 else:  # some values were stored by another copy: storage knows which
                     active.fitness = None
             if active.evaluated < active.size:
@@ -208,7 +197,7 @@ class ResultIntake(Dispatching):
         generation is told to the GA (at once for a generation this coordinator does not
         count)."""
         checked = set(verified)
-        unverified = [r.index for k, r in enumerate(result.results) if k not in checked]
+        unverified = [job.first_index + k for k in range(result.rows) if k not in checked]
         if not unverified:
             return
         active = self._active.get(job.experiment_id)
@@ -261,8 +250,23 @@ class ResultIntake(Dispatching):
         return job.model_copy(update={"attempt": ids.attempt})
 
 
+def _batch_of(job: EvaluationJob, result: BatchResult) -> ResultBatch:
+    """The validated result as the batch of records storage is given."""
+    c = result.columns()
+    return ResultBatch(
+        first_index=job.first_index,
+        fitness=c.fitness,
+        copy_fitness=c.copy_fitness,
+        termination=c.termination,
+        termination_step=c.termination_step,
+        behaviour_share=c.behaviour_share,
+        reasons=TERMINATION_CODES,
+        behaviours=tuple(job.spec["organiser"]["behaviours"]),
+    )
+
+
 def _completed_fitness(
-    active: Active, job: EvaluationJob, records: list[EvaluationRecord]
+    active: Active, job: EvaluationJob, records: ResultBatch
 ) -> np.ndarray | None:
     """The fitness of the job's whole generation if these records are exactly what it lacks,
     as far as this coordinator stored it (None otherwise, or when it does not know)."""
@@ -273,11 +277,11 @@ def _completed_fitness(
         or active.state.stopped
     ):
         return None
-    indices = [r.index for r in records]
-    if len(set(indices)) != len(indices) or not np.isnan(active.fitness[indices]).all():
+    indices = records.indices
+    if not np.isnan(active.fitness[indices]).all():
         return None
     fitness = active.fitness.copy()
-    fitness[indices] = [r.fitness for r in records]
+    fitness[indices] = records.fitness
     if np.isnan(fitness).any():
         return None
     fitness.flags.writeable = False

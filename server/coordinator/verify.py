@@ -110,7 +110,7 @@ def disagreement(
     truth = evaluate(spec, chromosomes, job.generation_seed)
     names = truth.termination_names()
     for k, position in enumerate(positions):
-        problem = _differs(result.results[position], truth, names[k], k)
+        problem = _differs(result.individual(position), truth, names[k], k)
         if problem is not None:
             return problem
     return None
@@ -208,9 +208,9 @@ class Verifier:
         """
         if sender.identity_id is None:
             return self._check_claimed(job, result, record, sender.name)
-        rows = len(result.results)
+        rows = result.rows
         drawn = self.schedule.positions(job.job_id(), sender, rows)
-        fitness = [r.fitness for r in result.results]
+        fitness = result.fitness().tolist()
         positions = tuple(sorted(set(drawn) | set(rows_to_verify(fitness, record(), None))))
         problem = self._disagreement(job, result, positions)
         if problem is None:
@@ -257,9 +257,9 @@ class Verifier:
                 f"refused since {quarantined[worker]}"
             )
         seen = self._seen.setdefault(experiment_id, set())
-        spot = self.spot_checks.pick(job.job_id(), worker, len(result.results), worker not in seen)
+        spot = self.spot_checks.pick(job.job_id(), worker, result.rows, worker not in seen)
         seen.add(worker)
-        fitness = [r.fitness for r in result.results]
+        fitness = result.fitness().tolist()
         positions = rows_to_verify(fitness, record(), spot)
         problem = self._disagreement(job, result, positions)
         if problem is None:

@@ -18,6 +18,7 @@ from typing import Any
 from core.evaluation.evaluate import evaluate, prepare
 from core.spec import ExperimentSpec
 from server.execution.messages import MAX_WORKER_LENGTH, EvaluationJob
+from server.execution.result_arrays import ResultArrays
 
 __all__ = ["evaluate_job", "job_spec", "run_job", "worker_name"]
 
@@ -33,7 +34,8 @@ def run_job(job: dict[str, Any], worker_name: str) -> dict[str, Any]:
 
 
 def evaluate_job(request: EvaluationJob, worker_name: str) -> dict[str, Any]:
-    """The ``BatchResult`` of the job as its JSON dict, built directly: what
+    """The ``BatchResult`` of the job as its JSON dict, built directly, its individuals as
+    `ResultArrays` (one base64 string, not a JSON object each): what
     ``BatchResult(...).model_dump(mode="json")`` gives, for a fraction of the cost. The
     coordinator validates it as ``BatchResult`` (and tests check the two agree)."""
     spec = job_spec(request)
@@ -44,22 +46,13 @@ def evaluate_job(request: EvaluationJob, worker_name: str) -> dict[str, Any]:
     result = evaluate(spec, chromosomes, request.generation_seed)
     evaluation_cpu_s = time.thread_time() - cpu_started
     elapsed_s = time.perf_counter() - started
-    names = result.termination_names()
-    fitness = result.fitness.tolist()
-    copy_fitness = result.copy_fitness.tolist()
-    steps = result.termination_step.tolist()
-    shares = result.behaviour_share.tolist()
-    individuals = [
-        {
-            "index": request.first_index + b,
-            "fitness": fitness[b],
-            "copy_fitness": copy_fitness[b],
-            "termination": names[b],
-            "termination_step": steps[b],
-            "behaviour_share": shares[b],
-        }
-        for b in range(request.n_chromosomes)
-    ]
+    arrays = ResultArrays.encode(
+        result.fitness,
+        result.copy_fitness,
+        result.behaviour_share,
+        result.termination_step,
+        result.termination,
+    )
     return {
         "experiment_id": request.experiment_id,
         "generation": request.generation,
@@ -70,7 +63,7 @@ def evaluate_job(request: EvaluationJob, worker_name: str) -> dict[str, Any]:
         "worker": worker_name,
         "elapsed_s": elapsed_s,
         "evaluation_cpu_s": evaluation_cpu_s,
-        "results": individuals,
+        "arrays": arrays,
     }
 
 

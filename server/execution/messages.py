@@ -30,17 +30,22 @@ from pydantic import (
     model_validator,
 )
 
+from server.execution.result_arrays import (
+    MAX_BATCH_ROWS,
+    MAX_BEHAVIOURS,
+    MAX_COPIES,
+    Columns,
+    ResultArrays,
+)
+
 MAX_SEED = 2**63 - 1
 MAX_ID_LENGTH = 64  # server.storage.models.ID_LENGTH
 MAX_WORKER_LENGTH = 200  # server.storage.models.NAME_LENGTH
 MAX_GENERATION = 1_000_000
 MAX_ATTEMPT = 1_000
 MAX_INDIVIDUALS = 10_000  # GAConfig.population_size bound: indices and batches stay below it
-MAX_BATCH_ROWS = 10_000
 MAX_GENES = 10_000  # core.spec.MAX_GENES
 MAX_JOB_VALUES = 2_000_000  # genes per job: about 40 MB of JSON
-MAX_COPIES = 64  # EvaluationSpec.copies bound
-MAX_BEHAVIOURS = 64
 MAX_ERROR_LENGTH = 2_000
 RESULTS_KEY = "umevo:results"  # the Redis list workers push results onto
 
@@ -252,7 +257,9 @@ class IndividualResult(_Message):
 
 
 class BatchResult(BatchIds):
-    """A worker's answer to one ``EvaluationJob``: one result per chromosome, in order."""
+    """A worker's answer to one ``EvaluationJob``: one result per chromosome, in order, as
+    ``arrays`` (`ResultArrays`, what workers send) or as ``results``, a list of
+    `IndividualResult` (the form of earlier workers, still accepted); exactly one of them."""
 
     worker: WorkerName
     elapsed_s: float = Field(ge=0.0, le=1e7, description="evaluation wall time, s")
@@ -263,11 +270,54 @@ class BatchResult(BatchIds):
         description="CPU time of the evaluation's own thread, s, the moving obstacles' "
         "trajectory left out (what the service costs beyond it is measured against it)",
     )
-    results: list[IndividualResult] = Field(min_length=1, max_length=MAX_BATCH_ROWS)
+    results: list[IndividualResult] | None = Field(
+        default=None, min_length=1, max_length=MAX_BATCH_ROWS
+    )
+    arrays: ResultArrays | None = None
+    _columns: list[Columns] = PrivateAttr(default_factory=list)
+
+    @model_validator(mode="after")
+    def _one_form(self) -> BatchResult:
+        if (self.results is None) == (self.arrays is None):
+            raise ValueError(
+                "a result carries its individuals either as 'arrays' or as 'results', "
+                "exactly one of them"
+            )
+        return self
+
+    @property
+    def rows(self) -> int:
+        """How many individuals the result holds."""
+        return self.arrays.rows if self.arrays is not None else len(self.results or ())
+
+    def columns(self) -> Columns:
+        """The individuals' values as arrays (for the list form, once its shapes were
+        checked: `server.execution.validate`)."""
+        if self.arrays is not None:
+            return self.arrays.columns()
+        if not self._columns:
+            self._columns.append(Columns.of_lists(list(self.results or ())))
+        return self._columns[0]
+
+    def individual(self, position: int) -> IndividualResult:
+        """The result at ``position`` as an `IndividualResult`."""
+        if self.results is not None:
+            return self.results[position]
+        c = self.columns()
+        return IndividualResult.model_construct(
+            index=self.first_index + position,
+            fitness=float(c.fitness[position]),
+            copy_fitness=c.copy_fitness[position].tolist(),
+            termination=c.termination_names()[position],
+            termination_step=c.termination_step[position].tolist(),
+            behaviour_share=c.behaviour_share[position].tolist(),
+        )
 
     def fitness(self) -> np.ndarray:
         """Fitness of each result, in order: (B,) float64."""
-        return np.array([r.fitness for r in self.results], dtype=np.float64)
+        if self.arrays is not None:
+            return self.arrays.columns().fitness
+        return np.array([r.fitness for r in self.results or ()], dtype=np.float64)
 
 
 class BatchFailure(BatchIds):

@@ -127,7 +127,7 @@ class RQExecutor:
             raw = self._pop_blocking(timeout_s)
         else:
             raw = self._pop_blpop(timeout_s)
-        return [_decode(item) for item in raw]
+        return [decode_result(item) for item in raw]
 
     def _pop_blocking(self, timeout_s: float) -> list[bytes | str]:
         """Everything waiting (up to ``max_batch``), waiting up to ``timeout_s`` for the first,
@@ -228,7 +228,7 @@ class RQExecutor:
         )
 
 
-def _decode(item: bytes | str) -> object:
+def decode_result(item: bytes | str) -> object:
     """The JSON value in ``item`` (an object as a `DecodedJSON`, which knows its size), or
     ``item`` itself when too large or not JSON (so that ``validate_result`` names the
     problem)."""

@@ -22,6 +22,7 @@ from core.evaluation.organiser import genome_layout
 from core.sim.env import RUNNING, TERMINATION_NAMES
 from core.spec import ExperimentSpec
 from server.execution.errors import InvalidResult
+from server.execution.columns_check import check_columns
 from server.execution.messages import (
     BatchFailure,
     BatchIds,
@@ -88,13 +89,16 @@ def validate_result(
     except ValidationError as exc:
         raise InvalidResult(f"malformed result: {_describe(exc)}") from None
     _check_ids(job, result)
-    if len(result.results) != job.n_chromosomes:
+    if result.rows != job.n_chromosomes:
         raise InvalidResult(
-            f"the result has {len(result.results)} individuals; the job sent "
+            f"the result has {result.rows} individuals; the job sent "
             f"{job.n_chromosomes} chromosomes"
         )
-    for position, individual in enumerate(result.results):
-        _check_individual(expected, job.first_index + position, position, individual)
+    if result.results is None:
+        check_columns(expected, result)
+    else:  # the list form of earlier workers
+        for position, individual in enumerate(result.results):
+            _check_individual(expected, job.first_index + position, position, individual)
     return result
 
 

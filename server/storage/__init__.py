@@ -50,6 +50,7 @@ from server.storage.records import (
     TaskState,
     batch_bounds,
 )
+from server.storage.result_batch import ResultBatch
 from server.storage.retry import retrying
 from server.storage.sql import SqlStorage
 
@@ -81,6 +82,7 @@ __all__ = [
     "QuarantinedWorker",
     "RejectedResult",
     "RejectionTally",
+    "ResultBatch",
     "SchemaNotReady",
     "SqlStorage",
     "Storage",

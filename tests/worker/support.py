@@ -59,9 +59,21 @@ def make_job(
     )
 
 
+def list_form(message: dict[str, Any]) -> dict[str, Any]:
+    """A result message (as `run_job` makes it, its individuals as arrays) in the list form
+    of earlier workers, one JSON object per individual, which the coordinator still takes."""
+    parsed = BatchResult.model_validate(message, strict=True)
+    out = {k: v for k, v in message.items() if k != "arrays"}
+    out["results"] = [
+        parsed.individual(k).model_dump(mode="json") for k in range(parsed.rows)
+    ]
+    return out
+
+
 def assert_bit_identical(batches: list[BatchResult], direct: EvaluationResult) -> None:
     """The batches, in order of first_index, hold exactly what one direct evaluate returned."""
-    individuals = [r for b in sorted(batches, key=lambda b: b.first_index) for r in b.results]
+    ordered = sorted(batches, key=lambda b: b.first_index)
+    individuals = [b.individual(k) for b in ordered for k in range(b.rows)]
     assert [r.index for r in individuals] == list(range(len(direct.fitness)))
 
     def same_bits(got: list[Any], want: np.ndarray) -> None:

@@ -24,6 +24,7 @@ from server.storage.records import (
     IndividualRecord,
     TaskState,
 )
+from server.storage.result_batch import ResultBatch
 from server.storage.result_codec import StoredResult
 from server.storage.retry import retrying
 from server.storage.sql._base import SqlBase, check_index, experiment_row
@@ -231,6 +232,13 @@ def result_params(results: Sequence[EvaluationRecord], worker: str | None) -> li
     result for an index wins)."""
     if worker is not None:
         codec.check_text(worker, "worker", NAME_LENGTH)
+    if isinstance(results, ResultBatch) and len(results):
+        # One index each, in order, finite (the message was checked): no record per individual.
+        check_index(results.first_index, "index")
+        check_index(results.first_index + len(results) - 1, "index")
+        if not np.isfinite(results.fitness).all():
+            codec.check_finite(float(results.fitness[~np.isfinite(results.fitness)][0]), "fitness")
+        return results.stored()
     params: dict[int, StoredResult] = {}
     for result in results:
         check_index(result.index, "index")

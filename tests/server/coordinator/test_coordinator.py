@@ -22,6 +22,7 @@ from server.execution.messages import EvaluationJob
 from server.storage import ExperimentStatus, SqlStorage, migrate
 from tests.e2e.support import SPEC, assert_same_run, reference_run, stored_run
 from tests.server.coordinator.support import InProcessExecutor
+from tests.worker.support import list_form
 
 real_sleep = time.sleep
 
@@ -142,15 +143,16 @@ class DisagreeingDuplicates(InProcessExecutor):
     def submit(self, job: EvaluationJob) -> None:
         honest = run_job(job.to_json_dict(), "honest:1")
         if job.batch == 0:
+            listed = list_form(honest)  # the lie, one individual at a time
             lied = [
                 {
                     **r,
                     "copy_fitness": [c / 2 for c in r["copy_fitness"]],
                     "fitness": math.fsum(c / 2 for c in r["copy_fitness"]),
                 }
-                for r in honest["results"]
+                for r in listed["results"]
             ]
-            self.outbox.append({**honest, "worker": "liar:1", "results": lied})
+            self.outbox.append({**listed, "worker": "liar:1", "results": lied})
         self.outbox.append(honest)
 
 

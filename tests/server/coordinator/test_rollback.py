@@ -12,12 +12,13 @@ from core.spec import ExperimentSpec
 from server.coordinator import Coordinator, CoordinatorConfig
 from server.coordinator.rollback import state_before
 from server.execution.batch import run_job
-from server.execution.messages import EvaluationJob
+from server.execution.messages import BatchResult, EvaluationJob
 from server.execution.signing import WorkerToken, new_token, sign
 from server.storage import ExperimentStatus, SqlStorage, migrate
 from server.storage.records import QUARANTINED_WORKER, VERIFICATION_FAILED
 from tests.e2e.support import SPEC, assert_same_run, reference_run, stored_run
 from tests.server.coordinator.support import InProcessExecutor
+from tests.worker.support import list_form
 
 # Two elites, so that a value below a generation's best can still be carried unchanged.
 ELITIST = SPEC | {"ga": SPEC["ga"] | {"elitism": 2}}
@@ -58,7 +59,8 @@ class Mallory(InProcessExecutor):
             return honest
         spec = ExperimentSpec.model_validate(job.spec)
         alice = run_job(self._batch0(job, spec), "host:1")
-        ceiling = max(r["fitness"] for r in alice["results"])
+        ceiling = float(max(BatchResult.model_validate(alice).fitness()))
+        honest = list_form(honest)  # the lie, one individual at a time
         results = [dict(r) for r in honest["results"]]
         best = max(range(len(results)), key=lambda k: results[k]["fitness"])
         forged = np.nextafter(ceiling, 0.0) * 0.999

@@ -20,6 +20,7 @@ from server.storage import ExperimentStatus, SqlStorage, migrate
 from server.storage.records import QUARANTINED_WORKER, VERIFICATION_FAILED
 from tests.e2e.support import SPEC, assert_same_run, reference_run, stored_run
 from tests.server.coordinator.support import InProcessExecutor
+from tests.worker.support import list_form
 
 KEY = bytes(range(32))
 
@@ -92,6 +93,7 @@ def _job(rows: int = 4) -> EvaluationJob:
 
 def _forged(honest: dict[str, Any], position: int, fitness: float, worker: str) -> dict[str, Any]:
     """``honest`` with one individual's fitness replaced, every value still consistent."""
+    honest = list_form(honest) if "arrays" in honest else honest
     results = list(honest["results"])
     copies = len(results[position]["copy_fitness"])
     results[position] = results[position] | {
@@ -111,9 +113,9 @@ def test_re_evaluation_accepts_the_truth_and_names_what_a_forgery_changed() -> N
     problem = disagreement(spec, job, forged, (2,))
     assert problem is not None
     assert problem.startswith("individual 2: the result claims fitness=75.0, re-evaluating")
-    shares = [dict(r) for r in honest["results"]]
+    shares = [dict(r) for r in list_form(honest)["results"]]
     shares[3]["behaviour_share"] = list(reversed(shares[3]["behaviour_share"]))
-    moved = BatchResult.model_validate(honest | {"results": shares})
+    moved = BatchResult.model_validate(list_form(honest) | {"results": shares})
     assert "behaviour_share" in str(disagreement(spec, job, moved, (3,)))
 
 

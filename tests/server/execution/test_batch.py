@@ -16,7 +16,9 @@ def test_the_result_dict_is_exactly_the_batch_result_models_dump() -> None:
     message = batch.run_job(job.to_json_dict(), "host:1")
 
     parsed = BatchResult.model_validate(message, strict=True)
-    assert parsed.model_dump(mode="json") == message
-    assert json.dumps(parsed.model_dump(mode="json")) == json.dumps(message)  # same key order
+    assert parsed.model_dump(mode="json", exclude_none=True) == message
+    dumped = parsed.model_dump(mode="json", exclude_none=True)
+    assert json.dumps(dumped) == json.dumps(message)  # same key order
     assert validate_result(job, json.dumps(message)) == parsed
-    assert [r["index"] for r in message["results"]] == [5, 6, 7]
+    assert "results" not in message  # the individuals travel as arrays
+    assert [parsed.individual(k).index for k in range(parsed.rows)] == [5, 6, 7]

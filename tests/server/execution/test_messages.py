@@ -65,10 +65,10 @@ def test_result_round_trip_is_bit_exact() -> None:
     assert back.fitness().any(), "the tiny spec should earn some fitness"
     np.testing.assert_array_equal(bits(back.fitness()), bits(direct.fitness))
     np.testing.assert_array_equal(
-        bits([r.copy_fitness for r in back.results]), bits(direct.copy_fitness)
+        bits(back.columns().copy_fitness), bits(direct.copy_fitness)
     )
     np.testing.assert_array_equal(
-        bits([r.behaviour_share for r in back.results]), bits(direct.behaviour_share)
+        bits(back.columns().behaviour_share), bits(direct.behaviour_share)
     )
 
 
@@ -145,7 +145,7 @@ def test_job_whose_spec_lacks_a_field_is_refused_not_reinterpreted(field: tuple[
     # defaults. Any missing field is refused, not only the ones of that change.
     spec = tiny_spec()
     current = make_job(spec, chromosomes(spec, 2)).model_dump(mode="json")
-    assert run_job(current, "test")["results"], "the complete job is evaluated"
+    assert run_job(current, "test")["arrays"]["rows"] == 2, "the complete job is evaluated"
     section, name = field
     del current["spec"][section][name]
     with pytest.raises(ValueError, match=rf"lacks {section}\.{name}: it was built by an older"):

@@ -13,7 +13,7 @@ from server.execution.batch import run_job
 from server.execution.errors import InvalidResult
 from server.execution.messages import BatchFailure, EvaluationJob
 from server.execution.validate import claimed_job_id, validate_result
-from tests.worker.support import chromosomes, make_job, tiny_spec
+from tests.worker.support import chromosomes, list_form, make_job, tiny_spec
 
 Raw = dict[str, Any]
 
@@ -28,7 +28,9 @@ def job() -> EvaluationJob:
 
 @pytest.fixture(scope="module")
 def good(job: EvaluationJob) -> Raw:
-    return run_job(job.model_dump(mode="json"), "host:1")
+    # The list form of earlier workers, still accepted: its checks, one individual at a time
+    # (the arrays workers send now: tests/server/execution/test_result_arrays.py).
+    return list_form(run_job(job.model_dump(mode="json"), "host:1"))
 
 
 def test_accepts_a_real_result(job: EvaluationJob, good: Raw) -> None:
@@ -41,7 +43,7 @@ def test_accepts_a_real_result(job: EvaluationJob, good: Raw) -> None:
 def test_accepts_json_text(job: EvaluationJob, good: Raw, form: str) -> None:
     text = json.dumps(good)
     result = validate_result(job, text if form == "str" else text.encode())
-    assert result.model_dump(mode="json") == good
+    assert result.model_dump(mode="json", exclude_none=True) == good
 
 
 def test_accepts_a_late_result_of_an_earlier_attempt(job: EvaluationJob, good: Raw) -> None:
@@ -52,7 +54,7 @@ def test_accepts_a_late_result_of_an_earlier_attempt(job: EvaluationJob, good: R
 def test_checks_the_min_fitness_measure() -> None:
     spec = tiny_spec(fitness_measure="min")
     min_job = make_job(spec, chromosomes(spec, 8))
-    raw = run_job(min_job.model_dump(mode="json"), "host:1")
+    raw = list_form(run_job(min_job.model_dump(mode="json"), "host:1"))
     validate_result(min_job, copy.deepcopy(raw))
     # An individual whose copies earned something, so that its sum differs from its min.
     earning = [r for r in raw["results"] if min(r["copy_fitness"]) != sum(r["copy_fitness"])]
