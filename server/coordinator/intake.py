@@ -19,13 +19,13 @@ from server.coordinator.state import (
 )
 from server.coordinator.trust import Sender
 from server.execution.messages import BatchIds, BatchResult, EvaluationJob
+from server.execution.result_arrays import TERMINATION_CODES
 from server.execution.validate import (
     DecodedJSON,
     InvalidResult,
     claimed_job_id,
     validate_result,
 )
-from server.execution.result_arrays import TERMINATION_CODES
 from server.storage import (
     NotFound,
     ResultBatch,

@@ -21,8 +21,8 @@ from pydantic import ValidationError
 from core.evaluation.organiser import genome_layout
 from core.sim.env import RUNNING, TERMINATION_NAMES
 from core.spec import ExperimentSpec
-from server.execution.errors import InvalidResult
 from server.execution.columns_check import check_columns
+from server.execution.errors import InvalidResult
 from server.execution.messages import (
     BatchFailure,
     BatchIds,

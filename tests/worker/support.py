@@ -64,9 +64,7 @@ def list_form(message: dict[str, Any]) -> dict[str, Any]:
     of earlier workers, one JSON object per individual, which the coordinator still takes."""
     parsed = BatchResult.model_validate(message, strict=True)
     out = {k: v for k, v in message.items() if k != "arrays"}
-    out["results"] = [
-        parsed.individual(k).model_dump(mode="json") for k in range(parsed.rows)
-    ]
+    out["results"] = [parsed.individual(k).model_dump(mode="json") for k in range(parsed.rows)]
     return out
 
 

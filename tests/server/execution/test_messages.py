@@ -64,9 +64,7 @@ def test_result_round_trip_is_bit_exact() -> None:
     back = BatchResult.model_validate(json.loads(json.dumps(raw)))
     assert back.fitness().any(), "the tiny spec should earn some fitness"
     np.testing.assert_array_equal(bits(back.fitness()), bits(direct.fitness))
-    np.testing.assert_array_equal(
-        bits(back.columns().copy_fitness), bits(direct.copy_fitness)
-    )
+    np.testing.assert_array_equal(bits(back.columns().copy_fitness), bits(direct.copy_fitness))
     np.testing.assert_array_equal(
         bits(back.columns().behaviour_share), bits(direct.behaviour_share)
     )

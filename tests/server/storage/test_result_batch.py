@@ -69,8 +69,14 @@ def test_a_result_batch_stores_what_its_records_store(storage: SqlStorage) -> No
         assert storage.record_results(experiment.id, 0, given, "host:1") == 6
         assert storage.record_results(experiment.id, 0, batch, "host:2") == 0  # stored once
         stored[name] = [
-            (i.index, i.fitness, None if i.copy_fitness is None else i.copy_fitness.tobytes(),
-             i.termination, i.behaviour_share, i.worker)
+            (
+                i.index,
+                i.fitness,
+                None if i.copy_fitness is None else i.copy_fitness.tobytes(),
+                i.termination,
+                i.behaviour_share,
+                i.worker,
+            )
             for i in storage.get_individuals(experiment.id, 0)
         ]
     assert stored["arrays"] == stored["records"]
