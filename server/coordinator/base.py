@@ -122,7 +122,11 @@ class CoordinatorBase:
         if status.is_final and ended:  # its write-ahead log can go now (release_all waits)
             self._upkeep.submit(self._checkpoint, truncate=True)
 
+    def _flush(self, experiment_id: str) -> None:
+        """Store the results held back for the experiment (`intake.ResultIntake`)."""
+
     def _drop(self, experiment_id: str) -> None:
+        self._flush(experiment_id)
         self._active.pop(experiment_id, None)
         if self._verifier is not None:
             self._verifier.forget(experiment_id)

@@ -68,6 +68,7 @@ class GenerationBoundary(ResultIntake):
         if fitness is None and active.counted_generation == g:
             fitness = active.stored_fitness()
         if fitness is None:
+            self._flush(experiment_id)
             fitness = self.storage.get_fitness(experiment_id, g)
         state = tell(active.spec.ga, active.state, population, fitness)
         best_index = int(np.argmax(fitness))
@@ -166,8 +167,12 @@ class GenerationBoundary(ResultIntake):
             NextGeneration(seed, population, batch_size, dispatches),
             last_results=() if last is None else last.records,
             worker=None if last is None else last.worker,
+            earlier_results=[(h.records, h.worker) for h in active.held],
         )
+        held, active.held = active.held, []  # stored with the boundary
         self._completed(experiment_id, active, told)
+        for delivered in held:
+            self._event("stored", delivered.job)
         if last is not None:
             self._event("stored", last.job)
         if started is None:

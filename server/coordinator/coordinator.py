@@ -74,6 +74,7 @@ class Coordinator(Rollbacks):
         """
         if self._predecessors:
             self._take_over()
+        self._flush_due()
         now = time.monotonic()
         if only is not None:
             candidates = [only]
@@ -121,9 +122,12 @@ class Coordinator(Rollbacks):
             if active is None or active.looks_complete():
                 return poll_s  # looked at in every step
             due = min(due, active.next_check, active.lease_renew_at)
+            if active.held:
+                due = min(due, active.held_since + self.config.write_behind_s)
         return max(min(due - time.monotonic(), self.config.check_interval_s), poll_s)
 
     def _look_at(self, experiment_id: str, now: float) -> bool:
+        self._flush(experiment_id)  # storage is read: it holds every result counted
         try:
             experiment = self.storage.get_experiment(experiment_id)
         except NotFound:

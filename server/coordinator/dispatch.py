@@ -134,6 +134,7 @@ class Dispatching(CoordinatorBase):
         """A rejected batch goes out again at once, as a new attempt (bounded by max_attempts),
         or as the same job (``new_attempt=False``: nothing spent, and a no-op while the job is
         still queued or running)."""
+        self._flush(job.experiment_id)  # a batch whose result is held is not sent again
         task = next(
             (
                 t

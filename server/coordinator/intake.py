@@ -5,7 +5,7 @@ from __future__ import annotations
 
 import logging
 import math
-from dataclasses import dataclass
+import time
 
 import numpy as np
 from pydantic import ValidationError
@@ -14,6 +14,7 @@ from core.spec import ExperimentSpec
 from server.coordinator.dispatch import Dispatching
 from server.coordinator.state import (
     Active,
+    LastResults,
     best_of,
     highest,
 )
@@ -35,15 +36,6 @@ from server.storage.trust_records import UNAUTHENTICATED
 
 log = logging.getLogger(__name__)
 MAX_SIGNED_BYTES = 8 * 1024 * 1024  # a failed result's signature is checked up to this size
-
-
-@dataclass(frozen=True)
-class LastResults:
-    """A valid result that completes its generation, as the records to store."""
-
-    job: EvaluationJob
-    records: ResultBatch
-    worker: str
 
 
 class ResultIntake(Dispatching):
@@ -97,33 +89,94 @@ class ResultIntake(Dispatching):
         active = self._active.get(job.experiment_id)
         if active is not None:
             fitness = _completed_fitness(active, job, records)
-            if fitness is not None and self._complete_with(
-                active, LastResults(job, records, worker), fitness
-            ):
+            delivered = LastResults(job, records, worker)
+            if fitness is not None and self._complete_with(active, delivered, fitness):
                 return
+            if fitness is None and self._hold(active, delivered):
+                self._count(active, delivered, len(records))
+                return
+            self._flush(job.experiment_id)  # what is held is stored first, as it came first
         try:
             stored = self.storage.record_results(job.experiment_id, job.generation, records, worker)
         except NotFound:
             log.warning("result for a generation that does not exist: %s", job.job_id())
             return
-        if active is not None and active.counted_generation == job.generation:
-            active.evaluated += stored
-            every_value = stored == len(records)
-            if active.generation_best is not None:
-                # Every value stored is verified or below one that is (see `_record`); where
-                # another copy's values were kept instead, storage knows the highest.
-                best = float(records.fitness.max())
-                active.generation_best = max(active.generation_best, best) if every_value else None
-            if not every_value:
-                active.unverified_known = False  # which copy's values were kept: storage knows
-            if active.fitness is not None:
-                if every_value:
-                    active.fitness[records.indices] = records.fitness
-                else:  # some values were stored by another copy: storage knows which
-                    active.fitness = None
-            if active.evaluated < active.size:
-                self._tidy(active, job.generation)
+        if active is not None:
+            self._count(active, LastResults(job, records, worker), stored)
         self._event("stored", job)
+
+    def _hold(self, active: Active, delivered: LastResults) -> bool:
+        """Keep a valid result of the counted generation in memory, to be written with its
+        generation's boundary (`write_behind_s`); False where it is stored at once: holding
+        is off, the run stops at this generation, or this coordinator does not know every
+        value of it stored so far, or knows one of these."""
+        job = delivered.job
+        if (
+            self.config.write_behind_s <= 0
+            or active.fitness is None
+            or active.counted_generation != job.generation
+            or active.state.generation != job.generation
+            or active.state.stopped
+            or not np.isnan(active.fitness[delivered.records.indices]).all()
+        ):
+            return False
+        if not active.held:
+            active.held_since = time.monotonic()
+        active.held.append(delivered)
+        return True
+
+    def _count(self, active: Active, delivered: LastResults, stored: int) -> None:
+        """Count a result of which ``stored`` values were stored (or held) just now."""
+        job, records = delivered.job, delivered.records
+        if active.counted_generation != job.generation:
+            return
+        active.evaluated += stored
+        every_value = stored == len(records)
+        if active.generation_best is not None:
+            # Every value stored is verified or below one that is (see `_record`); where
+            # another copy's values were kept instead, storage knows the highest.
+            best = float(records.fitness.max())
+            active.generation_best = max(active.generation_best, best) if every_value else None
+        if not every_value:
+            active.unverified_known = False  # which copy's values were kept: storage knows
+        if active.fitness is not None:
+            if every_value:
+                active.fitness[records.indices] = records.fitness
+            else:  # some values were stored by another copy: storage knows which
+                active.fitness = None
+        if active.evaluated < active.size:
+            self._tidy(active, job.generation)
+
+    def _flush(self, experiment_id: str) -> None:
+        """Store the experiment's held results (each as `record_results` would have when it
+        came), before anything reads its generation from storage."""
+        active = self._active.get(experiment_id)
+        if active is None or not active.held:
+            return
+        held, active.held = active.held, []
+        for delivered in held:
+            job, records = delivered.job, delivered.records
+            try:
+                stored = self.storage.record_results(
+                    experiment_id, job.generation, records, delivered.worker
+                )
+            except NotFound:
+                log.warning("result for a generation that does not exist: %s", job.job_id())
+                stored = 0
+            if stored < len(records) and active.counted_generation == job.generation:
+                # Counted as held in full: another copy came first, storage knows which.
+                active.evaluated -= len(records) - stored
+                active.fitness = None
+                active.generation_best = None
+                active.unverified_known = False
+            self._event("stored", job)
+
+    def _flush_due(self) -> None:
+        """Store the results held longer than `write_behind_s`."""
+        now = time.monotonic()
+        for experiment_id, active in list(self._active.items()):
+            if active.held and now - active.held_since >= self.config.write_behind_s:
+                self._flush(experiment_id)
 
     def _sender(self, raw: object) -> Sender | str | None:
         """Who sent ``raw`` (`trust.Identities`), why it is refused, or None where results
@@ -175,6 +228,7 @@ class ResultIntake(Dispatching):
         active = self._active.get(job.experiment_id)
         if active is not None and active.counted_generation == job.generation:
             if active.generation_best is None:
+                self._flush(job.experiment_id)
                 active.generation_best = highest(
                     self.storage.get_fitness(job.experiment_id, job.generation)
                 )

@@ -83,6 +83,7 @@ class Rollbacks(GenerationBoundary):
         if active.unverified_known and active.counted_generation == g:
             entries = [(b, i, n) for (b, i), n in active.pending_provenance.items()]
         else:
+            self._flush(experiment_id)
             identities = {i.name: i.id for i in self._verifier.identities.all()}
             counts: dict[str, int] = {}
             for individual in self.storage.get_individuals(experiment_id, g):
@@ -150,6 +151,7 @@ class Rollbacks(GenerationBoundary):
                 for index, identity in by_id.items()
                 if identity in named
             }
+        self._flush(experiment_id)
         wanted = set(map(int, elites))
         senders = {}
         for individual in self.storage.get_individuals(experiment_id, g):

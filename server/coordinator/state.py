@@ -17,7 +17,7 @@ from core.spec import ExperimentSpec
 from server.coordinator.trust import DEFAULT_PROBATION
 from server.coordinator.verify import DEFAULT_RATE
 from server.execution.messages import EvaluationJob
-from server.storage import Dispatch
+from server.storage import Dispatch, ResultBatch
 
 
 @dataclass(frozen=True)
@@ -38,6 +38,12 @@ class CoordinatorConfig:
     storage_look_every: int = 4
     assumed_robot_steps_per_s: float = 1.0e6  # per worker, to stretch deadlines of big jobs
     upkeep_interval_s: float = 1.0  # storage checkpoints at most this often
+    # A valid result that does not complete its generation is held in memory up to this
+    # long, to be written with the generation's boundary (one transaction for the whole
+    # generation) or with the others held by then; 0: each is written as it arrives. A
+    # coordinator killed meanwhile loses them as it loses a result it popped and had not
+    # stored: the batch is sent again at its deadline, and evaluated again to the same values.
+    write_behind_s: float = 0.5
     # Re-evaluate claims before they count (for workers that are not this server's own
     # processes): every would-be best so far, and spot checks at this rate (`verify`).
     verify_results: bool = False
@@ -45,6 +51,16 @@ class CoordinatorConfig:
     # A new worker identity's first batches are re-evaluated whole (`trust.TrustSchedule`).
     verify_probation: int = DEFAULT_PROBATION
     worker_auth: str = "auto"  # "required": unsigned results refused even without identities
+
+
+@dataclass(frozen=True)
+class LastResults:
+    """A valid result as the records to store: one that completes its generation, or one
+    held to be written with its generation's boundary."""
+
+    job: EvaluationJob
+    records: ResultBatch
+    worker: str
 
 
 @dataclass
@@ -93,6 +109,10 @@ class Active:
     # before the generation is told to the GA, or before looking for taints.
     pending_provenance: dict[tuple[int, str], int] = field(default_factory=dict)
     taint_version: int = -1  # `Identities.quarantine_version` last looked for taints at
+    # Valid results of the counted generation not written yet (`write_behind_s`), counted in
+    # ``evaluated`` and ``fitness`` as if stored; since when the oldest of them is held.
+    held: list[LastResults] = field(default_factory=list)
+    held_since: float = 0.0
 
     def looks_complete(self) -> bool:
         return self.counted_generation == self.state.generation and self.evaluated >= self.size

@@ -248,6 +248,7 @@ class Storage(abc.ABC):
         *,
         last_results: Sequence[EvaluationRecord] = (),
         worker: str | None = None,
+        earlier_results: Sequence[tuple[Sequence[EvaluationRecord], str | None]] = (),
     ) -> GenerationRecord | None:
         """``complete_generation(generation)``, then ``start_generation(generation + 1)`` with
         every new task marked dispatched to its job (as ``mark_jobs_dispatched`` would), all
@@ -256,7 +257,9 @@ class Storage(abc.ABC):
         ``last_results`` (from ``worker``), if given, are the results that complete the
         generation, stored first in the same transaction as ``record_results`` stores them;
         then the experiment must be running and none of them stored already, else
-        ``Conflict``.
+        ``Conflict``. ``earlier_results``: more results of the generation, each batch with
+        its worker, stored before ``last_results`` on the same terms (a coordinator that
+        held them back to write them with the boundary).
 
         Returns the new generation (``evaluating``). If generation + 1 already exists, only
         the completion (and the results) is written and None is returned: its stored tasks

@@ -302,6 +302,7 @@ class GenerationsMixin(IndividualsMixin):
         *,
         last_results: Sequence[EvaluationRecord] = (),
         worker: str | None = None,
+        earlier_results: Sequence[tuple[Sequence[EvaluationRecord], str | None]] = (),
     ) -> GenerationRecord | None:
         check_index(generation, "generation")
         completion = _checked_completion(stats, ga_state, best)
@@ -312,9 +313,9 @@ class GenerationsMixin(IndividualsMixin):
             tuple(next_generation.dispatches),
         )
         start = self._encoded_start(experiment_id, generation + 1, start)
-        params = result_params(last_results, worker)
+        batches = [(result_params(r, w), w) for r, w in (*earlier_results, (last_results, worker))]
         return self._complete_and_start(
-            experiment_id, generation, completion, start, params, worker
+            experiment_id, generation, completion, start, [b for b in batches if b[0]]
         )
 
     @retrying
@@ -324,18 +325,17 @@ class GenerationsMixin(IndividualsMixin):
         generation: int,
         completion: _Completion,
         start: _Start,
-        params: list[StoredResult],
-        worker: str | None,
+        batches: list[tuple[list[StoredResult], str | None]],
     ) -> GenerationRecord | None:
         key = {"b_experiment_id": experiment_id, "b_generation": generation}
         next_key = {**key, "b_generation": generation + 1}
         with self._locked_experiment(key) as (connection, experiment):
-            if params:
-                if experiment.status != ExperimentStatus.RUNNING.value:
-                    raise Conflict(
-                        f"experiment {experiment_id!r} is {experiment.status}, not running: "
-                        "no generation of it starts now"
-                    )
+            if batches and experiment.status != ExperimentStatus.RUNNING.value:
+                raise Conflict(
+                    f"experiment {experiment_id!r} is {experiment.status}, not running: "
+                    "no generation of it starts now"
+                )
+            for params, worker in batches:
                 stored = self._store_results(connection, key, params, worker, count=False)
                 if stored != len(params):
                     raise Conflict(

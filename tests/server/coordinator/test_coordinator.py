@@ -52,9 +52,10 @@ def migrated_sqlite(tmp_path: Any) -> str:
     return url
 
 
+@pytest.mark.parametrize("write_behind_s", [3600.0, 0.0])
 @pytest.mark.parametrize("batch_size", [3, 8])
 def test_a_generation_boundary_costs_one_write_and_no_look_whatever_the_number_of_jobs(
-    tmp_path: Any, batch_size: int
+    tmp_path: Any, batch_size: int, write_behind_s: float
 ) -> None:
     storage = CountingStorage.from_url(migrated_sqlite(tmp_path))
     storage.calls = Counter()
@@ -69,6 +70,7 @@ def test_a_generation_boundary_costs_one_write_and_no_look_whatever_the_number_o
         check_interval_s=3600,
         upkeep_interval_s=3600,
         task_timeout_s=3600,
+        write_behind_s=write_behind_s,
     )
     with LocalExecutor(1) as executor:
         storage.counting = True
@@ -80,8 +82,14 @@ def test_a_generation_boundary_costs_one_write_and_no_look_whatever_the_number_o
     calls = storage.calls
     # The result that completes a generation is stored in its boundary's transaction, which
     # completes the generation and starts the next with its jobs dispatched; every other
-    # result in a write of its own. Generation 0 starts on its own; the last completes alone.
-    assert calls["record_results"] == jobs - (generations - 1)
+    # result is held back to be written there too (write_behind_s), or, with holding off, in
+    # a write of its own. Generation 0 starts on its own; the last completes alone, its
+    # results written as they come (the held ones with the last).
+    jobs_per_generation = jobs // generations
+    if write_behind_s:
+        assert calls["record_results"] == jobs_per_generation
+    else:
+        assert calls["record_results"] == jobs - (generations - 1)
     assert calls["start_generation"] == 1
     assert calls["mark_jobs_dispatched"] == 1
     assert calls["pending_or_expired_tasks"] == 1
@@ -119,14 +127,15 @@ def test_a_pause_before_a_generations_last_result_keeps_its_boundary_from_starti
     experiment = storage.create_experiment(SPEC, SPEC["seed"], SPEC["name"])
     config = CoordinatorConfig(batch_size=4, check_interval_s=3600, lease_ttl_s=3600)
     coordinator = Coordinator(storage, OneResultPerPoll(), config)
-    assert coordinator.step(only=experiment.id)  # generation 0 out, its first result stored
-    assert storage.get_generation(experiment.id, 0).evaluations == 4
+    assert coordinator.step(only=experiment.id)  # generation 0 out, its first result held
+    assert storage.get_generation(experiment.id, 0).evaluations == 0  # for the boundary
 
     storage.set_status(experiment.id, ExperimentStatus.PAUSED)  # through the API, say
     while coordinator.step(only=experiment.id):
         pass
 
-    # The last result is stored, but the boundary's transaction did not start generation 1.
+    # The results are stored (the held one first), but the boundary's transaction, refused,
+    # did not start generation 1.
     assert storage.get_generation(experiment.id, 0).evaluations == 8
     paused = storage.get_experiment(experiment.id)
     assert (paused.status, paused.current_generation) == (ExperimentStatus.PAUSED, 0)

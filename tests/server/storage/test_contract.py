@@ -806,6 +806,66 @@ def test_complete_and_start_with_last_results_writes_nothing_unless_all_are_new_
         storage.get_generation(exp, 1)
 
 
+def test_complete_and_start_stores_earlier_held_results_with_their_own_workers(
+    storage: SqlStorage, clock: FakeClock
+) -> None:
+    exp = new_experiment(storage).id
+    storage.set_status(exp, ExperimentStatus.RUNNING)
+    storage.start_generation(exp, 0, seed=5, chromosomes=population(10), batch_size=4)
+    stats = GenerationStats.from_fitness(np.arange(10.0))
+
+    started = storage.complete_and_start_generation(
+        exp,
+        0,
+        stats,
+        {},
+        None,
+        _next_generation(exp, clock),
+        last_results=results([8, 9]),
+        worker="last",
+        earlier_results=[(results(range(4)), "first"), (results(range(4, 8)), "second")],
+    )
+
+    assert started is not None and started.generation == 1
+    assert storage.get_generation(exp, 0).evaluations == 10
+    np.testing.assert_array_equal(storage.get_fitness(exp, 0), np.arange(10.0))
+    tasks = storage.tasks_for_generation(exp, 0)
+    assert [(t.state, t.worker) for t in tasks] == [
+        (TaskState.DONE, "first"),
+        (TaskState.DONE, "second"),
+        (TaskState.DONE, "last"),
+    ]
+    assert [i.worker for i in storage.get_individuals(exp, 0)] == (
+        ["first"] * 4 + ["second"] * 4 + ["last"] * 2
+    )
+
+
+def test_complete_and_start_writes_nothing_when_an_earlier_held_result_was_stored_already(
+    storage: SqlStorage, clock: FakeClock
+) -> None:
+    exp = new_experiment(storage).id
+    storage.set_status(exp, ExperimentStatus.RUNNING)
+    storage.start_generation(exp, 0, seed=5, chromosomes=population(10), batch_size=4)
+    storage.record_results(exp, 0, results(range(4)), worker="copy")
+    stats = GenerationStats.from_fitness(np.arange(10.0))
+    with pytest.raises(Conflict, match="stored already"):
+        storage.complete_and_start_generation(
+            exp,
+            0,
+            stats,
+            {},
+            None,
+            _next_generation(exp, clock),
+            last_results=results([8, 9]),
+            worker="last",
+            earlier_results=[(results(range(4, 8)), "second"), (results(range(4)), "first")],
+        )
+    assert storage.get_generation(exp, 0).evaluations == 4
+    assert [t.worker for t in storage.tasks_for_generation(exp, 0)] == ["copy", None, None]
+    with pytest.raises(NotFound):
+        storage.get_generation(exp, 1)
+
+
 def test_best_individual_is_none_before_any_generation_completes(storage: SqlStorage) -> None:
     exp = new_experiment(storage).id
     assert storage.best_individual(exp) is None
