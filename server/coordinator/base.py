@@ -85,6 +85,20 @@ class CoordinatorBase:
             )
             warm_up()
 
+    def _submit_all(self, jobs: Sequence[EvaluationJob]) -> None:
+        """Submit the jobs, remembered, in one go where the executor can (`submit_many`:
+        one Redis round trip for a generation's jobs), else one by one."""
+        for job in jobs:
+            self._jobs[job.job_id()] = job
+        submit_many = getattr(self.executor, "submit_many", None)
+        if submit_many is not None and len(jobs) > 1:
+            submit_many(jobs)
+        else:
+            for job in jobs:
+                self.executor.submit(job)
+        for job in jobs:
+            self._event("submitted", job)
+
     def _event(self, name: str, job: EvaluationJob) -> None:
         if self._on_event is not None:
             self._on_event(name, job)

@@ -182,10 +182,7 @@ class GenerationBoundary(ResultIntake):
         active.chromosomes, active.chromosomes_generation = population, g + 1
         active.count(g + 1, 0, started.size)
         active.hold_deadlines(dispatches)
-        for job in jobs:
-            self._jobs[job.job_id()] = job
-            self.executor.submit(job)
-            self._event("submitted", job)
+        self._submit_all(jobs)
         if len(jobs) == 1:  # no result will leave the generation waiting: tidy now
             self._tidy(active, g + 1)
         return True

@@ -107,12 +107,8 @@ class Dispatching(CoordinatorBase):
         """Submit the jobs, then record in storage, in one transaction, that each task waits
         on its job until a deadline. A crash in between costs at most a duplicate run: the
         task stays due and goes out again, and a result is stored whichever job brings it."""
-        dispatches = []
-        for job in jobs:
-            self._jobs[job.job_id()] = job
-            self.executor.submit(job)
-            self._event("submitted", job)
-            dispatches.append(self._dispatch_of(job, active.spec))
+        self._submit_all(jobs)
+        dispatches = [self._dispatch_of(job, active.spec) for job in jobs]
         self.storage.mark_jobs_dispatched(dispatches)
         active.hold_deadlines(dispatches)
 

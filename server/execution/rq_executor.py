@@ -22,6 +22,7 @@ from redis.exceptions import ResponseError
 from rq import Queue
 from rq.exceptions import DuplicateJobError
 from rq.job import Job, JobStatus
+from rq.scripts import _build_hset_args, get_unique_enqueue_script
 from rq.serializers import JSONSerializer
 
 from server.execution.messages import (
@@ -100,6 +101,7 @@ class RQExecutor:
         self.parallelism_ttl_s = parallelism_ttl_s
         self._parallelism: tuple[int, float] | None = None  # (count, monotonic expiry)
         self._blmpop = True  # until Redis says it has no BLMPOP
+        self._unique: Any = None  # RQ's unique-enqueue script, registered on first use
         self._trajectories = TrajectoryPublisher(self.connection) if carry_trajectories else None
 
     def submit(self, job: EvaluationJob) -> None:
@@ -121,6 +123,35 @@ class RQExecutor:
             self._enqueue(job)
         except DuplicateJobError:
             log.debug("job %s was submitted concurrently; keeping that copy", job_id)
+
+    def submit_many(self, jobs: Sequence[EvaluationJob]) -> None:
+        """Submit the jobs (a generation's, say) in one pipeline: one round trip for them all
+        where `submit` takes two each (RQ's queue registration, then its unique enqueue),
+        plus the script check redis-py makes before a pipeline that runs one. The same
+        records as `submit` writes, with RQ's own unique-enqueue script per job; a job whose
+        id exists already then goes through `submit`, which decides as it always does."""
+        if len(jobs) <= 1:
+            for job in jobs:
+                self.submit(job)
+            return
+        queue = self.queue
+        prepared = [self._rq_job(job) for job in jobs]
+        if self._unique is None:
+            self._unique = get_unique_enqueue_script(self.connection)
+        with self.connection.pipeline(transaction=False) as pipe:
+            pipe.sadd(queue.redis_queues_keys, queue.key)
+            for rq_job in prepared:
+                queue._prepare_for_queue(rq_job)
+                ttl = rq_job.ttl if rq_job.ttl is not None else -1
+                self._unique(
+                    keys=[rq_job.key, queue.key],
+                    args=[rq_job.id, "R", ttl, *_build_hset_args(rq_job)],
+                    client=pipe,
+                )
+            answers = pipe.execute()
+        for job, answer in zip(jobs, answers[1:], strict=True):
+            if answer == 0:  # a job with this id exists: as `submit` handles a duplicate
+                self.submit(job)
 
     def poll(self, timeout_s: float) -> list[object]:
         if timeout_s > 0 and self._blmpop:
@@ -209,16 +240,33 @@ class RQExecutor:
     def __exit__(self, *exc: object) -> None:
         self.close()
 
-    def _enqueue(self, job: EvaluationJob) -> Job:
+    def _kwargs(self, job: EvaluationJob) -> dict[str, Any]:
         kwargs = {} if self.results_key == RESULTS_KEY else {"results_key": self.results_key}
         # A generation of one job is evaluated by one worker: carrying its trajectory would
         # only move the computation here, and add a write and a read.
         if self._trajectories is not None and job.jobs_per_generation() > 1:
             kwargs["trajectory"] = self._trajectories.key_for(job)
+        return kwargs
+
+    def _rq_job(self, job: EvaluationJob) -> Job:
+        """The RQ job `_enqueue` would enqueue, not yet saved."""
+        return self.queue.create_job(
+            EVALUATE_FUNCTION,
+            args=(job.to_json_dict(),),
+            kwargs=self._kwargs(job),
+            timeout=self.job_timeout_s,
+            result_ttl=self.result_ttl_s,
+            failure_ttl=self.failure_ttl_s,
+            description=job.job_id(),  # RQ's default would repeat every chromosome
+            job_id=job.job_id(),
+            status=JobStatus.QUEUED,
+        )
+
+    def _enqueue(self, job: EvaluationJob) -> Job:
         return self.queue.enqueue_call(
             EVALUATE_FUNCTION,
             args=(job.to_json_dict(),),
-            kwargs=kwargs,
+            kwargs=self._kwargs(job),
             timeout=self.job_timeout_s,
             result_ttl=self.result_ttl_s,
             failure_ttl=self.failure_ttl_s,

@@ -1,0 +1,93 @@
+"""`RQExecutor.submit_many`: a generation's jobs go to Redis in one pipeline, as the same
+records `submit` writes; the Redis round trips per job are counted on the connection."""
+
+from __future__ import annotations
+
+from collections.abc import Iterator
+from contextlib import contextmanager
+
+import pytest
+from redis.connection import Connection
+
+from server.execution.rq_executor import RQExecutor
+from tests.worker.support import (
+    RedisSandbox,
+    chromosomes,
+    make_job,
+    run_worker_process,
+    tiny_spec,
+)
+
+pytestmark = pytest.mark.redis
+
+
+@contextmanager
+def round_trips() -> Iterator[list[int]]:
+    """Count what is sent to Redis: one packed send is one round trip (a pipeline's commands
+    go in one)."""
+    sent = [0]
+    original = Connection.send_packed_command
+
+    def counting(self: Connection, command: object, check_health: bool = True) -> None:
+        sent[0] += 1
+        original(self, command, check_health)  # type: ignore[arg-type]
+
+    Connection.send_packed_command = counting  # type: ignore[method-assign]
+    try:
+        yield sent
+    finally:
+        Connection.send_packed_command = original  # type: ignore[method-assign]
+
+
+def _generation(sandbox: RedisSandbox, generation: int, jobs: int = 4) -> list:  # type: ignore[type-arg]
+    spec = tiny_spec()
+    rows = chromosomes(spec, 2 * jobs)
+    return [
+        make_job(
+            spec,
+            rows[2 * b : 2 * b + 2],
+            experiment_id=sandbox.experiment_id,
+            generation=generation,
+            batch=b,
+            first_index=2 * b,
+        )
+        for b in range(jobs)
+    ]
+
+
+def test_a_generations_jobs_cost_one_round_trip_together_where_each_cost_two(
+    redis_sandbox: RedisSandbox, executor: RQExecutor
+) -> None:
+    executor.submit_many(_generation(redis_sandbox, 0))  # scripts and trajectories warmed
+    one_by_one, together = _generation(redis_sandbox, 1), _generation(redis_sandbox, 2)
+    with round_trips() as sent:
+        for job in one_by_one:
+            executor.submit(job)
+    # The generation's trajectory is published once (one round trip), then two per job.
+    assert sent[0] == 1 + 2 * len(one_by_one)
+    with round_trips() as sent:
+        executor.submit_many(together)
+    # The trajectory, redis-py's SCRIPT EXISTS before a pipeline with a script, the pipeline.
+    assert sent[0] == 3
+    assert executor.queue_depth() == 12
+
+
+def test_jobs_submitted_together_are_the_records_submit_writes_and_duplicates_stay_single(
+    redis_sandbox: RedisSandbox, executor: RQExecutor
+) -> None:
+    alone, together = _generation(redis_sandbox, 0, 2), _generation(redis_sandbox, 1, 2)
+    for job in alone:
+        executor.submit(job)
+    executor.submit_many(together)
+    executor.submit_many(together)  # still queued: no second copy
+    assert executor.queue_depth() == 4
+    varying = {"created_at", "enqueued_at", "data", "description", "last_heartbeat"}
+
+    def record(job_id: str) -> dict[bytes, bytes]:
+        raw = executor.connection.hgetall(f"rq:job:{job_id}")
+        return {k: v for k, v in raw.items() if k.decode() not in varying}
+
+    assert record(together[0].job_id()) == record(alone[0].job_id())
+    worker = run_worker_process(redis_sandbox)
+    assert worker.returncode == 0, worker.stderr
+    assert executor.connection.llen(redis_sandbox.results_key) == 4  # each job ran once
