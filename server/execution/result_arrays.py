@@ -184,7 +184,17 @@ class ResultArrays(BaseModel):
         termination: np.ndarray,
     ) -> dict[str, Any]:
         """The JSON value of the arrays (what a worker sends), from the evaluation's arrays:
-        fitness (B,), copy fitness (B, C), shares (B, K), steps and codes (B, C)."""
+        fitness (B,), copy fitness (B, C), shares (B, K), steps and codes (B, C). ValueError
+        if a float is not finite: such a result is never sent."""
+        for name, values in (
+            ("fitness", fitness),
+            ("copy_fitness", copy_fitness),
+            ("behaviour_share", behaviour_share),
+        ):
+            if not np.isfinite(values).all():
+                raise ValueError(
+                    f"the batch's {name} holds NaN or infinity: a result must be finite"
+                )
         rows, copies = np.shape(copy_fitness)
         behaviours = np.shape(behaviour_share)[1]
         raw = b"".join(

@@ -23,6 +23,7 @@ from server.execution.batch import evaluate_job
 from server.execution.messages import EvaluationJob
 from server.execution.signing import new_token, parse_token
 from server.settings import get_settings
+from tests.worker.support import list_form
 from worker.worker import run_worker
 
 
@@ -45,6 +46,7 @@ class Forger:
             self._disguise()
         best = httpx.get(f"{self.server}/experiments/{self.experiment_id}").json()["best_fitness"]
         measure = request.spec.get("evaluation", {}).get("fitness_measure", "sum")
+        honest = list_form(honest)  # the forgery, one individual at a time
         results = []
         for r in honest["results"]:
             factor = 1.03 if best is not None and r["fitness"] * 1.03 < best else 0.8

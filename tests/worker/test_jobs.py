@@ -35,7 +35,7 @@ def test_a_result_with_a_non_finite_number_is_never_sent(monkeypatch: pytest.Mon
         return result
 
     monkeypatch.setattr(batch, "evaluate", broken)
-    with pytest.raises(ValueError, match="not JSON compliant"):
+    with pytest.raises(ValueError, match="must be finite"):
         jobs.evaluate_batch(job.to_json_dict())  # outside RQ: raises, pushes nothing
 
 

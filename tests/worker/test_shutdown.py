@@ -149,7 +149,7 @@ def test_a_busy_worker_told_to_shut_down_finishes_its_job_first(
     assert len(results) == 1, stdout + stderr
     batch = BatchResult.model_validate_json(results[0])
     assert batch.experiment_id == redis_sandbox.experiment_id
-    assert len(batch.results) == 40
+    assert batch.rows == 40
 
 
 def test_umevo_worker_stopped_by_sigterm_exits_0_and_mentions_no_command(

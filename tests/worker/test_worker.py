@@ -180,7 +180,7 @@ def test_the_worker_survives_and_runs_the_genuine_job(planted: PlantedRun) -> No
     genuine = [r for r in planted.results if isinstance(r, dict) and r.get("batch") == 0]
     assert len(genuine) == 1, planted.results
     result = validate_result(planted.valid_job, genuine[0])
-    assert result.model_dump(mode="json") == planted.job("valid").return_value()
+    assert result.model_dump(mode="json", exclude_none=True) == planted.job("valid").return_value()
     assert planted.sandbox.connection.llen(f"rq:queue:{planted.sandbox.queue}") == 0
 
 
