@@ -70,7 +70,8 @@ class RQExecutor:
     a failed one stays in the failed registry for inspection, ``parallelism_ttl_s`` how long
     a count of live workers is reused. With ``carry_trajectories`` each generation's
     moving-obstacle trajectory is computed here once and carried to the workers through
-    Redis (`server.execution.trajectories`) rather than computed by each of them.
+    Redis (`server.execution.trajectories`) rather than computed by each of them: the next
+    generation's as soon as a generation's jobs are out (`submit_many`), while they run.
     """
 
     def __init__(
@@ -152,6 +153,9 @@ class RQExecutor:
         for job, answer in zip(jobs, answers[1:], strict=True):
             if answer == 0:  # a job with this id exists: as `submit` handles a duplicate
                 self.submit(job)
+        if self._trajectories is not None and jobs[0].jobs_per_generation() > 1:
+            # While these are evaluated: the next generation's, off the path to its dispatch.
+            self._trajectories.publish_ahead(jobs[0])
 
     def poll(self, timeout_s: float) -> list[object]:
         if timeout_s > 0 and self._blmpop:

@@ -6,9 +6,16 @@ from __future__ import annotations
 from collections.abc import Iterator
 from contextlib import contextmanager
 
+import numpy as np
 import pytest
 from redis.connection import Connection
+from rq.job import Job
+from rq.serializers import JSONSerializer
 
+from core.evaluation.evaluate import trajectory
+from core.rng import generation_seed
+from server.execution import trajectories
+from server.execution.batch import job_spec
 from server.execution.rq_executor import RQExecutor
 from tests.worker.support import (
     RedisSandbox,
@@ -58,18 +65,54 @@ def _generation(sandbox: RedisSandbox, generation: int, jobs: int = 4) -> list: 
 def test_a_generations_jobs_cost_one_round_trip_together_where_each_cost_two(
     redis_sandbox: RedisSandbox, executor: RQExecutor
 ) -> None:
-    executor.submit_many(_generation(redis_sandbox, 0))  # scripts and trajectories warmed
-    one_by_one, together = _generation(redis_sandbox, 1), _generation(redis_sandbox, 2)
+    executor.submit_many(_generation(redis_sandbox, 0))  # scripts warmed; 1's trajectory out
+    together, one_by_one = _generation(redis_sandbox, 1), _generation(redis_sandbox, 5)
+    with round_trips() as sent:
+        executor.submit_many(together)
+    # redis-py's SCRIPT EXISTS before a pipeline with a script, the pipeline, and the next
+    # generation's trajectory published ahead (this one's was, with generation 0's jobs).
+    assert sent[0] == 3
     with round_trips() as sent:
         for job in one_by_one:
             executor.submit(job)
-    # The generation's trajectory is published once (one round trip), then two per job.
+    # The generation's trajectory is published with its first job (one round trip), then two
+    # per job.
     assert sent[0] == 1 + 2 * len(one_by_one)
-    with round_trips() as sent:
-        executor.submit_many(together)
-    # The trajectory, redis-py's SCRIPT EXISTS before a pipeline with a script, the pipeline.
-    assert sent[0] == 3
     assert executor.queue_depth() == 12
+
+
+def test_the_next_generations_trajectory_is_published_while_a_generation_is_out(
+    redis_sandbox: RedisSandbox, executor: RQExecutor, monkeypatch: pytest.MonkeyPatch
+) -> None:
+    first = _generation(redis_sandbox, 0)
+    executor.submit_many(first)
+    spec = job_spec(first[0])
+    expected = trajectory(spec, generation_seed(spec.seed, 1))
+    computed: list[int] = []
+
+    def counting(spec_: object, seed: int) -> np.ndarray:
+        computed.append(seed)
+        return trajectory(spec_, seed)  # type: ignore[arg-type]
+
+    monkeypatch.setattr(trajectories, "trajectory", counting)
+    following = _generation(redis_sandbox, 1)
+    following = [
+        job.model_copy(update={"generation_seed": generation_seed(spec.seed, 1)})
+        for job in following
+    ]
+    executor.submit_many(following)
+    # Generation 1's jobs name the key written ahead, which holds its trajectory bit for bit;
+    # what was computed now is generation 2's, ahead again.
+    assert computed == [generation_seed(spec.seed, 2)]
+    rq_job = Job.fetch(
+        following[0].job_id(), connection=executor.connection, serializer=JSONSerializer
+    )
+    key = rq_job.kwargs["trajectory"]
+    raw = executor.connection.get(key)
+    np.testing.assert_array_equal(
+        np.frombuffer(raw, dtype="<f8").view(np.uint64),
+        np.ascontiguousarray(expected, dtype="<f8").ravel().view(np.uint64),
+    )
 
 
 def test_jobs_submitted_together_are_the_records_submit_writes_and_duplicates_stay_single(

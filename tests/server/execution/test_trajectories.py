@@ -79,19 +79,20 @@ def test_the_trajectory_is_written_once_under_the_digest_of_its_bytes(
     assert key == TRAJECTORY_PREFIX + hashlib.blake2b(raw, digest_size=16).hexdigest()
 
 
-def test_only_the_latest_two_generations_trajectories_stay_in_redis(
+def test_only_the_latest_three_generations_trajectories_stay_in_redis(
     redis_sandbox: RedisSandbox, executor: RQExecutor
 ) -> None:
+    # The one before (late answers), the one out, and the next (published ahead).
     spec = tiny_spec()
     keys = []
-    for generation in range(3):
+    for generation in range(4):
         job = make_job(
             spec, chromosomes(spec, 1), experiment_id=redis_sandbox.experiment_id
         ).model_copy(update={"generation": generation, "generation_seed": 100 + generation})
         executor.submit(job)
         keys.append(_trajectory_key(redis_sandbox, job))
-    assert len(set(keys)) == 3
-    assert [redis_sandbox.connection.exists(k) for k in keys] == [0, 1, 1]
+    assert len(set(keys)) == 4
+    assert [redis_sandbox.connection.exists(k) for k in keys] == [0, 1, 1, 1]
     for key in keys:
         redis_sandbox.connection.delete(key)
 
