@@ -12,7 +12,14 @@ the evaluations: validating and storing results, telling and asking the GA, the 
 boundary's storage, building jobs. No Redis, no worker processes: the figure is steady on a
 busy machine, where `service_overhead.py`'s end-to-end efficiency is not.
 
-Figures: CPU and wall milliseconds per generation (best of `--repeats` runs), and per
+The fake workers' part (decoding the job's chromosomes, making up and encoding the result,
+in the wire form workers send: `ResultArrays`) is timed and left out
+(`excluded_executor_cpu_ms_per_generation`); decoding the result's JSON, as
+`RQExecutor.poll` does, is the coordinator's and counts.
+
+Figures: CPU and wall milliseconds per generation (best of `--repeats` runs), the steady
+state's (`steady_cpu_ms_per_generation`: from generation 5 on, once SQLAlchemy's statement
+cache and the rest are warm, as in a coordinator that has run a while), and per
 generation the storage calls by name with their time, and each call's median, 90th
 percentile and longest. Uses a temporary SQLite database unless
 `--database-url` is given (each repeat creates its own experiment there).
@@ -66,6 +73,7 @@ from server.storage import SqlStorage, migrate, sqlite_url_for  # noqa: E402
 from server.storage.models import WorkerIdentityRow  # noqa: E402
 
 WORKERS = 2  # jobs per generation unless --jobs says otherwise
+WARM_UP = 5  # generations before the steady state
 TERMINATIONS = ["collision", "collision_moving", "battery", "collision", "running"]
 TERMINATION_CODES_OF_BENCH = [TERMINATION_CODES.index(name) for name in TERMINATIONS]
 
@@ -195,8 +203,11 @@ def main() -> int:
         "--verify", action="store_true", help="compare true results without and with verification"
     )
     args = parser.parse_args()
-    if args.generations < 2 or args.repeats < 1:
-        parser.error("--generations must be at least 2 and --repeats at least 1")
+    if args.generations <= WARM_UP + 1 or args.repeats < 1:
+        parser.error(
+            f"--generations must be above {WARM_UP + 1} (the first {WARM_UP} warm up) and "
+            "--repeats at least 1"
+        )
     if not 1 <= args.jobs <= 100:
         parser.error(f"--jobs must be between 1 and 100 (the population), not {args.jobs}")
     if args.verify:
@@ -215,6 +226,8 @@ def main() -> int:
         "cpu_ms_per_generation": best["cpu_ms_per_generation"],
         "wall_ms_per_generation": best["wall_ms_per_generation"],
         "cpu_ms_per_generation_all_runs": [r["cpu_ms_per_generation"] for r in runs],
+        "steady_cpu_ms_per_generation": best["steady_cpu_ms_per_generation"],
+        "steady_cpu_ms_per_generation_all_runs": [r["steady_cpu_ms_per_generation"] for r in runs],
         "excluded_executor_cpu_ms_per_generation": best["executor_cpu_ms_per_generation"],
         "storage_per_generation": best["storage_per_generation"],
     }
@@ -327,14 +340,24 @@ def measure(
             )
     executor = InstantResults(honest, jobs, token)
     config = CoordinatorConfig(poll_interval_s=0.0, verify_results=verify)
-    coordinator = Coordinator(storage, executor, config)
+    # The steady state: from the first job of generation WARM_UP on (SQLAlchemy compiles its
+    # statements, numpy and the caches warm up, during the first few generations).
+    mark: list[tuple[float, float]] = []
+
+    def on_event(name: str, job: EvaluationJob) -> None:
+        if name == "submitted" and job.generation == WARM_UP and not mark:
+            mark.append((time.process_time(), executor_costs(executor)))
+
+    coordinator = Coordinator(storage, executor, config, on_event=on_event)
     freeze_startup_heap()  # as the service's processes do
     storage.timing = True
     wall, cpu = time.perf_counter(), time.process_time()
     final = coordinator.run_until_done(experiment.id, max_seconds=600)
-    wall, cpu = time.perf_counter() - wall, time.process_time() - cpu
+    ended = time.process_time()
+    wall, cpu = time.perf_counter() - wall, ended - cpu
     # The workers' part, done here only for convenience.
-    cpu -= executor.evaluation_cpu_s + executor.signing_cpu_s + executor.executor_cpu_s
+    cpu -= executor_costs(executor)
+    steady_s = ended - mark[0][0] - (executor_costs(executor) - mark[0][1])
     storage.timing = False
     # Its storage upkeep (the finished run's checkpoint) ends before the database goes.
     coordinator.release_all()
@@ -349,6 +372,7 @@ def measure(
         * (verifier.cpu_s if verifier else 0)
         / generations,
         "cpu_ms_per_generation": 1000 * cpu / generations,
+        "steady_cpu_ms_per_generation": 1000 * steady_s / (generations - WARM_UP),
         "executor_cpu_ms_per_generation": 1000 * executor.executor_cpu_s / generations,
         "wall_ms_per_generation": 1000 * wall / generations,
         "storage_per_generation": {
@@ -364,6 +388,12 @@ def measure(
     }
 
 
+def executor_costs(executor: InstantResults) -> float:
+    """CPU seconds the executor spent on the workers' part (made-up or true evaluations,
+    signing, encoding): not the coordinator's."""
+    return executor.evaluation_cpu_s + executor.signing_cpu_s + executor.executor_cpu_s
+
+
 def print_report(figures: dict[str, Any]) -> None:
     runs = ", ".join(f"{v:.2f}" for v in figures["cpu_ms_per_generation_all_runs"])
     print(
@@ -375,6 +405,11 @@ def print_report(figures: dict[str, Any]) -> None:
         f"  {figures['cpu_ms_per_generation']:.2f} ms CPU and "
         f"{figures['wall_ms_per_generation']:.2f} ms wall per generation "
         f"(best of {figures['repeats']}: {runs} ms CPU)"
+    )
+    print(
+        f"  steady state (from generation {WARM_UP}): "
+        f"{figures['steady_cpu_ms_per_generation']:.2f} ms CPU per generation; the made-up "
+        f"workers' {figures['excluded_executor_cpu_ms_per_generation']:.2f} ms left out"
     )
     print("  storage per generation, and each call's p50 / p90 / max:")
     for name, row in figures["storage_per_generation"].items():
