@@ -335,9 +335,9 @@ class GenerationsMixin(IndividualsMixin):
                     f"experiment {experiment_id!r} is {experiment.status}, not running: "
                     "no generation of it starts now"
                 )
-            for params, worker in batches:
-                stored = self._store_results(connection, key, params, worker, count=False)
-                if stored != len(params):
+            stored = self._store_batches(connection, key, batches, count=False) if batches else []
+            for (params, _), count in zip(batches, stored, strict=True):
+                if count != len(params):
                     raise Conflict(
                         f"a result of generation {generation} of experiment {experiment_id!r} "
                         "was stored already; store them with record_results"

@@ -179,42 +179,82 @@ class IndividualsMixin(SqlBase):
         (unless ``count`` is False: its completion, in the same transaction, counts them),
         mark the tasks they finish done; how many were stored. Inside a write transaction;
         NotFound if the generation does not exist."""
+        return self._store_batches(connection, key, [(params, worker)], count=count)[0]
+
+    def _store_batches(
+        self,
+        connection: Connection,
+        key: dict[str, Any],
+        batches: Sequence[tuple[list[StoredResult], str | None]],
+        *,
+        count: bool = True,
+    ) -> list[int]:
+        """`_store_results` for several batches of one generation, in order, as if one after
+        the other, in one round of statements (one lock, one insert of their chunks, one
+        update of the bits, one read of the open tasks, one update per worker that finished
+        some); how many of each were stored."""
         row = connection.execute(_LOCK_GENERATION, key).first()
         if row is None:
             raise NotFound("generation", f"{key['b_experiment_id']}/{key['b_generation']}")
         evaluated = evaluated_mask(row.evaluated, row.size)
-        new = [p for p in params if p.index < row.size and not evaluated[p.index]]
-        if not new:
-            return 0
-        indices = [p.index for p in new]
-        evaluated[indices] = True
-        connection.execute(
-            _CHUNKS.insert(),
-            {
-                "experiment_id": key["b_experiment_id"],
-                "generation": key["b_generation"],
-                "first_index": min(indices),
-                "count": len(new),
-                "data": result_codec.encode(new),
-                "evaluated_at": self._now(),
-                "worker": worker,
-            },
-        )
+        was = evaluated.copy()
+        stored: list[int] = []
+        chunks: list[dict[str, Any]] = []
+        spans: list[tuple[list[int], str | None]] = []
+        for params, worker in batches:
+            new = [p for p in params if p.index < row.size and not evaluated[p.index]]
+            stored.append(len(new))
+            if not new:
+                continue
+            indices = [p.index for p in new]
+            evaluated[indices] = True
+            spans.append((indices, worker))
+            chunks.append(
+                {
+                    "experiment_id": key["b_experiment_id"],
+                    "generation": key["b_generation"],
+                    "first_index": min(indices),
+                    "count": len(new),
+                    "data": result_codec.encode(new),
+                    "evaluated_at": self._now(),
+                    "worker": worker,
+                }
+            )
+        if not chunks:
+            return stored
+        connection.execute(_CHUNKS.insert(), chunks)
         bits = {"b_evaluated": np.packbits(evaluated).tobytes()}
         if count:
-            connection.execute(_STORE_EVALUATED_AND_COUNT, {**key, **bits, "b_stored": len(new)})
+            connection.execute(_STORE_EVALUATED_AND_COUNT, {**key, **bits, "b_stored": sum(stored)})
         else:
             connection.execute(_STORE_EVALUATED, {**key, **bits})
-        span = {"b_first": min(indices), "b_last": max(indices)}
-        finished = [
-            task.batch
-            for task in connection.execute(_OPEN_TASKS, {**key, **span})
-            if evaluated[task.first_index : task.stop_index].all()
-        ]
-        if finished:
+        span = {
+            "b_first": min(min(i) for i, _ in spans),
+            "b_last": max(max(i) for i, _ in spans),
+        }
+        open_tasks = list(connection.execute(_OPEN_TASKS, {**key, **span}))
+        # Which batch finished each task: the first, in order, after which it is complete.
+        finished: dict[str | None, list[int]] = {}
+        done: set[int] = set()
+        so_far = was
+        for indices, worker in spans:
+            so_far[indices] = True
+            first, last = min(indices), max(indices)
+            for task in open_tasks:
+                if (
+                    task.batch not in done
+                    and task.first_index <= last
+                    and task.stop_index > first
+                    and so_far[task.first_index : task.stop_index].all()
+                ):
+                    done.add(task.batch)
+                    finished.setdefault(worker, []).append(task.batch)
+        for worker, finished_batches in finished.items():
             statement = _TASKS_DONE if worker else _TASKS_DONE_NO_WORKER
-            connection.execute(statement, {**key, "b_batches": finished, "b_worker": worker})
-        return len(new)
+            connection.execute(
+                statement, {**key, "b_batches": finished_batches, "b_worker": worker}
+            )
+        return stored
 
     @retrying
     def best_individual(self, experiment_id: str) -> IndividualRecord | None:
