@@ -29,6 +29,7 @@ COMMANDS = {
     "so_w2_b10": "python benchmarks/service_overhead.py --json --workers 2 --batch-size 10",
     "so_pg_w2": "python benchmarks/service_overhead.py --json --workers 2 --database-url PG",
     "rq": "python benchmarks/scaling_costs.py rq",
+    "dbcap": "python benchmarks/emulated_database.py capacity --database-url PG",
 }
 WORKLOADS = ("early-ga", "evolved")
 # Two-worker efficiencies measured by an earlier session on the same machine when it was less
@@ -193,6 +194,23 @@ def assemble(out: Path) -> dict[str, Any]:
             "one periodic look at a running experiment (get_experiment, get_generation, "
             "pending_or_expired_tasks; p50 walls)",
         )
+    cap = raw["dbcap"]
+    for name, key, unit, note in (
+        ("db_transaction_s", "transaction_s", "s", "Postgres's time per committed transaction "
+         "at saturation (4 connections; 1 / its transactions per second)"),
+        ("db_byte_s", "byte_s", "s", "Postgres's time per byte written at saturation "
+         "(1 / its bytes per second), from 200-byte and 20 kB transactions"),
+    ):
+        figure(name, "dbcap", [r[key] for r in cap], unit, note)
+    for name, key, unit, note in (
+        ("db_bytes_per_individual", "bytes_per_individual", "bytes", "a paper-size run's "
+         "growth of Postgres per evaluated individual (10 generations, batches of 10)"),
+        ("db_result_bytes_per_chromosome", "result_bytes_per_chromosome", "bytes",
+         "of which a result's transaction, per chromosome (result_chunks, evaluation_tasks)"),
+        ("db_boundary_bytes", "boundary_bytes", "bytes", "and a boundary's transaction "
+         "(the population, the generation, the GA state)"),
+    ):
+        figure(name, "dbcap", [r["written"][key] for r in cap], unit, note)
     measured = []
     for stem, workers, batch, db in (
         ("so_w1", 1, None, "sqlite"),

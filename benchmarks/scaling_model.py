@@ -32,6 +32,9 @@ FIGURE = REPO / "docs" / "figures" / "scaling.png"
 WORKERS = (1, 2, 4, 8, 16, 32, 64, 128, 256)
 ROUND_TRIPS = 23  # Redis round trips a worker makes per job (RQ's bookkeeping, the push)
 STUDY = 50
+# The documented multi-coordinator setup (docs/SCALING.md): C `umevo coordinator` processes
+# on one Postgres, each with UMEVO_COORDINATOR_MAX_EXPERIMENTS = ceil(E / C).
+SEVERAL = 10
 LETTERS = {
     "coordinator": "C",
     "database": "D",
@@ -50,7 +53,8 @@ class Case:
     experiments: int = 1
     coordinators: int = 1
     batch_size: int | None = None
-    share_workers: bool = False
+    # The coordinator's default: batches sized by the experiment's share of the workers.
+    share_workers: bool = True
     workload: str = "evolved"
     group: str = "baseline"  # "baseline" or "remedy"
     # The coordinator's time: "cpu" (its own CPU; storage in-process) or "wall" (the
@@ -79,6 +83,7 @@ CASES = (
     Case("study of 50, SQLite", "sqlite", STUDY),
     Case("study of 50, Postgres", "pg", STUDY),
     Case("study of 50, Postgres, CPU only", "pg", STUDY, basis="cpu"),
+    Case("study of 50, Postgres, several coordinators", "pg", STUDY, coordinators=SEVERAL),
     Case("study, SQLite, batch 50", "sqlite", STUDY, batch_size=50, group="remedy"),
     Case("study, SQLite, 4 coordinators", "sqlite", STUDY, coordinators=4, group="remedy"),
     Case(
@@ -122,13 +127,6 @@ CASES = (
         STUDY,
         coordinators=4,
         batch_size=50,
-        group="remedy",
-    ),
-    Case(
-        "study, SQLite, batch by workers' share*",
-        "sqlite",
-        STUDY,
-        share_workers=True,
         group="remedy",
     ),
 )
@@ -187,7 +185,23 @@ def costs_for(
         look_s=value(data, f"look_ms/{database}") * to_basis * ms,
         write_share=min(1.0, writes / wall2),
         single_writer=database == "sqlite",
+        **(database_capacity(data) if database == "pg" else {}),
     )
+
+
+def database_capacity(data: dict[str, Any]) -> dict[str, float]:
+    """Postgres as a resource that saturates (`scaling_sim.Costs.db_transaction_s`): its
+    measured time per committed transaction and per byte at saturation, and the bytes a
+    result (per chromosome) and a boundary write (`emulated_database.py capacity`). None
+    measured: the server never saturates."""
+    if "db_transaction_s" not in data["figures"]:
+        return {}
+    return {
+        "db_transaction_s": value(data, "db_transaction_s"),
+        "db_byte_s": value(data, "db_byte_s"),
+        "result_bytes_per_chromosome": value(data, "db_result_bytes_per_chromosome"),
+        "boundary_bytes": value(data, "db_boundary_bytes"),
+    }
 
 
 def validate(data: dict[str, Any], generations: int) -> list[dict[str, Any]]:

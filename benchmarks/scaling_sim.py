@@ -49,7 +49,7 @@ from __future__ import annotations
 
 import math
 from collections import OrderedDict
-from collections.abc import Generator
+from collections.abc import Generator, Mapping
 from dataclasses import dataclass, field, replace
 from typing import Any
 
@@ -82,6 +82,14 @@ class Costs:
     storage_look_every: int = 4  # checks per look that reads storage (CoordinatorConfig's)
     write_share: float = 0.5  # of coordinator work, the part inside a write transaction
     single_writer: bool = True  # SQLite: one writer across all coordinators
+    # Postgres as a resource that saturates: its server's time per write transaction at
+    # saturation (1 / the transactions per second it commits) and per byte written (1 / its
+    # bytes per second), `emulated_database.capacity`; each result and each boundary is one
+    # write transaction of these sizes. 0: the server never saturates.
+    db_transaction_s: float = 0.0
+    db_byte_s: float = 0.0
+    result_bytes_per_chromosome: float = 0.0  # a result's transaction, per chromosome
+    boundary_bytes: float = 0.0  # bytes a boundary's transaction writes
 
     def scaled(self, **changes: Any) -> Costs:
         return replace(self, **changes)
@@ -98,6 +106,10 @@ class Scenario:
     share_workers: bool = False
     generations: int = 8  # per experiment; the first is not measured (warm-up)
     seed: int = 0
+    warm_up: int = 1  # generations per experiment before the measured window (at least 1)
+    # Each (experiment, generation)'s individuals' evaluation times, in population order, to
+    # replay a measured workload (`emulated_scale.py`) instead of drawing them; None: drawn.
+    workload: Mapping[tuple[int, int], np.ndarray] | None = field(default=None, compare=False)
 
     def batch(self, population: int) -> int:
         if self.batch_size is not None:
@@ -115,8 +127,8 @@ class Outcome:
     cpu_efficiency: float  # serial evaluation / all the service's busy time (idle excluded)
     generations_per_s: float
     window_s: float
-    # Busy shares: the busiest coordinator, Redis, SQLite's write lock (0 on Postgres: its
-    # server is not modelled), the workers.
+    # Busy shares: the busiest coordinator, Redis, the database (SQLite's write lock; on
+    # Postgres its server's write capacity, 0 where not given), the workers.
     utilisation: dict[str, float]
     jobs_per_generation: int
     bottleneck: str
@@ -191,10 +203,22 @@ class Model:
         yield self.env.timeout(seconds)
         self.busy.add(name, start, self.env.now)
 
-    def _coordinator_work(self, k: int, seconds: float) -> Generator[Any, Any, None]:
-        """Coordinator k busy; its write share holds the single writer's lock (SQLite)."""
-        if not self.c.single_writer:  # Postgres: concurrent writers (server not modelled)
+    def _coordinator_work(
+        self, k: int, seconds: float, written: float | None = None
+    ) -> Generator[Any, Any, None]:
+        """Coordinator k busy; its write share holds the single writer's lock (SQLite). On
+        Postgres a write transaction of ``written`` bytes (None: a read) also queues for the
+        database server's capacity, and the coordinator waits for whichever ends later:
+        its own measured time (the commit's latency inside it) or the server's turn."""
+        if not self.c.single_writer:  # Postgres: concurrent writers, one server's capacity
+            commit = None
+            if written is not None and (self.c.db_transaction_s or self.c.db_byte_s):
+                commit = self.env.process(self._database(written))
             yield from self._hold(f"coordinator {k}", seconds)
+            if commit is not None and not commit.triggered:
+                waited = self.env.now
+                yield commit
+                self.busy.add(f"coordinator {k}", waited, self.env.now)  # blocked, not free
             return
         if self.s.coordinators == 1:  # it never waits for its own lock; its use is counted
             start = self.env.now
@@ -211,6 +235,12 @@ class Model:
             self.busy.add(f"coordinator {k}", start, self.env.now)
             self.busy.add("database", start, self.env.now)
 
+    def _database(self, written: float) -> Generator[Any, Any, None]:
+        with self.db.request() as turn:
+            yield turn
+            seconds = self.c.db_transaction_s + written * self.c.db_byte_s
+            yield from self._hold("database", seconds)
+
     def _redis(self, seconds: float) -> Generator[Any, Any, None]:
         with self.redis.request() as turn:
             yield turn
@@ -221,11 +251,16 @@ class Model:
     def _boundary(self, k: int, e: _Experiment) -> Generator[Any, Any, None]:
         """Tell, ask, one boundary transaction, then submit the generation's jobs; its
         checks start over from here (`GenerationBoundary._complete_with`)."""
-        yield from self._coordinator_work(k, self.c.boundary_s)
+        yield from self._coordinator_work(k, self.c.boundary_s, self.c.boundary_bytes)
         pop = self.c.population
         mean = self.c.evaluation_s / pop
         cv = self.c.individual_cv
-        times = self.rng.gamma(1 / cv**2, mean * cv**2, pop) if cv > 0 else np.full(pop, mean)
+        if self.s.workload is not None:
+            times = np.asarray(self.s.workload[(e.index, e.generation)], dtype=np.float64)
+        elif cv > 0:
+            times = self.rng.gamma(1 / cv**2, mean * cv**2, pop)
+        else:
+            times = np.full(pop, mean)
         e.serial.append(float(times.sum()))
         size = self.s.batch(pop)
         bounds = [(a, min(a + size, pop)) for a in range(0, pop, size)]
@@ -274,7 +309,8 @@ class Model:
                 if generation == e.generation:  # else a boundary since: its checks follow it
                     yield from self._check(k, e)
                 continue
-            yield from self._coordinator_work(k, self.c.result_s)
+            written = self.c.result_bytes_per_chromosome * self._batch_of(e)
+            yield from self._coordinator_work(k, self.c.result_s, written)
             e.outstanding -= 1
             if e.outstanding:
                 continue
@@ -287,6 +323,9 @@ class Model:
                     self.all_done.succeed()
                 continue
             yield from self._boundary(k, e)
+
+    def _batch_of(self, e: _Experiment) -> int:
+        return self.s.batch(self.c.population)
 
     def worker(self, w: int) -> Generator[Any, Any, None]:
         name = f"worker {w}"
@@ -323,7 +362,7 @@ class Model:
         for w in range(self.s.workers):
             self.env.process(self.worker(w))
         self.env.run(until=self.all_done)
-        start = max(e.ends[0] for e in self.experiments)
+        start = max(e.ends[self.s.warm_up - 1] for e in self.experiments)
         end = self.env.now
         window = end - start
         generations = sum(1 for e in self.experiments for t in e.ends if t > start)
@@ -351,7 +390,11 @@ class Model:
             window_s=window,
             utilisation=utilisation,
             jobs_per_generation=math.ceil(self.c.population / self.s.batch(self.c.population)),
-            bottleneck=_bottleneck(utilisation, self.c.single_writer and self.s.coordinators > 1),
+            bottleneck=_bottleneck(
+                utilisation,
+                (self.c.single_writer and self.s.coordinators > 1)
+                or (not self.c.single_writer and self.c.db_transaction_s > 0),
+            ),
         )
 
 
@@ -376,6 +419,9 @@ def _bottleneck(utilisation: dict[str, float], contended_lock: bool) -> str:
 
 
 def simulate(costs: Costs, scenario: Scenario) -> Outcome:
-    if scenario.generations < 2:
-        raise ValueError(f"generations must be at least 2 (one is warm-up): {scenario.generations}")
+    if not 1 <= scenario.warm_up < scenario.generations:
+        raise ValueError(
+            f"warm_up={scenario.warm_up} must be at least 1 and fewer than the generations "
+            f"({scenario.generations}): the window starts after it"
+        )
     return Model(costs, scenario).run()

@@ -186,5 +186,57 @@ def test_the_model_script_prints_the_validation_and_predictions_as_json() -> Non
     assert figures["benchmark"] == "scaling_model"
     assert {row["workers"] for row in figures["validation"]} >= {1, 2}
     rows = figures["predictions"]
-    assert {row["case"] for row in rows} >= {"one experiment, SQLite", "study of 50, Postgres"}
+    assert {row["case"] for row in rows} >= {
+        "one experiment, Postgres",
+        "study of 50, Postgres",
+        "study of 50, Postgres, several coordinators",
+    }
     assert all(0 < row["efficiency"] <= 1 for row in rows)
+
+
+def test_a_saturated_postgres_caps_commits_at_its_transaction_rate_however_many_coordinators() -> (
+    None
+):
+    # Every result and boundary is one write transaction of 0.01 s of the server's time.
+    costs = EXACT.scaled(
+        evaluation_s=0.002, single_writer=False, db_transaction_s=0.01, result_s=0.001
+    )
+    for coordinators in (2, 4):
+        scenario = Scenario(
+            workers=16, experiments=4, batch_size=5, generations=6, coordinators=coordinators
+        )
+        outcome = simulate(costs, scenario)
+        commits_per_s = outcome.generations_per_s * (outcome.jobs_per_generation + 1)
+        assert commits_per_s <= 1 / costs.db_transaction_s * 1.001
+        assert outcome.bottleneck == "database"
+    # Without a capacity the same coordinators are not held back by the server.
+    free = simulate(costs.scaled(db_transaction_s=0.0), scenario)
+    assert free.generations_per_s > 2 * outcome.generations_per_s
+
+
+def test_bytes_written_cost_the_database_server_time_in_proportion() -> None:
+    base = EXACT.scaled(evaluation_s=0.002, single_writer=False, result_s=0.0001)
+    heavy = base.scaled(db_byte_s=1e-6, result_bytes_per_chromosome=1000.0)
+    scenario = Scenario(workers=8, experiments=4, batch_size=4, generations=6, coordinators=4)
+    outcome = simulate(heavy, scenario)
+    # A result of 4 chromosomes writes 4000 bytes: 4 ms of the server's time.
+    assert outcome.generations_per_s * outcome.jobs_per_generation <= 1 / 0.004 * 1.001
+    assert outcome.utilisation["database"] >= 0.85
+
+
+def test_a_replayed_workload_is_the_evaluation_the_model_counts() -> None:
+    times = {(0, g): [0.01 * (g + 1)] * EXACT.population for g in range(5)}
+    outcome = simulate(
+        EXACT.scaled(individual_cv=0.9), Scenario(workers=1, generations=5, workload=times)
+    )
+    # The window holds generations 1-4 (after the warm-up): their replayed times, not draws.
+    evaluation = sum(0.01 * (g + 1) * EXACT.population for g in range(1, 5))
+    assert outcome.efficiency * outcome.window_s == pytest.approx(evaluation, rel=1e-9)
+
+
+def test_the_window_starts_after_the_warm_up_generations() -> None:
+    longer = simulate(EXACT, Scenario(workers=2, generations=8, warm_up=1)).window_s
+    shorter = simulate(EXACT, Scenario(workers=2, generations=8, warm_up=4)).window_s
+    assert shorter < longer
+    with pytest.raises(ValueError, match="warm_up"):
+        simulate(EXACT, Scenario(workers=1, generations=3, warm_up=3))
