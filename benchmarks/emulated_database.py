@@ -117,7 +117,12 @@ def capacity(url: str, seconds: float = 4.0, connections: int = 4) -> dict[str, 
         counts = [0] * connections
         stop = threading.Event()
 
-        def write(k: int, payload: bytes = payload, counts: list[int] = counts) -> None:
+        def write(
+            k: int,
+            payload: bytes = payload,
+            counts: list[int] = counts,
+            stop: threading.Event = stop,
+        ) -> None:
             with engine.connect() as connection:
                 while not stop.is_set():
                     with connection.begin():

@@ -14,7 +14,7 @@ from pathlib import Path
 
 import numpy as np
 
-from benchmarks.emulated_worker import Recorder, Reference, robot_steps
+from benchmarks.emulated_worker import Recorder, robot_steps
 from core.spec import ExperimentSpec
 
 
@@ -49,7 +49,7 @@ def reference_run(specs: list[ExperimentSpec], path: Path, robot_steps_per_s: fl
 
     real = server.execution.batch.evaluate
     recorder = Recorder(real)
-    server.execution.batch.evaluate = recorder  # type: ignore[assignment]
+    server.execution.batch.evaluate = recorder
     work = []
     try:
         with tempfile.TemporaryDirectory() as tmp:
@@ -58,21 +58,30 @@ def reference_run(specs: list[ExperimentSpec], path: Path, robot_steps_per_s: fl
             storage = SqlStorage.from_url(url)
             coordinator = Coordinator(storage, LocalExecutor(0), CoordinatorConfig())
             for spec in specs:
-                record = storage.create_experiment(spec.model_dump(mode="json"), spec.seed, spec.name)
+                record = storage.create_experiment(
+                    spec.model_dump(mode="json"), spec.seed, spec.name
+                )
                 final = coordinator.run_until_done(record.id)
                 if final.status != "completed":
                     raise RuntimeError(f"the reference run of {spec.name} ended {final.status}")
-                work.append([_steps(spec, recorder, storage, record.id, g) for g in range(spec.ga.generations)])
+                work.append(
+                    [
+                        _steps(spec, recorder, storage, record.id, g)
+                        for g in range(spec.ga.generations)
+                    ]
+                )
             coordinator.release_all()
             storage.close()
     finally:
-        server.execution.batch.evaluate = real  # type: ignore[assignment]
+        server.execution.batch.evaluate = real
     recorder.save(path, work=np.array(work, dtype=np.int64))
 
 
-def _steps(spec: ExperimentSpec, recorder: Recorder, storage: object, experiment_id: str, g: int) -> list[int]:
-    from core.rng import generation_seed
+def _steps(
+    spec: ExperimentSpec, recorder: Recorder, storage: object, experiment_id: str, g: int
+) -> list[int]:
     from benchmarks.emulated_worker import FIELDS, chromosome_key
+    from core.rng import generation_seed
 
     seed = generation_seed(spec.seed, g)
     chromosomes = storage.get_chromosomes(experiment_id, g)  # type: ignore[attr-defined]

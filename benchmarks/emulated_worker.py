@@ -77,7 +77,11 @@ class Recorder:
     def save(self, path: Path, **extra: np.ndarray) -> None:
         keys = list(self.rows)
         arrays = {f: np.array([self.rows[k][i] for k in keys]) for i, f in enumerate(FIELDS)}
-        np.savez(path, keys=np.array(keys), behaviours=np.array(self.behaviours), **arrays, **extra)
+        everything: dict[str, Any] = {
+            "keys": np.array(keys),
+            "behaviours": np.array(self.behaviours),
+        }
+        np.savez(path, **(everything | arrays | extra))  # type: ignore[arg-type]
 
 
 class Reference:
@@ -139,7 +143,7 @@ def main() -> int:
     import worker.jobs
     from server.cli.main import main as umevo
 
-    server.execution.batch.evaluate = Emulated(  # type: ignore[assignment]
+    server.execution.batch.evaluate = Emulated(
         Reference(args.reference), args.robot_steps_per_s, args.log
     )
     worker.jobs.warm_up = lambda: None  # no simulator kernels to load (the trajectory's load)

@@ -196,19 +196,42 @@ def assemble(out: Path) -> dict[str, Any]:
         )
     cap = raw["dbcap"]
     for name, key, unit, note in (
-        ("db_transaction_s", "transaction_s", "s", "Postgres's time per committed transaction "
-         "at saturation (4 connections; 1 / its transactions per second)"),
-        ("db_byte_s", "byte_s", "s", "Postgres's time per byte written at saturation "
-         "(1 / its bytes per second), from 200-byte and 20 kB transactions"),
+        (
+            "db_transaction_s",
+            "transaction_s",
+            "s",
+            "Postgres's time per committed transaction "
+            "at saturation (4 connections; 1 / its transactions per second)",
+        ),
+        (
+            "db_byte_s",
+            "byte_s",
+            "s",
+            "Postgres's time per byte written at saturation "
+            "(1 / its bytes per second), from 200-byte and 20 kB transactions",
+        ),
     ):
         figure(name, "dbcap", [r[key] for r in cap], unit, note)
     for name, key, unit, note in (
-        ("db_bytes_per_individual", "bytes_per_individual", "bytes", "a paper-size run's "
-         "growth of Postgres per evaluated individual (10 generations, batches of 10)"),
-        ("db_result_bytes_per_chromosome", "result_bytes_per_chromosome", "bytes",
-         "of which a result's transaction, per chromosome (result_chunks, evaluation_tasks)"),
-        ("db_boundary_bytes", "boundary_bytes", "bytes", "and a boundary's transaction "
-         "(the population, the generation, the GA state)"),
+        (
+            "db_bytes_per_individual",
+            "bytes_per_individual",
+            "bytes",
+            "a paper-size run's "
+            "growth of Postgres per evaluated individual (10 generations, batches of 10)",
+        ),
+        (
+            "db_result_bytes_per_chromosome",
+            "result_bytes_per_chromosome",
+            "bytes",
+            "of which a result's transaction, per chromosome (result_chunks, evaluation_tasks)",
+        ),
+        (
+            "db_boundary_bytes",
+            "boundary_bytes",
+            "bytes",
+            "and a boundary's transaction (the population, the generation, the GA state)",
+        ),
     ):
         figure(name, "dbcap", [r["written"][key] for r in cap], unit, note)
     measured = []

@@ -168,7 +168,7 @@ def costs_for(
     to_basis = c2 / wall2 if basis == "cpu" else 1.0
     submit_1, submit_50 = value(data, "submit_wall_ms/1"), value(data, "submit_wall_ms/50")
     redis_1, redis_50 = value(data, "submit_redis_cpu_ms/1"), value(data, "submit_redis_cpu_ms/50")
-    return Costs(
+    costs = Costs(
         evaluation_s=value(data, f"serial_s_per_generation/{workload}"),
         individual_cv=value(data, f"individual_work_cv/{workload}"),
         worker_s=(value(data, "worker_cpu_ms_per_job") + ROUND_TRIPS * value(data, "ping_rtt_ms"))
@@ -185,8 +185,8 @@ def costs_for(
         look_s=value(data, f"look_ms/{database}") * to_basis * ms,
         write_share=min(1.0, writes / wall2),
         single_writer=database == "sqlite",
-        **(database_capacity(data) if database == "pg" else {}),
     )
+    return costs.scaled(**database_capacity(data)) if database == "pg" else costs
 
 
 def database_capacity(data: dict[str, Any]) -> dict[str, float]:

@@ -8,6 +8,7 @@ import subprocess
 import sys
 from pathlib import Path
 
+import numpy as np
 import pytest
 
 from benchmarks.scaling_model import COSTS, costs_for
@@ -225,7 +226,7 @@ def test_bytes_written_cost_the_database_server_time_in_proportion() -> None:
 
 
 def test_a_replayed_workload_is_the_evaluation_the_model_counts() -> None:
-    times = {(0, g): [0.01 * (g + 1)] * EXACT.population for g in range(5)}
+    times = {(0, g): np.full(EXACT.population, 0.01 * (g + 1)) for g in range(5)}
     outcome = simulate(
         EXACT.scaled(individual_cv=0.9), Scenario(workers=1, generations=5, workload=times)
     )
