@@ -2,7 +2,8 @@
 
 `full` is the paper's Table I; `reduced` runs in a few minutes on two cores yet exercises every
 part of the study. `FIRST_EDITION_BUDGETS` are the first edition's, unchanged; `BUDGETS` the
-second edition's (the default).
+second edition's (the default); `THIRD_EDITION_BUDGETS` the third edition's plan (issue 23):
+its data only, `budget_for(name, 3)`; `EDITIONS` lists the editions `umevo study paper` runs.
 """
 
 from __future__ import annotations
@@ -11,8 +12,12 @@ from dataclasses import asdict, dataclass, replace
 from typing import Any, Literal
 
 BudgetName = Literal["reduced", "full"]
-Edition = Literal[1, 2]
+Edition = Literal[1, 2, 3]
+#: The editions `umevo study paper` regenerates; the third is planned (its budgets below) and
+#: joins this list when the pipeline runs it.
 EDITIONS: tuple[Edition, ...] = (1, 2)
+PLANNED_EDITIONS: tuple[Edition, ...] = (1, 2, 3)
+GeneralityFamily = Literal["per-combination", "pooled"]
 
 
 @dataclass(frozen=True)
@@ -26,6 +31,33 @@ class TuningBudget:
     grid: Literal["small", "large"]
     selection_episodes: int  # tuning episodes that pick each run's organiser ...
     score_episodes: int  # ... and the other tuning episodes that score it
+
+
+@dataclass(frozen=True)
+class BaselineSearchBudget:
+    """Re-tuning the hand-coded family per combination (core/study/baseline_search.py) on
+    tuning environments only: a seeded random search, then local refinement of the best, then
+    the finalists (the first-edition rule always among them) re-scored on fresh tuning
+    environments. Its robot-steps are at least 10 % of one basic GA run's (a test checks it)."""
+
+    random_candidates: int  # drawn uniformly in the family's box (the old rule added to them)
+    refine_rounds: int  # rounds of local refinement around the incumbent ...
+    refine_batch: int  # ... each this many perturbations of it
+    search_episodes: int  # tuning environments every candidate is scored on
+    finalists: int  # the best candidates (the old rule added) re-scored on ...
+    confirm_episodes: int  # ... this many further tuning environments, which pick the rule
+
+
+@dataclass(frozen=True)
+class SearchComparisonBudget:
+    """The GA against CMA-ES at equal evaluations (issue 23 item 3), basic quartet, measure I:
+    both arms on the same spec seeds (paired), every `score_every`-th generation's best scored
+    on `selection_episodes` selection environments."""
+
+    seeds: tuple[int, ...]
+    generations: int
+    score_every: int
+    selection_episodes: int
 
 
 @dataclass(frozen=True)
@@ -56,6 +88,12 @@ class Budget:
     # environments against the hand-coded organiser (0: not measured).
     reach_every: int = 0
     tuning: TuningBudget | None = None
+    # Third edition (issue 23): the re-tuned hand-coded family, the GA against CMA-ES, and how
+    # the generality family is tested (per combination with Holm, or one pooled test), each
+    # fixed before the run (core/study/power.py says whether it can reach significance).
+    baseline_search: BaselineSearchBudget | None = None
+    search_comparison: SearchComparisonBudget | None = None
+    generality_family: GeneralityFamily = "per-combination"
 
     def describe(self) -> dict[str, Any]:
         out = {
@@ -73,7 +111,7 @@ class Budget:
         }
         if self.edition == 1:
             return out  # the first edition's data.json, unchanged
-        return out | {
+        second = out | {
             "edition": self.edition,
             "selection_candidates": self.selection_candidates,
             "selection_generations": self.selection_generations,
@@ -82,6 +120,15 @@ class Budget:
             "seeded_seeds": list(self.seeded_seeds),
             "reach_every": self.reach_every,
             "tuning": asdict(self.tuning) if self.tuning else None,
+        }
+        if self.edition == 2:
+            return second  # the second edition's data.json, unchanged
+        return second | {
+            "baseline_search": asdict(self.baseline_search) if self.baseline_search else None,
+            "search_comparison": asdict(self.search_comparison)
+            if self.search_comparison
+            else None,
+            "generality_family": self.generality_family,
         }
 
 
@@ -167,8 +214,78 @@ BUDGETS: dict[BudgetName, Budget] = {
 }
 
 
+#: Spec seeds of the third edition's runs: each group on seeds of its own, so that no two
+#: groups share a training environment (the second edition's seeded runs shared seeds 1-10
+#: with basic/I, and its generality runs seeds 1-5). All lie below MAX_RUN_SEED (9999).
+THIRD_EDITION_SEEDS = {"basic": 1, "generality": 101, "seeded": 201, "search_comparison": 301}
+
+
+def _seeds(group: str, n: int) -> tuple[int, ...]:
+    first = THIRD_EDITION_SEEDS[group]
+    return tuple(range(first, first + n))
+
+
+#: The third edition (issue 23), data only. Full: 10 seeds per generality combination, so
+#: that Holm over the 16 combinations can reach 0.05 with the exact signed-rank test (with 5
+#: the smallest Holm p is 16 x 2^-4 = 1; with 10 it is 16 x 2^-9 = 0.031); 50 validation
+#: episodes; the re-tuned family at 10.8 % of one basic GA run's robot-steps per combination.
+#: Reduced: CI-size; with 3 seeds per combination the per-combination family cannot decide,
+#: so its generality test is the pooled one, named here before the run.
+THIRD_EDITION_BUDGETS: dict[BudgetName, Budget] = {
+    "full": replace(
+        BUDGETS["full"],
+        edition=3,
+        basic_seeds=_seeds("basic", 10),
+        generality_seeds=_seeds("generality", 10),
+        seeded_seeds=_seeds("seeded", 10),
+        validation_episodes=50,
+        baseline_search=BaselineSearchBudget(
+            random_candidates=160,
+            refine_rounds=10,
+            refine_batch=16,
+            search_episodes=16,
+            finalists=8,
+            confirm_episodes=32,
+        ),
+        search_comparison=SearchComparisonBudget(
+            seeds=_seeds("search_comparison", 10),
+            generations=1000,
+            score_every=50,
+            selection_episodes=10,
+        ),
+        generality_family="per-combination",
+    ),
+    "reduced": replace(
+        BUDGETS["reduced"],
+        edition=3,
+        basic_seeds=_seeds("basic", 3),
+        generality_seeds=_seeds("generality", 3),
+        seeded_seeds=_seeds("seeded", 1),
+        validation_episodes=12,
+        baseline_search=BaselineSearchBudget(
+            random_candidates=16,
+            refine_rounds=2,
+            refine_batch=8,
+            search_episodes=4,
+            finalists=4,
+            confirm_episodes=8,
+        ),
+        search_comparison=SearchComparisonBudget(
+            seeds=_seeds("search_comparison", 2),
+            generations=40,
+            score_every=10,
+            selection_episodes=4,
+        ),
+        generality_family="pooled",
+    ),
+}
+
+
 def budget_for(name: BudgetName, edition: Edition = 2) -> Budget:
-    """The budget `name` of an edition (1: the first edition exactly)."""
-    if edition not in EDITIONS:
-        raise ValueError(f"edition={edition!r} is not one of {list(EDITIONS)}; pick 1 or 2")
-    return (FIRST_EDITION_BUDGETS if edition == 1 else BUDGETS)[name]
+    """The budget `name` of an edition (1: the first edition exactly; 3: the planned third)."""
+    if edition not in PLANNED_EDITIONS:
+        raise ValueError(
+            f"edition={edition!r} is not one of {list(PLANNED_EDITIONS)}; pick 1, 2 or 3"
+        )
+    tables = {1: FIRST_EDITION_BUDGETS, 2: BUDGETS, 3: THIRD_EDITION_BUDGETS}
+    return tables[edition][name]

@@ -122,8 +122,9 @@ def spec_digest(spec: ExperimentSpec) -> str:
 
 
 #: The rollout kernel each edition's runs ran on (`evaluation.kernel`, docs/PERFORMANCE.md):
-#: both editions predate kernel 2, and their kept results are kernel 1's.
-EDITION_KERNEL: dict[int, int] = {1: 1, 2: 1}
+#: both editions predate kernel 2, and their kept results are kernel 1's; the third edition's
+#: runs are new, on kernel 2 (the default).
+EDITION_KERNEL: dict[int, int] = {1: 1, 2: 1, 3: 2}
 
 
 def combination_code(behaviours: tuple[str, ...]) -> str:
