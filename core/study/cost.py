@@ -37,7 +37,7 @@ def study_cost(
     # Per configuration: each run's reported organiser (and its stored best when a selection
     # may pick another), the re-tuned and the first-edition hand-coded organisers.
     per_run = 2 if k > 1 else 1
-    hand = 2 if budget.baseline_tuning_episodes else 1
+    hand = 2 if budget.baseline_tuning_episodes or budget.baseline_search else 1
     validation = sum(
         _evaluations(members[0], per_run * len(members) + hand, budget.validation_episodes)
         for members in configs.values()
@@ -73,6 +73,10 @@ def study_cost(
         if runs
         else 0,
     }  # fmt: skip
+    if budget.baseline_search is not None:  # third edition: the family re-tuned per combination
+        from core.study.baseline_search import baseline_search_plan  # late: it imports plan
+
+        parts["baseline_search"] = sum(j.planned_robot_steps for j in baseline_search_plan(budget))
     total = sum(parts.values())
     return {
         "robot_steps": parts,

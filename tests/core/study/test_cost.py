@@ -31,3 +31,17 @@ def test_every_second_edition_part_has_a_cost_and_the_first_edition_has_none_of_
     parts_1 = study_cost(first, study_plan(first))["robot_steps"]
     assert parts_1["selection"] == parts_1["tuning_evolution"] == parts_1["reach"] == 0
     assert parts_1["evolution"] == 68_400_000  # the first edition's reduced study, as committed
+
+
+def test_third_edition_cost_counts_the_family_search_per_combination() -> None:
+    from core.study.baseline_search import baseline_search_plan
+    from core.study.budgets import budget_for
+    from core.study.plan import study_plan
+
+    budget = budget_for("full", 3)
+    cost = study_cost(budget, study_plan(budget))
+    jobs = baseline_search_plan(budget)
+    assert cost["robot_steps"]["baseline_search"] == sum(j.planned_robot_steps for j in jobs)
+    assert cost["robot_steps"]["baseline_tuning"] == 0
+    second = budget_for("full", 2)
+    assert "baseline_search" not in study_cost(second, study_plan(second))["robot_steps"]

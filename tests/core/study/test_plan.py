@@ -133,8 +133,8 @@ def test_overrides_nest_dotted_names_and_merge_leaf_by_leaf() -> None:
 
 
 def test_an_unknown_edition_is_refused_naming_the_choices() -> None:
-    with pytest.raises(ValueError, match="edition=3"):
-        budget_for("reduced", 3)  # type: ignore[arg-type]
+    with pytest.raises(ValueError, match="edition=4.*1, 2 or 3"):
+        budget_for("reduced", 4)  # type: ignore[arg-type]
 
 
 def test_seeded_runs_put_the_given_chromosome_in_generation_0_where_the_ga_can_be_seeded() -> None:
