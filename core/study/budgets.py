@@ -125,9 +125,7 @@ class Budget:
             return second  # the second edition's data.json, unchanged
         return second | {
             "baseline_search": asdict(self.baseline_search) if self.baseline_search else None,
-            "search_comparison": asdict(self.search_comparison)
-            if self.search_comparison
-            else None,
+            "search_comparison": asdict(self.search_comparison) if self.search_comparison else None,
             "generality_family": self.generality_family,
         }
 

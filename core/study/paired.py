@@ -18,7 +18,8 @@ against a baseline is a paired design over episodes and seeds:
   baseline's episode noise (and each episode's difficulty) is one draw shared by all seeds.
   Nested resampling averages that shared draw over independent resamples per seed and
   shrinks its variance by the number of seeds: on simulated data with a known truth its
-  95 % interval covered it in 80 % of data sets (the crossed one in >= 95 %;
+  95 % interval covered it in 80 % of 100 data sets, the crossed one in 93 % (percentile
+  intervals over 10 seeds are a little short;
   tests/core/study/test_paired.py). Nested is right where each seed has episodes of its own;
 - `tost(d, margin)`: Schuirmann's two one-sided t-tests of equivalence within +-margin on
   per-seed paired differences (statsmodels' `ttost_paired` on the same data gives the same p);
@@ -184,7 +185,9 @@ def tost(differences: Values, margin: float = EQUIVALENCE_MARGIN_M) -> Tost:
     lower = stats.ttest_1samp(d, -margin, alternative="greater")
     upper = stats.ttest_1samp(d, margin, alternative="less")
     p_lower, p_upper = float(lower.pvalue), float(upper.pvalue)
-    return Tost(float(d.mean()), margin, p_lower, p_upper, max(p_lower, p_upper), d.size, d.size - 1)
+    return Tost(
+        float(d.mean()), margin, p_lower, p_upper, max(p_lower, p_upper), d.size, d.size - 1
+    )
 
 
 @dataclass(frozen=True)

@@ -86,7 +86,9 @@ class Parameter:
 
     def to_unit(self, value: float) -> float:
         if self.log:
-            return (math.log(value) - math.log(self.low)) / (math.log(self.high) - math.log(self.low))
+            return (math.log(value) - math.log(self.low)) / (
+                math.log(self.high) - math.log(self.low)
+            )
         return (value - self.low) / (self.high - self.low)
 
     def from_unit(self, u: float) -> float:
@@ -174,7 +176,9 @@ def family_chromosome(layout: GenomeLayout, rule: FamilyRule) -> np.ndarray:
             | dict.fromkeys((*SIDE_SENSORS, *REAR_SENSORS), rule.scout_near)
             | dict.fromkeys(FRONT_FOUR, -rule.scout_front)
         )
-    abstract = {(task, 1): rule.battery_high - rule.battery_low}
+    abstract: dict[tuple[str, int | None], float] = {
+        (task, 1): rule.battery_high - rule.battery_low
+    }
     if scout is not None:
         abstract |= {(scout, 2): rule.scout_hold, (scout, 3): rule.scout_rate}
     genes = np.zeros(layout.n_genes)

@@ -11,6 +11,7 @@ from core.evaluation.organiser import genome_layout
 from core.study.baseline_search import (
     SEARCH_EPISODE_OFFSET,
     BaselineSearchJob,
+    BaselineSearchResult,
     baseline_search_plan,
     baselines_section,
     tune_family,
@@ -35,18 +36,18 @@ def job() -> BaselineSearchJob:
 
 
 @pytest.fixture(scope="module")
-def result(job: BaselineSearchJob):  # type: ignore[no-untyped-def]
+def result(job: BaselineSearchJob) -> BaselineSearchResult:
     return tune_family(job)
 
 
 def test_the_retuned_rule_scores_at_least_the_first_edition_rule_on_its_tuning_episodes(
-    result,  # type: ignore[no-untyped-def]
+    result: BaselineSearchResult,
 ) -> None:
     assert result.tuning_score >= result.untuned_tuning_score
 
 
 def test_the_untuned_score_is_the_first_edition_chromosome_on_the_confirmation_episodes(
-    job: BaselineSearchJob, result  # type: ignore[no-untyped-def]
+    job: BaselineSearchJob, result: BaselineSearchResult
 ) -> None:
     seeds = tuning_seeds(TINY.confirm_episodes, SEARCH_EPISODE_OFFSET + TINY.search_episodes)
     genes = hand_coded_chromosome(genome_layout(job.spec.organiser))
@@ -54,7 +55,7 @@ def test_the_untuned_score_is_the_first_edition_chromosome_on_the_confirmation_e
 
 
 def test_the_family_search_is_a_pure_function_of_its_job(
-    job: BaselineSearchJob, result  # type: ignore[no-untyped-def]
+    job: BaselineSearchJob, result: BaselineSearchResult
 ) -> None:
     again = tune_family(job)
     assert again == result
@@ -63,7 +64,7 @@ def test_the_family_search_is_a_pure_function_of_its_job(
 
 
 def test_the_family_search_counts_every_scored_episode_in_robot_steps(
-    job: BaselineSearchJob, result  # type: ignore[no-untyped-def]
+    job: BaselineSearchJob, result: BaselineSearchResult
 ) -> None:
     scored = 1 + TINY.random_candidates + TINY.refine_rounds * TINY.refine_batch
     episodes = scored * TINY.search_episodes + (TINY.finalists + 1) * TINY.confirm_episodes
@@ -101,7 +102,9 @@ def test_earlier_editions_plan_no_family_search() -> None:
     assert baseline_search_plan(budget_for("full", 1)) == []
 
 
-def test_baselines_section_lists_each_combination_with_its_budget(result) -> None:  # type: ignore[no-untyped-def]
+def test_baselines_section_lists_each_combination_with_its_budget(
+    result: BaselineSearchResult,
+) -> None:
     section = baselines_section(budget_for("reduced", 3), [result])
     assert section["combinations"]["1212"]["tuning_score"] == result.tuning_score
     assert section["tuning_robot_steps"] == result.robot_steps

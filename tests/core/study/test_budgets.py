@@ -35,12 +35,12 @@ def test_third_edition_groups_train_on_seeds_of_their_own(name: str) -> None:
 
 @pytest.mark.parametrize("name", ["reduced", "full"])
 def test_first_and_second_edition_budgets_describe_as_before(name: str) -> None:
-    assert budget_for(name, 1) is FIRST_EDITION_BUDGETS[name]  # type: ignore[index]
-    assert budget_for(name, 2) is BUDGETS[name]  # type: ignore[index]
+    assert budget_for(name, 1) is FIRST_EDITION_BUDGETS[name]  # type: ignore[index,arg-type]
+    assert budget_for(name, 2) is BUDGETS[name]  # type: ignore[index,arg-type]
     for edition in (1, 2):
         described = budget_for(name, edition).describe()  # type: ignore[arg-type]
         assert not THIRD_KEYS & set(described)
-    assert THIRD_KEYS <= set(budget_for(name, 3).describe())  # type: ignore[arg-type]
+    assert set(budget_for(name, 3).describe()) >= THIRD_KEYS  # type: ignore[arg-type]
 
 
 def test_the_third_edition_is_planned_but_not_yet_run_by_the_study_command() -> None:

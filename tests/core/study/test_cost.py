@@ -35,8 +35,6 @@ def test_every_second_edition_part_has_a_cost_and_the_first_edition_has_none_of_
 
 def test_third_edition_cost_counts_the_family_search_per_combination() -> None:
     from core.study.baseline_search import baseline_search_plan
-    from core.study.budgets import budget_for
-    from core.study.plan import study_plan
 
     budget = budget_for("full", 3)
     cost = study_cost(budget, study_plan(budget))

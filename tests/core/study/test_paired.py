@@ -16,7 +16,9 @@ from core.study.paired import (
 from core.study.statistics import rng_for
 
 
-def _study(truth: float, seeds: int = 10, episodes: int = 50, seed: int = 0):  # type: ignore[no-untyped-def]
+def _study(
+    truth: float, seeds: int = 10, episodes: int = 50, seed: int = 0
+) -> tuple[np.ndarray, np.ndarray]:
     """Evolved (seeds x episodes) and a baseline (episodes) on common episodes: each episode has
     a difficulty both meet, each seed an offset, each (seed, episode) its own noise."""
     rng = np.random.default_rng(seed)

@@ -133,7 +133,7 @@ def test_overrides_nest_dotted_names_and_merge_leaf_by_leaf() -> None:
 
 
 def test_an_unknown_edition_is_refused_naming_the_choices() -> None:
-    with pytest.raises(ValueError, match="edition=4.*1, 2 or 3"):
+    with pytest.raises(ValueError, match=r"edition=4.*1, 2 or 3"):
         budget_for("reduced", 4)  # type: ignore[arg-type]
 
 

@@ -98,7 +98,9 @@ def test_rear_weight_makes_avoidance_fire_on_the_rear_sensors() -> None:
 
 
 def test_a_scouting_rule_scouts_when_something_is_near_and_the_way_ahead_is_clear() -> None:
-    scout = replace(FamilyRule(), scout_bias=0.0, scout_near=40.0, scout_front=40.0, side_weight=0.0)
+    scout = replace(
+        FamilyRule(), scout_bias=0.0, scout_near=40.0, scout_front=40.0, side_weight=0.0
+    )
     side, behind = {0: 0.05}, {6: 0.05}
     assert _choice(FamilyRule(), QUARTET, behind, 0.95, None) == "B1.1"  # never scouts
     assert _choice(scout, QUARTET, behind, 0.95, None) == "B4.1"
