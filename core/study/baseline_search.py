@@ -9,12 +9,13 @@ measure I (the generality study's) with the spec's own model:
    environments (common random numbers: every candidate meets the same obstacles);
 2. **local refinement**: `refine_rounds` rounds of `refine_batch` Gaussian perturbations of the
    incumbent (sigma 0.2 of the box, halved after a round without improvement);
-3. **confirmation**: the `finalists` best of all scored rules and the first-edition rule
-   (added first, so it wins ties) re-scored on `confirm_episodes` further tuning
-   environments; the best there is the re-tuned rule. Picking on fresh episodes takes the
-   winner's curse of phases 1-2 out of the reported tuning score, and since the first-edition
-   rule is a finalist, the re-tuned rule scores at least as well as it on the episodes that
-   chose it: the baseline can only get stronger.
+3. **confirmation**: the `finalists` best of all scored rules and the incumbents (the
+   first-edition rule first, so it wins ties, then the second edition's re-tuned rule)
+   re-scored on `confirm_episodes` further tuning environments; the best there is the
+   re-tuned rule. Picking on fresh episodes takes the winner's curse of phases 1-2 out of the
+   reported tuning score, and since the incumbents are finalists, the re-tuned rule scores at
+   least as well as each of them on the episodes that chose it: the baseline can only get
+   stronger.
 
 The draws come from `SeedSequence([STUDY_SEED, crc32("baseline search <code>")])`, so the
 result is a pure function of the spec, the budget and the study seed. Its cost is counted in
@@ -48,6 +49,12 @@ from core.study.statistics import rng_for
 #: second edition's grid use the first few hundred), so the search meets episodes of its own.
 SEARCH_EPISODE_OFFSET = 10_000
 INITIAL_SIGMA = 0.2  # of the unit cube
+#: The rules the family search must beat, always finalists: the first-edition rule, and the
+#: second edition's full-budget re-tuned rule (docs/results/full, `hand_coded_rule`).
+INCUMBENTS: tuple[FamilyRule, ...] = (
+    FamilyRule.from_rule(HandCodedRule()),
+    FamilyRule.from_rule(HandCodedRule(0.35, 0.5, 0.02, 20.0)),
+)
 
 
 @dataclass(frozen=True)
@@ -63,8 +70,9 @@ class BaselineSearchJob:
     @property
     def planned_robot_steps(self) -> int:
         b, ev = self.budget, self.spec.evaluation
-        scored = 1 + b.random_candidates + b.refine_rounds * b.refine_batch
-        episodes = scored * b.search_episodes + (b.finalists + 1) * b.confirm_episodes
+        n = len(INCUMBENTS)
+        scored = n + b.random_candidates + b.refine_rounds * b.refine_batch
+        episodes = scored * b.search_episodes + (b.finalists + n) * b.confirm_episodes
         return episodes * ev.copies * ev.steps
 
 
@@ -98,6 +106,7 @@ class BaselineSearchResult:
     untuned: FamilyRule
     tuning_score: float  # the re-tuned rule's measure I on the confirmation episodes
     untuned_tuning_score: float  # the first-edition rule's there
+    incumbent_scores: tuple[float, ...]  # each of INCUMBENTS' there
     search_score: float  # the re-tuned rule's measure I on the search episodes
     scored: int  # rules scored on the search episodes
     search_episodes: int
@@ -114,6 +123,10 @@ class BaselineSearchResult:
             "untuned": self.untuned.to_json(),
             "tuning_score": self.tuning_score,
             "untuned_tuning_score": self.untuned_tuning_score,
+            "incumbents": [
+                r.to_json() | {"tuning_score": score}
+                for r, score in zip(INCUMBENTS, self.incumbent_scores, strict=True)
+            ],
             "search_score": self.search_score,
             "measure": "I",
             "scored": self.scored,
@@ -141,13 +154,12 @@ def tune_family(job: BaselineSearchJob, study_seed: int = STUDY_SEED) -> Baselin
     rng = rng_for(study_seed, f"baseline search {job.code}")
     search_seeds = tuning_seeds(b.search_episodes, SEARCH_EPISODE_OFFSET)
     confirm_seeds = tuning_seeds(b.confirm_episodes, SEARCH_EPISODE_OFFSET + b.search_episodes)
-    untuned = FamilyRule.from_rule(HandCodedRule())
-    d = len(SEARCH_BOX)
-
-    points = [to_unit(untuned), *rng.random((b.random_candidates, d))]
-    rules = [untuned, *(from_unit(u) for u in points[1:])]
+    n, d = len(INCUMBENTS), len(SEARCH_BOX)
+    drawn = rng.random((b.random_candidates, d))
+    points = [*(to_unit(r) for r in INCUMBENTS), *drawn]
+    rules = [*INCUMBENTS, *(from_unit(u) for u in drawn)]
     scores = list(_scores(job.spec, rules, search_seeds))
-    best = int(np.argmax(scores))  # the earliest on a tie: the untuned rule first
+    best = int(np.argmax(scores))  # the earliest on a tie: the first-edition rule first
     sigma = INITIAL_SIGMA
     for _ in range(b.refine_rounds):
         batch = np.clip(points[best] + sigma * rng.standard_normal((b.refine_batch, d)), 0, 1)
@@ -163,10 +175,10 @@ def tune_family(job: BaselineSearchJob, study_seed: int = STUDY_SEED) -> Baselin
         scores += list(batch_scores)
 
     order = np.argsort(-np.asarray(scores), kind="stable")
-    # The untuned rule is finalist 0 whatever its search score, then the best others.
-    finalists = [0, *(int(i) for i in order if i != 0)][: b.finalists + 1]
+    # The incumbents are finalists whatever their search scores, then the best others.
+    finalists = [*range(n), *(int(i) for i in order if i >= n)][: b.finalists + n]
     confirm = _scores(job.spec, [rules[i] for i in finalists], confirm_seeds)
-    chosen = int(np.argmax(confirm))  # ties: the untuned rule (finalist 0)
+    chosen = int(np.argmax(confirm))  # ties: the first-edition rule (finalist 0)
     ev = job.spec.evaluation
     robot_steps = (len(rules) * b.search_episodes + len(finalists) * b.confirm_episodes) * (
         ev.copies * ev.steps
@@ -175,9 +187,10 @@ def tune_family(job: BaselineSearchJob, study_seed: int = STUDY_SEED) -> Baselin
         code=job.code,
         behaviours=job.behaviours,
         rule=rules[finalists[chosen]],
-        untuned=untuned,
+        untuned=INCUMBENTS[0],
         tuning_score=float(confirm[chosen]),
         untuned_tuning_score=float(confirm[0]),
+        incumbent_scores=tuple(float(x) for x in confirm[:n]),
         search_score=float(scores[finalists[chosen]]),
         scored=len(rules),
         search_episodes=b.search_episodes,

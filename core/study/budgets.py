@@ -84,18 +84,20 @@ class Budget:
     baseline_tuning_episodes: int = 0
     # Seeds of the GA seeded with the hand-coded organiser (basic quartet, measure I).
     seeded_seeds: tuple[int, ...] = ()
-    # Every n-th generation's best of the basic measure-I runs is scored on the selection
-    # environments against the hand-coded organiser (0: not measured).
-    reach_every: int = 0
-    tuning: TuningBudget | None = None
     # Third edition (issue 23): the re-tuned hand-coded family, the GA against CMA-ES, and how
     # the generality family is tested (per combination with Holm, or one pooled test), each
     # fixed before the run (core/study/power.py says whether it can reach significance).
     baseline_search: BaselineSearchBudget | None = None
     search_comparison: SearchComparisonBudget | None = None
     generality_family: GeneralityFamily = "per-combination"
+    # Every n-th generation's best of the basic measure-I runs is scored on the selection
+    # environments against the hand-coded organiser (0: not measured).
+    reach_every: int = 0
+    tuning: TuningBudget | None = None
 
     def describe(self) -> dict[str, Any]:
+        if self.edition >= 3:  # the second edition's keys (edition 3 in place), then its own
+            return replace(self, edition=2).describe() | self._third_edition()
         out = {
             "name": self.name,
             "population": self.population,
@@ -111,7 +113,7 @@ class Budget:
         }
         if self.edition == 1:
             return out  # the first edition's data.json, unchanged
-        second = out | {
+        return out | {
             "edition": self.edition,
             "selection_candidates": self.selection_candidates,
             "selection_generations": self.selection_generations,
@@ -121,11 +123,15 @@ class Budget:
             "reach_every": self.reach_every,
             "tuning": asdict(self.tuning) if self.tuning else None,
         }
-        if self.edition == 2:
-            return second  # the second edition's data.json, unchanged
-        return second | {
+
+    def _third_edition(self) -> dict[str, Any]:
+        comparison = self.search_comparison
+        return {
+            "edition": self.edition,
             "baseline_search": asdict(self.baseline_search) if self.baseline_search else None,
-            "search_comparison": asdict(self.search_comparison) if self.search_comparison else None,
+            "search_comparison": asdict(comparison) | {"seeds": list(comparison.seeds)}
+            if comparison
+            else None,
             "generality_family": self.generality_family,
         }
 
@@ -226,7 +232,7 @@ def _seeds(group: str, n: int) -> tuple[int, ...]:
 #: The third edition (issue 23), data only. Full: 10 seeds per generality combination, so
 #: that Holm over the 16 combinations can reach 0.05 with the exact signed-rank test (with 5
 #: the smallest Holm p is 16 x 2^-4 = 1; with 10 it is 16 x 2^-9 = 0.031); 50 validation
-#: episodes; the re-tuned family at 10.8 % of one basic GA run's robot-steps per combination.
+#: episodes; the re-tuned family at 10.9 % of one basic GA run's robot-steps per combination.
 #: Reduced: CI-size; with 3 seeds per combination the per-combination family cannot decide,
 #: so its generality test is the pooled one, named here before the run.
 THIRD_EDITION_BUDGETS: dict[BudgetName, Budget] = {

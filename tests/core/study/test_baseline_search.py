@@ -9,6 +9,7 @@ import pytest
 
 from core.evaluation.organiser import genome_layout
 from core.study.baseline_search import (
+    INCUMBENTS,
     SEARCH_EPISODE_OFFSET,
     BaselineSearchJob,
     BaselineSearchResult,
@@ -44,6 +45,8 @@ def test_the_retuned_rule_scores_at_least_the_first_edition_rule_on_its_tuning_e
     result: BaselineSearchResult,
 ) -> None:
     assert result.tuning_score >= result.untuned_tuning_score
+    assert result.untuned_tuning_score == result.incumbent_scores[0]
+    assert result.tuning_score >= max(result.incumbent_scores)  # the second edition's rule too
 
 
 def test_the_untuned_score_is_the_first_edition_chromosome_on_the_confirmation_episodes(
@@ -66,9 +69,10 @@ def test_the_family_search_is_a_pure_function_of_its_job(
 def test_the_family_search_counts_every_scored_episode_in_robot_steps(
     job: BaselineSearchJob, result: BaselineSearchResult
 ) -> None:
-    scored = 1 + TINY.random_candidates + TINY.refine_rounds * TINY.refine_batch
-    episodes = scored * TINY.search_episodes + (TINY.finalists + 1) * TINY.confirm_episodes
-    assert result.scored == scored and result.finalists == TINY.finalists + 1
+    n = len(INCUMBENTS)
+    scored = n + TINY.random_candidates + TINY.refine_rounds * TINY.refine_batch
+    episodes = scored * TINY.search_episodes + (TINY.finalists + n) * TINY.confirm_episodes
+    assert result.scored == scored and result.finalists == TINY.finalists + n
     assert result.robot_steps == episodes * 2 * 250 == job.planned_robot_steps
     row = result.describe()
     assert row["tuning_robot_steps"] == result.robot_steps
@@ -109,4 +113,5 @@ def test_baselines_section_lists_each_combination_with_its_budget(
     assert section["combinations"]["1212"]["tuning_score"] == result.tuning_score
     assert section["tuning_robot_steps"] == result.robot_steps
     assert section["budget"]["finalists"] == 4
+    assert len(section["combinations"]["1212"]["incumbents"]) == len(INCUMBENTS)
     assert np.isfinite(section["combinations"]["1212"]["search_score"])
