@@ -14,6 +14,7 @@ from core.behaviours.params import BehaviourParams
 from core.behaviours.registry import BEHAVIOURS, behaviour
 from core.fields import Line, SpecModel
 from core.ga.config import GAConfig
+from core.search.config import FULL_COVARIANCE_MAX_GENES, SearchSpec, is_default_search
 from core.sim.arena import Arena, default_arena
 
 MAX_GENES = 10_000
@@ -120,6 +121,12 @@ class ExperimentSpec(SpecModel):
     organiser: OrganiserSpec = Field(default_factory=OrganiserSpec)
     evaluation: EvaluationSpec = Field(default_factory=EvaluationSpec)
     ga: GAConfig = Field(default_factory=GAConfig)
+    search: SearchSpec = Field(
+        default_factory=SearchSpec,
+        exclude_if=is_default_search,
+        description="the search: the paper's GA (default; the section is then left out of "
+        "the spec's dump) or CMA-ES",
+    )
     behaviour: BehaviourParams = Field(default_factory=BehaviourParams)
     arena: Arena | None = Field(default=None, description="null = the built-in default arena")
 
@@ -147,12 +154,28 @@ class ExperimentSpec(SpecModel):
                 "lower organiser.degree or use fewer behaviours"
             )
         seeded = self.ga.initial_chromosomes
+        self._check_search(n_genes)
         if seeded and len(seeded[0]) != n_genes:
             raise ValueError(
                 f"ga.initial_chromosomes have {len(seeded[0])} genes but this organiser needs "
                 f"{n_genes}; seed chromosomes of the spec's layout (GET its layout for the map)"
             )
         return self
+
+    def _check_search(self, n_genes: int) -> None:
+        if self.search.algorithm != "cma-es":
+            return
+        if self.ga.initial_chromosomes:
+            raise ValueError(
+                "ga.initial_chromosomes is set but search.algorithm='cma-es' starts from one "
+                "mean, not a population; remove ga.initial_chromosomes or use algorithm 'ga'"
+            )
+        if self.search.cma.covariance == "full" and n_genes > FULL_COVARIANCE_MAX_GENES:
+            raise ValueError(
+                f"search.cma.covariance='full' needs an {n_genes} x {n_genes} covariance "
+                f"matrix, above the limit of {FULL_COVARIANCE_MAX_GENES} genes; use "
+                "'separable' or 'auto'"
+            )
 
     def resolved_arena(self) -> Arena:
         return self.arena if self.arena is not None else default_arena()

@@ -15,8 +15,8 @@ from typing import Any
 
 from pydantic import ValidationError
 
-from core.ga import GAState
 from core.ga.algorithm import StopReason
+from core.search.protocol import state_from_dict
 from core.spec import ExperimentSpec
 from server.errors import ConflictError, InvalidRequest
 from server.events import experiment_event
@@ -69,7 +69,7 @@ def check_extendable(record: ExperimentRecord, generations: int) -> None:
             value=generations,
             fix=f"ask for more than {current} generations in all",
         )
-    state = None if record.ga_state is None else GAState.from_dict(record.ga_state)
+    state = None if record.ga_state is None else state_from_dict(record.ga_state)
     if state is not None and state.stop_reason == StopReason.THRESHOLD:
         threshold = record.spec["ga"].get("fitness_threshold")
         raise ConflictError(
@@ -88,7 +88,7 @@ def reopened_state(record: ExperimentRecord) -> dict[str, Any] | None:
     if record.ga_state is None:
         return None
     state = {**record.ga_state, "stopped": False, "stop_reason": None}
-    GAState.from_dict(state)  # ValueError if what is stored is malformed
+    state_from_dict(state)  # ValueError if what is stored is malformed
     return state
 
 

@@ -254,7 +254,7 @@ def _unfinished(record: ExperimentRecord, generations: int, database: str) -> st
 
 def stored_result(storage: Any, experiment_id: str, spec: ExperimentSpec) -> EvolutionResult:
     """Rebuild the run's history from the database: the numbers a user can query later."""
-    from core.ga import GAState
+    from core.search.protocol import state_from_dict
 
     history = []
     for record in storage.generation_history(experiment_id):
@@ -278,5 +278,5 @@ def stored_result(storage: Any, experiment_id: str, spec: ExperimentSpec) -> Evo
             )
         )
     experiment = storage.get_experiment(experiment_id)
-    state = GAState.from_dict(experiment.ga_state)
+    state = state_from_dict(experiment.ga_state)
     return EvolutionResult(spec=spec, history=tuple(history), state=state)

@@ -1,9 +1,8 @@
-"""The generation boundary: the GA told a complete generation's fitness, its completion
+"""The generation boundary: the search told a complete generation's fitness, its completion
 stored, and the next generation started and dispatched in the same transaction."""
 
 from __future__ import annotations
 
-import dataclasses
 import logging
 import time
 from dataclasses import dataclass
@@ -11,9 +10,8 @@ from typing import Any
 
 import numpy as np
 
-from core.evolution import ask_spec
-from core.ga import GAState, tell
 from core.rng import generation_seed
+from core.search.protocol import SearchState
 from server.coordinator.intake import LastResults, ResultIntake
 from server.coordinator.state import (
     Active,
@@ -39,7 +37,7 @@ class Told:
     (`Storage.complete_generation`'s stats, GA state and best, in that order)."""
 
     generation: int
-    state: GAState
+    state: SearchState
     completion: tuple[GenerationStats, dict[str, Any], BestSoFar | None]
     best_so_far: float | None
     fitness: np.ndarray
@@ -69,14 +67,14 @@ class GenerationBoundary(ResultIntake):
             fitness = active.stored_fitness()
         if fitness is None:
             fitness = self.storage.get_fitness(experiment_id, g)
-        state = tell(active.spec.ga, active.state, population, fitness)
+        state = active.search.tell(active.spec, active.state, population, fitness)
         best_index = int(np.argmax(fitness))
         best = None
         if best_so_far is None or fitness[best_index] > best_so_far:
             best = BestSoFar(float(fitness[best_index]), g, best_index)
         wall_s = time.perf_counter() - active.generation_started
-        # The parents are this generation's stored individuals: keep the state small.
-        stored_state = dataclasses.replace(state, parents=None, parent_fitness=None).to_dict()
+        # The GA's parents are this generation's stored individuals: kept out of the state.
+        stored_state = active.search.stored(state)
         stats = GenerationStats.from_fitness(fitness, wall_s)
         return Told(g, state, (stats, stored_state, best), best_so_far, fitness)
 
@@ -141,7 +139,7 @@ class GenerationBoundary(ResultIntake):
         jobs marked dispatched, in one transaction; then submit the jobs. True if the next
         generation was started and dispatched here."""
         g = told.generation
-        population = ask_spec(active.spec, told.state)
+        population = active.search.ask(active.spec, told.state)
         batch_size = self._batch_size(len(population))
         seed = generation_seed(active.spec.seed, g + 1)
         jobs = [

@@ -29,7 +29,6 @@ unverified results send the experiment back to the first generation holding them
 
 from __future__ import annotations
 
-import dataclasses
 import math
 import time
 from concurrent.futures import ThreadPoolExecutor
@@ -37,10 +36,8 @@ from typing import Any
 
 from pydantic import ValidationError
 
-from core.evaluation.organiser import genome_layout
-from core.evolution import ask_spec
-from core.ga import GAState, initial_state
 from core.rng import generation_seed
+from core.search.protocol import SearchState, search_for
 from core.spec import ExperimentSpec
 from server.coordinator.rollback import IdentityCaught, Rollbacks
 from server.coordinator.state import (
@@ -234,27 +231,29 @@ class Coordinator(Rollbacks):
         except ValidationError as error:
             self._finish(experiment.id, ExperimentStatus.FAILED, f"stored spec is invalid: {error}")
             return None
-        n_genes = genome_layout(spec.organiser).n_genes
         if experiment.ga_state is None:
-            state = initial_state(spec.ga, n_genes, spec.seed)
+            state = search_for(spec).initial_state(spec)
         else:
-            state = self._stored_state(experiment.id, experiment.ga_state)
+            state = self._stored_state(experiment.id, spec, experiment.ga_state)
         active = Active(spec=spec, state=state, spec_json=spec.model_dump(mode="json"))
         if self._verifier is not None:
             active.epoch = self.storage.rollback_epoch(experiment.id)
         self._active[experiment.id] = active
         return active
 
-    def _stored_state(self, experiment_id: str, data: dict[str, Any]) -> GAState:
-        """The GA state as stored, its parents filled in from the last complete generation."""
-        state = GAState.from_dict(data)
-        if state.parents is None and state.generation > 0:
-            previous = state.generation - 1
-            state = dataclasses.replace(
-                state,
-                parents=self.storage.get_chromosomes(experiment_id, previous),
-                parent_fitness=self.storage.get_fitness(experiment_id, previous),
+    def _stored_state(
+        self, experiment_id: str, spec: ExperimentSpec, data: dict[str, Any]
+    ) -> SearchState:
+        """The search's state as stored (the GA's parents filled in from the last complete
+        generation)."""
+
+        def read(generation: int) -> tuple[Any, Any]:
+            return (
+                self.storage.get_chromosomes(experiment_id, generation),
+                self.storage.get_fitness(experiment_id, generation),
             )
+
+        state: SearchState = search_for(spec).restored(data, read)
         return state
 
     def _ensure_generation(
@@ -270,7 +269,7 @@ class Coordinator(Rollbacks):
                 return self.storage.get_generation(experiment_id, g)
             except NotFound:
                 pass
-        population = ask_spec(active.spec, active.state)
+        population = active.search.ask(active.spec, active.state)
         active.generation_started = time.perf_counter()
         return self.storage.start_generation(
             experiment_id,

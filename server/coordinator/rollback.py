@@ -17,16 +17,14 @@ earlier, as it comes in: `verify`.)
 
 from __future__ import annotations
 
-import dataclasses
 import logging
 import time
 
 import numpy as np
 
 from core.evaluation.evaluate import evaluate
-from core.evaluation.organiser import genome_layout
-from core.ga import GAState, initial_state, tell
 from core.rng import generation_seed
+from core.search.protocol import SearchState, search_for
 from core.spec import ExperimentSpec
 from server.coordinator.boundary import GenerationBoundary, Told
 from server.coordinator.intake import LastResults
@@ -44,14 +42,15 @@ class IdentityCaught(Exception):  # noqa: N818
 
 def state_before(
     storage: Storage, experiment_id: str, spec: ExperimentSpec, generation: int
-) -> tuple[GAState, BestSoFar | None]:
+) -> tuple[SearchState, BestSoFar | None]:
     """The GA state before ``generation`` and the experiment's best individual by then, as the
     coordinator had them: generations 0..generation-1 told again from storage."""
-    state = initial_state(spec.ga, genome_layout(spec.organiser).n_genes, spec.seed)
+    search = search_for(spec)
+    state: SearchState = search.initial_state(spec)
     best: BestSoFar | None = None
     for g in range(generation):
         fitness = storage.get_fitness(experiment_id, g)
-        state = tell(spec.ga, state, storage.get_chromosomes(experiment_id, g), fitness)
+        state = search.tell(spec, state, storage.get_chromosomes(experiment_id, g), fitness)
         index = int(np.argmax(fitness))
         if best is None or fitness[index] > best.fitness:
             best = BestSoFar(float(fitness[index]), g, index)
@@ -109,7 +108,7 @@ class Rollbacks(GenerationBoundary):
         reproduce."""
         if self._verifier is None:
             return
-        elites = np.argsort(-fitness, kind="stable")[: max(1, active.spec.ga.elitism)]
+        elites = np.argsort(-fitness, kind="stable")[: active.search.carried(active.spec)]
         senders = self._unverified_senders(experiment_id, active, g, elites)
         if not senders:
             return
@@ -178,7 +177,7 @@ class Rollbacks(GenerationBoundary):
         start = min(taint.generation, experiment.current_generation)
         spec = ExperimentSpec.model_validate(experiment.spec)
         state, best = state_before(self.storage, experiment.id, spec, start)
-        stored_state = dataclasses.replace(state, parents=None, parent_fitness=None).to_dict()
+        stored_state = search_for(spec).stored(state)
         reason = (
             f"worker identity {taint.identity!r} was caught ({taint.reason}); generations "
             f"{start} to {experiment.current_generation} used its results unverified and are "

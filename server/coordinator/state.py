@@ -12,7 +12,7 @@ from typing import Any
 
 import numpy as np
 
-from core.ga import GAState
+from core.search.protocol import Search, SearchState, search_for
 from core.spec import ExperimentSpec
 from server.coordinator.trust import DEFAULT_PROBATION
 from server.coordinator.verify import DEFAULT_RATE
@@ -55,7 +55,7 @@ class Active:
     """
 
     spec: ExperimentSpec
-    state: GAState
+    state: SearchState
     spec_json: dict[str, Any] = field(default_factory=dict)  # spec.model_dump(mode="json")
     generation_started: float = field(default_factory=time.perf_counter)
     next_check: float = 0.0  # monotonic time of the next look even without results
@@ -93,6 +93,11 @@ class Active:
     # before the generation is told to the GA, or before looking for taints.
     pending_provenance: dict[tuple[int, str], int] = field(default_factory=dict)
     taint_version: int = -1  # `Identities.quarantine_version` last looked for taints at
+
+    @property
+    def search(self) -> Search:
+        """The search the spec asks for (the GA or CMA-ES)."""
+        return search_for(self.spec)
 
     def looks_complete(self) -> bool:
         return self.counted_generation == self.state.generation and self.evaluated >= self.size
