@@ -43,7 +43,9 @@ STRATEGY_FIELDS: tuple[tuple[str, str], ...] = (
     ("adapt_sigma", "delta"),
     ("adapt_sigma", "_last_multiplier"),
     ("adapt_sigma", "_ps_updated_iteration"),
+    ("adapt_sigma", "is_initialized"),
     ("sigma_vec", "scaling"),
+    ("sigma_vec", "is_identity"),
     ("sp", "weights"),  # recombination weights: the negative ones are set by the first tell
     ("sm", "C"),
     ("sm", "B"),

@@ -8,10 +8,8 @@ from typing import Any
 import numpy as np
 
 from core.evaluation.evaluate import evaluate
-from core.evaluation.organiser import genome_layout
-from core.evolution import ask_spec
-from core.ga import initial_state, tell
 from core.rng import generation_seed
+from core.search.protocol import search_for
 from core.spec import ExperimentSpec
 from server.storage import Storage
 
@@ -22,19 +20,23 @@ SPEC: dict[str, Any] = {
     "evaluation": {"copies": 2, "steps": 120, "battery_life_s": 1.5},
 }
 
+#: The same run searched by CMA-ES (sep-CMA: the quartet's 282 genes are above 100).
+CMA_SPEC: dict[str, Any] = {**SPEC, "name": "e2e-cma", "search": {"algorithm": "cma-es"}}
+
 Generations = list[tuple[np.ndarray, np.ndarray]]
 
 
 def reference_run(spec_json: dict[str, Any] = SPEC) -> Generations:
     """(chromosomes, fitness) per generation, computed in this process without a service."""
     spec = ExperimentSpec.model_validate(spec_json)
-    state = initial_state(spec.ga, genome_layout(spec.organiser).n_genes, spec.seed)
+    search = search_for(spec)
+    state = search.initial_state(spec)
     out: Generations = []
     while not state.stopped:
-        population = ask_spec(spec, state)
+        population = search.ask(spec, state)
         fitness = evaluate(spec, population, generation_seed(spec.seed, state.generation)).fitness
         out.append((population, fitness))
-        state = tell(spec.ga, state, population, fitness)
+        state = search.tell(spec, state, population, fitness)
     return out
 
 

@@ -20,14 +20,20 @@ from server.execution.local import LocalExecutor
 from server.execution.rq_executor import RQExecutor
 from server.settings import Settings
 from server.storage import ExperimentStatus, SqlStorage, migrate
-from tests.e2e.support import SPEC, assert_same_run, reference_run, stored_run
+from tests.e2e.support import CMA_SPEC, SPEC, assert_same_run, reference_run, stored_run
 
 REPO_ROOT = Path(__file__).resolve().parents[2]
 
 
+@pytest.fixture(scope="module", params=["ga", "cma-es"])
+def run_spec(request):
+    """The run every test below stores: with the paper's GA, and with CMA-ES."""
+    return SPEC if request.param == "ga" else CMA_SPEC
+
+
 @pytest.fixture(scope="module")
-def reference():
-    return reference_run()
+def reference(run_spec):
+    return reference_run(run_spec)
 
 
 def _storage(url: str) -> SqlStorage:
@@ -37,21 +43,21 @@ def _storage(url: str) -> SqlStorage:
 
 @pytest.mark.parametrize(("processes", "batch_size"), [(1, 3), (2, 8), (2, 3)])
 def test_local_executor_stores_the_reference_run(
-    reference, empty_database_url, processes, batch_size
+    run_spec, reference, empty_database_url, processes, batch_size
 ):
     storage = _storage(empty_database_url)
-    experiment = storage.create_experiment(SPEC, SPEC["seed"], SPEC["name"])
+    experiment = storage.create_experiment(run_spec, run_spec["seed"], run_spec["name"])
     with LocalExecutor(processes) as executor:
         coordinator = Coordinator(storage, executor, CoordinatorConfig(batch_size=batch_size))
         final = coordinator.run_until_done(experiment.id, max_seconds=120)
     assert final.status == ExperimentStatus.COMPLETED
     assert_same_run(stored_run(storage, experiment.id), reference)
-    assert final.current_generation == SPEC["ga"]["generations"]
+    assert final.current_generation == run_spec["ga"]["generations"]
 
 
-def test_resume_after_coordinator_crash_gives_the_reference_run(reference, tmp_path):
+def test_resume_after_coordinator_crash_gives_the_reference_run(run_spec, reference, tmp_path):
     storage = _storage(f"sqlite:///{tmp_path / 'db.sqlite'}")
-    experiment = storage.create_experiment(SPEC, SPEC["seed"], SPEC["name"])
+    experiment = storage.create_experiment(run_spec, run_spec["seed"], run_spec["name"])
     config = CoordinatorConfig(batch_size=3, lease_ttl_s=0.3)
     for crash_after in (3, 5, 2):  # steps before each simulated crash
         with LocalExecutor(1) as executor:
@@ -66,7 +72,7 @@ def test_resume_after_coordinator_crash_gives_the_reference_run(reference, tmp_p
     assert final.status == ExperimentStatus.COMPLETED
     stored = stored_run(storage, experiment.id)
     assert_same_run(stored, reference)
-    assert [len(f) for _, f in stored] == [SPEC["ga"]["population_size"]] * SPEC["ga"][
+    assert [len(f) for _, f in stored] == [run_spec["ga"]["population_size"]] * run_spec["ga"][
         "generations"
     ]
 
@@ -100,10 +106,10 @@ def _stop_workers(procs: list[subprocess.Popen[bytes]], logs: list[Path]) -> Non
 @pytest.mark.redis
 @pytest.mark.parametrize(("workers", "batch_size"), [(1, 8), (2, 3)])
 def test_rq_workers_store_the_reference_run(
-    reference, backend, empty_database_url, redis_url, workers, batch_size, tmp_path
+    run_spec, reference, backend, empty_database_url, redis_url, workers, batch_size, tmp_path
 ):
     storage = _storage(empty_database_url)
-    experiment = storage.create_experiment(SPEC, SPEC["seed"], SPEC["name"])
+    experiment = storage.create_experiment(run_spec, run_spec["seed"], run_spec["name"])
     queue = f"umevo-test-{uuid.uuid4().hex[:8]}"
     results_key = f"umevo:results:{queue}"
     logs = [tmp_path / f"worker-{k}.log" for k in range(workers)]
@@ -121,10 +127,10 @@ def test_rq_workers_store_the_reference_run(
 
 @pytest.mark.parametrize("batch_size", [1, 3])
 def test_verifying_every_batch_of_honest_local_workers_stores_the_reference_run(
-    reference, tmp_path, batch_size
+    run_spec, reference, tmp_path, batch_size
 ):
     storage = _storage(f"sqlite:///{tmp_path / 'db.sqlite'}")
-    experiment = storage.create_experiment(SPEC, SPEC["seed"], SPEC["name"])
+    experiment = storage.create_experiment(run_spec, run_spec["seed"], run_spec["name"])
     config = CoordinatorConfig(batch_size=batch_size, verify_results=True, verify_rate=1.0)
     with LocalExecutor(2) as executor:
         final = Coordinator(storage, executor, config).run_until_done(experiment.id, 120)
@@ -136,12 +142,12 @@ def test_verifying_every_batch_of_honest_local_workers_stores_the_reference_run(
 
 @pytest.mark.redis
 def test_rq_workers_with_every_batch_verified_store_the_reference_run(
-    reference, redis_url, tmp_path
+    run_spec, reference, redis_url, tmp_path
 ):
     """Verification as `umevo serve` runs it for RQ workers (config_from), spot-checking every
     batch: real worker processes, the run bit-identical, nothing rejected."""
     storage = _storage(f"sqlite:///{tmp_path / 'db.sqlite'}")
-    experiment = storage.create_experiment(SPEC, SPEC["seed"], SPEC["name"])
+    experiment = storage.create_experiment(run_spec, run_spec["seed"], run_spec["name"])
     queue = f"umevo-test-{uuid.uuid4().hex[:8]}"
     results_key = f"umevo:results:{queue}"
     settings = Settings(redis_url=redis_url, queue=queue, batch_size=3, verify_rate=1.0)
@@ -161,10 +167,10 @@ def test_rq_workers_with_every_batch_verified_store_the_reference_run(
     assert storage.quarantined_workers(experiment.id) == ()
 
 
-def test_pause_and_resume_give_the_reference_run_and_cancel_stops(reference, tmp_path):
+def test_pause_and_resume_give_the_reference_run_and_cancel_stops(run_spec, reference, tmp_path):
     storage = _storage(f"sqlite:///{tmp_path / 'db.sqlite'}")
-    paused = storage.create_experiment(SPEC, SPEC["seed"], "paused")
-    cancelled = storage.create_experiment(SPEC, SPEC["seed"], "cancelled")
+    paused = storage.create_experiment(run_spec, run_spec["seed"], "paused")
+    cancelled = storage.create_experiment(run_spec, run_spec["seed"], "cancelled")
     with LocalExecutor(1) as executor:
         coordinator = Coordinator(storage, executor, CoordinatorConfig(batch_size=3))
         for _ in range(4):
@@ -181,7 +187,7 @@ def test_pause_and_resume_give_the_reference_run_and_cancel_stops(reference, tmp
     assert final.status == ExperimentStatus.COMPLETED
     assert_same_run(stored_run(storage, paused.id), reference)
     assert storage.get_experiment(cancelled.id).status == ExperimentStatus.CANCELLED
-    assert at_cancel < SPEC["ga"]["generations"]
+    assert at_cancel < run_spec["ga"]["generations"]
 
 
 def test_the_search_options_reach_the_coordinator(empty_database_url):
