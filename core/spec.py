@@ -167,8 +167,9 @@ class ExperimentSpec(SpecModel):
             return
         if self.ga.initial_chromosomes:
             raise ValueError(
-                "ga.initial_chromosomes is set but search.algorithm='cma-es' starts from one "
-                "mean, not a population; remove ga.initial_chromosomes or use algorithm 'ga'"
+                f"ga.initial_chromosomes=<{len(self.ga.initial_chromosomes)} chromosomes> is "
+                "set but search.algorithm='cma-es' starts from one mean, not a population; "
+                "remove ga.initial_chromosomes or use search.algorithm 'ga'"
             )
         if self.search.cma.covariance == "full" and n_genes > FULL_COVARIANCE_MAX_GENES:
             raise ValueError(

@@ -263,6 +263,20 @@ def test_the_experiment_page_splits_its_rejected_results_by_reason_and_worker_na
     )
 
 
+def test_the_experiment_page_says_which_search_evolves_it(page: Any, live_server: LiveServer):
+    cma = live_server.submit("searched-by-cma", search={"algorithm": "cma-es"})
+    ga = live_server.submit("searched-by-ga")
+    live_server.wait_status(cma, {"completed"})
+    page.goto(f"/#/experiments/{cma}")
+    card = page.locator(".card", has_text="search")
+    card.wait_for()
+    assert card.locator(".card-value").inner_text() == "CMA-ES"
+    assert "sep-CMA above" in card.locator(".card-note").inner_text()
+    page.goto(f"/#/experiments/{ga}")
+    page.locator(".card-value", has_text="GA").wait_for()
+    assert "the paper's GA" in page.locator(".card", has_text="search").inner_text()
+
+
 def test_experiment_page_says_a_rollback_happened_from_which_generation_and_why(
     page: Any, live_server: LiveServer, screenshots: Path
 ):

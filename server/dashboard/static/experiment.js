@@ -24,6 +24,21 @@ const BANDS = [
   { label: "25–75 %", lower: "p25", upper: "p75", colour: "#aebccd" },
 ];
 const MEDIAN = "#3e4d60";
+// Which search evolves the experiment (spec.search; a spec without it is the paper's GA) and
+// its settings, as [value, note] for a card.
+export function searchOf(spec) {
+  const search = spec?.search;
+  if (!search || search.algorithm === "ga") {
+    const ga = spec?.ga || {};
+    return ["GA", `the paper's GA, ${ga.mutation || "creep"} mutation, population ${ga.population_size ?? 100}`];
+  }
+  const cma = search.cma || {};
+  const covariance = cma.covariance === "full" ? "full covariance"
+    : cma.covariance === "separable" ? "sep-CMA (diagonal)"
+      : "covariance auto: full up to 100 genes, sep-CMA above";
+  return ["CMA-ES", `${covariance}, σ0 ${cma.sigma0 ?? 0.5}, bound ${cma.bound ?? 20}, population ${spec?.ga?.population_size ?? 100}`];
+}
+
 // No seed: a 63-bit seed loses digits in JSON.parse (GET .../generations has it exactly).
 const CSV_COLUMNS = ["generation", "status", "size", "evaluations", "best", "mean", "min", "std",
   "p10", "p25", "p50", "p75", "p90", "started_at", "finished_at", "wall_s"];
@@ -147,6 +162,7 @@ export function mount(root, id) {
       card("best fitness (m)", num(exp.best_fitness),
         exp.best ? `generation ${exp.best.generation}, individual ${exp.best.index}` : "none yet"),
       card("elapsed", duration(t.elapsed_s), t.started_at ? `started ${dateTime(t.started_at)}` : "not started"),
+      card("search", ...searchOf(exp.spec)),
       card("seed", String(exp.seed), exp.owner ? `owner ${exp.owner}` : ""),
       card("rejected results", String(exp.rejected_results), rejectedNote(exp)),
     );

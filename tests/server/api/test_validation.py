@@ -53,6 +53,25 @@ def refused(client: TestClient, response: Any, field: str, *words: str) -> dict[
         (tiny_spec(status="running"), "status", ("running", "not a spec field")),
         (tiny_spec(evaluation={"copies": 9}), "evaluation.copies", ("9", "robot start")),
         (tiny_spec(ga={"population_size": 4, "elitism": 4}), "ga.elitism", ("4", "at most 3")),
+        (tiny_spec(search={"algorithm": "cma"}), "search.algorithm", ("cma", "cma-es")),
+        (
+            tiny_spec(search={"algorithm": "cma-es", "cma": {"sigma0": 50}}),
+            "search.cma.sigma0",
+            ("50", "10"),
+        ),
+        (
+            tiny_spec(
+                search={"algorithm": "cma-es", "cma": {"covariance": "full"}},
+                organiser={"degree": 3},
+            ),
+            "search.cma.covariance",
+            ("1374", "500", "separable"),
+        ),
+        (
+            tiny_spec(search={"algorithm": "cma-es"}, ga={"initial_chromosomes": [[0.0] * 282]}),
+            "ga.initial_chromosomes",
+            ("cma-es", "remove"),
+        ),
     ],
 )
 def test_bad_spec_is_refused_naming_field_value_and_bound(
