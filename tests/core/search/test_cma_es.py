@@ -220,3 +220,14 @@ def test_a_small_cma_run_on_the_simulator_beats_its_first_generation() -> None:
     before = np.mean([evaluate(spec, first[None], s).fitness[0] for s in seeds])
     after = np.mean([evaluate(spec, last[None], s).fitness[0] for s in seeds])
     assert after > before, (before, after)
+
+
+def test_the_cma_example_spec_is_the_quartet_at_table_is_sizes_searched_by_sep_cma() -> None:
+    from pathlib import Path
+
+    from server.specs import load_spec_file
+
+    example = Path(__file__).resolve().parents[3] / "examples" / "cma-basic.yaml"
+    spec = load_spec_file(example).spec
+    assert spec.search.algorithm == "cma-es" and cma_es.covariance(spec) == "separable"
+    assert (spec.ga.population_size, spec.ga.generations, spec.evaluation.copies) == (100, 500, 5)
