@@ -11,8 +11,14 @@ from pydantic import ValidationError
 
 from core.evaluation.evaluate import evaluate
 from core.evolution import evolve
-from core.rng import STREAM_BASELINE, STREAM_CMA, STREAM_ENVIRONMENT, STREAM_GENERATION
-from core.rng import STREAM_ROBOT, STREAM_VALIDATION
+from core.rng import (
+    STREAM_BASELINE,
+    STREAM_CMA,
+    STREAM_ENVIRONMENT,
+    STREAM_GENERATION,
+    STREAM_ROBOT,
+    STREAM_VALIDATION,
+)
 from core.search import cma_es
 from core.search.cma_state import CMA_STATE_FORMAT, CMAState
 from core.search.protocol import CMASearch, GASearch, search_for, state_from_dict
@@ -90,9 +96,7 @@ def test_a_malformed_or_foreign_state_is_refused_with_its_reason() -> None:
         state_from_dict({"format": "other"})
 
 
-def test_asking_is_a_pure_function_of_the_spec_and_never_touches_numpys_global_generator() -> (
-    None
-):
+def test_asking_is_a_pure_function_of_the_spec_and_never_touches_numpys_global_generator() -> None:
     np.random.seed(123)
     before = np.random.get_state()[1].copy()
     spec = cma_spec("separable")
