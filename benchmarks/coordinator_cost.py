@@ -73,7 +73,7 @@ from server.storage import SqlStorage, migrate, sqlite_url_for  # noqa: E402
 from server.storage.models import WorkerIdentityRow  # noqa: E402
 
 WORKERS = 2  # jobs per generation unless --jobs says otherwise
-WARM_UP = 5  # generations before the steady state
+WARM_UP = 5  # generations before the steady state (at most half the run)
 TERMINATIONS = ["collision", "collision_moving", "battery", "collision", "running"]
 TERMINATION_CODES_OF_BENCH = [TERMINATION_CODES.index(name) for name in TERMINATIONS]
 
@@ -203,11 +203,8 @@ def main() -> int:
         "--verify", action="store_true", help="compare true results without and with verification"
     )
     args = parser.parse_args()
-    if args.generations <= WARM_UP + 1 or args.repeats < 1:
-        parser.error(
-            f"--generations must be above {WARM_UP + 1} (the first {WARM_UP} warm up) and "
-            "--repeats at least 1"
-        )
+    if args.generations < 2 or args.repeats < 1:
+        parser.error("--generations must be at least 2 and --repeats at least 1")
     if not 1 <= args.jobs <= 100:
         parser.error(f"--jobs must be between 1 and 100 (the population), not {args.jobs}")
     if args.verify:
@@ -227,6 +224,7 @@ def main() -> int:
         "wall_ms_per_generation": best["wall_ms_per_generation"],
         "cpu_ms_per_generation_all_runs": [r["cpu_ms_per_generation"] for r in runs],
         "steady_cpu_ms_per_generation": best["steady_cpu_ms_per_generation"],
+        "steady_from_generation": best["steady_from_generation"],
         "steady_cpu_ms_per_generation_all_runs": [r["steady_cpu_ms_per_generation"] for r in runs],
         "excluded_executor_cpu_ms_per_generation": best["executor_cpu_ms_per_generation"],
         "storage_per_generation": best["storage_per_generation"],
@@ -343,9 +341,10 @@ def measure(
     # The steady state: from the first job of generation WARM_UP on (SQLAlchemy compiles its
     # statements, numpy and the caches warm up, during the first few generations).
     mark: list[tuple[float, float]] = []
+    warm_up = min(WARM_UP, generations // 2)
 
     def on_event(name: str, job: EvaluationJob) -> None:
-        if name == "submitted" and job.generation == WARM_UP and not mark:
+        if name == "submitted" and job.generation == warm_up and not mark:
             mark.append((time.process_time(), executor_costs(executor)))
 
     coordinator = Coordinator(storage, executor, config, on_event=on_event)
@@ -372,7 +371,8 @@ def measure(
         * (verifier.cpu_s if verifier else 0)
         / generations,
         "cpu_ms_per_generation": 1000 * cpu / generations,
-        "steady_cpu_ms_per_generation": 1000 * steady_s / (generations - WARM_UP),
+        "steady_cpu_ms_per_generation": 1000 * steady_s / (generations - warm_up),
+        "steady_from_generation": warm_up,
         "executor_cpu_ms_per_generation": 1000 * executor.executor_cpu_s / generations,
         "wall_ms_per_generation": 1000 * wall / generations,
         "storage_per_generation": {
@@ -407,7 +407,7 @@ def print_report(figures: dict[str, Any]) -> None:
         f"(best of {figures['repeats']}: {runs} ms CPU)"
     )
     print(
-        f"  steady state (from generation {WARM_UP}): "
+        f"  steady state (from generation {figures['steady_from_generation']}): "
         f"{figures['steady_cpu_ms_per_generation']:.2f} ms CPU per generation; the made-up "
         f"workers' {figures['excluded_executor_cpu_ms_per_generation']:.2f} ms left out"
     )

@@ -24,9 +24,13 @@ def test_the_coordinator_cost_benchmark_reports_one_boundary_write_per_generatio
     assert figures["cpu_ms_per_generation"] > 0
     storage = figures["storage_per_generation"]
     # Generation 0 starts alone; the 3 boundaries after it are one write each, which stores
-    # the generation's last result too; every other result (one per worker) is one write.
+    # the generation's results too (the others held for it); only the last generation's
+    # results are writes of their own (it completes alone).
     assert storage["complete_and_start_generation"]["calls"] == 3 / 4
-    assert storage["record_results"]["calls"] == (4 * 2 - 3) / 4
+    assert storage["record_results"]["calls"] == 2 / 4
+    assert figures["steady_cpu_ms_per_generation"] > 0
+    assert figures["steady_from_generation"] == 2
+    assert figures["excluded_executor_cpu_ms_per_generation"] > 0
     assert "get_fitness" not in storage
     row = storage["record_results"]
     assert 0 < row["p50_ms"] <= row["p90_ms"] <= row["max_ms"]
@@ -67,9 +71,9 @@ def test_jobs_sets_the_jobs_per_generation_and_out_of_range_is_refused() -> None
     assert done.returncode == 0, done.stderr
     figures = json.loads(done.stdout)
     assert figures["jobs_per_generation"] == 5
-    # Five results per generation, each a write of its own but the last (the boundary's),
-    # except in the last generation.
-    assert figures["storage_per_generation"]["record_results"]["calls"] == (3 * 5 - 2) / 3
+    # Five results per generation, held and written with the boundary, except in the last
+    # generation, each of whose results is a write of its own.
+    assert figures["storage_per_generation"]["record_results"]["calls"] == 5 / 3
     refused = subprocess.run(
         [sys.executable, str(SCRIPT), "--jobs", "0"],
         capture_output=True,
