@@ -3,6 +3,7 @@ vectorised by `validate_result` with the rules (and messages) of the list form."
 
 from __future__ import annotations
 
+import base64
 import copy
 from collections.abc import Callable
 from typing import Any
@@ -152,11 +153,22 @@ def test_malformed_arrays_are_refused_saying_what_is_wrong(
 
 
 def test_arrays_with_nan_are_refused(job: EvaluationJob, good: Raw) -> None:
-    def nan(c: dict[str, np.ndarray]) -> None:
-        c["copy_fitness"][0, 0] = np.nan
-
+    # A worker's own encoding refuses NaN (test_jobs); a forger writes the bytes itself.
+    c = _columns(good)
+    c["copy_fitness"][0, 0] = np.nan
+    raw = b"".join(
+        np.ascontiguousarray(c[name], dtype=dtype).tobytes()
+        for name, dtype in (
+            ("fitness", "<f8"),
+            ("copy_fitness", "<f8"),
+            ("behaviour_share", "<f8"),
+            ("termination_step", "<i4"),
+            ("termination", "u1"),
+        )
+    )
+    forged = _arrays(good, data=base64.b64encode(raw).decode("ascii"))
     with pytest.raises(InvalidResult, match="finite"):
-        validate_result(job, _with(good, nan))
+        validate_result(job, forged)
 
 
 def test_arrays_for_another_number_of_copies_are_refused(job: EvaluationJob, good: Raw) -> None:
