@@ -17,6 +17,10 @@ from server.execution.messages import EvaluationJob
 
 
 class Executor(Protocol):
+    """An executor may also offer ``submit_many(jobs)``: the jobs submitted together, as
+    ``submit`` would one by one (`RQExecutor`: one Redis pipeline); the coordinator uses it
+    for a generation's jobs where it exists."""
+
     def submit(self, job: EvaluationJob) -> None:
         """Queue ``job`` and return at once; resubmitting a job id still pending is a no-op."""
         ...

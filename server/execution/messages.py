@@ -7,7 +7,9 @@ float64 bytes with its shape (`Chromosomes`): exact too, and a third of the size
 text.
 
 - ``EvaluationJob``: coordinator -> worker, one batch of one generation.
-- ``BatchResult``: worker -> coordinator, one ``IndividualResult`` per chromosome.
+- ``BatchResult``: worker -> coordinator, its individuals as one `ResultArrays` (one base64
+  string of the batch's columns, what workers send), or, from earlier workers, one
+  ``IndividualResult`` per chromosome.
 - ``BatchFailure``: worker -> coordinator, the batch could not be evaluated (the coordinator
   treats it like an invalid result and dispatches the batch again).
 """
