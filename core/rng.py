@@ -19,6 +19,7 @@ STREAM_ROBOT = 0x524F42  # behaviour randomness of an evaluated robot ("ROB")
 STREAM_GENERATION = 0x47454E  # per-generation evaluation seeds ("GEN")
 STREAM_VALIDATION = 0x56414C  # fresh environments for validating evolved organisers ("VAL")
 STREAM_BASELINE = 0x524E44  # random organisers of a study's baseline ("RND")
+STREAM_STARTS = 0x535441  # robot start poses drawn per episode ("STA", evaluation.start_poses)
 
 _GOLDEN = uint64(0x9E3779B97F4A7C15)
 _MIX1 = uint64(0xBF58476D1CE4E5B9)

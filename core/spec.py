@@ -109,6 +109,12 @@ class EvaluationSpec(SpecModel):
         "kernel of experiments stored before it; they keep 1 and replay exactly); the two "
         "agree to rounding, not bit for bit (docs/PERFORMANCE.md)",
     )
+    start_poses: Literal["arena", "drawn"] = Field(
+        default="arena",
+        description="where the copies start: the arena's robot_starts, the same in every "
+        "episode ('arena', the default), or poses drawn per episode from its seed anywhere in "
+        "free space ('drawn', core/sim/starts.py; the third edition's broader validation)",
+    )
 
 
 class ExperimentSpec(SpecModel):
@@ -127,7 +133,7 @@ class ExperimentSpec(SpecModel):
     def _fits_arena_and_genome_bounds(self) -> ExperimentSpec:
         arena = self.resolved_arena()
         starts = len(arena.robot_starts)
-        if self.evaluation.copies > starts:
+        if self.evaluation.start_poses == "arena" and self.evaluation.copies > starts:
             raise ValueError(
                 f"evaluation.copies={self.evaluation.copies} exceeds the {starts} robot start "
                 "poses of the arena; lower copies or add robot_starts"

@@ -21,6 +21,7 @@ from core.evaluation.rollout2 import rollout_v2
 from core.rng import STREAM_ROBOT, chromosome_entropy, stream_keys
 from core.sim.env import TERMINATION_NAMES
 from core.sim.obstacles import moving_obstacle_trajectory
+from core.sim.starts import draw_start_poses
 from core.sim.world import World
 from core.spec import ExperimentSpec
 from core.um.genome import split
@@ -62,6 +63,17 @@ def world_for(spec: ExperimentSpec) -> World:
     return World.build(
         arena=spec.resolved_arena(), behaviour=spec.behaviour, dt_s=spec.evaluation.dt_s
     )
+
+
+@lru_cache(maxsize=8)
+def start_poses(spec: ExperimentSpec, generation_seed: int) -> np.ndarray:
+    """The copies' start poses (copies, 3) x_m, y_m, heading_rad in this environment: the
+    arena's (`evaluation.start_poses: arena`) or drawn from its seed (`drawn`). Shared:
+    never modify it (left writable, so that the kernels keep their compiled signature)."""
+    ev = spec.evaluation
+    if ev.start_poses == "arena":
+        return world_for(spec).arena.robot_starts
+    return draw_start_poses(spec.resolved_arena(), generation_seed, ev.copies)
 
 
 @lru_cache(maxsize=8)
@@ -208,7 +220,7 @@ def _run(
         tables.utility_slots,
         tables.is_task,
         ev.copies,
-        world.arena.robot_starts,
+        start_poses(spec, int(generation_seed)),
         robot_keys(genes, generation_seed, ev.copies),
         trajectories,
         np.zeros(n_individuals, dtype=np.int64),

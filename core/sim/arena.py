@@ -125,6 +125,11 @@ class Arena(SpecModel):
         return self
 
 
+def arena_segments_and_circles(arena: Arena) -> tuple[np.ndarray, np.ndarray]:
+    """The arena's walls and polygon edges (n, 4) x1, y1, x2, y2, and its circles (m, 3)."""
+    return _segments_and_circles(arena)
+
+
 def _segments_and_circles(arena: Arena) -> tuple[np.ndarray, np.ndarray]:
     w, h = arena.width_m, arena.height_m
     segments = [(0.0, 0.0, w, 0.0), (w, 0.0, w, h), (w, h, 0.0, h), (0.0, h, 0.0, 0.0)]
@@ -242,8 +247,27 @@ def _poses(poses: tuple[tuple[float, float, float], ...]) -> np.ndarray:
     return out
 
 
-@lru_cache(maxsize=1)
+@lru_cache(maxsize=4)
+def builtin_arena(name: str) -> Arena:
+    """A built-in arena, read from core/sim/arenas/<name>.json."""
+    if name not in BUILTIN_ARENAS:
+        raise ValueError(f"no built-in arena {name!r}; choose one of {list(BUILTIN_ARENAS)}")
+    text = resources.files("core.sim").joinpath(f"arenas/{name}.json").read_text()
+    return Arena.model_validate(json.loads(text))
+
+
+#: The built-in arenas: `default` (every run trains, tunes, selects and validates in it) and
+#: `held_out` (no run trains, tunes or selects in it; only the broader validation meets it).
+BUILTIN_ARENAS = ("default", "held_out")
+
+
 def default_arena() -> Arena:
     """The built-in arena, read from core/sim/arenas/default.json."""
-    text = resources.files("core.sim").joinpath("arenas/default.json").read_text()
-    return Arena.model_validate(json.loads(text))
+    return builtin_arena("default")
+
+
+def held_out_arena() -> Arena:
+    """The held-out arena variant (core/sim/arenas/held_out.json, docs/MODEL.md sect. 12.2):
+    the default arena's size, walls and numbers of start poses, other stationary obstacles;
+    used for validation only, never for training, tuning or selection."""
+    return builtin_arena("held_out")

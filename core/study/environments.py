@@ -1,4 +1,4 @@
-"""The study's four environment streams, which never mix.
+"""The study's environment streams, which never mix.
 
 An environment is the moving-obstacle noise of one evaluation, named by a 63-bit seed. Every
 seed of the study is drawn the same way, from ``SeedSequence(entropy, spawn_key=(tag, index))``
@@ -11,7 +11,10 @@ training    ``GEN``   the run's spec seed  the GA's per-generation environments
 tuning      ``TUN``   ``STUDY_SEED``       choosing our GA settings and the hand-coded
                                            baseline's thresholds
 selection   ``SEL``   ``STUDY_SEED``       choosing which evolved organiser to report
-validation  ``VAL``   ``STUDY_SEED``       the reported numbers
+validation  ``VAL``   ``STUDY_SEED``       the reported numbers (first and second edition)
+broad       ``VBR``   ``STUDY_SEED``       the broader validation (third edition): fresh
+                                           environments no earlier edition used, start
+                                           poses drawn per episode
 =========== ========= =================== ============================================
 
 Two seeds of different streams come from different SeedSequence inputs (their spawn keys differ
@@ -32,7 +35,7 @@ import numpy as np
 
 from core.rng import STREAM_GENERATION, STREAM_VALIDATION, generation_seed, validation_seed
 
-Stream = Literal["training", "tuning", "selection", "validation"]
+Stream = Literal["training", "tuning", "selection", "validation", "broad_validation"]
 
 #: The purpose tag of each stream: the first spawn-key word of its SeedSequence.
 STREAM_TAGS: dict[Stream, int] = {
@@ -40,6 +43,7 @@ STREAM_TAGS: dict[Stream, int] = {
     "tuning": 0x54554E,  # "TUN"
     "selection": 0x53454C,  # "SEL"
     "validation": STREAM_VALIDATION,  # "VAL"
+    "broad_validation": 0x564252,  # "VBR"
 }
 
 #: Entropy of the tuning, selection and validation streams (and the random baseline); it is
@@ -74,6 +78,14 @@ def selection_seeds(episodes: int) -> list[int]:
 def validation_seeds(episodes: int) -> list[int]:
     """The first edition's validation environments (`core.rng.validation_seed`)."""
     return [validation_seed(STUDY_SEED, k) for k in range(episodes)]
+
+
+def broad_validation_seeds(episodes: int) -> list[int]:
+    """The broader validation's environments (third edition): a stream of their own, so no
+    episode is one that the first and second editions validated on (`validation_seeds`), nor
+    a tuning, selection or training one. Evaluate them under `evaluation.start_poses:
+    drawn` (`core.study.validation.broad_validation_spec`) for start poses drawn per episode."""
+    return stream_seeds("broad_validation", episodes)
 
 
 def training_seeds(run_seed: int, generations: int) -> list[int]:

@@ -1,4 +1,5 @@
-"""The four environment streams (training, tuning, selection, validation) never mix."""
+"""The environment streams (training, tuning, selection, validation, broad validation) never
+mix."""
 
 from __future__ import annotations
 
@@ -15,8 +16,12 @@ from core.study.validation import validation_seeds as first_edition_validation_s
 def test_each_stream_has_a_purpose_tag_of_its_own_unlike_every_other_stream_of_umevo() -> None:
     tags = list(env.STREAM_TAGS.values())
     assert len(set(tags)) == len(tags)
-    others = {rng.STREAM_ENVIRONMENT, rng.STREAM_ROBOT, rng.STREAM_BASELINE}
-    assert not others & {env.STREAM_TAGS["tuning"], env.STREAM_TAGS["selection"]}
+    others = {rng.STREAM_ENVIRONMENT, rng.STREAM_ROBOT, rng.STREAM_BASELINE, rng.STREAM_STARTS}
+    assert not others & {
+        env.STREAM_TAGS["tuning"],
+        env.STREAM_TAGS["selection"],
+        env.STREAM_TAGS["broad_validation"],
+    }
 
 
 def test_seeds_of_different_streams_come_from_different_seed_sequence_inputs() -> None:
@@ -48,8 +53,19 @@ def test_no_seed_of_one_stream_equals_a_seed_of_another_over_the_full_study() ->
         "tuning": set(env.tuning_seeds(500)),
         "selection": set(env.selection_seeds(500)),
         "validation": set(env.validation_seeds(500)),
+        "broad validation": set(env.broad_validation_seeds(500)),
     }
     for (name_a, a), (name_b, b) in itertools.combinations(streams.items(), 2):
         assert not a & b, f"{name_a} and {name_b} share an environment"
     assert all(0 <= s < 2**63 for s in set().union(*streams.values()))
     assert len(streams["tuning"]) == 500  # no repeats within a stream either
+    assert len(streams["broad validation"]) == 500
+
+
+def test_the_broad_validation_shares_no_episode_with_any_earlier_editions_validation() -> None:
+    # The first and second editions validated on VAL episodes 0..19 (full) and 0..7
+    # (reduced); the third edition's broad validation draws from a stream of its own.
+    earlier = set(first_edition_validation_seeds(env.STUDY_SEED, 1000))
+    broad = env.broad_validation_seeds(1000)
+    assert not earlier & set(broad)
+    assert broad[:50] == env.stream_seeds("broad_validation", 50)
