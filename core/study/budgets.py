@@ -56,6 +56,9 @@ class Budget:
     # environments against the hand-coded organiser (0: not measured).
     reach_every: int = 0
     tuning: TuningBudget | None = None
+    # The deaths analysis (data.json `deaths`, server/study/deaths.py) on this many broader-
+    # validation episodes (0: not made; the first and second editions have none).
+    deaths_episodes: int = 0
 
     def describe(self) -> dict[str, Any]:
         out = {
@@ -73,16 +76,20 @@ class Budget:
         }
         if self.edition == 1:
             return out  # the first edition's data.json, unchanged
-        return out | {
-            "edition": self.edition,
-            "selection_candidates": self.selection_candidates,
-            "selection_generations": self.selection_generations,
-            "selection_episodes": self.selection_episodes,
-            "baseline_tuning_episodes": self.baseline_tuning_episodes,
-            "seeded_seeds": list(self.seeded_seeds),
-            "reach_every": self.reach_every,
-            "tuning": asdict(self.tuning) if self.tuning else None,
-        }
+        return (
+            out
+            | {
+                "edition": self.edition,
+                "selection_candidates": self.selection_candidates,
+                "selection_generations": self.selection_generations,
+                "selection_episodes": self.selection_episodes,
+                "baseline_tuning_episodes": self.baseline_tuning_episodes,
+                "seeded_seeds": list(self.seeded_seeds),
+                "reach_every": self.reach_every,
+                "tuning": asdict(self.tuning) if self.tuning else None,
+            }
+            | ({"deaths_episodes": self.deaths_episodes} if self.deaths_episodes else {})
+        )
 
 
 FIRST_EDITION_BUDGETS: dict[BudgetName, Budget] = {

@@ -7,7 +7,8 @@ when killed, from which sector, and how long they had been warned. `compare` tes
 survival by the log-rank test (scipy.stats.logrank; effect: the difference in restricted mean
 survival time), the distributions of cause, behaviour, motion and sector at death by a
 permutation chi-square test (effect: Cramer's V), the share of warned kills by Fisher's exact
-test (effect: the odds ratio), Holm-corrected across the family. Each robot copy counts as
+test (statistic: the odds ratio; effect: the difference in shares), Holm-corrected across the
+family. Each robot copy counts as
 one observation; copies of one organiser share its rule and an episode's obstacles, so where
 a group holds several organisers `per_organiser_survival` also tests their survival shares
 against the other group's single value (Wilcoxon signed-rank), organisers as the unit.
@@ -22,10 +23,11 @@ from typing import Any
 import numpy as np
 from scipy import stats
 
-from core.study.deaths import CAUSES, MOTIONS, SECTORS, Death, Lives
+from core.study.deaths import CAUSES, MOTIONS, SECTORS, WARNING_WINDOW_S, Death, Lives
 from core.study.statistics import holm
 
 PERMUTATIONS = 9999
+WARNED = f"warned within {WARNING_WINDOW_S:g} s"
 ALPHA = 0.05
 
 
@@ -121,7 +123,7 @@ def lives_record(lives: Lives) -> dict[str, Any]:
     return {
         "end_s": [float(t) for t in lives.time_s],
         "cause": list(lives.cause),
-        "survival": 1.0 - float(lives.died.mean()),
+        "survival": float((~lives.died).mean()),
     }
 
 
@@ -169,7 +171,7 @@ def compare(a: Lives, b: Lives, behaviours: Sequence[str], seed: int) -> list[di
             "test": "log-rank",
             "statistic": float(result.statistic),
             "p": float(result.pvalue),
-            "effect_name": "difference in restricted mean survival time (s), a - b",
+            "effect_name": "difference in restricted mean survival time (s)",  # a - b
             "effect": km_a["rmst_s"] - km_b["rmst_s"],
             "survival_at_end": [km_a["at_end"], km_b["at_end"]],
         })  # fmt: skip
@@ -177,20 +179,23 @@ def compare(a: Lives, b: Lives, behaviours: Sequence[str], seed: int) -> list[di
     for key in ("cause", "behaviour", "motion", "sector"):
         records.append(_contingency(f"{key} at death", sa[key], sb[key], rng))
     hits_a, hits_b = sa["collisions"], sb["collisions"]
-    if hits_a and hits_b:
-        table = [[sa["warned"], hits_a - sa["warned"]], [sb["warned"], hits_b - sb["warned"]]]
+    table = [[sa["warned"], hits_a - sa["warned"]], [sb["warned"], hits_b - sb["warned"]]]
+    if not (hits_a and hits_b):
+        records.append(_untestable(WARNED, "a group without collisions"))
+    elif min(table[0][0] + table[1][0], table[0][1] + table[1][1]) == 0:
+        records.append(_untestable(WARNED, "all collisions of both groups alike"))
+    else:
         result = stats.fisher_exact(table)
+        odds = float(result.statistic)
         records.append({
-            "what": "warned within 0.2 s",
+            "what": WARNED,
             "test": "Fisher exact",
             "table": table,
-            "statistic": float(result.statistic),
+            "statistic": odds if np.isfinite(odds) else None,  # the odds ratio; None: infinite
             "p": float(result.pvalue),
-            "effect_name": "odds ratio",
-            "effect": float(result.statistic),
+            "effect_name": "difference in the share warned, a - b",
+            "effect": sa["warned"] / hits_a - sb["warned"] / hits_b,
         })  # fmt: skip
-    else:
-        records.append(_untestable("warned within 0.2 s", "a group without collisions"))
     tested = [r for r in records if r["p"] is not None]
     for record, adjusted in zip(tested, holm([r["p"] for r in tested]), strict=True):
         record["p_holm"] = adjusted
@@ -198,13 +203,11 @@ def compare(a: Lives, b: Lives, behaviours: Sequence[str], seed: int) -> list[di
     return records
 
 
-def per_organiser_survival(organisers: Sequence[Lives], reference: Lives) -> dict[str, Any]:
-    """The survival share of each organiser of a group against one reference organiser's:
-    Wilcoxon signed-rank of the differences (organisers the unit), rank-biserial r."""
-    shares = [1.0 - float(x.died.mean()) for x in organisers]
-    value = 1.0 - float(reference.died.mean())
-    d = np.asarray(shares) - value
-    out: dict[str, Any] = {"shares": shares, "reference": value}
+def signed_rank_against(values: Sequence[float], reference: float) -> dict[str, Any]:
+    """Two-sided Wilcoxon signed-rank test of values' differences from one fixed value
+    (organisers the unit), with the rank-biserial r (positive: values above the reference)."""
+    d = np.asarray(values, dtype=np.float64) - reference
+    out: dict[str, Any] = {"values": [float(v) for v in values], "reference": float(reference)}
     nonzero = d[d != 0]
     if nonzero.size == 0:
         return out | {"test": None, "statistic": None, "p": None, "reason": "no difference"}
@@ -213,8 +216,17 @@ def per_organiser_survival(organisers: Sequence[Lives], reference: Lives) -> dic
     plus, total = float(ranks[nonzero > 0].sum()), float(ranks.sum())
     return out | {
         "test": "Wilcoxon signed-rank",
+        "n": int(d.size),
         "statistic": float(result.statistic),
         "p": float(result.pvalue),
         "effect_name": "rank-biserial r",
         "effect": (2 * plus - total) / total,
+        "median_difference": float(np.median(d)),
     }
+
+
+def per_organiser_survival(organisers: Sequence[Lives], reference: Lives) -> dict[str, Any]:
+    """The survival share of each organiser of a group against one reference organiser's
+    (`signed_rank_against`)."""
+    shares = [float((~x.died).mean()) for x in organisers]
+    return signed_rank_against(shares, float((~reference.died).mean()))

@@ -14,6 +14,7 @@ import numpy as np
 
 from core.evaluation.evaluate import evaluate
 from core.rng import validation_seed
+from core.sim.arena import Arena
 from core.sim.env import RUNNING
 from core.spec import ExperimentSpec
 
@@ -65,3 +66,15 @@ def validate(spec: ExperimentSpec, chromosomes: np.ndarray, seeds: list[int]) ->
         behaviour_share=np.stack([r.behaviour_share for r in results], axis=1),
         behaviours=results[0].behaviours,
     )
+
+
+def broad_validation_spec(spec: ExperimentSpec, arena: Arena | None = None) -> ExperimentSpec:
+    """`spec` for the broader validation (third edition): start poses drawn per episode from
+    its seed (`evaluation.start_poses: drawn`), in `arena` if given (e.g. the held-out one,
+    `core.sim.arena.held_out_arena`), else in the spec's own. Evaluate it on
+    `core.study.environments.broad_validation_seeds`."""
+    evaluation = spec.evaluation.model_copy(update={"start_poses": "drawn"})
+    update: dict[str, object] = {"evaluation": evaluation}
+    if arena is not None:
+        update["arena"] = arena
+    return ExperimentSpec.model_validate(spec.model_dump() | update)

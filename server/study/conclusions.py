@@ -9,6 +9,7 @@ from __future__ import annotations
 
 from typing import Any
 
+from server.study.deaths import deaths_conclusion, deaths_text
 from server.study.markdown import num, pct
 from server.study.prose import USED, main_cause
 from server.study.verdicts import (
@@ -88,8 +89,7 @@ def _basic_results(data: dict[str, Any]) -> str:
         f"Their robots survive {survival} "
         f"of validation evaluations (95 % interval); the most common end is "
         f"{main_cause(data)}. The hand-coded organiser's robots survive {pct(hand['survival'])}, "
-        f"and {pct(hand['collision_moving'])} of them are struck by moving obstacles, which in "
-        "this model do not see the robot."
+        f"and {pct(hand['collision_moving'])} of them are struck by moving obstacles."
     )
     return " ".join(lines)
 
@@ -198,6 +198,7 @@ def _search_results(data: dict[str, Any]) -> str:
 def results_text(data: dict[str, Any]) -> str:
     parts = [
         _basic_results(data),
+        deaths_text(data),
         _search_results(data),
         _measures_results(data),
         _generality_results(data),
@@ -295,11 +296,9 @@ def _plateau(data: dict[str, Any]) -> str:
     )
     if decided(seeded) == NONE and reached * 2 > of:
         return (
-            f"Why not beyond the designer: {found}, and a population seeded with the hand-coded "
-            "organiser ends with no detectable difference from it; the search reaches the "
-            "designer's level and keeps it but, at this budget, finds no organiser detectably "
-            "better: the evidence is of a plateau at the designer's rule, not of a search "
-            "that cannot get there."
+            f"Whether the search reaches the designer: {found}, and a population seeded with "
+            "the hand-coded organiser ends with no detectable difference from it. Neither says "
+            "whether longer runs would go beyond the designer's level."
         )
     if decided(seeded) == HIGHER:
         return (
@@ -365,6 +364,7 @@ def conclusion_text(data: dict[str, Any]) -> str:
         _seeded_conclusion(data),
         _plateau(data),
         _generality_conclusion(data),
+        deaths_conclusion(data),
     ]
     weak = []
     survival = data["statistics"]["intervals"]["basic/I"]["survival"]

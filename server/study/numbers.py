@@ -41,6 +41,7 @@ from core.study.plan import (
 from core.study.validation import Validation, validate, validation_seeds
 from core.um.encoding import scaled_variable_legend
 from core.um.genome import render_abstract_variables
+from server.study.deaths import deaths_numbers
 from server.study.runner import RunResult
 from server.study.search_numbers import (
     hand_coded_score,
@@ -218,6 +219,14 @@ def study_numbers(
     }
     if second:
         data |= _second_edition(budget, inputs, runs, configs, reach_rows, rule, layout_of=results)
+    if budget.deaths_episodes and "basic/I" in by_config:
+        basic = by_config["basic/I"]
+        data["deaths"] = deaths_numbers(
+            basic[0].run.spec,
+            {r.run.key: reported_genes[r.run.key] for r in basic},
+            hand_coded_chromosome(genome_layout(basic[0].run.spec.organiser), rule),
+            budget.deaths_episodes,
+        )
     analysed = _analysed_run(results, runs)
     genes = reported_genes[analysed.run.key]
     traces = [replay(analysed.run.spec, genes, s) for s in seeds[:ANALYSIS_EPISODES]]

@@ -66,9 +66,8 @@ def behaviour_story(a: dict[str, Any]) -> str:
             lines.append(
                 f"Scouting ({scout['code']}) runs {pct(scout['share'])} of the time, chosen "
                 f"with the front sensors at {num(scout['front'], 3)} on average against "
-                f"{num(task['front'], 3)} during the task: the GA uses scouting's rotation on "
-                "the spot to turn away from what is ahead, as an avoidance behaviour of its "
-                "own making."
+                f"{num(task['front'], 3)} during the task: the organiser runs scouting, a "
+                "rotation on the spot, when something is ahead."
             )
         elif task is not None and scout["rear"] > 2 * task["rear"] + 0.01:
             lines.append(
@@ -90,9 +89,7 @@ def behaviour_story(a: dict[str, Any]) -> str:
         if sum(s["count"] for s in pair) > 0.5 * sum(s["count"] for s in a["switches"]):
             lines.append(
                 f"Most switches go back and forth between {top['source']} and {top['target']} "
-                f"({sum(s['count'] for s in pair)} times in {a['episodes']} episodes): the "
-                "organiser alternates the two, often step by step, mixing their effects into "
-                "something neither behaviour does on its own."
+                f"({sum(s['count'] for s in pair)} times in {a['episodes']} episodes)."
             )
     return " ".join(lines)
 

@@ -175,7 +175,8 @@ def test_a_tie_with_the_designer_says_whether_the_search_reaches_and_keeps_its_l
     data["reach"] |= {"reached": 5, "of": 6, "median_generations_to_reach": 40.0}
     plateau = conclusion(render_markdown(data))
     assert "5 of 6 runs from random reached" in plateau and "(median generation 40)" in plateau
-    assert "evidence is of a plateau at the designer's rule" in plateau
+    assert "ends with no detectable difference from it" in plateau
+    assert "plateau" not in plateau  # a tie and a search that reaches it show no plateau
     data["reach"] |= {"reached": 1, "of": 6}
     unreached = conclusion(render_markdown(data))
     assert "does not reliably reach the designer's level" in unreached

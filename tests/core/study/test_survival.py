@@ -135,6 +135,8 @@ def test_per_organiser_survival_tests_each_organisers_share_against_the_referenc
     ]
     reference = _lives([(HORIZON, "survived")] * 10)
     out = per_organiser_survival(organisers, reference)
-    assert out["reference"] == 1.0 and out["shares"][0] == pytest.approx(0.9)
+    assert out["reference"] == 1.0 and out["values"][0] == pytest.approx(0.9)
     assert out["test"] == "Wilcoxon signed-rank" and out["p"] < 0.01 and out["effect"] == -1.0
     assert pooled(organisers).time_s.size == 100
+    same = per_organiser_survival([reference, reference], reference)
+    assert same["p"] is None and same["reason"] == "no difference"
