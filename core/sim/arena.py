@@ -267,7 +267,7 @@ def default_arena() -> Arena:
 
 
 def held_out_arena() -> Arena:
-    """The held-out arena variant (core/sim/arenas/held_out.json, docs/MODEL.md sect. 12.2):
+    """The held-out arena variant (core/sim/arenas/held_out.json, docs/MODEL.md sect. 6):
     the default arena's size, walls and numbers of start poses, other stationary obstacles;
     used for validation only, never for training, tuning or selection."""
     return builtin_arena("held_out")

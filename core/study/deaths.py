@@ -7,7 +7,7 @@ copies' fitness and endings equal `evaluate`'s bit for bit, which `trace_lives` 
 geometric readings of a trace (`bearing_deg`, `sector`, `warning`, `motion`) are pure
 functions of arrays, so they are tested on constructed cases.
 
-Conventions (docs/MODEL.md sect. 12.2):
+Conventions (docs/MODEL.md sect. 12.3):
 
 - *bearing*: the direction of the killer from the robot's centre, relative to its heading at
   the kill, in degrees in (-180, 180], positive to the robot's left; the killer's point is the
@@ -170,18 +170,10 @@ def death_of(spec: ExperimentSpec, trace: Trace, episode: int, copy: int) -> Dea
         trace.dt_s,
         world_for(spec).robot.wheel_base_m / 2.0,
     )
-    common = {
-        "episode": episode,
-        "copy": copy,
-        "step": step,
-        "time_s": step * trace.dt_s,
-        "behaviour": behaviours[int(trace.active[copy, step - 1])],
-        "motion": how,
-    }
+    behaviour = behaviours[int(trace.active[copy, step - 1])]
     if code == BATTERY_DEPLETED:
-        return Death(
-            cause="battery", bearing_deg=None, sector=None, warning_s=None, warned=None, **common
-        )
+        return Death(episode, copy, step, step * trace.dt_s, "battery", behaviour, how,
+                     None, None, None, None)  # fmt: skip
     if code == COLLIDED_MOVING_OBSTACLE:
         movers = trace.moving_obstacles[step, :, :2]
         k = int(np.argmin(np.hypot(movers[:, 0] - x, movers[:, 1] - y)))
@@ -191,12 +183,17 @@ def death_of(spec: ExperimentSpec, trace: Trace, episode: int, copy: int) -> Dea
     bearing = bearing_deg(x, y, heading, px, py)
     warned_s, warned = warning(trace.sensors[copy, :step], trace.dt_s)
     return Death(
+        episode=episode,
+        copy=copy,
+        step=step,
+        time_s=step * trace.dt_s,
         cause=cause,
+        behaviour=behaviour,
+        motion=how,
         bearing_deg=bearing,
         sector=sector(bearing),
         warning_s=warned_s,
         warned=warned,
-        **common,
     )
 
 

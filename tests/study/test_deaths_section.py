@@ -4,15 +4,13 @@ plain JSON, and the report's sentences about deaths carry its numbers and tests.
 from __future__ import annotations
 
 import json
-from dataclasses import replace
-
 import numpy as np
 import pytest
 
 from core.evaluation.organiser import genome_layout
 from core.spec import ExperimentSpec
 from core.study.baselines import hand_coded_chromosome
-from core.study.budgets import BUDGETS
+from core.study.budgets import budget_for
 from core.study.environments import broad_validation_seeds
 from core.study.validation import broad_validation_spec, validate
 from server.study.deaths import deaths_numbers, deaths_text
@@ -83,6 +81,9 @@ def test_the_report_writes_the_deaths_paragraph_in_its_results_only_with_the_sec
     assert deaths_text({"deaths": section}) in results.split("## Conclusion")[0]
 
 
-def test_only_a_budget_that_asks_for_deaths_records_their_episodes() -> None:
-    assert "deaths_episodes" not in BUDGETS["full"].describe()
-    assert replace(BUDGETS["full"], deaths_episodes=50).describe()["deaths_episodes"] == 50
+def test_only_the_third_edition_asks_for_deaths_on_fifty_broad_validation_episodes() -> None:
+    for edition in (1, 2):
+        budget = budget_for("full", edition)
+        assert budget.deaths_episodes == 0 and "deaths_episodes" not in budget.describe()
+    assert budget_for("full", 3).describe()["deaths_episodes"] == 50
+    assert budget_for("reduced", 3).deaths_episodes > 0
