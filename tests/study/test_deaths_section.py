@@ -4,6 +4,7 @@ plain JSON, and the report's sentences about deaths carry its numbers and tests.
 from __future__ import annotations
 
 import json
+
 import numpy as np
 import pytest
 
