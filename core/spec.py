@@ -112,9 +112,11 @@ class EvaluationSpec(SpecModel):
     )
     start_poses: Literal["arena", "drawn"] = Field(
         default="arena",
+        exclude_if=lambda value: value == "arena",
         description="where the copies start: the arena's robot_starts, the same in every "
-        "episode ('arena', the default), or poses drawn per episode from its seed anywhere in "
-        "free space ('drawn', core/sim/starts.py; the third edition's broader validation)",
+        "episode ('arena', the default; the field is then left out of the spec's dump), or "
+        "poses drawn per episode from its seed anywhere in free space ('drawn', "
+        "core/sim/starts.py; the third edition's broader validation)",
     )
 
 

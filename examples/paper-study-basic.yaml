@@ -25,7 +25,6 @@ evaluation:
   charging: at_rest
   task_credit: own_motion
   kernel: 1
-  start_poses: arena
 ga:
   population_size: 100
   generations: 500

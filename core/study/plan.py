@@ -114,14 +114,10 @@ def spec_digest(spec: ExperimentSpec) -> str:
 
     A spec on kernel 1 is digested without `evaluation.kernel`: its runs were submitted
     before the field existed, under keys of the dump without it (migration 0009 then wrote
-    `kernel: 1` into their stored specs), so an interrupted study still finds them. Likewise
-    `evaluation.start_poses` at its default `arena`: the runs kept in docs/results/*/runs
-    were keyed before the field existed."""
+    `kernel: 1` into their stored specs), so an interrupted study still finds them."""
     dump = spec.model_dump(mode="json")
     if dump["evaluation"].get("kernel") == 1:
         del dump["evaluation"]["kernel"]
-    if dump["evaluation"].get("start_poses") == "arena":
-        del dump["evaluation"]["start_poses"]  # the default, digested as before it existed
     return hashlib.sha256(json.dumps(dump, sort_keys=True).encode()).hexdigest()[:16]
 
 

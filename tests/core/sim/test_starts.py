@@ -101,23 +101,16 @@ def test_drawn_start_poses_allow_more_copies_than_the_arena_has_starts() -> None
         ExperimentSpec(evaluation={"copies": 12, "steps": 10})
 
 
-def test_the_default_start_poses_leave_every_study_runs_digest_as_before() -> None:
+def test_the_default_start_poses_leave_every_spec_dump_and_study_digest_as_before() -> None:
     run = study_plan(BUDGETS["reduced"])[0]
-    dump = run.spec.model_dump(mode="json")
-    assert dump["evaluation"]["start_poses"] == "arena"
+    assert "start_poses" not in run.spec.model_dump(mode="json")["evaluation"]
     drawn = run.spec.model_copy(
         update={"evaluation": run.spec.evaluation.model_copy(update={"start_poses": "drawn"})}
     )
+    assert drawn.model_dump(mode="json")["evaluation"]["start_poses"] == "drawn"
     assert spec_digest(drawn) != spec_digest(run.spec)
-    # the digest of the dump without the field: what the kept runs of docs/results were keyed on
-    import hashlib
-    import json
-
-    del dump["evaluation"]["start_poses"]
-    if dump["evaluation"].get("kernel") == 1:
-        del dump["evaluation"]["kernel"]
-    expected = hashlib.sha256(json.dumps(dump, sort_keys=True).encode()).hexdigest()[:16]
-    assert spec_digest(run.spec) == expected
+    again = ExperimentSpec.model_validate(drawn.model_dump(mode="json"))
+    assert again == drawn and again.evaluation.start_poses == "drawn"
 
 
 def test_the_held_out_arena_is_a_built_in_arena_unlike_the_default_and_used_by_no_study_run() -> (

@@ -35,13 +35,10 @@ def umevo(*args: str) -> subprocess.CompletedProcess[str]:
 
 def digest(spec_json: dict[str, Any]) -> str:
     """The digest a study run's idempotency key carries (core.study.plan.spec_digest): of
-    the full dump, without `evaluation.kernel` on kernel 1 and without `evaluation.start_poses`
-    at its default (the keys they had before those fields existed)."""
+    the full dump, without `evaluation.kernel` on kernel 1 (the key it had before)."""
     dump = json.loads(json.dumps(spec_json))
     if dump["evaluation"].get("kernel") == 1:
         del dump["evaluation"]["kernel"]
-    if dump["evaluation"].get("start_poses") == "arena":
-        del dump["evaluation"]["start_poses"]
     return hashlib.sha256(json.dumps(dump, sort_keys=True).encode()).hexdigest()[:16]
 
 
