@@ -74,6 +74,7 @@ class Coordinator(Rollbacks):
         """
         if self._predecessors:
             self._take_over()
+        self._reopen_caught()  # completed runs a caught identity contributed to (`reopen`)
         now = time.monotonic()
         if only is not None:
             candidates = [only]

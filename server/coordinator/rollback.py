@@ -24,16 +24,18 @@ import time
 import numpy as np
 
 from core.evaluation.evaluate import evaluate
-from core.evaluation.organiser import genome_layout
-from core.ga import GAState, initial_state, tell
 from core.rng import generation_seed
 from core.spec import ExperimentSpec
 from server.coordinator.boundary import GenerationBoundary, Told
+from server.coordinator.history import state_before
 from server.coordinator.intake import LastResults
+from server.coordinator.reopen import reopen_tainted
 from server.coordinator.state import Active
 from server.coordinator.trust import Sender
-from server.storage import BestSoFar, ExperimentRecord, Storage
+from server.storage import ExperimentRecord
 from server.storage.records import VERIFICATION_FAILED
+
+__all__ = ["IdentityCaught", "Rollbacks", "state_before"]
 
 log = logging.getLogger(__name__)
 
@@ -42,24 +44,10 @@ class IdentityCaught(Exception):  # noqa: N818
     """An elite's stored fitness did not reproduce: its identity is quarantined."""
 
 
-def state_before(
-    storage: Storage, experiment_id: str, spec: ExperimentSpec, generation: int
-) -> tuple[GAState, BestSoFar | None]:
-    """The GA state before ``generation`` and the experiment's best individual by then, as the
-    coordinator had them: generations 0..generation-1 told again from storage."""
-    state = initial_state(spec.ga, genome_layout(spec.organiser).n_genes, spec.seed)
-    best: BestSoFar | None = None
-    for g in range(generation):
-        fitness = storage.get_fitness(experiment_id, g)
-        state = tell(spec.ga, state, storage.get_chromosomes(experiment_id, g), fitness)
-        index = int(np.argmax(fitness))
-        if best is None or fitness[index] > best.fitness:
-            best = BestSoFar(float(fitness[index]), g, index)
-    return state, best
-
-
 class Rollbacks(GenerationBoundary):
     """Checks elites at the boundary and rolls experiments back (module docstring)."""
+
+    _reopened_version = -1  # the quarantine version `_reopen_caught` last acted on
 
     def _tell(
         self,
@@ -158,6 +146,18 @@ class Rollbacks(GenerationBoundary):
                 if identity is not None:
                     senders[individual.index] = Sender(identity.name, identity.id)
         return senders
+
+    def _reopen_caught(self) -> None:
+        """Reopen the completed experiments that used a caught identity's results unverified,
+        whenever the quarantined identities changed (`reopen`; once at start as well)."""
+        if self._verifier is None:
+            return
+        version = self._verifier.identities.refreshed_version()
+        if version == self._reopened_version:
+            return
+        if reopen_tainted(self.storage):
+            self._next_scan = 0.0  # pick them up at once
+        self._reopened_version = version
 
     def _rolled_back(self, experiment: ExperimentRecord) -> ExperimentRecord:
         """The experiment as stored after rolling it back to its first generation that holds

@@ -524,11 +524,22 @@ class Storage(abc.ABC):
         best: BestSoFar | None,
         identity: str,
         reason: str,
+        *,
+        reopen: bool = False,
     ) -> Rollback:
         """In one transaction: delete the experiment's generations from ``from_generation``
         on (individuals, tasks, provenance, ...; refusals and quarantines stay), set its
         current generation to ``from_generation`` with ``ga_state`` and ``best`` (both as
-        they were after ``from_generation - 1``), and record the rollback."""
+        they were after ``from_generation - 1``), and record the rollback.
+
+        ``reopen``: the experiment must be completed (else ``Conflict``, nothing changed); it
+        goes back to queued (its lease and finish time cleared), so that a coordinator
+        computes it again, and the rollback is recorded as ``reopened``."""
+
+    @abc.abstractmethod
+    def tainted_completed(self, *, limit: int = 100) -> tuple[str, ...]:
+        """Ids of completed experiments (at most ``limit``, in id order) that stored values
+        of a quarantined identity unverified: the ones to reopen (`roll_back`)."""
 
     @abc.abstractmethod
     def rollbacks(self, experiment_id: str) -> tuple[Rollback, ...]:

@@ -10,6 +10,7 @@ from datetime import UTC, datetime
 
 from sqlalchemy import (
     BigInteger,
+    Boolean,
     CheckConstraint,
     DateTime,
     Dialect,
@@ -23,6 +24,7 @@ from sqlalchemy import (
     String,
     Text,
     TypeDecorator,
+    false,
 )
 from sqlalchemy.orm import DeclarativeBase, Mapped, mapped_column
 
@@ -275,6 +277,24 @@ class RollbackRow(Base):
     identity: Mapped[str] = mapped_column(String(NAME_LENGTH))
     reason: Mapped[str] = mapped_column(Text)
     created_at: Mapped[datetime] = mapped_column(UTCDateTime())
+    # The experiment had completed and was reopened to compute those generations again
+    # (migration 0010).
+    reopened: Mapped[bool] = mapped_column(Boolean, server_default=false())
+
+
+class RejectionOverflowRow(Base):
+    """Refusals counted but not stored as rows of their own, past the caps on what one
+    experiment and one worker name may store (migration 0010): per experiment, worker name
+    (the name if it has rows stored, else ``""``: every other name) and kind."""
+
+    __tablename__ = "rejection_overflow"
+
+    experiment_id: Mapped[str] = mapped_column(
+        String(ID_LENGTH), ForeignKey("experiments.id"), primary_key=True
+    )
+    worker: Mapped[str] = mapped_column(String(NAME_LENGTH), primary_key=True)
+    kind: Mapped[str] = mapped_column(String(KIND_LENGTH), primary_key=True)
+    count: Mapped[int] = mapped_column(Integer)
 
 
 # -- sweeps, tags, notes and archiving (migration 0006) ----------------------------------------

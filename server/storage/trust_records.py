@@ -62,3 +62,4 @@ class Rollback:
     identity: str
     reason: str
     created_at: datetime
+    reopened: bool = False  # the experiment had completed, and was reopened for it

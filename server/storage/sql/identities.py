@@ -19,11 +19,12 @@ from server.storage.errors import Conflict, NotFound
 from server.storage.models import (
     NAME_LENGTH,
     Base,
+    ExperimentRow,
     ProvenanceRow,
     RollbackRow,
     WorkerIdentityRow,
 )
-from server.storage.records import BestSoFar, JSONValue
+from server.storage.records import BestSoFar, ExperimentStatus, JSONValue
 from server.storage.retry import retrying
 from server.storage.sql._base import SqlBase, experiment_row, rows_changed
 from server.storage.trust_records import Rollback, Taint, WorkerIdentity
@@ -73,6 +74,7 @@ def _rollback(row: RollbackRow) -> Rollback:
         identity=row.identity,
         reason=row.reason,
         created_at=row.created_at,
+        reopened=bool(row.reopened),
     )
 
 
@@ -204,6 +206,23 @@ class IdentitiesMixin(SqlBase):
             return None
         return Taint(int(row[0]), str(row[1]), str(row[2] or ""))
 
+    @retrying
+    def tainted_completed(self, *, limit: int = 100) -> tuple[str, ...]:
+        query = (
+            select(ProvenanceRow.experiment_id)
+            .join(WorkerIdentityRow, WorkerIdentityRow.id == ProvenanceRow.identity_id)
+            .join(ExperimentRow, ExperimentRow.id == ProvenanceRow.experiment_id)
+            .where(
+                WorkerIdentityRow.quarantined_at.is_not(None),
+                ExperimentRow.status == ExperimentStatus.COMPLETED.value,
+            )
+            .group_by(ProvenanceRow.experiment_id)
+            .order_by(ProvenanceRow.experiment_id)
+            .limit(limit)
+        )
+        with self._read() as session:
+            return tuple(str(row) for row in session.scalars(query))
+
     # -- rollbacks -----------------------------------------------------------------------------
 
     @retrying
@@ -215,10 +234,17 @@ class IdentitiesMixin(SqlBase):
         best: BestSoFar | None,
         identity: str,
         reason: str,
+        *,
+        reopen: bool = False,
     ) -> Rollback:
         state_json = codec.to_json(dict(ga_state), "ga_state")
         with self._write() as session:
             experiment = experiment_row(session, experiment_id, lock=True)
+            if reopen and experiment.status != ExperimentStatus.COMPLETED.value:
+                raise Conflict(
+                    f"experiment {experiment_id} is {experiment.status}, not completed: only a "
+                    "completed experiment is reopened by a rollback"
+                )
             if experiment.current_generation < from_generation:
                 raise Conflict(
                     f"experiment {experiment_id} is at generation "
@@ -246,6 +272,11 @@ class IdentitiesMixin(SqlBase):
             experiment.best_generation = None if best is None else best.generation
             experiment.best_individual = None if best is None else best.index
             experiment.updated_at = self._now()
+            if reopen:  # computed again from from_generation by whichever coordinator
+                experiment.status = ExperimentStatus.QUEUED.value
+                experiment.finished_at = None
+                experiment.lease_owner = None
+                experiment.lease_expires_at = None
             row = RollbackRow(
                 experiment_id=experiment_id,
                 epoch=epoch,
@@ -254,6 +285,7 @@ class IdentitiesMixin(SqlBase):
                 identity=identity[:NAME_LENGTH],
                 reason=reason[:MAX_REASON_LENGTH],
                 created_at=self._now(),
+                reopened=reopen,
             )
             session.add(row)
             session.flush()
