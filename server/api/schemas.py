@@ -39,6 +39,12 @@ class RollbackOut(BaseModel):
     identity: str = Field(description="the worker identity caught")
     reason: str
     at: datetime
+    reopened: bool = Field(
+        default=False,
+        description="the experiment had completed before the identity was caught: it was "
+        "reopened, and completes again once the generations from from_generation are computed "
+        "again",
+    )
 
 
 class ExperimentSummary(BaseModel):

@@ -279,3 +279,21 @@ def test_experiment_page_says_a_rollback_happened_from_which_generation_and_why(
     assert "Rolled back to generation 1 (from 3)" in text
     assert "worker identity 'mallory' was caught (a lie)" in text
     page.screenshot(path=str(screenshots / "rollback.png"), full_page=True)
+
+
+def test_experiment_page_says_a_completed_run_was_reopened_by_its_rollback(
+    page: Any, live_server: LiveServer
+):
+    experiment_id = live_server.submit("reopened", ga={"population_size": 4, "generations": 3})
+    live_server.wait_status(experiment_id, {"completed"})
+    live_server.storage.roll_back(
+        experiment_id, 1, {}, None, "mallory", "caught after it completed", reopen=True
+    )
+
+    page.goto(f"/#/experiments/{experiment_id}")
+    box = page.locator('.rollback-box[data-epoch="1"]')
+    box.wait_for()
+    assert box.get_attribute("data-reopened") == "true"
+    assert "The completed run was reopened: Rolled back to generation 1 (from 3)" in (
+        box.inner_text()
+    )

@@ -213,6 +213,7 @@ def detail(storage: Storage, record: ExperimentRecord) -> ExperimentDetail:
                 identity=r.identity,
                 reason=r.reason,
                 at=r.created_at,
+                reopened=r.reopened,
             )
             for r in storage.rollbacks(record.id)
         ],

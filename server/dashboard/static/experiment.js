@@ -152,8 +152,9 @@ export function mount(root, id) {
     );
     if (exp.error) stats.append(errorBox({ message: exp.error }, { title: "The experiment failed" }));
     for (const r of exp.rollbacks || []) {
-      stats.append(h("div", { class: "rollback-box", role: "status", "data-epoch": String(r.epoch) },
-        h("strong", {}, `Rolled back to generation ${r.from_generation} (from ${r.reached_generation}), ${dateTime(r.at)}`),
+      const reopened = r.reopened ? "The completed run was reopened: " : "";
+      stats.append(h("div", { class: "rollback-box", role: "status", "data-epoch": String(r.epoch), "data-reopened": String(!!r.reopened) },
+        h("strong", {}, `${reopened}Rolled back to generation ${r.from_generation} (from ${r.reached_generation}), ${dateTime(r.at)}`),
         h("div", {}, r.reason)));
     }
     replace(links,
