@@ -68,7 +68,8 @@ class ExperimentSummary(BaseModel):
 
 class WorkerRejectionsOut(BaseModel):
     worker: str | None = Field(
-        description="the worker name the refused results claimed (null: none could be read)"
+        description="the worker name the refused results claimed (null: none could be read, "
+        "or names past the storage cap, counted together)"
     )
     total: int
     by_reason: dict[str, int] = Field(description="verification, quarantined, invalid")
@@ -88,7 +89,15 @@ class ExperimentDetail(ExperimentSummary):
         description="rejected_results by reason: verification (disproved by re-evaluation), "
         "quarantined (from a quarantined worker), invalid (malformed)"
     )
-    rejected_workers: int = Field(description="distinct worker names with a refused result")
+    rejected_unstored: int = Field(
+        default=0,
+        description="of rejected_results, those counted past the storage caps (1000 per "
+        "experiment, 100 per worker name) without a row of their own",
+    )
+    rejected_workers: int = Field(
+        description="distinct worker names with a refused result stored as a row (names past "
+        "the storage cap are counted together, as a null worker in rejected_by_worker)"
+    )
     rejected_by_worker: list[WorkerRejectionsOut] = Field(
         description="the 20 worker names with the most refused results, most first"
     )

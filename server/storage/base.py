@@ -355,13 +355,23 @@ class Storage(abc.ABC):
         """Count one refused worker result of the batch, with the batch's current dispatch
         attempt, its kind (``records.rejection_kind(reason)``) and the worker it claimed.
 
-        Every call stores a row of its own (twenty forgeries for one batch are twenty), and
-        returns True.
+        Every call is counted (twenty forgeries for one batch are twenty), and returns True;
+        it stores a row of its own while the experiment has fewer than
+        ``rejected_rows_per_experiment`` and the worker name fewer than
+        ``rejected_rows_per_worker``, and past them only moves a counter per experiment,
+        kind and name (the name if it has rows, else one for every other name), so what a
+        hostile worker can make the server store is bounded.
         """
 
     @abc.abstractmethod
     def count_rejected(self, experiment_id: str, *, generation: int | None = None) -> int:
-        """How many results of the experiment (or of one generation) were refused."""
+        """How many results of the experiment were refused (of one generation: how many
+        stored as rows; those past the caps keep no generation)."""
+
+    @abc.abstractmethod
+    def count_rejected_unstored(self, experiment_id: str) -> int:
+        """How many of the experiment's refusals were counted past the caps, without a row
+        (no reason, generation or time kept; `record_rejected`)."""
 
     @abc.abstractmethod
     def rejection_tallies(

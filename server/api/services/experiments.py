@@ -234,6 +234,7 @@ def rejections(storage: Storage, experiment_id: str) -> dict[str, Any]:
     return {
         "rejected_results": sum(by_reason.values()),
         "rejected_by_reason": by_reason,
+        "rejected_unstored": storage.count_rejected_unstored(experiment_id),
         "rejected_workers": workers,
         "rejected_by_worker": [
             WorkerRejectionsOut(worker=t.worker, total=t.total, by_reason=dict(t.by_kind))

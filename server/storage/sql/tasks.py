@@ -9,7 +9,6 @@ from typing import Any
 
 from sqlalchemy import (
     BindParameter,
-    ColumnElement,
     Table,
     and_,
     bindparam,
@@ -19,6 +18,8 @@ from sqlalchemy import (
     select,
     update,
 )
+from sqlalchemy.dialects.postgresql import insert as pg_insert
+from sqlalchemy.dialects.sqlite import insert as sqlite_insert
 
 from server.storage import codec
 from server.storage.errors import NotFound
@@ -27,10 +28,13 @@ from server.storage.models import (
     Base,
     QuarantinedRow,
     RejectedRow,
+    RejectionOverflowRow,
     TaskRow,
 )
 from server.storage.records import (
+    QUARANTINED_WORKER,
     REJECTION_KINDS,
+    VERIFICATION_FAILED,
     Dispatch,
     GenerationStatus,
     QuarantinedWorker,
@@ -50,6 +54,35 @@ from server.storage.sql._base import (
 )
 
 MAX_REASON_LENGTH = 4000
+_OVERFLOW: Table = Base.metadata.tables["rejection_overflow"]
+
+
+def _count_overflow(session: Any, experiment_id: str, worker: str, kind: str) -> None:
+    """One more refusal past the caps, counted under (experiment, worker, kind)."""
+    connection = session.connection()
+    insert = pg_insert if connection.dialect.name == "postgresql" else sqlite_insert
+    statement = insert(_OVERFLOW).values(
+        experiment_id=experiment_id, worker=worker, kind=kind, count=1
+    )
+    connection.execute(
+        statement.on_conflict_do_update(
+            index_elements=["experiment_id", "worker", "kind"],
+            set_={"count": _OVERFLOW.c.count + 1},
+        )
+    )
+
+
+def _overflow_total(session: Any, experiment_id: str) -> int:
+    return int(
+        session.scalar(
+            select(func.coalesce(func.sum(RejectionOverflowRow.count), 0)).where(
+                RejectionOverflowRow.experiment_id == experiment_id
+            )
+        )
+        or 0
+    )
+
+
 _TASKS: Table = Base.metadata.tables["evaluation_tasks"]
 _GENERATIONS: Table = Base.metadata.tables["generations"]
 _OF_GENERATION = (
@@ -176,6 +209,12 @@ class TasksMixin(SqlBase):
 
     # -- rejected worker results ---------------------------------------------------------------
 
+    #: The most refusals of one experiment stored as rows of their own, and of one worker
+    #: name in it; past them a refusal only moves a counter (`RejectionOverflowRow`), so a
+    #: hostile worker cannot make the server store a row per result it pushes.
+    rejected_rows_per_experiment = 1000
+    rejected_rows_per_worker = 100
+
     @retrying
     def record_rejected(
         self,
@@ -186,8 +225,23 @@ class TasksMixin(SqlBase):
         *,
         worker: str | None = None,
     ) -> bool:
+        name = None if worker is None else worker[:NAME_LENGTH]
+        kind = rejection_kind(reason)
         with self._write() as session:
             experiment_row(session, experiment_id)
+            of_experiment = RejectedRow.experiment_id == experiment_id
+            of_worker = RejectedRow.worker.is_(None) if name is None else RejectedRow.worker == name
+            stored, by_worker = session.execute(
+                select(func.count(), func.count().filter(of_worker)).where(of_experiment)
+            ).one()
+            if stored >= self.rejected_rows_per_experiment or (
+                by_worker >= self.rejected_rows_per_worker
+            ):
+                # Counted under the name if it has rows (it is in the tallies), else with
+                # every other name past the cap, and nameless results, under "".
+                key = name if by_worker and name is not None else ""
+                _count_overflow(session, experiment_id, key, kind)
+                return True
             attempt = session.scalar(
                 select(TaskRow.attempts).where(
                     TaskRow.experiment_id == experiment_id,
@@ -201,9 +255,9 @@ class TasksMixin(SqlBase):
                     generation=generation,
                     batch=batch,
                     attempt=attempt or 0,
-                    kind=rejection_kind(reason),
+                    kind=kind,
                     reason=reason[:MAX_REASON_LENGTH],
-                    worker=None if worker is None else worker[:NAME_LENGTH],
+                    worker=name,
                     created_at=self._now(),
                 )
             )
@@ -216,44 +270,49 @@ class TasksMixin(SqlBase):
             query = query.where(RejectedRow.generation == generation)
         with self._read() as session:
             count = session.scalar(query) or 0
+            if generation is None:
+                count += _overflow_total(session, experiment_id)
             if not count:
                 experiment_row(session, experiment_id)
             return count
+
+    @retrying
+    def count_rejected_unstored(self, experiment_id: str) -> int:
+        with self._read() as session:
+            experiment_row(session, experiment_id)
+            return _overflow_total(session, experiment_id)
 
     @retrying
     def rejection_tallies(
         self, experiment_id: str, *, limit: int = 20
     ) -> tuple[int, tuple[RejectionTally, ...]]:
         check_page(limit, 0)
-        per_worker = (
-            select(RejectedRow.worker, func.count().label("n"))
-            .where(RejectedRow.experiment_id == experiment_id)
-            .group_by(RejectedRow.worker)
-        )
         with self._read() as session:
             experiment_row(session, experiment_id)
-            workers = session.scalar(select(func.count()).select_from(per_worker.subquery())) or 0
-            top = session.execute(
-                # Most refused first; by name among equals (None, a nameless result, first).
-                per_worker.order_by(
-                    func.count().desc(), RejectedRow.worker.is_not(None), RejectedRow.worker
-                ).limit(limit)
-            ).all()
-            names = [row.worker for row in top]
-            kinds: dict[str | None, dict[str, int]] = {name: {} for name in names}
-            named = [name for name in names if name is not None]
-            of_top: ColumnElement[bool] = RejectedRow.worker.in_(named) if named else false()
-            if None in kinds:
-                of_top = or_(of_top, RejectedRow.worker.is_(None))
-            rows = session.execute(
+            kinds: dict[str | None, dict[str, int]] = {}
+            stored = session.execute(
                 select(RejectedRow.worker, RejectedRow.kind, func.count())
-                .where(RejectedRow.experiment_id == experiment_id, of_top)
+                .where(RejectedRow.experiment_id == experiment_id)
                 .group_by(RejectedRow.worker, RejectedRow.kind)
             ).all()
-            for name, kind, count in rows:
-                kinds[name][kind] = int(count)
-        tallies = tuple(RejectionTally(name, tuple(sorted(kinds[name].items()))) for name in names)
-        return int(workers), tallies
+            for name, kind, count in stored:
+                kinds.setdefault(name, {})[kind] = int(count)
+            workers = len(kinds)
+            # Past the caps: under their names, or (""; shown as None) every other name.
+            for key, kind, count in session.execute(
+                select(
+                    RejectionOverflowRow.worker,
+                    RejectionOverflowRow.kind,
+                    RejectionOverflowRow.count,
+                ).where(RejectionOverflowRow.experiment_id == experiment_id)
+            ):
+                by_kind = kinds.setdefault(key or None, {})
+                by_kind[kind] = by_kind.get(kind, 0) + int(count)
+        # The rows per experiment are bounded (`rejected_rows_per_experiment`), so are these.
+        tallies = [RejectionTally(name, tuple(sorted(k.items()))) for name, k in kinds.items()]
+        # Most refused first; by name among equals (None first).
+        tallies.sort(key=lambda t: (-t.total, t.worker is not None, t.worker or ""))
+        return workers, tuple(tallies[:limit])
 
     @retrying
     def rejected_results(
@@ -273,20 +332,34 @@ class TasksMixin(SqlBase):
     @retrying
     def count_rejected_total(self, *, reason_prefix: str | None = None) -> int:
         query = select(func.count()).select_from(RejectedRow)
+        overflow = select(func.coalesce(func.sum(RejectionOverflowRow.count), 0))
         if reason_prefix is not None:
             query = query.where(RejectedRow.reason.startswith(reason_prefix, autoescape=True))
+            # Past the caps only the kind is kept: counted where the prefix names a kind.
+            kind = rejection_kind(reason_prefix)
+            exact = {"verification": VERIFICATION_FAILED, "quarantined": QUARANTINED_WORKER}.get(
+                kind
+            ) == reason_prefix
+            overflow = overflow.where(RejectionOverflowRow.kind == kind if exact else false())
         with self._read() as session:
-            return session.scalar(query) or 0
+            return int(session.scalar(query) or 0) + int(session.scalar(overflow) or 0)
 
     @retrying
     def count_rejected_by_kind(self, experiment_id: str | None = None) -> dict[str, int]:
         query = select(RejectedRow.kind, func.count()).group_by(RejectedRow.kind)
         if experiment_id is not None:
             query = query.where(RejectedRow.experiment_id == experiment_id)
+        overflow = select(RejectionOverflowRow.kind, func.sum(RejectionOverflowRow.count)).group_by(
+            RejectionOverflowRow.kind
+        )
+        if experiment_id is not None:
+            overflow = overflow.where(RejectionOverflowRow.experiment_id == experiment_id)
         with self._read() as session:
             if experiment_id is not None:
                 experiment_row(session, experiment_id)
             found = {str(kind): int(count) for kind, count in session.execute(query)}
+            for kind, count in session.execute(overflow):
+                found[str(kind)] = found.get(str(kind), 0) + int(count)
         return {kind: found.pop(kind, 0) for kind in REJECTION_KINDS} | found
 
     # -- quarantined workers -------------------------------------------------------------------

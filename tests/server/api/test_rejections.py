@@ -91,3 +91,41 @@ def test_the_per_worker_breakdown_names_the_twenty_most_refused_and_counts_every
         "by_reason": {"quarantined": 3, "verification": 1},
     }
     assert [w["worker"] for w in named[1:]] == [f"w{k:02d}" for k in range(19)]
+
+
+def test_refusals_past_the_storage_caps_are_still_counted_in_the_api_and_metrics(
+    tmp_path: Path,
+) -> None:
+    url = f"sqlite:///{tmp_path / 'db.sqlite'}"
+    migrate.upgrade(url)
+    storage = SqlStorage.from_url(url)
+    storage.rejected_rows_per_experiment, storage.rejected_rows_per_worker = 8, 3
+    exp = storage.create_experiment(SPEC, SPEC["seed"], SPEC["name"]).id
+    storage.start_generation(exp, 0, seed=1, chromosomes=[[0.0] * 4] * 3, batch_size=3)
+    for _ in range(10):  # one name's flood: 3 rows, 7 counted past its cap
+        storage.record_rejected(exp, 0, 0, "quarantined worker 'm'", worker="m")
+    for k in range(20):  # fresh names: 5 rows, then past the experiment's cap
+        storage.record_rejected(exp, 0, 0, "verification failed: x", worker=f"s{k:02d}")
+
+    app = create_app(Settings(data_dir=tmp_path, api_token="t"), storage=storage)
+    with TestClient(app) as client:
+        got = client.get(f"/experiments/{exp}").json()
+        metrics = client.get("/metrics").text
+
+    assert got["rejected_results"] == 30 and got["rejected_unstored"] == 22
+    assert got["rejected_by_reason"] == {"verification": 20, "quarantined": 10, "invalid": 0}
+    assert got["rejected_workers"] == 6  # m and the five fresh names stored as rows
+    assert got["rejected_by_worker"][0] == {
+        "worker": None,
+        "total": 15,
+        "by_reason": {"verification": 15},
+    }
+    assert got["rejected_by_worker"][1]["worker"] == "m"
+    assert got["rejected_by_worker"][1]["total"] == 10
+    samples = {
+        s.labels["reason"]: s.value
+        for family in text_string_to_metric_families(metrics)
+        for s in family.samples
+        if s.name == "umevo_rejected_results_total"
+    }
+    assert samples == {"verification": 20.0, "quarantined": 10.0, "invalid": 0.0}

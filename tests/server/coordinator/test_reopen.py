@@ -65,7 +65,8 @@ class Deflating(InProcessExecutor):
 def _differs(storage: SqlStorage, experiment_id: str) -> bool:
     stored, reference = stored_run(storage, experiment_id), reference_run(SPEC)
     return len(stored) != len(reference) or any(
-        (a[0] != b[0]).any() or (a[1] != b[1]).any() for a, b in zip(stored, reference)
+        (a[0] != b[0]).any() or (a[1] != b[1]).any()
+        for a, b in zip(stored, reference, strict=False)
     )
 
 

@@ -2,6 +2,9 @@
 
 from __future__ import annotations
 
+from collections.abc import Iterator
+from contextlib import contextmanager
+
 import numpy as np
 import pytest
 from sqlalchemy import func, select
@@ -29,10 +32,22 @@ def _members(n: int) -> list[MemberInput]:
     ]
 
 
+@contextmanager
+def _rows_capped(storage: SqlStorage, *, per_worker: int) -> Iterator[None]:
+    default = storage.rejected_rows_per_worker
+    storage.rejected_rows_per_worker = per_worker
+    try:
+        yield
+    finally:
+        storage.rejected_rows_per_worker = default
+
+
 def _fill(storage: SqlStorage, experiment_id: str) -> None:
     """Rows of the experiment in every table a run and its labels write."""
     storage.start_generation(experiment_id, 0, 7, np.ones((4, 3)), batch_size=2)
     storage.record_rejected(experiment_id, 0, 0, "bad shape", worker="w")
+    with _rows_capped(storage, per_worker=1):  # past the cap: a counter (rejection_overflow)
+        storage.record_rejected(experiment_id, 0, 0, "bad shape", worker="w")
     storage.quarantine_worker(experiment_id, "w", 0, 0, "verification failed")
     results = [EvaluationRecord(index=i, fitness=float(i)) for i in range(4)]
     storage.record_results(experiment_id, 0, results, worker="w")
