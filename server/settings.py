@@ -74,10 +74,13 @@ class Settings(BaseSettings):
         "coordinator re-evaluates; after them the share checked falls with the identity's "
         "record of verified batches, down to verify_rate",
     )
-    worker_auth: Literal["auto", "required"] = Field(
+    worker_auth: Literal["auto", "required", "names"] = Field(
         default="auto",
         description="'required': refuse every RQ result not signed by a worker identity "
-        "(umevo worker-token create); 'auto': required once any identity has been issued",
+        "(umevo worker-token create); 'auto': required unless UMEVO_REDIS_URL names this host "
+        "(loopback or a unix socket: workers of this machine only), and there required once "
+        "any identity has been issued; 'names': take unsigned results under the worker names "
+        "they claim until an identity is issued, wherever Redis is",
     )
     worker_token: SecretStr | None = Field(
         default=None,

@@ -10,12 +10,23 @@ from datetime import UTC, datetime
 from server.coordinator.backoff import Backoff
 from server.coordinator.coordinator import Coordinator, CoordinatorConfig
 from server.coordinator.identity import Identity, claim_identity
+from server.coordinator.redis_host import local
 from server.execution import make_executor
 from server.settings import Settings
 from server.storage import ExperimentStatus, SchemaNotReady, Storage
 
 log = logging.getLogger("umevo.coordinator")
 IDLE_WAIT_S = 0.25
+
+
+def worker_auth(setting: str, redis_url: str | None) -> str:
+    """The coordinator's `trust.Identities` mode for ``UMEVO_WORKER_AUTH`` (docs/RELIABILITY.md,
+    threat model): "required" (every RQ result signed by an issued identity) for "required",
+    and for "auto" whenever Redis may be reached from other machines; "auto" (claimed names
+    until an identity is issued) for "names", and for "auto" with a Redis on this host."""
+    if setting == "names" or (setting == "auto" and redis_url is not None and local(redis_url)):
+        return "auto"
+    return "required"
 
 
 def config_from(settings: Settings) -> CoordinatorConfig:
@@ -30,7 +41,7 @@ def config_from(settings: Settings) -> CoordinatorConfig:
         verify_results=settings.redis_url is not None,
         verify_rate=settings.verify_rate,
         verify_probation=settings.verify_probation_batches,
-        worker_auth=settings.worker_auth,
+        worker_auth=worker_auth(settings.worker_auth, settings.redis_url),
     )
 
 

@@ -5,7 +5,9 @@
 by a revoked, unknown or quarantined identity, or with a signature that does not match, is
 refused, and so is an unsigned one once identities are in use (``worker_auth``: "required",
 or "auto" and any identity issued). Without identities (and in "auto"), an unsigned result is
-taken under the worker name it claims, as before identities existed.
+taken under the worker name it claims, as before identities existed. A deployment's mode comes
+from ``UMEVO_WORKER_AUTH`` and where Redis is (`background.worker_auth`): "required" whenever
+workers on other machines could reach it.
 
 `TrustSchedule` decides which individuals of an identity's batch to re-evaluate, from the
 identity's record (``verified_batches``: its batches whose re-evaluation agreed): every
@@ -103,11 +105,18 @@ class Identities:
         self._refresh()
         claimed = claimed_identity(raw)
         if claimed is None:
-            if self.mode == "required" or self._by_id:
+            if self._by_id:
                 return (
                     f"{UNAUTHENTICATED}: the result is not signed by a worker identity, and "
                     "identities are in use; start the worker with the UMEVO_WORKER_TOKEN that "
                     "`umevo worker-token create NAME` printed"
+                )
+            if self.mode == "required":
+                return (
+                    f"{UNAUTHENTICATED}: the result is not signed by a worker identity, and "
+                    "this server requires one (UMEVO_WORKER_AUTH=required, or auto with a Redis "
+                    "that other machines can reach); issue one with `umevo worker-token create "
+                    "NAME` and start the worker with the UMEVO_WORKER_TOKEN it prints"
                 )
             worker = raw.get("worker") if isinstance(raw, Mapping) else None
             return Sender(worker if isinstance(worker, str) and worker else "unnamed")
