@@ -81,7 +81,10 @@ services:
       redis: {condition: service_healthy}
 
   worker:
-    # Workers get only Redis: no database credentials, no token.
+    # Workers get only Redis: no database credentials, no API token. Redis is reached by name
+    # here, so the coordinator refuses unsigned results (UMEVO_WORKER_AUTH=auto): issue an
+    # identity (docker compose exec coordinator umevo worker-token create compose-workers)
+    # and add UMEVO_WORKER_TOKEN with the token it prints to this environment.
     build: .
     image: umevo:latest
     command: ["umevo", "worker"]
