@@ -13,9 +13,9 @@ dashboard.
 
 from __future__ import annotations
 
-import dataclasses
 import logging
 
+from core.search.protocol import search_for
 from core.spec import ExperimentSpec
 from server.coordinator.history import state_before
 from server.storage import Storage
@@ -41,7 +41,7 @@ def reopen_tainted(storage: Storage, *, limit: int = REOPEN_PER_LOOK) -> list[Ro
         start = min(taint.generation, experiment.current_generation)
         spec = ExperimentSpec.model_validate(experiment.spec)
         state, best = state_before(storage, experiment_id, spec, start)
-        stored = dataclasses.replace(state, parents=None, parent_fitness=None).to_dict()
+        stored = search_for(spec).stored(state)
         reason = (
             f"worker identity {taint.identity!r} was caught ({taint.reason}) after the "
             f"experiment completed; generations {start} to {experiment.current_generation} "

@@ -17,7 +17,6 @@ earlier, as it comes in: `verify`.)
 
 from __future__ import annotations
 
-import dataclasses
 import logging
 import time
 
@@ -25,6 +24,7 @@ import numpy as np
 
 from core.evaluation.evaluate import evaluate
 from core.rng import generation_seed
+from core.search.protocol import search_for
 from core.spec import ExperimentSpec
 from server.coordinator.boundary import GenerationBoundary, Told
 from server.coordinator.history import state_before
@@ -97,7 +97,7 @@ class Rollbacks(GenerationBoundary):
         reproduce."""
         if self._verifier is None:
             return
-        elites = np.argsort(-fitness, kind="stable")[: max(1, active.spec.ga.elitism)]
+        elites = np.argsort(-fitness, kind="stable")[: active.search.carried(active.spec)]
         senders = self._unverified_senders(experiment_id, active, g, elites)
         if not senders:
             return
@@ -178,7 +178,7 @@ class Rollbacks(GenerationBoundary):
         start = min(taint.generation, experiment.current_generation)
         spec = ExperimentSpec.model_validate(experiment.spec)
         state, best = state_before(self.storage, experiment.id, spec, start)
-        stored_state = dataclasses.replace(state, parents=None, parent_fitness=None).to_dict()
+        stored_state = search_for(spec).stored(state)
         reason = (
             f"worker identity {taint.identity!r} was caught ({taint.reason}); generations "
             f"{start} to {experiment.current_generation} used its results unverified and are "
