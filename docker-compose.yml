@@ -9,6 +9,11 @@ x-umevo: &umevo
     UMEVO_DATABASE_URL: postgresql+psycopg://umevo:umevo@postgres:5432/umevo
     UMEVO_REDIS_URL: redis://redis:6379/0
     UMEVO_API_TOKEN: ${UMEVO_API_TOKEN:?set UMEVO_API_TOKEN to a long random secret (openssl rand -hex 32) before docker compose up}
+    # Redis publishes no port: only this file's workers reach it, over compose's private
+    # network, so their names are trusted (docs/RELIABILITY.md row 30). Before a worker on
+    # another machine joins, issue it an identity (umevo worker-token create NAME) and set
+    # UMEVO_WORKER_AUTH: required here.
+    UMEVO_WORKER_AUTH: names
 
 services:
   postgres:
@@ -81,10 +86,9 @@ services:
       redis: {condition: service_healthy}
 
   worker:
-    # Workers get only Redis: no database credentials, no API token. Redis is reached by name
-    # here, so the coordinator refuses unsigned results (UMEVO_WORKER_AUTH=auto): issue an
-    # identity (docker compose exec coordinator umevo worker-token create compose-workers)
-    # and add UMEVO_WORKER_TOKEN with the token it prints to this environment.
+    # Workers get only Redis: no database credentials, no API token. With identities
+    # (UMEVO_WORKER_AUTH: required above), add UMEVO_WORKER_TOKEN with the token that
+    # `docker compose exec coordinator umevo worker-token create compose-workers` prints.
     build: .
     image: umevo:latest
     command: ["umevo", "worker"]

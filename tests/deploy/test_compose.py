@@ -148,3 +148,14 @@ def test_server_healthcheck_command_fails_unless_health_is_ok(
     code = code.replace(f":{SERVER_PORT}/", f":{server.server_address[1]}/")
     finished = subprocess.run([sys.executable, "-c", code], capture_output=True, timeout=30)
     assert (finished.returncode == 0) is healthy, finished.stderr.decode()
+
+
+def test_compose_trusts_worker_names_only_while_its_redis_publishes_no_port(
+    compose: dict[str, Any],
+) -> None:
+    # Names are claims (docs/RELIABILITY.md row 30): trusting them is sound only while no
+    # machine outside compose's private network can reach Redis.
+    for name, service in _umevo_services(compose).items():
+        if name != "worker":
+            assert service["environment"]["UMEVO_WORKER_AUTH"] == "names", name
+    assert "ports" not in compose["services"]["redis"]
