@@ -223,7 +223,7 @@ def _watch(args: argparse.Namespace, client: Client, console: Console) -> int:
 
 def _extend(args: argparse.Namespace, client: Client, console: Console) -> int:
     before = client.experiment(args.id)
-    after = client.extend(args.id, args.generations)
+    after = client.extend(args.id, args.generations, confirm=args.yes)
     console.print(
         f"{after['id']} extended from {before['generations']} to {after['generations']} "
         f"generations; {after['status']} at generation {after['current_generation']} "
@@ -326,5 +326,10 @@ def add_remote_commands(subparsers: Any) -> None:
         required=True,
         metavar="N",
         help="the new total of generations (more than it asks for now)",
+    )
+    extend.add_argument(
+        "--yes",
+        action="store_true",
+        help="start generations the server estimates above its UMEVO_CONFIRM_CORE_HOURS",
     )
     extend.set_defaults(handler=_handler(_extend))

@@ -207,13 +207,17 @@ class Client(GroupCalls):
         workers and the queue it dispatches to."""
         return self._call("GET", "/workers")
 
-    def extend(self, experiment_id: str, generations: int) -> Any:
+    def extend(self, experiment_id: str, generations: int, *, confirm: bool = False) -> Any:
         """Give a completed, cancelled or paused experiment ``generations`` generations in
-        all; it goes on from its stored GA state (``POST /experiments/{id}/extend``)."""
+        all; it goes on from its stored GA state (``POST /experiments/{id}/extend``). It is
+        admitted as a submission is: ``confirm=True`` starts generations estimated above the
+        server's UMEVO_CONFIRM_CORE_HOURS (else :class:`ConfirmationRequired`), and the
+        token's quotas hold (:class:`QuotaExceeded`)."""
         return self._call(
             "POST",
             f"/experiments/{_segment(experiment_id)}/extend",
             json={"generations": generations},
+            headers={"Confirm-Compute": "yes"} if confirm else {},
         )
 
     def wait(

@@ -246,6 +246,17 @@ def resume_experiment(
             "description": "not completed, cancelled or paused; no more generations than "
             "stored; or a fitness threshold ended it",
         },
+        422: {"model": ErrorResponse, "description": "the new total above a server limit"},
+        428: {
+            "model": ErrorResponse,
+            "description": "the generations left to run estimated above "
+            "UMEVO_CONFIRM_CORE_HOURS: send 'Confirm-Compute: yes'",
+        },
+        429: {
+            "model": ErrorResponse,
+            "description": "it would take the token above UMEVO_QUOTA_EXPERIMENTS or "
+            "UMEVO_QUOTA_CORE_HOURS",
+        },
     },
 )
 def extend_experiment(
@@ -254,8 +265,21 @@ def extend_experiment(
     storage: StorageDep,
     settings: SettingsDep,
     actor: Writer,
+    confirm_compute: Annotated[
+        str | None,
+        Header(
+            alias=CONFIRM_HEADER,
+            max_length=16,
+            description="'yes' confirms generations estimated above UMEVO_CONFIRM_CORE_HOURS "
+            "(as `umevo extend --yes` does)",
+        ),
+    ] = None,
 ) -> ExperimentDetail:
     """Give a completed, cancelled or paused experiment more generations: ``generations`` is
     the new total. It goes on from its stored GA state (running again; a paused one stays
-    paused), exactly as a run asked for that many from the start. Owner or administrator only."""
-    return service.extend(storage, settings, experiment_id, body.generations, actor)
+    paused), exactly as a run asked for that many from the start. Owner or administrator only.
+    Admitted as a submission is: the server's limits, the confirmation its compute needs and
+    the token's quotas."""
+    return service.extend(
+        storage, settings, experiment_id, body.generations, actor, confirmed(confirm_compute)
+    )

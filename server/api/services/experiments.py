@@ -291,20 +291,42 @@ def check_owner(record: ExperimentRecord, actor: str, action: str) -> None:
     )
 
 
+EXTEND_YES = "umevo extend --yes; Client.extend(id, generations, confirm=True)"
+
+
 def extend(
-    storage: Storage, settings: Settings, experiment_id: str, generations: int, actor: str
+    storage: Storage,
+    settings: Settings,
+    experiment_id: str,
+    generations: int,
+    actor: str,
+    confirm: bool = False,
 ) -> ExperimentDetail:
-    """More generations for a completed, cancelled or paused experiment (`server.extension`);
-    the new spec is checked against the server's limits like a submission."""
+    """More generations for a completed, cancelled or paused experiment (`server.extension`).
+
+    Admitted as a submission is: the new spec within the server's limits (422), the
+    generations it has left to run confirmed above UMEVO_CONFIRM_CORE_HOURS (428), then the
+    actor's quotas (429): a completed or cancelled experiment becomes unfinished again, a
+    paused one is counted already and adds only its new generations' core-hours.
+    """
     current = storage.get_experiment(experiment_id)
     check_owner(current, actor, "extend")
     extension.check_extendable(current, generations)
-    check_server_limits(
-        ExperimentSpec.model_validate(extension.extended_spec(current, generations)), settings
-    )
+    spec = ExperimentSpec.model_validate(extension.extended_spec(current, generations))
+    check_server_limits(spec, settings)
     paused = current.status == ExperimentStatus.PAUSED
+    # What the extension asks the server to compute: the generations it adds to the ones a
+    # paused experiment has in flight already, or all it has left to run otherwise.
+    done = extension.stored_generations(current) if paused else current.current_generation
+    work = spec.model_copy(
+        update={"ga": spec.ga.model_copy(update={"generations": generations - done})}
+    )
+    quotas.check_confirmation(work, settings, confirm, how=EXTEND_YES)
     status = ExperimentStatus.PAUSED if paused else ExperimentStatus.RUNNING
-    return detail(storage, extension.extend(storage, current, generations, status))
+    with quotas.SUBMITTING:
+        quotas.check_quotas(storage, settings, work, actor, experiments=0 if paused else 1)
+        extended = extension.extend(storage, current, generations, status)
+    return detail(storage, extended)
 
 
 def steer(storage: Storage, experiment_id: str, action: Action, actor: str) -> ExperimentDetail:

@@ -38,9 +38,14 @@ def confirmed(value: str | None) -> bool:
     return value is not None and value.strip().lower() == "yes"
 
 
-def check_confirmation(spec: ExperimentSpec, settings: Settings, confirm: bool) -> None:
+SUBMIT_YES = "umevo submit --yes; Client.submit(spec, confirm=True)"
+
+
+def check_confirmation(
+    spec: ExperimentSpec, settings: Settings, confirm: bool, *, how: str = SUBMIT_YES
+) -> None:
     """:class:`ConfirmationRequired` (428) for a spec estimated above
-    ``UMEVO_CONFIRM_CORE_HOURS`` that was not confirmed."""
+    ``UMEVO_CONFIRM_CORE_HOURS`` that was not confirmed (``how``: the client's ways to)."""
     estimate = estimate_compute(spec, settings.robot_steps_per_core_s)
     limit = settings.confirm_core_hours
     if confirm or estimate.cpu_core_hours <= limit:
@@ -52,8 +57,8 @@ def check_confirmation(spec: ExperimentSpec, settings: Settings, confirm: bool) 
         f"UMEVO_CONFIRM_CORE_HOURS={limit:g}, so it needs confirming; nothing was stored",
         field=CONFIRM_HEADER,
         value=round(hours, 3),
-        fix=f"to start it anyway, send the header '{CONFIRM_HEADER}: yes' (umevo submit "
-        "--yes; Client.submit(spec, confirm=True)); to make it cheaper, lower "
+        fix=f"to start it anyway, send the header '{CONFIRM_HEADER}: yes' ({how}); to make "
+        "it cheaper, lower "
         f"ga.population_size ({ga.population_size}), ga.generations ({ga.generations}), "
         f"evaluation.copies ({ev.copies}) or evaluation.steps ({ev.steps}); the server's "
         f"operator may raise UMEVO_CONFIRM_CORE_HOURS (now {limit:g}, this spec "
@@ -100,15 +105,18 @@ def _unfinished(storage: Storage, owner: str) -> Iterator[ExperimentRecord]:
                 break
 
 
-def check_quotas(storage: Storage, settings: Settings, spec: ExperimentSpec, owner: str) -> None:
+def check_quotas(
+    storage: Storage, settings: Settings, spec: ExperimentSpec, owner: str, *, experiments: int = 1
+) -> None:
     """:class:`QuotaExceeded` (429) naming the quota, the token's use and the setting, when
-    storing ``spec`` would take ``owner`` above a quota; nothing for the administrator."""
+    ``spec``'s compute and ``experiments`` more unfinished experiments (0: an extension of
+    one already counted) would take ``owner`` above a quota; nothing for the administrator."""
     if is_admin(owner) or not (settings.quota_experiments or settings.quota_core_hours):
         return
     use = in_flight(storage, settings, owner)
     items: list[ErrorItem] = []
     limit = settings.quota_experiments
-    if limit and use.experiments + 1 > limit:
+    if limit and experiments and use.experiments + experiments > limit:
         items.append(
             ErrorItem(
                 field="UMEVO_QUOTA_EXPERIMENTS",
