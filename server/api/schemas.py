@@ -26,7 +26,10 @@ class Timings(BaseModel):
     updated_at: datetime
     started_at: datetime | None
     finished_at: datetime | None
-    elapsed_s: float | None = Field(description="started_at to finished_at (or to now)")
+    elapsed_s: float | None = Field(
+        description="the time it has spent running: its generations' wall time (a running "
+        "one's open generation so far); the time it was paused or queued is not counted"
+    )
 
 
 class RollbackOut(BaseModel):

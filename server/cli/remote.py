@@ -165,7 +165,7 @@ def _status(args: argparse.Namespace, client: Client, console: Console) -> int:
             f"({experiment['progress']:.0%})",
         ),
         ("best fitness", _fmt(experiment["best_fitness"])),
-        ("elapsed", _fmt(experiment["timings"]["elapsed_s"], ".1f") + " s"),
+        ("elapsed", _elapsed(experiment)),
         ("rejected results", _rejections(experiment)),
         ("error", experiment["error"] or "-"),
     ]:
@@ -175,6 +175,14 @@ def _status(args: argparse.Namespace, client: Client, console: Console) -> int:
         table.add_row("[bold]workers", note)
     console.print(table)
     return 0
+
+
+def _elapsed(experiment: dict[str, Any]) -> str:
+    """'12.3 s running (time paused or queued not counted)', or 'not started'."""
+    seconds = experiment["timings"]["elapsed_s"]
+    if seconds is None:
+        return "not started"
+    return f"{seconds:.1f} s running (time paused or queued not counted)"
 
 
 def _rejections(experiment: dict[str, Any]) -> str:

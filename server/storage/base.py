@@ -28,6 +28,7 @@ from server.storage.records import (
     FloatArray,
     GenerationRecord,
     GenerationStats,
+    GenerationTime,
     IndividualRecord,
     JSONValue,
     NextGeneration,
@@ -218,6 +219,11 @@ class Storage(abc.ABC):
     @abc.abstractmethod
     def generation_history(self, experiment_id: str) -> tuple[GenerationRecord, ...]:
         """All generations of the experiment in order (``NotFound`` for an unknown one)."""
+
+    @abc.abstractmethod
+    def generation_time(self, experiment_id: str) -> GenerationTime:
+        """The summed wall time of its complete generations and the start of its open one
+        (``NotFound`` for an unknown experiment); one aggregate, however many generations."""
 
     @abc.abstractmethod
     def complete_generation(

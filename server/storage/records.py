@@ -146,6 +146,17 @@ class GenerationRecord:
 
 
 @dataclass(frozen=True, slots=True)
+class GenerationTime:
+    """The time an experiment's generations took: ``complete_s`` sums its complete
+    generations' ``wall_s`` (measured by the coordinator while it drives them, so the time a
+    paused experiment waits is not in it); ``open_started_at`` is when its open generation
+    (not complete yet) started, None without one."""
+
+    complete_s: float
+    open_started_at: datetime | None
+
+
+@dataclass(frozen=True, slots=True)
 class IndividualRecord:
     """One chromosome of a generation and, once evaluated, its fitness."""
 

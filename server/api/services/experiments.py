@@ -173,6 +173,21 @@ def summary(record: ExperimentRecord, labels: ExperimentLabels | None = None) ->
     )
 
 
+def running_s(storage: Storage, record: ExperimentRecord) -> float | None:
+    """The time the experiment has spent running (None before it started): its complete
+    generations' wall time, and the time its open generation has run since it started or
+    since the experiment last changed (resumed, say), while it runs. The time it was paused
+    (or queued) is not in it."""
+    if record.started_at is None:
+        return None
+    time = storage.generation_time(record.id)
+    running = time.complete_s
+    if record.status == ExperimentStatus.RUNNING and time.open_started_at is not None:
+        since = max(time.open_started_at, record.updated_at)
+        running += max(0.0, (datetime.now(UTC) - since).total_seconds())
+    return running
+
+
 def detail(storage: Storage, record: ExperimentRecord) -> ExperimentDetail:
     best = None
     if (
@@ -185,10 +200,7 @@ def detail(storage: Storage, record: ExperimentRecord) -> ExperimentDetail:
             generation=record.best_generation,
             index=record.best_individual,
         )
-    elapsed = None
-    if record.started_at is not None:
-        end = record.finished_at or datetime.now(UTC)
-        elapsed = max(0.0, (end - record.started_at).total_seconds())
+    elapsed = running_s(storage, record)
     labels = storage.labels([record.id])[record.id]
     return ExperimentDetail(
         **summary(record, labels).model_dump(),

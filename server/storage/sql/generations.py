@@ -9,7 +9,7 @@ from dataclasses import dataclass
 from typing import Any
 
 import numpy.typing as npt
-from sqlalchemy import Connection, Table, bindparam, select, update
+from sqlalchemy import Connection, Table, bindparam, func, select, update
 
 from server.storage import codec
 from server.storage.errors import (
@@ -34,6 +34,7 @@ from server.storage.records import (
     GenerationRecord,
     GenerationStats,
     GenerationStatus,
+    GenerationTime,
     JSONValue,
     NextGeneration,
     TaskKey,
@@ -271,6 +272,15 @@ class GenerationsMixin(IndividualsMixin):
                 .order_by(GenerationRow.generation)
             )
             return tuple(codec.generation_record(row) for row in rows)
+
+    def generation_time(self, experiment_id: str) -> GenerationTime:
+        of = GenerationRow.experiment_id == experiment_id
+        complete = GenerationRow.status == GenerationStatus.COMPLETE.value
+        with self._read() as session:
+            experiment_row(session, experiment_id)
+            total = session.scalar(select(func.sum(GenerationRow.wall_s)).where(of, complete))
+            opened = session.scalar(select(func.max(GenerationRow.started_at)).where(of, ~complete))
+        return GenerationTime(float(total or 0.0), opened)
 
     def complete_generation(
         self,

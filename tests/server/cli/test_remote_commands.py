@@ -243,3 +243,29 @@ def test_watch_ends_on_the_final_generation_count_and_best(served: Served, tmp_p
         rf" 40/40 best {final['best_fitness']:.3f} m completed \d+:\d\d:\d\d elapsed$", bar[-1]
     ), bar[-1]
     assert f"{eid} completed; best fitness {final['best_fitness']:.3f}" in out
+
+
+def _status_elapsed(served: Served, eid: str, cwd: Path) -> str:
+    shown = umevo(["status", eid, "--server", served.url], cwd)
+    assert shown.returncode == 0, shown.stderr
+    line = next(line for line in shown.stdout.splitlines() if line.startswith("elapsed"))
+    return line.removeprefix("elapsed").strip()
+
+
+def test_status_elapsed_is_the_time_running_and_stands_still_while_paused(
+    served: Served, tmp_path: Path
+) -> None:
+    eid = submit(served, LONG)
+    wait_for_status(served, eid, "running")
+    while read(served, eid)["current_generation"] < 3:
+        time.sleep(0.05)
+    served.http.post(f"/experiments/{eid}/pause")
+    time.sleep(1.0)  # the coordinator lets the paused experiment go (no assertion on time)
+    before = _status_elapsed(served, eid, tmp_path)
+    time.sleep(1.5)  # paused: the time passes, the experiment does not run
+    after = _status_elapsed(served, eid, tmp_path)
+    served.http.post(f"/experiments/{eid}/cancel")
+    # What it shows: its generations' wall time, the time paused left out, and it says so.
+    generations = served.http.get(f"/experiments/{eid}/generations?limit=20000").json()["items"]
+    worked = sum(g["wall_s"] for g in generations if g["status"] == "complete")
+    assert before == after == f"{worked:.1f} s running (time paused or queued not counted)"
