@@ -38,7 +38,7 @@ from server.storage import (
     TaskState,
     population_codec,
 )
-from server.storage.records import QUARANTINED_WORKER, VERIFICATION_FAILED
+from server.storage.records import QUARANTINED_WORKER, VERIFICATION_FAILED, GenerationTime
 from server.storage.sql.individuals import result_params
 from tests.server.storage.conftest import FakeClock
 
@@ -1086,3 +1086,22 @@ def test_every_generation_reads_back_bit_for_bit_across_keyframes_with_a_cold_ca
         for generation in order:
             stored = cold.get_chromosomes(exp, generation)
             assert stored.tobytes() == populations[generation].tobytes()
+
+
+def test_generation_time_sums_the_complete_generations_and_dates_the_open_one(
+    storage: SqlStorage, clock: FakeClock
+) -> None:
+    exp = new_experiment(storage).id
+    assert storage.generation_time(exp) == GenerationTime(0.0, None)
+    storage.set_status(exp, ExperimentStatus.RUNNING)
+    for g, wall_s in enumerate([2.5, 1.25]):
+        storage.start_generation(exp, g, seed=5, chromosomes=population(10), batch_size=5)
+        evaluate_all(storage, exp, g)
+        stats = dataclasses.replace(GenerationStats.from_fitness(np.arange(10.0)), wall_s=wall_s)
+        storage.complete_generation(exp, g, stats, {}, None)
+    clock.advance(3600)  # paused, say: no generation runs, nothing is added
+    assert storage.generation_time(exp) == GenerationTime(3.75, None)
+    storage.start_generation(exp, 2, seed=5, chromosomes=population(10), batch_size=5)
+    assert storage.generation_time(exp) == GenerationTime(3.75, clock.now)
+    with pytest.raises(NotFound):
+        storage.generation_time("exp-missing")
