@@ -204,6 +204,10 @@ class IndividualPage(BaseModel):
 
 class BestOut(IndividualOut):
     utilities: dict[str, str] = Field(description="utility polynomial per behaviour")
+    dominant_utilities: dict[str, str] = Field(
+        description="per utility behaviour, its polynomial with only its largest terms (as "
+        "`umevo results` prints them)"
+    )
     abstract_variables: dict[str, str] = Field(description="x(t) per utility behaviour")
     layout: dict[str, Any] = Field(description="the genome layout: variables, monomials, genes")
 

@@ -17,9 +17,8 @@ from core.evaluation.organiser import genome_layout
 from core.evaluation.outcome import CopyOutcome, copy_outcomes, outcome_counts
 from core.evolution import EvolutionResult
 from core.spec import ExperimentSpec
-from core.um.genome import render_abstract_variables, render_utilities
-
-DOMINANT_TERMS = 6
+from core.um.dominant import DOMINANT_TERMS, dominant_utilities
+from core.um.genome import render_abstract_variables
 
 
 @dataclass(frozen=True)
@@ -60,11 +59,7 @@ def dominant_term_lines(spec: ExperimentSpec, chromosome: np.ndarray) -> list[st
     """The organiser's largest terms per utility polynomial, then its abstract variables."""
     layout = genome_layout(spec.organiser)
     lines = [f"dominant terms of the best organiser (largest {DOMINANT_TERMS} per utility):"]
-    for code in layout.utility_behaviours:
-        coefficients = np.abs(chromosome[layout.gene_slice(code)][: layout.n_monomials])
-        threshold = float(np.sort(coefficients)[-min(DOMINANT_TERMS, len(coefficients))])
-        text = render_utilities(layout, chromosome, precision=2, min_abs=threshold)[code]
-        lines.append(f"  {text}")
+    lines += [f"  {text}" for text in dominant_utilities(layout, chromosome).values()]
     lines += [f"  {text}" for text in render_abstract_variables(layout, chromosome).values()]
     return lines
 

@@ -19,6 +19,7 @@ from core.evaluation.organiser import genome_layout
 from core.sim.env import TERMINATION_NAMES
 from core.sim.world import N_FRONT_SENSORS
 from core.spec import ExperimentSpec
+from core.um.dominant import dominant_utilities
 from core.um.genome import render_abstract_variables, render_utilities
 from server.api.schemas import (
     ArenaOut,
@@ -94,6 +95,7 @@ def best(storage: Storage, experiment_id: str) -> BestOut:
     return BestOut(
         **IndividualOut.of(individual).model_dump(),
         utilities=render_utilities(layout, individual.chromosome, precision=3),
+        dominant_utilities=dominant_utilities(layout, individual.chromosome),
         abstract_variables=render_abstract_variables(layout, individual.chromosome, precision=3),
         layout=layout.to_dict(),
     )
