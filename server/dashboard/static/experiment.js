@@ -1,7 +1,8 @@
 // #/experiments/<id> : live fitness curves over the population's fitness distribution (zoom,
 // pan, SVG / PNG export), the generations (CSV export), the best individual's utility
-// polynomials, the individuals of a chosen generation, pause / resume / cancel, and its tags,
-// note, archiving and deletion (labels.js).
+// polynomials (their dominant terms, each whole on demand), the individuals of a chosen
+// generation, pause / resume / cancel / extend (extend.js), and its tags, note, archiving and
+// deletion (labels.js).
 
 import { api, poll } from "./api.js";
 import { colourOf, nameOf, outcome, SERIES, shareBar } from "./behaviours.js";
@@ -11,6 +12,7 @@ import {
   statusBadge, table, writeButton,
 } from "./dom.js";
 import { csv, download, fileName, pngBlob, svgMarkup } from "./export.js";
+import { extendButton } from "./extend.js";
 import { labelsPanel } from "./labels.js";
 
 const POLL_MS = 1500;
@@ -66,6 +68,15 @@ export function mount(root, id) {
   cancel.id = "cancel";
   pause.id = "pause";
   resume.id = "resume";
+  const extend = extendButton(path, {
+    current: () => exp,
+    notice,
+    done: (extended) => {
+      exp = extended;
+      renderHead();
+      if (!FINAL.has(exp.status) && stopped) restart();
+    },
+  });
   const links = h("span", { class: "links" });
   const stats = h("div", { class: "cards", id: "stats" });
   const chart = h("div", { class: "chart-box", id: "fitness-chart" });
@@ -95,6 +106,8 @@ export function mount(root, id) {
     onclick: () => { showAll = true; renderGenerations(); } });
   const bestBox = h("div", { id: "best" });
   const indBox = h("div", { id: "individuals" });
+  // Drawn once a generation is chosen: no empty panel before.
+  const indPanel = h("section", { class: "panel", id: "individuals-panel", hidden: true }, indBox);
   const specBox = h("pre", { class: "spec" });
   const labels = labelsPanel(id, async () => {
     exp = await api(path);
@@ -105,7 +118,8 @@ export function mount(root, id) {
   replace(
     root,
     h("p", { class: "crumbs" }, h("a", { href: "#/" }, "Experiments"), " / ", id),
-    h("div", { class: "page-head" }, title, badge, sweepLink, h("span", { class: "spacer" }), pause, resume, cancel),
+    h("div", { class: "page-head" }, title, badge, sweepLink, h("span", { class: "spacer" }), pause, resume, cancel,
+      extend.element),
     notice,
     workersNote,
     links,
@@ -125,7 +139,7 @@ export function mount(root, id) {
         h("div", { class: "panel-head" }, h("h2", {}, "Generations"), h("span", { class: "spacer" }), exportCsv),
         h("p", { class: "muted small" }, "Click a generation to list its individuals."), genBox),
       h("section", { class: "panel" }, h("h2", {}, "Best individual"), bestBox)),
-    h("section", { class: "panel", id: "individuals-panel" }, indBox),
+    indPanel,
     labels.element,
     h("details", { class: "panel" }, h("summary", {}, "Spec (with defaults filled in)"), specBox),
   );
@@ -136,17 +150,20 @@ export function mount(root, id) {
     setAllowed(pause, ["queued", "running"].includes(exp.status));
     setAllowed(resume, exp.status === "paused");
     setAllowed(cancel, !FINAL.has(exp.status));
+    extend.update(exp);
     const t = exp.timings;
     const card = (label, value, note) => h("div", { class: "card" },
       h("div", { class: "card-value" }, value), h("div", { class: "card-label" }, label),
       note ? h("div", { class: "card-note" }, note) : null);
     replace(stats,
       h("div", { class: "card wide" },
-        progressBar(exp.progress, `${exp.current_generation} / ${exp.generations} generations`),
+        progressBar(exp.progress, `${exp.current_generation} / ${exp.generations} generations`
+          + (WAITING.has(exp.status) || exp.status === "completed" ? "" : `, ${exp.status}`)),
         h("div", { class: "card-label" }, "progress")),
       card("best fitness (m)", num(exp.best_fitness),
         exp.best ? `generation ${exp.best.generation}, individual ${exp.best.index}` : "none yet"),
-      card("elapsed", duration(t.elapsed_s), t.started_at ? `started ${dateTime(t.started_at)}` : "not started"),
+      card("time running", duration(t.elapsed_s),
+        t.started_at ? `paused time not counted; started ${dateTime(t.started_at)}` : "not started"),
       card("seed", String(exp.seed), exp.owner ? `owner ${exp.owner}` : ""),
       card("rejected results", String(exp.rejected_results), rejectedNote(exp)),
     );
@@ -200,6 +217,11 @@ export function mount(root, id) {
 
   function renderGenerations() {
     const newest = showAll ? [...gens].reverse() : gens.slice(-TABLE_ROWS).reverse();
+    // An open generation of an experiment that is not running (paused, cancelled, failed)
+    // is not being evaluated: its row says why instead of counting evaluations.
+    const halted = exp && !WAITING.has(exp.status) ? exp.status : null;
+    const evaluated = (g) => (g.status !== "complete" && halted ? "–" : `${g.evaluations} / ${g.size}`);
+    const wall = (g) => (g.wall_s !== null ? `${g.wall_s.toFixed(2)} s` : halted || g.status);
     const rows = newest.map((g) => h("tr", {
       class: ["clickable", chosen === g.generation && "chosen"],
       "data-generation": g.generation,
@@ -211,8 +233,8 @@ export function mount(root, id) {
     h("td", { class: "num" }, num(g.quantiles?.p50)),
     h("td", { class: "num" }, num(g.min)),
     h("td", { class: "num" }, num(g.std)),
-    h("td", { class: "num" }, `${g.evaluations} / ${g.size}`),
-    h("td", { class: "num" }, g.wall_s === null ? g.status : `${g.wall_s.toFixed(2)} s`),
+    h("td", { class: "num" }, evaluated(g)),
+    h("td", { class: "num", "data-status": g.wall_s === null ? halted || g.status : "complete" }, wall(g)),
     h("td", {}, g.status === "complete" ? h("a", {
       href: `#/replay/${encodeURIComponent(id)}?generation=${g.generation}`,
       onclick: (e) => e.stopPropagation(), class: "small",
@@ -237,10 +259,22 @@ export function mount(root, id) {
     const reasons = termination.reason || [];
     const copies = (best.copy_fitness || []).map((f, c) =>
       h("li", {}, `copy ${c}: ${num(f)} m, ${outcome(reasons[c], termination.step?.[c])}`));
+    const head = (code) => h("div", { class: "poly-head" },
+      h("span", { class: "swatch", style: { background: colourOf(code) } }), h("code", {}, code), " ", nameOf(code));
     const poly = (obj, cls) => Object.entries(obj || {}).map(([code, text]) => h("div", { class: cls },
-      h("div", { class: "poly-head" }, h("span", { class: "swatch", style: { background: colourOf(code) } }),
-        h("code", {}, code), " ", nameOf(code)),
-      h("pre", { class: "poly" }, text)));
+      head(code), h("pre", { class: "poly" }, text)));
+    // Each utility by its dominant terms (as umevo results prints them), the whole polynomial
+    // a click away.
+    const dominant = best.dominant_utilities || {};
+    const utility = ([code, text]) => {
+      const short = dominant[code];
+      if (!short || short === text) return h("div", { class: "utility", "data-behaviour": code }, head(code), h("pre", { class: "poly" }, text));
+      const terms = (text.match(/ [+-] /g) || []).length + 1;
+      return h("div", { class: "utility", "data-behaviour": code }, head(code),
+        h("pre", { class: "poly dominant" }, short),
+        h("details", { class: "poly-full" }, h("summary", { class: "small" }, `all ${terms} terms`),
+          h("pre", { class: "poly whole" }, text)));
+    };
     replace(bestBox,
       h("p", {}, h("strong", { class: "big", id: "best-fitness" }, `${num(best.fitness)} m`),
         ` generation ${best.generation}, individual ${best.index} `,
@@ -249,8 +283,8 @@ export function mount(root, id) {
       h("ul", { class: "plain small" }, copies),
       h("h3", {}, "Utility polynomials"),
       h("p", { class: "muted small" }, "S0…S7: IR readings, E: battery, x[B]: abstract variables; "
-        + "the behaviour with the highest utility runs."),
-      h("div", { id: "utilities" }, poly(best.utilities, "utility")),
+        + "the behaviour with the highest utility runs. Shown: each polynomial's largest terms."),
+      h("div", { id: "utilities" }, Object.entries(best.utilities || {}).map(utility)),
       Object.keys(best.abstract_variables || {}).length ? h("h3", {}, "Abstract variables") : null,
       poly(best.abstract_variables, "abstract"),
     );
@@ -258,6 +292,7 @@ export function mount(root, id) {
 
   async function showIndividuals(generation, offset) {
     chosen = generation;
+    indPanel.hidden = false;
     renderGenerations();
     replace(indBox, h("h2", {}, `Generation ${generation}: individuals`), h("p", { class: "muted" }, "loading…"));
     try {
