@@ -6,6 +6,11 @@ run``'s experiments (``umevo serve`` then shows it at ``#/sweeps/ID``). With a s
 submitted there (``POST /sweeps``) and the command prints the sweep's id. Either way the
 whole grid's estimated compute is printed first and, above ``UMEVO_CONFIRM_CORE_HOURS``,
 nothing starts without ``--yes``.
+
+The same sweep file is the same sweep: run again here, the command takes up the stored sweep
+where it stopped (an interrupted one goes on, its paused experiments resumed, its completed ones
+kept); submitted again, the server returns the sweep it stored (the file's digest is the
+default ``--idempotency-key``).
 """
 
 from __future__ import annotations
@@ -67,11 +72,16 @@ def run_sweep_command(args: argparse.Namespace) -> int:
             print(point.spec.name)
         return 0
     if server:
-        return _submit(args, server, err)
-    return _run_here(sweep, settings, processes or 1, args.json, err)
+        return _submit(args, sweep, server, err)
+    return _run_here(sweep, args.file, settings, processes or 1, args.json, err)
 
 
-def _submit(args: argparse.Namespace, server: str, err: Console) -> int:
+def local_group_id(sweep: Sweep) -> str:
+    """The id a sweep run here is stored under: the same sweep, the same group."""
+    return f"swp-{sweep.digest[:24]}"
+
+
+def _submit(args: argparse.Namespace, sweep: Sweep, server: str, err: Console) -> int:
     from server.cli.remote import cli_failure
     from server.client import Client, ClientError
     from server.specs.load import read_spec_file
@@ -79,7 +89,9 @@ def _submit(args: argparse.Namespace, server: str, err: Console) -> int:
     try:
         with Client(server, args.token) as client:
             created = client.submit_sweep(
-                read_spec_file(Path(args.file)), args.idempotency_key, confirm=args.yes
+                read_spec_file(Path(args.file)),
+                args.idempotency_key or f"sweep-file-{sweep.digest}",
+                confirm=args.yes,
             )
     except ClientError as exc:
         message, code = cli_failure(exc, args.token)
@@ -99,7 +111,9 @@ def _submit(args: argparse.Namespace, server: str, err: Console) -> int:
     return 0
 
 
-def _run_here(sweep: Sweep, settings: Settings, processes: int, as_json: bool, err: Console) -> int:
+def _run_here(
+    sweep: Sweep, source: str, settings: Settings, processes: int, as_json: bool, err: Console
+) -> int:
     from server.api.services.sweeps import store
     from server.cli.evolve import stopping_on_signals
     from server.cli.service import open_storage
@@ -109,7 +123,11 @@ def _run_here(sweep: Sweep, settings: Settings, processes: int, as_json: bool, e
     from server.storage.records import ExperimentStatus
 
     storage = open_storage(settings, migrate=False)
-    group = store(storage, sweep, owner=None, group_id=None)
+    group_id = local_group_id(sweep)
+    stored = _stored(storage, group_id)
+    group = store(storage, sweep, owner=None, group_id=group_id)
+    if stored:
+        err.print(_going_on(storage, group), markup=False, highlight=False, soft_wrap=True)
     started = time.perf_counter()
     executor = LocalExecutor(processes)
     coordinator = Coordinator(storage, executor, config_from(settings))
@@ -147,7 +165,7 @@ def _run_here(sweep: Sweep, settings: Settings, processes: int, as_json: bool, e
         coordinator.release_all()
         executor.close()
     if stop.is_set():
-        print(f"umevo: {_interrupted(storage, group, settings)}", file=sys.stderr)
+        print(f"umevo: {_interrupted(storage, group, settings, source)}", file=sys.stderr)
         return 130
     wall_s = time.perf_counter() - started
     records = [storage.get_experiment(m.experiment_id) for m in group.members]
@@ -180,7 +198,39 @@ def _run_here(sweep: Sweep, settings: Settings, processes: int, as_json: bool, e
     return 0
 
 
-def _interrupted(storage: Any, group: Any, settings: Settings) -> str:
+def _stored(storage: Any, group_id: str) -> bool:
+    from server.storage import NotFound
+
+    try:
+        storage.get_group(group_id)
+    except NotFound:
+        return False
+    return True
+
+
+def _going_on(storage: Any, group: Any) -> str:
+    """Resume the stored sweep's paused experiments (an interrupted run paused them) and say
+    what is kept: 'going on with sweep swp-...: 1 of 4 completed, 3 paused resumed'."""
+    from server.storage import ExperimentStatus, InvalidTransition
+
+    completed = resumed = 0
+    for member in group.members:
+        record = storage.get_experiment(member.experiment_id)
+        if record.status == ExperimentStatus.PAUSED:
+            try:
+                record = storage.set_status(record.id, ExperimentStatus.RUNNING)
+            except InvalidTransition:  # cancelled meanwhile
+                record = storage.get_experiment(record.id)
+            resumed += record.status == ExperimentStatus.RUNNING
+        completed += record.status == ExperimentStatus.COMPLETED
+    return (
+        f"going on with sweep {group.id}, stored from this file before: {completed} of "
+        f"{len(group.members)} experiments completed (kept as they are), {resumed} paused "
+        "resumed where they stopped"
+    )
+
+
+def _interrupted(storage: Any, group: Any, settings: Settings, source: str) -> str:
     """Pause the interrupted sweep's unfinished experiments (so that no coordinator takes
     them up unasked) and say what is stored and how to go on."""
     from server.storage import ExperimentStatus, InvalidTransition
@@ -198,9 +248,10 @@ def _interrupted(storage: Any, group: Any, settings: Settings) -> str:
         completed += record.status == ExperimentStatus.COMPLETED
     return (
         f"interrupted; sweep {group.id} has {completed} of {len(group.members)} experiments "
-        f"completed and {paused} paused in {settings.resolved_database_url()}; to go on, "
-        "resume them on a server of this data directory (umevo serve, then umevo resume ID "
-        "or the dashboard's Resume), or cancel them"
+        f"completed and {paused} paused in {settings.resolved_database_url()}; to go on, run "
+        f"the same command again (umevo sweep {source}: it takes up this sweep where it "
+        "stopped), or resume them on a server of this data directory (umevo serve, then "
+        "umevo resume ID or the dashboard's Resume)"
     )
 
 
@@ -239,7 +290,8 @@ def add_sweep_command(subparsers: Any) -> None:
         description="Expand FILE's sweep section (grid: {dotted.field: [values]}, seeds: "
         "[...]) to a grid of experiments. Without --server (or UMEVO_SERVER) they run here "
         "one after another and are stored in the local database; with one they are "
-        "submitted there as one group.",
+        "submitted there as one group. The same file is the same sweep: run again after an "
+        "interruption, it goes on where it stopped.",
     )
     sweep.add_argument("file", help="a spec with a sweep section, YAML or JSON")
     sweep.add_argument(
@@ -249,7 +301,10 @@ def add_sweep_command(subparsers: Any) -> None:
     )
     sweep.add_argument("--token", default=None, help="API token (with --server)")
     sweep.add_argument(
-        "--idempotency-key", default=None, help="with --server: a retry returns the same sweep"
+        "--idempotency-key",
+        default=None,
+        help="with --server: a retry with the same key returns the same sweep (default: the "
+        "file's digest, so the same file is the same sweep)",
     )
     sweep.add_argument(
         "--workers", type=int, help="local evaluation processes (default UMEVO_WORKERS)"

@@ -22,6 +22,7 @@ from __future__ import annotations
 
 import copy
 import difflib
+import hashlib
 import itertools
 import json
 import math
@@ -85,6 +86,13 @@ class Sweep:
     def definition(self) -> dict[str, Any]:
         """What is stored with the group: the base spec and the sweep section."""
         return {"spec": self.base, "sweep": {"grid": self.grid, "seeds": list(self.seeds)}}
+
+    @property
+    def digest(self) -> str:
+        """A hex digest of what the sweep is (its name, base spec, grid and seeds; not how the
+        file spells them): the same sweep file, the same digest."""
+        text = json.dumps({"name": self.name, **self.definition}, sort_keys=True, default=str)
+        return hashlib.sha256(text.encode()).hexdigest()
 
     @property
     def configurations(self) -> int:

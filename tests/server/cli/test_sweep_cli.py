@@ -144,6 +144,11 @@ def test_a_sweep_goes_to_a_server_and_its_experiments_are_labelled_and_deleted(
         sweep_id = submitted.stdout.strip()
         assert sweep_id.startswith("swp-")
         assert f"submitted 4 experiments as sweep {sweep_id}" in submitted.stderr
+        # The same file submitted again is the same sweep, not four more experiments.
+        resubmitted = umevo("sweep", _file(tmp_path), tmp_path=tmp_path, **remote)
+        assert resubmitted.returncode == 0, resubmitted.stderr
+        assert resubmitted.stdout.strip() == sweep_id
+        assert httpx.get(f"{url}/experiments").json()["total"] == 4
         sweep = httpx.get(f"{url}/sweeps/{sweep_id}").json()
         experiment_id = sweep["members"][0]["experiment"]["id"]
 
@@ -177,14 +182,13 @@ def test_a_sweep_goes_to_a_server_and_its_experiments_are_labelled_and_deleted(
         assert "umevo status lists the experiments" in again.stderr
 
 
-def test_ctrl_c_pauses_the_sweeps_unfinished_experiments_and_says_how_to_go_on(
-    tmp_path: Path,
-) -> None:
-    long = SWEEP.replace("generations: 3", "generations: 5000")
+def _interrupt(tmp_path: Path, text: str) -> subprocess.CompletedProcess[str]:
+    """`umevo sweep FILE --yes` stopped by a terminal's Ctrl-C once a generation is stored."""
     variables = {k: v for k, v in os.environ.items() if not k.startswith("UMEVO_")}
     variables |= {"UMEVO_DATA_DIR": str(tmp_path / "data"), "UMEVO_WORKERS": "1"}
+    args = [sys.executable, "-m", "server.cli.main", "sweep", _file(tmp_path, text), "--yes"]
     process = subprocess.Popen(
-        [sys.executable, "-m", "server.cli.main", "sweep", _file(tmp_path, long), "--yes"],
+        args,
         cwd=REPO,
         env=variables,
         stdout=subprocess.PIPE,
@@ -205,18 +209,60 @@ def test_ctrl_c_pauses_the_sweeps_unfinished_experiments_and_says_how_to_go_on(
                 finally:
                     storage.close()
         os.killpg(process.pid, signal.SIGINT)  # as a terminal's Ctrl-C reaches the group
-        _, err = process.communicate(timeout=120)
+        out, err = process.communicate(timeout=120)
     finally:
         if process.poll() is None:
             os.killpg(process.pid, signal.SIGKILL)
-    assert process.returncode == 130, err
+    return subprocess.CompletedProcess(args, process.returncode, out, err)
+
+
+def test_ctrl_c_pauses_the_sweeps_unfinished_experiments_and_says_how_to_go_on(
+    tmp_path: Path,
+) -> None:
+    stopped = _interrupt(tmp_path, SWEEP.replace("generations: 3", "generations: 5000"))
+    err = stopped.stderr
+    assert stopped.returncode == 130, err
     assert "Traceback" not in err
     [line] = [line for line in err.splitlines() if line.startswith("umevo: ")]
     assert line.startswith("umevo: interrupted; sweep swp-")
     assert "has 0 of 4 experiments completed and 4 paused" in line
+    assert f"run the same command again (umevo sweep {tmp_path / 'sweep.yaml'}:" in line
     assert "umevo resume ID" in line
     storage = SqlStorage.from_url(sqlite_url_for(tmp_path / "data"))
     try:
         assert {e.status.value for e in storage.list_experiments().items} == {"paused"}
     finally:
         storage.close()
+
+
+def test_the_same_sweep_file_run_again_goes_on_where_it_was_interrupted_to_the_same_results(
+    tmp_path: Path,
+) -> None:
+    text = SWEEP.replace("generations: 3", "generations: 150")
+    interrupted = tmp_path / "interrupted"
+    interrupted.mkdir()
+    stopped = _interrupt(interrupted, text)
+    assert stopped.returncode == 130, stopped.stderr
+    [sweep_id] = {w for w in stopped.stderr.split() if w.startswith("swp-")}
+
+    again = umevo("sweep", _file(interrupted, text), "--json", tmp_path=interrupted)
+    assert again.returncode == 0, again.stderr
+    assert f"going on with sweep {sweep_id}, stored from this file before: 0 of 4 " in again.stderr
+    assert "4 paused resumed where they stopped" in again.stderr
+    went_on = json.loads(again.stdout)
+    assert went_on["sweep_id"] == sweep_id
+    assert {row["status"] for row in went_on["experiments"]} == {"completed"}
+
+    # Once more: nothing is run again, the stored sweep is the answer.
+    third = umevo("sweep", _file(interrupted, text), "--json", tmp_path=interrupted)
+    assert third.returncode == 0, third.stderr
+    assert "4 of 4 experiments completed (kept as they are), 0 paused resumed" in third.stderr
+    assert json.loads(third.stdout)["experiments"] == went_on["experiments"]
+
+    # The same results as the sweep run once without a stop, in another data directory.
+    fresh = tmp_path / "fresh"
+    fresh.mkdir()
+    whole = umevo("sweep", _file(fresh, text), "--json", tmp_path=fresh)
+    assert whole.returncode == 0, whole.stderr
+    assert "going on" not in whole.stderr
+    assert json.loads(whole.stdout)["experiments"] == went_on["experiments"]
