@@ -113,3 +113,34 @@ def test_extending_a_paused_experiment_adds_only_its_new_generations_core_hours(
     assert "'alice' has 0.90 estimated CPU core-hours in flight" in item["message"]
     assert "adds 0.20: 1.10 is above the quota UMEVO_QUOTA_CORE_HOURS=0.95" in item["message"]
     assert client.get(f"/experiments/{paused}").json()["generations"] == 9
+
+
+def test_umevo_extend_names_the_confirmation_and_goes_on_with_yes(
+    lab: Callable[..., TestClient],
+    capsys: pytest.CaptureFixture[str],
+    monkeypatch: pytest.MonkeyPatch,
+) -> None:
+    import argparse
+
+    from server.cli import remote
+    from server.client import Client
+
+    client = lab(confirm_core_hours=0.75)
+    experiment_id = submit(client, headers=ALICE)
+    _steer(client, experiment_id, "cancel")
+    client.headers.update(ALICE)
+    monkeypatch.setattr(remote, "make_client", lambda args: Client(client))
+
+    def umevo(*argv: str) -> int:
+        parser = argparse.ArgumentParser(prog="umevo")
+        remote.add_remote_commands(parser.add_subparsers(dest="command", required=True))
+        args = parser.parse_args(argv)
+        return int(args.handler(args))
+
+    assert umevo("extend", experiment_id, "--generations", "10") == 2
+    err = capsys.readouterr().err
+    assert "more than UMEVO_CONFIRM_CORE_HOURS=0.75, so it needs confirming" in err
+    assert "umevo extend --yes" in err
+    _unchanged(client, experiment_id, "cancelled")
+    assert umevo("extend", experiment_id, "--generations", "10", "--yes") == 0
+    assert capsys.readouterr().out.startswith(f"{experiment_id} extended from 5 to 10 generations")
