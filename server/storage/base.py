@@ -361,13 +361,23 @@ class Storage(abc.ABC):
         """Count one refused worker result of the batch, with the batch's current dispatch
         attempt, its kind (``records.rejection_kind(reason)``) and the worker it claimed.
 
-        Every call stores a row of its own (twenty forgeries for one batch are twenty), and
-        returns True.
+        Every call is counted (twenty forgeries for one batch are twenty), and returns True;
+        it stores a row of its own while the experiment has fewer than
+        ``rejected_rows_per_experiment`` and the worker name fewer than
+        ``rejected_rows_per_worker``, and past them only moves a counter per experiment,
+        kind and name (the name if it has rows, else one for every other name), so what a
+        hostile worker can make the server store is bounded.
         """
 
     @abc.abstractmethod
     def count_rejected(self, experiment_id: str, *, generation: int | None = None) -> int:
-        """How many results of the experiment (or of one generation) were refused."""
+        """How many results of the experiment were refused (of one generation: how many
+        stored as rows; those past the caps keep no generation)."""
+
+    @abc.abstractmethod
+    def count_rejected_unstored(self, experiment_id: str) -> int:
+        """How many of the experiment's refusals were counted past the caps, without a row
+        (no reason, generation or time kept; `record_rejected`)."""
 
     @abc.abstractmethod
     def rejection_tallies(
@@ -530,11 +540,22 @@ class Storage(abc.ABC):
         best: BestSoFar | None,
         identity: str,
         reason: str,
+        *,
+        reopen: bool = False,
     ) -> Rollback:
         """In one transaction: delete the experiment's generations from ``from_generation``
         on (individuals, tasks, provenance, ...; refusals and quarantines stay), set its
         current generation to ``from_generation`` with ``ga_state`` and ``best`` (both as
-        they were after ``from_generation - 1``), and record the rollback."""
+        they were after ``from_generation - 1``), and record the rollback.
+
+        ``reopen``: the experiment must be completed (else ``Conflict``, nothing changed); it
+        goes back to queued (its lease and finish time cleared), so that a coordinator
+        computes it again, and the rollback is recorded as ``reopened``."""
+
+    @abc.abstractmethod
+    def tainted_completed(self, *, limit: int = 100) -> tuple[str, ...]:
+        """Ids of completed experiments (at most ``limit``, in id order) that stored values
+        of a quarantined identity unverified: the ones to reopen (`roll_back`)."""
 
     @abc.abstractmethod
     def rollbacks(self, experiment_id: str) -> tuple[Rollback, ...]:

@@ -263,6 +263,20 @@ def test_the_experiment_page_splits_its_rejected_results_by_reason_and_worker_na
     )
 
 
+def test_the_experiment_page_says_which_search_evolves_it(page: Any, live_server: LiveServer):
+    cma = live_server.submit("searched-by-cma", search={"algorithm": "cma-es"})
+    ga = live_server.submit("searched-by-ga")
+    live_server.wait_status(cma, {"completed"})
+    page.goto(f"/#/experiments/{cma}")
+    card = page.locator(".card", has_text="search")
+    card.wait_for()
+    assert card.locator(".card-value").inner_text() == "CMA-ES"
+    assert "sep-CMA above" in card.locator(".card-note").inner_text()
+    page.goto(f"/#/experiments/{ga}")
+    page.locator(".card-value", has_text="GA").wait_for()
+    assert "the paper's GA" in page.locator(".card", has_text="search").inner_text()
+
+
 def test_experiment_page_says_a_rollback_happened_from_which_generation_and_why(
     page: Any, live_server: LiveServer, screenshots: Path
 ):
@@ -279,3 +293,21 @@ def test_experiment_page_says_a_rollback_happened_from_which_generation_and_why(
     assert "Rolled back to generation 1 (from 3)" in text
     assert "worker identity 'mallory' was caught (a lie)" in text
     page.screenshot(path=str(screenshots / "rollback.png"), full_page=True)
+
+
+def test_experiment_page_says_a_completed_run_was_reopened_by_its_rollback(
+    page: Any, live_server: LiveServer
+):
+    experiment_id = live_server.submit("reopened", ga={"population_size": 4, "generations": 3})
+    live_server.wait_status(experiment_id, {"completed"})
+    live_server.storage.roll_back(
+        experiment_id, 1, {}, None, "mallory", "caught after it completed", reopen=True
+    )
+
+    page.goto(f"/#/experiments/{experiment_id}")
+    box = page.locator('.rollback-box[data-epoch="1"]')
+    box.wait_for()
+    assert box.get_attribute("data-reopened") == "true"
+    assert "The completed run was reopened: Rolled back to generation 1 (from 3)" in (
+        box.inner_text()
+    )

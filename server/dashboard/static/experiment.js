@@ -1,11 +1,11 @@
 // #/experiments/<id> : live fitness curves over the population's fitness distribution (zoom,
 // pan, SVG / PNG export), the generations (CSV export), the best individual's utility
-// polynomials (their dominant terms, each whole on demand), the individuals of a chosen
+// polynomials (their dominant terms, each whole on demand: polynomials.js), the individuals of a chosen
 // generation, pause / resume / cancel / extend (extend.js), and its tags, note, archiving and
 // deletion (labels.js).
 
 import { api, poll } from "./api.js";
-import { colourOf, nameOf, outcome, SERIES, shareBar } from "./behaviours.js";
+import { outcome, SERIES, shareBar } from "./behaviours.js";
 import { lineChart, zoomState } from "./chart.js";
 import {
   applyWriteState, dateTime, duration, errorBox, FINAL, h, num, progressBar, replace, setAllowed,
@@ -13,6 +13,7 @@ import {
 } from "./dom.js";
 import { csv, download, fileName, pngBlob, svgMarkup } from "./export.js";
 import { extendButton } from "./extend.js";
+import { abstractVariables, utilities } from "./polynomials.js";
 import { labelsPanel } from "./labels.js";
 
 const POLL_MS = 1500;
@@ -26,6 +27,21 @@ const BANDS = [
   { label: "25–75 %", lower: "p25", upper: "p75", colour: "#aebccd" },
 ];
 const MEDIAN = "#3e4d60";
+// Which search evolves the experiment (spec.search; a spec without it is the paper's GA) and
+// its settings, as [value, note] for a card.
+export function searchOf(spec) {
+  const search = spec?.search;
+  if (!search || search.algorithm === "ga") {
+    const ga = spec?.ga || {};
+    return ["GA", `the paper's GA, ${ga.mutation || "creep"} mutation, population ${ga.population_size ?? 100}`];
+  }
+  const cma = search.cma || {};
+  const covariance = cma.covariance === "full" ? "full covariance"
+    : cma.covariance === "separable" ? "sep-CMA (diagonal)"
+      : "covariance auto: full up to 100 genes, sep-CMA above";
+  return ["CMA-ES", `${covariance}, σ0 ${cma.sigma0 ?? 0.5}, bound ${cma.bound ?? 20}, population ${spec?.ga?.population_size ?? 100}`];
+}
+
 // No seed: a 63-bit seed loses digits in JSON.parse (GET .../generations has it exactly).
 const CSV_COLUMNS = ["generation", "status", "size", "evaluations", "best", "mean", "min", "std",
   "p10", "p25", "p50", "p75", "p90", "started_at", "finished_at", "wall_s"];
@@ -164,13 +180,15 @@ export function mount(root, id) {
         exp.best ? `generation ${exp.best.generation}, individual ${exp.best.index}` : "none yet"),
       card("time running", duration(t.elapsed_s),
         t.started_at ? `paused time not counted; started ${dateTime(t.started_at)}` : "not started"),
+      card("search", ...searchOf(exp.spec)),
       card("seed", String(exp.seed), exp.owner ? `owner ${exp.owner}` : ""),
       card("rejected results", String(exp.rejected_results), rejectedNote(exp)),
     );
     if (exp.error) stats.append(errorBox({ message: exp.error }, { title: "The experiment failed" }));
     for (const r of exp.rollbacks || []) {
-      stats.append(h("div", { class: "rollback-box", role: "status", "data-epoch": String(r.epoch) },
-        h("strong", {}, `Rolled back to generation ${r.from_generation} (from ${r.reached_generation}), ${dateTime(r.at)}`),
+      const reopened = r.reopened ? "The completed run was reopened: " : "";
+      stats.append(h("div", { class: "rollback-box", role: "status", "data-epoch": String(r.epoch), "data-reopened": String(!!r.reopened) },
+        h("strong", {}, `${reopened}Rolled back to generation ${r.from_generation} (from ${r.reached_generation}), ${dateTime(r.at)}`),
         h("div", {}, r.reason)));
     }
     replace(links,
@@ -259,22 +277,6 @@ export function mount(root, id) {
     const reasons = termination.reason || [];
     const copies = (best.copy_fitness || []).map((f, c) =>
       h("li", {}, `copy ${c}: ${num(f)} m, ${outcome(reasons[c], termination.step?.[c])}`));
-    const head = (code) => h("div", { class: "poly-head" },
-      h("span", { class: "swatch", style: { background: colourOf(code) } }), h("code", {}, code), " ", nameOf(code));
-    const poly = (obj, cls) => Object.entries(obj || {}).map(([code, text]) => h("div", { class: cls },
-      head(code), h("pre", { class: "poly" }, text)));
-    // Each utility by its dominant terms (as umevo results prints them), the whole polynomial
-    // a click away.
-    const dominant = best.dominant_utilities || {};
-    const utility = ([code, text]) => {
-      const short = dominant[code];
-      if (!short || short === text) return h("div", { class: "utility", "data-behaviour": code }, head(code), h("pre", { class: "poly" }, text));
-      const terms = (text.match(/ [+-] /g) || []).length + 1;
-      return h("div", { class: "utility", "data-behaviour": code }, head(code),
-        h("pre", { class: "poly dominant" }, short),
-        h("details", { class: "poly-full" }, h("summary", { class: "small" }, `all ${terms} terms`),
-          h("pre", { class: "poly whole" }, text)));
-    };
     replace(bestBox,
       h("p", {}, h("strong", { class: "big", id: "best-fitness" }, `${num(best.fitness)} m`),
         ` generation ${best.generation}, individual ${best.index} `,
@@ -284,9 +286,9 @@ export function mount(root, id) {
       h("h3", {}, "Utility polynomials"),
       h("p", { class: "muted small" }, "S0…S7: IR readings, E: battery, x[B]: abstract variables; "
         + "the behaviour with the highest utility runs. Shown: each polynomial's largest terms."),
-      h("div", { id: "utilities" }, Object.entries(best.utilities || {}).map(utility)),
+      h("div", { id: "utilities" }, utilities(best)),
       Object.keys(best.abstract_variables || {}).length ? h("h3", {}, "Abstract variables") : null,
-      poly(best.abstract_variables, "abstract"),
+      abstractVariables(best),
     );
   }
 
