@@ -22,7 +22,7 @@ from __future__ import annotations
 import os
 import time
 from pathlib import Path
-from typing import Any
+from typing import Any, Literal
 from urllib.parse import quote
 
 import httpx
@@ -38,7 +38,7 @@ from server.client.errors import (
     is_umevo_error,
 )
 from server.client.groups import GroupCalls
-from server.client.progress import ProgressCallback, printer
+from server.client.progress import ProgressCallback, bar, printer
 from server.client.results import History, Organiser, dataframe, import_pandas
 from server.client.specs import SpecLike, spec_payload
 from server.settings import get_settings
@@ -225,17 +225,23 @@ class Client(GroupCalls):
         experiment_id: str,
         *,
         timeout: float | None = None,
-        progress: bool | ProgressCallback = False,
+        progress: bool | Literal["bar"] | ProgressCallback = False,
         poll_interval: float = 1.0,
     ) -> Any:
         """Block until the experiment completes; returns it as last read.
 
         ``progress``: True prints a line to stderr whenever the generation or the best
-        fitness changes; a callable is called with the experiment at every poll. Raises
+        fitness changes; ``"bar"`` draws a progress bar with an ETA and the best fitness (a
+        widget in a notebook); a callable is called with the experiment at every poll. Raises
         :class:`ExperimentFailed` when it ends failed or cancelled, and :class:`WaitTimeout`
         after ``timeout`` seconds (the experiment runs on).
         """
-        show = printer() if progress is True else progress or None
+        if progress == "bar":
+            show: ProgressCallback | None = bar()
+        elif progress is True:
+            show = printer()
+        else:
+            show = progress or None
         deadline = None if timeout is None else time.monotonic() + timeout
         while True:
             experiment = self.experiment(experiment_id)

@@ -27,14 +27,8 @@ from server.client import (
     Unauthorized,
     WaitTimeout,
 )
-from tests.server.api.conftest import AUTH, Seeded, tiny_spec
+from tests.server.api.conftest import Seeded, tiny_spec
 from tests.serving import free_port
-
-
-@pytest.fixture
-def api(client: TestClient) -> Client:
-    client.headers.update(AUTH)
-    return Client(client)
 
 
 def test_submit_takes_a_dict_a_spec_model_and_yaml_or_json_files(
