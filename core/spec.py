@@ -18,6 +18,9 @@ from core.sim.arena import Arena, default_arena
 
 MAX_GENES = 10_000
 MAX_SEED = 2**63 - 1
+#: The models kernel 1 implements (the first and second editions'); it refuses the others.
+KERNEL_1_CHARGING = ("at_rest", "while_moving")
+KERNEL_1_TASK_CREDIT = ("own_motion", "path")
 
 
 class OrganiserSpec(SpecModel):
@@ -93,15 +96,19 @@ class EvaluationSpec(SpecModel):
         le=16,
         description="how many of the arena's moving obstacles; null = all",
     )
-    charging: Literal["at_rest", "while_moving"] = Field(
-        default="at_rest",
+    charging: Literal["at_rest_no_drain", "at_rest", "while_moving"] = Field(
+        default="at_rest_no_drain",
         description="when a charging behaviour gains energy: only on steps the robot is at "
-        "rest (second edition), or on every step it is active ('while_moving', first edition)",
+        "rest, neither draining nor gaining before (third edition), the same but draining "
+        "until at rest ('at_rest', second edition), or on every step it is active "
+        "('while_moving', first edition)",
     )
-    task_credit: Literal["own_motion", "path"] = Field(
-        default="own_motion",
-        description="what a task behaviour earns: the forward motion its own wheel references "
-        "cause (second edition), or the path length while it is active ('path', first edition)",
+    task_credit: Literal["own_motion_carried", "own_motion", "path"] = Field(
+        default="own_motion_carried",
+        description="what a task behaviour earns: the forward motion the task behaviours' own "
+        "wheel references cause, their response carried through other behaviours' steps "
+        "(third edition), the same restarted from rest at each activation ('own_motion', "
+        "second edition), or the path length while it is active ('path', first edition)",
     )
     kernel: Literal[1, 2] = Field(
         default=2,
@@ -109,6 +116,22 @@ class EvaluationSpec(SpecModel):
         "kernel of experiments stored before it; they keep 1 and replay exactly); the two "
         "agree to rounding, not bit for bit (docs/PERFORMANCE.md)",
     )
+
+    @model_validator(mode="after")
+    def _kernel_1_runs_the_first_and_second_editions_only(self) -> EvaluationSpec:
+        if self.kernel != 1:
+            return self
+        for name, value, choices in (
+            ("charging", self.charging, KERNEL_1_CHARGING),
+            ("task_credit", self.task_credit, KERNEL_1_TASK_CREDIT),
+        ):
+            if value not in choices:
+                raise ValueError(
+                    f"evaluation.{name}={value!r} is a third-edition model that kernel 1 does "
+                    f"not implement (it runs experiments stored before kernel 2); use "
+                    f"evaluation.kernel 2, or set evaluation.{name} to one of {list(choices)}"
+                )
+        return self
 
 
 class ExperimentSpec(SpecModel):

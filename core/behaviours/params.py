@@ -53,7 +53,15 @@ class BehaviourParams(SpecModel):
     avoid_threshold: float = Field(default=0.05, ge=0.0, le=1.0)
     recede_threshold: float = Field(default=0.3, ge=0.0, le=1.0)
     grazing_speed: float = Field(default=0.1, ge=0.0, le=1.0)
-    grazing_bias_max: float = Field(default=0.05, ge=0.0, le=0.5)
+    grazing_bias_max: float = Field(
+        default=0.004,
+        ge=0.0,
+        le=0.5,
+        description="B2.3 (the moving obstacles): the wheels run at grazing_speed -/+ a bias "
+        "redrawn U(-max, max), a path of radius (wheel base / 2) grazing_speed / |bias|; "
+        "0.004 gives a median radius of 1.3 m, a slightly curved path (third edition; 0.05, "
+        "a median radius of 10 cm, first and second editions)",
+    )
     grazing_bias_change_probability: float = Field(default=0.02, ge=0.0, le=1.0)
     grazing_threshold: float = Field(default=0.02, ge=0.0, le=1.0)
     grazing_forward: float = Field(default=0.05, ge=0.0, le=1.0)

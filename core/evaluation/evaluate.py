@@ -214,8 +214,10 @@ def _run(
         np.zeros(n_individuals, dtype=np.int64),
         ev.steps,
         ev.dt_s / ev.battery_life_s,
-        ev.charging == "at_rest",
-        ev.task_credit == "own_motion",
+        ev.charging != "while_moving",
+        ev.task_credit != "path",
+    )
+    outputs = (
         world.drive,
         world.behaviour,
         world.geometry,
@@ -226,8 +228,13 @@ def _run(
         trace,
         *arrays,
     )
-    # Kernel 1 stays selectable and exact: experiments stored before kernel 2 name it.
-    (rollout if ev.kernel == 1 else rollout_v2)(*kernel_args)
+    # Kernel 1 stays selectable and exact: experiments stored before kernel 2 name it. Only
+    # kernel 2 has the third edition's model (kernel 1's specs refuse it: core.spec).
+    if ev.kernel == 1:
+        rollout(*kernel_args, *outputs)
+    else:
+        third = (ev.charging == "at_rest_no_drain", ev.task_credit == "own_motion_carried")
+        rollout_v2(*kernel_args, *third, *outputs)
     copy_fitness = fitness.reshape(n_individuals, ev.copies)
     combined = copy_fitness.sum(axis=1) if ev.fitness_measure == "sum" else copy_fitness.min(axis=1)
     executed = behaviour_steps.reshape(n_individuals, ev.copies, n_available).sum(axis=1)

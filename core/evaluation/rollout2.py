@@ -12,7 +12,9 @@ three places, each of which may change results in the last bits:
 - an abstract variable's exp(-|b3| t_active) is a running product of exp(-|b3| dt), reset
   to 1 at each activation (kernel 1: one exp per step).
 
-The polynomial, behaviours, drive equations, credit and battery are kernel 1's code.
+The polynomial, behaviours, drive equations, credit and battery are kernel 1's code; only
+kernel 2 implements the third-edition model (`evaluation.charging: at_rest_no_drain`,
+`evaluation.task_credit: own_motion_carried`), which kernel 1's specs refuse.
 tests/core/evaluation/test_kernels.py bounds the difference and pins kernel 2's determinism.
 """
 
@@ -103,6 +105,9 @@ def rollout_v2(  # type: ignore[no-untyped-def]
     drain,
     charge_at_rest,
     own_motion_credit,
+    # third edition: no drain while a charger stops; the task shadow carried across steps
+    charger_never_drains,
+    carry_task_response,
     # world
     dv,
     bp,
@@ -158,6 +163,7 @@ def rollout_v2(  # type: ignore[no-untyped-def]
         state[0, s.Y] = starts[c, 1]
         state[0, s.HEADING] = starts[c, 2]
         state[0, s.BATTERY] = 1.0
+        state[1, :] = 0.0  # the shadow of the task behaviours' own response starts at rest
         memory[:] = 0.0
         earned = 0.0
         active = -1
@@ -225,7 +231,7 @@ def rollout_v2(  # type: ignore[no-untyped-def]
                 t_active = 0.0
                 expo = 1.0
                 charge_steps = 0
-                if own_motion_credit and is_task[active]:
+                if own_motion_credit and is_task[active] and not carry_task_response:
                     state[1, :] = 0.0  # the shadow starts at rest at each task activation
             if trace:
                 trace_active[r, t] = active
@@ -274,8 +280,13 @@ def rollout_v2(  # type: ignore[no-untyped-def]
                     earned += max(0.0, min(own_speed, mean_speed)) * dt
                 else:
                     earned += abs(mean_speed) * dt
+            elif carry_task_response:
+                # Not a task step: the task behaviours' response evolves freely (zero
+                # references), so the momentum they built is still theirs when they resume.
+                advance_speeds(state, 1, 0.0, 0.0, dv)
             # Charging gains energy only at rest (or, first edition, whenever it is active);
-            # a charging robot that is still moving drains like any other.
+            # before that a charging robot drains like any other (second edition) or neither
+            # drains nor gains (third: "in all but the battery charging behaviors", Sect. V-B).
             if charging and (
                 not charge_at_rest
                 or at_rest_through_step(
@@ -286,7 +297,7 @@ def rollout_v2(  # type: ignore[no-untyped-def]
                     behaviour_ids[active], state[0, s.BATTERY], charge_steps, dt, bp
                 )
                 charge_steps += 1
-            else:
+            elif not (charging and charger_never_drains):
                 state[0, s.BATTERY] = max(0.0, state[0, s.BATTERY] - drain)
             behaviour_steps[r, active] += 1
             t_active += dt
