@@ -23,6 +23,7 @@ from dataclasses import dataclass
 from typing import Any, Literal
 
 from core.behaviours.registry import BEHAVIOURS
+from core.editions import edition_overrides as model_edition_overrides
 from core.spec import ExperimentSpec
 from core.study.budgets import BUDGETS as BUDGETS
 from core.study.budgets import EDITIONS as EDITIONS
@@ -161,6 +162,9 @@ def make_spec(
         },
         "ga": {"population_size": budget.population, "generations": generations},
     }
+    # Each edition of the study pins its edition of the model (core.editions; the model's
+    # defaults are the third edition's since): its runs stay bit for bit what they were.
+    base = merged(base, model_edition_overrides(budget.edition))
     return ExperimentSpec.model_validate(merged(base, nested(overrides or {})))
 
 

@@ -17,7 +17,7 @@ from typing import Any
 
 import numpy as np
 
-from core.editions import first_edition_overrides, merge_overrides
+from core.editions import first_edition_overrides, merge_overrides, second_edition_overrides
 from core.evaluation.evaluate import evaluate
 from core.evaluation.organiser import genome_layout
 from core.spec import ExperimentSpec
@@ -60,6 +60,9 @@ CASES: dict[str, dict[str, Any]] = {
         "arena": PILLARS,
     },
 }
+# The cases are second-edition specs (kernel 1 runs the first and second editions only): the
+# second edition's model under each case's own fields, as the stored full dumps hold it.
+CASES = {name: merge_overrides(second_edition_overrides(), case) for name, case in CASES.items()}
 GENERATION_SEED = 2026
 
 

@@ -4,7 +4,6 @@ bit for bit, on either kernel, also from a stored spec's full dump."""
 from __future__ import annotations
 
 import numpy as np
-
 import pytest
 
 from core.editions import (
@@ -166,7 +165,7 @@ def test_kernel_1_refuses_the_third_edition_model_naming_the_field_and_the_fix(f
         ExperimentSpec.model_validate(
             {"evaluation": {"kernel": 1, **second_edition_overrides()["evaluation"], field: value}}
         )
-    with pytest.raises(ValueError, match="evaluation.charging"):
+    with pytest.raises(ValueError, match=r"evaluation\.charging"):
         ExperimentSpec.model_validate({"evaluation": {"kernel": 1}})  # the defaults: third
 
 

@@ -17,7 +17,8 @@ from typing import Any
 
 import numpy as np
 
-from core.editions import first_edition_overrides, merge_overrides
+from core.behaviours.params import BehaviourParams
+from core.editions import first_edition_overrides, merge_overrides, second_edition_overrides
 from core.evaluation.evaluate import evaluate, replay
 from core.evaluation.organiser import genome_layout
 from core.sim.controllers import wander_and_avoid
@@ -69,6 +70,17 @@ CASES: dict[str, dict[str, Any]] = {
         "arena": PILLARS,
     },
 }
+# The cases are the second edition's model (the defaults before the third edition), which
+# kernel 1 runs: its fields under each case's own.
+CASES = {name: merge_overrides(second_edition_overrides(), case) for name, case in CASES.items()}
+# The third edition's model (the defaults since), which only kernel 2 runs.
+THIRD_EDITION_CASES: dict[str, dict[str, Any]] = {
+    "third_default": {"evaluation": {"copies": 3, "steps": 1500}},
+    "third_all_behaviours": {
+        "organiser": {"behaviours": ALL_BEHAVIOURS, "degree": 1},
+        "evaluation": {"copies": 3, "steps": 1000, "battery_life_s": 6.0},
+    },
+}
 PINNED = {
     "default": "d96dbf30a13622d09f892b5aadb2d26894522f24e44742bf53c78c2fe4610750",
     "degree3_normalised_all": "d762c54f080249362f643162e993926a5738f6b08d414224de8b786c80f86fe8",
@@ -85,6 +97,9 @@ PINNED_KERNEL_2 = {
     "first_edition_degree1": "b87de326c7438a6a35e5637b59f69e0f3fcd8253555e0a47bd8b2f7adaef1387",
     "pillars_min": "450733776b9635fd25dda671f2c8c8c702c7004559213908c18d40ffc64ecbce",
     "replay": "e5e548fa8d08a8d255dfc32c2d5fc81d24ec9be5626f8c040de6b301a54a2b90",
+    # the third-edition model, pinned at its introduction (branch model23)
+    "third_default": "1fec60c296aa86ec0d753d4bd5c49bc6b900296121bfc7ae462e4ad7c090eea3",
+    "third_all_behaviours": "7f08765c5dc440370b7b1ec0defa7afb6691c9b801f1e37f84941ecd341030e6",
 }
 
 
@@ -104,8 +119,9 @@ def _digest(*arrays: np.ndarray) -> str:
 
 
 def _spec(case: str, kernel: int) -> ExperimentSpec:
+    fields = CASES[case] if case in CASES else THIRD_EDITION_CASES[case]
     return ExperimentSpec.model_validate(
-        merge_overrides(CASES[case], {"evaluation": {"kernel": kernel}})
+        merge_overrides(fields, {"evaluation": {"kernel": kernel}})
     )
 
 
@@ -132,7 +148,10 @@ def replay_digest(kernel: int = 1) -> str:
 
 def vector_env_digest() -> str:
     """The bare simulator as `umevo bench sim` drives it, with charging robots among them."""
-    env = KheperaVectorEnv(World.build(), 4, 3, 600, battery_life_s=9.0)
+    second = BehaviourParams(
+        grazing_bias_max=second_edition_overrides()["behaviour"]["grazing_bias_max"]
+    )
+    env = KheperaVectorEnv(World.build(behaviour=second), 4, 3, 600, battery_life_s=9.0)
     obs = env.reset([3, 4, 3, 5])
     cruise = np.repeat(np.linspace(0.1, 0.3, 4), 3)
     refs = np.zeros((12, 2))
@@ -151,6 +170,8 @@ def digests(kernel: int = 1) -> dict[str, str]:
     out["replay"] = replay_digest(kernel)
     if kernel == 1:
         out["vector_env"] = vector_env_digest()
+    else:
+        out.update({case: evaluation_digest(case, kernel) for case in THIRD_EDITION_CASES})
     return out
 
 
