@@ -13,7 +13,12 @@ import pytest
 from alembic import command
 from sqlalchemy import text
 
-from core.editions import first_edition, first_edition_overrides, merge_overrides
+from core.editions import (
+    first_edition,
+    first_edition_overrides,
+    merge_overrides,
+    second_edition_overrides,
+)
 from core.evaluation.evaluate import evaluate
 from core.evaluation.organiser import genome_layout
 from core.spec import ExperimentSpec
@@ -34,12 +39,17 @@ QUARTET = ("B1.1", "B2.1", "B3.1", "B4.1")
 GENERATION_SEED = 7
 #: The spec the user submitted; test_editions evaluated its hand-coded organiser on main
 #: before the second-edition model (the FIRST_EDITION copy fitness).
-USER_SPEC: dict[str, Any] = {
-    "name": "before-second-edition",
-    "seed": 11,
-    "organiser": {"behaviours": list(QUARTET)},
-    "evaluation": {"copies": 3, "steps": 1000, "battery_life_s": 6.0},
-}
+#: Its fields are merged onto the second edition's model, the defaults of that day (the third
+#: edition's defaults came later; a dump of the day names grazing_bias_max, 0.05).
+USER_SPEC: dict[str, Any] = merge_overrides(
+    second_edition_overrides(),
+    {
+        "name": "before-second-edition",
+        "seed": 11,
+        "organiser": {"behaviours": list(QUARTET)},
+        "evaluation": {"copies": 3, "steps": 1000, "battery_life_s": 6.0},
+    },
+)
 NEW_FIELDS = {
     "evaluation": ("charging", "task_credit", "kernel"),  # kernel: newer still (0009)
     "behaviour": ("drunkard_clock",),
@@ -138,9 +148,9 @@ def replayed_fitness(storage: SqlStorage, experiment_id: str) -> tuple[float, fl
 
 
 def test_a_pre_change_spec_without_the_migration_would_replay_under_the_new_model() -> None:
-    # The bug 0004 fixes: the old spec reloads under the second edition's defaults.
+    # The bug 0004 fixes: the old spec reloads under today's defaults (the third edition's).
     spec = ExperimentSpec.model_validate(pre_change_dump())
-    assert spec.evaluation.charging == "at_rest"
+    assert spec.evaluation.charging == "at_rest_no_drain"
     replayed = evaluate(spec, hand_coded()[None], GENERATION_SEED).fitness[0]
     assert float(replayed) != stored_fitness()
 
@@ -218,6 +228,7 @@ def test_only_the_missing_fields_are_filled_and_newer_specs_are_left_alone(
             "drunkard_clock": "per_activation",
             "drunkard_run_min_s": 1.5,  # set by the user: kept
             "drunkard_run_max_s": 4.0,
+            "grazing_bias_max": 0.05,  # 0011: the second edition's, which 0004 left implicit
         },
         # 0009 then names the kernel it ran on
         "evaluation": {

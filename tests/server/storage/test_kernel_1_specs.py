@@ -136,7 +136,10 @@ def test_only_specs_without_a_kernel_are_marked_and_odd_texts_are_left_alone(
         "evaluation"
     ]
     assert after["exp-old"] == to_json(old, "spec")  # canonical text
-    assert json.loads(after["exp-empty"]) == {"evaluation": {"kernel": 1}}
+    assert json.loads(after["exp-empty"]) == {
+        "evaluation": {"kernel": 1, "charging": "at_rest", "task_credit": "own_motion"},
+        "behaviour": {"grazing_bias_max": 0.05},  # 0011: the second edition's values
+    }
     assert after["exp-new"] == kernel_2  # names kernel 2 already: kept
     assert after["exp-odd"] == inputs["exp-odd"]
     assert after["exp-list"] == inputs["exp-list"]
