@@ -45,7 +45,7 @@ def main() -> None:
     parser = argparse.ArgumentParser(description=__doc__.split("\n\n")[0])
     parser.add_argument("--json", action="store_true", help="one JSON object")
     args = parser.parse_args()
-    rows = {b: median_radius_m(b) for b in (0.05, 0.02, 0.01, 0.005, 0.0025)}
+    rows = {b: median_radius_m(b) for b in (0.05, 0.02, 0.01, 0.005, 0.004, 0.0025)}
     if args.json:
         print(json.dumps({"median_radius_m": {str(b): r for b, r in rows.items()}}))
         return

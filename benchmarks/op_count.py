@@ -21,6 +21,7 @@ from typing import Any
 
 import numpy as np
 
+from core.editions import merge_overrides, second_edition_overrides
 from core.evaluation.evaluate import replay, trajectory, world_for
 from core.evaluation.organiser import genome_layout
 from core.sim.geometry import point_segment_distance
@@ -45,7 +46,10 @@ FLOPS = {
 
 def count(individuals: int = 6) -> dict[str, Any]:
     spec = ExperimentSpec.model_validate(
-        {"evaluation": {"copies": 5, "steps": 2000, "battery_life_s": 1e6, "kernel": 1}}
+        merge_overrides(
+            second_edition_overrides(),
+            {"evaluation": {"copies": 5, "steps": 2000, "battery_life_s": 1e6, "kernel": 1}},
+        )
     )
     world = world_for(spec)
     arena = world.arena

@@ -19,6 +19,7 @@ from typing import Any
 import numpy as np
 from numba import njit
 
+from core.editions import merge_overrides, second_edition_overrides
 from core.evaluation.evaluate import replay, trajectory, world_for
 from core.sim.sensors import scratch_size, sense
 from core.sim.sensors2 import N_WORK_ROWS, ray_table, sense_v2
@@ -54,7 +55,10 @@ def _calls(poses, frames, geometry, movers, mode):  # type: ignore[no-untyped-de
 
 def measure(individuals: int = 6, repeats: int = 3) -> dict[str, Any]:
     spec = ExperimentSpec.model_validate(
-        {"evaluation": {"copies": 5, "steps": 2000, "battery_life_s": 1e6, "kernel": 1}}
+        merge_overrides(
+            second_edition_overrides(),
+            {"evaluation": {"copies": 5, "steps": 2000, "battery_life_s": 1e6, "kernel": 1}},
+        )
     )
     base = wander_avoid_chromosome(spec)
     rng = np.random.default_rng(0)

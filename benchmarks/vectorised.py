@@ -21,6 +21,7 @@ def report() -> dict[str, Any]:
     os.environ["NUMBA_CACHE_DIR"] = tempfile.mkdtemp(prefix="umevo-vectorised-")
     import numpy as np
 
+    from core.editions import merge_overrides, second_edition_overrides
     from core.evaluation import rollout, rollout2
     from core.evaluation.evaluate import evaluate
     from core.sim import sensors, sensors2
@@ -29,7 +30,10 @@ def report() -> dict[str, Any]:
 
     for kernel in (1, 2):
         spec = ExperimentSpec.model_validate(
-            {"evaluation": {"copies": 2, "steps": 50, "kernel": kernel}}
+            merge_overrides(
+                second_edition_overrides(),
+                {"evaluation": {"copies": 2, "steps": 50, "kernel": kernel}},
+            )
         )
         evaluate(spec, wander_avoid_chromosome(spec)[None].astype(np.float64), 1)
     functions = {

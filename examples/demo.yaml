@@ -20,7 +20,8 @@
 # none of the study's (runs 1-5, validation and random baseline 2004, baseline sweep 999), so
 # choosing it used no environment the study reports on.
 #
-# The demo runs the FIRST EDITION's model (charging while moving, task credit = path; the
+# The demo runs the FIRST EDITION's model (charging while moving, task credit = path, the
+# moving obstacles' path of 10 cm radius; the
 # quartet has no B1.2), so that the table above still holds. With the second edition's model
 # (docs/MODEL.md, "Second-edition model": charging only at rest, task distance from the task
 # behaviour's own motion) no seed of 6-20 finds an organiser that charges at this budget:
@@ -51,3 +52,5 @@ evaluation:
 ga:
   population_size: 50
   generations: 100
+behaviour:
+  grazing_bias_max: 0.05     # the first and second editions' moving obstacles, see above

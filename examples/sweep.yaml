@@ -11,6 +11,8 @@ evaluation:
   battery_life_s: 6.0
   charging: while_moving
   task_credit: path
+behaviour:
+  grazing_bias_max: 0.05     # the first edition's moving obstacles
 ga:
   population_size: 24
   generations: 30

@@ -16,6 +16,7 @@ from typing import Any
 
 import numpy as np
 
+from core.editions import merge_overrides, second_edition_overrides
 from core.evaluation.evaluate import evaluate
 from core.evaluation.organiser import genome_layout
 from core.sim.controllers import wander_and_avoid
@@ -112,17 +113,14 @@ def bench_evaluate(
     population: int = 100, copies: int = 5, steps: int = 2000, repeats: int = 3, kernel: int = 2
 ) -> dict[str, Any]:
     """A paper-size generation: `evaluate` with the organiser in the loop, on the kernel
-    given (`evaluation.kernel`)."""
-    spec = ExperimentSpec.model_validate(
-        {
-            "evaluation": {
-                "copies": copies,
-                "steps": steps,
-                "battery_life_s": 1e6,
-                "kernel": kernel,
-            }
-        }
-    )
+    given (`evaluation.kernel`; kernel 1 runs the second edition's model, kernel 2 the
+    default, the third's)."""
+    fields: dict[str, Any] = {
+        "evaluation": {"copies": copies, "steps": steps, "battery_life_s": 1e6, "kernel": kernel}
+    }
+    if kernel == 1:
+        fields = merge_overrides(second_edition_overrides(), fields)
+    spec = ExperimentSpec.model_validate(fields)
     start = time.perf_counter()
     layout = genome_layout(spec.organiser)
     base = wander_avoid_chromosome(spec)
