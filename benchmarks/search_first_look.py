@@ -2,10 +2,11 @@
 several option sets, each run's last-generation best evaluated on fresh environments.
 
     python benchmarks/search_first_look.py [--generations 100] [--population 30]
-        [--seeds 1 2 3] [--fresh 16] [--model first|second] [--json]
+        [--seeds 1 2 3] [--fresh 16] [--model first|second|third] [--json]
 
 `--model first` evaluates with the first edition's model (core.editions), as the table in
-docs/MODEL.md was measured; `second` (the default) with the current defaults.
+docs/MODEL.md was measured; `second` (the default) with the second edition's, as its table
+was; `third` with the current defaults.
 
 Indicative only (a few seeds, no test); the study's tuning table decides. Fresh environments
 are generation seeds 7000.. that no run here trains on.
@@ -19,7 +20,7 @@ from typing import Any
 
 import numpy as np
 
-from core.editions import first_edition
+from core.editions import with_edition
 from core.evaluation.evaluate import evaluate
 from core.evaluation.organiser import genome_layout
 from core.evolution import evolve
@@ -58,8 +59,7 @@ def run(
     n_fresh: int,
 ) -> dict[str, float]:
     base = ExperimentSpec.model_validate({"seed": seed, "organiser": organiser})
-    if model == "first":
-        base = first_edition(base)
+    base = with_edition(base, {"first": 1, "second": 2, "third": 3}[model])
     hand = hand_coded_chromosome(genome_layout(base.organiser))
     extra = {"initial_chromosomes": [hand.tolist()]} if seeded else {}
     spec = ExperimentSpec.model_validate(
@@ -85,7 +85,7 @@ def main() -> None:
     parser.add_argument("--population", type=int, default=30)
     parser.add_argument("--seeds", type=int, nargs="+", default=[1, 2, 3])
     parser.add_argument("--fresh", type=int, default=16)
-    parser.add_argument("--model", choices=["first", "second"], default="second")
+    parser.add_argument("--model", choices=["first", "second", "third"], default="second")
     parser.add_argument("--json", action="store_true")
     args = parser.parse_args()
     out: dict[str, list[dict[str, float]]] = {}

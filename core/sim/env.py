@@ -56,7 +56,9 @@ class KheperaVectorEnv:
     """reset(seed) then step(wheel_references) until `steps`; terminated robots stay put.
 
     charging: "at_rest" (a robot marked charging gains only on steps at rest and drains
-    otherwise) or "while_moving" (first edition: it never drains), as `evaluation.charging`.
+    otherwise; second edition), "at_rest_no_drain" (gains only at rest and neither drains
+    nor gains otherwise; third edition) or "while_moving" (first edition: it never drains),
+    as `evaluation.charging`.
     """
 
     def __init__(
@@ -67,7 +69,7 @@ class KheperaVectorEnv:
         steps: int,
         battery_life_s: float,
         n_moving: int | None = None,
-        charging: Literal["at_rest", "while_moving"] = "at_rest",
+        charging: Literal["at_rest", "at_rest_no_drain", "while_moving"] = "at_rest",
     ) -> None:
         starts = world.arena.robot_starts
         if copies > len(starts):
@@ -81,9 +83,12 @@ class KheperaVectorEnv:
             raise ValueError(
                 f"n_moving={self.n_moving} exceeds the arena's {available} moving obstacle starts"
             )
-        if charging not in ("at_rest", "while_moving"):
-            raise ValueError(f"charging={charging!r}; choose 'at_rest' or 'while_moving'")
-        self.charge_at_rest = charging == "at_rest"
+        if charging not in ("at_rest", "at_rest_no_drain", "while_moving"):
+            raise ValueError(
+                f"charging={charging!r}; choose 'at_rest', 'at_rest_no_drain' or 'while_moving'"
+            )
+        self.charge_at_rest = charging != "while_moving"
+        self.charger_never_drains = charging == "at_rest_no_drain"
         self.world = world
         self.n_individuals = n_individuals
         self.copies = copies
@@ -137,7 +142,8 @@ class KheperaVectorEnv:
         """Advance one step of dt_s with normalised (left, right) references per robot.
 
         Robots marked charging gain battery_gain instead of draining; with charging
-        "at_rest", only on steps at rest (they drain while they still move).
+        "at_rest", only on steps at rest (they drain while they still move); with
+        "at_rest_no_drain", only at rest (they neither drain nor gain while they move).
         """
         if self._t >= self.steps:
             raise RuntimeError(f"the episode has ended after {self.steps} steps; call reset()")
@@ -156,6 +162,7 @@ class KheperaVectorEnv:
             np.asarray(gain, dtype=np.float64),
             self.drain_per_step,
             self.charge_at_rest,
+            self.charger_never_drains,
             self._t,
             self.copies,
             self._trajectories,
@@ -187,6 +194,7 @@ class KheperaVectorEnv:
             self._no_gain,
             self.drain_per_step,
             self.charge_at_rest,
+            self.charger_never_drains,
             self.copies,
             self._trajectories,
             self._env_index,
@@ -273,6 +281,7 @@ def _step_all(  # type: ignore[no-untyped-def]
     gain,
     drain,
     charge_at_rest,
+    charger_never_drains,
     t,
     copies,
     trajectories,
@@ -303,7 +312,7 @@ def _step_all(  # type: ignore[no-untyped-def]
         )
         if charging[i] and (at_rest[i] or not charge_at_rest):
             state[i, s.BATTERY] = min(1.0, max(0.0, state[i, s.BATTERY] + gain[i]))
-        else:
+        elif not (charging[i] and charger_never_drains):
             state[i, s.BATTERY] = max(0.0, state[i, s.BATTERY] - drain)
         heading = state[i, s.HEADING]
         hit = sense(
@@ -345,6 +354,7 @@ def _run_wander_and_avoid(  # type: ignore[no-untyped-def]
     gain,
     drain,
     charge_at_rest,
+    charger_never_drains,
     copies,
     trajectories,
     env_index,
@@ -368,6 +378,7 @@ def _run_wander_and_avoid(  # type: ignore[no-untyped-def]
             gain,
             drain,
             charge_at_rest,
+            charger_never_drains,
             t_start + k + 1,
             copies,
             trajectories,

@@ -124,11 +124,12 @@ def test_alternating_wander_and_charging_step_by_step_buys_no_energy(charger):
         assert old.battery[0, -1] == pytest.approx(1.0 - DRAIN * steps / 2, abs=1e-12)
 
 
-def test_env_charges_at_rest_like_the_rollout():
+@pytest.mark.parametrize("charging", ["at_rest", "at_rest_no_drain"])
+def test_env_charges_at_rest_like_the_rollout(charging):
     """KheperaVectorEnv, given the references and charging flags of a replay, reproduces its
     poses exactly and its battery to rounding (the env adds gains, the rollout multiplies)."""
-    trace = _wander_then_charge("B3.1", "at_rest")
-    env = KheperaVectorEnv(World.build(arena=OPEN_SPACE), 1, 1, 300, 20.0)
+    trace = _wander_then_charge("B3.1", charging)
+    env = KheperaVectorEnv(World.build(arena=OPEN_SPACE), 1, 1, 300, 20.0, charging=charging)
     obs = env.reset(0)
     battery = [obs.battery[0]]
     poses = [obs.poses[0]]
