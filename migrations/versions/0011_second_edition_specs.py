@@ -1,7 +1,7 @@
 """second-edition specs: stored specs name the second edition's values the third edition changed
 
 Revision ID: 0011
-Revises: 0006
+Revises: 0010
 Create Date: 2026-12-25 03:30:00
 
 The third-edition model (docs/MODEL.md, "Third-edition model") changed the defaults of
@@ -36,7 +36,7 @@ from alembic import op
 
 # revision identifiers, used by Alembic.
 revision: str = "0011"
-down_revision: str | Sequence[str] | None = "0006"
+down_revision: str | Sequence[str] | None = "0010"
 branch_labels: str | Sequence[str] | None = None
 depends_on: str | Sequence[str] | None = None
 
