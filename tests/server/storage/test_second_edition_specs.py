@@ -29,7 +29,8 @@ PARTIAL = {
 
 
 def insert_experiment(url: str, experiment_id: str, spec_text: str) -> None:
-    """An experiments row as a database at 0006 (before 0010 and 0011) holds it (raw SQL: the models are newer)."""
+    """An experiments row as a database at 0006 (before 0010 and 0011) holds it (raw SQL:
+    the models are newer)."""
     now = datetime(2030, 1, 1)
     engine = create_engine_for(url)
     try:
