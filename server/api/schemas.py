@@ -26,7 +26,10 @@ class Timings(BaseModel):
     updated_at: datetime
     started_at: datetime | None
     finished_at: datetime | None
-    elapsed_s: float | None = Field(description="started_at to finished_at (or to now)")
+    elapsed_s: float | None = Field(
+        description="the time it has spent running: its generations' wall time (a running "
+        "one's open generation so far); the time it was paused or queued is not counted"
+    )
 
 
 class RollbackOut(BaseModel):
@@ -216,6 +219,10 @@ class IndividualPage(BaseModel):
 
 class BestOut(IndividualOut):
     utilities: dict[str, str] = Field(description="utility polynomial per behaviour")
+    dominant_utilities: dict[str, str] = Field(
+        description="per utility behaviour, its polynomial with only its largest terms (as "
+        "`umevo results` prints them)"
+    )
     abstract_variables: dict[str, str] = Field(description="x(t) per utility behaviour")
     layout: dict[str, Any] = Field(description="the genome layout: variables, monomials, genes")
 
