@@ -21,6 +21,7 @@ from core.evaluation.rollout2 import rollout_v2
 from core.rng import STREAM_ROBOT, chromosome_entropy, stream_keys
 from core.sim.env import TERMINATION_NAMES
 from core.sim.obstacles import moving_obstacle_trajectory
+from core.sim.starts import draw_start_poses
 from core.sim.world import World
 from core.spec import ExperimentSpec
 from core.um.genome import split
@@ -62,6 +63,17 @@ def world_for(spec: ExperimentSpec) -> World:
     return World.build(
         arena=spec.resolved_arena(), behaviour=spec.behaviour, dt_s=spec.evaluation.dt_s
     )
+
+
+@lru_cache(maxsize=8)
+def start_poses(spec: ExperimentSpec, generation_seed: int) -> np.ndarray:
+    """The copies' start poses (copies, 3) x_m, y_m, heading_rad in this environment: the
+    arena's (`evaluation.start_poses: arena`) or drawn from its seed (`drawn`). Shared:
+    never modify it (left writable, so that the kernels keep their compiled signature)."""
+    ev = spec.evaluation
+    if ev.start_poses == "arena":
+        return world_for(spec).arena.robot_starts
+    return draw_start_poses(spec.resolved_arena(), generation_seed, ev.copies)
 
 
 @lru_cache(maxsize=8)
@@ -208,14 +220,16 @@ def _run(
         tables.utility_slots,
         tables.is_task,
         ev.copies,
-        world.arena.robot_starts,
+        start_poses(spec, int(generation_seed)),
         robot_keys(genes, generation_seed, ev.copies),
         trajectories,
         np.zeros(n_individuals, dtype=np.int64),
         ev.steps,
         ev.dt_s / ev.battery_life_s,
-        ev.charging == "at_rest",
-        ev.task_credit == "own_motion",
+        ev.charging != "while_moving",
+        ev.task_credit != "path",
+    )
+    outputs = (
         world.drive,
         world.behaviour,
         world.geometry,
@@ -226,8 +240,13 @@ def _run(
         trace,
         *arrays,
     )
-    # Kernel 1 stays selectable and exact: experiments stored before kernel 2 name it.
-    (rollout if ev.kernel == 1 else rollout_v2)(*kernel_args)
+    # Kernel 1 stays selectable and exact: experiments stored before kernel 2 name it. Only
+    # kernel 2 has the third edition's model (kernel 1's specs refuse it: core.spec).
+    if ev.kernel == 1:
+        rollout(*kernel_args, *outputs)
+    else:
+        third = (ev.charging == "at_rest_no_drain", ev.task_credit == "own_motion_carried")
+        rollout_v2(*kernel_args, *third, *outputs)
     copy_fitness = fitness.reshape(n_individuals, ev.copies)
     combined = copy_fitness.sum(axis=1) if ev.fitness_measure == "sum" else copy_fitness.min(axis=1)
     executed = behaviour_steps.reshape(n_individuals, ev.copies, n_available).sum(axis=1)

@@ -94,6 +94,10 @@ class Budget:
     # environments against the hand-coded organiser (0: not measured).
     reach_every: int = 0
     tuning: TuningBudget | None = None
+    # The deaths analysis and broader validation (data.json `deaths`, server/study/deaths.py)
+    # on this many broad_validation episodes, start poses drawn per episode, in the default and
+    # the held-out arena (0: not made; the first and second editions have none).
+    deaths_episodes: int = 0
 
     def describe(self) -> dict[str, Any]:
         if self.edition >= 3:  # the second edition's keys (edition 3 in place), then its own
@@ -133,6 +137,7 @@ class Budget:
             if comparison
             else None,
             "generality_family": self.generality_family,
+            "deaths_episodes": self.deaths_episodes,
         }
 
 
@@ -243,6 +248,7 @@ THIRD_EDITION_BUDGETS: dict[BudgetName, Budget] = {
         generality_seeds=_seeds("generality", 10),
         seeded_seeds=_seeds("seeded", 10),
         validation_episodes=50,
+        deaths_episodes=50,
         baseline_tuning_episodes=0,  # the family search below replaces the second edition's grid
         baseline_search=BaselineSearchBudget(
             random_candidates=160,
@@ -267,6 +273,7 @@ THIRD_EDITION_BUDGETS: dict[BudgetName, Budget] = {
         generality_seeds=_seeds("generality", 3),
         seeded_seeds=_seeds("seeded", 1),
         validation_episodes=12,
+        deaths_episodes=12,
         baseline_tuning_episodes=0,
         baseline_search=BaselineSearchBudget(
             random_candidates=16,

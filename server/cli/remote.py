@@ -165,7 +165,7 @@ def _status(args: argparse.Namespace, client: Client, console: Console) -> int:
             f"({experiment['progress']:.0%})",
         ),
         ("best fitness", _fmt(experiment["best_fitness"])),
-        ("elapsed", _fmt(experiment["timings"]["elapsed_s"], ".1f") + " s"),
+        ("elapsed", _elapsed(experiment)),
         ("rejected results", _rejections(experiment)),
         ("error", experiment["error"] or "-"),
     ]:
@@ -175,6 +175,14 @@ def _status(args: argparse.Namespace, client: Client, console: Console) -> int:
         table.add_row("[bold]workers", note)
     console.print(table)
     return 0
+
+
+def _elapsed(experiment: dict[str, Any]) -> str:
+    """'12.3 s running (time paused or queued not counted)', or 'not started'."""
+    seconds = experiment["timings"]["elapsed_s"]
+    if seconds is None:
+        return "not started"
+    return f"{seconds:.1f} s running (time paused or queued not counted)"
 
 
 def _rejections(experiment: dict[str, Any]) -> str:
@@ -223,7 +231,7 @@ def _watch(args: argparse.Namespace, client: Client, console: Console) -> int:
 
 def _extend(args: argparse.Namespace, client: Client, console: Console) -> int:
     before = client.experiment(args.id)
-    after = client.extend(args.id, args.generations)
+    after = client.extend(args.id, args.generations, confirm=args.yes)
     console.print(
         f"{after['id']} extended from {before['generations']} to {after['generations']} "
         f"generations; {after['status']} at generation {after['current_generation']} "
@@ -326,5 +334,10 @@ def add_remote_commands(subparsers: Any) -> None:
         required=True,
         metavar="N",
         help="the new total of generations (more than it asks for now)",
+    )
+    extend.add_argument(
+        "--yes",
+        action="store_true",
+        help="start generations the server estimates above its UMEVO_CONFIRM_CORE_HOURS",
     )
     extend.set_defaults(handler=_handler(_extend))
