@@ -16,6 +16,7 @@ from server.storage import ExperimentStatus, SqlStorage, migrate
 from server.storage.records import VERIFICATION_FAILED
 from tests.e2e.support import SPEC, reference_run, stored_run
 from tests.server.coordinator.support import InProcessExecutor
+from tests.worker.support import list_form
 
 # No probation and no spot checks: only would-be bests and elites are re-evaluated, so
 # mallory's lowered values (never a best nor an elite) are stored unverified.
@@ -51,6 +52,7 @@ class Deflating(InProcessExecutor):
         self.outbox.append(sign(honest, self.alice))
 
     def _lie(self, honest: dict[str, Any]) -> dict[str, Any]:
+        honest = list_form(honest)  # the lie, one individual at a time
         results = [dict(r) for r in honest["results"]]
         positive = [k for k, r in enumerate(results) if r["fitness"] > 0]
         if not positive:
