@@ -18,7 +18,7 @@ import numpy as np
 from core.evaluation.organiser import OrganiserTables, genome_layout
 from core.evaluation.rollout import rollout
 from core.evaluation.rollout2 import rollout_v2
-from core.rng import STREAM_ROBOT, chromosome_entropy, stream_keys
+from core.rng import STREAM_ENVIRONMENT, STREAM_ROBOT, chromosome_entropy, stream_keys
 from core.sim.env import TERMINATION_NAMES
 from core.sim.obstacles import moving_obstacle_trajectory
 from core.sim.world import World
@@ -52,8 +52,10 @@ class Trace:
     abstract: np.ndarray  # (N_e, T, n_util)
     battery: np.ndarray  # (N_e, T + 1)
     sensors: np.ndarray  # (N_e, T, n_sensors)
-    moving_obstacles: np.ndarray  # (T + 1, n_moving, 3)
+    moving_obstacles: np.ndarray  # (T + 1, n_moving, 3); copy 0's if they avoid robots
     dt_s: float
+    # (N_e, T + 1, n_moving, 3) when the obstacles avoid robots: each copy meets its own
+    copy_moving_obstacles: np.ndarray | None = None
 
 
 @lru_cache(maxsize=16)
@@ -87,6 +89,16 @@ def trajectory(spec: ExperimentSpec, generation_seed: int) -> np.ndarray:
     key = (spec, int(generation_seed))
     provided = _PROVIDED.get(key)
     return provided if provided is not None else _trajectory(*key)
+
+
+def moving_obstacle_starts(
+    spec: ExperimentSpec, generation_seed: int
+) -> tuple[np.ndarray, np.ndarray]:
+    """The moving obstacles' start poses (n_moving, 3) and random-stream keys (n_moving,),
+    as `moving_obstacle_trajectory` draws them, for kernels that step the obstacles."""
+    _, n_moving, _ = trajectory_shape(spec)
+    starts = np.ascontiguousarray(world_for(spec).arena.moving_starts[:n_moving])
+    return starts, stream_keys(int(generation_seed), STREAM_ENVIRONMENT, n_moving)
 
 
 def trajectory_shape(spec: ExperimentSpec) -> tuple[int, int, int]:
@@ -131,7 +143,8 @@ def evaluate(
 def replay(spec: ExperimentSpec, chromosome: np.ndarray, generation_seed: int) -> Trace:
     """Re-run one chromosome recording everything; its result equals `evaluate`'s exactly."""
     result, arrays = _run(spec, np.asarray(chromosome)[None, :], generation_seed, trace=True)
-    poses, active, utilities, abstract, battery, sensors = arrays
+    avoiding = spec.evaluation.obstacles_avoid_robots
+    poses, active, utilities, abstract, battery, sensors, movers = arrays
     return Trace(
         result=result,
         poses=poses,
@@ -140,8 +153,9 @@ def replay(spec: ExperimentSpec, chromosome: np.ndarray, generation_seed: int) -
         abstract=abstract,
         battery=battery,
         sensors=sensors,
-        moving_obstacles=trajectory(spec, generation_seed),
+        moving_obstacles=movers[0] if avoiding else trajectory(spec, generation_seed),
         dt_s=spec.evaluation.dt_s,
+        copy_moving_obstacles=movers if avoiding else None,
     )
 
 
@@ -179,7 +193,15 @@ def _run(
     abstract = np.ascontiguousarray(
         np.array([p[1] for p in pairs]).reshape(n_individuals, n_util, 3)
     )
-    trajectories = trajectory(spec, int(generation_seed))[None]
+    moving_starts, moving_keys = moving_obstacle_starts(spec, int(generation_seed))
+    avoiding = ev.obstacles_avoid_robots
+    if avoiding:
+        # Each robot's obstacles react to it: the kernel writes them here as it goes.
+        trajectories = np.zeros((1, *trajectory_shape(spec)))
+    else:
+        # A writable copy (the cached one is read-only): kernel 2 is compiled for one array
+        # type, which its avoiding branch writes.
+        trajectories = np.array(trajectory(spec, int(generation_seed)))[None]
     n_available = len(layout.behaviours)
 
     fitness = np.zeros(n_robots)
@@ -196,6 +218,7 @@ def _run(
         np.zeros((rows, steps, max(n_util, 1))),
         np.zeros((rows, steps + 1)),
         np.zeros((rows, steps, n_sensors)),
+        np.zeros((rows if trace and avoiding else 1, *trajectories.shape[1:])),
     )
     kernel_args = (
         coefficients,
@@ -224,10 +247,13 @@ def _run(
         termination_step,
         behaviour_steps,
         trace,
-        *arrays,
+        *arrays[:6],
     )
     # Kernel 1 stays selectable and exact: experiments stored before kernel 2 name it.
-    (rollout if ev.kernel == 1 else rollout_v2)(*kernel_args)
+    if ev.kernel == 1:
+        rollout(*kernel_args)
+    else:
+        rollout_v2(*kernel_args, avoiding, moving_starts, moving_keys, arrays[6])
     copy_fitness = fitness.reshape(n_individuals, ev.copies)
     combined = copy_fitness.sum(axis=1) if ev.fitness_measure == "sum" else copy_fitness.min(axis=1)
     executed = behaviour_steps.reshape(n_individuals, ev.copies, n_available).sum(axis=1)
