@@ -109,19 +109,20 @@ class EvaluationSpec(SpecModel):
         "kernel of experiments stored before it; they keep 1 and replay exactly); the two "
         "agree to rounding, not bit for bit (docs/PERFORMANCE.md)",
     )
-    obstacles_avoid_robots: bool = Field(
-        default=False,
-        description="whether the moving obstacles' front sensors also see the evaluated robot, "
-        "so that grazing turns them away from it (then each robot meets obstacles of its own); "
-        "false: they see only the arena and each other (the paper's reading, every edition)",
+    obstacles_avoid: Literal["arena", "robots"] = Field(
+        default="arena",
+        description="what the moving obstacles' front sensors see and grazing turns them away "
+        "from: the arena and each other ('arena', every edition so far), or the evaluated robot "
+        "too ('robots': then each robot meets obstacles of its own)",
     )
 
     @model_validator(mode="after")
     def _avoidance_needs_kernel_2(self) -> EvaluationSpec:
-        if self.obstacles_avoid_robots and self.kernel != 2:
+        if self.obstacles_avoid == "robots" and self.kernel != 2:
             raise ValueError(
-                "evaluation.obstacles_avoid_robots needs evaluation.kernel 2; kernel 1 only "
-                "replays experiments stored before it: set kernel to 2 or drop the field"
+                "evaluation.obstacles_avoid 'robots' needs evaluation.kernel 2; kernel 1 only "
+                "replays experiments stored before it: set kernel to 2 or obstacles_avoid to "
+                "'arena'"
             )
         return self
 

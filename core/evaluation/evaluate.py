@@ -143,7 +143,7 @@ def evaluate(
 def replay(spec: ExperimentSpec, chromosome: np.ndarray, generation_seed: int) -> Trace:
     """Re-run one chromosome recording everything; its result equals `evaluate`'s exactly."""
     result, arrays = _run(spec, np.asarray(chromosome)[None, :], generation_seed, trace=True)
-    avoiding = spec.evaluation.obstacles_avoid_robots
+    avoiding = spec.evaluation.obstacles_avoid == "robots"
     poses, active, utilities, abstract, battery, sensors, movers = arrays
     return Trace(
         result=result,
@@ -194,7 +194,7 @@ def _run(
         np.array([p[1] for p in pairs]).reshape(n_individuals, n_util, 3)
     )
     moving_starts, moving_keys = moving_obstacle_starts(spec, int(generation_seed))
-    avoiding = ev.obstacles_avoid_robots
+    avoiding = ev.obstacles_avoid == "robots"
     if avoiding:
         # Each robot's obstacles react to it: the kernel writes them here as it goes.
         trajectories = np.zeros((1, *trajectory_shape(spec)))

@@ -6,7 +6,7 @@ each available behaviour held for `horizon` steps from the robot's exact state, 
 future, and picks by the rule of docs/MODEL.md ("The oracle organiser"): a collision-free
 look-ahead that leaves the battery enough to stop and charge beats any other; among those, the
 most task credit (the spec's `evaluation.task_credit`); a charge once begun is held until the
-battery is full or suffices for the rest of the episode. With `evaluation.obstacles_avoid_robots`
+battery is full or suffices for the rest of the episode. With `evaluation.obstacles_avoid: robots`
 the obstacles react to the robot, so the look-ahead steps them too.
 
 Every step, real or looked ahead, is `core.evaluation.rollout2.advance_robot`, kernel 2's own
@@ -118,7 +118,7 @@ def oracle_evaluate(
     chargers = [i for i, c in enumerate(layout.behaviours) if BEHAVIOURS[c].family == "charge"]
     world = world_for(spec)
     moving_starts, moving_keys = moving_obstacle_starts(spec, int(generation_seed))
-    avoiding = ev.obstacles_avoid_robots
+    avoiding = ev.obstacles_avoid == "robots"
     if avoiding:
         trajectories = np.zeros((1, *trajectory_shape(spec)))
     else:
@@ -393,8 +393,8 @@ def _oracle_rollout(  # type: ignore[no-untyped-def]
                         at_switch = q < n_switch and j == switches[q]
                         if at_switch:
                             q += 1
-                        elif not is_task[a] or charger < 0:
-                            continue
+                        elif not is_task[a] or charger < 0 or j < switches[0]:
+                            continue  # (a plan is executed for `every` steps at least)
                         # Then b to the horizon (at a switch time; b = a only at the horizon),
                         # or (a task behaviour, at every step) stop at once.
                         first = pre_scalars[EARNED] - scalars[EARNED]

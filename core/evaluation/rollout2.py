@@ -132,7 +132,7 @@ def rollout_v2(  # type: ignore[no-untyped-def]
     trace_abstract,
     trace_battery,
     trace_sensors,
-    # moving obstacles that see the robot (`evaluation.obstacles_avoid_robots`): then
+    # moving obstacles that see the robot (`evaluation.obstacles_avoid: robots`): then
     # trajectories[env] is each robot's own, written as it goes, from these starts and keys
     avoiding,
     moving_starts,

@@ -3,7 +3,7 @@
 They see walls, stationary obstacles and each other, but not the evaluated robots, so their
 whole trajectory is a function of the environment seed alone: it is computed once per seed
 and shared by every individual evaluated with that seed (common random numbers). With
-`evaluation.obstacles_avoid_robots` they see the evaluated robot too: then each robot has
+`evaluation.obstacles_avoid: robots` they see the evaluated robot too: then each robot has
 obstacles of its own, stepped with it by the rollout through `obstacles_step`, the one step
 both cases share.
 """
@@ -119,7 +119,7 @@ def obstacles_step(  # type: ignore[no-untyped-def]
 
     frames is (1, n + 1, 2): the obstacles' positions, and in the last row the evaluated
     robot's. With see_robot their front sensors also see the robot at (robot_x, robot_y)
-    (`evaluation.obstacles_avoid_robots`), so grazing turns them away from it as from
+    (`evaluation.obstacles_avoid: robots`), so grazing turns them away from it as from
     anything else; the robot never stops them (touching it is the robot's collision)."""
     n = keys.shape[0]
     seen = n

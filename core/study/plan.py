@@ -115,13 +115,13 @@ def spec_digest(spec: ExperimentSpec) -> str:
     A spec on kernel 1 is digested without `evaluation.kernel`: its runs were submitted
     before the field existed, under keys of the dump without it (migration 0009 then wrote
     `kernel: 1` into their stored specs), so an interrupted study still finds them; so is
-    a spec whose `evaluation.obstacles_avoid_robots` is false (its default)."""
+    a spec whose `evaluation.obstacles_avoid` is 'arena' (its default)."""
     dump = spec.model_dump(mode="json")
     if dump["evaluation"].get("kernel") == 1:
         del dump["evaluation"]["kernel"]
     # Likewise a field added later with its default off: runs submitted before it keep keys.
-    if dump["evaluation"].get("obstacles_avoid_robots") is False:
-        del dump["evaluation"]["obstacles_avoid_robots"]
+    if dump["evaluation"].get("obstacles_avoid") == "arena":
+        del dump["evaluation"]["obstacles_avoid"]
     return hashlib.sha256(json.dumps(dump, sort_keys=True).encode()).hexdigest()[:16]
 
 
