@@ -1,8 +1,8 @@
 """The oracle organiser against the evolved and hand-coded ones, on the study's validation
-episodes, and its cost and sensitivity to its settings (docs/MODEL.md, "The oracle organiser").
+episodes, and its cost and sensitivity to its settings (docs/MODEL.md, sect. 13).
 
-    PYTHONPATH=$PWD python benchmarks/oracle_ceiling.py arms --episodes 10 [--json]
-    PYTHONPATH=$PWD python benchmarks/oracle_ceiling.py sensitivity --episodes 2 [--json]
+    PYTHONPATH=$PWD python benchmarks/oracle_ceiling.py arms --episodes 10 [--arms ...] [--json]
+    PYTHONPATH=$PWD python benchmarks/oracle_ceiling.py sensitivity --episodes 2 --steps 1000
 
 Arms: the quartet, combination 1112, the quartet without moving obstacles, and the quartet
 with obstacles that avoid robots. Everything runs on kernel 2 (the oracle's; the study's
@@ -75,10 +75,11 @@ def hand_coded(spec: ExperimentSpec) -> np.ndarray:
     return hand_coded_chromosome(genome_layout(spec.organiser), HandCodedRule(**rule))
 
 
-def arms(episodes: int) -> dict[str, Any]:
+def arms(episodes: int, names: list[str]) -> dict[str, Any]:
     seeds = validation_seeds(episodes)
     out: dict[str, Any] = {}
-    for name, arm in ARMS.items():
+    for name in names:
+        arm = ARMS[name]
         spec = arm_spec(arm)
         evolved = np.stack(
             [
@@ -121,9 +122,12 @@ def arms(episodes: int) -> dict[str, Any]:
     }
 
 
-def sensitivity(episodes: int) -> dict[str, Any]:
+def sensitivity(episodes: int, steps: int) -> dict[str, Any]:
     seeds = validation_seeds(episodes)
     spec = arm_spec(ARMS["quartet"])
+    spec = spec.model_copy(
+        update={"evaluation": spec.evaluation.model_copy(update={"steps": steps})}
+    )
     rows = []
     for horizon_s, every in ((1.0, 1), (1.0, 5), (1.0, 10), (0.5, 5), (2.0, 5)):
         start = time.perf_counter()
@@ -139,16 +143,21 @@ def sensitivity(episodes: int) -> dict[str, Any]:
         }
         rows.append(row)
         print(json.dumps(row), flush=True)
-    return {"episodes": episodes, "charge_below": CHARGE_BELOW, "rows": rows}
+    return {"episodes": episodes, "steps": steps, "charge_below": CHARGE_BELOW, "rows": rows}
 
 
 def main() -> None:
     parser = argparse.ArgumentParser(description=__doc__.splitlines()[0])
     parser.add_argument("what", choices=("arms", "sensitivity"))
     parser.add_argument("--episodes", type=int, default=10)
+    parser.add_argument("--arms", nargs="+", choices=list(ARMS), default=list(ARMS))
+    parser.add_argument("--steps", type=int, default=2000, help="sensitivity: episode length")
     parser.add_argument("--json", action="store_true", help="print one JSON object at the end")
     args = parser.parse_args()
-    result = arms(args.episodes) if args.what == "arms" else sensitivity(args.episodes)
+    if args.what == "arms":
+        result = arms(args.episodes, args.arms)
+    else:
+        result = sensitivity(args.episodes, args.steps)
     if args.json:
         print(json.dumps(result))
 

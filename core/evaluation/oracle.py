@@ -102,7 +102,7 @@ def oracle_evaluate(
             "the oracle runs on kernel 2 only (evaluation.kernel = 2); kernel 1 is kept to "
             "replay stored experiments"
         )
-    horizon = int(round(horizon_s / ev.dt_s))
+    horizon = round(horizon_s / ev.dt_s)
     if horizon < 1 or every < 1:
         raise ValueError(
             f"horizon_s={horizon_s} and every={every} must give at least one step each; "
@@ -188,9 +188,9 @@ def oracle_evaluate(
 
 
 @njit(cache=True, inline="always", error_model="numpy")
-def better(
+def better(  # type: ignore[no-untyped-def]
     credit, first, follow, battery, have, best_credit, best_first, best_follow, best_battery
-):  # type: ignore[no-untyped-def]
+):
     """Whether a viable plan beats the best so far (none if not `have`): more task credit
     over the horizon; on a tie (within NO_PROGRESS_M), more of it in the first segment
     (progress now, not later: else "wait a step, then go" ties with "go"); then, if neither
