@@ -25,6 +25,7 @@ evaluation:
   charging: at_rest
   task_credit: own_motion
   kernel: 1
+  obstacles_avoid: arena
 ga:
   population_size: 100
   generations: 500

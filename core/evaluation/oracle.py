@@ -83,7 +83,7 @@ def oracle_keys(generation_seed: int, copies: int) -> np.ndarray:
 def oracle_evaluate(
     spec: ExperimentSpec,
     generation_seed: int,
-    horizon_s: float = 1.0,
+    horizon_s: float = 0.5,
     every: int = 1,
     charge_below: float = 0.0,
     force: int = -1,

@@ -20,7 +20,7 @@ from core.spec import ExperimentSpec
 from core.study.validation import Validation
 
 #: The oracle's settings unless a caller says otherwise (docs/MODEL.md gives the reasons).
-HORIZON_S = 1.0
+HORIZON_S = 0.5
 EVERY = 5
 CHARGE_BELOW = 0.5
 

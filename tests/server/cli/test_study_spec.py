@@ -35,10 +35,13 @@ def umevo(*args: str) -> subprocess.CompletedProcess[str]:
 
 def digest(spec_json: dict[str, Any]) -> str:
     """The digest a study run's idempotency key carries (core.study.plan.spec_digest): of
-    the full dump, without `evaluation.kernel` on kernel 1 (the key it had before)."""
+    the full dump, without `evaluation.kernel` on kernel 1 (the key it had before), nor
+    `evaluation.obstacles_avoid` at its default (added after the runs)."""
     dump = json.loads(json.dumps(spec_json))
     if dump["evaluation"].get("kernel") == 1:
         del dump["evaluation"]["kernel"]
+    if dump["evaluation"].get("obstacles_avoid") == "arena":
+        del dump["evaluation"]["obstacles_avoid"]
     return hashlib.sha256(json.dumps(dump, sort_keys=True).encode()).hexdigest()[:16]
 
 
