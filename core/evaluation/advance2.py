@@ -98,6 +98,8 @@ def advance_robot(  # type: ignore[no-untyped-def]
     drain,
     charge_at_rest,
     own_motion_credit,
+    charger_never_drains,
+    carry_task_response,
     dv,
     bp,
     geometry,
@@ -204,7 +206,7 @@ def advance_robot(  # type: ignore[no-untyped-def]
             t_active = 0.0
             expo = 1.0
             charge_steps = 0
-            if own_motion_credit and is_task[active]:
+            if own_motion_credit and is_task[active] and not carry_task_response:
                 state[1, :] = 0.0  # the shadow starts at rest at each task activation
         if trace:
             trace_active[r, t] = active
@@ -253,8 +255,13 @@ def advance_robot(  # type: ignore[no-untyped-def]
                 earned += max(0.0, min(own_speed, mean_speed)) * dt
             else:
                 earned += abs(mean_speed) * dt
+        elif carry_task_response:
+            # Not a task step: the task behaviours' response evolves freely (zero
+            # references), so the momentum they built is still theirs when they resume.
+            advance_speeds(state, 1, 0.0, 0.0, dv)
         # Charging gains energy only at rest (or, first edition, whenever it is active);
-        # a charging robot that is still moving drains like any other.
+        # before that a charging robot drains like any other (second edition) or neither
+        # drains nor gains (third: "in all but the battery charging behaviors", Sect. V-B).
         if charging and (
             not charge_at_rest
             or at_rest_through_step(
@@ -265,7 +272,7 @@ def advance_robot(  # type: ignore[no-untyped-def]
                 behaviour_ids[active], state[0, s.BATTERY], charge_steps, dt, bp
             )
             charge_steps += 1
-        else:
+        elif not (charging and charger_never_drains):
             state[0, s.BATTERY] = max(0.0, state[0, s.BATTERY] - drain)
         behaviour_steps[active] += 1
         t_active += dt

@@ -77,6 +77,8 @@ def _oracle_rollout(  # type: ignore[no-untyped-def]
     drain,
     charge_at_rest,
     own_motion_credit,
+    charger_never_drains,
+    carry_task_response,
     dv,
     bp,
     geometry,
@@ -149,7 +151,8 @@ def _oracle_rollout(  # type: ignore[no-untyped-def]
         return advance_robot(
             t0, n, b, coef, abst, decay, lanes, False, plan, state_scale, state_offset, False,
             behaviour_ids, utility_slots, is_task, key, traj, drain, charge_at_rest,
-            own_motion_credit, dv, bp, geometry, xs, xm, xz, z, utilities, near, table, work,
+            own_motion_credit, charger_never_drains, carry_task_response, dv, bp, geometry,
+            xs, xm, xz, z, utilities, near, table, work,
             xc, look_steps, avoiding, xos, xom, xof, moving_keys, ob_readings, ob_near, False,
             0, no_trace, no_trace_i, no_trace, no_trace, no_trace_2, no_trace,
         )  # fmt: skip
@@ -347,7 +350,8 @@ def _oracle_rollout(  # type: ignore[no-untyped-def]
             code, t_end = advance_robot(
                 t, n, choice, coef, abst, decay, lanes, False, plan, state_scale,
                 state_offset, False, behaviour_ids, utility_slots, is_task, key, traj, drain,
-                charge_at_rest, own_motion_credit, dv, bp, geometry, state, memory, sensors,
+                charge_at_rest, own_motion_credit, charger_never_drains, carry_task_response,
+                dv, bp, geometry, state, memory, sensors,
                 z, utilities, near, table, work, scalars, behaviour_steps[r], avoiding,
                 ob_state, ob_memory, ob_frames, moving_keys, ob_readings, ob_near, False, 0,
                 no_trace, no_trace_i, no_trace, no_trace, no_trace_2, no_trace,

@@ -12,7 +12,9 @@ three places, each of which may change results in the last bits:
 - an abstract variable's exp(-|b3| t_active) is a running product of exp(-|b3| dt), reset
   to 1 at each activation (kernel 1: one exp per step).
 
-The polynomial, behaviours, drive equations, credit and battery are kernel 1's code.
+The polynomial, behaviours, drive equations, credit and battery are kernel 1's code; only
+kernel 2 implements the third-edition model (`evaluation.charging: at_rest_no_drain`,
+`evaluation.task_credit: own_motion_carried`), which kernel 1's specs refuse.
 tests/core/evaluation/test_kernels.py bounds the difference and pins kernel 2's determinism.
 """
 
@@ -72,6 +74,9 @@ def rollout_v2(  # type: ignore[no-untyped-def]
     drain,
     charge_at_rest,
     own_motion_credit,
+    # third edition: no drain while a charger stops; the task shadow carried across steps
+    charger_never_drains,
+    carry_task_response,
     # world
     dv,
     bp,
@@ -141,6 +146,7 @@ def rollout_v2(  # type: ignore[no-untyped-def]
         state[0, s.Y] = starts[c, 1]
         state[0, s.HEADING] = starts[c, 2]
         state[0, s.BATTERY] = 1.0
+        state[1, :] = 0.0  # the shadow of the task behaviours' own response starts at rest
         memory[:] = 0.0
         reason[r] = RUNNING
         termination_step[r] = -1
@@ -198,6 +204,8 @@ def rollout_v2(  # type: ignore[no-untyped-def]
             drain,
             charge_at_rest,
             own_motion_credit,
+            charger_never_drains,
+            carry_task_response,
             dv,
             bp,
             geometry,

@@ -23,6 +23,7 @@ from dataclasses import dataclass
 from typing import Any, Literal
 
 from core.behaviours.registry import BEHAVIOURS
+from core.editions import edition_overrides as model_edition_overrides
 from core.spec import ExperimentSpec
 from core.study.budgets import BUDGETS as BUDGETS
 from core.study.budgets import EDITIONS as EDITIONS
@@ -114,14 +115,10 @@ def spec_digest(spec: ExperimentSpec) -> str:
 
     A spec on kernel 1 is digested without `evaluation.kernel`: its runs were submitted
     before the field existed, under keys of the dump without it (migration 0009 then wrote
-    `kernel: 1` into their stored specs), so an interrupted study still finds them; so is
-    a spec whose `evaluation.obstacles_avoid` is 'arena' (its default)."""
+    `kernel: 1` into their stored specs), so an interrupted study still finds them."""
     dump = spec.model_dump(mode="json")
     if dump["evaluation"].get("kernel") == 1:
         del dump["evaluation"]["kernel"]
-    # Likewise a field added later with its default off: runs submitted before it keep keys.
-    if dump["evaluation"].get("obstacles_avoid") == "arena":
-        del dump["evaluation"]["obstacles_avoid"]
     return hashlib.sha256(json.dumps(dump, sort_keys=True).encode()).hexdigest()[:16]
 
 
@@ -166,6 +163,9 @@ def make_spec(
         },
         "ga": {"population_size": budget.population, "generations": generations},
     }
+    # Each edition of the study pins its edition of the model (core.editions; the model's
+    # defaults are the third edition's since): its runs stay bit for bit what they were.
+    base = merged(base, model_edition_overrides(budget.edition))
     return ExperimentSpec.model_validate(merged(base, nested(overrides or {})))
 
 

@@ -22,7 +22,7 @@ from __future__ import annotations
 import os
 import time
 from pathlib import Path
-from typing import Any
+from typing import Any, Literal
 from urllib.parse import quote
 
 import httpx
@@ -38,7 +38,7 @@ from server.client.errors import (
     is_umevo_error,
 )
 from server.client.groups import GroupCalls
-from server.client.progress import ProgressCallback, printer
+from server.client.progress import ProgressCallback, bar, printer
 from server.client.results import History, Organiser, dataframe, import_pandas
 from server.client.specs import SpecLike, spec_payload
 from server.settings import get_settings
@@ -207,13 +207,17 @@ class Client(GroupCalls):
         workers and the queue it dispatches to."""
         return self._call("GET", "/workers")
 
-    def extend(self, experiment_id: str, generations: int) -> Any:
+    def extend(self, experiment_id: str, generations: int, *, confirm: bool = False) -> Any:
         """Give a completed, cancelled or paused experiment ``generations`` generations in
-        all; it goes on from its stored GA state (``POST /experiments/{id}/extend``)."""
+        all; it goes on from its stored GA state (``POST /experiments/{id}/extend``). It is
+        admitted as a submission is: ``confirm=True`` starts generations estimated above the
+        server's UMEVO_CONFIRM_CORE_HOURS (else :class:`ConfirmationRequired`), and the
+        token's quotas hold (:class:`QuotaExceeded`)."""
         return self._call(
             "POST",
             f"/experiments/{_segment(experiment_id)}/extend",
             json={"generations": generations},
+            headers={"Confirm-Compute": "yes"} if confirm else {},
         )
 
     def wait(
@@ -221,17 +225,23 @@ class Client(GroupCalls):
         experiment_id: str,
         *,
         timeout: float | None = None,
-        progress: bool | ProgressCallback = False,
+        progress: bool | Literal["bar"] | ProgressCallback = False,
         poll_interval: float = 1.0,
     ) -> Any:
         """Block until the experiment completes; returns it as last read.
 
         ``progress``: True prints a line to stderr whenever the generation or the best
-        fitness changes; a callable is called with the experiment at every poll. Raises
+        fitness changes; ``"bar"`` draws a progress bar with an ETA and the best fitness (a
+        widget in a notebook); a callable is called with the experiment at every poll. Raises
         :class:`ExperimentFailed` when it ends failed or cancelled, and :class:`WaitTimeout`
         after ``timeout`` seconds (the experiment runs on).
         """
-        show = printer() if progress is True else progress or None
+        if progress == "bar":
+            show: ProgressCallback | None = bar()
+        elif progress is True:
+            show = printer()
+        else:
+            show = progress or None
         deadline = None if timeout is None else time.monotonic() + timeout
         while True:
             experiment = self.experiment(experiment_id)

@@ -191,13 +191,13 @@ def test_obstacles_avoid_defaults_to_the_arena_and_robots_needs_kernel_2() -> No
         _spec(obstacles_avoid="sometimes")
 
 
-def test_the_new_field_off_leaves_a_study_spec_digest_as_it_was() -> None:
-    import hashlib
-    import json
-
-    spec = _spec()
-    dump = spec.model_dump(mode="json")
-    del dump["evaluation"]["obstacles_avoid"]
-    before = hashlib.sha256(json.dumps(dump, sort_keys=True).encode()).hexdigest()[:16]
-    assert spec_digest(spec) == before
-    assert spec_digest(_spec(obstacles_avoid="robots")) != before
+def test_the_new_field_at_its_default_leaves_a_spec_dump_and_its_study_digest_as_they_were() -> (
+    None
+):
+    dump = _spec().model_dump(mode="json")
+    assert "obstacles_avoid" not in dump["evaluation"]
+    assert spec_digest(_spec()) != spec_digest(_spec(obstacles_avoid="robots"))
+    assert (
+        _spec(obstacles_avoid="robots").model_dump(mode="json")["evaluation"]["obstacles_avoid"]
+        == "robots"
+    )
