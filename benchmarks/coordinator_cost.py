@@ -202,6 +202,13 @@ def main() -> int:
     parser.add_argument(
         "--verify", action="store_true", help="compare true results without and with verification"
     )
+    parser.add_argument(
+        "--write-behind-s",
+        type=float,
+        default=CoordinatorConfig().write_behind_s,
+        help="hold results that do not complete their generation this long, to write them with "
+        "its boundary (default: the coordinator's, off)",
+    )
     args = parser.parse_args()
     if args.generations < 2 or args.repeats < 1:
         parser.error("--generations must be at least 2 and --repeats at least 1")
@@ -212,7 +219,10 @@ def main() -> int:
     with tempfile.TemporaryDirectory() as tmp:
         url = args.database_url or sqlite_url_for(Path(tmp))
         migrate.upgrade(url)
-        runs = [measure(url, args.generations, jobs=args.jobs) for _ in range(args.repeats)]
+        runs = [
+            measure(url, args.generations, jobs=args.jobs, write_behind_s=args.write_behind_s)
+            for _ in range(args.repeats)
+        ]
     best = min(runs, key=lambda run: run["cpu_ms_per_generation"])
     figures = {
         "benchmark": "coordinator_cost",
@@ -243,7 +253,15 @@ def verification_cost(args: argparse.Namespace) -> int:
         migrate.upgrade(url)
         plain, verified = [], []
         for _ in range(args.repeats):  # interleaved, so a busy spell hits both alike
-            plain.append(measure(url, args.generations, honest=True, jobs=args.jobs))
+            plain.append(
+                measure(
+                    url,
+                    args.generations,
+                    honest=True,
+                    jobs=args.jobs,
+                    write_behind_s=args.write_behind_s,
+                )
+            )
             verified.append(
                 measure(
                     url,
@@ -252,6 +270,7 @@ def verification_cost(args: argparse.Namespace) -> int:
                     verify=True,
                     jobs=args.jobs,
                     identity_record=args.identity_record,
+                    write_behind_s=args.write_behind_s,
                 )
             )
     without = min(plain, key=lambda run: run["cpu_ms_per_generation"])
@@ -312,6 +331,7 @@ def measure(
     verify: bool = False,
     jobs: int = WORKERS,
     identity_record: int | None = None,
+    write_behind_s: float = 0.0,
 ) -> dict[str, Any]:
     spec = ExperimentSpec.model_validate(
         {
@@ -337,7 +357,9 @@ def measure(
                 .values(verified_batches=identity_record)
             )
     executor = InstantResults(honest, jobs, token)
-    config = CoordinatorConfig(poll_interval_s=0.0, verify_results=verify)
+    config = CoordinatorConfig(
+        poll_interval_s=0.0, verify_results=verify, write_behind_s=write_behind_s
+    )
     # The steady state: from the first job of generation WARM_UP on (SQLAlchemy compiles its
     # statements, numpy and the caches warm up, during the first few generations).
     mark: list[tuple[float, float]] = []

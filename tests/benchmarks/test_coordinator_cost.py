@@ -8,11 +8,13 @@ import sys
 from pathlib import Path
 
 SCRIPT = Path(__file__).resolve().parents[2] / "benchmarks" / "coordinator_cost.py"
+#: Results held for their generation's boundary (off by default), whose writes these count.
+HELD = ("--write-behind-s", "0.5")
 
 
 def test_the_coordinator_cost_benchmark_reports_one_boundary_write_per_generation() -> None:
     done = subprocess.run(
-        [sys.executable, str(SCRIPT), "--generations", "4", "--repeats", "1", "--json"],
+        [sys.executable, str(SCRIPT), "--generations", "4", "--repeats", "1", *HELD, "--json"],
         capture_output=True,
         text=True,
         timeout=120,
@@ -62,7 +64,7 @@ ARGS = ("--generations", "3", "--repeats", "1")
 
 def test_jobs_sets_the_jobs_per_generation_and_out_of_range_is_refused() -> None:
     done = subprocess.run(
-        [sys.executable, str(SCRIPT), *ARGS, "--jobs", "5", "--json"],
+        [sys.executable, str(SCRIPT), *ARGS, *HELD, "--jobs", "5", "--json"],
         capture_output=True,
         text=True,
         timeout=120,
