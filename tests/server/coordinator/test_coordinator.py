@@ -125,7 +125,9 @@ def test_a_pause_before_a_generations_last_result_keeps_its_boundary_from_starti
 ) -> None:
     storage = SqlStorage.from_url(migrated_sqlite(tmp_path))
     experiment = storage.create_experiment(SPEC, SPEC["seed"], SPEC["name"])
-    config = CoordinatorConfig(batch_size=4, check_interval_s=3600, lease_ttl_s=3600)
+    config = CoordinatorConfig(
+        batch_size=4, check_interval_s=3600, lease_ttl_s=3600, write_behind_s=3600
+    )
     coordinator = Coordinator(storage, OneResultPerPoll(), config)
     assert coordinator.step(only=experiment.id)  # generation 0 out, its first result held
     assert storage.get_generation(experiment.id, 0).evaluations == 0  # for the boundary
