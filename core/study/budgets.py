@@ -3,7 +3,7 @@
 `full` is the paper's Table I; `reduced` runs in a few minutes on two cores yet exercises every
 part of the study. `FIRST_EDITION_BUDGETS` are the first edition's, unchanged; `BUDGETS` the
 second edition's (the default); `THIRD_EDITION_BUDGETS` the third edition's plan (issue 23):
-its data only, `budget_for(name, 3)`; `EDITIONS` lists the editions `umevo study paper` runs.
+`budget_for(name, 3)`; `EDITIONS` lists the editions `umevo study paper` runs.
 """
 
 from __future__ import annotations
@@ -13,9 +13,8 @@ from typing import Any, Literal
 
 BudgetName = Literal["reduced", "full"]
 Edition = Literal[1, 2, 3]
-#: The editions `umevo study paper` regenerates; the third is planned (its budgets below) and
-#: joins this list when the pipeline runs it.
-EDITIONS: tuple[Edition, ...] = (1, 2)
+#: The editions `umevo study paper` regenerates (the third: server/study/third_edition.py).
+EDITIONS: tuple[Edition, ...] = (1, 2, 3)
 PLANNED_EDITIONS: tuple[Edition, ...] = (1, 2, 3)
 GeneralityFamily = Literal["per-combination", "pooled"]
 

@@ -26,6 +26,7 @@ def study_cost(
     tuning_runs: Sequence[StudyRun] = (),
     seeded_runs: Sequence[StudyRun] = (),
     cores: int = 2,
+    comparison_runs: Sequence[StudyRun] = (),
 ) -> dict[str, Any]:
     """Upper bounds of the robot-steps of every part (a run that stops at its fitness
     threshold takes fewer), and the hours they take at ROBOT_STEPS_PER_CORE_S on `cores`."""
@@ -77,6 +78,13 @@ def study_cost(
         from core.study.baseline_search import baseline_search_plan  # late: it imports plan
 
         parts["baseline_search"] = sum(j.planned_robot_steps for j in baseline_search_plan(budget))
+    if budget.search_comparison is not None:  # third edition: the GA against CMA-ES
+        c = budget.search_comparison
+        checkpoints = -(-c.generations // c.score_every) + 1  # the last generation added
+        parts["search_comparison_evolution"] = sum(r.spec.robot_steps() for r in comparison_runs)
+        parts["search_comparison_scoring"] = sum(
+            _evaluations(r, checkpoints, c.selection_episodes) for r in comparison_runs
+        ) + (_evaluations(runs[0], 1, c.selection_episodes) if runs else 0)
     total = sum(parts.values())
     return {
         "robot_steps": parts,

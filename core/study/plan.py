@@ -33,7 +33,7 @@ from core.study.budgets import Edition as Edition
 from core.study.budgets import TuningBudget as TuningBudget
 from core.study.budgets import budget_for as budget_for
 
-Group = Literal["basic", "generality", "scaling", "seeded", "tuning"]
+Group = Literal["basic", "generality", "scaling", "seeded", "tuning", "search"]
 Measure = Literal["I", "II"]
 
 QUARTET: tuple[str, ...] = ("B1.1", "B2.1", "B3.1", "B4.1")

@@ -5,7 +5,10 @@ organiser (second edition). The pipeline (server/study/pipeline.py) submits exac
 
 The choices are what the second edition learns before its main runs: `search`, the GA
 options its tuning study chose, and `rule`, the hand-coded rule re-tuned on tuning
-environments (the seeded runs start from its chromosome).
+environments (the seeded runs start from its chromosome). The third edition's `rule` is the
+hand-coded family's member re-tuned for the quartet (`core.study.baseline_search`, data.json
+`baselines.combinations.1111.rule`), and its study adds the GA-vs-CMA-ES runs
+(`core.study.search_comparison`).
 """
 
 from __future__ import annotations
@@ -17,6 +20,8 @@ from core.evaluation.organiser import genome_layout
 from core.study.baselines import HandCodedRule, hand_coded_chromosome
 from core.study.budgets import Budget
 from core.study.plan import StudyRun, seeded_plan, study_plan
+from core.study.rule_family import FamilyRule, family_chromosome
+from core.study.search_comparison import search_comparison_plan
 from core.study.tuning import GRIDS, SearchSetting, available, tuning_plan
 
 
@@ -27,23 +32,35 @@ def tuning_settings(budget: Budget) -> tuple[list[SearchSetting], list[dict[str,
     return available(GRIDS[budget.tuning.grid])
 
 
+Rule = HandCodedRule | FamilyRule
+
+
 def seeded_runs(
     budget: Budget,
     runs: list[StudyRun],
-    rule: HandCodedRule | None,
+    rule: Rule | None,
     search: Mapping[str, Any] | None,
 ) -> list[StudyRun]:
-    """The second edition's runs seeded with the hand-coded organiser of `rule`."""
-    if budget.edition != 2:
+    """The runs seeded with the hand-coded organiser of `rule` (second and third editions;
+    the third edition's rule is a `FamilyRule`, the first-edition rule where none is given)."""
+    if budget.edition == 1:
         return []
     layout = genome_layout(runs[0].spec.organiser)
+    if isinstance(rule, FamilyRule):
+        return seeded_plan(budget, family_chromosome(layout, rule), search)
     return seeded_plan(budget, hand_coded_chromosome(layout, rule), search)
 
 
 def every_run(
-    budget: Budget, search: Mapping[str, Any] | None, rule: HandCodedRule | None
+    budget: Budget, search: Mapping[str, Any] | None, rule: Rule | None
 ) -> list[StudyRun]:
-    """The whole study's runs with these choices, tuning runs first."""
+    """The whole study's runs with these choices, tuning runs first, the GA-vs-CMA-ES runs
+    (third edition) last."""
     settings, _ = tuning_settings(budget)
     runs = study_plan(budget, search)
-    return [*tuning_plan(budget, settings), *runs, *seeded_runs(budget, runs, rule, search)]
+    return [
+        *tuning_plan(budget, settings),
+        *runs,
+        *seeded_runs(budget, runs, rule, search),
+        *search_comparison_plan(budget, search),
+    ]

@@ -6,8 +6,11 @@ The matching run keeps everything a GA run's fitness depends on except the searc
 organiser and its layout, the evaluation, the behaviours and the arena, and
 `ga.population_size` x `ga.generations` evaluations. `ga.init_range` and
 `ga.abstract_init_range` carry over as CMA-ES's gene scales; the GA's operators are unused.
-The comparison itself (10 seeds x 1000 generations, scored on selection environments every
-50 generations) is wired into the study plan later; this is its spec builder.
+`search_comparison_plan(budget)`: the third edition's comparison (full: 10 seeds x 1000
+generations, every 50th generation's best-so-far chromosome scored on selection environments;
+`core.study.budgets.SearchComparisonBudget`): for each seed a GA run of the basic quartet,
+measure I, under the study's search options ("search/ga/I/seed-S") and its CMA-ES match
+("search/cma-es/I/seed-S"), so the comparison is paired by seed.
 """
 
 from __future__ import annotations
@@ -16,10 +19,15 @@ from collections.abc import Mapping
 from typing import Any
 
 from core.spec import ExperimentSpec
-from core.study.plan import StudyRun
+from core.study.budgets import Budget
+from core.study.plan import QUARTET, StudyRun, edition_overrides, make_spec
 
 #: Prefix of the matching runs' keys: "search/cma-es/<the GA run's key>".
 KEY_PREFIX = "search/cma-es"
+#: The configurations of the third edition's comparison (keys "<config>/seed-S").
+GA_CONFIG = "search/ga/I"
+CMA_CONFIG = "search/cma-es/I"
+ARMS = {"ga": GA_CONFIG, "cma-es": CMA_CONFIG}
 
 
 def cma_spec_for(ga_spec: ExperimentSpec, cma: Mapping[str, Any] | None = None) -> ExperimentSpec:
@@ -52,3 +60,29 @@ def cma_run_for(run: StudyRun, cma: Mapping[str, Any] | None = None) -> StudyRun
         seed=run.seed,
         spec=cma_spec_for(run.spec, cma),
     )
+
+
+def search_comparison_plan(
+    budget: Budget, search: Mapping[str, Any] | None = None
+) -> list[StudyRun]:
+    """The GA and CMA-ES arms of the budget's comparison, seed by seed (GA first); none where
+    the budget has no comparison. `search`: the GA options of the study's runs."""
+    comparison = budget.search_comparison
+    if comparison is None:
+        return []
+    overrides = edition_overrides(budget, search)
+    runs = []
+    for seed in comparison.seeds:
+        key = f"{GA_CONFIG}/seed-{seed}"
+        spec = make_spec(
+            budget, f"study-{budget.name}/{key}", QUARTET, comparison.generations, seed,
+            overrides=overrides,
+        )  # fmt: skip
+        ga = StudyRun(key, "search", "I", QUARTET, 2, seed, spec)
+        cma_key = f"{CMA_CONFIG}/seed-{seed}"
+        cma_data = cma_spec_for(spec).model_dump(mode="json")
+        cma_data["name"] = f"study-{budget.name}/{cma_key}"
+        cma_spec = ExperimentSpec.model_validate(cma_data)
+        cma = StudyRun(cma_key, "search", "I", QUARTET, 2, seed, cma_spec)
+        runs += [ga, cma]
+    return runs

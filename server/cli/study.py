@@ -239,8 +239,9 @@ def check_failure(out_dir: Path, problems: list[str], budget: str) -> list[str]:
 
 
 def default_out(budget: str, edition: int) -> Path:
-    """Where a study's report is committed: each edition keeps its own folder."""
-    return Path("docs/results") / ("edition-1" if edition == 1 else "") / budget
+    """Where a study's report is committed: each edition keeps its own folder (the second,
+    today's default edition, docs/results/BUDGET)."""
+    return Path("docs/results") / ("" if edition == 2 else f"edition-{edition}") / budget
 
 
 def _study(args: argparse.Namespace) -> int:
@@ -305,7 +306,9 @@ def add_study_command(sub: Any) -> None:
         choices=EDITIONS,
         default=2,
         help="1: the first edition's settings exactly; 2: more seeds, the tuned search, the "
-        "selected organiser, the re-tuned baseline and the seeded GA (default %(default)s)",
+        "selected organiser, the re-tuned baseline and the seeded GA; 3: the hand-coded family "
+        "re-tuned per combination, GA against CMA-ES, tests that can decide (issue 23) "
+        "(default %(default)s)",
     )
     study.add_argument(
         "--server",
@@ -317,8 +320,8 @@ def add_study_command(sub: Any) -> None:
     study.add_argument(
         "--out",
         default=None,
-        help="report folder (default docs/results/BUDGET, docs/results/edition-1/BUDGET for "
-        "--edition 1)",
+        help="report folder (default docs/results/BUDGET, docs/results/edition-N/BUDGET for "
+        "--edition 1 and 3)",
     )
     study.add_argument(
         "--check",
@@ -355,7 +358,7 @@ def add_study_command(sub: Any) -> None:
         default="full",
         help="the study's budget (default %(default)s: the paper's Table I sizes)",
     )
-    spec.add_argument("--edition", type=int, choices=EDITIONS, default=2, help="1 or 2")
+    spec.add_argument("--edition", type=int, choices=EDITIONS, default=2, help="1, 2 or 3")
     spec.add_argument(
         "--report",
         default=None,

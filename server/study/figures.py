@@ -9,6 +9,7 @@ import numpy as np
 
 from core.evaluation.evaluate import Trace, world_for
 from core.evaluation.organiser import genome_layout
+from core.render.comparison import render_effects, render_score_against_generation
 from core.render.manifold import render_manifold
 from core.render.replay import render_replay
 from core.render.study import render_fitness_curves, render_small_multiples, render_strips
@@ -61,6 +62,54 @@ def _validation_strips(data: dict[str, Any], statistics: dict[str, Any]) -> dict
             "per combination (digits = versions of B1..B4)",
         ),
     }
+
+
+#: The third edition's figures, beside FIGURE_NAMES.
+THIRD_FIGURE_NAMES = ("search-comparison.png", "main-effects.png", "measure-ii.png")
+
+
+def third_figures(data: dict[str, Any], statistics: dict[str, Any]) -> dict[str, bytes]:
+    """Score against generation (GA vs CMA-ES) with the hand-coded band; the factorial's main
+    effects; measure II on its own axis."""
+    out: dict[str, bytes] = {}
+    comparison = data.get("search_comparison")
+    if comparison:
+        hand = comparison["hand_coded"]
+        out["search-comparison.png"] = render_score_against_generation(
+            {
+                arm: {
+                    seed: (row["generations"], row["scores"])
+                    for seed, row in block["seeds"].items()
+                }
+                for arm, block in comparison["arms"].items()
+            },
+            (hand["mean"], hand["low"], hand["high"]),
+            "re-tuned hand-coded organiser (95 % interval over episodes)",
+            ylabel="measure I on the selection environments (m)",
+            title="Best-so-far organiser against generation, at equal evaluations",
+        )
+    effects = statistics["families"].get("factorial", [])
+    out["main-effects.png"] = render_effects(
+        {
+            f"{r['factor']}.2 - {r['factor']}.1": (
+                r["mean_effect"]["estimate"],
+                r["mean_effect"]["low"],
+                r["mean_effect"]["high"],
+            )
+            for r in effects
+        },
+        ylabel="validation I difference (m)",
+        title="Main effect of each behaviour's version (mean over the other factors' settings, "
+        "95 % bootstrap interval)",
+    )
+    out["measure-ii.png"] = render_strips(
+        {"basic/II": per_seed(data, "basic/II", "measure_ii")},
+        {"basic/II": _interval(statistics, "basic/II", "measure_ii")},
+        {"basic/II": data["configs"]["basic/II"]["hand_coded"]["measure_ii"]},
+        ylabel="metres of the worst copy (validation II)",
+        title="Measure II (the worst copy) on its own axis: runs trained with it",
+    )
+    return out
 
 
 def _visited(traces: list[Trace], behaviours: tuple[str, ...]) -> dict[str, Any]:
@@ -122,6 +171,8 @@ def render_figures(numbers: StudyNumbers, statistics: dict[str, Any]) -> dict[st
             }
         ),
     }
+    if data.get("edition", 1) >= 3:
+        figures |= third_figures(data, statistics)
     spec = numbers.analysed.run.spec
     world = world_for(spec)
     layout = genome_layout(spec.organiser)

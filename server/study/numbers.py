@@ -38,6 +38,7 @@ from core.study.plan import (
     generality_combinations,
     scaling_configs,
 )
+from core.study.rule_family import FamilyRule, family_chromosome
 from core.study.validation import Validation, validate, validation_seeds
 from core.um.encoding import scaled_variable_legend
 from core.um.genome import render_abstract_variables
@@ -94,6 +95,30 @@ class SearchInputs:
     tuning: dict[str, Any] | None = None
     seeded: Mapping[str, RunResult] = field(default_factory=dict)
     seeding_supported: bool = False
+    # Third edition: the hand-coded family's member re-tuned per combination code ("1212"),
+    # each configuration's baseline (core.study.baseline_search); the quartet's for the rest.
+    family_rules: Mapping[str, FamilyRule] = field(default_factory=dict)
+
+
+QUARTET_CODE = combination_code(QUARTET)
+
+
+def baseline_chromosome(
+    spec: ExperimentSpec, rule: HandCodedRule, family_rules: Mapping[str, FamilyRule]
+) -> np.ndarray:
+    """A configuration's hand-coded organiser: its combination's re-tuned family member (third
+    edition; the quartet's for the scaling runs), else the edition's `rule`."""
+    layout = genome_layout(spec.organiser)
+    if not family_rules:
+        return hand_coded_chromosome(layout, rule)
+    code = combination_code(tuple(spec.organiser.behaviours))
+    return family_chromosome(layout, family_rules.get(code, family_rules[QUARTET_CODE]))
+
+
+def episode_values(v: Validation, rows: slice) -> list[list[float]]:
+    """Measure I per organiser and episode (the rows of `v` in `rows`): the paired analyses'
+    input (core.study.paired), every organiser on the same episodes."""
+    return np.asarray(v.copy_fitness.sum(axis=2)[rows], dtype=np.float64).tolist()
 
 
 def study_numbers(
@@ -103,7 +128,8 @@ def study_numbers(
     seeds = validation_seeds(STUDY_SEED, budget.validation_episodes)
     picking = selection_seeds_for(budget)
     rule = inputs.rule_tuning.rule if inputs.rule_tuning else HandCodedRule()
-    second = budget.edition == 2
+    second = budget.edition >= 2  # the second edition's sections, kept by the third
+    third = budget.edition >= 3
     by_config: dict[str, list[RunResult]] = defaultdict(list)
     for result in [*results.values(), *inputs.seeded.values()]:
         by_config[result.run.config].append(result)
@@ -123,15 +149,17 @@ def study_numbers(
         reported_genes.update((r.run.key, c) for r, (c, _) in zip(members, picked, strict=True))
         stored = [r.best_chromosome[None] for r in members] if second else []
         validation = validate(spec, np.vstack([chosen, *stored]), seeds)
-        hand_rules = [rule, HandCodedRule()] if second else [rule]
-        hand_genes = np.stack([hand_coded_chromosome(layout, h) for h in hand_rules])
+        hand_genes = np.stack(
+            [baseline_chromosome(spec, rule, inputs.family_rules)]
+            + ([hand_coded_chromosome(layout, HandCodedRule())] if second else [])
+        )
         hand_validation = validate(spec, hand_genes, seeds)
         hand_numbers = _validation_summary(hand_validation, 0)
         threshold_key = "measure_ii" if members[0].run.measure == "II" else "measure_i"
         threshold = hand_numbers[threshold_key]
         sampled = members[0].run.group in ("basic", "seeded") and members[0].run.measure == "I"
         if budget.reach_every and sampled:
-            hand_selection[config] = hand_coded_score(spec, rule, picking)
+            hand_selection[config] = hand_coded_score(spec, rule, picking, hand_genes[0])
         for b, r in enumerate(members):
             replayed = evaluate(r.run.spec, r.best_chromosome[None], r.best_generation_seed)
             selection = picked[b][1]
@@ -186,6 +214,12 @@ def study_numbers(
             configs[config]["hand_coded_untuned"] = _validation_summary(hand_validation, 1)
             configs[config]["validation_i_values"] = [k["validation"]["measure_i"] for k in keyed]
             configs[config]["validation_ii_values"] = [k["validation"]["measure_ii"] for k in keyed]
+        if third:  # per seed and episode, for the paired analyses (server/study/third_edition)
+            configs[config]["validation_i_episodes"] = episode_values(
+                validation, slice(0, len(members))
+            )
+            hand_episodes = episode_values(hand_validation, slice(0, 1))
+            configs[config]["hand_coded_i_episodes"] = hand_episodes[0]
         curves[config] = {
             "best": analysis.band([r.best for r in members]),
             "mean": analysis.band([r.mean for r in members]),
@@ -244,7 +278,7 @@ def _second_edition(
     any_basic = min(
         (r for r in layout_of.values() if r.run.group == "basic"), key=lambda r: r.run.seed
     )
-    hand = hand_coded_chromosome(genome_layout(any_basic.run.spec.organiser), rule)
+    hand = baseline_chromosome(any_basic.run.spec, rule, inputs.family_rules)
     return {
         "edition": budget.edition,
         "streams": STREAMS_NOTE,

@@ -7,7 +7,10 @@
    organiser (`seeded_plan`), submitted together;
 4. the numbers: selection of each reported organiser, validation, baselines, analysis.
 
-The first edition runs phases 3 and 4 with its own settings only.
+The first edition runs phases 3 and 4 with its own settings only. The third edition
+(server/study/third_edition.py) re-tunes the hand-coded family per combination in phase 2,
+adds the GA-vs-CMA-ES runs to phase 3, and its numbers end with the analysis steps
+(`third_edition.STEPS`) that the oracle and the deaths analysis plug into.
 """
 
 from __future__ import annotations
@@ -23,8 +26,10 @@ from core.study.cost import study_cost
 from core.study.environments import tuning_seeds
 from core.study.plan import StudyRun, seeded_plan, seeding_supported, study_plan
 from core.study.runs import seeded_runs, tuning_settings
+from core.study.search_comparison import search_comparison_plan
 from core.study.tuning import tuning_plan
 from server.client import Client
+from server.study import third_edition
 from server.study.numbers import SearchInputs, StudyNumbers, study_numbers
 from server.study.run_cache import RunCache
 from server.study.runner import FetchPlan, Progress, RunResult, run_study
@@ -46,6 +51,10 @@ def fetch_plan(budget: Budget) -> Callable[[StudyRun], FetchPlan]:
     best of the runs whose reach is measured; generation 0 of the seeded runs."""
 
     def plan(run: StudyRun) -> FetchPlan:
+        if run.group == "search" and budget.search_comparison is not None:
+            # the GA against CMA-ES: the best-so-far chromosome at every checkpoint
+            every = budget.search_comparison.score_every
+            return FetchPlan(candidates=0, sample_every=every, best_so_far=True)
         sampled = run.group == "seeded" or (run.group == "basic" and run.measure == "I")
         return FetchPlan(
             candidates=budget.selection_candidates,
@@ -62,10 +71,11 @@ def planned_cost(budget: Budget, cores: int) -> dict[str, Any]:
     settings, _ = tuning_settings(budget)
     runs = study_plan(budget)
     seeded: list[StudyRun] = []
-    if budget.edition == 2 and budget.seeded_seeds and seeding_supported():
+    if budget.edition >= 2 and budget.seeded_seeds and seeding_supported():
         layout = genome_layout(runs[0].spec.organiser)
         seeded = seeded_plan(budget, hand_coded_chromosome(layout))
-    return study_cost(budget, runs, tuning_plan(budget, settings), seeded, cores)
+    comparison = search_comparison_plan(budget)
+    return study_cost(budget, runs, tuning_plan(budget, settings), seeded, cores, comparison)
 
 
 def run_paper_study(
@@ -96,19 +106,30 @@ def run_paper_study(
     rule_tuning: RuleTuning | None = None
     if budget.edition == 2 and budget.baseline_tuning_episodes:
         rule_tuning = tune_hand_coded(runs[0].spec, tuning_seeds(budget.baseline_tuning_episodes))
-    seeded = seeded_runs(budget, runs, rule_tuning.rule if rule_tuning else None, search)
-    everything = [*runs, *seeded]
+    baselines = third_edition.tune_baselines(budget, search)  # [] before the third edition
+    rules = third_edition.family_rules(baselines)
+    seed_rule = rules.get(third_edition.QUARTET_CODE) or (rule_tuning.rule if rule_tuning else None)
+    seeded = seeded_runs(budget, runs, seed_rule, search)
+    comparison = search_comparison_plan(budget, search)
+    everything = [*runs, *seeded, *comparison]
     main = run_study(client, everything, phases("study", everything), fetch, cache, max_running)
     results |= main
     seeded_results = {r.key: main.pop(r.key) for r in seeded}
+    comparison_results = {r.key: main.pop(r.key) for r in comparison}
     inputs = SearchInputs(
         rule_tuning=rule_tuning,
         tuning=tuning,
         seeded=seeded_results,
         seeding_supported=seeding_supported(),
+        family_rules=rules,
     )
     numbers = study_numbers(budget, main, inputs)
-    cost = study_cost(budget, runs, tuning_runs, seeded, cores)
-    if budget.edition == 2:
+    cost = study_cost(budget, runs, tuning_runs, seeded, cores, comparison)
+    if budget.edition >= 2:
         numbers.data["cost"] = cost
+    if budget.edition >= 3:
+        data = numbers.data
+        data |= third_edition.third_edition_sections(budget, data, baselines, comparison_results)
+        context = third_edition.StepContext(budget, main, rules, data)
+        data |= third_edition.run_steps(context)
     return StudyOutcome(numbers, results, cost)

@@ -42,6 +42,15 @@ def _array(value: Any) -> np.ndarray:
     return np.array(value, dtype=np.float64)
 
 
+def fetch_json(plan: FetchPlan) -> dict[str, Any]:
+    """The fetch plan as a cache file records it; `best_so_far` only where set, so the files
+    written before it existed still match their plans."""
+    out = dataclasses.asdict(plan)
+    if not out["best_so_far"]:
+        del out["best_so_far"]
+    return out
+
+
 def encode(result: RunResult, plan: FetchPlan) -> dict[str, Any]:
     """What the report reads of a run, as JSON-ready values."""
     bests = result.generation_bests
@@ -49,7 +58,7 @@ def encode(result: RunResult, plan: FetchPlan) -> dict[str, Any]:
         "format": FORMAT,
         "key": result.run.key,
         "idempotency_key": result.run.idempotency_key(),
-        "fetch": dataclasses.asdict(plan),
+        "fetch": fetch_json(plan),
         "experiment_id": result.experiment_id,
         "started_at": result.started_at,
         "finished_at": result.finished_at,
@@ -132,7 +141,7 @@ class RunCache:
                 matches = (
                     stored["format"] == FORMAT
                     and stored["idempotency_key"] == run.idempotency_key()
-                    and stored["fetch"] == dataclasses.asdict(plans(run))
+                    and stored["fetch"] == fetch_json(plans(run))
                 )
                 result = decode(run, stored) if matches else None
             except (ValueError, KeyError, TypeError, IndexError) as exc:

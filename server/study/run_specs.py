@@ -18,22 +18,22 @@ import yaml
 
 from core.study.baselines import HandCodedRule
 from core.study.budgets import Budget
-from core.study.plan import StudyRun
-from core.study.runs import every_run
+from core.study.plan import QUARTET, StudyRun, combination_code
+from core.study.rule_family import FamilyRule
+from core.study.runs import Rule, every_run
 from server.study.runner import StudyError
 
 REPO = Path(__file__).resolve().parents[2]
 DATA = "data.json"  # server.study.report's, not imported: it loads the report's libraries
+QUARTET_CODE = combination_code(QUARTET)
 
 
 def default_report(budget: str, edition: int) -> Path:
     """The committed report of a budget and edition, in this checkout."""
-    return REPO / "docs" / "results" / ("edition-1" if edition == 1 else "") / budget
+    return REPO / "docs" / "results" / ("" if edition == 2 else f"edition-{edition}") / budget
 
 
-def recorded_choices(
-    budget: Budget, report: Path
-) -> tuple[dict[str, Any] | None, HandCodedRule | None]:
+def recorded_choices(budget: Budget, report: Path) -> tuple[dict[str, Any] | None, Rule | None]:
     """The search options and hand-coded rule the study chose, from ``report``/data.json
     (none for the first edition, which makes no choices)."""
     if budget.edition == 1:
@@ -42,6 +42,9 @@ def recorded_choices(
     try:
         data = json.loads(path.read_text())
         search = dict(data["tuning"]["chosen_overrides"]) if data.get("tuning") else {}
+        if budget.edition >= 3:  # the seeded runs start from the quartet's re-tuned member
+            family = data["baselines"]["combinations"][QUARTET_CODE]["rule"]
+            return search, FamilyRule(**family)
         rule = data.get("hand_coded_rule")
         return search, None if rule is None else HandCodedRule(**rule)
     except (OSError, ValueError, KeyError, TypeError) as exc:

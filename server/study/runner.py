@@ -72,6 +72,10 @@ class FetchPlan:
     candidate_generations: int = 5  # taken from this many last generations
     sample_every: int = 0  # fetch every n-th generation's fittest chromosome (0: none)
     generation0: bool = False  # fetch generation 0's chromosomes
+    # True: each sampled generation g maps to the best-so-far chromosome at g instead (the
+    # fittest of the first generation, up to g, whose best is the highest so far), which is
+    # what a search has found by then whatever it keeps in its population (CMA-ES keeps none).
+    best_so_far: bool = False
 
     def samples(self, generations: int) -> list[int]:
         if self.sample_every <= 0:
@@ -249,6 +253,21 @@ def fetch_generation_bests(
     return out
 
 
+def best_so_far_generations(best: np.ndarray, generations: list[int]) -> dict[int, int]:
+    """For each listed generation g, the first generation up to g whose best fitness is the
+    highest of generations 0..g: where the best-so-far individual at g was evaluated."""
+    return {g: int(np.argmax(best[: g + 1])) for g in generations}
+
+
+def fetch_best_so_far(
+    client: Client, experiment_id: str, best: np.ndarray, generations: list[int]
+) -> dict[int, np.ndarray]:
+    """Each listed generation's best-so-far chromosome (`best_so_far_generations`)."""
+    where = best_so_far_generations(best, generations)
+    found = fetch_generation_bests(client, experiment_id, sorted(set(where.values())))
+    return {g: found[origin] for g, origin in where.items()}
+
+
 def fetch(
     client: Client, run: StudyRun, experiment_id: str, plan: FetchPlan | None = None
 ) -> RunResult:
@@ -271,10 +290,16 @@ def fetch(
             client, experiment_id, stored_best, best_chromosome, last, plan
         )
     samples = plan.samples(last + 1)
+    history_best = np.array([g["best"] for g in by_generation], dtype=np.float64)
+    sampled: dict[int, np.ndarray] | None = None
+    if samples and plan.best_so_far:
+        sampled = fetch_best_so_far(client, experiment_id, history_best, samples)
+    elif samples:
+        sampled = fetch_generation_bests(client, experiment_id, samples)
     return RunResult(
         run=run,
         experiment_id=experiment_id,
-        best=np.array([g["best"] for g in by_generation], dtype=np.float64),
+        best=history_best,
         mean=np.array([g["mean"] for g in by_generation], dtype=np.float64),
         minimum=np.array([g["min"] for g in by_generation], dtype=np.float64),
         evaluations=sum(int(g["evaluations"]) for g in by_generation),
@@ -289,9 +314,7 @@ def fetch(
         finished_at=experiment["timings"]["finished_at"],
         candidates=candidates,
         candidate_chromosomes=chromosomes,
-        generation_bests=fetch_generation_bests(client, experiment_id, samples)
-        if samples
-        else None,
+        generation_bests=sampled,
         generation0=fetch_generation(client, experiment_id, 0) if plan.generation0 else None,
     )
 

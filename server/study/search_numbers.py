@@ -42,8 +42,15 @@ def reported(
     return chromosomes[selection.chosen], selection
 
 
-def hand_coded_score(spec: ExperimentSpec, rule: HandCodedRule, seeds: Sequence[int]) -> float:
-    genes = hand_coded_chromosome(genome_layout(spec.organiser), rule)
+def hand_coded_score(
+    spec: ExperimentSpec,
+    rule: HandCodedRule,
+    seeds: Sequence[int],
+    genes: np.ndarray | None = None,
+) -> float:
+    """The hand-coded organiser's score on `seeds`: `rule`'s, or the chromosome `genes`."""
+    if genes is None:
+        genes = hand_coded_chromosome(genome_layout(spec.organiser), rule)
     return float(measure_scores(spec, genes[None], seeds)[0])
 
 

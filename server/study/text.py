@@ -15,12 +15,14 @@ from server.study.markdown import num, pct, table
 from server.study.prose import behaviour_story
 from server.study.significance import study_statistics
 from server.study.tables import factorial_table, generality_table, tests_table
+from server.study.third_text import third_conclusion, third_sections
 from server.study.verdicts import decided, p_text, power_note
 
 
 def render_markdown(data: dict[str, Any]) -> str:
     if "statistics" not in data:
         data = {**data, "statistics": study_statistics(data)}
+    third = data.get("edition", 1) >= 3
     parts = [
         _header_and_basic(data),
         _analysis(data),
@@ -28,10 +30,11 @@ def render_markdown(data: dict[str, Any]) -> str:
         _generality(data),
         _scaling(data),
         *extra_sections(data),
+        *(third_sections(data) if third else []),
         "## Results\n",
         results_text(data) + "\n",
         "## Conclusion\n",
-        conclusion_text(data) + "\n",
+        (third_conclusion(data) if third else conclusion_text(data)) + "\n",
     ]
     return "\n".join(parts)
 

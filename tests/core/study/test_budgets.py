@@ -43,7 +43,7 @@ def test_first_and_second_edition_budgets_describe_as_before(name: str) -> None:
     assert set(budget_for(name, 3).describe()) >= THIRD_KEYS  # type: ignore[arg-type]
 
 
-def test_the_third_edition_is_planned_but_not_yet_run_by_the_study_command() -> None:
-    assert EDITIONS == (1, 2)
+def test_the_study_command_runs_the_third_edition_on_seeds_of_its_own() -> None:
+    assert EDITIONS == (1, 2, 3)
     keys = [r.key for r in study_plan(budget_for("reduced", 3))]
     assert "generality/1111/seed-101" in keys and "generality/1111/seed-1" not in keys

@@ -1,0 +1,300 @@
+"""The third edition's sections of the report and its Conclusion, from data.json alone.
+
+Every comparative sentence names its test and p-value or says "no detectable difference"; the
+words come from the outcome of the test recorded in data.json (`server.study.third_edition`),
+never from a template that presumes one.
+"""
+
+from __future__ import annotations
+
+from typing import Any
+
+from core.study.statistics import ALPHA
+from server.study.markdown import num, pct, table
+from server.study.verdicts import p_text
+
+NONE = "no detectable difference"
+
+
+def _bootstrap_text(boot: dict[str, Any]) -> str:
+    return (
+        f"paired bootstrap over {boot['seeds']} seeds x {boot['episodes']} episodes "
+        f"({boot['scheme']}): {num(boot['estimate'])} m [{num(boot['low'])}, "
+        f"{num(boot['high'])}], superiority {p_text(boot['p_superiority'])}, TOST at "
+        f"±{num(boot['margin'], 1)} m {p_text(boot['p_equivalence'])}"
+    )
+
+
+def _verdict_clause(record: dict[str, Any], a: str, b: str) -> str:
+    """A clause for a paired record's verdict, with its test."""
+    boot = record["bootstrap"]
+    test = f"({_bootstrap_text(boot)})"
+    margin = f"±{num(boot['margin'], 1)} m"
+    return {
+        "superior": f"{a} score higher than {b} {test}",
+        "equivalent": f"{a} and {b} are equivalent within {margin} {test}",
+        "inferior": f"{a} score lower than {b} {test}",
+    }.get(
+        record["verdict"],
+        f"{NONE} between {a} and {b}, and no equivalence within {margin} shown {test}",
+    )
+
+
+def _baselines(data: dict[str, Any]) -> str:
+    b = data.get("baselines")
+    if not b:
+        return ""
+    rows = []
+    for code, row in sorted(b["combinations"].items()):
+        rows.append(
+            [
+                code,
+                num(row["tuning_score"]),
+                num(row["untuned_tuning_score"]),
+                f"{row['tuning_robot_steps']:.3g}",
+                pct(row["tuning_share_of_ga_run"]),
+            ]
+        )
+    return "\n".join(
+        [
+            "## The hand-coded family, re-tuned per combination\n",
+            "Each combination's baseline is the member of the hand-coded family "
+            "(`core/study/rule_family.py`: avoidance on every sensor, flight on the rear and "
+            "side sensors, scouting) chosen on tuning environments only by "
+            f"{b['method']}; measure I on its confirmation episodes, beside the first-edition "
+            "rule's there, and its tuning budget beside one basic GA run's robot-steps "
+            f"({b['tuning_robot_steps']:.3g} robot-steps in all).\n",
+            table(
+                [
+                    "combination",
+                    "re-tuned (m)",
+                    "first-edition rule (m)",
+                    "robot-steps",
+                    "of a GA run",
+                ],
+                rows,
+            ),
+            "",
+        ]
+    )
+
+
+def _search_sentence(data: dict[str, Any]) -> str:
+    s = data.get("search_comparison")
+    if not s:
+        return ""
+    test = s["test"]
+    seeds = test["seeds"]
+    generations = s["design"]["generations"]
+    if "signed_rank" not in test:
+        return (
+            f"GA against CMA-ES at equal evaluations ({seeds} seed, {generations} "
+            "generations): too few seeds for a test."
+        )
+    w = test["signed_rank"]
+    dz = test.get("cohens_dz")
+    detail = (
+        f"Wilcoxon signed-rank W+ = {w['statistic']:g}, n = {w['n_a']}, {p_text(w['p'])}; "
+        f"mean CMA-ES - GA {num(test['mean_difference']['estimate'])} m "
+        f"[{num(test['mean_difference']['low'])}, {num(test['mean_difference']['high'])}], "
+        f"Cohen's d_z = {num(dz)}; paired t {p_text(test['paired_t']['p'])}"
+    )
+    if test["decided"]:
+        return (
+            f"At equal evaluations ({generations} generations, {seeds} seeds, paired by seed) "
+            f"{test['better']} reaches the higher selection score ({detail})."
+        )
+    return (
+        f"At equal evaluations ({generations} generations, {seeds} seeds, paired by seed) "
+        f"there is {NONE} between CMA-ES and the GA on the selection environments ({detail})."
+    )
+
+
+def _search(data: dict[str, Any]) -> str:
+    s = data.get("search_comparison")
+    if not s:
+        return ""
+    rows = []
+    for arm, block in s["arms"].items():
+        for seed, row in block["seeds"].items():
+            rows.append(
+                [
+                    arm,
+                    seed,
+                    num(row["scores"][0]),
+                    num(row["scores"][-1]),
+                    num(row["training_best_so_far"][-1]),
+                ]
+            )
+    hand = s["hand_coded"]
+    return "\n".join(
+        [
+            "## The GA against CMA-ES at equal evaluations\n",
+            f"Both searches ran the basic quartet (measure I) on the same seeds and so the same "
+            f"training environments, {s['design']['generations']} generations of the same "
+            f"population size; every {s['design']['score_every']}th generation's best-so-far "
+            f"chromosome was scored on {s['design']['selection_episodes']} selection "
+            f"environments. The band is the quartet's re-tuned hand-coded organiser there: "
+            f"{num(hand['mean'])} m [{num(hand['low'])}, {num(hand['high'])}] "
+            f"({hand['band']}).\n",
+            "![GA against CMA-ES](figures/search-comparison.png)\n",
+            table(
+                [
+                    "search",
+                    "seed",
+                    "first checkpoint (m)",
+                    "last checkpoint (m)",
+                    "training best so far (m)",
+                ],
+                rows,
+            ),
+            "",
+            _search_sentence(data) + "\n",
+        ]
+    )
+
+
+def _headline_sentence(data: dict[str, Any]) -> str:
+    h = data.get("headline")
+    if not h:
+        return ""
+    return (
+        "Headline (stated before the run: superiority, else equivalence within "
+        f"±{num(h['margin_m'], 1)} m): on the validation episodes "
+        + _verdict_clause(
+            h, "the evolved organisers of the quartet", "its re-tuned hand-coded organiser"
+        )
+        + "."
+    )
+
+
+def _generality(data: dict[str, Any]) -> str:
+    g = data.get("generality_tests")
+    if not g:
+        return ""
+    rows = []
+    for config, r in g["combinations"].items():
+        w = r["signed_rank"]
+        rows.append(
+            [
+                config.split("/")[-1],
+                num(r["evolved_mean"]),
+                num(r["baseline_mean"]),
+                f"{num(r['bootstrap']['estimate'])} [{num(r['bootstrap']['low'])}, "
+                f"{num(r['bootstrap']['high'])}]",
+                p_text(w["p"]),
+                p_text(r["p_holm"]),
+                r["verdict"],
+            ]
+        )
+    design = g["design"]
+    return "\n".join(
+        [
+            "## Each combination against its own re-tuned baseline\n",
+            f"The family's test, named before the run: **{g['family']}** ({design['test']}, "
+            f"{design['n']} differences per test, {design['family_size']} test(s); the smallest "
+            f"p after Holm it can reach is {design['smallest_holm_p']:.3g}, so it "
+            f"{'can' if design['can_decide'] else 'cannot'} decide at {ALPHA:g}). Per "
+            "combination: evolved minus baseline on the same validation episodes (paired "
+            "bootstrap), the signed-rank test of the per-seed differences and its Holm p "
+            "across the combinations.\n",
+            table(
+                [
+                    "combination",
+                    "evolved (m)",
+                    "re-tuned (m)",
+                    "difference (m)",
+                    "signed-rank",
+                    "Holm",
+                    "bootstrap verdict",
+                ],
+                rows,
+            ),
+            "",
+            _generality_sentence(data) + "\n",
+        ]
+    )
+
+
+def _generality_sentence(data: dict[str, Any]) -> str:
+    g = data.get("generality_tests")
+    if not g:
+        return ""
+    if g["family"] == "pooled":
+        p = g["pooled"]
+        if p is None:
+            return ""
+        direction = "higher" if p["effect"] > 0 else "lower"
+        clause = (
+            f"the evolved organisers score {direction} than their combinations' re-tuned "
+            "baselines"
+            if p["p"] < ALPHA
+            else f"{NONE} between the evolved organisers and their combinations' re-tuned "
+            "baselines"
+        )
+        return (
+            f"Pooled over all {p['n_a']} generality runs (the test this budget names), "
+            f"{clause} (Wilcoxon signed-rank W+ = {p['statistic']:g}, {p_text(p['p'])}, "
+            f"rank-biserial r = {p['effect']:+.2f}); per combination the table's tests are "
+            "descriptive."
+        )
+    return (
+        f"Per combination with Holm's correction, the evolved organisers beat their re-tuned "
+        f"baseline in {g['beats_baseline']} of {g['of']} combinations (signed-rank, Holm p < "
+        f"{ALPHA:g}); in the others there is {NONE}."
+        if g["beats_baseline"]
+        else f"Per combination with Holm's correction there is {NONE} between the evolved "
+        f"organisers and their re-tuned baseline in any of the {g['of']} combinations (the "
+        f"smallest Holm p is {num(g['decisive']['holm_p'], 3)})."
+    )
+
+
+def _pending(data: dict[str, Any]) -> str:
+    pending = data.get("pending_steps") or []
+    if not pending:
+        return ""
+    what = {
+        "oracle": "the oracle organiser's headroom (issue 23, item 1)",
+        "deaths": "the analysis of deaths (issue 23, item 5)",
+    }
+    listed = "; ".join(what.get(k, k) for k in pending)
+    return (
+        "## Not yet measured\n\n"
+        f"This report does not contain {listed}: those analyses are not part of this build of "
+        "the study, so it makes no statement about them.\n"
+    )
+
+
+def third_sections(data: dict[str, Any]) -> list[str]:
+    """The third edition's sections, in the report's order."""
+    parts = [
+        _baselines(data),
+        _generality(data),
+        _search(data),
+        "## Fitness by behaviour version, and measure II\n\n"
+        "![main effects](figures/main-effects.png)\n\n"
+        "![measure II](figures/measure-ii.png)\n",
+        _pending(data),
+    ]
+    return [p for p in parts if p]
+
+
+def third_conclusion(data: dict[str, Any]) -> str:
+    """The third edition's Conclusion: each sentence from a test recorded in data.json."""
+    parts = [
+        _headline_sentence(data),
+        _generality_sentence(data),
+        _search_sentence(data),
+    ]
+    pending = data.get("pending_steps") or []
+    if pending:
+        parts.append(
+            "How much of the headroom to an oracle the evolved organisers close, and why robots "
+            f"die, are not measured in this report ({', '.join(pending)} pending)."
+        )
+    parts.append(
+        "Every number here regenerates from one command (`umevo study paper --edition 3`), and "
+        "each comes from an experiment stored by the service; every test's statistic and "
+        "p-value is in `data.json`."
+    )
+    return " ".join(p for p in parts if p)
