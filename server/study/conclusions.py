@@ -88,8 +88,9 @@ def _basic_results(data: dict[str, Any]) -> str:
         f"Their robots survive {survival} "
         f"of validation evaluations (95 % interval); the most common end is "
         f"{main_cause(data)}. The hand-coded organiser's robots survive {pct(hand['survival'])}, "
-        f"and {pct(hand['collision_moving'])} of them are struck by moving obstacles, which in "
-        "this model do not see the robot."
+        f"and {pct(hand['collision_moving'])} of them are struck by moving obstacles"
+        # the third edition writes no mechanism that no analysis in data.json measured
+        + ("." if data.get("edition", 1) >= 3 else ", which in this model do not see the robot.")
     )
     return " ".join(lines)
 

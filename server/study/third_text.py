@@ -226,11 +226,9 @@ def _generality_sentence(data: dict[str, Any]) -> str:
             return ""
         direction = "higher" if p["effect"] > 0 else "lower"
         clause = (
-            f"the evolved organisers score {direction} than their combinations' re-tuned "
-            "baselines"
+            f"the evolved organisers score {direction} than their combinations' re-tuned baselines"
             if p["p"] < ALPHA
-            else f"{NONE} between the evolved organisers and their combinations' re-tuned "
-            "baselines"
+            else f"{NONE} between the evolved organisers and their combinations' re-tuned baselines"
         )
         return (
             f"Pooled over all {p['n_a']} generality runs (the test this budget names), "

@@ -127,3 +127,10 @@ def test_a_study_interrupted_and_finished_on_a_fresh_server_writes_the_same_repo
         assert (resumed / name).read_bytes() == (whole / name).read_bytes()
     for path in files:  # the runs done again were written back, the same but for their times
         assert _without_times(resumed / RUNS / path.name) == _without_times(path)
+
+
+def test_cached_runs_of_fetch_plans_without_best_so_far_still_match() -> None:
+    from server.study.run_cache import fetch_json
+
+    assert "best_so_far" not in fetch_json(FetchPlan(candidates=3))
+    assert fetch_json(FetchPlan(sample_every=5, best_so_far=True))["best_so_far"] is True
