@@ -99,8 +99,8 @@ def third_figures(data: dict[str, Any], statistics: dict[str, Any]) -> dict[str,
             for r in effects
         },
         ylabel="validation I difference (m)",
-        title="Main effect of each behaviour's version (mean over the other factors' settings, "
-        "95 % bootstrap interval)",
+        title="Main effect of each behaviour's version on the evolved organisers\n(mean over "
+        "the other factors' settings, 95 % bootstrap interval)",
     )
     out["measure-ii.png"] = render_strips(
         {"basic/II": per_seed(data, "basic/II", "measure_ii")},

@@ -163,7 +163,10 @@ def search_test(finals: Mapping[str, list[list[float]]], seed: int) -> dict[str,
 
 
 def verdict(boot: dict[str, Any]) -> str:
-    """'superior', 'equivalent', 'inferior' or 'undecided' at ALPHA (paired bootstrap)."""
+    """'superior', 'equivalent', 'inferior' or 'undecided' at ALPHA (paired bootstrap); with
+    one seed the seed-to-seed variance is unknown, so nothing is decided."""
+    if boot["seeds"] < 2:
+        return "undecided"
     if boot["p_superiority"] < st.ALPHA:
         return "superior"
     if boot["p_equivalence"] < st.ALPHA:

@@ -132,8 +132,8 @@ def _search(data: dict[str, Any]) -> str:
             "## The GA against CMA-ES at equal evaluations\n",
             f"Both searches ran the basic quartet (measure I) on the same seeds and so the same "
             f"training environments, {s['design']['generations']} generations of the same "
-            f"population size; every {s['design']['score_every']}th generation's best-so-far "
-            f"chromosome was scored on {s['design']['selection_episodes']} selection "
+            f"population size; every {s['design']['score_every']} generations (and at the last) "
+            f"the best-so-far chromosome was scored on {s['design']['selection_episodes']} selection "
             f"environments. The band is the quartet's re-tuned hand-coded organiser there: "
             f"{num(hand['mean'])} m [{num(hand['low'])}, {num(hand['high'])}] "
             f"({hand['band']}).\n",
