@@ -132,9 +132,10 @@ def _search(data: dict[str, Any]) -> str:
             "## The GA against CMA-ES at equal evaluations\n",
             f"Both searches ran the basic quartet (measure I) on the same seeds and so the same "
             f"training environments, {s['design']['generations']} generations of the same "
-            f"population size; every {s['design']['score_every']} generations (and at the last) "
-            f"the best-so-far chromosome was scored on {s['design']['selection_episodes']} selection "
-            f"environments. The band is the quartet's re-tuned hand-coded organiser there: "
+            f"population size; every {s['design']['score_every']} generations (and at the "
+            f"last) the best-so-far chromosome was scored on "
+            f"{s['design']['selection_episodes']} selection environments. The band is the "
+            "quartet's re-tuned hand-coded organiser there: "
             f"{num(hand['mean'])} m [{num(hand['low'])}, {num(hand['high'])}] "
             f"({hand['band']}).\n",
             "![GA against CMA-ES](figures/search-comparison.png)\n",
