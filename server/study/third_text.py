@@ -20,7 +20,8 @@ def _bootstrap_text(boot: dict[str, Any]) -> str:
     return (
         f"paired bootstrap over {boot['seeds']} seeds x {boot['episodes']} episodes "
         f"({boot['scheme']}): {num(boot['estimate'])} m [{num(boot['low'])}, "
-        f"{num(boot['high'])}], superiority {p_text(boot['p_superiority'])}, TOST at "
+        f"{num(boot['high'])}], two-sided {p_text(boot['p_two_sided'])}, superiority "
+        f"{p_text(boot['p_superiority'])}, TOST at "
         f"±{num(boot['margin'], 1)} m {p_text(boot['p_equivalence'])}"
     )
 

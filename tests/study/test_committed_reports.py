@@ -16,7 +16,7 @@ from server.study.figures import FIGURE_NAMES
 from server.study.report import DATA, REPORT, render_markdown
 
 RESULTS = Path(__file__).resolve().parents[2] / "docs" / "results"
-RENDERED_BY_TODAYS_CODE = ["full", "reduced", "edition-1/reduced"]
+RENDERED_BY_TODAYS_CODE = ["full", "reduced", "edition-1/reduced", "edition-3/reduced"]
 
 
 @pytest.mark.parametrize("report", RENDERED_BY_TODAYS_CODE)
