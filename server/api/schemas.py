@@ -26,7 +26,10 @@ class Timings(BaseModel):
     updated_at: datetime
     started_at: datetime | None
     finished_at: datetime | None
-    elapsed_s: float | None = Field(description="started_at to finished_at (or to now)")
+    elapsed_s: float | None = Field(
+        description="the time it has spent running: its generations' wall time (a running "
+        "one's open generation so far); the time it was paused or queued is not counted"
+    )
 
 
 class RollbackOut(BaseModel):
@@ -39,6 +42,12 @@ class RollbackOut(BaseModel):
     identity: str = Field(description="the worker identity caught")
     reason: str
     at: datetime
+    reopened: bool = Field(
+        default=False,
+        description="the experiment had completed before the identity was caught: it was "
+        "reopened, and completes again once the generations from from_generation are computed "
+        "again",
+    )
 
 
 class ExperimentSummary(BaseModel):
@@ -62,7 +71,8 @@ class ExperimentSummary(BaseModel):
 
 class WorkerRejectionsOut(BaseModel):
     worker: str | None = Field(
-        description="the worker name the refused results claimed (null: none could be read)"
+        description="the worker name the refused results claimed (null: none could be read, "
+        "or names past the storage cap, counted together)"
     )
     total: int
     by_reason: dict[str, int] = Field(description="verification, quarantined, invalid")
@@ -82,7 +92,15 @@ class ExperimentDetail(ExperimentSummary):
         description="rejected_results by reason: verification (disproved by re-evaluation), "
         "quarantined (from a quarantined worker), invalid (malformed)"
     )
-    rejected_workers: int = Field(description="distinct worker names with a refused result")
+    rejected_unstored: int = Field(
+        default=0,
+        description="of rejected_results, those counted past the storage caps (1000 per "
+        "experiment, 100 per worker name) without a row of their own",
+    )
+    rejected_workers: int = Field(
+        description="distinct worker names with a refused result stored as a row (names past "
+        "the storage cap are counted together, as a null worker in rejected_by_worker)"
+    )
     rejected_by_worker: list[WorkerRejectionsOut] = Field(
         description="the 20 worker names with the most refused results, most first"
     )
@@ -201,6 +219,10 @@ class IndividualPage(BaseModel):
 
 class BestOut(IndividualOut):
     utilities: dict[str, str] = Field(description="utility polynomial per behaviour")
+    dominant_utilities: dict[str, str] = Field(
+        description="per utility behaviour, its polynomial with only its largest terms (as "
+        "`umevo results` prints them)"
+    )
     abstract_variables: dict[str, str] = Field(description="x(t) per utility behaviour")
     layout: dict[str, Any] = Field(description="the genome layout: variables, monomials, genes")
 

@@ -42,6 +42,7 @@ from core.study.rule_family import FamilyRule, family_chromosome
 from core.study.validation import Validation, validate, validation_seeds
 from core.um.encoding import scaled_variable_legend
 from core.um.genome import render_abstract_variables
+from server.study.deaths import deaths_numbers
 from server.study.runner import RunResult
 from server.study.search_numbers import (
     hand_coded_score,
@@ -252,6 +253,14 @@ def study_numbers(
     }
     if second:
         data |= _second_edition(budget, inputs, runs, configs, reach_rows, rule, layout_of=results)
+    if budget.deaths_episodes and "basic/I" in by_config:
+        basic = by_config["basic/I"]
+        data["deaths"] = deaths_numbers(
+            basic[0].run.spec,
+            {r.run.key: reported_genes[r.run.key] for r in basic},
+            baseline_chromosome(basic[0].run.spec, rule, inputs.family_rules),
+            budget.deaths_episodes,
+        )
     analysed = _analysed_run(results, runs)
     genes = reported_genes[analysed.run.key]
     traces = [replay(analysed.run.spec, genes, s) for s in seeds[:ANALYSIS_EPISODES]]

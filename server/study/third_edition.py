@@ -261,24 +261,25 @@ class StepContext:
 #: A step returns its data.json section (None: it has nothing for this budget).
 Step = Callable[[StepContext], dict[str, Any] | None]
 
-#: The analyses that join the third edition's data.json, by key, in order. The oracle
-#: organiser (`oracle`: core.study.validation.Validation of the oracle per arm, issue 23
-#: item 1) and the deaths analysis (`deaths`: core/study/deaths.py, item 5) are built
-#: elsewhere and plug in here as {"oracle": oracle_step, "deaths": deaths_step}; until they do,
-#: data.json lists them under `pending_steps` and the report says they are not yet measured.
+#: The analyses that join the third edition's data.json after its numbers, by key, in order.
+#: The oracle organiser (`oracle`: core.study.validation.Validation of the oracle per arm,
+#: issue 23 item 1) is built elsewhere and plugs in here as {"oracle": oracle_step}. The
+#: deaths analysis (`deaths`, item 5) is made inside `server.study.numbers.study_numbers`
+#: (server/study/deaths.py) when the budget sets `deaths_episodes`. A planned analysis that
+#: data.json lacks is listed under `pending_steps`, and the report says it is not measured.
 STEPS: dict[str, Step] = {}
 PLANNED_STEPS: tuple[str, ...] = ("oracle", "deaths")
 
 
 def run_steps(context: StepContext, steps: Mapping[str, Step] | None = None) -> dict[str, Any]:
-    """Each step's section by key, and `pending_steps`: the planned ones not plugged in."""
+    """Each step's section by key, and `pending_steps`: the planned analyses data.json lacks."""
     steps = STEPS if steps is None else steps
     out: dict[str, Any] = {}
     for key, step in steps.items():
         section = step(context)
         if section is not None:
             out[key] = section
-    out["pending_steps"] = [k for k in PLANNED_STEPS if k not in out]
+    out["pending_steps"] = [k for k in PLANNED_STEPS if k not in out and k not in context.data]
     return out
 
 

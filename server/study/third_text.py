@@ -10,6 +10,7 @@ from __future__ import annotations
 from typing import Any
 
 from core.study.statistics import ALPHA
+from server.study.deaths import deaths_conclusion
 from server.study.markdown import num, pct, table
 from server.study.verdicts import p_text
 
@@ -285,12 +286,18 @@ def third_conclusion(data: dict[str, Any]) -> str:
         _headline_sentence(data),
         _generality_sentence(data),
         _search_sentence(data),
+        deaths_conclusion(data),
     ]
     pending = data.get("pending_steps") or []
+    unmeasured = {
+        "oracle": "how much of the headroom to an oracle the evolved organisers close",
+        "deaths": "how and why robots die",
+    }
     if pending:
         parts.append(
-            "How much of the headroom to an oracle the evolved organisers close, and why robots "
-            f"die, are not measured in this report ({', '.join(pending)} pending)."
+            "Not measured in this report: "
+            + "; ".join(unmeasured.get(k, k) for k in pending)
+            + f" ({', '.join(pending)} pending)."
         )
     parts.append(
         "Every number here regenerates from one command (`umevo study paper --edition 3`), and "
