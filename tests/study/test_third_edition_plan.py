@@ -45,3 +45,13 @@ def test_study_spec_of_a_seeded_run_starts_from_the_recorded_quartet_rule() -> N
     run = next(r for r in every_run(budget, search, None) if r.key == "basic/I/seed-1")
     expected = family_chromosome(genome_layout(run.spec.organiser), rule)
     assert np.array_equal(seeded, expected)
+
+
+def test_analysis_steps_plug_in_by_key_and_the_missing_ones_are_listed_as_pending() -> None:
+    from server.study.third_edition import StepContext, run_steps
+
+    budget = budget_for("reduced", 3)
+    context = StepContext(budget, {}, {}, {"deaths": {"episodes": 12}})
+    assert run_steps(context, {}) == {"pending_steps": ["oracle"]}
+    plugged = run_steps(context, {"oracle": lambda c: {"arms": {}}, "later": lambda c: None})
+    assert plugged == {"oracle": {"arms": {}}, "pending_steps": []}
