@@ -117,6 +117,15 @@ class EvaluationSpec(SpecModel):
         "kernel of experiments stored before it; they keep 1 and replay exactly); the two "
         "agree to rounding, not bit for bit (docs/PERFORMANCE.md)",
     )
+    obstacles_avoid: Literal["arena", "robots"] = Field(
+        default="arena",
+        exclude_if=lambda value: value == "arena",
+        description="what the moving obstacles' front sensors see and grazing turns them away "
+        "from: the arena and each other ('arena', every edition so far), or the evaluated robot "
+        "too ('robots': then each robot meets obstacles of its own); left out of the spec's dump "
+        "at its default",
+    )
+
     start_poses: Literal["arena", "drawn"] = Field(
         default="arena",
         exclude_if=lambda value: value == "arena",
@@ -125,6 +134,16 @@ class EvaluationSpec(SpecModel):
         "poses drawn per episode from its seed anywhere in free space ('drawn', "
         "core/sim/starts.py; the third edition's broader validation)",
     )
+
+    @model_validator(mode="after")
+    def _avoidance_needs_kernel_2(self) -> EvaluationSpec:
+        if self.obstacles_avoid == "robots" and self.kernel != 2:
+            raise ValueError(
+                "evaluation.obstacles_avoid 'robots' needs evaluation.kernel 2; kernel 1 only "
+                "replays experiments stored before it: set kernel to 2 or obstacles_avoid to "
+                "'arena'"
+            )
+        return self
 
     @model_validator(mode="after")
     def _kernel_1_runs_the_first_and_second_editions_only(self) -> EvaluationSpec:
