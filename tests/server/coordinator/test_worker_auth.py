@@ -16,18 +16,18 @@ from server.storage.trust_records import UNAUTHENTICATED
 from tests.server.coordinator.test_trust import MESSAGE, _storage
 
 REMOTE = [
-    "redis://redis:6379/0",  # docker compose's service name
-    "redis://10.0.0.5:6379/0",
+    "redis://redis/0",  # docker compose's service name
+    "redis://10.0.0.5/0",
     "rediss://:pw@cache.example.org:6380/0",
-    "redis://0.0.0.0:6379/0",
-    "redis://[2001:db8::1]:6379/0",
-    "redis://127.0.0.1.nip.io:6379/0",  # a name that resolves anywhere is not loopback
+    "redis://0.0.0.0/0",
+    "redis://[2001:db8::1]/0",
+    "redis://127.0.0.1.nip.io/0",  # a name that resolves anywhere is not loopback
 ]
 LOCAL = [
-    "redis://127.0.0.1:6379/0",
-    "redis://localhost:6379/0",
+    "redis://127.0.0.1/0",
+    "redis://localhost/0",
     "redis://:secret@127.0.0.2:6380/0",
-    "redis://[::1]:6379/0",
+    "redis://[::1]/0",
     "unix:///run/redis/redis.sock?db=0",
 ]
 
@@ -64,11 +64,11 @@ def test_a_remote_redis_deployment_refuses_an_unsigned_result_with_no_identity_i
 ) -> None:
     storage = _storage(tmp_path)
     assert storage.worker_identities() == ()
-    mode = config_from(Settings(redis_url="redis://redis:6379/0")).worker_auth
+    mode = config_from(Settings(redis_url="redis://redis/0")).worker_auth
     refused = Identities(storage, mode).authenticate(MESSAGE)
     assert isinstance(refused, str) and refused.startswith(UNAUTHENTICATED)
     assert "umevo worker-token create" in refused and "UMEVO_WORKER_AUTH" in refused
-    named = Identities(storage, worker_auth("auto", "redis://127.0.0.1:6379/0"))
+    named = Identities(storage, worker_auth("auto", "redis://127.0.0.1/0"))
     assert named.authenticate(MESSAGE) == Sender("host:12")
 
 
