@@ -22,7 +22,7 @@ def report() -> dict[str, Any]:
     import numpy as np
 
     from core.editions import merge_overrides, second_edition_overrides
-    from core.evaluation import rollout, rollout2
+    from core.evaluation import advance2, rollout, rollout2
     from core.evaluation.evaluate import evaluate
     from core.sim import sensors, sensors2
     from core.spec import ExperimentSpec
@@ -40,10 +40,8 @@ def report() -> dict[str, Any]:
         "kernel 1 rollout": rollout.rollout,
         "kernel 1 sense": sensors.sense,
         "kernel 2 rollout": rollout2.rollout_v2,
-        "kernel 2 sense_v2": sensors2.sense_v2,
-        "kernel 2 rays to segment": sensors2._rays_to_segment,
-        "kernel 2 rays to circle": sensors2._rays_to_circle,
-        "kernel 2 fall-off": sensors2._fall_off,
+        "kernel 2 sense_arena (ray loops written out)": sensors2.sense_arena,
+        "kernel 2 advance_robot": advance2.advance_robot,
     }
     out: dict[str, Any] = {}
     for name, function in functions.items():

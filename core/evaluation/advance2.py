@@ -36,7 +36,7 @@ from core.sim.env import (
 )
 from core.sim.obstacles import obstacles_step
 from core.sim.sensors import HIT_MOVING_OBSTACLE, HIT_NOTHING
-from core.sim.sensors2 import sense_v2
+from core.sim.sensors2 import arena, sense_arena
 from core.um.utility import (
     evaluate_quadratic,
     evaluate_quadratic_lanes,
@@ -150,6 +150,24 @@ def advance_robot(  # type: ignore[no-untyped-def]
     earned = scalars[EARNED]
     cos_h = scalars[COS_H]
     sin_h = scalars[SIN_H]
+    # The arena unpacked once, outside the step loop: sensing then counts no references.
+    (
+        n_rays,
+        sensor_range,
+        body_radius,
+        reach,
+        segments,
+        circles,
+        cell_size,
+        nx,
+        ny,
+        seg_start,
+        seg_items,
+        circle_start,
+        circle_items,
+        bounds,
+    ) = arena(geometry)
+    n_movers = traj.shape[1]
     code = RUNNING
     t_end = t0 + n_steps
     for t in range(t0, t0 + n_steps):
@@ -280,16 +298,29 @@ def advance_robot(  # type: ignore[no-untyped-def]
         if slot_now >= 0:
             expo *= decay[slot_now]
 
-        hit = sense_v2(
+        hit = sense_arena(
             state[0, s.X],
             state[0, s.Y],
             cos_h,
             sin_h,
             n_sensors,
-            geometry,
+            n_rays,
+            sensor_range,
+            body_radius,
+            reach,
+            segments,
+            circles,
+            cell_size,
+            nx,
+            ny,
+            seg_start,
+            seg_items,
+            circle_start,
+            circle_items,
+            bounds,
             traj,
             t + 1,
-            traj.shape[1],
+            n_movers,
             sensors,
             near,
             table,

@@ -59,6 +59,46 @@ def ray_table(geometry: tuple[Any, ...]) -> np.ndarray:
 
 
 @njit(cache=True, error_model="numpy")
+def arena(geometry: tuple[Any, ...]):  # type: ignore[no-untyped-def]
+    """The arrays and scalars of `geometry` that `sense_arena` reads, in its order (after
+    n_sensors): n_rays, sensor_range, body_radius, reach, segments, circles, cell_size, nx,
+    ny, seg_start, seg_items, circle_start, circle_items, bounds."""
+    (
+        _,
+        ray_dirs,
+        sensor_range,
+        body_radius,
+        reach,
+        segments,
+        circles,
+        cell_size,
+        nx,
+        ny,
+        seg_start,
+        seg_items,
+        circle_start,
+        circle_items,
+        bounds,
+    ) = geometry
+    return (
+        ray_dirs.shape[1],
+        sensor_range,
+        body_radius,
+        reach,
+        segments,
+        circles,
+        cell_size,
+        nx,
+        ny,
+        seg_start,
+        seg_items,
+        circle_start,
+        circle_items,
+        bounds,
+    )
+
+
+@njit(cache=True, error_model="numpy")
 def sense_v2(  # type: ignore[no-untyped-def]
     x,
     y,
@@ -78,10 +118,10 @@ def sense_v2(  # type: ignore[no-untyped-def]
 
     table is `ray_table(geometry)`; work is float scratch (N_WORK_ROWS, n_sensors * n_rays);
     near is int64 scratch of `scratch_size` entries. No mover is skipped (evaluated robots
-    are not among the movers)."""
+    are not among the movers). A step loop calls `sense_arena` instead, the same code on
+    the arena unpacked once, without reference counting."""
     (
-        _,
-        ray_dirs,
+        n_rays,
         sensor_range,
         body_radius,
         reach,
@@ -95,7 +135,76 @@ def sense_v2(  # type: ignore[no-untyped-def]
         circle_start,
         circle_items,
         bounds,
-    ) = geometry
+    ) = arena(geometry)
+    return sense_arena(
+        x,
+        y,
+        c,
+        s,
+        n_sensors,
+        n_rays,
+        sensor_range,
+        body_radius,
+        reach,
+        segments,
+        circles,
+        cell_size,
+        nx,
+        ny,
+        seg_start,
+        seg_items,
+        circle_start,
+        circle_items,
+        bounds,
+        movers,
+        frame,
+        n_movers,
+        out,
+        near,
+        table,
+        work,
+    )
+
+
+@njit(cache=True, error_model="numpy")
+def sense_arena(  # type: ignore[no-untyped-def]
+    x,
+    y,
+    c,
+    s,
+    n_sensors,
+    n_rays,
+    sensor_range,
+    body_radius,
+    reach,
+    segments,
+    circles,
+    cell_size,
+    nx,
+    ny,
+    seg_start,
+    seg_items,
+    circle_start,
+    circle_items,
+    bounds,
+    movers,
+    frame,
+    n_movers,
+    out,
+    near,
+    table,
+    work,
+):
+    """`sense_v2` on the arena's arrays (`arena(geometry)`, unpacked once per rollout):
+    the step loops call this one.
+
+    It does no reference counting: numba counts every array it binds and its pruning pass
+    removes the counts only where all of them are released in one block that follows
+    every use. Hence no array passes to another numba function (the per-object ray loops
+    are written out here), there is one return, and every array is read once more right
+    before it (`alive`), so that numba releases them all there; otherwise 8 NRT_incref and
+    16 NRT_decref calls (atomic) stay, ~50 ns a call (docs/PERFORMANCE.md,
+    `benchmarks/refcount_cost.py`)."""
     for j in range(n_sensors):
         out[j] = 0.0
     ix = min(nx - 1, max(0, int(x / cell_size)))
@@ -139,113 +248,92 @@ def sense_v2(  # type: ignore[no-untyped-def]
         if d < reach:
             near[n_near] = n_seg + n_circle + item
             n_near += 1
-    if n_near == 0 or n_sensors == 0:
-        return hit
-
-    n_rays = ray_dirs.shape[1]
-    n_lanes = n_sensors * n_rays
-    for i in range(n_lanes):
-        ox = table[ORIGIN_X, i]
-        oy = table[ORIGIN_Y, i]
-        dx = table[DIR_X, i]
-        dy = table[DIR_Y, i]
-        work[ORIGIN_X, i] = x + c * ox - s * oy
-        work[ORIGIN_Y, i] = y + s * ox + c * oy
-        work[DIR_X, i] = c * dx - s * dy
-        work[DIR_Y, i] = s * dx + c * dy
-        work[NEAREST, i] = math.inf
-    for k in range(n_near):
-        item = near[k]
-        if item < n_seg:
-            _rays_to_segment(
-                work,
-                n_lanes,
-                sensor_range,
-                segments[item, 0],
-                segments[item, 1],
-                segments[item, 2],
-                segments[item, 3],
-            )
-        else:
-            if item < n_seg + n_circle:
-                q = item - n_seg
-                cx = circles[q, 0]
-                cy = circles[q, 1]
-                radius = circles[q, 2]
+    if n_near > 0 and n_sensors > 0:
+        n_lanes = n_sensors * n_rays
+        range2 = sensor_range * sensor_range
+        for i in range(n_lanes):
+            ox = table[ORIGIN_X, i]
+            oy = table[ORIGIN_Y, i]
+            dx = table[DIR_X, i]
+            dy = table[DIR_Y, i]
+            work[ORIGIN_X, i] = x + c * ox - s * oy
+            work[ORIGIN_Y, i] = y + s * ox + c * oy
+            work[DIR_X, i] = c * dx - s * dy
+            work[DIR_Y, i] = s * dx + c * dy
+            work[NEAREST, i] = math.inf
+        for k in range(n_near):
+            item = near[k]
+            if item < n_seg:
+                ax = segments[item, 0]
+                ay = segments[item, 1]
+                ex = segments[item, 2] - ax
+                ey = segments[item, 3] - ay
+                length2 = ex * ex + ey * ey
+                inv_length2 = 1.0 / length2 if length2 > 0.0 else 0.0  # 0: a point, t = 0
+                for i in range(n_lanes):
+                    px = work[ORIGIN_X, i]
+                    py = work[ORIGIN_Y, i]
+                    ux = work[DIR_X, i]
+                    uy = work[DIR_Y, i]
+                    # point_segment_distance(px, py, a, b) < sensor_range, squared
+                    t = min(1.0, max(0.0, ((px - ax) * ex + (py - ay) * ey) * inv_length2))
+                    dx = ax + t * ex - px
+                    dy = ay + t * ey - py
+                    seen = dx * dx + dy * dy < range2
+                    # ray_segment(px, py, ux, uy, a, b), one division
+                    denom = ux * ey - uy * ex
+                    inv = 1.0 / denom
+                    qx = ax - px
+                    qy = ay - py
+                    along_ray = (qx * ey - qy * ex) * inv
+                    along = (qx * uy - qy * ux) * inv
+                    hits = (
+                        seen
+                        & (abs(denom) >= 1e-15)
+                        & (along_ray >= 0.0)
+                        & (along >= 0.0)
+                        & (along <= 1.0)
+                    )
+                    nearest = work[NEAREST, i]
+                    work[NEAREST, i] = along_ray if hits & (along_ray < nearest) else nearest
             else:
-                q = item - n_seg - n_circle
-                cx = movers[frame, q, 0]
-                cy = movers[frame, q, 1]
-                radius = body_radius
-            _rays_to_circle(work, n_lanes, sensor_range, cx, cy, radius)
-    _fall_off(work, n_lanes, sensor_range)
-    for j in range(n_sensors):
-        total = 0.0
-        for k in range(n_rays):
-            total += work[SEEN, j * n_rays + k]
-        out[j] = min(1.0, total / n_rays)
-    return hit
-
-
-@njit(cache=True, error_model="numpy")
-def _fall_off(work, n_lanes, sensor_range):  # type: ignore[no-untyped-def]
-    """work[SEEN, i] = ray i's term of eq. (6), (1 - d / D)^2, or 0 beyond D."""
-    for i in range(n_lanes):
-        nearest = work[NEAREST, i]
-        fall_off = 1.0 - nearest / sensor_range
-        work[SEEN, i] = fall_off * fall_off if nearest < sensor_range else 0.0
-
-
-@njit(cache=True, error_model="numpy")
-def _rays_to_segment(work, n_lanes, sensor_range, ax, ay, bx, by):  # type: ignore[no-untyped-def]
-    """Lower each ray's nearest hit to its hit on segment a-b, where the ray's sensor is
-    within sensor_range of the segment: kernel 1's point_segment_distance and ray_segment,
-    with squared distances and one division where they divide twice."""
-    ex = bx - ax
-    ey = by - ay
-    length2 = ex * ex + ey * ey
-    inv_length2 = 1.0 / length2 if length2 > 0.0 else 0.0  # 0: a point, t = 0
-    range2 = sensor_range * sensor_range
-    for i in range(n_lanes):
-        px = work[ORIGIN_X, i]
-        py = work[ORIGIN_Y, i]
-        ux = work[DIR_X, i]
-        uy = work[DIR_Y, i]
-        # point_segment_distance(px, py, a, b) < sensor_range, squared
-        t = min(1.0, max(0.0, ((px - ax) * ex + (py - ay) * ey) * inv_length2))
-        dx = ax + t * ex - px
-        dy = ay + t * ey - py
-        seen = dx * dx + dy * dy < range2
-        # ray_segment(px, py, ux, uy, a, b), one division
-        denom = ux * ey - uy * ex
-        inv = 1.0 / denom
-        qx = ax - px
-        qy = ay - py
-        along_ray = (qx * ey - qy * ex) * inv
-        along = (qx * uy - qy * ux) * inv
-        hits = seen & (abs(denom) >= 1e-15) & (along_ray >= 0.0) & (along >= 0.0) & (along <= 1.0)
-        nearest = work[NEAREST, i]
-        work[NEAREST, i] = along_ray if hits & (along_ray < nearest) else nearest
-
-
-@njit(cache=True, error_model="numpy")
-def _rays_to_circle(work, n_lanes, sensor_range, cx, cy, radius):  # type: ignore[no-untyped-def]
-    """Lower each ray's nearest hit to its hit on the circle, where the ray's sensor is
-    within sensor_range of it (kernel 1's ray_circle; the range test on squared distances)."""
-    r2 = radius * radius
-    sight2 = (sensor_range + radius) * (sensor_range + radius)
-    for i in range(n_lanes):
-        qx = cx - work[ORIGIN_X, i]
-        qy = cy - work[ORIGIN_Y, i]
-        centre2 = qx * qx + qy * qy
-        seen = centre2 < sight2
-        ux = work[DIR_X, i]
-        uy = work[DIR_Y, i]
-        along = qx * ux + qy * uy
-        perp2 = centre2 - along * along
-        half = math.sqrt(max(0.0, r2 - perp2))
-        t = along - half
-        t = t if t >= 0.0 else along + half  # the ray starts inside: the far boundary
-        hits = seen & (perp2 <= r2) & (t >= 0.0)
-        nearest = work[NEAREST, i]
-        work[NEAREST, i] = t if hits & (t < nearest) else nearest
+                if item < n_seg + n_circle:
+                    q = item - n_seg
+                    cx = circles[q, 0]
+                    cy = circles[q, 1]
+                    radius = circles[q, 2]
+                else:
+                    q = item - n_seg - n_circle
+                    cx = movers[frame, q, 0]
+                    cy = movers[frame, q, 1]
+                    radius = body_radius
+                r2 = radius * radius
+                sight2 = (sensor_range + radius) * (sensor_range + radius)
+                for i in range(n_lanes):
+                    qx = cx - work[ORIGIN_X, i]
+                    qy = cy - work[ORIGIN_Y, i]
+                    centre2 = qx * qx + qy * qy
+                    seen = centre2 < sight2
+                    ux = work[DIR_X, i]
+                    uy = work[DIR_Y, i]
+                    along = qx * ux + qy * uy
+                    perp2 = centre2 - along * along
+                    half = math.sqrt(max(0.0, r2 - perp2))
+                    t = along - half
+                    t = t if t >= 0.0 else along + half  # inside: the far boundary
+                    hits = seen & (perp2 <= r2) & (t >= 0.0)
+                    nearest = work[NEAREST, i]
+                    work[NEAREST, i] = t if hits & (t < nearest) else nearest
+        for i in range(n_lanes):
+            nearest = work[NEAREST, i]
+            fall_off = 1.0 - nearest / sensor_range
+            work[SEEN, i] = fall_off * fall_off if nearest < sensor_range else 0.0
+        for j in range(n_sensors):
+            total = 0.0
+            for k in range(n_rays):
+                total += work[SEEN, j * n_rays + k]
+            out[j] = min(1.0, total / n_rays)
+    # Every array read here, at the one exit: numba releases them all in this block.
+    alive = segments.shape[0] + circles.shape[0] + movers.shape[0] + out.shape[0]
+    alive += near.shape[0] + table.shape[0] + work.shape[0]
+    return hit + 0 * alive
