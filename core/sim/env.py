@@ -7,33 +7,39 @@ shaped (n_robots, ...), robot r = individual r // copies, copy r % copies.
 
 from __future__ import annotations
 
-import math
 from collections.abc import Sequence
 from dataclasses import dataclass
 from typing import Literal
 
 import numpy as np
-from numba import njit
 
 from core.sim import state as s
-from core.sim.controllers import FLEE_SPEED, THRESHOLD, TURN_SPEED, _wander_and_avoid
-from core.sim.drive import at_rest_through_step, drive_step
+from core.sim.env_steps import (
+    BATTERY_DEPLETED,
+    COLLIDED_MOVING_OBSTACLE,
+    COLLIDED_WALL_OR_OBSTACLE,
+    EMPTY_BATTERY,
+    RUNNING,
+    TERMINATION_NAMES,
+    _run_wander_and_avoid,
+    _sense_only,
+    _step_all,
+)
 from core.sim.obstacles import moving_obstacle_trajectory
-from core.sim.sensors import HIT_MOVING_OBSTACLE, HIT_NOTHING, scratch_size, sense
+from core.sim.sensors2 import N_WORK_ROWS, ray_table
 from core.sim.world import World
 
-# Termination reasons, as stored per robot.
-RUNNING = 0
-COLLIDED_WALL_OR_OBSTACLE = 1
-COLLIDED_MOVING_OBSTACLE = 2
-BATTERY_DEPLETED = 3
-TERMINATION_NAMES = {
-    RUNNING: "running",
-    COLLIDED_WALL_OR_OBSTACLE: "collision",
-    COLLIDED_MOVING_OBSTACLE: "collision_moving",
-    BATTERY_DEPLETED: "battery",
-}
-EMPTY_BATTERY = 1e-9  # below this the battery counts as depleted (absorbs rounding)
+# The termination codes live with the compiled steps that store them; imported from here.
+__all__ = [
+    "BATTERY_DEPLETED",
+    "COLLIDED_MOVING_OBSTACLE",
+    "COLLIDED_WALL_OR_OBSTACLE",
+    "EMPTY_BATTERY",
+    "RUNNING",
+    "TERMINATION_NAMES",
+    "KheperaVectorEnv",
+    "Observation",
+]
 _POSE = slice(s.X, s.HEADING + 1)  # x, y, heading are adjacent state columns, in this order
 assert (s.X, s.Y, s.HEADING) == (0, 1, 2)
 
@@ -58,7 +64,10 @@ class KheperaVectorEnv:
     charging: "at_rest" (a robot marked charging gains only on steps at rest and drains
     otherwise; second edition), "at_rest_no_drain" (gains only at rest and neither drains
     nor gains otherwise; third edition) or "while_moving" (first edition: it never drains),
-    as `evaluation.charging`.
+    as `evaluation.charging`. kernel: whose sensing the robots read with, 1
+    (`core.sim.sensors.sense`, the default, which the pinned results of the bare
+    environment were made with) or 2 (`core.sim.sensors2.sense_arena`, as
+    `evaluation.kernel: 2`; readings may differ from kernel 1's in the last bits).
     """
 
     def __init__(
@@ -70,6 +79,7 @@ class KheperaVectorEnv:
         battery_life_s: float,
         n_moving: int | None = None,
         charging: Literal["at_rest", "at_rest_no_drain", "while_moving"] = "at_rest",
+        kernel: Literal[1, 2] = 1,
     ) -> None:
         starts = world.arena.robot_starts
         if copies > len(starts):
@@ -87,6 +97,12 @@ class KheperaVectorEnv:
             raise ValueError(
                 f"charging={charging!r}; choose 'at_rest', 'at_rest_no_drain' or 'while_moving'"
             )
+        if kernel not in (1, 2):
+            raise ValueError(f"kernel={kernel!r}; choose 1 or 2 (as evaluation.kernel)")
+        self.kernel = kernel
+        # kernel 2's scratch: the rays in the robot frame and in the world
+        self._table = ray_table(world.geometry)
+        self._work = np.zeros((N_WORK_ROWS, self._table.shape[1]))
         self.charge_at_rest = charging != "while_moving"
         self.charger_never_drains = charging == "at_rest_no_drain"
         self.world = world
@@ -169,6 +185,9 @@ class KheperaVectorEnv:
             self._env_index,
             w.drive,
             w.geometry,
+            self.kernel,
+            self._table,
+            self._work,
             self.sensors,
             self.reason,
             self.termination_step,
@@ -200,6 +219,9 @@ class KheperaVectorEnv:
             self._env_index,
             w.drive,
             w.geometry,
+            self.kernel,
+            self._table,
+            self._work,
             self.sensors,
             self.reason,
             self.termination_step,
@@ -218,6 +240,9 @@ class KheperaVectorEnv:
             self._trajectories,
             self._env_index,
             w.geometry,
+            self.kernel,
+            self._table,
+            self._work,
             self.sensors,
         )
 
@@ -236,159 +261,3 @@ class KheperaVectorEnv:
             distance_m=self._distance.copy(),
             at_rest=self._at_rest.copy(),
         )
-
-
-@njit(cache=True, error_model="numpy")
-def _sense_only(  # type: ignore[no-untyped-def]
-    state,
-    t,
-    copies,
-    trajectories,
-    env_index,
-    geometry,
-    sensors,
-):
-    near = np.empty(scratch_size(geometry, trajectories.shape[2]), dtype=np.int64)
-    n_sensors = geometry[0].shape[0]
-    readings = np.zeros(n_sensors)
-    n_frames = trajectories.shape[0] * trajectories.shape[1]
-    frames = trajectories.reshape((n_frames, trajectories.shape[2], trajectories.shape[3]))
-    for i in range(state.shape[0]):
-        heading = state[i, s.HEADING]
-        sense(
-            state[i, s.X],
-            state[i, s.Y],
-            math.cos(heading),
-            math.sin(heading),
-            n_sensors,
-            geometry,
-            frames,
-            env_index[i // copies] * trajectories.shape[1] + t,
-            frames.shape[1],
-            -1,
-            readings,
-            near,
-        )
-        for j in range(n_sensors):
-            sensors[i, j] = readings[j]  # no sensors[i] view: it costs two atomic NRT calls
-
-
-@njit(cache=True, error_model="numpy")
-def _step_all(  # type: ignore[no-untyped-def]
-    state,
-    refs,
-    charging,
-    gain,
-    drain,
-    charge_at_rest,
-    charger_never_drains,
-    t,
-    copies,
-    trajectories,
-    env_index,
-    dv,
-    geometry,
-    sensors,
-    reason,
-    termination_step,
-    distance,
-    at_rest,
-):
-    near = np.empty(scratch_size(geometry, trajectories.shape[2]), dtype=np.int64)
-    n_sensors = geometry[0].shape[0]
-    readings = np.zeros(n_sensors)
-    n_frames = trajectories.shape[0] * trajectories.shape[1]
-    frames = trajectories.reshape((n_frames, trajectories.shape[2], trajectories.shape[3]))
-    for i in range(state.shape[0]):
-        distance[i] = 0.0
-        at_rest[i] = True  # a terminated robot stays put
-        if reason[i] != RUNNING:
-            continue
-        speed_before = state[i, s.SPEED]
-        turn_before = state[i, s.TURN_RATE]
-        distance[i] = abs(drive_step(state, i, refs[i, 0], refs[i, 1], dv)) * dv[0]
-        at_rest[i] = at_rest_through_step(
-            speed_before, turn_before, state[i, s.SPEED], state[i, s.TURN_RATE], dv
-        )
-        if charging[i] and (at_rest[i] or not charge_at_rest):
-            state[i, s.BATTERY] = min(1.0, max(0.0, state[i, s.BATTERY] + gain[i]))
-        elif not (charging[i] and charger_never_drains):
-            state[i, s.BATTERY] = max(0.0, state[i, s.BATTERY] - drain)
-        heading = state[i, s.HEADING]
-        hit = sense(
-            state[i, s.X],
-            state[i, s.Y],
-            math.cos(heading),
-            math.sin(heading),
-            n_sensors,
-            geometry,
-            frames,
-            env_index[i // copies] * trajectories.shape[1] + t,
-            frames.shape[1],
-            -1,
-            readings,
-            near,
-        )
-        for j in range(n_sensors):
-            sensors[i, j] = readings[j]  # no sensors[i] view: it costs two atomic NRT calls
-        if hit != HIT_NOTHING:
-            reason[i] = (
-                COLLIDED_MOVING_OBSTACLE
-                if hit == HIT_MOVING_OBSTACLE
-                else COLLIDED_WALL_OR_OBSTACLE
-            )
-            termination_step[i] = t
-        elif state[i, s.BATTERY] <= EMPTY_BATTERY:
-            reason[i] = BATTERY_DEPLETED
-            termination_step[i] = t
-
-
-@njit(cache=True, error_model="numpy")
-def _run_wander_and_avoid(  # type: ignore[no-untyped-def]
-    steps,
-    t_start,
-    cruise,
-    refs,
-    state,
-    charging,
-    gain,
-    drain,
-    charge_at_rest,
-    charger_never_drains,
-    copies,
-    trajectories,
-    env_index,
-    dv,
-    geometry,
-    sensors,
-    reason,
-    termination_step,
-    distance,
-    at_rest,
-):
-    executed = 0
-    for k in range(steps):
-        for i in range(reason.shape[0]):
-            executed += reason[i] == RUNNING
-        _wander_and_avoid(sensors, cruise, refs, THRESHOLD, FLEE_SPEED, TURN_SPEED)
-        _step_all(
-            state,
-            refs,
-            charging,
-            gain,
-            drain,
-            charge_at_rest,
-            charger_never_drains,
-            t_start + k + 1,
-            copies,
-            trajectories,
-            env_index,
-            dv,
-            geometry,
-            sensors,
-            reason,
-            termination_step,
-            distance,
-            at_rest,
-        )
-    return executed

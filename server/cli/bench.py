@@ -39,15 +39,20 @@ def bench_sim(
 ) -> dict[str, Any]:
     """The bare simulator: default arena and moving obstacles, wander-and-avoid controller.
 
-    kernel 2 runs each episode in one compiled call (`KheperaVectorEnv.run_wander_and_avoid`);
-    kernel 1 calls `step` from Python each step, as before kernel 2. Same physics, bit for
-    bit: only the Python between the steps differs."""
+    kernel 2 senses with kernel 2's `sense_arena` (`KheperaVectorEnv(kernel=2)`) and runs
+    each episode in one compiled call (`KheperaVectorEnv.run_wander_and_avoid`); kernel 1
+    senses with kernel 1's `sense` and calls `step` from Python each step, as before kernel
+    2. robot_steps_per_cpu_s is the repeat with the lowest CPU time per robot-step,
+    robot_steps_per_s the one with the lowest wall time (they may differ)."""
     start = time.perf_counter()
     world = World.build()
-    warm = KheperaVectorEnv(world, 1, 1, 2, battery_life_s=1e6)
+    warm = KheperaVectorEnv(world, 1, 1, 2, battery_life_s=1e6, kernel=kernel)
     obs = warm.reset(seed=0)
     refs = np.zeros((1, 2))
     warm.step(wander_and_avoid(obs.sensors, np.full(1, 0.2), refs))
+    if kernel == 2:
+        warm.reset(seed=0)
+        warm.run_wander_and_avoid(np.full(1, 0.2), refs)
     cold_start_s = time.perf_counter() - start
 
     n = individuals * copies
@@ -56,9 +61,10 @@ def bench_sim(
     best = np.inf
     best_cpu = np.inf
     executed = 0
+    executed_cpu = 0
     survivors = 0.0
     for repeat in range(repeats):
-        env = KheperaVectorEnv(world, individuals, copies, steps, battery_life_s=1e6)
+        env = KheperaVectorEnv(world, individuals, copies, steps, battery_life_s=1e6, kernel=kernel)
         t0 = time.perf_counter()
         c0 = time.process_time()
         obs = env.reset(seed=repeat)
@@ -72,8 +78,12 @@ def bench_sim(
                 obs = env.step(wander_and_avoid(obs.sensors, cruise, refs))
         elapsed = time.perf_counter() - t0
         cpu = time.process_time() - c0
+        # Repeats differ in their obstacles (seed = repeat), hence in robot-steps: the CPU
+        # figure is the repeat with the lowest CPU time per robot-step, with its own count.
+        if cpu / max(alive, 1) < best_cpu / max(executed_cpu, 1):
+            best_cpu, executed_cpu = cpu, alive
         if elapsed < best:
-            best, best_cpu, executed = elapsed, cpu, alive
+            best, executed = elapsed, alive
             survivors = float(np.mean(~obs.terminated))
     return {
         "benchmark": "sim",
@@ -87,7 +97,10 @@ def bench_sim(
         "wall_s": best,
         "robot_steps_per_s": executed / best,
         "cpu_s": best_cpu,
-        "robot_steps_per_cpu_s": executed / best_cpu,
+        "cpu_robot_steps": executed_cpu,
+        "robot_steps_per_cpu_s": executed_cpu / best_cpu,
+        "cpu_figure": "lowest process CPU time per robot-step over the repeats (cpu_s and "
+        "cpu_robot_steps are that repeat's), not the CPU time of the fastest wall-time repeat",
         "cold_start_s": cold_start_s,
         **_machine(),
     }

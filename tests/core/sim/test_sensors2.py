@@ -1,12 +1,16 @@
 """Kernel 2's sensing (`sense_v2`) reads what kernel 1's `sense` reads, to rounding, and
-touches what it touches, over robots near walls, pillars and moving obstacles."""
+touches what it touches, over robots near walls, pillars and moving obstacles; the step
+loops' `sense_arena` does no reference counting."""
 
 from __future__ import annotations
 
 import math
+import re
 
 import numpy as np
+from numba import njit
 
+from core.sim import sensors2
 from core.sim.obstacles import moving_obstacle_trajectory
 from core.sim.sensors import scratch_size, sense
 from core.sim.sensors2 import N_WORK_ROWS, ray_table, sense_v2
@@ -39,3 +43,30 @@ def test_sense_v2_agrees_with_sense_everywhere_in_the_default_arena() -> None:
         seen += bool(one.any())
         touched += hit_one != 0
     assert seen > 1000 and touched > 100  # walls, obstacles and contacts were all exercised
+
+
+def test_sense_arena_counts_no_references() -> None:
+    # A fresh compilation of the same code (inspection is disabled for cached code).
+    fresh = njit(cache=False, error_model="numpy")(sensors2.sense_arena.py_func)
+    world = World.build()
+    movers = moving_obstacle_trajectory(world, 3, 2, len(world.arena.moving_starts))
+    table = ray_table(world.geometry)
+    work = np.zeros((N_WORK_ROWS, table.shape[1]))
+    near = np.empty(scratch_size(world.geometry, movers.shape[1]), dtype=np.int64)
+    out = np.zeros(8)
+    args = (0.1, 0.1, 1.0, 0.0, 8, *sensors2.arena(world.geometry))
+    hit = fresh(*args, movers, 0, movers.shape[1], out, near, table, work)
+    assert hit == sensors2.sense_v2(
+        0.1, 0.1, 1.0, 0.0, 8, world.geometry, movers, 0, movers.shape[1], out, near, table, work
+    )
+    llvm_ir = fresh.inspect_llvm(fresh.signatures[0])
+    # the native function (its Python and C wrappers are `cpython.` and `cfunc.` symbols)
+    native = [
+        body
+        for body in llvm_ir.split("\ndefine ")
+        if re.search(r"@_ZN(?!7cpython)[\w.]*sense_arena\w*\(", body.split("\n", 1)[0])
+    ]
+    assert len(native) == 1
+    assert "NRT_incref" in llvm_ir or "NRT_decref" in llvm_ir  # the wrappers still count
+    assert native[0].count("@NRT_incref(") == 0
+    assert native[0].count("@NRT_decref(") == 0

@@ -1,0 +1,260 @@
+"""The compiled steps of `core.sim.env.KheperaVectorEnv`: sensing, one step and whole
+wander-and-avoid episodes of every robot, with kernel 1's or kernel 2's sensing; and the
+termination codes they store per robot.
+"""
+
+from __future__ import annotations
+
+import math
+
+import numpy as np
+from numba import njit
+
+from core.sim import state as s
+from core.sim.controllers import FLEE_SPEED, THRESHOLD, TURN_SPEED, _wander_and_avoid
+from core.sim.drive import at_rest_through_step, drive_step
+from core.sim.sensors import HIT_MOVING_OBSTACLE, HIT_NOTHING, scratch_size, sense
+from core.sim.sensors2 import arena, sense_arena
+
+# Termination reasons, as stored per robot.
+RUNNING = 0
+COLLIDED_WALL_OR_OBSTACLE = 1
+COLLIDED_MOVING_OBSTACLE = 2
+BATTERY_DEPLETED = 3
+TERMINATION_NAMES = {
+    RUNNING: "running",
+    COLLIDED_WALL_OR_OBSTACLE: "collision",
+    COLLIDED_MOVING_OBSTACLE: "collision_moving",
+    BATTERY_DEPLETED: "battery",
+}
+EMPTY_BATTERY = 1e-9  # below this the battery counts as depleted (absorbs rounding)
+
+
+@njit(cache=True, error_model="numpy")
+def _sense_only(  # type: ignore[no-untyped-def]
+    state,
+    t,
+    copies,
+    trajectories,
+    env_index,
+    geometry,
+    kernel,
+    table,
+    work,
+    sensors,
+):
+    near = np.empty(scratch_size(geometry, trajectories.shape[2]), dtype=np.int64)
+    n_sensors = geometry[0].shape[0]
+    readings = np.zeros(n_sensors)
+    n_frames = trajectories.shape[0] * trajectories.shape[1]
+    frames = trajectories.reshape((n_frames, trajectories.shape[2], trajectories.shape[3]))
+    unpacked = arena(geometry)
+    for i in range(state.shape[0]):
+        heading = state[i, s.HEADING]
+        _sense_robot(
+            kernel,
+            state[i, s.X],
+            state[i, s.Y],
+            math.cos(heading),
+            math.sin(heading),
+            n_sensors,
+            geometry,
+            unpacked,
+            frames,
+            env_index[i // copies] * trajectories.shape[1] + t,
+            readings,
+            near,
+            table,
+            work,
+        )
+        for j in range(n_sensors):
+            sensors[i, j] = readings[j]  # no sensors[i] view: it costs two atomic NRT calls
+
+
+@njit(cache=True, error_model="numpy")
+def _step_all(  # type: ignore[no-untyped-def]
+    state,
+    refs,
+    charging,
+    gain,
+    drain,
+    charge_at_rest,
+    charger_never_drains,
+    t,
+    copies,
+    trajectories,
+    env_index,
+    dv,
+    geometry,
+    kernel,
+    table,
+    work,
+    sensors,
+    reason,
+    termination_step,
+    distance,
+    at_rest,
+):
+    near = np.empty(scratch_size(geometry, trajectories.shape[2]), dtype=np.int64)
+    n_sensors = geometry[0].shape[0]
+    readings = np.zeros(n_sensors)
+    n_frames = trajectories.shape[0] * trajectories.shape[1]
+    frames = trajectories.reshape((n_frames, trajectories.shape[2], trajectories.shape[3]))
+    unpacked = arena(geometry)
+    for i in range(state.shape[0]):
+        distance[i] = 0.0
+        at_rest[i] = True  # a terminated robot stays put
+        if reason[i] != RUNNING:
+            continue
+        speed_before = state[i, s.SPEED]
+        turn_before = state[i, s.TURN_RATE]
+        distance[i] = abs(drive_step(state, i, refs[i, 0], refs[i, 1], dv)) * dv[0]
+        at_rest[i] = at_rest_through_step(
+            speed_before, turn_before, state[i, s.SPEED], state[i, s.TURN_RATE], dv
+        )
+        if charging[i] and (at_rest[i] or not charge_at_rest):
+            state[i, s.BATTERY] = min(1.0, max(0.0, state[i, s.BATTERY] + gain[i]))
+        elif not (charging[i] and charger_never_drains):
+            state[i, s.BATTERY] = max(0.0, state[i, s.BATTERY] - drain)
+        heading = state[i, s.HEADING]
+        hit = _sense_robot(
+            kernel,
+            state[i, s.X],
+            state[i, s.Y],
+            math.cos(heading),
+            math.sin(heading),
+            n_sensors,
+            geometry,
+            unpacked,
+            frames,
+            env_index[i // copies] * trajectories.shape[1] + t,
+            readings,
+            near,
+            table,
+            work,
+        )
+        for j in range(n_sensors):
+            sensors[i, j] = readings[j]  # no sensors[i] view: it costs two atomic NRT calls
+        if hit != HIT_NOTHING:
+            reason[i] = (
+                COLLIDED_MOVING_OBSTACLE
+                if hit == HIT_MOVING_OBSTACLE
+                else COLLIDED_WALL_OR_OBSTACLE
+            )
+            termination_step[i] = t
+        elif state[i, s.BATTERY] <= EMPTY_BATTERY:
+            reason[i] = BATTERY_DEPLETED
+            termination_step[i] = t
+
+
+@njit(cache=True, error_model="numpy")
+def _run_wander_and_avoid(  # type: ignore[no-untyped-def]
+    steps,
+    t_start,
+    cruise,
+    refs,
+    state,
+    charging,
+    gain,
+    drain,
+    charge_at_rest,
+    charger_never_drains,
+    copies,
+    trajectories,
+    env_index,
+    dv,
+    geometry,
+    kernel,
+    table,
+    work,
+    sensors,
+    reason,
+    termination_step,
+    distance,
+    at_rest,
+):
+    executed = 0
+    for k in range(steps):
+        for i in range(reason.shape[0]):
+            executed += reason[i] == RUNNING
+        _wander_and_avoid(sensors, cruise, refs, THRESHOLD, FLEE_SPEED, TURN_SPEED)
+        _step_all(
+            state,
+            refs,
+            charging,
+            gain,
+            drain,
+            charge_at_rest,
+            charger_never_drains,
+            t_start + k + 1,
+            copies,
+            trajectories,
+            env_index,
+            dv,
+            geometry,
+            kernel,
+            table,
+            work,
+            sensors,
+            reason,
+            termination_step,
+            distance,
+            at_rest,
+        )
+    return executed
+
+
+@njit(cache=True, inline="always", error_model="numpy")
+def _sense_robot(  # type: ignore[no-untyped-def]
+    kernel, x, y, c, sn, n_sensors, geometry, unpacked, frames, frame, readings, near, table, work
+):
+    """One robot's readings and HIT_* code with kernel 1's `sense` or kernel 2's
+    `sense_arena` (`unpacked` is `arena(geometry)`). Inlined into the loops."""
+    if kernel == 2:
+        (
+            n_rays,
+            sensor_range,
+            body_radius,
+            reach,
+            segments,
+            circles,
+            cell_size,
+            nx,
+            ny,
+            seg_start,
+            seg_items,
+            circle_start,
+            circle_items,
+            bounds,
+        ) = unpacked
+        return sense_arena(
+            x,
+            y,
+            c,
+            sn,
+            n_sensors,
+            n_rays,
+            sensor_range,
+            body_radius,
+            reach,
+            segments,
+            circles,
+            cell_size,
+            nx,
+            ny,
+            seg_start,
+            seg_items,
+            circle_start,
+            circle_items,
+            bounds,
+            frames,
+            frame,
+            frames.shape[1],
+            readings,
+            near,
+            table,
+            work,
+        )
+    return sense(
+        x, y, c, sn, n_sensors, geometry, frames, frame, frames.shape[1], -1, readings, near
+    )
