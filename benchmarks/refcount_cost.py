@@ -1,10 +1,12 @@
 """Reference counting in kernel 2's sensing: `python benchmarks/refcount_cost.py [--json]`.
 
-`sense_v2` receives the arena as a tuple of arrays; numba increments the reference count of
-every array it binds (an atomic NRT_incref call) and decrements it when the array's last use
-is past (NRT_decref), and its reference-count pruning pass removes only the pairs it can prove
-redundant. This script counts the NRT_incref / NRT_decref call sites left in `sense_v2`'s
-native function (numba's `inspect_asm`, freshly compiled) and times `benchmarks/sense_cost.py`'s
+Numba increments the reference count of every array a function binds (an atomic NRT_incref
+call) and decrements it when the array's last use is past (NRT_decref), and its
+reference-count pruning pass removes only the pairs it can prove redundant. `sense_v2`
+receives the arena as a tuple and unpacks it; `sense_arena`, which the step loops call on the
+arena unpacked once, is written so that pruning removes every count (its docstring says how).
+This script counts the NRT_incref / NRT_decref call sites left in each one's native function
+(numba's `inspect_asm`, freshly compiled) and times `benchmarks/sense_cost.py`'s
 sensing calls twice, each in a fresh process with its own numba cache: with the pruning pass
 (numba's default) and without it (NUMBA_LLVM_REFPRUNE_PASS=0). Call sites are counted, not
 executed calls; the time difference shows what the calls pruning already removes cost, so
@@ -24,13 +26,14 @@ from typing import Any
 _CHILD = "--child"
 
 
-def _native_nrt_calls() -> dict[str, int]:
-    """NRT call sites in sense_v2's native function (the first in its assembly)."""
+def _native_nrt_calls() -> dict[str, dict[str, int]]:
+    """NRT call sites in the native functions (the first in each assembly) of sense_v2 and
+    sense_arena."""
     import numpy as np
 
     from core.evaluation.evaluate import trajectory, world_for
     from core.sim.sensors import scratch_size
-    from core.sim.sensors2 import N_WORK_ROWS, ray_table, sense_v2
+    from core.sim.sensors2 import N_WORK_ROWS, arena, ray_table, sense_arena, sense_v2
     from core.spec import ExperimentSpec
 
     spec = ExperimentSpec.model_validate({"evaluation": {"copies": 5, "steps": 50}})
@@ -42,21 +45,39 @@ def _native_nrt_calls() -> dict[str, int]:
     sense_v2(
         0.5, 0.5, 1.0, 0.0, 8, geometry, movers, 0, movers.shape[1], np.zeros(8), near, table, work
     )
-    asm = sense_v2.inspect_asm(sense_v2.signatures[0])
-    native = re.split(r"\n(?=_ZN\w*:\n)", asm)[1]  # the native function; the wrappers follow
-    native = native.split("\n.Lfunc_end")[0]
-    calls = {}
-    for name in ("NRT_incref", "NRT_decref"):
-        # call sites: a register loaded with the function's address, then `callq *%reg`
-        register_calls = 0
-        for match in re.finditer(rf"movabsq\s+\${name},\s+(%\w+)", native):
-            register = re.escape(match.group(1))
-            tail = native[match.end() :]
-            reload = re.search(rf"movabsq\s+\$\w+,\s+{register}\b", tail)
-            span = tail[: reload.start()] if reload else tail
-            register_calls += len(re.findall(rf"callq\s+\*{register}\b", span))
-        calls[name] = register_calls
-    return calls
+    sense_arena(
+        0.5,
+        0.5,
+        1.0,
+        0.0,
+        8,
+        *arena(geometry),
+        movers,
+        0,
+        movers.shape[1],
+        np.zeros(8),
+        near,
+        table,
+        work,
+    )
+    sites = {}
+    for label, function in (("sense_v2", sense_v2), ("sense_arena", sense_arena)):
+        asm = function.inspect_asm(function.signatures[0])
+        native = re.split(r"\n(?=_ZN\w*:\n)", asm)[1]  # the native function; wrappers follow
+        native = native.split("\n.Lfunc_end")[0]
+        calls = {}
+        for name in ("NRT_incref", "NRT_decref"):
+            # call sites: a register loaded with the function's address, then `callq *%reg`
+            register_calls = 0
+            for match in re.finditer(rf"movabsq\s+\${name},\s+(%\w+)", native):
+                register = re.escape(match.group(1))
+                tail = native[match.end() :]
+                reload = re.search(rf"movabsq\s+\$\w+,\s+{register}\b", tail)
+                span = tail[: reload.start()] if reload else tail
+                register_calls += len(re.findall(rf"callq\s+\*{register}\b", span))
+            calls[name] = register_calls
+        sites[label] = calls
+    return sites
 
 
 def _child() -> dict[str, Any]:
@@ -65,6 +86,7 @@ def _child() -> dict[str, Any]:
     figures = measure()
     return {
         "sense_v2_ns_per_call": figures["kernel_2_sense_v2"]["ns_per_call"],
+        "sense_arena_ns_per_call": figures["kernel_2_sense_arena"]["ns_per_call"],
         "sense_ns_per_call": figures["kernel_1_sense"]["ns_per_call"],
         "native_call_sites": _native_nrt_calls(),
     }

@@ -1,8 +1,9 @@
 """What one sensing call costs on each kernel: `python benchmarks/sense_cost.py [--json]`.
 
 Replays individuals of `umevo bench evaluate`'s generation (kernel 1) and calls, at every pose
-their robots took, kernel 1's `sense`, kernel 2's `sense_v2`, and `sense` with no sensor (the
-grid scan and contact test alone), each over all poses in one compiled loop; reports the best
+their robots took, kernel 1's `sense`, kernel 2's `sense_v2` (the arena as a tuple), kernel 2's
+`sense_arena` (the arena unpacked once, as the step loops call it) and `sense` with no sensor
+(the grid scan and contact test alone), each over all poses in one compiled loop; reports the best
 of --repeats by process CPU time, in ns per call, and the share of poses at which some
 sensor reads something. The readings' sums are printed too: they agree to rounding.
 """
@@ -22,7 +23,7 @@ from numba import njit
 from core.editions import merge_overrides, second_edition_overrides
 from core.evaluation.evaluate import replay, trajectory, world_for
 from core.sim.sensors import scratch_size, sense
-from core.sim.sensors2 import N_WORK_ROWS, ray_table, sense_v2
+from core.sim.sensors2 import N_WORK_ROWS, arena, ray_table, sense_arena, sense_v2
 from core.spec import ExperimentSpec
 from server.cli.bench import wander_avoid_chromosome
 
@@ -33,6 +34,22 @@ def _calls(poses, frames, geometry, movers, mode):  # type: ignore[no-untyped-de
     table = ray_table(geometry)
     work = np.zeros((N_WORK_ROWS, table.shape[1]))
     out = np.zeros(8)
+    (
+        n_rays,
+        sensor_range,
+        body_radius,
+        reach,
+        segments,
+        circles,
+        cell_size,
+        nx,
+        ny,
+        seg_start,
+        seg_items,
+        circle_start,
+        circle_items,
+        bounds,
+    ) = arena(geometry)
     total = 0.0
     reading = 0
     for i in range(poses.shape[0]):
@@ -45,6 +62,35 @@ def _calls(poses, frames, geometry, movers, mode):  # type: ignore[no-untyped-de
         elif mode == 1:
             sense_v2(
                 x, y, c, s, 8, geometry, movers, frames[i], movers.shape[1], out, near, table, work
+            )
+        elif mode == 3:
+            sense_arena(
+                x,
+                y,
+                c,
+                s,
+                8,
+                n_rays,
+                sensor_range,
+                body_radius,
+                reach,
+                segments,
+                circles,
+                cell_size,
+                nx,
+                ny,
+                seg_start,
+                seg_items,
+                circle_start,
+                circle_items,
+                bounds,
+                movers,
+                frames[i],
+                movers.shape[1],
+                out,
+                near,
+                table,
+                work,
             )
         else:
             sense(x, y, c, s, 0, geometry, movers, frames[i], movers.shape[1], -1, out, near)
@@ -74,7 +120,12 @@ def measure(individuals: int = 6, repeats: int = 3) -> dict[str, Any]:
     geometry = world_for(spec).geometry
     movers = trajectory(spec, 1000)
     out: dict[str, Any] = {"benchmark": "sense_cost", "calls": len(at)}
-    for mode, name in ((0, "kernel_1_sense"), (1, "kernel_2_sense_v2"), (2, "contact_only")):
+    for mode, name in (
+        (0, "kernel_1_sense"),
+        (1, "kernel_2_sense_v2"),
+        (3, "kernel_2_sense_arena"),
+        (2, "contact_only"),
+    ):
         _calls(at[:10], frame[:10], geometry, movers, mode)
         best = math.inf
         for _ in range(repeats):

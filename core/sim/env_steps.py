@@ -48,25 +48,70 @@ def _sense_only(  # type: ignore[no-untyped-def]
     readings = np.zeros(n_sensors)
     n_frames = trajectories.shape[0] * trajectories.shape[1]
     frames = trajectories.reshape((n_frames, trajectories.shape[2], trajectories.shape[3]))
-    unpacked = arena(geometry)
+    # kernel 2 reads the arena unpacked here, once: its sensing then counts no references
+    (
+        n_rays,
+        sensor_range,
+        body_radius,
+        reach,
+        segments,
+        circles,
+        cell_size,
+        nx,
+        ny,
+        seg_start,
+        seg_items,
+        circle_start,
+        circle_items,
+        bounds,
+    ) = arena(geometry)
     for i in range(state.shape[0]):
         heading = state[i, s.HEADING]
-        _sense_robot(
-            kernel,
-            state[i, s.X],
-            state[i, s.Y],
-            math.cos(heading),
-            math.sin(heading),
-            n_sensors,
-            geometry,
-            unpacked,
-            frames,
-            env_index[i // copies] * trajectories.shape[1] + t,
-            readings,
-            near,
-            table,
-            work,
-        )
+        frame = env_index[i // copies] * trajectories.shape[1] + t
+        if kernel == 2:
+            sense_arena(
+                state[i, s.X],
+                state[i, s.Y],
+                math.cos(heading),
+                math.sin(heading),
+                n_sensors,
+                n_rays,
+                sensor_range,
+                body_radius,
+                reach,
+                segments,
+                circles,
+                cell_size,
+                nx,
+                ny,
+                seg_start,
+                seg_items,
+                circle_start,
+                circle_items,
+                bounds,
+                frames,
+                frame,
+                frames.shape[1],
+                readings,
+                near,
+                table,
+                work,
+            )
+        else:
+            sense(
+                state[i, s.X],
+                state[i, s.Y],
+                math.cos(heading),
+                math.sin(heading),
+                n_sensors,
+                geometry,
+                frames,
+                frame,
+                frames.shape[1],
+                -1,
+                readings,
+                near,
+            )
         for j in range(n_sensors):
             sensors[i, j] = readings[j]  # no sensors[i] view: it costs two atomic NRT calls
 
@@ -100,7 +145,23 @@ def _step_all(  # type: ignore[no-untyped-def]
     readings = np.zeros(n_sensors)
     n_frames = trajectories.shape[0] * trajectories.shape[1]
     frames = trajectories.reshape((n_frames, trajectories.shape[2], trajectories.shape[3]))
-    unpacked = arena(geometry)
+    # kernel 2 reads the arena unpacked here, once: its sensing then counts no references
+    (
+        n_rays,
+        sensor_range,
+        body_radius,
+        reach,
+        segments,
+        circles,
+        cell_size,
+        nx,
+        ny,
+        seg_start,
+        seg_items,
+        circle_start,
+        circle_items,
+        bounds,
+    ) = arena(geometry)
     for i in range(state.shape[0]):
         distance[i] = 0.0
         at_rest[i] = True  # a terminated robot stays put
@@ -117,22 +178,51 @@ def _step_all(  # type: ignore[no-untyped-def]
         elif not (charging[i] and charger_never_drains):
             state[i, s.BATTERY] = max(0.0, state[i, s.BATTERY] - drain)
         heading = state[i, s.HEADING]
-        hit = _sense_robot(
-            kernel,
-            state[i, s.X],
-            state[i, s.Y],
-            math.cos(heading),
-            math.sin(heading),
-            n_sensors,
-            geometry,
-            unpacked,
-            frames,
-            env_index[i // copies] * trajectories.shape[1] + t,
-            readings,
-            near,
-            table,
-            work,
-        )
+        frame = env_index[i // copies] * trajectories.shape[1] + t
+        if kernel == 2:
+            hit = sense_arena(
+                state[i, s.X],
+                state[i, s.Y],
+                math.cos(heading),
+                math.sin(heading),
+                n_sensors,
+                n_rays,
+                sensor_range,
+                body_radius,
+                reach,
+                segments,
+                circles,
+                cell_size,
+                nx,
+                ny,
+                seg_start,
+                seg_items,
+                circle_start,
+                circle_items,
+                bounds,
+                frames,
+                frame,
+                frames.shape[1],
+                readings,
+                near,
+                table,
+                work,
+            )
+        else:
+            hit = sense(
+                state[i, s.X],
+                state[i, s.Y],
+                math.cos(heading),
+                math.sin(heading),
+                n_sensors,
+                geometry,
+                frames,
+                frame,
+                frames.shape[1],
+                -1,
+                readings,
+                near,
+            )
         for j in range(n_sensors):
             sensors[i, j] = readings[j]  # no sensors[i] view: it costs two atomic NRT calls
         if hit != HIT_NOTHING:
@@ -202,59 +292,3 @@ def _run_wander_and_avoid(  # type: ignore[no-untyped-def]
             at_rest,
         )
     return executed
-
-
-@njit(cache=True, inline="always", error_model="numpy")
-def _sense_robot(  # type: ignore[no-untyped-def]
-    kernel, x, y, c, sn, n_sensors, geometry, unpacked, frames, frame, readings, near, table, work
-):
-    """One robot's readings and HIT_* code with kernel 1's `sense` or kernel 2's
-    `sense_arena` (`unpacked` is `arena(geometry)`). Inlined into the loops."""
-    if kernel == 2:
-        (
-            n_rays,
-            sensor_range,
-            body_radius,
-            reach,
-            segments,
-            circles,
-            cell_size,
-            nx,
-            ny,
-            seg_start,
-            seg_items,
-            circle_start,
-            circle_items,
-            bounds,
-        ) = unpacked
-        return sense_arena(
-            x,
-            y,
-            c,
-            sn,
-            n_sensors,
-            n_rays,
-            sensor_range,
-            body_radius,
-            reach,
-            segments,
-            circles,
-            cell_size,
-            nx,
-            ny,
-            seg_start,
-            seg_items,
-            circle_start,
-            circle_items,
-            bounds,
-            frames,
-            frame,
-            frames.shape[1],
-            readings,
-            near,
-            table,
-            work,
-        )
-    return sense(
-        x, y, c, sn, n_sensors, geometry, frames, frame, frames.shape[1], -1, readings, near
-    )
