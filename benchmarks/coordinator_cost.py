@@ -12,7 +12,14 @@ the evaluations: validating and storing results, telling and asking the GA, the 
 boundary's storage, building jobs. No Redis, no worker processes: the figure is steady on a
 busy machine, where `service_overhead.py`'s end-to-end efficiency is not.
 
-Figures: CPU and wall milliseconds per generation (best of `--repeats` runs), and per
+The fake workers' part (decoding the job's chromosomes, making up and encoding the result,
+in the wire form workers send: `ResultArrays`) is timed and left out
+(`excluded_executor_cpu_ms_per_generation`); decoding the result's JSON, as
+`RQExecutor.poll` does, is the coordinator's and counts.
+
+Figures: CPU and wall milliseconds per generation (best of `--repeats` runs), the steady
+state's (`steady_cpu_ms_per_generation`: from generation 5 on, once SQLAlchemy's statement
+cache and the rest are warm, as in a coordinator that has run a while), and per
 generation the storage calls by name with their time, and each call's median, 90th
 percentile and longest. Uses a temporary SQLite database unless
 `--database-url` is given (each repeat creates its own experiment there).
@@ -38,7 +45,6 @@ from __future__ import annotations
 import argparse
 import hashlib
 import json
-import math
 import secrets
 import sys
 import tempfile
@@ -58,6 +64,8 @@ from core.spec import ExperimentSpec  # noqa: E402
 from server.coordinator import Coordinator, CoordinatorConfig  # noqa: E402
 from server.execution.batch import run_job  # noqa: E402
 from server.execution.messages import EvaluationJob  # noqa: E402
+from server.execution.result_arrays import TERMINATION_CODES, ResultArrays  # noqa: E402
+from server.execution.rq_executor import decode_result  # noqa: E402
 from server.execution.signing import WorkerToken, encode, new_token, sign  # noqa: E402
 from server.execution.validate import DecodedJSON  # noqa: E402
 from server.heap import freeze_startup_heap  # noqa: E402
@@ -65,7 +73,9 @@ from server.storage import SqlStorage, migrate, sqlite_url_for  # noqa: E402
 from server.storage.models import WorkerIdentityRow  # noqa: E402
 
 WORKERS = 2  # jobs per generation unless --jobs says otherwise
+WARM_UP = 5  # generations before the steady state (at most half the run)
 TERMINATIONS = ["collision", "collision_moving", "battery", "collision", "running"]
+TERMINATION_CODES_OF_BENCH = [TERMINATION_CODES.index(name) for name in TERMINATIONS]
 
 
 class InstantResults:
@@ -81,6 +91,7 @@ class InstantResults:
         self.workers = workers
         self.evaluation_cpu_s = 0.0
         self.signing_cpu_s = 0.0
+        self.executor_cpu_s = 0.0  # building the made-up results: the workers' part
         self.token = token
 
     def submit(self, job: EvaluationJob) -> None:
@@ -97,38 +108,41 @@ class InstantResults:
             # on the bytes as they came).
             self.outbox.append(DecodedJSON(json.loads(text), json_bytes=len(text), text=text))
             return
+        started = time.process_time()
         rows = job.chromosome_array()
         steps = job.spec["evaluation"]["steps"]
-        results = []
-        for b, row in enumerate(rows):
-            draw = int.from_bytes(hashlib.blake2b(row.tobytes(), digest_size=8).digest(), "big")
-            copies = [((draw >> (8 * k)) % 251) / 100.0 for k in range(5)]
-            results.append(
-                {
-                    "index": job.first_index + b,
-                    "fitness": math.fsum(copies),
-                    "copy_fitness": copies,
-                    "termination": TERMINATIONS,
-                    "termination_step": [steps // (k + 2) for k in range(4)] + [-1],
-                    "behaviour_share": [0.4, 0.3, 0.2, 0.1],
-                }
-            )
-        self.outbox.append(
-            {
-                "experiment_id": job.experiment_id,
-                "generation": job.generation,
-                "batch": job.batch,
-                "first_index": job.first_index,
-                "attempt": job.attempt,
-                "worker": "bench:1",
-                "elapsed_s": 0.1,
-                "results": results,
-            }
+        draws = [
+            int.from_bytes(hashlib.blake2b(row.tobytes(), digest_size=8).digest(), "big")
+            for row in rows
+        ]
+        copy_fitness = np.array(
+            [[((draw >> (8 * k)) % 251) / 100.0 for k in range(5)] for draw in draws]
         )
+        n = len(rows)
+        arrays = ResultArrays.encode(
+            copy_fitness.sum(axis=1),
+            copy_fitness,
+            np.tile([0.4, 0.3, 0.2, 0.1], (n, 1)),
+            np.tile([steps // (k + 2) for k in range(4)] + [-1], (n, 1)),
+            np.tile(TERMINATION_CODES_OF_BENCH, (n, 1)),
+        )
+        message = {
+            "experiment_id": job.experiment_id,
+            "generation": job.generation,
+            "batch": job.batch,
+            "first_index": job.first_index,
+            "attempt": job.attempt,
+            "worker": "bench:1",
+            "elapsed_s": 0.1,
+            "arrays": arrays,
+        }
+        self.outbox.append(encode(message))  # the bytes a worker pushes onto Redis
+        self.executor_cpu_s += time.process_time() - started
 
     def poll(self, timeout_s: float) -> list[object]:
         delivered, self.outbox = self.outbox[:1], self.outbox[1:]  # one result per poll
-        return delivered
+        # Decoded as `RQExecutor.poll` decodes what Redis delivers: the coordinator's cost.
+        return [raw if isinstance(raw, DecodedJSON) else decode_result(raw) for raw in delivered]
 
     def queue_depth(self) -> int:
         return len(self.outbox)
@@ -188,6 +202,13 @@ def main() -> int:
     parser.add_argument(
         "--verify", action="store_true", help="compare true results without and with verification"
     )
+    parser.add_argument(
+        "--write-behind-s",
+        type=float,
+        default=CoordinatorConfig().write_behind_s,
+        help="hold results that do not complete their generation this long, to write them with "
+        "its boundary (default: the coordinator's, off)",
+    )
     args = parser.parse_args()
     if args.generations < 2 or args.repeats < 1:
         parser.error("--generations must be at least 2 and --repeats at least 1")
@@ -198,7 +219,10 @@ def main() -> int:
     with tempfile.TemporaryDirectory() as tmp:
         url = args.database_url or sqlite_url_for(Path(tmp))
         migrate.upgrade(url)
-        runs = [measure(url, args.generations, jobs=args.jobs) for _ in range(args.repeats)]
+        runs = [
+            measure(url, args.generations, jobs=args.jobs, write_behind_s=args.write_behind_s)
+            for _ in range(args.repeats)
+        ]
     best = min(runs, key=lambda run: run["cpu_ms_per_generation"])
     figures = {
         "benchmark": "coordinator_cost",
@@ -209,6 +233,10 @@ def main() -> int:
         "cpu_ms_per_generation": best["cpu_ms_per_generation"],
         "wall_ms_per_generation": best["wall_ms_per_generation"],
         "cpu_ms_per_generation_all_runs": [r["cpu_ms_per_generation"] for r in runs],
+        "steady_cpu_ms_per_generation": best["steady_cpu_ms_per_generation"],
+        "steady_from_generation": best["steady_from_generation"],
+        "steady_cpu_ms_per_generation_all_runs": [r["steady_cpu_ms_per_generation"] for r in runs],
+        "excluded_executor_cpu_ms_per_generation": best["executor_cpu_ms_per_generation"],
         "storage_per_generation": best["storage_per_generation"],
     }
     if args.json:
@@ -225,7 +253,15 @@ def verification_cost(args: argparse.Namespace) -> int:
         migrate.upgrade(url)
         plain, verified = [], []
         for _ in range(args.repeats):  # interleaved, so a busy spell hits both alike
-            plain.append(measure(url, args.generations, honest=True, jobs=args.jobs))
+            plain.append(
+                measure(
+                    url,
+                    args.generations,
+                    honest=True,
+                    jobs=args.jobs,
+                    write_behind_s=args.write_behind_s,
+                )
+            )
             verified.append(
                 measure(
                     url,
@@ -234,6 +270,7 @@ def verification_cost(args: argparse.Namespace) -> int:
                     verify=True,
                     jobs=args.jobs,
                     identity_record=args.identity_record,
+                    write_behind_s=args.write_behind_s,
                 )
             )
     without = min(plain, key=lambda run: run["cpu_ms_per_generation"])
@@ -294,6 +331,7 @@ def measure(
     verify: bool = False,
     jobs: int = WORKERS,
     identity_record: int | None = None,
+    write_behind_s: float = 0.0,
 ) -> dict[str, Any]:
     spec = ExperimentSpec.model_validate(
         {
@@ -319,15 +357,28 @@ def measure(
                 .values(verified_batches=identity_record)
             )
     executor = InstantResults(honest, jobs, token)
-    config = CoordinatorConfig(poll_interval_s=0.0, verify_results=verify)
-    coordinator = Coordinator(storage, executor, config)
+    config = CoordinatorConfig(
+        poll_interval_s=0.0, verify_results=verify, write_behind_s=write_behind_s
+    )
+    # The steady state: from the first job of generation WARM_UP on (SQLAlchemy compiles its
+    # statements, numpy and the caches warm up, during the first few generations).
+    mark: list[tuple[float, float]] = []
+    warm_up = min(WARM_UP, generations // 2)
+
+    def on_event(name: str, job: EvaluationJob) -> None:
+        if name == "submitted" and job.generation == warm_up and not mark:
+            mark.append((time.process_time(), executor_costs(executor)))
+
+    coordinator = Coordinator(storage, executor, config, on_event=on_event)
     freeze_startup_heap()  # as the service's processes do
     storage.timing = True
     wall, cpu = time.perf_counter(), time.process_time()
     final = coordinator.run_until_done(experiment.id, max_seconds=600)
-    wall, cpu = time.perf_counter() - wall, time.process_time() - cpu
+    ended = time.process_time()
+    wall, cpu = time.perf_counter() - wall, ended - cpu
     # The workers' part, done here only for convenience.
-    cpu -= executor.evaluation_cpu_s + executor.signing_cpu_s
+    cpu -= executor_costs(executor)
+    steady_s = ended - mark[0][0] - (executor_costs(executor) - mark[0][1])
     storage.timing = False
     # Its storage upkeep (the finished run's checkpoint) ends before the database goes.
     coordinator.release_all()
@@ -342,6 +393,9 @@ def measure(
         * (verifier.cpu_s if verifier else 0)
         / generations,
         "cpu_ms_per_generation": 1000 * cpu / generations,
+        "steady_cpu_ms_per_generation": 1000 * steady_s / (generations - warm_up),
+        "steady_from_generation": warm_up,
+        "executor_cpu_ms_per_generation": 1000 * executor.executor_cpu_s / generations,
         "wall_ms_per_generation": 1000 * wall / generations,
         "storage_per_generation": {
             name: {
@@ -356,6 +410,12 @@ def measure(
     }
 
 
+def executor_costs(executor: InstantResults) -> float:
+    """CPU seconds the executor spent on the workers' part (made-up or true evaluations,
+    signing, encoding): not the coordinator's."""
+    return executor.evaluation_cpu_s + executor.signing_cpu_s + executor.executor_cpu_s
+
+
 def print_report(figures: dict[str, Any]) -> None:
     runs = ", ".join(f"{v:.2f}" for v in figures["cpu_ms_per_generation_all_runs"])
     print(
@@ -367,6 +427,11 @@ def print_report(figures: dict[str, Any]) -> None:
         f"  {figures['cpu_ms_per_generation']:.2f} ms CPU and "
         f"{figures['wall_ms_per_generation']:.2f} ms wall per generation "
         f"(best of {figures['repeats']}: {runs} ms CPU)"
+    )
+    print(
+        f"  steady state (from generation {figures['steady_from_generation']}): "
+        f"{figures['steady_cpu_ms_per_generation']:.2f} ms CPU per generation; the made-up "
+        f"workers' {figures['excluded_executor_cpu_ms_per_generation']:.2f} ms left out"
     )
     print("  storage per generation, and each call's p50 / p90 / max:")
     for name, row in figures["storage_per_generation"].items():

@@ -85,6 +85,20 @@ class CoordinatorBase:
             )
             warm_up()
 
+    def _submit_all(self, jobs: Sequence[EvaluationJob]) -> None:
+        """Submit the jobs, remembered, in one go where the executor can (`submit_many`:
+        one Redis round trip for a generation's jobs), else one by one."""
+        for job in jobs:
+            self._jobs[job.job_id()] = job
+        submit_many = getattr(self.executor, "submit_many", None)
+        if submit_many is not None and len(jobs) > 1:
+            submit_many(jobs)
+        else:
+            for job in jobs:
+                self.executor.submit(job)
+        for job in jobs:
+            self._event("submitted", job)
+
     def _event(self, name: str, job: EvaluationJob) -> None:
         if self._on_event is not None:
             self._on_event(name, job)
@@ -122,7 +136,11 @@ class CoordinatorBase:
         if status.is_final and ended:  # its write-ahead log can go now (release_all waits)
             self._upkeep.submit(self._checkpoint, truncate=True)
 
+    def _flush(self, experiment_id: str) -> None:
+        """Store the results held back for the experiment (`intake.ResultIntake`)."""
+
     def _drop(self, experiment_id: str) -> None:
+        self._flush(experiment_id)
         self._active.pop(experiment_id, None)
         if self._verifier is not None:
             self._verifier.forget(experiment_id)

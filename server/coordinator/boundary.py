@@ -66,6 +66,7 @@ class GenerationBoundary(ResultIntake):
         if fitness is None and active.counted_generation == g:
             fitness = active.stored_fitness()
         if fitness is None:
+            self._flush(experiment_id)
             fitness = self.storage.get_fitness(experiment_id, g)
         state = active.search.tell(active.spec, active.state, population, fitness)
         best_index = int(np.argmax(fitness))
@@ -164,8 +165,12 @@ class GenerationBoundary(ResultIntake):
             NextGeneration(seed, population, batch_size, dispatches),
             last_results=() if last is None else last.records,
             worker=None if last is None else last.worker,
+            earlier_results=[(h.records, h.worker) for h in active.held],
         )
+        held, active.held = active.held, []  # stored with the boundary
         self._completed(experiment_id, active, told)
+        for delivered in held:
+            self._event("stored", delivered.job)
         if last is not None:
             self._event("stored", last.job)
         if started is None:
@@ -175,10 +180,7 @@ class GenerationBoundary(ResultIntake):
         active.chromosomes, active.chromosomes_generation = population, g + 1
         active.count(g + 1, 0, started.size)
         active.hold_deadlines(dispatches)
-        for job in jobs:
-            self._jobs[job.job_id()] = job
-            self.executor.submit(job)
-            self._event("submitted", job)
+        self._submit_all(jobs)
         if len(jobs) == 1:  # no result will leave the generation waiting: tidy now
             self._tidy(active, g + 1)
         return True

@@ -107,12 +107,8 @@ class Dispatching(CoordinatorBase):
         """Submit the jobs, then record in storage, in one transaction, that each task waits
         on its job until a deadline. A crash in between costs at most a duplicate run: the
         task stays due and goes out again, and a result is stored whichever job brings it."""
-        dispatches = []
-        for job in jobs:
-            self._jobs[job.job_id()] = job
-            self.executor.submit(job)
-            self._event("submitted", job)
-            dispatches.append(self._dispatch_of(job, active.spec))
+        self._submit_all(jobs)
+        dispatches = [self._dispatch_of(job, active.spec) for job in jobs]
         self.storage.mark_jobs_dispatched(dispatches)
         active.hold_deadlines(dispatches)
 
@@ -134,6 +130,7 @@ class Dispatching(CoordinatorBase):
         """A rejected batch goes out again at once, as a new attempt (bounded by max_attempts),
         or as the same job (``new_attempt=False``: nothing spent, and a no-op while the job is
         still queued or running)."""
+        self._flush(job.experiment_id)  # a batch whose result is held is not sent again
         task = next(
             (
                 t

@@ -5,7 +5,7 @@ from __future__ import annotations
 
 import logging
 import math
-from dataclasses import dataclass
+import time
 
 import numpy as np
 from pydantic import ValidationError
@@ -14,11 +14,13 @@ from core.spec import ExperimentSpec
 from server.coordinator.dispatch import Dispatching
 from server.coordinator.state import (
     Active,
+    LastResults,
     best_of,
     highest,
 )
 from server.coordinator.trust import Sender
 from server.execution.messages import BatchIds, BatchResult, EvaluationJob
+from server.execution.result_arrays import TERMINATION_CODES
 from server.execution.validate import (
     DecodedJSON,
     InvalidResult,
@@ -26,23 +28,14 @@ from server.execution.validate import (
     validate_result,
 )
 from server.storage import (
-    EvaluationRecord,
     NotFound,
+    ResultBatch,
 )
 from server.storage.records import VERIFICATION_FAILED
 from server.storage.trust_records import UNAUTHENTICATED
 
 log = logging.getLogger(__name__)
 MAX_SIGNED_BYTES = 8 * 1024 * 1024  # a failed result's signature is checked up to this size
-
-
-@dataclass(frozen=True)
-class LastResults:
-    """A valid result that completes its generation, as the records to store."""
-
-    job: EvaluationJob
-    records: list[EvaluationRecord]
-    worker: str
 
 
 class ResultIntake(Dispatching):
@@ -92,49 +85,98 @@ class ResultIntake(Dispatching):
             worker = sender.name
             if sender.identity_id is not None:
                 self._note_unverified(job, result, verdict.verified, sender.identity_id)
-        records = [
-            EvaluationRecord(
-                index=r.index,
-                fitness=r.fitness,
-                copy_fitness=np.asarray(r.copy_fitness, dtype=np.float64),
-                termination={"reason": list(r.termination), "step": list(r.termination_step)},
-                behaviour_share=dict(
-                    zip(job.spec["organiser"]["behaviours"], r.behaviour_share, strict=True)
-                ),
-            )
-            for r in result.results
-        ]
+        records = _batch_of(job, result)
         active = self._active.get(job.experiment_id)
         if active is not None:
             fitness = _completed_fitness(active, job, records)
-            if fitness is not None and self._complete_with(
-                active, LastResults(job, records, worker), fitness
-            ):
+            delivered = LastResults(job, records, worker)
+            if fitness is not None and self._complete_with(active, delivered, fitness):
                 return
+            if fitness is None and self._hold(active, delivered):
+                self._count(active, delivered, len(records))
+                return
+            self._flush(job.experiment_id)  # what is held is stored first, as it came first
         try:
             stored = self.storage.record_results(job.experiment_id, job.generation, records, worker)
         except NotFound:
             log.warning("result for a generation that does not exist: %s", job.job_id())
             return
-        if active is not None and active.counted_generation == job.generation:
-            active.evaluated += stored
-            every_value = stored == len({r.index for r in records})
-            if active.generation_best is not None:
-                # Every value stored is verified or below one that is (see `_record`); where
-                # another copy's values were kept instead, storage knows the highest.
-                best = max(r.fitness for r in records)
-                active.generation_best = max(active.generation_best, best) if every_value else None
-            if not every_value:
-                active.unverified_known = False  # which copy's values were kept: storage knows
-            if active.fitness is not None:
-                if every_value:
-                    for r in records:
-                        active.fitness[r.index] = r.fitness
-                else:  # some values were stored by another copy: storage knows which
-                    active.fitness = None
-            if active.evaluated < active.size:
-                self._tidy(active, job.generation)
+        if active is not None:
+            self._count(active, LastResults(job, records, worker), stored)
         self._event("stored", job)
+
+    def _hold(self, active: Active, delivered: LastResults) -> bool:
+        """Keep a valid result of the counted generation in memory, to be written with its
+        generation's boundary (`write_behind_s`); False where it is stored at once: holding
+        is off, the run stops at this generation, or this coordinator does not know every
+        value of it stored so far, or knows one of these."""
+        job = delivered.job
+        if (
+            self.config.write_behind_s <= 0
+            or active.fitness is None
+            or active.counted_generation != job.generation
+            or active.state.generation != job.generation
+            or active.state.stopped
+            or not np.isnan(active.fitness[delivered.records.indices]).all()
+        ):
+            return False
+        if not active.held:
+            active.held_since = time.monotonic()
+        active.held.append(delivered)
+        return True
+
+    def _count(self, active: Active, delivered: LastResults, stored: int) -> None:
+        """Count a result of which ``stored`` values were stored (or held) just now."""
+        job, records = delivered.job, delivered.records
+        if active.counted_generation != job.generation:
+            return
+        active.evaluated += stored
+        every_value = stored == len(records)
+        if active.generation_best is not None:
+            # Every value stored is verified or below one that is (see `_record`); where
+            # another copy's values were kept instead, storage knows the highest.
+            best = float(records.fitness.max())
+            active.generation_best = max(active.generation_best, best) if every_value else None
+        if not every_value:
+            active.unverified_known = False  # which copy's values were kept: storage knows
+        if active.fitness is not None:
+            if every_value:
+                active.fitness[records.indices] = records.fitness
+            else:  # some values were stored by another copy: storage knows which
+                active.fitness = None
+        if active.evaluated < active.size:
+            self._tidy(active, job.generation)
+
+    def _flush(self, experiment_id: str) -> None:
+        """Store the experiment's held results (each as `record_results` would have when it
+        came), before anything reads its generation from storage."""
+        active = self._active.get(experiment_id)
+        if active is None or not active.held:
+            return
+        held, active.held = active.held, []
+        for delivered in held:
+            job, records = delivered.job, delivered.records
+            try:
+                stored = self.storage.record_results(
+                    experiment_id, job.generation, records, delivered.worker
+                )
+            except NotFound:
+                log.warning("result for a generation that does not exist: %s", job.job_id())
+                stored = 0
+            if stored < len(records) and active.counted_generation == job.generation:
+                # Counted as held in full: another copy came first, storage knows which.
+                active.evaluated -= len(records) - stored
+                active.fitness = None
+                active.generation_best = None
+                active.unverified_known = False
+            self._event("stored", job)
+
+    def _flush_due(self) -> None:
+        """Store the results held longer than `write_behind_s`."""
+        now = time.monotonic()
+        for experiment_id, active in list(self._active.items()):
+            if active.held and now - active.held_since >= self.config.write_behind_s:
+                self._flush(experiment_id)
 
     def _sender(self, raw: object) -> Sender | str | None:
         """Who sent ``raw`` (`trust.Identities`), why it is refused, or None where results
@@ -186,6 +228,7 @@ class ResultIntake(Dispatching):
         active = self._active.get(job.experiment_id)
         if active is not None and active.counted_generation == job.generation:
             if active.generation_best is None:
+                self._flush(job.experiment_id)
                 active.generation_best = highest(
                     self.storage.get_fitness(job.experiment_id, job.generation)
                 )
@@ -208,7 +251,7 @@ class ResultIntake(Dispatching):
         generation is told to the GA (at once for a generation this coordinator does not
         count)."""
         checked = set(verified)
-        unverified = [r.index for k, r in enumerate(result.results) if k not in checked]
+        unverified = [job.first_index + k for k in range(result.rows) if k not in checked]
         if not unverified:
             return
         active = self._active.get(job.experiment_id)
@@ -261,8 +304,23 @@ class ResultIntake(Dispatching):
         return job.model_copy(update={"attempt": ids.attempt})
 
 
+def _batch_of(job: EvaluationJob, result: BatchResult) -> ResultBatch:
+    """The validated result as the batch of records storage is given."""
+    c = result.columns()
+    return ResultBatch(
+        first_index=job.first_index,
+        fitness=c.fitness,
+        copy_fitness=c.copy_fitness,
+        termination=c.termination,
+        termination_step=c.termination_step,
+        behaviour_share=c.behaviour_share,
+        reasons=TERMINATION_CODES,
+        behaviours=tuple(job.spec["organiser"]["behaviours"]),
+    )
+
+
 def _completed_fitness(
-    active: Active, job: EvaluationJob, records: list[EvaluationRecord]
+    active: Active, job: EvaluationJob, records: ResultBatch
 ) -> np.ndarray | None:
     """The fitness of the job's whole generation if these records are exactly what it lacks,
     as far as this coordinator stored it (None otherwise, or when it does not know)."""
@@ -273,11 +331,11 @@ def _completed_fitness(
         or active.state.stopped
     ):
         return None
-    indices = [r.index for r in records]
-    if len(set(indices)) != len(indices) or not np.isnan(active.fitness[indices]).all():
+    indices = records.indices
+    if not np.isnan(active.fitness[indices]).all():
         return None
     fitness = active.fitness.copy()
-    fitness[indices] = [r.fitness for r in records]
+    fitness[indices] = records.fitness
     if np.isnan(fitness).any():
         return None
     fitness.flags.writeable = False

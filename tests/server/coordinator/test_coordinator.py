@@ -22,6 +22,7 @@ from server.execution.messages import EvaluationJob
 from server.storage import ExperimentStatus, SqlStorage, migrate
 from tests.e2e.support import SPEC, assert_same_run, reference_run, stored_run
 from tests.server.coordinator.support import InProcessExecutor
+from tests.worker.support import list_form
 
 real_sleep = time.sleep
 
@@ -51,9 +52,10 @@ def migrated_sqlite(tmp_path: Any) -> str:
     return url
 
 
+@pytest.mark.parametrize("write_behind_s", [3600.0, 0.0])
 @pytest.mark.parametrize("batch_size", [3, 8])
 def test_a_generation_boundary_costs_one_write_and_no_look_whatever_the_number_of_jobs(
-    tmp_path: Any, batch_size: int
+    tmp_path: Any, batch_size: int, write_behind_s: float
 ) -> None:
     storage = CountingStorage.from_url(migrated_sqlite(tmp_path))
     storage.calls = Counter()
@@ -68,6 +70,7 @@ def test_a_generation_boundary_costs_one_write_and_no_look_whatever_the_number_o
         check_interval_s=3600,
         upkeep_interval_s=3600,
         task_timeout_s=3600,
+        write_behind_s=write_behind_s,
     )
     with LocalExecutor(1) as executor:
         storage.counting = True
@@ -79,8 +82,14 @@ def test_a_generation_boundary_costs_one_write_and_no_look_whatever_the_number_o
     calls = storage.calls
     # The result that completes a generation is stored in its boundary's transaction, which
     # completes the generation and starts the next with its jobs dispatched; every other
-    # result in a write of its own. Generation 0 starts on its own; the last completes alone.
-    assert calls["record_results"] == jobs - (generations - 1)
+    # result is held back to be written there too (write_behind_s), or, with holding off, in
+    # a write of its own. Generation 0 starts on its own; the last completes alone, its
+    # results written as they come (the held ones with the last).
+    jobs_per_generation = jobs // generations
+    if write_behind_s:
+        assert calls["record_results"] == jobs_per_generation
+    else:
+        assert calls["record_results"] == jobs - (generations - 1)
     assert calls["start_generation"] == 1
     assert calls["mark_jobs_dispatched"] == 1
     assert calls["pending_or_expired_tasks"] == 1
@@ -116,16 +125,19 @@ def test_a_pause_before_a_generations_last_result_keeps_its_boundary_from_starti
 ) -> None:
     storage = SqlStorage.from_url(migrated_sqlite(tmp_path))
     experiment = storage.create_experiment(SPEC, SPEC["seed"], SPEC["name"])
-    config = CoordinatorConfig(batch_size=4, check_interval_s=3600, lease_ttl_s=3600)
+    config = CoordinatorConfig(
+        batch_size=4, check_interval_s=3600, lease_ttl_s=3600, write_behind_s=3600
+    )
     coordinator = Coordinator(storage, OneResultPerPoll(), config)
-    assert coordinator.step(only=experiment.id)  # generation 0 out, its first result stored
-    assert storage.get_generation(experiment.id, 0).evaluations == 4
+    assert coordinator.step(only=experiment.id)  # generation 0 out, its first result held
+    assert storage.get_generation(experiment.id, 0).evaluations == 0  # for the boundary
 
     storage.set_status(experiment.id, ExperimentStatus.PAUSED)  # through the API, say
     while coordinator.step(only=experiment.id):
         pass
 
-    # The last result is stored, but the boundary's transaction did not start generation 1.
+    # The results are stored (the held one first), but the boundary's transaction, refused,
+    # did not start generation 1.
     assert storage.get_generation(experiment.id, 0).evaluations == 8
     paused = storage.get_experiment(experiment.id)
     assert (paused.status, paused.current_generation) == (ExperimentStatus.PAUSED, 0)
@@ -142,15 +154,16 @@ class DisagreeingDuplicates(InProcessExecutor):
     def submit(self, job: EvaluationJob) -> None:
         honest = run_job(job.to_json_dict(), "honest:1")
         if job.batch == 0:
+            listed = list_form(honest)  # the lie, one individual at a time
             lied = [
                 {
                     **r,
                     "copy_fitness": [c / 2 for c in r["copy_fitness"]],
                     "fitness": math.fsum(c / 2 for c in r["copy_fitness"]),
                 }
-                for r in honest["results"]
+                for r in listed["results"]
             ]
-            self.outbox.append({**honest, "worker": "liar:1", "results": lied})
+            self.outbox.append({**listed, "worker": "liar:1", "results": lied})
         self.outbox.append(honest)
 
 
