@@ -79,7 +79,7 @@ class KheperaVectorEnv:
         battery_life_s: float,
         n_moving: int | None = None,
         charging: Literal["at_rest", "at_rest_no_drain", "while_moving"] = "at_rest",
-        kernel: Literal[1, 2] = 1,
+        kernel: int = 1,
     ) -> None:
         starts = world.arena.robot_starts
         if copies > len(starts):

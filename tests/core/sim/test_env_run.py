@@ -75,4 +75,4 @@ def test_kernel_2_environment_reads_what_sense_v2_reads_at_its_poses() -> None:
 
 def test_an_unknown_environment_kernel_is_refused_naming_the_choices() -> None:
     with pytest.raises(ValueError, match="kernel=3; choose 1 or 2"):
-        KheperaVectorEnv(World.build(), 1, 1, 10, battery_life_s=9.0, kernel=3)  # type: ignore[arg-type]
+        KheperaVectorEnv(World.build(), 1, 1, 10, battery_life_s=9.0, kernel=3)
