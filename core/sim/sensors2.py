@@ -8,7 +8,8 @@ where the ray hits it, keeping the nearest hit per ray under that mask; the comp
 these loops into packed AVX-512 instructions (docs/PERFORMANCE.md). The tests per ray are
 kernel 1's, with squared distances against D and one division per ray-segment test where
 kernel 1 has three: a reading may differ from kernel 1's in the last bits (and, where a
-distance lies within rounding of D, by one ray's term).
+distance lies within rounding of D, by one ray's term). The step loops call `sense_arena`,
+the same code on the arena unpacked once, which numba compiles without reference counting.
 """
 
 from __future__ import annotations
@@ -200,11 +201,13 @@ def sense_arena(  # type: ignore[no-untyped-def]
 
     It does no reference counting: numba counts every array it binds and its pruning pass
     removes the counts only where all of them are released in one block that follows
-    every use. Hence no array passes to another numba function (the per-object ray loops
-    are written out here), there is one return, and every array is read once more right
-    before it (`alive`), so that numba releases them all there; otherwise 8 NRT_incref and
-    16 NRT_decref calls (atomic) stay, ~50 ns a call (docs/PERFORMANCE.md,
-    `benchmarks/refcount_cost.py`)."""
+    every use, with no other release between. Hence the per-object ray loops are written
+    out here (called as functions they add error exits; inlined by numba they bind `work`
+    anew inside the loop), there is one return, and every array is read once more right
+    before it (`alive`), so that numba releases them all there. Otherwise 7 to 9
+    NRT_incref and 7 to 16 NRT_decref call sites (atomic) stay, ~60 ns a call
+    (docs/PERFORMANCE.md, `benchmarks/refcount_cost.py`; checked by
+    tests/core/sim/test_sensors2.py)."""
     for j in range(n_sensors):
         out[j] = 0.0
     ix = min(nx - 1, max(0, int(x / cell_size)))
