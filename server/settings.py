@@ -106,6 +106,15 @@ class Settings(BaseSettings):
         "0: it never gives up",
     )
     poll_interval_s: float = Field(default=0.05, gt=0, le=10, description="coordinator result poll")
+    write_behind_s: float = Field(
+        default=0.0,
+        ge=0,
+        le=60,
+        description="how long the coordinator may hold a valid result that does not complete "
+        "its generation, to write it with the generation's boundary (one transaction per "
+        "generation); 0: each result is written as it arrives. A coordinator killed meanwhile "
+        "loses what it holds: those batches go out again at their deadlines",
+    )
     max_population: int = Field(default=2_000, ge=2, le=10_000)
     max_generations: int = Field(default=20_000, ge=1, le=20_000)
     max_copies: int = Field(default=32, ge=1, le=64)

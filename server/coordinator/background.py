@@ -36,6 +36,7 @@ def config_from(settings: Settings) -> CoordinatorConfig:
         task_timeout_s=settings.task_timeout_s,
         lease_ttl_s=settings.lease_ttl_s,
         poll_interval_s=settings.poll_interval_s,
+        write_behind_s=settings.write_behind_s,
         # Results from RQ workers are re-evaluated where they could mislead; the local
         # process pool is the server's own.
         verify_results=settings.redis_url is not None,

@@ -2,7 +2,13 @@
 
 It computes each batch's true result, then, from its second batch on, raises every value 3 %
 where that stays below the experiment's best fitness (read from the open API) and lowers the
-others by 20 %, every number still consistent (validation passes). It signs with the identity
+others by 20 %, every number still consistent (validation passes). From generation
+`CLAIM_BEST_FROM` on it also claims a new best for the top individual of each batch. The
+subtle lies are caught only by the draws (and the elite checks), which a forger that has
+earned a record escapes with a real chance (trust.TrustSchedule: a share 1 / (record + 1) of
+batches checked), so a run of a few generations could end with none of them caught; a claimed
+best is always re-evaluated, so the forger is caught before the run ends, and whatever of its
+subtle lies was stored meanwhile is rolled back. It signs with the identity
 it was given; once `GET /workers` shows it quarantined it tries to carry on under another name:
 unsigned results under a fresh worker name, then results signed by an identity it made up (it
 cannot get a real one: only the operator issues them). Run as
@@ -26,6 +32,8 @@ from server.settings import get_settings
 from tests.worker.support import list_form
 from worker.worker import run_worker
 
+CLAIM_BEST_FROM = 2  # the generation from which the forger claims new bests
+
 
 class Forger:
     def __init__(self, server: str, experiment_id: str, name: str) -> None:
@@ -48,9 +56,13 @@ class Forger:
         measure = request.spec.get("evaluation", {}).get("fitness_measure", "sum")
         honest = list_form(honest)  # the forgery, one individual at a time
         results = []
-        for r in honest["results"]:
+        top = max(range(len(honest["results"])), key=lambda k: honest["results"][k]["fitness"])
+        for k, r in enumerate(honest["results"]):
             factor = 1.03 if best is not None and r["fitness"] * 1.03 < best else 0.8
             copies = [c * factor for c in r["copy_fitness"]]
+            if k == top and request.generation >= CLAIM_BEST_FROM:
+                claim = 2.0 * (best or 0.0) + 1.0  # above anything stored so far
+                copies = [claim / len(copies)] * len(copies)
             fitness = min(copies) if measure == "min" else math.fsum(copies)
             results.append(r | {"copy_fitness": copies, "fitness": fitness})
         print(f"forged batch {request.job_id()} (best {best})", flush=True)

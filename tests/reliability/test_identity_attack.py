@@ -1,8 +1,9 @@
 """The attack of the third red team, with real processes: `umevo serve` dispatching to RQ on
 Redis, an honest `umevo worker` and a forging one (`tests.reliability.forger`), each with a
 worker identity the operator issued (`umevo worker-token create`). The forger is honest on
-its first batch, then raises values 3 % below the experiment's best or lowers them 20 %, and
-after its quarantine tries other names. The run must end bit-identical to the honest
+its first batch, then raises values 3 % below the experiment's best or lowers them 20 %, from
+generation 2 also claims a new best (always re-evaluated: it is caught before the run ends,
+whatever the draws), and after its quarantine tries other names. The run must end bit-identical to the honest
 reference, and every stored fitness must replay."""
 
 from __future__ import annotations
@@ -85,8 +86,11 @@ def redis() -> Iterator[Redis]:
     connection.flushdb()
 
 
+# Holding results for the boundary (write-behind) must not let a forger's values past its
+# rollback: the attack is run both ways.
+@pytest.mark.parametrize("write_behind_s", [0.0, 0.5])
 def test_a_forger_with_its_own_identity_cannot_change_the_run_or_take_another_name(
-    redis: Redis, tmp_path: Path
+    redis: Redis, tmp_path: Path, write_behind_s: float
 ) -> None:
     url = f"sqlite:///{tmp_path / 'attack.sqlite'}"
     migrate.upgrade(url)
@@ -112,6 +116,7 @@ def test_a_forger_with_its_own_identity_cannot_change_the_run_or_take_another_na
             # One batch of probation: the forger's lies after it are checked only by draws,
             # bests and elites, so some may be stored before it is caught (then rolled back).
             "UMEVO_VERIFY_PROBATION_BATCHES": "1",
+            "UMEVO_WRITE_BEHIND_S": str(write_behind_s),
         },
     )
     processes: list[subprocess.Popen[bytes]] = []

@@ -7,6 +7,7 @@ from pathlib import Path
 from typing import Any
 
 import numpy as np
+import pytest
 
 from core.spec import ExperimentSpec
 from server.coordinator import Coordinator, CoordinatorConfig
@@ -89,8 +90,10 @@ class Mallory(InProcessExecutor):
     storage: SqlStorage | None = None
 
 
+# Held results (write-behind) are rolled back with the stored ones: the run is the same.
+@pytest.mark.parametrize("write_behind_s", [0.0, 3600.0])
 def test_a_caught_identity_rolls_the_run_back_to_its_first_unverified_generation(
-    tmp_path: Path,
+    tmp_path: Path, write_behind_s: float
 ) -> None:
     storage = _storage(tmp_path)
     alice, mallory = _issue(storage, "alice"), _issue(storage, "mallory")
@@ -101,7 +104,11 @@ def test_a_caught_identity_rolls_the_run_back_to_its_first_unverified_generation
     # mallory's honest generation 1 is stored unverified and her forgery escapes until the
     # boundary of generation 2 checks its elites.
     config = CoordinatorConfig(
-        batch_size=4, verify_results=True, verify_rate=0.0, verify_probation=0
+        batch_size=4,
+        verify_results=True,
+        verify_rate=0.0,
+        verify_probation=0,
+        write_behind_s=write_behind_s,
     )
 
     final = Coordinator(storage, executor, config).run_until_done(experiment.id, 120)
