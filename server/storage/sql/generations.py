@@ -106,6 +106,11 @@ _ADVANCE_EXPERIMENT_TO_BEST = _ADVANCE_EXPERIMENT.values(
 )
 
 
+class _ChangedReference(Conflict):
+    """The generation a new one was coded against is no longer stored as it was (another
+    process replaced it): code the new one again against storage's."""
+
+
 class GenerationsMixin(IndividualsMixin):
     """Generations: start, completion, and completion with the next one's start."""
 
@@ -121,20 +126,29 @@ class GenerationsMixin(IndividualsMixin):
     ) -> GenerationRecord:
         check_index(generation, "generation")
         start = _checked_start(seed, chromosomes, batch_size)
-        start = self._encoded_start(experiment_id, generation, start)
-        return self._start_generation(experiment_id, generation, start)
+        try:
+            coded = self._encoded_start(experiment_id, generation, start)
+            return self._start_generation(experiment_id, generation, coded)
+        except _ChangedReference:
+            coded = self._encoded_start(experiment_id, generation, start, read=True)
+            return self._start_generation(experiment_id, generation, coded)
 
     @retrying
-    def _encoded_start(self, experiment_id: str, generation: int, start: _Start) -> _Start:
+    def _encoded_start(
+        self, experiment_id: str, generation: int, start: _Start, *, read: bool = False
+    ) -> _Start:
         """``start`` with its chromosomes coded, outside the transaction that stores them,
-        against the stored chromosomes of the generation before (read from the cache when
-        this instance wrote or read them)."""
+        against the stored chromosomes of the generation before: as this instance stored
+        them last, without a read (unless ``read``), else read through the cache."""
         reference = None
         if generation > 0:
-            with self._read() as session:
-                reference = read_population(
-                    session.connection(), self._populations, experiment_id, generation - 1
-                )
+            if not read:
+                reference = self._populations.latest(experiment_id, generation - 1)
+            if reference is None:
+                with self._read() as session:
+                    reference = read_population(
+                        session.connection(), self._populations, experiment_id, generation - 1
+                    )
         encoded = encode_population(start.chromosomes, generation, reference)
         return dataclasses.replace(start, population=encoded)
 
@@ -166,7 +180,7 @@ class GenerationsMixin(IndividualsMixin):
     def _cache_population(self, experiment_id: str, generation: int, start: _Start) -> None:
         """Keep a committed generation's chromosomes: the next one is coded against them."""
         assert start.population is not None
-        self._populations.put(
+        self._populations.stored(
             experiment_id, generation, start.population.checksum, start.population.chromosomes
         )
 
@@ -225,7 +239,8 @@ class GenerationsMixin(IndividualsMixin):
         if population.reference is not None and population.reference_checksum != stored_checksum(
             connection, experiment_id, population.reference
         ):
-            raise Conflict(
+            self._populations.forget_latest(experiment_id)
+            raise _ChangedReference(
                 f"the chromosomes of generation {population.reference} of experiment "
                 f"{experiment_id!r} changed while generation {generation} was being stored; retry"
             )
@@ -322,11 +337,14 @@ class GenerationsMixin(IndividualsMixin):
             next_generation.batch_size,
             tuple(next_generation.dispatches),
         )
-        start = self._encoded_start(experiment_id, generation + 1, start)
         batches = [(result_params(r, w), w) for r, w in (*earlier_results, (last_results, worker))]
-        return self._complete_and_start(
-            experiment_id, generation, completion, start, [b for b in batches if b[0]]
-        )
+        batches = [b for b in batches if b[0]]
+        try:
+            coded = self._encoded_start(experiment_id, generation + 1, start)
+            return self._complete_and_start(experiment_id, generation, completion, coded, batches)
+        except _ChangedReference:
+            coded = self._encoded_start(experiment_id, generation + 1, start, read=True)
+            return self._complete_and_start(experiment_id, generation, completion, coded, batches)
 
     @retrying
     def _complete_and_start(

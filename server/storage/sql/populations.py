@@ -93,6 +93,30 @@ class PopulationCache:
         self._bytes = 0
         self._max_bytes = max_bytes
         self._lock = threading.Lock()
+        # Per experiment, the (generation, checksum) this instance stored last: the next
+        # generation is coded against it without reading storage (checked when inserted).
+        self._latest: dict[str, tuple[int, int]] = {}
+
+    def stored(self, experiment_id: str, generation: int, checksum: int, array: FloatArray) -> None:
+        """Keep a population this instance just committed, as the experiment's latest."""
+        self.put(experiment_id, generation, checksum, array)
+        with self._lock:
+            self._latest[experiment_id] = (generation, checksum)
+
+    def latest(self, experiment_id: str, generation: int) -> tuple[FloatArray, int] | None:
+        """Generation ``generation``'s chromosomes and checksum if this instance stored them
+        last for the experiment and still holds them; None: read them from storage. (Another
+        process may have replaced them since: the insert that codes against them checks.)"""
+        with self._lock:
+            latest = self._latest.get(experiment_id)
+        if latest is None or latest[0] != generation:
+            return None
+        array = self.get(experiment_id, generation, latest[1])
+        return None if array is None else (array, latest[1])
+
+    def forget_latest(self, experiment_id: str) -> None:
+        with self._lock:
+            self._latest.pop(experiment_id, None)
 
     def get(self, experiment_id: str, generation: int, checksum: int) -> FloatArray | None:
         key = (experiment_id, generation, checksum)

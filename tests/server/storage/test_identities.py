@@ -81,3 +81,33 @@ def test_a_rollback_deletes_the_generations_from_the_tainted_one_and_keeps_the_h
     assert storage.get_fitness(experiment.id, 1).tolist() == [1.0, 2.0, 3.0, 4.0]
     with pytest.raises(Conflict):
         storage.roll_back(experiment.id, 5, {}, None, "mallory", "past the end")
+
+
+def test_a_generation_coded_against_chromosomes_another_process_replaced_is_coded_again(
+    database_url: str,
+) -> None:
+    # This instance codes generation 2 against generation 1 as it stored it, without a
+    # read; another process rolled generation 1 back and stored different chromosomes.
+    here, there = SqlStorage.from_url(database_url), SqlStorage.from_url(database_url)
+    try:
+        experiment = here.create_experiment(SPEC, 1, "ids")
+        for g in range(2):
+            _generation(here, experiment.id, g)
+        there.roll_back(experiment.id, 1, {"generation": 1}, None, "mallory", "caught")
+        replaced = np.arange(12.0).reshape(4, 3)
+        there.start_generation(experiment.id, 1, 8, replaced, batch_size=2)
+        records = [EvaluationRecord(index=i, fitness=1.0) for i in range(4)]
+        there.record_results(experiment.id, 1, records, worker="alice")
+        stats = GenerationStats.from_fitness(np.ones(4), wall_s=0.1)
+        there.complete_generation(experiment.id, 1, stats, {"generation": 2}, None)
+        upcoming = np.vstack([replaced[:2], np.full((2, 3), 5.0)])
+
+        here.start_generation(experiment.id, 2, 9, upcoming, batch_size=2)
+
+        fresh = SqlStorage.from_url(database_url)
+        np.testing.assert_array_equal(fresh.get_chromosomes(experiment.id, 2), upcoming)
+        np.testing.assert_array_equal(fresh.get_chromosomes(experiment.id, 1), replaced)
+        fresh.close()
+    finally:
+        here.close()
+        there.close()
