@@ -179,11 +179,15 @@ class CoordinatorBase:
     def _running_experiments(self) -> int:
         """How many experiments run now, on every coordinator of the database: counted at
         most every `RUNNING_COUNT_TTL_S` (a batch size is right for any count; it only
-        sizes messages)."""
+        sizes messages). Those this coordinator is about to take up (up to its cap) count
+        too: when it starts a study, only the first of them is running yet."""
         now = time.monotonic()
         if now >= self._running_count[1]:
             page = self.storage.list_experiments(status=ExperimentStatus.RUNNING, limit=1)
-            self._running_count = (max(page.total, len(self._active)), now + RUNNING_COUNT_TTL_S)
+            mine = len(self._active.keys() | set(self._waiting))
+            if self.config.max_experiments is not None:
+                mine = min(mine, self.config.max_experiments)
+            self._running_count = (max(page.total, mine), now + RUNNING_COUNT_TTL_S)
         return self._running_count[0]
 
     def _job_for(

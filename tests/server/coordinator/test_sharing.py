@@ -83,3 +83,18 @@ def test_an_experiment_gets_jobs_of_its_share_of_the_live_workers(storage: SqlSt
     few = Workers(8)
     Coordinator(storage, few, CoordinatorConfig(), owner="two").step(only=alone)
     assert max(few.job_sizes) == -(-population // 8)  # alone, it gets all eight
+
+
+@pytest.mark.parametrize(("cap", "sharing"), [(None, 4), (2, 2)])
+def test_a_study_just_queued_gets_its_first_jobs_sized_for_every_experiment_taken_up(
+    storage: SqlStorage, cap: int | None, sharing: int
+) -> None:
+    # None of the four runs yet when the coordinator starts: the first generation of the
+    # first it takes up is still split for all it is about to take up (up to its cap).
+    population = SPEC["ga"]["population_size"]
+    _study(storage, 4)
+    workers = Workers(8)
+    coordinator = Coordinator(storage, workers, CoordinatorConfig(max_experiments=cap), owner="o")
+    coordinator.step()
+    assert workers.job_sizes
+    assert max(workers.job_sizes) == -(-population * sharing // 8)
