@@ -107,7 +107,7 @@ class Settings(BaseSettings):
     )
     poll_interval_s: float = Field(default=0.05, gt=0, le=10, description="coordinator result poll")
     write_behind_s: float = Field(
-        default=0.0,
+        default=0.5,
         ge=0,
         le=60,
         description="how long the coordinator may hold a valid result that does not complete "

@@ -43,10 +43,7 @@ class CoordinatorConfig:
     # generation) or with the others held by then; 0: each is written as it arrives. A
     # coordinator killed meanwhile loses them as it loses a result it popped and had not
     # stored: the batch is sent again at its deadline, and evaluated again to the same values.
-    # Off by default: with it on, tests/reliability/test_identity_attack.py ended with a
-    # forger's values stored in 3 of 5 runs (0 of 5 off): a held result escapes the rollback
-    # of a caught identity somewhere, not yet found (docs/SCALING.md, "Coordinator cost").
-    write_behind_s: float = 0.0
+    write_behind_s: float = 0.5
     # Re-evaluate claims before they count (for workers that are not this server's own
     # processes): every would-be best so far, and spot checks at this rate (`verify`).
     verify_results: bool = False

@@ -3,8 +3,8 @@ Redis, an honest `umevo worker` and a forging one (`tests.reliability.forger`), 
 worker identity the operator issued (`umevo worker-token create`). The forger is honest on
 its first batch, then raises values 3 % below the experiment's best or lowers them 20 %, from
 generation 2 also claims a new best (always re-evaluated: it is caught before the run ends,
-whatever the draws), and after its quarantine tries other names. The run must end bit-identical to the honest
-reference, and every stored fitness must replay."""
+whatever the draws), and after its quarantine tries other names. The run must end
+bit-identical to the honest reference, and every stored fitness must replay."""
 
 from __future__ import annotations
 
