@@ -1,5 +1,6 @@
 """Figures of the third edition's report: score against generation for two searches with a
-baseline's band, and a factorial's main effects with their intervals."""
+baseline's band, a factorial's main effects with their intervals, and the headroom between
+an oracle and a baseline with the evolved organisers inside it."""
 
 from __future__ import annotations
 
@@ -69,4 +70,43 @@ def render_effects(
     ax.set_ylabel(ylabel)
     ax.set_title(title, fontsize=10)
     ax.grid(axis="y", alpha=0.3)
+    return png_bytes(fig)
+
+
+def render_headroom(
+    arms: Mapping[str, tuple[float, Sequence[float], float, str]], ylabel: str, title: str
+) -> bytes:
+    """Per arm (label -> oracle, evolved per seed, hand-coded, annotation): the oracle and the
+    hand-coded organiser as bars' tops, the headroom between them shaded, each seed's evolved
+    organiser a dot and their mean a bar; the annotation above the arm."""
+    fig = new_figure((9.0, 4.5))
+    ax = fig.subplots()
+    assert isinstance(ax, Axes)
+    for k, (oracle, evolved, hand, note) in enumerate(arms.values()):
+        ax.fill_between([k - 0.35, k + 0.35], hand, oracle, color="C2", alpha=0.15, lw=0)
+        ax.hlines(
+            oracle, k - 0.35, k + 0.35, color="C2", lw=2.0, label="oracle" if k == 0 else None
+        )
+        ax.hlines(
+            hand, k - 0.35, k + 0.35, color="C3", lw=2.0, ls="--",
+            label="re-tuned hand-coded" if k == 0 else None,
+        )  # fmt: skip
+        values = np.asarray(evolved, dtype=np.float64)
+        if values.size:
+            xs = k + np.linspace(-0.12, 0.12, values.size) if values.size > 1 else [k]
+            ax.plot(xs, values, "o", color="C0", ms=4, alpha=0.6)
+            ax.hlines(
+                values.mean(), k - 0.2, k + 0.2, color="C0", lw=2.5,
+                label="evolved (dots: seeds; bar: mean)" if k == 0 else None,
+            )  # fmt: skip
+        ax.annotate(note, (k, max(oracle, hand)), xytext=(0, 6), textcoords="offset points",
+                    ha="center", fontsize=8)  # fmt: skip
+    ax.set_xticks(range(len(arms)), list(arms), fontsize=8)
+    ax.set_xlim(-0.6, len(arms) - 0.4)
+    y0, y1 = ax.get_ylim()
+    ax.set_ylim(min(0.0, y0), y1 * 1.12)
+    ax.set_ylabel(ylabel)
+    ax.set_title(title, fontsize=10)
+    ax.grid(axis="y", alpha=0.3)
+    ax.legend(fontsize=8, loc="lower right")
     return png_bytes(fig)

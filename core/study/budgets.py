@@ -97,6 +97,10 @@ class Budget:
     # on this many broad_validation episodes, start poses drawn per episode, in the default and
     # the held-out arena (0: not made; the first and second editions have none).
     deaths_episodes: int = 0
+    # The oracle organiser (data.json `oracle`, server/study/oracle.py): each headroom arm's
+    # oracle, evolved and re-tuned hand-coded organisers on this many broad_validation
+    # episodes (0: not measured; the first and second editions have none).
+    oracle_episodes: int = 0
 
     def describe(self) -> dict[str, Any]:
         if self.edition >= 3:  # the second edition's keys (edition 3 in place), then its own
@@ -137,6 +141,7 @@ class Budget:
             else None,
             "generality_family": self.generality_family,
             "deaths_episodes": self.deaths_episodes,
+            "oracle_episodes": self.oracle_episodes,
         }
 
 
@@ -248,6 +253,7 @@ THIRD_EDITION_BUDGETS: dict[BudgetName, Budget] = {
         seeded_seeds=_seeds("seeded", 10),
         validation_episodes=50,
         deaths_episodes=50,
+        oracle_episodes=50,
         baseline_tuning_episodes=0,  # the family search below replaces the second edition's grid
         baseline_search=BaselineSearchBudget(
             random_candidates=160,
@@ -273,6 +279,9 @@ THIRD_EDITION_BUDGETS: dict[BudgetName, Budget] = {
         seeded_seeds=_seeds("seeded", 1),
         validation_episodes=12,
         deaths_episodes=12,
+        # 4 of the 12 validation episodes: an oracle episode costs ~270 look-ahead steps per
+        # executed step (docs/MODEL.md sect. 13), so CI's reduced run stays within a minute.
+        oracle_episodes=4,
         baseline_tuning_episodes=0,
         baseline_search=BaselineSearchBudget(
             random_candidates=16,

@@ -11,10 +11,12 @@ sequences can only tighten it.
 from __future__ import annotations
 
 import time
+from concurrent.futures import ThreadPoolExecutor
 from dataclasses import dataclass
 
 import numpy as np
 
+from core.evaluation.evaluate import EvaluationResult
 from core.evaluation.oracle import OracleCost, oracle_evaluate
 from core.spec import ExperimentSpec
 from core.study.validation import Validation
@@ -47,19 +49,29 @@ def oracle_episodes(
     horizon_s: float = HORIZON_S,
     every: int = EVERY,
     charge_below: float = CHARGE_BELOW,
+    workers: int = 1,
 ) -> OracleEpisodes:
-    """The oracle organiser of `spec`'s behaviour set in every episode of `seeds`."""
+    """The oracle organiser of `spec`'s behaviour set in every episode of `seeds`, `workers`
+    episodes at a time (threads: the compiled loop releases the GIL; each episode is a pure
+    function of its seed, so the result does not depend on `workers`)."""
     if not seeds:
         raise ValueError("seeds is empty: give at least one episode seed")
-    results = []
-    costs = []
-    wall = []
-    for seed in seeds:
+    if workers < 1:
+        raise ValueError(f"workers={workers} must be at least 1")
+
+    def episode(seed: int) -> tuple[EvaluationResult, OracleCost, float]:
         start = time.perf_counter()
         result, cost = oracle_evaluate(spec, seed, horizon_s, every, charge_below)
-        wall.append(time.perf_counter() - start)
-        results.append(result)
-        costs.append(cost)
+        return result, cost, time.perf_counter() - start
+
+    if workers == 1 or len(seeds) == 1:
+        done = [episode(seed) for seed in seeds]
+    else:
+        with ThreadPoolExecutor(max_workers=min(workers, len(seeds))) as pool:
+            done = list(pool.map(episode, seeds))
+    results = [r for r, _, _ in done]
+    costs = [c for _, c, _ in done]
+    wall = [w for _, _, w in done]
     validation = Validation(
         copy_fitness=np.stack([r.copy_fitness for r in results], axis=1),
         termination=np.stack([r.termination for r in results], axis=1),

@@ -1,4 +1,5 @@
-"""Validation: organisers evaluated on fresh environments that no evolution ever saw.
+"""Validation: organisers evaluated on fresh environments that no evolution ever saw (the
+third edition: the broader validation, `validation_environments`).
 
 Each episode is one call of `core.evaluation.evaluate` with a validation seed
 (`core.rng.validation_seed`), so a validated organiser meets new moving-obstacle noise with
@@ -9,6 +10,7 @@ random numbers), which makes their comparison fairer.
 from __future__ import annotations
 
 from dataclasses import dataclass
+from typing import Any
 
 import numpy as np
 
@@ -17,6 +19,7 @@ from core.rng import validation_seed
 from core.sim.arena import Arena
 from core.sim.env import RUNNING
 from core.spec import ExperimentSpec
+from core.study.environments import STUDY_SEED, broad_validation_seeds
 
 
 @dataclass(frozen=True)
@@ -78,3 +81,36 @@ def broad_validation_spec(spec: ExperimentSpec, arena: Arena | None = None) -> E
     if arena is not None:
         update["arena"] = arena
     return ExperimentSpec.model_validate(spec.model_dump() | update)
+
+
+@dataclass(frozen=True)
+class ValidationEnvironments:
+    """Where an edition validates: the first and second editions on the VAL stream in the
+    runs' own spec; the third on the broader validation (its VBR stream, start poses drawn
+    per episode: `broad_validation_spec`), for every number it reports."""
+
+    seeds: list[int]
+    broad: bool
+
+    def spec(self, spec: ExperimentSpec) -> ExperimentSpec:
+        return broad_validation_spec(spec) if self.broad else spec
+
+    def describe(self) -> dict[str, Any]:
+        if not self.broad:
+            return {"stream": "validation", "episodes": len(self.seeds), "start_poses": "fixed"}
+        return {
+            "stream": "broad_validation",
+            "episodes": len(self.seeds),
+            "environments": "SeedSequence(2004, (VBR, k)), k < episodes: no earlier "
+            "edition's validation, tuning, selection or training environment",
+            "start_poses": "drawn per episode from its seed (evaluation.start_poses: drawn)",
+            "held_out_arena": "deaths.arenas.held_out (the basic quartet's evolved and "
+            "hand-coded organisers on the same episodes in the held-out arena)",
+        }
+
+
+def validation_environments(edition: int, episodes: int) -> ValidationEnvironments:
+    """The episodes (and spec change) of every validation an edition reports."""
+    if edition >= 3:
+        return ValidationEnvironments(broad_validation_seeds(episodes), True)
+    return ValidationEnvironments(validation_seeds(STUDY_SEED, episodes), False)

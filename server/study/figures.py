@@ -9,7 +9,11 @@ import numpy as np
 
 from core.evaluation.evaluate import Trace, world_for
 from core.evaluation.organiser import genome_layout
-from core.render.comparison import render_effects, render_score_against_generation
+from core.render.comparison import (
+    render_effects,
+    render_headroom,
+    render_score_against_generation,
+)
 from core.render.manifold import render_manifold
 from core.render.replay import render_replay
 from core.render.study import render_fitness_curves, render_small_multiples, render_strips
@@ -65,7 +69,7 @@ def _validation_strips(data: dict[str, Any], statistics: dict[str, Any]) -> dict
 
 
 #: The third edition's figures, beside FIGURE_NAMES.
-THIRD_FIGURE_NAMES = ("search-comparison.png", "main-effects.png", "measure-ii.png")
+THIRD_FIGURE_NAMES = ("search-comparison.png", "main-effects.png", "measure-ii.png", "headroom.png")
 
 
 def third_figures(data: dict[str, Any], statistics: dict[str, Any]) -> dict[str, bytes]:
@@ -87,6 +91,22 @@ def third_figures(data: dict[str, Any], statistics: dict[str, Any]) -> dict[str,
             "re-tuned hand-coded organiser (95 % interval over episodes)",
             ylabel="measure I on the selection environments (m)",
             title="Best-so-far organiser against generation, at equal evaluations",
+        )
+    oracle = data.get("oracle")
+    if oracle:
+        out["headroom.png"] = render_headroom(
+            {
+                arm["label"].replace("the quartet ", "quartet\n"): (
+                    arm["oracle"]["measure_i"],
+                    arm["evolved"]["per_seed"],
+                    arm["hand_coded"]["measure_i"],
+                    _closed_note(arm["gap"]),
+                )
+                for arm in oracle["arms"].values()
+            },
+            ylabel=f"measure I on {oracle['episodes']} broader-validation episodes (m)",
+            title="Headroom to the oracle (a greedy look-ahead, not a bound): the share of it "
+            "the evolved organisers close",
         )
     effects = statistics["families"].get("factorial", [])
     out["main-effects.png"] = render_effects(
@@ -110,6 +130,14 @@ def third_figures(data: dict[str, Any], statistics: dict[str, Any]) -> dict[str,
         title="Measure II (the worst copy) on its own axis: runs trained with it",
     )
     return out
+
+
+def _closed_note(gap: dict[str, Any]) -> str:
+    if gap["closed"] is None:
+        return "no headroom"
+    if gap["low"] is None:
+        return f"closed {100 * gap['closed']:.0f} %"
+    return f"closed {100 * gap['closed']:.0f} % [{100 * gap['low']:.0f}, {100 * gap['high']:.0f}]"
 
 
 def _visited(traces: list[Trace], behaviours: tuple[str, ...]) -> dict[str, Any]:

@@ -39,7 +39,12 @@ from core.study.plan import (
     scaling_configs,
 )
 from core.study.rule_family import FamilyRule, family_chromosome
-from core.study.validation import Validation, validate, validation_seeds
+from core.study.validation import (
+    Validation,
+    ValidationEnvironments,
+    validate,
+    validation_environments,
+)
 from core.um.encoding import scaled_variable_legend
 from core.um.genome import render_abstract_variables
 from server.study.deaths import deaths_numbers
@@ -64,6 +69,8 @@ class StudyNumbers:
     traces: list[Trace]  # the analysed organiser on the first validation episodes
     analysed: RunResult
     analysed_chromosome: np.ndarray  # the analysed run's reported organiser
+    # every run's reported organiser by run key (the third edition's analysis steps read it)
+    reported: dict[str, np.ndarray] = field(default_factory=dict)
 
 
 def _validation_summary(v: Validation, b: int) -> dict[str, Any]:
@@ -126,7 +133,8 @@ def study_numbers(
     budget: Budget, results: Mapping[str, RunResult], inputs: SearchInputs | None = None
 ) -> StudyNumbers:
     inputs = inputs or SearchInputs()
-    seeds = validation_seeds(STUDY_SEED, budget.validation_episodes)
+    environments = validation_environments(budget.edition, budget.validation_episodes)
+    seeds = environments.seeds
     picking = selection_seeds_for(budget)
     rule = inputs.rule_tuning.rule if inputs.rule_tuning else HandCodedRule()
     second = budget.edition >= 2  # the second edition's sections, kept by the third
@@ -149,12 +157,13 @@ def study_numbers(
         chosen = np.stack([c for c, _ in picked])
         reported_genes.update((r.run.key, c) for r, (c, _) in zip(members, picked, strict=True))
         stored = [r.best_chromosome[None] for r in members] if second else []
-        validation = validate(spec, np.vstack([chosen, *stored]), seeds)
+        validated = environments.spec(spec)
+        validation = validate(validated, np.vstack([chosen, *stored]), seeds)
         hand_genes = np.stack(
             [baseline_chromosome(spec, rule, inputs.family_rules)]
             + ([hand_coded_chromosome(layout, HandCodedRule())] if second else [])
         )
-        hand_validation = validate(spec, hand_genes, seeds)
+        hand_validation = validate(validated, hand_genes, seeds)
         hand_numbers = _validation_summary(hand_validation, 0)
         threshold_key = "measure_ii" if members[0].run.measure == "II" else "measure_i"
         threshold = hand_numbers[threshold_key]
@@ -234,7 +243,7 @@ def study_numbers(
         "hand_coded_rule": asdict(rule),
         "runs": main,
         "configs": {k: v for k, v in configs.items() if v["group"] != "seeded"},
-        "random_baseline": _random_baseline(budget, results, seeds),
+        "random_baseline": _random_baseline(budget, results, environments),
         "generality": [
             f"generality/{combination_code(c)}"
             for c in generality_combinations()
@@ -263,12 +272,20 @@ def study_numbers(
         )
     analysed = _analysed_run(results, runs)
     genes = reported_genes[analysed.run.key]
-    traces = [replay(analysed.run.spec, genes, s) for s in seeds[:ANALYSIS_EPISODES]]
+    analysed_spec = environments.spec(analysed.run.spec)
+    traces = [replay(analysed_spec, genes, s) for s in seeds[:ANALYSIS_EPISODES]]
     data["analysis"] = _analysis(analysed, traces, genes)
     if second:
         data["analysis"]["organiser"] = "the run's reported organiser (its selection's winner)"
+    if third:
+        data["validation"] = environments.describe()
     return StudyNumbers(
-        data=data, curves=curves, traces=traces, analysed=analysed, analysed_chromosome=genes
+        data=data,
+        curves=curves,
+        traces=traces,
+        analysed=analysed,
+        analysed_chromosome=genes,
+        reported=reported_genes,
     )
 
 
@@ -290,7 +307,7 @@ def _second_edition(
     hand = baseline_chromosome(any_basic.run.spec, rule, inputs.family_rules)
     return {
         "edition": budget.edition,
-        "streams": STREAMS_NOTE,
+        "streams": THIRD_STREAMS_NOTE if budget.edition >= 3 else STREAMS_NOTE,
         "selection": {
             "k": budget.selection_candidates,
             "from_last_generations": budget.selection_generations,
@@ -322,10 +339,17 @@ STREAMS_NOTE = {
     "selection": "SeedSequence(2004, (SEL, k)): which organiser each run reports",
     "validation": "SeedSequence(2004, (VAL, k)): every reported number",
 }
+#: The third edition reports every number on the broader validation instead.
+THIRD_STREAMS_NOTE = STREAMS_NOTE | {
+    "validation": "SeedSequence(2004, (VAL, k)): the earlier editions' reported numbers, "
+    "not used by this one",
+    "broad_validation": "SeedSequence(2004, (VBR, k)), start poses drawn per episode: every "
+    "reported number (validation, baselines, deaths, oracle)",
+}
 
 
 def _random_baseline(
-    budget: Budget, results: Mapping[str, RunResult], seeds: list[int]
+    budget: Budget, results: Mapping[str, RunResult], environments: ValidationEnvironments
 ) -> dict[str, Any]:
     """Random organisers of the quartet: their mean, and the best of them picked on the
     environment of generation 0 of the first basic measure-I run (one generation of random
@@ -341,7 +365,7 @@ def _random_baseline(
     )
     first_environment = generation_seed(spec.seed, 0)
     picked = int(np.argmax(evaluate(spec, chromosomes, first_environment).fitness))
-    validation = validate(spec, chromosomes, seeds)
+    validation = validate(environments.spec(spec), chromosomes, environments.seeds)
     return {
         "organisers": budget.random_organisers,
         "mean": {

@@ -130,6 +130,6 @@ def run_paper_study(
     if budget.edition >= 3:
         data = numbers.data
         data |= third_edition.third_edition_sections(budget, data, baselines, comparison_results)
-        context = third_edition.StepContext(budget, main, rules, data)
+        context = third_edition.StepContext(budget, main, rules, data, numbers.reported)
         data |= third_edition.run_steps(context)
     return StudyOutcome(numbers, results, cost)

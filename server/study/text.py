@@ -15,7 +15,7 @@ from server.study.markdown import num, pct, table
 from server.study.prose import behaviour_story
 from server.study.significance import study_statistics
 from server.study.tables import factorial_table, generality_table, tests_table
-from server.study.third_text import third_conclusion, third_sections
+from server.study.third_text import third_conclusion, third_results, third_sections
 from server.study.verdicts import decided, p_text, power_note
 
 
@@ -32,7 +32,7 @@ def render_markdown(data: dict[str, Any]) -> str:
         *extra_sections(data),
         *(third_sections(data) if third else []),
         "## Results\n",
-        results_text(data) + "\n",
+        (third_results(data) if third else results_text(data)) + "\n",
         "## Conclusion\n",
         (third_conclusion(data) if third else conclusion_text(data)) + "\n",
     ]
@@ -94,7 +94,12 @@ def _header_and_basic(data: dict[str, Any]) -> str:
                     f"{len(budget['basic_seeds'])} / {len(budget['generality_seeds'])}",
                 ],
                 [
-                    "validation episodes (fresh moving-obstacle noise)",
+                    "validation episodes (fresh moving-obstacle noise"
+                    + (
+                        ", start poses drawn per episode)"
+                        if (data.get("validation") or {}).get("stream") == "broad_validation"
+                        else ")"
+                    ),
                     str(data["validation_episodes"]),
                 ],
                 ["experiments", str(data["totals"]["runs"])],

@@ -24,7 +24,7 @@ data.json alone.
 from __future__ import annotations
 
 from collections.abc import Callable, Mapping
-from dataclasses import asdict, dataclass
+from dataclasses import asdict, dataclass, field
 from typing import Any
 
 import numpy as np
@@ -46,6 +46,7 @@ from core.study.power import generality_design
 from core.study.rule_family import FamilyRule, family_chromosome
 from core.study.search_comparison import ARMS
 from core.study.validation import validate
+from server.study.oracle import oracle_step
 from server.study.runner import RunResult
 
 BASIC = "basic/I"
@@ -250,24 +251,26 @@ def generality_tests(data: Mapping[str, Any], budget: Budget) -> dict[str, Any] 
 @dataclass(frozen=True)
 class StepContext:
     """What a third-edition analysis step may read: the budget, every main run's result, the
-    re-tuned rules per combination, and data.json as computed so far (read-only by contract)."""
+    re-tuned rules per combination, data.json as computed so far (read-only by contract), and
+    each run's reported chromosome by run key (`StudyNumbers.reported`)."""
 
     budget: Budget
     results: Mapping[str, RunResult]
     family_rules: Mapping[str, FamilyRule]
     data: Mapping[str, Any]
+    reported: Mapping[str, np.ndarray] = field(default_factory=dict)
 
 
 #: A step returns its data.json section (None: it has nothing for this budget).
 Step = Callable[[StepContext], dict[str, Any] | None]
 
-#: The analyses that join the third edition's data.json after its numbers, by key, in order.
-#: The oracle organiser (`oracle`: core.study.validation.Validation of the oracle per arm,
-#: issue 23 item 1) is built elsewhere and plugs in here as {"oracle": oracle_step}. The
-#: deaths analysis (`deaths`, item 5) is made inside `server.study.numbers.study_numbers`
+#: The analyses that join the third edition's data.json after its numbers, by key, in order:
+#: the oracle organiser's headroom per arm (`oracle`, issue 23 item 1, server/study/oracle.py;
+#: None, so pending, where the budget sets no `oracle_episodes`). The deaths analysis
+#: (`deaths`, item 5) is made inside `server.study.numbers.study_numbers`
 #: (server/study/deaths.py) when the budget sets `deaths_episodes`. A planned analysis that
 #: data.json lacks is listed under `pending_steps`, and the report says it is not measured.
-STEPS: dict[str, Step] = {}
+STEPS: dict[str, Step] = {"oracle": oracle_step}
 PLANNED_STEPS: tuple[str, ...] = ("oracle", "deaths")
 
 

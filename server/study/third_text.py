@@ -10,8 +10,9 @@ from __future__ import annotations
 from typing import Any
 
 from core.study.statistics import ALPHA
-from server.study.deaths import deaths_conclusion
+from server.study.deaths import deaths_conclusion, deaths_text
 from server.study.markdown import num, pct, table
+from server.study.oracle_text import oracle_conclusion, oracle_results, oracle_section
 from server.study.verdicts import p_text
 
 NONE = "no detectable difference"
@@ -270,6 +271,7 @@ def third_sections(data: dict[str, Any]) -> list[str]:
     """The third edition's sections, in the report's order."""
     parts = [
         _baselines(data),
+        oracle_section(data),
         _generality(data),
         _search(data),
         "## Fitness by behaviour version, and measure II\n\n"
@@ -280,10 +282,56 @@ def third_sections(data: dict[str, Any]) -> list[str]:
     return [p for p in parts if p]
 
 
+def _basic_results(data: dict[str, Any]) -> str:
+    basic = data["configs"].get("basic/I")
+    if not basic:
+        return ""
+    values = basic.get("validation_i_values") or []
+    hand, untuned = basic["hand_coded"], basic.get("hand_coded_untuned")
+    episodes = data["validation_episodes"]
+    where = (
+        f"{episodes} broader-validation episodes (fresh environments, start poses drawn per "
+        "episode)"
+        if (data.get("validation") or {}).get("stream") == "broad_validation"
+        else f"{episodes} validation episodes"
+    )
+    text = (
+        f"**Basic runs.** On {where} the evolved organisers of the quartet travel "
+        f"{num(basic['validation_i']['mean'])} m in the task behaviour (measure I, mean over "
+        f"{len(values)} seeds: " + ", ".join(num(v) for v in values) + "), the quartet's "
+        f"re-tuned hand-coded organiser {num(hand['measure_i'])} m"
+        + (f", the first-edition rule {num(untuned['measure_i'])} m" if untuned else "")
+        + f" and the average random organiser {num(data['random_baseline']['mean']['measure_i'])}"
+        " m."
+    )
+    headline = _headline_sentence(data)
+    if headline:
+        text += " " + headline
+    return (
+        text + f" The evolved organisers' robots survive {pct(basic['survival']['mean'])} of "
+        f"these evaluations, the re-tuned organiser's {pct(hand['survival'])}."
+    )
+
+
+def third_results(data: dict[str, Any]) -> str:
+    """The third edition's Results: each paragraph from a test or a number in data.json."""
+    search = _search_sentence(data)
+    generality = _generality_sentence(data)
+    parts = [
+        _basic_results(data),
+        oracle_results(data),
+        deaths_text(data),
+        f"**Generality.** {generality}" if generality else "",
+        f"**Search.** {search}" if search else "",
+    ]
+    return "\n\n".join(p for p in parts if p)
+
+
 def third_conclusion(data: dict[str, Any]) -> str:
     """The third edition's Conclusion: each sentence from a test recorded in data.json."""
     parts = [
         _headline_sentence(data),
+        oracle_conclusion(data),
         _generality_sentence(data),
         _search_sentence(data),
         deaths_conclusion(data),

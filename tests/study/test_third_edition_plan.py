@@ -55,3 +55,30 @@ def test_analysis_steps_plug_in_by_key_and_the_missing_ones_are_listed_as_pendin
     assert run_steps(context, {}) == {"pending_steps": ["oracle"]}
     plugged = run_steps(context, {"oracle": lambda c: {"arms": {}}, "later": lambda c: None})
     assert plugged == {"oracle": {"arms": {}}, "pending_steps": []}
+
+
+def test_the_full_budget_makes_every_key_issue_23_names_at_the_sizes_it_names() -> None:
+    # Without running it: each data.json key's producer is switched on at the full budget,
+    # at the sizes the issue asks for (the reduced report shows each producer's output).
+    from dataclasses import replace
+
+    from core.study.power import generality_design
+    from server.study.oracle import oracle_step
+    from server.study.third_edition import STEPS, StepContext, run_steps
+
+    budget = budget_for("full", 3)
+    described = budget.describe()
+    assert len(described["generality_seeds"]) >= 10
+    assert described["validation_episodes"] >= 50
+    assert generality_design(budget).can_decide  # Holm over 16 can reach 0.05
+    assert budget.baseline_search is not None  # `baselines`
+    comparison = budget.search_comparison  # `search_comparison`
+    assert comparison is not None and len(comparison.seeds) >= 10
+    assert comparison.generations == 1000 and comparison.score_every == 50
+    assert budget.deaths_episodes >= 50  # `deaths`
+    assert budget.oracle_episodes >= 50 and STEPS["oracle"] is oracle_step  # `oracle`
+    assert described["oracle_episodes"] == budget.oracle_episodes
+    # a budget without oracle episodes leaves `oracle` pending instead of faking it
+    off = StepContext(replace(budget, oracle_episodes=0), {}, {}, {"deaths": {}})
+    assert oracle_step(off) is None
+    assert run_steps(off)["pending_steps"] == ["oracle"]

@@ -24,6 +24,7 @@ TINY_THIRD = replace(
     generality_seeds=(101,),
     validation_episodes=3,
     deaths_episodes=2,
+    oracle_episodes=2,
     random_organisers=4,
     selection_candidates=2,
     selection_generations=2,

@@ -201,3 +201,17 @@ def test_the_new_field_at_its_default_leaves_a_spec_dump_and_its_study_digest_as
         _spec(obstacles_avoid="robots").model_dump(mode="json")["evaluation"]["obstacles_avoid"]
         == "robots"
     )
+
+
+def test_the_oracle_scores_the_same_episodes_alike_whatever_the_number_of_threads() -> None:
+    spec = _spec(steps=120, copies=2)
+    seeds = validation_seeds(3)
+    serial = oracle_episodes(spec, seeds, workers=1)
+    threaded = oracle_episodes(spec, seeds, workers=3)
+    np.testing.assert_array_equal(serial.validation.copy_fitness, threaded.validation.copy_fitness)
+    np.testing.assert_array_equal(serial.validation.termination, threaded.validation.termination)
+    assert [c.simulated.tolist() for c in serial.costs] == [
+        c.simulated.tolist() for c in threaded.costs
+    ]
+    with pytest.raises(ValueError, match="workers"):
+        oracle_episodes(spec, seeds, workers=0)

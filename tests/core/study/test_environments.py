@@ -9,7 +9,10 @@ import numpy as np
 
 from core import rng
 from core.study import environments as env
+from core.study.budgets import budget_for
 from core.study.plan import BUDGETS, study_plan
+from core.study.runs import every_run
+from core.study.validation import validation_environments
 from core.study.validation import validation_seeds as first_edition_validation_seeds
 
 
@@ -69,3 +72,42 @@ def test_the_broad_validation_shares_no_episode_with_any_earlier_editions_valida
     broad = env.broad_validation_seeds(1000)
     assert not earlier & set(broad)
     assert broad[:50] == env.stream_seeds("broad_validation", 50)
+
+
+def test_the_third_editions_streams_never_collide_over_its_full_budget() -> None:
+    # Every run of the full third edition (basic, generality, scaling, seeded, GA and CMA-ES),
+    # each over its own generations, against tuning, selection, the earlier validation and
+    # the broader validation it reports on (and the oracle's, deaths' and baselines' episodes
+    # are prefixes of these).
+    budget = budget_for("full", 3)
+    runs = every_run(budget, None, None)
+    study = [r for r in runs if r.group != "tuning"]
+    tuning_runs = [r for r in runs if r.group == "tuning"]
+    assert max(r.seed for r in study) <= env.MAX_RUN_SEED < min(r.seed for r in tuning_runs)
+    training: set[int] = set()
+    for seed in {r.seed for r in runs}:
+        generations = max(r.spec.ga.generations for r in runs if r.seed == seed)
+        training |= set(env.training_seeds(seed, generations))
+    episodes = max(budget.validation_episodes, budget.deaths_episodes, budget.oracle_episodes)
+    streams = {
+        "training": training,
+        "tuning": set(env.tuning_seeds(1000)),
+        "selection": set(env.selection_seeds(1000)),
+        "validation": set(env.validation_seeds(1000)),
+        "broad validation": set(env.broad_validation_seeds(1000)),
+    }
+    for (name_a, a), (name_b, b) in itertools.combinations(streams.items(), 2):
+        assert not a & b, f"{name_a} and {name_b} share an environment"
+    assert episodes <= 1000 and len(streams["broad validation"]) == 1000
+
+
+def test_the_third_edition_reports_every_validation_on_the_broader_validation() -> None:
+    third = validation_environments(3, 50)
+    assert third.broad and third.seeds == env.broad_validation_seeds(50)
+    spec = study_plan(budget_for("full", 3))[0].spec
+    assert spec.evaluation.start_poses != "drawn"
+    assert third.spec(spec).evaluation.start_poses == "drawn"
+    assert third.describe()["stream"] == "broad_validation"
+    earlier = validation_environments(2, 20)  # the first and second editions: unchanged
+    assert not earlier.broad and earlier.seeds == env.validation_seeds(20)
+    assert earlier.spec(spec) is spec

@@ -1,0 +1,210 @@
+"""The report's headroom section, Results paragraph and Conclusion sentence, from data.json's
+`oracle` alone (server/study/oracle.py): each comparison with its test and Holm p, each share
+of the headroom with its bootstrap interval, and the reference named for what it is."""
+
+from __future__ import annotations
+
+from typing import Any
+
+from core.study.statistics import ALPHA
+from server.study.markdown import num, pct, table
+from server.study.verdicts import p_text
+
+NONE = "no detectable difference"
+CAVEAT = (
+    "The oracle is a greedy look-ahead, not a proof of a bound: it knows the obstacles' "
+    "future and every {every} steps runs the first behaviour of the best plan of at most one "
+    "switch over {horizon} s, so a longer horizon with a richer plan class, or a search over "
+    "switching sequences, can only raise it; every share of the headroom below is relative "
+    "to this reference."
+)
+
+
+def _caveat(o: dict[str, Any]) -> str:
+    s = o["settings"]
+    return CAVEAT.format(every=s["every"], horizon=num(s["horizon_s"], 1))
+
+
+def _interval(estimate: float | None, low: float | None, high: float | None) -> str:
+    if estimate is None:
+        return "-"
+    if low is None or high is None:
+        return pct(estimate)
+    return f"{pct(estimate)} [{pct(low)}, {pct(high)}]"
+
+
+def _closed(gap: dict[str, Any]) -> str:
+    return _interval(gap["closed"], gap["low"], gap["high"])
+
+
+def _half_p(gap: dict[str, Any]) -> str:
+    if gap.get("p_at_least_half") is None:
+        return "-"
+    return f"{p_text(gap['p_at_least_half'])}, Holm {p_text(gap['p_at_least_half_holm'])}"
+
+
+def _test(c: dict[str, Any]) -> str:
+    return (
+        f"paired bootstrap over {c['seeds']} seeds x {c['episodes']} episodes: "
+        f"{num(c['estimate'])} m [{num(c['low'])}, {num(c['high'])}], "
+        f"{p_text(c['p_two_sided'])}, Holm {p_text(c['p_holm'])}"
+    )
+
+
+def _clause(c: dict[str, Any], a: str, b: str) -> str:
+    if c["seeds"] >= 2 and c["p_holm"] < ALPHA:
+        word = "higher" if c["estimate"] > 0 else "lower"
+        return f"{a} score {word} than {b} ({_test(c)})"
+    return f"{NONE} between {a} and {b} ({_test(c)})"
+
+
+def oracle_section(data: dict[str, Any]) -> str:
+    o = data.get("oracle")
+    if not o:
+        return ""
+    rows, tests = [], []
+    for arm in o["arms"].values():
+        g = arm["gap"]
+        rows.append(
+            [
+                arm["label"],
+                num(arm["oracle"]["measure_i"]),
+                num(arm["evolved"]["measure_i"]),
+                num(arm["hand_coded"]["measure_i"]),
+                f"{num(g['headroom_m'])} [{num(g['headroom_low'])}, {num(g['headroom_high'])}]",
+                _closed(g),
+                _half_p(g),
+                f"{pct(arm['oracle']['survival'])} / {pct(arm['evolved']['survival'])} / "
+                f"{pct(arm['hand_coded']['survival'])}",
+            ]
+        )
+        for c in arm["comparisons"]:
+            tests.append(
+                [
+                    arm["label"],
+                    c["difference"],
+                    f"{num(c['estimate'])} [{num(c['low'])}, {num(c['high'])}]",
+                    p_text(c["p_two_sided"]),
+                    p_text(c["p_holm"]),
+                ]
+            )
+    borrowed = [a["label"] for a in o["arms"].values() if not a["own_runs"]]
+    note = (
+        " In "
+        + " and ".join(borrowed)
+        + " the evolved organisers are the quartet's (basic/I), which did not evolve there."
+        if borrowed
+        else ""
+    )
+    return "\n".join(
+        [
+            "## The headroom: oracle, evolved and hand-coded organisers\n",
+            f"Each arm's oracle, evolved organisers and re-tuned hand-coded organiser on the same "
+            f"{o['episodes']} broader-validation episodes (measure I, start poses drawn per "
+            "episode). Closed: the share of the headroom (oracle - hand-coded) the evolved "
+            "organisers close, "
+            f"with its 95 % interval (crossed bootstrap over seeds and episodes); the last test "
+            f"is one-sided, that it is at least {pct(o['half'])}, Holm across the arms."
+            + note
+            + " "
+            + _caveat(o)
+            + "\n",
+            "![headroom](figures/headroom.png)\n",
+            table(
+                [
+                    "arm",
+                    "oracle (m)",
+                    "evolved (m)",
+                    "re-tuned (m)",
+                    "headroom (m)",
+                    "closed",
+                    f"at least {pct(o['half'])}",
+                    "survival: oracle / evolved / re-tuned",
+                ],
+                rows,
+            ),
+            "",
+            "The comparisons (paired bootstrap over seeds and episodes, two-sided; Holm across "
+            "the table):\n",
+            table(["arm", "difference", "estimate (m)", "p", "Holm p"], tests),
+            "",
+        ]
+    )
+
+
+def _arm_sentence(arm: dict[str, Any]) -> str:
+    g = arm["gap"]
+    to_hand, to_oracle = arm["comparisons"]
+    head = (
+        f"In {arm['label']} the oracle travels {num(arm['oracle']['measure_i'])} m, the evolved "
+        f"organisers {num(arm['evolved']['measure_i'])} m and the re-tuned hand-coded organiser "
+        f"{num(arm['hand_coded']['measure_i'])} m"
+    )
+    if g["closed"] is None:
+        share = "; the oracle does not score above the hand-coded organiser here, so there is "
+        share += "no headroom to close"
+    else:
+        share = (
+            f"; the evolved organisers close {_closed(g)} of the "
+            f"{num(g['headroom_m'])} m headroom (at least half: {_half_p(g)})"
+        )
+    return (
+        head
+        + share
+        + "; "
+        + _clause(to_hand, "the evolved organisers", "the hand-coded organiser")
+        + "; "
+        + _clause(to_oracle, "they", "the oracle")
+        + "."
+    )
+
+
+def oracle_results(data: dict[str, Any]) -> str:
+    """The Results paragraph on the headroom ('' without `oracle`)."""
+    o = data.get("oracle")
+    if not o:
+        return ""
+    return (
+        "**Headroom.** " + " ".join(_arm_sentence(a) for a in o["arms"].values()) + " " + _caveat(o)
+    )
+
+
+def _half_decided(gap: dict[str, Any]) -> bool:
+    p = gap.get("p_at_least_half_holm")
+    return p is not None and p < ALPHA
+
+
+def oracle_conclusion(data: dict[str, Any]) -> str:
+    """The Conclusion's sentences on the headroom ('' without `oracle`)."""
+    o = data.get("oracle")
+    if not o:
+        return ""
+    arms = list(o["arms"].values())
+    shares = "; ".join(f"{a['label']} {_closed(a['gap'])}" for a in arms)
+    half = [a["label"] for a in arms if _half_decided(a["gap"])]
+    text = (
+        "Of the headroom to the oracle (a greedy look-ahead, not a bound), the evolved "
+        f"organisers close {shares} (crossed bootstrap intervals). "
+    )
+    if half:
+        text += (
+            f"They close at least half of it in {len(half)} of {len(arms)} arms ("
+            + ", ".join(half)
+            + f"; one-sided bootstrap, Holm p < {ALPHA:g})."
+        )
+    else:
+        text += (
+            f"In none of the {len(arms)} arms do they close at least half of it with Holm p < "
+            f"{ALPHA:g} (one-sided bootstrap)."
+        )
+    measured = [a for a in arms if a["gap"]["closed"] is not None]
+    if len(measured) >= 2:
+        most = max(measured, key=lambda a: a["gap"]["closed"])
+        least = min(measured, key=lambda a: a["gap"]["closed"])
+        text += (
+            f" Where the gap lies: the share closed is largest in {most['label']} "
+            f"({pct(most['gap']['closed'])}, {num(most['gap']['remaining_m'])} m left to the "
+            f"oracle) and smallest in {least['label']} ({pct(least['gap']['closed'])}, "
+            f"{num(least['gap']['remaining_m'])} m left)."
+        )
+    return text
