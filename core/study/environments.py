@@ -49,6 +49,21 @@ STREAM_TAGS: dict[Stream, int] = {
 #: Entropy of the tuning, selection and validation streams (and the random baseline); it is
 #: never a study run's seed.
 STUDY_SEED = 2004
+#: The streams as data.json describes them (second edition; the third's below).
+STREAMS_NOTE = {
+    "training": "each run's per-generation environments: SeedSequence(spec seed, (GEN, g))",
+    "tuning": "SeedSequence(2004, (TUN, k)): the tuning study and the hand-coded re-tune",
+    "selection": "SeedSequence(2004, (SEL, k)): which organiser each run reports",
+    "validation": "SeedSequence(2004, (VAL, k)): every reported number",
+}
+#: The third edition reports every number on the broader validation instead.
+THIRD_STREAMS_NOTE = STREAMS_NOTE | {
+    "validation": "SeedSequence(2004, (VAL, k)): the earlier editions' reported numbers, "
+    "not used by this one",
+    "broad_validation": "SeedSequence(2004, (VBR, k)), start poses drawn per episode: every "
+    "reported number (validation, baselines, deaths, oracle)",
+}
+
 #: Spec seeds of the study's runs lie below this; those of the tuning study's GA runs above.
 MAX_RUN_SEED = 9_999
 TUNING_RUN_SEED_BASE = 10_000

@@ -28,7 +28,7 @@ from core.study.baselines import (
     hand_coded_chromosome,
     random_chromosomes,
 )
-from core.study.environments import STUDY_SEED
+from core.study.environments import STREAMS_NOTE, STUDY_SEED, THIRD_STREAMS_NOTE
 from core.study.plan import (
     FAMILIES,
     QUARTET,
@@ -331,21 +331,6 @@ def _second_edition(
             inputs.seeding_supported,
         ),
     }
-
-
-STREAMS_NOTE = {
-    "training": "each run's per-generation environments: SeedSequence(spec seed, (GEN, g))",
-    "tuning": "SeedSequence(2004, (TUN, k)): the tuning study and the hand-coded re-tune",
-    "selection": "SeedSequence(2004, (SEL, k)): which organiser each run reports",
-    "validation": "SeedSequence(2004, (VAL, k)): every reported number",
-}
-#: The third edition reports every number on the broader validation instead.
-THIRD_STREAMS_NOTE = STREAMS_NOTE | {
-    "validation": "SeedSequence(2004, (VAL, k)): the earlier editions' reported numbers, "
-    "not used by this one",
-    "broad_validation": "SeedSequence(2004, (VBR, k)), start poses drawn per episode: every "
-    "reported number (validation, baselines, deaths, oracle)",
-}
 
 
 def _random_baseline(

@@ -6,6 +6,7 @@ from __future__ import annotations
 import json
 from pathlib import Path
 
+import numpy as np
 import pytest
 
 from core.study import budgets
@@ -92,3 +93,48 @@ def test_third_edition_report_renders_from_its_data_with_its_figures(third: Path
     assert "plateau" not in conclusion
     for name in THIRD_FIGURE_NAMES:
         assert (third / "figures" / name).stat().st_size > 10_000
+
+
+def test_third_edition_measures_the_headroom_to_the_oracle_in_every_arm(third: Path) -> None:
+    data = json.loads((third / DATA).read_text())
+    oracle = data["oracle"]
+    n = TINY_THIRD.oracle_episodes
+    assert oracle["episodes"] == n and "not a proof of a bound" in oracle["reference"]
+    assert set(oracle["arms"]) == {"quartet", "1112", "no_moving_obstacles", "avoiding_obstacles"}
+    for arm in oracle["arms"].values():
+        o = np.asarray(arm["oracle"]["episodes"])
+        e = np.asarray(arm["evolved"]["episodes"])
+        h = np.asarray(arm["hand_coded"]["episodes"])
+        assert o.shape == h.shape == (n,) and e.shape[1] == n
+        gap = arm["gap"]
+        assert gap["headroom_m"] == pytest.approx(o.mean() - h.mean())
+        if gap["closed"] is not None:
+            assert gap["closed"] == pytest.approx((e.mean() - h.mean()) / (o.mean() - h.mean()))
+        for c in arm["comparisons"]:
+            assert c["p_holm"] >= c["p_two_sided"]
+    # The oracle's episodes are the first of the broader validation every number uses: the
+    # quartet's and 1112's evolved and hand-coded organisers score there as in `configs`.
+    for arm, config in (("quartet", "basic/I"), ("1112", "generality/1112")):
+        row = oracle["arms"][arm]
+        validated = np.asarray(data["configs"][config]["validation_i_episodes"])[:, :n]
+        np.testing.assert_allclose(row["evolved"]["episodes"], validated)
+        np.testing.assert_allclose(
+            row["hand_coded"]["episodes"], data["configs"][config]["hand_coded_i_episodes"][:n]
+        )
+    assert data["validation"]["stream"] == "broad_validation"
+    deaths = data["deaths"]["arenas"]["default"]["measure_i"]["evolved"]
+    k = TINY_THIRD.deaths_episodes
+    basic = np.asarray(data["configs"]["basic/I"]["validation_i_episodes"])[:, :k]
+    assert list(deaths.values()) == pytest.approx(list(basic.mean(axis=1)))
+    assert data["pending_steps"] == []
+
+
+def test_third_edition_results_are_its_own_and_name_the_oracle_for_what_it_is(third: Path) -> None:
+    text = (third / REPORT).read_text()
+    results = text.split("## Results")[1].split("## Conclusion")[0]
+    assert "**Headroom.**" in results and "not a proof of a bound" in results
+    for second_edition in ("**Measure I against measure II.**", "**Scaling.**", "tuning study"):
+        assert second_edition not in results
+    assert "## The headroom" in text and "figures/headroom.png" in text
+    conclusion = text.split("## Conclusion")[1]
+    assert "of the headroom to the oracle" in conclusion.lower()
