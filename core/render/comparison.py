@@ -85,11 +85,16 @@ def render_headroom(
     for k, (oracle, evolved, hand, note) in enumerate(arms.values()):
         ax.fill_between([k - 0.35, k + 0.35], hand, oracle, color="C2", alpha=0.15, lw=0)
         ax.hlines(
-            oracle, k - 0.35, k + 0.35, color="C2", lw=2.0, label="oracle" if k == 0 else None
+            oracle,
+            k - 0.35,
+            k + 0.35,
+            color="C2",
+            lw=2.0,
+            label="oracle" if k == 0 else "_nolegend_",
         )
         ax.hlines(
             hand, k - 0.35, k + 0.35, color="C3", lw=2.0, ls="--",
-            label="re-tuned hand-coded" if k == 0 else None,
+            label="re-tuned hand-coded" if k == 0 else "_nolegend_",
         )  # fmt: skip
         values = np.asarray(evolved, dtype=np.float64)
         if values.size:
@@ -97,7 +102,7 @@ def render_headroom(
             ax.plot(xs, values, "o", color="C0", ms=4, alpha=0.6)
             ax.hlines(
                 values.mean(), k - 0.2, k + 0.2, color="C0", lw=2.5,
-                label="evolved (dots: seeds; bar: mean)" if k == 0 else None,
+                label="evolved (dots: seeds; bar: mean)" if k == 0 else "_nolegend_",
             )  # fmt: skip
         ax.annotate(note, (k, max(oracle, hand)), xytext=(0, 6), textcoords="offset points",
                     ha="center", fontsize=8)  # fmt: skip

@@ -12,6 +12,13 @@ from core.study.plan import StudyRun
 
 #: Measured throughput of the rollout kernel (robot-steps per second on one core).
 ROBOT_STEPS_PER_CORE_S = 1.8e6
+#: The oracle's headroom arms (server/study/oracle.py): quartet, 1112, no moving obstacles,
+#: avoiding obstacles; all but 1112 validate the basic runs' organisers.
+ORACLE_ARMS = 4
+#: Look-ahead robot-steps per executed step of the oracle at its defaults (horizon 0.5 s,
+#: a decision every 5 steps): 270-275 measured on the quartet (docs/MODEL.md sect. 13). They
+#: run at about 1.1e6 per CPU second, the rate above's order, so they are counted as such.
+ORACLE_LOOK_AHEAD_PER_STEP = 280
 
 
 def _evaluations(run: StudyRun, organisers: int, episodes: int) -> int:
@@ -85,6 +92,20 @@ def study_cost(
         parts["search_comparison_scoring"] = sum(
             _evaluations(r, checkpoints, c.selection_episodes) for r in comparison_runs
         ) + (_evaluations(runs[0], 1, c.selection_episodes) if runs else 0)
+    if budget.oracle_episodes and runs:  # third edition: the headroom to the oracle
+        ev = runs[0].spec.evaluation
+        executed = ORACLE_ARMS * budget.oracle_episodes * ev.copies * ev.steps
+        organisers = (ORACLE_ARMS - 1) * (len(budget.basic_seeds) + 1) + (
+            len(budget.generality_seeds) + 1
+        )
+        parts["oracle_look_ahead"] = executed * ORACLE_LOOK_AHEAD_PER_STEP
+        parts["oracle_validation"] = executed + _evaluations(
+            runs[0], organisers, budget.oracle_episodes
+        )
+    if budget.deaths_episodes and runs:  # third edition: basic/I traced, in two arenas
+        parts["deaths"] = 2 * _evaluations(
+            runs[0], len(budget.basic_seeds) + 1, budget.deaths_episodes
+        )
     total = sum(parts.values())
     return {
         "robot_steps": parts,

@@ -21,6 +21,7 @@ from core.render.timeline import busiest_window, render_timeline
 from core.sim.world import N_FRONT_SENSORS
 from core.study.plan import combination_code
 from server.study.numbers import StudyNumbers
+from server.study.oracle_text import ordered_arms
 from server.study.significance import per_seed
 
 MEASURE_I_PANEL = "trained with measure I (sum over copies)"
@@ -102,7 +103,7 @@ def third_figures(data: dict[str, Any], statistics: dict[str, Any]) -> dict[str,
                     arm["hand_coded"]["measure_i"],
                     _closed_note(arm["gap"]),
                 )
-                for arm in oracle["arms"].values()
+                for arm in ordered_arms(oracle)
             },
             ylabel=f"measure I on {oracle['episodes']} broader-validation episodes (m)",
             title="Headroom to the oracle (a greedy look-ahead, not a bound): the share of it "

@@ -8,6 +8,7 @@ from typing import Any
 
 from core.study.statistics import ALPHA
 from server.study.markdown import num, pct, table
+from server.study.oracle import ARMS
 from server.study.verdicts import p_text
 
 NONE = "no detectable difference"
@@ -18,6 +19,12 @@ CAVEAT = (
     "switching sequences, can only raise it; every share of the headroom below is relative "
     "to this reference."
 )
+
+
+def ordered_arms(o: dict[str, Any]) -> list[dict[str, Any]]:
+    """The arms in the study's order (data.json sorts its keys)."""
+    known = [a.name for a in ARMS if a.name in o["arms"]]
+    return [o["arms"][k] for k in known + sorted(set(o["arms"]) - set(known))]
 
 
 def _caveat(o: dict[str, Any]) -> str:
@@ -63,7 +70,7 @@ def oracle_section(data: dict[str, Any]) -> str:
     if not o:
         return ""
     rows, tests = [], []
-    for arm in o["arms"].values():
+    for arm in ordered_arms(o):
         g = arm["gap"]
         rows.append(
             [
@@ -88,7 +95,7 @@ def oracle_section(data: dict[str, Any]) -> str:
                     p_text(c["p_holm"]),
                 ]
             )
-    borrowed = [a["label"] for a in o["arms"].values() if not a["own_runs"]]
+    borrowed = [a["label"] for a in ordered_arms(o) if not a["own_runs"]]
     note = (
         " In "
         + " and ".join(borrowed)
@@ -144,9 +151,10 @@ def _arm_sentence(arm: dict[str, Any]) -> str:
         share = "; the oracle does not score above the hand-coded organiser here, so there is "
         share += "no headroom to close"
     else:
+        below = "; negative: below the hand-coded organiser" if g["closed"] < 0 else ""
         share = (
             f"; the evolved organisers close {_closed(g)} of the "
-            f"{num(g['headroom_m'])} m headroom (at least half: {_half_p(g)})"
+            f"{num(g['headroom_m'])} m headroom (at least half: {_half_p(g)}{below})"
         )
     return (
         head
@@ -164,9 +172,8 @@ def oracle_results(data: dict[str, Any]) -> str:
     o = data.get("oracle")
     if not o:
         return ""
-    return (
-        "**Headroom.** " + " ".join(_arm_sentence(a) for a in o["arms"].values()) + " " + _caveat(o)
-    )
+    sentences = " ".join(_arm_sentence(a) for a in ordered_arms(o))
+    return "**Headroom.** " + sentences + " " + _caveat(o).replace(" below ", " here ")
 
 
 def _half_decided(gap: dict[str, Any]) -> bool:
@@ -179,12 +186,12 @@ def oracle_conclusion(data: dict[str, Any]) -> str:
     o = data.get("oracle")
     if not o:
         return ""
-    arms = list(o["arms"].values())
-    shares = "; ".join(f"{a['label']} {_closed(a['gap'])}" for a in arms)
+    arms = ordered_arms(o)
+    shares = "; ".join(f"in {a['label']} {_closed(a['gap'])}" for a in arms)
     half = [a["label"] for a in arms if _half_decided(a["gap"])]
     text = (
         "Of the headroom to the oracle (a greedy look-ahead, not a bound), the evolved "
-        f"organisers close {shares} (crossed bootstrap intervals). "
+        f"organisers close: {shares} (crossed bootstrap intervals). "
     )
     if half:
         text += (

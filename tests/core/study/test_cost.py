@@ -43,3 +43,20 @@ def test_third_edition_cost_counts_the_family_search_per_combination() -> None:
     assert cost["robot_steps"]["baseline_tuning"] == 0
     second = budget_for("full", 2)
     assert "baseline_search" not in study_cost(second, study_plan(second))["robot_steps"]
+
+
+def test_third_edition_cost_counts_the_oracle_and_deaths_and_earlier_editions_have_neither() -> None:
+    from core.study.cost import ORACLE_ARMS, ORACLE_LOOK_AHEAD_PER_STEP
+
+    budget = budget_for("full", 3)
+    parts = study_cost(budget, study_plan(budget))["robot_steps"]
+    executed = ORACLE_ARMS * budget.oracle_episodes * 5 * 2000  # 4 arms x 50 x N_e x T
+    assert parts["oracle_look_ahead"] == executed * ORACLE_LOOK_AHEAD_PER_STEP
+    assert parts["oracle_validation"] > executed
+    assert parts["deaths"] == 2 * (len(budget.basic_seeds) + 1) * 50 * 5 * 2000
+    # the oracle is about 1 % of the main runs' evolution alone
+    assert parts["oracle_look_ahead"] < 0.02 * parts["evolution"]
+    for edition in (1, 2):
+        earlier = budget_for("full", edition)
+        others = study_cost(earlier, study_plan(earlier))["robot_steps"]
+        assert not {"oracle_look_ahead", "oracle_validation", "deaths"} & set(others)
