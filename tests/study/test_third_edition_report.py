@@ -29,8 +29,11 @@ def test_third_edition_reduced_report_regenerates_with_every_key_of_issue_23(
     )
     data = json.loads((COMMITTED / DATA).read_text())
     assert data["edition"] == 3
-    for key in ("baselines", "search_comparison", "headline", "generality_tests"):
+    for key in ("baselines", "search_comparison", "headline", "generality_tests", "oracle"):
         assert data[key], key
+    assert data["deaths"]["episodes"] == 12 and data["pending_steps"] == []
+    assert data["validation"]["stream"] == "broad_validation"
+    assert data["oracle"]["episodes"] == 4  # reduced; full has 50
     assert len(data["budget"]["generality_seeds"]) == 3  # reduced; full has 10
     assert data["budget"]["validation_episodes"] == 12  # reduced; full has 50
     for figure in (*FIGURE_NAMES, *THIRD_FIGURE_NAMES):

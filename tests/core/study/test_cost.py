@@ -45,7 +45,7 @@ def test_third_edition_cost_counts_the_family_search_per_combination() -> None:
     assert "baseline_search" not in study_cost(second, study_plan(second))["robot_steps"]
 
 
-def test_third_edition_cost_counts_the_oracle_and_deaths_and_earlier_editions_have_neither() -> None:
+def test_third_edition_cost_counts_the_oracle_and_deaths_the_earlier_editions_neither() -> None:
     from core.study.cost import ORACLE_ARMS, ORACLE_LOOK_AHEAD_PER_STEP
 
     budget = budget_for("full", 3)
