@@ -77,28 +77,42 @@ class ResultBatch(Sequence[EvaluationRecord]):
     def stored(self) -> list[StoredResult]:
         """Each individual as the storage keeps it (`result_params` of the records)."""
         n, copies = self.copy_fitness.shape
+        if n == 0:
+            return []
         raw = np.ascontiguousarray(self.copy_fitness, dtype=_F8).tobytes()
         width = 8 * copies
-        names = [json.dumps(name) for name in self.reasons]
+        names = np.array([json.dumps(name) for name in self.reasons], dtype=object)
         order = sorted(range(len(self.behaviours)), key=lambda k: self.behaviours[k])
-        keys = [json.dumps(self.behaviours[k]) + ":" for k in order]
-        shares = self.behaviour_share[:, order].tolist()
+        keys = [json.dumps(self.behaviours[k]).replace("%", "%%") for k in order]
+        # Both texts of every individual in one formatting: per individual, no Python but
+        # the StoredResult. %r of a float is its repr, as canonical JSON writes it.
+        template = (
+            '{"reason":['
+            + ",".join(["%s"] * copies)
+            + '],"step":['
+            + ",".join(["%d"] * copies)
+            + "]}\n{"
+            + ",".join([k + ":%r" for k in keys])
+            + "}"
+        )
+        values = np.concatenate(
+            (
+                names[self.termination],
+                self.termination_step.astype(object),
+                self.behaviour_share[:, order].astype(np.float64).astype(object),
+            ),
+            axis=1,
+        )
+        lines = ("\n".join([template] * n) % tuple(values.ravel().tolist())).split("\n")
         fitness = self.fitness.tolist()
-        codes = self.termination.tolist()
-        steps = self.termination_step.tolist()
+        first = self.first_index
         return [
             StoredResult(
-                index=self.first_index + i,
-                fitness=fitness[i],
-                copy_fitness=raw[i * width : (i + 1) * width],
-                termination='{"reason":['
-                + ",".join([names[c] for c in codes[i]])
-                + '],"step":['
-                + ",".join(map(str, steps[i]))
-                + "]}",
-                behaviour_share="{"
-                + ",".join([k + repr(v) for k, v in zip(keys, shares[i], strict=True)])
-                + "}",
+                first + i,
+                fitness[i],
+                raw[i * width : (i + 1) * width],
+                lines[2 * i],
+                lines[2 * i + 1],
             )
             for i in range(n)
         ]

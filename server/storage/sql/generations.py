@@ -8,6 +8,7 @@ from contextlib import contextmanager
 from dataclasses import dataclass
 from typing import Any
 
+import numpy as np
 import numpy.typing as npt
 from sqlalchemy import Connection, Table, bindparam, func, select, update
 
@@ -50,6 +51,7 @@ from server.storage.sql._base import (
 )
 from server.storage.sql.individuals import (
     OF_GENERATION,
+    STORE_EVALUATED,
     IndividualsMixin,
     evaluated_mask,
     no_results,
@@ -90,6 +92,7 @@ _COMPLETE_GENERATION = (
         **{name: bindparam(f"b_{name}") for name in QUANTILE_COLUMNS},
     )
 )
+_COMPLETE_GENERATION_WITH_BITS = _COMPLETE_GENERATION.values(evaluated=bindparam("b_evaluated"))
 _ADVANCE_EXPERIMENT = (
     update(_EXPERIMENTS)
     .where(_EXPERIMENTS.c.id == bindparam("b_experiment_id"))
@@ -363,14 +366,27 @@ class GenerationsMixin(IndividualsMixin):
                     f"experiment {experiment_id!r} is {experiment.status}, not running: "
                     "no generation of it starts now"
                 )
-            stored = self._store_batches(connection, key, batches, count=False) if batches else []
+            # The generation is read (locked) once: its results are stored against its bits,
+            # which its completion's update then writes.
+            row = connection.execute(_LOCK_GENERATION_TO_COMPLETE, key).first()
+            if row is None:
+                raise NotFound("generation", f"{experiment_id}/{generation}")
+            evaluated = evaluated_mask(row.evaluated, row.size)
+            stored = (
+                self._store_batches(
+                    connection, key, batches, count=False, locked=(row.size, evaluated)
+                )
+                if batches
+                else []
+            )
             for (params, _), count in zip(batches, stored, strict=True):
                 if count != len(params):
                     raise Conflict(
                         f"a result of generation {generation} of experiment {experiment_id!r} "
                         "was stored already; store them with record_results"
                     )
-            self._complete(connection, experiment, key, completion)
+            bits = np.packbits(evaluated).tobytes() if any(stored) else None
+            self._complete(connection, experiment, key, completion, row=row, bits=bits)
             if connection.execute(_SELECT_GENERATION, next_key).first() is not None:
                 return None
             current_generation = max(experiment.current_generation, generation + 1)
@@ -386,16 +402,27 @@ class GenerationsMixin(IndividualsMixin):
         experiment: Any,
         key: dict[str, Any],
         completion: _Completion,
+        *,
+        row: Any = None,
+        bits: bytes | None = None,
     ) -> GenerationRecord:
-        """Complete the generation under the experiment's lock (nothing if it already is)."""
+        """Complete the generation under the experiment's lock (nothing if it already is).
+
+        ``row``: the generation as read, locked, in this transaction (else read here);
+        ``bits``: its ``evaluated`` bits since results were stored in this transaction
+        without writing them, written with the completion."""
         experiment_id, generation = key["b_experiment_id"], key["b_generation"]
-        row = connection.execute(_LOCK_GENERATION_TO_COMPLETE, key).first()
+        if row is None:
+            row = connection.execute(_LOCK_GENERATION_TO_COMPLETE, key).first()
         if row is None:
             raise NotFound("generation", f"{experiment_id}/{generation}")
         stored = codec.generation_record(row._mapping)
         if stored.status == GenerationStatus.COMPLETE:
+            if bits is not None:
+                connection.execute(STORE_EVALUATED, {**key, "b_evaluated": bits})
             return stored
-        missing = stored.size - int(evaluated_mask(row.evaluated, stored.size).sum())
+        evaluated = row.evaluated if bits is None else bits
+        missing = stored.size - int(evaluated_mask(evaluated, stored.size).sum())
         if missing:
             raise IncompleteGeneration(experiment_id, generation, missing)
         stats, best = completion.stats, completion.best
@@ -412,7 +439,10 @@ class GenerationsMixin(IndividualsMixin):
             "b_wall_s": wall_s,
             **{f"b_{k}": v for k, v in codec.quantile_columns(stats.quantiles).items()},
         }
-        connection.execute(_COMPLETE_GENERATION, {**key, **done})
+        if bits is None:
+            connection.execute(_COMPLETE_GENERATION, {**key, **done})
+        else:
+            connection.execute(_COMPLETE_GENERATION_WITH_BITS, {**key, **done, "b_evaluated": bits})
         advanced = {
             "b_experiment_id": experiment_id,
             "b_ga_state": completion.ga_state_json,

@@ -42,10 +42,10 @@ _LOCK_GENERATION = (
     select(_GENERATIONS.c.size, _GENERATIONS.c.evaluated).where(*OF_GENERATION).with_for_update()
 )
 _GENERATION_SIZE = select(_GENERATIONS.c.size).where(*OF_GENERATION)
-_STORE_EVALUATED = (
+STORE_EVALUATED = (
     update(_GENERATIONS).where(*OF_GENERATION).values(evaluated=bindparam("b_evaluated"))
 )
-_STORE_EVALUATED_AND_COUNT = _STORE_EVALUATED.values(
+_STORE_EVALUATED_AND_COUNT = STORE_EVALUATED.values(
     evaluations=_GENERATIONS.c.evaluations + bindparam("b_stored")
 )
 _CHUNKS_OF_GENERATION = (
@@ -188,21 +188,29 @@ class IndividualsMixin(SqlBase):
         batches: Sequence[tuple[list[StoredResult], str | None]],
         *,
         count: bool = True,
+        locked: tuple[int, np.ndarray] | None = None,
     ) -> list[int]:
         """`_store_results` for several batches of one generation, in order, as if one after
         the other, in one round of statements (one lock, one insert of their chunks, one
         update of the bits, one read of the open tasks, one update per worker that finished
-        some); how many of each were stored."""
-        row = connection.execute(_LOCK_GENERATION, key).first()
-        if row is None:
-            raise NotFound("generation", f"{key['b_experiment_id']}/{key['b_generation']}")
-        evaluated = evaluated_mask(row.evaluated, row.size)
+        some); how many of each were stored.
+
+        ``locked``: the generation's size and ``evaluated`` bits as the caller read them,
+        locked, in this transaction; the bits are then set in that array, not written: the
+        caller writes them (the generation's completion sets them in its own update)."""
+        if locked is None:
+            row = connection.execute(_LOCK_GENERATION, key).first()
+            if row is None:
+                raise NotFound("generation", f"{key['b_experiment_id']}/{key['b_generation']}")
+            size, evaluated = row.size, evaluated_mask(row.evaluated, row.size)
+        else:
+            size, evaluated = locked
         was = evaluated.copy()
         stored: list[int] = []
         chunks: list[dict[str, Any]] = []
         spans: list[tuple[list[int], str | None]] = []
         for params, worker in batches:
-            new = [p for p in params if p.index < row.size and not evaluated[p.index]]
+            new = [p for p in params if p.index < size and not evaluated[p.index]]
             stored.append(len(new))
             if not new:
                 continue
@@ -223,11 +231,12 @@ class IndividualsMixin(SqlBase):
         if not chunks:
             return stored
         connection.execute(_CHUNKS.insert(), chunks)
-        bits = {"b_evaluated": np.packbits(evaluated).tobytes()}
-        if count:
-            connection.execute(_STORE_EVALUATED_AND_COUNT, {**key, **bits, "b_stored": sum(stored)})
-        else:
-            connection.execute(_STORE_EVALUATED, {**key, **bits})
+        if locked is None:
+            bits = {**key, "b_evaluated": np.packbits(evaluated).tobytes()}
+            if count:
+                connection.execute(_STORE_EVALUATED_AND_COUNT, {**bits, "b_stored": sum(stored)})
+            else:
+                connection.execute(STORE_EVALUATED, bits)
         span = {
             "b_first": min(min(i) for i, _ in spans),
             "b_last": max(max(i) for i, _ in spans),
