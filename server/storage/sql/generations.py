@@ -387,7 +387,12 @@ class GenerationsMixin(IndividualsMixin):
                     )
             bits = np.packbits(evaluated).tobytes() if any(stored) else None
             self._complete(connection, experiment, key, completion, row=row, bits=bits)
-            if connection.execute(_SELECT_GENERATION, next_key).first() is not None:
+            # A generation is only ever started as the experiment's current one (a rollback
+            # deletes from its current one on): none after the current one exists.
+            if (
+                experiment.current_generation > generation
+                and connection.execute(_SELECT_GENERATION, next_key).first() is not None
+            ):
                 return None
             current_generation = max(experiment.current_generation, generation + 1)
             record = self._insert_generation(
