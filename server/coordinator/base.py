@@ -219,7 +219,6 @@ class CoordinatorBase:
     def _dispatch_of(self, job: EvaluationJob, spec: ExperimentSpec) -> Dispatch:
         """The job's task, its id and its deadline: the job's expected run time from now."""
         deadline = datetime.now(UTC) + timedelta(seconds=self._timeout_s(spec, job.n_chromosomes))
-        log.debug("dispatching %s until %s", job.job_id(), deadline.isoformat())
-        return Dispatch(
-            TaskKey(job.experiment_id, job.generation, job.batch), job.job_id(), deadline
-        )
+        job_id = job.job_id()
+        log.debug("dispatching %s until %s", job_id, deadline)
+        return Dispatch(TaskKey(job.experiment_id, job.generation, job.batch), job_id, deadline)

@@ -68,7 +68,7 @@ _TASKS_DONE_NO_WORKER = (
     .where(
         _TASKS.c.experiment_id == bindparam("b_experiment_id"),
         _TASKS.c.generation == bindparam("b_generation"),
-        _TASKS.c.batch.in_(bindparam("b_batches", expanding=True)),
+        _TASKS.c.batch == bindparam("b_batch"),
     )
     .values(state=TaskState.DONE.value)
 )
@@ -208,20 +208,24 @@ class IndividualsMixin(SqlBase):
         was = evaluated.copy()
         stored: list[int] = []
         chunks: list[dict[str, Any]] = []
-        spans: list[tuple[list[int], str | None]] = []
+        spans: list[tuple[np.ndarray, int, int, str | None]] = []
         for params, worker in batches:
-            new = [p for p in params if p.index < size and not evaluated[p.index]]
+            indices = np.fromiter((p.index for p in params), dtype=np.int64, count=len(params))
+            fresh = indices < size
+            fresh[fresh] = ~evaluated[indices[fresh]]
+            new = params if fresh.all() else [params[i] for i in np.flatnonzero(fresh).tolist()]
             stored.append(len(new))
             if not new:
                 continue
-            indices = [p.index for p in new]
+            indices = indices[fresh]
             evaluated[indices] = True
-            spans.append((indices, worker))
+            first, last = int(indices.min()), int(indices.max())
+            spans.append((indices, first, last, worker))
             chunks.append(
                 {
                     "experiment_id": key["b_experiment_id"],
                     "generation": key["b_generation"],
-                    "first_index": min(indices),
+                    "first_index": first,
                     "count": len(new),
                     "data": result_codec.encode(new),
                     "evaluated_at": self._now(),
@@ -237,18 +241,14 @@ class IndividualsMixin(SqlBase):
                 connection.execute(_STORE_EVALUATED_AND_COUNT, {**bits, "b_stored": sum(stored)})
             else:
                 connection.execute(STORE_EVALUATED, bits)
-        span = {
-            "b_first": min(min(i) for i, _ in spans),
-            "b_last": max(max(i) for i, _ in spans),
-        }
+        span = {"b_first": min(s[1] for s in spans), "b_last": max(s[2] for s in spans)}
         open_tasks = list(connection.execute(_OPEN_TASKS, {**key, **span}))
         # Which batch finished each task: the first, in order, after which it is complete.
         finished: dict[str | None, list[int]] = {}
         done: set[int] = set()
         so_far = was
-        for indices, worker in spans:
+        for indices, first, last, worker in spans:
             so_far[indices] = True
-            first, last = min(indices), max(indices)
             for task in open_tasks:
                 if (
                     task.batch not in done
@@ -259,9 +259,11 @@ class IndividualsMixin(SqlBase):
                     done.add(task.batch)
                     finished.setdefault(worker, []).append(task.batch)
         for worker, finished_batches in finished.items():
-            statement = _TASKS_DONE if worker else _TASKS_DONE_NO_WORKER
+            # One statement per task, of one compiled form (a list in IN would be compiled
+            # again for each length).
             connection.execute(
-                statement, {**key, "b_batches": finished_batches, "b_worker": worker}
+                _TASKS_DONE if worker else _TASKS_DONE_NO_WORKER,
+                [{**key, "b_batch": batch, "b_worker": worker} for batch in finished_batches],
             )
         return stored
 
