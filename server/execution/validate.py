@@ -11,6 +11,7 @@ from __future__ import annotations
 
 import json
 import math
+import threading
 from collections.abc import Mapping
 from dataclasses import dataclass
 from functools import lru_cache
@@ -49,12 +50,28 @@ class Expectation:
 
     @classmethod
     def of(cls, job: EvaluationJob) -> Expectation:
-        return _expectation(json.dumps(job.spec, sort_keys=True))
+        # A coordinator's jobs of one experiment share its spec dict: known by identity, it
+        # is not dumped to JSON again for each result (the entry holds the dict, so its id
+        # is not reused while cached).
+        spec = job.spec
+        known = _BY_IDENTITY.get(id(spec))
+        if known is not None and known[0] is spec:
+            return known[1]
+        expectation = _expectation(json.dumps(spec, sort_keys=True))
+        with _BY_IDENTITY_LOCK:
+            if len(_BY_IDENTITY) >= 32:
+                _BY_IDENTITY.pop(next(iter(_BY_IDENTITY)))
+            _BY_IDENTITY[id(spec)] = (spec, expectation)
+        return expectation
 
     def max_bytes(self, rows: int) -> int:
         """A generous bound on the JSON size of a valid result with ``rows`` individuals."""
         per_row = 512 + 128 * self.copies + 64 * len(self.behaviours)
         return 4096 + rows * per_row
+
+
+_BY_IDENTITY: dict[int, tuple[dict[str, Any], Expectation]] = {}
+_BY_IDENTITY_LOCK = threading.Lock()
 
 
 @lru_cache(maxsize=32)

@@ -9,10 +9,11 @@ from typing import Any
 
 import pytest
 
+from server.execution import validate
 from server.execution.batch import run_job
 from server.execution.errors import InvalidResult
 from server.execution.messages import BatchFailure, EvaluationJob
-from server.execution.validate import claimed_job_id, validate_result
+from server.execution.validate import Expectation, claimed_job_id, validate_result
 from tests.worker.support import chromosomes, list_form, make_job, tiny_spec
 
 Raw = dict[str, Any]
@@ -247,3 +248,22 @@ def test_claimed_job_id_names_the_job_a_result_answers(job: EvaluationJob, good:
     assert claimed_job_id(good) == job.job_id()
     assert claimed_job_id([good]) is None
     assert claimed_job_id({**good, "generation": "two"}) is None
+
+
+def test_jobs_sharing_a_spec_dict_share_its_expectation_and_another_spec_gets_its_own(
+    monkeypatch: pytest.MonkeyPatch,
+) -> None:
+    two, three = tiny_spec(), tiny_spec(copies=3)
+    first = make_job(two, chromosomes(two, 2))
+    sibling = make_job(two, chromosomes(two, 2)).model_copy(update={"spec": first.spec})
+    other = make_job(three, chromosomes(three, 2))
+    assert Expectation.of(first).copies == 2
+    derived: list[str] = []
+    original = validate._expectation
+    monkeypatch.setattr(
+        validate, "_expectation", lambda text: derived.append(text) or original(text)
+    )
+    assert Expectation.of(sibling).copies == 2
+    assert derived == []  # the same dict: its JSON not dumped and derived again
+    assert Expectation.of(other).copies == 3
+    assert len(derived) == 1
