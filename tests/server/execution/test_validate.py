@@ -260,9 +260,12 @@ def test_jobs_sharing_a_spec_dict_share_its_expectation_and_another_spec_gets_it
     assert Expectation.of(first).copies == 2
     derived: list[str] = []
     original = validate._expectation
-    monkeypatch.setattr(
-        validate, "_expectation", lambda text: derived.append(text) or original(text)
-    )
+
+    def counted(text: str) -> validate.Expectation:
+        derived.append(text)
+        return original(text)
+
+    monkeypatch.setattr(validate, "_expectation", counted)
     assert Expectation.of(sibling).copies == 2
     assert derived == []  # the same dict: its JSON not dumped and derived again
     assert Expectation.of(other).copies == 3
