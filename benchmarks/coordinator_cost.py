@@ -21,7 +21,9 @@ Figures: CPU and wall milliseconds per generation (best of `--repeats` runs), th
 state's (`steady_cpu_ms_per_generation`: from generation 5 on, once SQLAlchemy's statement
 cache and the rest are warm, as in a coordinator that has run a while), and per
 generation the storage calls by name with their time, and each call's median, 90th
-percentile and longest. Uses a temporary SQLite database unless
+percentile and longest, and the SQL statements sent (`statements_per_generation`, counted
+by SQLAlchemy's `before_cursor_execute`: an executemany is one; unlike the CPU figures it
+does not depend on the machine's load). Uses a temporary SQLite database unless
 `--database-url` is given (each repeat creates its own experiment there).
 
 `--verify` measures what verifying results costs (`server.coordinator.verify`: re-evaluating
@@ -55,7 +57,7 @@ from pathlib import Path
 from typing import Any
 
 import numpy as np
-from sqlalchemy import update
+from sqlalchemy import event, update
 
 REPO = Path(__file__).resolve().parents[1]
 sys.path.insert(0, str(REPO))
@@ -237,6 +239,7 @@ def main() -> int:
         "steady_from_generation": best["steady_from_generation"],
         "steady_cpu_ms_per_generation_all_runs": [r["steady_cpu_ms_per_generation"] for r in runs],
         "excluded_executor_cpu_ms_per_generation": best["executor_cpu_ms_per_generation"],
+        "statements_per_generation": best["statements_per_generation"],
         "storage_per_generation": best["storage_per_generation"],
     }
     if args.json:
@@ -343,6 +346,13 @@ def measure(
     )
     storage = TimedStorage.from_url(url)
     storage.durations = defaultdict(list)
+    statements = [0]  # SQL statements sent while timing: load-independent, unlike the CPU
+
+    @event.listens_for(storage.engine, "before_cursor_execute")
+    def _count(*_args: Any) -> None:
+        if storage.timing:
+            statements[0] += 1
+
     experiment = storage.create_experiment(spec.model_dump(mode="json"), spec.seed, spec.name)
     token = None
     if verify and identity_record is not None:
@@ -397,6 +407,7 @@ def measure(
         "steady_from_generation": warm_up,
         "executor_cpu_ms_per_generation": 1000 * executor.executor_cpu_s / generations,
         "wall_ms_per_generation": 1000 * wall / generations,
+        "statements_per_generation": statements[0] / generations,
         "storage_per_generation": {
             name: {
                 "calls": len(durations) / generations,
@@ -433,6 +444,7 @@ def print_report(figures: dict[str, Any]) -> None:
         f"{figures['steady_cpu_ms_per_generation']:.2f} ms CPU per generation; the made-up "
         f"workers' {figures['excluded_executor_cpu_ms_per_generation']:.2f} ms left out"
     )
+    print(f"  {figures['statements_per_generation']:.2f} SQL statements per generation")
     print("  storage per generation, and each call's p50 / p90 / max:")
     for name, row in figures["storage_per_generation"].items():
         print(

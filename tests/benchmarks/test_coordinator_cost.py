@@ -33,6 +33,7 @@ def test_the_coordinator_cost_benchmark_reports_one_boundary_write_per_generatio
     assert figures["steady_cpu_ms_per_generation"] > 0
     assert figures["steady_from_generation"] == 2
     assert figures["excluded_executor_cpu_ms_per_generation"] > 0
+    assert figures["statements_per_generation"] > 0  # the boundary's, at least, counted
     assert "get_fitness" not in storage
     row = storage["record_results"]
     assert 0 < row["p50_ms"] <= row["p90_ms"] <= row["max_ms"]
