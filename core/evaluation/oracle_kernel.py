@@ -1,5 +1,6 @@
 """The oracle organiser's compiled loop (`_oracle_rollout`) and its order of plans (`better`);
-`core.evaluation.oracle` is its interface and docs/MODEL.md sect. 13 its rule."""
+`core.evaluation.oracle` is its interface and docs/MODEL.md sect. 13 its rule. Its steps are
+`core.evaluation.advance2.advance_robot`'s, sensing with `sense_arena` inlined."""
 
 from __future__ import annotations
 

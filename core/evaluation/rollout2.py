@@ -4,8 +4,9 @@ The same model, robot by robot, step by step, as `core.evaluation.rollout.rollou
 kept unchanged so that experiments stored before kernel 2 replay exactly). It differs in
 three places, each of which may change results in the last bits:
 
-- sensing is `core.sim.sensors2.sense_v2`: the robot's 40 rays are the SIMD lanes of
-  branch-free loops, one near object at a time (kernel 1: sensor by sensor, with branches);
+- sensing is `core.sim.sensors2.sense_v2` (in the step loop `sense_arena`, inlined): the
+  robot's 40 rays are the SIMD lanes of branch-free loops, one near object at a time
+  (kernel 1: sensor by sensor, with branches);
 - the heading's sine and cosine are computed once per step, at the unwrapped heading +
   dtheta, and serve both the step's arc and the next step's sensing (kernel 1: four libm
   calls per step, the next step's two at the wrapped heading);

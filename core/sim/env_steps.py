@@ -177,8 +177,7 @@ def _step_all(  # type: ignore[no-untyped-def]
             state[i, s.BATTERY] = min(1.0, max(0.0, state[i, s.BATTERY] + gain[i]))
         elif not (charging[i] and charger_never_drains):
             state[i, s.BATTERY] = max(0.0, state[i, s.BATTERY] - drain)
-    # Then every robot still running senses (a second loop: kernel 2's sensing costs ~100
-    # ns more per robot called from the loop above, for reasons not found; same results).
+    # Then every robot still running senses (a second loop; same results).
     for i in range(state.shape[0]):
         if reason[i] != RUNNING:
             continue

@@ -167,7 +167,7 @@ def sense_v2(  # type: ignore[no-untyped-def]
     )
 
 
-@njit(cache=True, error_model="numpy")
+@njit(cache=True, inline="always", error_model="numpy")
 def sense_arena(  # type: ignore[no-untyped-def]
     x,
     y,
@@ -197,7 +197,9 @@ def sense_arena(  # type: ignore[no-untyped-def]
     work,
 ):
     """`sense_v2` on the arena's arrays (`arena(geometry)`, unpacked once per rollout):
-    the step loops call this one.
+    the step loops call this one. numba inlines it into them (`inline="always"`): called,
+    its ~110 words of arguments (each array is 7 to 11) were pushed on the stack at every
+    call, memory to memory, ~100 ns per call in `_step_all` (docs/PERFORMANCE.md).
 
     It does no reference counting: numba counts every array it binds and its pruning pass
     removes the counts only where all of them are released in one block that follows
