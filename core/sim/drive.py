@@ -73,7 +73,7 @@ def wrap_angle(angle: float) -> float:
     return shifted - math.pi
 
 
-@njit(cache=True, error_model="numpy")
+@njit(cache=True, inline="always", error_model="numpy")
 def drive_step_at(
     state: np.ndarray,
     i: int,
@@ -100,7 +100,7 @@ def drive_step_at(
     return mean_speed
 
 
-@njit(cache=True, error_model="numpy")
+@njit(cache=True, inline="always", error_model="numpy")
 def drive_step(
     state: np.ndarray, i: int, ref_left: float, ref_right: float, dv: np.ndarray
 ) -> float:

@@ -142,6 +142,8 @@ class KheperaVectorEnv:
         self.termination_step = np.full(self.n_robots, -1, dtype=np.int64)
         self._distance = np.zeros(self.n_robots)
         self._at_rest = np.ones(self.n_robots, dtype=np.bool_)
+        # per robot (heading, cos, sin) last computed; NaN matches no heading
+        self._trig = np.full((self.n_robots, 3), np.nan)
         self._sense_all()
         return self._observation()
 
@@ -189,6 +191,7 @@ class KheperaVectorEnv:
             self._table,
             self._work,
             self.sensors,
+            self._trig,
             self.reason,
             self.termination_step,
             self._distance,
@@ -223,6 +226,7 @@ class KheperaVectorEnv:
             self._table,
             self._work,
             self.sensors,
+            self._trig,
             self.reason,
             self.termination_step,
             self._distance,
@@ -244,6 +248,7 @@ class KheperaVectorEnv:
             self._table,
             self._work,
             self.sensors,
+            self._trig,
         )
 
     def observation(self) -> Observation:

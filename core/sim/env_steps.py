@@ -12,7 +12,7 @@ from numba import njit
 
 from core.sim import state as s
 from core.sim.controllers import FLEE_SPEED, THRESHOLD, TURN_SPEED, _wander_and_avoid
-from core.sim.drive import at_rest_through_step, drive_step
+from core.sim.drive import at_rest_through_step, drive_step_at
 from core.sim.sensors import HIT_MOVING_OBSTACLE, HIT_NOTHING, scratch_size, sense
 from core.sim.sensors2 import arena, sense_arena
 
@@ -30,6 +30,20 @@ TERMINATION_NAMES = {
 EMPTY_BATTERY = 1e-9  # below this the battery counts as depleted (absorbs rounding)
 
 
+@njit(cache=True, inline="always", error_model="numpy")
+def _heading_trig(trig, i, heading):  # type: ignore[no-untyped-def]
+    """cos and sin of robot i's heading: trig[i] = (heading, cos, sin) as last computed,
+    reused when the heading is that one (the sensing's pair serves the next drive step:
+    the same libm results), else computed and kept (a heading set from outside included;
+    -0.0 is not 0.0 here, since sin keeps the sign)."""
+    kept = trig[i, 0]
+    if kept != heading or math.copysign(1.0, kept) != math.copysign(1.0, heading):
+        trig[i, 0] = heading
+        trig[i, 1] = math.cos(heading)
+        trig[i, 2] = math.sin(heading)
+    return trig[i, 1], trig[i, 2]
+
+
 @njit(cache=True, error_model="numpy")
 def _sense_only(  # type: ignore[no-untyped-def]
     state,
@@ -42,6 +56,7 @@ def _sense_only(  # type: ignore[no-untyped-def]
     table,
     work,
     sensors,
+    trig,
 ):
     near = np.empty(scratch_size(geometry, trajectories.shape[2]), dtype=np.int64)
     n_sensors = geometry[0].shape[0]
@@ -66,14 +81,14 @@ def _sense_only(  # type: ignore[no-untyped-def]
         bounds,
     ) = arena(geometry)
     for i in range(state.shape[0]):
-        heading = state[i, s.HEADING]
+        cos_h, sin_h = _heading_trig(trig, i, state[i, s.HEADING])
         frame = env_index[i // copies] * trajectories.shape[1] + t
         if kernel == 2:
             sense_arena(
                 state[i, s.X],
                 state[i, s.Y],
-                math.cos(heading),
-                math.sin(heading),
+                cos_h,
+                sin_h,
                 n_sensors,
                 n_rays,
                 sensor_range,
@@ -101,8 +116,8 @@ def _sense_only(  # type: ignore[no-untyped-def]
             sense(
                 state[i, s.X],
                 state[i, s.Y],
-                math.cos(heading),
-                math.sin(heading),
+                cos_h,
+                sin_h,
                 n_sensors,
                 geometry,
                 frames,
@@ -135,6 +150,7 @@ def _step_all(  # type: ignore[no-untyped-def]
     table,
     work,
     sensors,
+    trig,
     reason,
     termination_step,
     distance,
@@ -169,7 +185,9 @@ def _step_all(  # type: ignore[no-untyped-def]
             continue
         speed_before = state[i, s.SPEED]
         turn_before = state[i, s.TURN_RATE]
-        distance[i] = abs(drive_step(state, i, refs[i, 0], refs[i, 1], dv)) * dv[0]
+        cos_h, sin_h = _heading_trig(trig, i, state[i, s.HEADING])
+        mean_speed = drive_step_at(state, i, refs[i, 0], refs[i, 1], dv, cos_h, sin_h)
+        distance[i] = abs(mean_speed) * dv[0]
         at_rest[i] = at_rest_through_step(
             speed_before, turn_before, state[i, s.SPEED], state[i, s.TURN_RATE], dv
         )
@@ -181,14 +199,14 @@ def _step_all(  # type: ignore[no-untyped-def]
     for i in range(state.shape[0]):
         if reason[i] != RUNNING:
             continue
-        heading = state[i, s.HEADING]
+        cos_h, sin_h = _heading_trig(trig, i, state[i, s.HEADING])
         frame = env_index[i // copies] * trajectories.shape[1] + t
         if kernel == 2:
             hit = sense_arena(
                 state[i, s.X],
                 state[i, s.Y],
-                math.cos(heading),
-                math.sin(heading),
+                cos_h,
+                sin_h,
                 n_sensors,
                 n_rays,
                 sensor_range,
@@ -216,8 +234,8 @@ def _step_all(  # type: ignore[no-untyped-def]
             hit = sense(
                 state[i, s.X],
                 state[i, s.Y],
-                math.cos(heading),
-                math.sin(heading),
+                cos_h,
+                sin_h,
                 n_sensors,
                 geometry,
                 frames,
@@ -262,6 +280,7 @@ def _run_wander_and_avoid(  # type: ignore[no-untyped-def]
     table,
     work,
     sensors,
+    trig,
     reason,
     termination_step,
     distance,
@@ -290,6 +309,7 @@ def _run_wander_and_avoid(  # type: ignore[no-untyped-def]
             table,
             work,
             sensors,
+            trig,
             reason,
             termination_step,
             distance,
