@@ -9,6 +9,7 @@ import math
 import numpy as np
 import pytest
 
+from core.sim import state as s
 from core.sim.controllers import wander_and_avoid
 from core.sim.env import KheperaVectorEnv
 from core.sim.sensors import scratch_size
@@ -76,3 +77,29 @@ def test_kernel_2_environment_reads_what_sense_v2_reads_at_its_poses() -> None:
 def test_an_unknown_environment_kernel_is_refused_naming_the_choices() -> None:
     with pytest.raises(ValueError, match="kernel=3; choose 1 or 2"):
         KheperaVectorEnv(World.build(), 1, 1, 10, battery_life_s=9.0, kernel=3)
+
+
+@pytest.mark.parametrize("kernel", [1, 2])
+def test_a_heading_set_from_outside_drives_with_its_own_cos_and_sin(kernel: int) -> None:
+    """The step reuses the last sensing's cos and sin of a robot's heading only while the
+    heading is that one: turning robots between steps gives what an environment that never
+    kept them gives (a copy whose kept values are forgotten before every step)."""
+    world = World.build()
+    kept = KheperaVectorEnv(world, 2, 3, 60, battery_life_s=9.0, kernel=kernel)
+    fresh = KheperaVectorEnv(world, 2, 3, 60, battery_life_s=9.0, kernel=kernel)
+    obs = kept.reset([1, 2])
+    fresh.reset([1, 2])
+    refs = np.zeros((6, 2))
+    for t in range(60):
+        if t % 7 == 3:  # turn every robot from outside, -0.0 included
+            for env in (kept, fresh):
+                env.state[:, s.HEADING] = np.where(
+                    np.arange(6) == 0, -0.0, env.state[:, s.HEADING] + 0.3
+                )
+        refs = wander_and_avoid(obs.sensors, np.full(6, 0.2), refs)
+        fresh._trig[:] = np.nan
+        obs = kept.step(refs)
+        other = fresh.step(refs)
+        for name in ("sensors", "poses", "distance_m"):
+            assert getattr(obs, name).tobytes() == getattr(other, name).tobytes(), (t, name)
+    assert np.isfinite(kept._trig).all()  # the kept path was taken
