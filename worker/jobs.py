@@ -37,9 +37,12 @@ __all__ = [
     "RESULTS_KEY",
     "deferred_pushes",
     "evaluate_batch",
+    "has_upcoming",
+    "prefetched_trajectory",
     "prepare_next_generation",
     "push_onto",
     "use_token",
+    "wanted_trajectory",
     "warm_up",
 ]
 
@@ -103,11 +106,16 @@ def _receive_trajectory(request: EvaluationJob, key: str) -> bool:
     memo = (key, spec, request.generation_seed)
     if memo in _received:
         return True
-    try:
-        raw = current.connection.get(key)
-    except RedisError as exc:  # e.g. an account that may not read it: compute it instead
-        log.warning("could not read the trajectory under %r (%s); computing it", key, exc)
-        return False
+    fetched = _prefetched.get()
+    raw: object
+    if fetched is not None and fetched[0] == key:
+        raw = fetched[1]  # read in the job's start transaction (`wanted_trajectory`)
+    else:
+        try:
+            raw = current.connection.get(key)
+        except RedisError as exc:  # e.g. an account that may not read it: compute it instead
+            log.warning("could not read the trajectory under %r (%s); computing it", key, exc)
+            return False
     poses = trajectory_poses(key, raw, trajectory_shape(spec)) if isinstance(raw, bytes) else None
     if poses is None:
         log.info("no usable trajectory under %r; computing it", key)
@@ -124,6 +132,36 @@ def _receive_trajectory(request: EvaluationJob, key: str) -> bool:
 _received: dict[tuple[str, ExperimentSpec, int], None] = {}
 _RECEIVED_KEPT = 8
 
+# Set while a `UmevoWorker` runs a job whose trajectory its start transaction read
+# (`prefetched_trajectory`): (key, the bytes under it, or None if there were none).
+_prefetched: ContextVar[tuple[str, bytes | None] | None] = ContextVar(
+    "umevo_prefetched", default=None
+)
+
+
+def wanted_trajectory(kwargs: object) -> str | None:
+    """The trajectory key a job's keyword arguments name, if this process has not received
+    it yet: a `UmevoWorker` reads it in the job's start transaction rather than in a round
+    trip of its own (`prefetched_trajectory`). None if there is none to read."""
+    key = kwargs.get("trajectory") if isinstance(kwargs, dict) else None
+    if not isinstance(key, str) or trajectory_digest(key) is None:
+        return None
+    return None if any(received == key for received, _, _ in _received) else key
+
+
+@contextmanager
+def prefetched_trajectory(key: str | None, raw: object) -> Iterator[None]:
+    """Inside, the job's trajectory under ``key`` is ``raw`` (what its start transaction
+    read; anything but bytes: not there) instead of a read of its own."""
+    if key is None:
+        yield
+        return
+    token = _prefetched.set((key, raw if isinstance(raw, bytes) else None))
+    try:
+        yield
+    finally:
+        _prefetched.reset(token)
+
 
 # The spec and evaluation seed the next generation of the last job's run will most likely
 # use, so that an idle worker can prepare for it (see `prepare_next_generation`).
@@ -133,6 +171,11 @@ _upcoming: list[tuple[ExperimentSpec, int]] = []
 def _expect_next_generation(request: EvaluationJob) -> None:
     spec = job_spec(request)
     _upcoming[:] = [(spec, generation_seed(spec.seed, request.generation + 1))]
+
+
+def has_upcoming() -> bool:
+    """Whether `prepare_next_generation` has something to compute."""
+    return bool(_upcoming)
 
 
 def prepare_next_generation() -> bool:

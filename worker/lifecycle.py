@@ -9,7 +9,9 @@ records RQ writes, with RQ's own helpers, in two transactions:
 
 - `start`: the execution (RQ's ``Execution.create``: its hash, the job's execution registry,
   the started registry, the worker's execution index), the worker busy, the job started and
-  named with its worker, out of the intermediate list. Anything that reads RQ's records
+  named with its worker, out of the intermediate list; and the generation's moving-obstacle
+  trajectory read, when the job names one this process has not read yet (a GET in the same
+  transaction instead of a round trip of its own). Anything that reads RQ's records
   (``Worker.all``, ``get_current_job_id``, `server.execution.rq_workers.lost_jobs`,
   ``rq info``) sees what it would see under RQ's path.
 - `finish`: the result pushed onto the coordinator's results list (``worker.jobs`` defers its
@@ -28,6 +30,7 @@ from __future__ import annotations
 import sys
 from typing import TYPE_CHECKING
 
+from redis.exceptions import ResponseError
 from rq.executions import Execution
 from rq.job import Job, JobStatus
 from rq.results import Result
@@ -46,8 +49,8 @@ def run(rq_worker: BaseWorker, job: Job, queue: Queue) -> bool:
     """Start, perform and finish ``job`` (already checked by `worker.worker.refusal`); True if
     it returned. Like RQ's ``perform_job``, anything the job raises, ``SystemExit`` included,
     is the job's failure."""
-    execution = start(rq_worker, job, queue)
-    with worker.jobs.deferred_pushes() as pushes:
+    execution, trajectory = start(rq_worker, job, queue)
+    with worker.jobs.deferred_pushes() as pushes, worker.jobs.prefetched_trajectory(*trajectory):
         try:
             job.started_at = now()
             timeout = job.timeout or queue.DEFAULT_TIMEOUT
@@ -68,10 +71,49 @@ def run(rq_worker: BaseWorker, job: Job, queue: Queue) -> bool:
     return True
 
 
-def start(rq_worker: BaseWorker, job: Job, queue: Queue) -> Execution:
+def start(
+    rq_worker: BaseWorker, job: Job, queue: Queue
+) -> tuple[Execution, tuple[str | None, object]]:
     """One transaction: the job is started by this worker, as RQ's ``prepare_execution`` and
-    ``prepare_job_execution`` together record it."""
+    ``prepare_job_execution`` together record it; and the generation's trajectory read, if
+    the job names one this process has not received (`worker.jobs.wanted_trajectory`).
+    Returns the execution and (the trajectory's key, what was under it), (None, None) if
+    none was read."""
     ttl = rq_worker.get_heartbeat_ttl(job)
+    key = worker.jobs.wanted_trajectory(job.kwargs) if _prefetching[0] else None
+    try:
+        execution, answers = _start(rq_worker, job, queue, ttl, key)
+    except ResponseError as exc:
+        if key is None or not _aborted(exc):
+            raise
+        # The whole transaction was refused (EXECABORT), e.g. by an account that may not
+        # read the key: nothing was written. Start without it; the job reads it alone.
+        _prefetching[0] = False
+        rq_worker.log.warning(
+            "Worker %s: reading the trajectory in a job's start transaction was refused; "
+            "reading it apart from now on",
+            rq_worker.name,
+        )
+        execution, answers = _start(rq_worker, job, queue, ttl, None)
+        key = None
+    rq_worker.execution = execution
+    return execution, (key, answers[-1] if key is not None else None)
+
+
+# Whether `start` reads a job's trajectory in its transaction (until Redis refuses it once).
+_prefetching = [True]
+
+
+def _aborted(exc: ResponseError) -> bool:
+    """Whether ``exc``, raised by a transaction run with ``raise_on_error=False``, is one that
+    Redis refused before EXEC (a command it would not queue: nothing of it applied). The only
+    other ResponseError redis-py raises there is its count of the answers not matching."""
+    return "Wrong number of response items" not in str(exc)
+
+
+def _start(
+    rq_worker: BaseWorker, job: Job, queue: Queue, ttl: int, key: str | None
+) -> tuple[Execution, list[object]]:
     with rq_worker.connection.pipeline() as pipe:
         execution = Execution.create(job, ttl, pipeline=pipe, worker_name=rq_worker.name)
         rq_worker.set_state(WorkerStatus.BUSY, pipeline=pipe)
@@ -79,9 +121,15 @@ def start(rq_worker: BaseWorker, job: Job, queue: Queue) -> Execution:
         pipe.persist(job.key)
         if len(rq_worker.queues) == 1:  # one queue: RQ dequeued through its intermediate list
             pipe.lrem(queue.intermediate_queue_key, 1, job.id)
-        pipe.execute()
-    rq_worker.execution = execution
-    return execution
+        if key is not None:
+            pipe.get(key)
+        # An error at EXEC (the rest applied) is raised as before, unless it is the GET's:
+        # then the trajectory is not there. One refused before EXEC aborts it all and raises.
+        answers: list[object] = pipe.execute(raise_on_error=False)
+    failed = [a for a in (answers[:-1] if key is not None else answers) if isinstance(a, Exception)]
+    if failed:
+        raise failed[0]
+    return execution, answers
 
 
 def finish(

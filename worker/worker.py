@@ -44,11 +44,13 @@ from redis.exceptions import ConnectionError as RedisConnectionError
 from redis.exceptions import TimeoutError as RedisTimeoutError
 from rq import Queue, SimpleWorker
 from rq.command import PUBSUB_CHANNEL_TEMPLATE, parse_payload
-from rq.exceptions import StopRequested
+from rq.exceptions import DequeueTimeout, StopRequested
 from rq.job import Job, JobStatus
+from rq.logutils import green
 from rq.registry import FailedJobRegistry
 from rq.serializers import JSONSerializer
 from rq.utils import current_timestamp, now
+from rq.worker import WorkerStatus
 
 import worker.jobs
 import worker.lifecycle
@@ -183,20 +185,77 @@ class UmevoWorker(HeartbeatWorker):
     ) -> tuple[Job, Queue] | None:
         while True:
             try:
-                # A job already waiting is taken at once, in one round trip. Otherwise,
-                # before waiting (RQ's blocking dequeue), prepare what the next generation's
-                # jobs will need.
-                found = self._dequeue_waiting()
-                if found is not None or timeout is None:  # (None: burst, do not wait)
-                    return found
-                worker.jobs.prepare_next_generation()
-                return super().dequeue_job_and_maintain_ttl(timeout, max_idle_time)
+                if timeout is None:  # burst: take a waiting job, do not wait
+                    return self._dequeue_waiting()
+                if worker.jobs.has_upcoming():
+                    # Something to prepare for the next generation, worth doing only while
+                    # no job waits: look first (a round trip), then prepare, then wait.
+                    found = self._dequeue_waiting()
+                    if found is not None:
+                        return found
+                    worker.jobs.prepare_next_generation()
+                # Otherwise straight to the blocking pop, which takes a waiting job at once.
+                return self._dequeue_blocking(timeout, max_idle_time)
             except Exception as exc:
                 # RQ attaches the job id and queue to a fetch error; anything else is not ours.
                 job_id, queue = getattr(exc, "job_id", None), getattr(exc, "queue", None)
                 if not isinstance(job_id, str) or not isinstance(queue, Queue):
                     raise
                 self._discard_unreadable(job_id, queue, exc)
+
+    def _dequeue_blocking(
+        self, timeout: int, max_idle_time: int | None
+    ) -> tuple[Job, Queue] | None:
+        """RQ's blocking dequeue (``BaseWorker.dequeue_job_and_maintain_ttl``: waits up to
+        ``timeout`` at a time, retries a lost connection with backoff, gives up after
+        ``max_idle_time``), without its round trips that carry nothing here: the state
+        write when the worker is idle already (`worker.lifecycle.finish` left it so, in its
+        transaction) and the heartbeats, which the heartbeat thread beats."""
+        if self.get_state() != WorkerStatus.IDLE:
+            self.set_state(WorkerStatus.IDLE)
+        queue_names = ",".join(self.queue_names())
+        self.procline("Listening on " + queue_names)
+        connection_wait_s = 1.0
+        idle_since = time.monotonic()
+        while True:
+            try:
+                self.heartbeat()  # only if the heartbeat thread is not beating
+                if self.should_run_maintenance_tasks:
+                    self.run_maintenance_tasks()
+                if max_idle_time is not None:
+                    left = math.ceil(max_idle_time - (time.monotonic() - idle_since))
+                    if left <= 0:
+                        return None
+                    timeout = min(timeout, left)
+                found = self.queue_class.dequeue_any(
+                    self._ordered_queues,
+                    timeout,
+                    connection=self.connection,
+                    job_class=self.job_class,
+                    serializer=self.serializer,
+                    death_penalty_class=self.death_penalty_class,
+                )
+                if found is not None:
+                    job, queue = found
+                    self.reorder_queues(reference_queue=queue)
+                    job.redis_server_version = self.get_redis_server_version()
+                    # RQ's own line for a dequeued job.
+                    self.log.info("Worker %s: %s: %s", self.name, green(queue.name), job.id)
+                return found
+            except DequeueTimeout:
+                continue
+            except (RedisConnectionError, RedisTimeoutError) as exc:
+                self.log.error(
+                    "Worker %s: could not connect to Redis instance: %s retrying in %d seconds...",
+                    self.name,
+                    exc,
+                    connection_wait_s,
+                )
+                time.sleep(connection_wait_s)
+                connection_wait_s = min(
+                    connection_wait_s * self.exponential_backoff_factor,
+                    self.max_connection_wait_time,
+                )
 
     def _dequeue_waiting(self) -> tuple[Job, Queue] | None:
         """RQ's non-blocking dequeue (its job moved to the intermediate list and fetched),

@@ -5,6 +5,7 @@ together."""
 from __future__ import annotations
 
 import json
+from typing import Any
 
 import pytest
 from redis import Redis
@@ -12,10 +13,12 @@ from redis.client import Pipeline
 from rq.job import Job
 from rq.registry import StartedJobRegistry
 
+from core.evaluation import evaluate as evaluation
 from server.execution.rq_executor import RQExecutor
 from server.execution.rq_workers import lost_jobs
 from tests.worker.support import RedisSandbox, chromosomes, make_job, tiny_spec
 from worker import jobs as worker_jobs
+from worker import lifecycle
 from worker.worker import UmevoWorker
 
 pytestmark = pytest.mark.redis
@@ -126,4 +129,102 @@ def test_while_a_job_runs_rq_sees_it_started_by_its_worker(
     # The result is pushed with the job's end, not before it.
     assert seen["results_meanwhile"] == 0
     assert redis_sandbox.connection.llen(redis_sandbox.results_key) == 1
+    rq_worker.teardown()
+
+
+def _generations_in_two_jobs(sandbox: RedisSandbox, generations: int = 1) -> list[Any]:
+    """Generations each split in two jobs, submitted as the coordinator does: each
+    generation's trajectory is carried (written to Redis and named by its jobs)."""
+    spec = tiny_spec()
+    executor = RQExecutor(sandbox.url, queue=sandbox.queue, results_key=sandbox.results_key)
+    submitted = []
+    for g in range(generations):
+        rows = chromosomes(spec, 4, seed=g)
+        jobs = [
+            make_job(spec, rows[:2], experiment_id=sandbox.experiment_id, generation=g),
+            make_job(
+                spec,
+                rows[2:],
+                experiment_id=sandbox.experiment_id,
+                generation=g,
+                batch=1,
+                first_index=2,
+            ),
+        ]
+        executor.submit_many(jobs)
+        submitted += jobs
+    return submitted
+
+
+def _quiet_worker(sandbox: RedisSandbox) -> UmevoWorker:
+    """A registered worker whose heartbeat thread runs but does not beat within a test."""
+    worker_jobs.warm_up()
+    worker_jobs._received.clear()
+    rq_worker = UmevoWorker(
+        [sandbox.queue],
+        connection=Redis.from_url(sandbox.url),
+        name=sandbox.worker_name(),
+        heartbeat_s=3600,
+    )
+    rq_worker.bootstrap(logging_level="WARNING")
+    return rq_worker
+
+
+def test_a_waiting_worker_takes_each_job_in_four_round_trips_its_trajectory_read_in_the_first(
+    redis_sandbox: RedisSandbox, monkeypatch: pytest.MonkeyPatch
+) -> None:
+    jobs = _generations_in_two_jobs(redis_sandbox, generations=2)
+    rq_worker = _quiet_worker(redis_sandbox)
+    evaluation._trajectory.cache_clear()
+    evaluation._PROVIDED.clear()
+    sent = _round_trips(monkeypatch)
+    per_job = []
+    for _ in jobs:
+        before = len(sent)
+        found = rq_worker.dequeue_job_and_maintain_ttl(timeout=5)  # as the work loop waits
+        assert found is not None
+        rq_worker.execute_job(*found)
+        per_job.append(sent[before:])
+    monkeypatch.undo()
+    # After the first job (the worker's first state write, maintenance, the server's
+    # version): the blocking pop (no look first: nothing to prepare; no state write: the
+    # last finish left the worker idle), the job's hash, start and finish. The trajectory
+    # is read in the start of each generation's first job here, never in a GET of its own.
+    assert per_job[1:] == [["BLMOVE", "HGETALL", "pipeline", "pipeline"]] * 3, per_job
+    assert "GET" not in per_job[0]
+    assert evaluation._trajectory.cache_info().misses == 0  # carried, not computed
+    connection = redis_sandbox.connection
+    results = [json.loads(r) for r in connection.lrange(redis_sandbox.results_key, 0, -1)]
+    assert [(r["generation"], r["batch"]) for r in results] == [(0, 0), (0, 1), (1, 0), (1, 1)]
+    assert connection.hget(rq_worker.key, "state") == b"idle"
+    rq_worker.teardown()
+
+
+def test_a_start_transaction_refused_for_its_trajectory_read_starts_the_job_without_it(
+    redis_sandbox: RedisSandbox, monkeypatch: pytest.MonkeyPatch, caplog: pytest.LogCaptureFixture
+) -> None:
+    # As Redis refuses a command it may not queue (an account that may not read the key):
+    # the whole transaction is aborted, nothing of it applied.
+    jobs = _generations_in_two_jobs(redis_sandbox)
+    rq_worker = _quiet_worker(redis_sandbox)
+    monkeypatch.setattr(lifecycle, "_prefetching", [True])
+    monkeypatch.setattr(
+        Pipeline, "get", lambda self, name: self.execute_command("NO-SUCH-COMMAND", name)
+    )
+    evaluation._trajectory.cache_clear()
+    evaluation._PROVIDED.clear()
+    for _ in jobs:
+        found = rq_worker.dequeue_job_and_maintain_ttl(timeout=5)
+        assert found is not None
+        rq_worker.execute_job(*found)
+    assert lifecycle._prefetching == [False]  # read apart from now on
+    assert "refused" in caplog.text
+    connection = redis_sandbox.connection
+    results = [json.loads(r) for r in connection.lrange(redis_sandbox.results_key, 0, -1)]
+    assert sorted(r["batch"] for r in results) == [0, 1]
+    assert evaluation._trajectory.cache_info().misses == 0  # read apart, still carried
+    for job in jobs:  # one execution each, as without the refusal: all of them ended
+        assert not connection.exists(f"rq:executions:{job.job_id()}")
+    assert StartedJobRegistry(redis_sandbox.queue, connection=connection).count == 0
+    assert not connection.scard(rq_worker.executions_key)
     rq_worker.teardown()
