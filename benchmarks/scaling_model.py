@@ -30,7 +30,9 @@ from benchmarks.scaling_sim import Costs, Scenario, simulate  # noqa: E402
 COSTS = REPO / "benchmarks" / "scaling_costs.json"
 FIGURE = REPO / "docs" / "figures" / "scaling.png"
 WORKERS = (1, 2, 4, 8, 16, 32, 64, 128, 256)
-ROUND_TRIPS = 23  # Redis round trips a worker makes per job (RQ's bookkeeping, the push)
+# Redis round trips a worker makes per job: the blocking pop, the job's hash, the start and the
+# finish transactions (`worker.lifecycle`; tests/worker/test_lifecycle.py counts them).
+ROUND_TRIPS = 4
 STUDY = 50
 # The documented multi-coordinator setup (docs/SCALING.md): C `umevo coordinator` processes
 # on one Postgres, each with UMEVO_COORDINATOR_MAX_EXPERIMENTS = ceil(E / C).

@@ -22,7 +22,7 @@ from redis.exceptions import ResponseError
 from rq import Queue
 from rq.exceptions import DuplicateJobError
 from rq.job import Job, JobStatus
-from rq.scripts import _build_hset_args, get_unique_enqueue_script
+from rq.scripts import _build_hset_args
 from rq.serializers import JSONSerializer
 
 from server.execution.messages import (
@@ -36,6 +36,29 @@ from server.execution.validate import MAX_RESULT_BYTES, DecodedJSON
 
 EVALUATE_FUNCTION = "worker.jobs.evaluate_batch"  # by name: the server need not import workers
 PENDING = frozenset({JobStatus.QUEUED, JobStatus.STARTED, JobStatus.DEFERRED, JobStatus.SCHEDULED})
+
+#: RQ's unique-enqueue script (``rq.scripts.UNIQUE_ENQUEUE_SCRIPT``: the job's hash unless a
+#: job with its id exists, its TTL, its id pushed onto the queue) for all of a job's fields
+#: but its data, which `RQExecutor.submit_many` writes after it in the same transaction with
+#: HSETNX: a ~150 kB argument through Lua cost Redis ~0.4 ms of CPU per job, HSETNX ~0.15.
+UNIQUE_ENQUEUE_WITHOUT_DATA = """
+    if redis.call("EXISTS", KEYS[1]) == 1 then
+        return 0
+    end
+    if #ARGV > 3 then
+        redis.call("HSET", KEYS[1], unpack(ARGV, 4))
+    end
+    local ttl = tonumber(ARGV[3])
+    if ttl and ttl > 0 then
+        redis.call("EXPIRE", KEYS[1], ttl)
+    end
+    if ARGV[2] == "L" then
+        redis.call("LPUSH", KEYS[2], ARGV[1])
+    elseif ARGV[2] == "R" then
+        redis.call("RPUSH", KEYS[2], ARGV[1])
+    end
+    return 1
+"""
 
 log = logging.getLogger(__name__)
 MAX_POLL_S = 10.0  # longest single blocking wait for results
@@ -126,10 +149,11 @@ class RQExecutor:
             log.debug("job %s was submitted concurrently; keeping that copy", job_id)
 
     def submit_many(self, jobs: Sequence[EvaluationJob]) -> None:
-        """Submit the jobs (a generation's, say) in one pipeline: one round trip for them all
-        where `submit` takes two each (RQ's queue registration, then its unique enqueue),
+        """Submit the jobs (a generation's, say) in one transaction: one round trip for them
+        all where `submit` takes two each (RQ's queue registration, then its unique enqueue),
         plus the script check redis-py makes before a pipeline that runs one. The same
-        records as `submit` writes, with RQ's own unique-enqueue script per job; a job whose
+        records as `submit` writes, with RQ's unique-enqueue script per job, less the job's
+        data, which follows it in the transaction (`UNIQUE_ENQUEUE_WITHOUT_DATA`); a job whose
         id exists already then goes through `submit`, which decides as it always does."""
         if len(jobs) <= 1:
             for job in jobs:
@@ -138,19 +162,22 @@ class RQExecutor:
         queue = self.queue
         prepared = [self._rq_job(job) for job in jobs]
         if self._unique is None:
-            self._unique = get_unique_enqueue_script(self.connection)
-        with self.connection.pipeline(transaction=False) as pipe:
+            self._unique = self.connection.register_script(UNIQUE_ENQUEUE_WITHOUT_DATA)
+        # One transaction, so that no worker sees a job before its data is written with it.
+        with self.connection.pipeline(transaction=True) as pipe:
             pipe.sadd(queue.redis_queues_keys, queue.key)
             for rq_job in prepared:
                 queue._prepare_for_queue(rq_job)
                 ttl = rq_job.ttl if rq_job.ttl is not None else -1
+                fields = _build_hset_args(rq_job)
+                pairs = [(fields[i], fields[i + 1]) for i in range(0, len(fields), 2)]
+                rest = [item for name, value in pairs if name != "data" for item in (name, value)]
                 self._unique(
-                    keys=[rq_job.key, queue.key],
-                    args=[rq_job.id, "R", ttl, *_build_hset_args(rq_job)],
-                    client=pipe,
+                    keys=[rq_job.key, queue.key], args=[rq_job.id, "R", ttl, *rest], client=pipe
                 )
+                pipe.hsetnx(rq_job.key, "data", dict(pairs)["data"])  # a duplicate keeps its own
             answers = pipe.execute()
-        for job, answer in zip(jobs, answers[1:], strict=True):
+        for job, answer in zip(jobs, answers[1::2], strict=True):
             if answer == 0:  # a job with this id exists: as `submit` handles a duplicate
                 self.submit(job)
         if self._trajectories is not None and jobs[0].jobs_per_generation() > 1:

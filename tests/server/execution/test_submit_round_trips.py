@@ -134,3 +134,21 @@ def test_jobs_submitted_together_are_the_records_submit_writes_and_duplicates_st
     worker = run_worker_process(redis_sandbox)
     assert worker.returncode == 0, worker.stderr
     assert executor.connection.llen(redis_sandbox.results_key) == 4  # each job ran once
+
+
+def test_a_job_submitted_with_its_generation_reads_back_whole_and_a_duplicate_keeps_its_data(
+    redis_sandbox: RedisSandbox, executor: RQExecutor
+) -> None:
+    # `submit_many` writes a job's data apart from its other fields, in the same transaction.
+    jobs = _generation(redis_sandbox, 0, 2)
+    executor.submit_many(jobs)
+    key = Job.key_for(jobs[0].job_id())
+    written = executor.connection.hget(key, "data")
+    executor.submit_many(jobs)  # still queued: neither its record nor its data rewritten
+    assert executor.connection.hget(key, "data") == written
+    for job in jobs:
+        rq_job = Job.fetch(job.job_id(), connection=executor.connection, serializer=JSONSerializer)
+        assert rq_job.func_name == "worker.jobs.evaluate_batch"
+        assert list(rq_job.args) == [job.to_json_dict()]
+        assert rq_job.get_status() == "queued"
+    assert executor.queue_depth() == 2
