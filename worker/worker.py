@@ -21,10 +21,11 @@ the warm worker process keeps them loaded. With no horse to watch, a thread of t
 beats its heartbeat, busy or idle (`worker.heartbeat.HeartbeatWorker`, the class
 `UmevoWorker` builds on): a dead worker drops out of RQ's worker list within seconds.
 
-Each job's RQ bookkeeping takes two transactions (`worker.lifecycle`: start, and finish with
-the result pushed), not RQ's twenty round trips; the work loop's own heartbeats, state writes
-and suspension checks, a round trip each per job, are left to the heartbeat thread or made at
-most once a beat.
+Each job takes four round trips to Redis, not RQ's twenty: the blocking pop, the job's hash,
+and two transactions (`worker.lifecycle`: start, with the generation's trajectory read in it,
+and finish with the result pushed). The work loop's own heartbeats, state writes and
+suspension checks, a round trip each per job, are left to the heartbeat thread, made only
+when they change something, or made at most once a beat.
 
 Workers need only a Redis URL, never database credentials.
 """
