@@ -78,7 +78,7 @@ def _spawn(args: list[str], env: dict[str, str], log: Path) -> subprocess.Popen[
 
 
 @pytest.fixture
-def redis() -> Iterator[Redis]:
+def attack_redis() -> Iterator[Redis]:
     connection = redis_connection(ATTACK_REDIS_URL, ATTACK_REDIS_URL_ENV, socket_timeout=5)
     connection.flushdb()
     yield connection
@@ -86,7 +86,7 @@ def redis() -> Iterator[Redis]:
 
 
 def test_a_forger_with_its_own_identity_cannot_change_the_run_or_take_another_name(
-    redis: Redis, tmp_path: Path
+    attack_redis: Redis, tmp_path: Path
 ) -> None:
     url = f"sqlite:///{tmp_path / 'attack.sqlite'}"
     migrate.upgrade(url)
