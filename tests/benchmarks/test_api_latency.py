@@ -9,6 +9,10 @@ import subprocess
 import sys
 from pathlib import Path
 
+import pytest
+
+pytestmark = pytest.mark.slow  # three real servers, each started, loaded and stopped
+
 SCRIPT = Path(__file__).resolve().parents[2] / "benchmarks" / "api_latency.py"
 ROUTES = {
     "/experiments/{id}",

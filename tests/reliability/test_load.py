@@ -150,6 +150,7 @@ def _poller(
         latencies.append(time.perf_counter() - started)
 
 
+@pytest.mark.slow  # SECONDS of load, then the run to its end
 @pytest.mark.parametrize("backend", ["sqlite", "postgres"])
 def test_fifty_clients_get_no_errors_and_the_run_is_undisturbed(backend, tmp_path, request, capsys):
     database_url = None
