@@ -14,7 +14,11 @@ under CI=true, where a missing service must never pass as a skip.
                                 server of ``UMEVO_TEST_REDIS_URL``.
 ``UMEVO_TEST_ATTACK_REDIS_URL`` a Redis database of its own for the identity-attack tests
                                 (they empty it too); default database
-                                ``ATTACK_REDIS_DATABASE`` on the same server.
+                                ``ATTACK_REDIS_DATABASE`` on the same server. Under
+                                pytest-xdist (``make test``) every test that empties
+                                either database is in one ``xdist_group``
+                                (``tests/conftest.py``): they run one after another on
+                                one worker, so each worker needs no databases of its own.
 ``UMEVO_TEST_CHROMIUM``         the Chromium the dashboard tests drive; default
                                 ``DEFAULT_CHROMIUM``.
 ``UMEVO_TEST_TIME_FACTOR``      multiplies every deadline a test waits on (``deadline_s``);
