@@ -20,8 +20,8 @@ from __future__ import annotations
 
 import pytest
 
-#: Under pytest-xdist, numba's cache is filled once before the workers' first tests.
-pytest_plugins = ("tests.warm_kernels",)
+#: Under pytest-xdist: numba's cache filled once before the first tests; no test left unrun.
+pytest_plugins = ("tests.warm_kernels", "tests.xdist_count")
 
 #: Fixtures that reach the service, directly or through the fixtures they use.
 SERVICE_FIXTURES = {
