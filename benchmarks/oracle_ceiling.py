@@ -1,8 +1,12 @@
-"""The oracle organiser against the evolved and hand-coded ones, on the study's validation
-episodes, and its cost and sensitivity to its settings (docs/MODEL.md, sect. 13).
+"""The oracle organiser against the evolved and hand-coded ones, on the study's broader
+validation episodes, and its cost and sensitivity to its settings (docs/MODEL.md, sect. 13).
 
     PYTHONPATH=$PWD python benchmarks/oracle_ceiling.py arms --episodes 10 [--arms ...] [--json]
     PYTHONPATH=$PWD python benchmarks/oracle_ceiling.py sensitivity --episodes 2 --steps 1000
+
+Episodes: the third edition's broader validation, as the study validates
+(`core.study.environments.broad_validation_seeds`, start poses drawn per episode:
+`core.study.validation.broad_validation_spec`), not the first edition's validation seeds.
 
 Arms: the quartet, combination 1112, the quartet without moving obstacles, and the quartet
 with obstacles that avoid robots. Everything runs on kernel 2 (the oracle's; the study's
@@ -26,9 +30,9 @@ import numpy as np
 from core.evaluation.organiser import genome_layout
 from core.spec import ExperimentSpec
 from core.study.baselines import HandCodedRule, hand_coded_chromosome
-from core.study.environments import validation_seeds
+from core.study.environments import broad_validation_seeds
 from core.study.oracle import CHARGE_BELOW, EVERY, HORIZON_S, oracle_episodes
-from core.study.validation import validate
+from core.study.validation import broad_validation_spec, validate
 
 RESULTS = Path("docs/results/full")
 QUARTET = ["B1.1", "B2.1", "B3.1", "B4.1"]
@@ -42,17 +46,19 @@ EVOLVED_SEEDS = (1, 2, 3)
 
 
 def arm_spec(arm: dict[str, Any]) -> ExperimentSpec:
+    """The arm's spec for the broader validation (start poses drawn per episode)."""
     evaluation: dict[str, Any] = {"copies": 5, "steps": 2000, "battery_life_s": 20.0}
     if "moving_obstacles" in arm:
         evaluation["moving_obstacles"] = arm["moving_obstacles"]
     if "avoid" in arm:
         evaluation["obstacles_avoid"] = arm["avoid"]
-    return ExperimentSpec.model_validate(
+    spec = ExperimentSpec.model_validate(
         {
             "organiser": {"behaviours": arm["behaviours"], "variable_scaling": "normalised"},
             "evaluation": evaluation,
         }
     )
+    return broad_validation_spec(spec)
 
 
 def reported_chromosome(run_file: Path) -> np.ndarray:
@@ -76,7 +82,7 @@ def hand_coded(spec: ExperimentSpec) -> np.ndarray:
 
 
 def arms(episodes: int, names: list[str]) -> dict[str, Any]:
-    seeds = validation_seeds(episodes)
+    seeds = broad_validation_seeds(episodes)
     out: dict[str, Any] = {}
     for name in names:
         arm = ARMS[name]
@@ -118,12 +124,13 @@ def arms(episodes: int, names: list[str]) -> dict[str, Any]:
         "horizon_s": HORIZON_S,
         "every": EVERY,
         "charge_below": CHARGE_BELOW,
+        "environments": "broad validation: SeedSequence(2004, (VBR, k)), start poses drawn",
         "arms": out,
     }
 
 
 def sensitivity(episodes: int, steps: int) -> dict[str, Any]:
-    seeds = validation_seeds(episodes)
+    seeds = broad_validation_seeds(episodes)
     spec = arm_spec(ARMS["quartet"])
     spec = spec.model_copy(
         update={"evaluation": spec.evaluation.model_copy(update={"steps": steps})}
@@ -143,7 +150,13 @@ def sensitivity(episodes: int, steps: int) -> dict[str, Any]:
         }
         rows.append(row)
         print(json.dumps(row), flush=True)
-    return {"episodes": episodes, "steps": steps, "charge_below": CHARGE_BELOW, "rows": rows}
+    return {
+        "episodes": episodes,
+        "steps": steps,
+        "charge_below": CHARGE_BELOW,
+        "environments": "broad validation: SeedSequence(2004, (VBR, k)), start poses drawn",
+        "rows": rows,
+    }
 
 
 def main() -> None:

@@ -15,16 +15,21 @@ included. A resample whose headroom is not positive has no fraction and is left 
 
 The oracle is a greedy look-ahead, not a proof of a bound (docs/MODEL.md sect. 13), so
 "closed" is relative to that reference: a stronger oracle can only lower it.
+
+`gap_sources` splits the quartet's gap to the oracle into search, environment and function
+class, from the arms' numbers (its docstring).
 """
 
 from __future__ import annotations
 
+from collections.abc import Mapping
 from dataclasses import asdict, dataclass
 from typing import Any
 
 import numpy as np
 
-from core.study.statistics import RESAMPLES
+from core.study.paired import paired_bootstrap
+from core.study.statistics import RESAMPLES, holm
 
 #: The target the issue names: the evolved organisers close at least half the gap.
 HALF = 0.5
@@ -129,3 +134,61 @@ def gap_closed(
         seeds=n_s,
         episodes=n_e,
     )
+
+
+#: Where the quartet's gap to the oracle lies: the components of `gap_sources`, in order.
+SOURCES = ("search", "environment", "function_class")
+
+
+def gap_sources(
+    evolved: Any,
+    hand_coded: Any,
+    oracle: Any,
+    hand_coded_static: Any,
+    oracle_static: Any,
+    rngs: Mapping[str, np.random.Generator],
+    hand_coded_avoiding: Any = None,
+    oracle_avoiding: Any = None,
+) -> dict[str, Any]:
+    """The quartet's gap oracle - evolved split into three parts that sum to it exactly:
+
+    - search = hand-coded - evolved: the re-tuned rule is a chromosome of the evolved
+      organisers' own layout (`core.study.rule_family.family_chromosome`), so the function
+      class holds it and what the evolved organisers fall short of it, the search (with its
+      budget and its selection) did not find;
+    - environment = headroom - headroom without moving obstacles: what the moving obstacles
+      add to the headroom (oracle - hand-coded), on the same episodes;
+    - function class = the headroom without moving obstacles: what a reactive rule of these
+      sensors and behaviours misses against the look-ahead where nothing moves. The rule was
+      re-tuned with moving obstacles, so this part is an upper estimate and the environment's
+      a lower one.
+
+    With the arm whose obstacles avoid robots, `blindness` = headroom - headroom there: the
+    part of the headroom the obstacles' blindness to the robot accounts for (not a fourth
+    term of the sum). Arrays: `evolved` seeds x episodes, the others one value per episode,
+    every arm on the same episodes. Each part: the crossed paired bootstrap of
+    `core.study.paired` (two-sided p), Holm across the parts; `rngs` names one generator per
+    part ("search", "environment", "function_class", "blindness").
+    """
+    e = _matrix(evolved, np.asarray(hand_coded).size)
+    h, o = (np.asarray(x, dtype=np.float64) for x in (hand_coded, oracle))
+    h_s, o_s = (np.asarray(x, dtype=np.float64) for x in (hand_coded_static, oracle_static))
+    pairs: dict[str, tuple[np.ndarray, np.ndarray]] = {
+        "search": (np.broadcast_to(h, e.shape), e),
+        "environment": ((o - h)[None, :], o_s - h_s),
+        "function_class": (o_s[None, :], h_s),
+    }
+    if hand_coded_avoiding is not None and oracle_avoiding is not None:
+        h_a, o_a = (np.asarray(x, dtype=np.float64) for x in (hand_coded_avoiding, oracle_avoiding))
+        pairs["blindness"] = ((o - h)[None, :], o_a - h_a)
+    parts = {name: paired_bootstrap(a, b, rngs[name]).to_json() for name, (a, b) in pairs.items()}
+    for part, p in zip(
+        parts.values(), holm([x["p_two_sided"] for x in parts.values()]), strict=True
+    ):
+        part["p_holm"] = p
+    return {
+        "gap_m": float(o.mean() - e.mean()),
+        "parts": parts,
+        "sum_of_parts": list(SOURCES),
+        "test": "crossed paired bootstrap (core/study/paired.py), two-sided; Holm across the parts",
+    }

@@ -5,12 +5,13 @@ JSON-able numbers: Kaplan-Meier survival (scipy.stats.ecdf, censored at the epis
 overall and per cause (the other causes censored), and counts of what the robots were doing
 when killed, from which sector, and how long they had been warned. `compare` tests two groups:
 survival by the log-rank test (scipy.stats.logrank; effect: the difference in restricted mean
-survival time), the distributions of cause, behaviour, motion and sector at death by a
-permutation chi-square test (effect: Cramer's V), the share of warned kills by Fisher's exact
-test (statistic: the odds ratio; effect: the difference in shares), Holm-corrected across the
-family. Each robot copy counts as
-one observation; copies of one organiser share its rule and an episode's obstacles, so where
-a group holds several organisers `per_organiser_survival` also tests their survival shares
+survival time, with its bootstrap interval, `core.study.cause_survival.rmst_difference`), the
+distributions of cause, behaviour, motion and sector at death by a permutation chi-square test
+(effect: Cramer's V), the share of warned kills by Fisher's exact test (statistic: the odds
+ratio; effect: the difference in shares), Holm-corrected across the family; survival cause by
+cause is `core.study.cause_survival.compare_by_cause`. Each robot copy counts as one
+observation; copies of one organiser share its rule and an episode's obstacles, so where a
+group holds several organisers `per_organiser_survival` also tests their survival shares
 against the other group's single value (Wilcoxon signed-rank), organisers as the unit.
 """
 
@@ -23,8 +24,9 @@ from typing import Any
 import numpy as np
 from scipy import stats
 
+from core.study.cause_survival import rmst_difference
 from core.study.deaths import CAUSES, MOTIONS, SECTORS, WARNING_WINDOW_S, Death, Lives
-from core.study.statistics import holm
+from core.study.statistics import holm, rng_for
 
 PERMUTATIONS = 9999
 WARNED = f"warned within {WARNING_WINDOW_S:g} s"
@@ -173,6 +175,7 @@ def compare(a: Lives, b: Lives, behaviours: Sequence[str], seed: int) -> list[di
             "p": float(result.pvalue),
             "effect_name": "difference in restricted mean survival time (s)",  # a - b
             "effect": km_a["rmst_s"] - km_b["rmst_s"],
+            "effect_interval": rmst_difference(a, b, rng_for(seed, "rmst difference")),
             "survival_at_end": [km_a["at_end"], km_b["at_end"]],
         })  # fmt: skip
     sa, sb = lives_summary(a, behaviours), lives_summary(b, behaviours)

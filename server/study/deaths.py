@@ -18,6 +18,7 @@ import numpy as np
 from core.evaluation.organiser import genome_layout
 from core.sim.arena import held_out_arena
 from core.spec import ExperimentSpec
+from core.study.cause_survival import compare_by_cause
 from core.study.deaths import SECTORS, WARNING_WINDOW_S, trace_lives
 from core.study.environments import STUDY_SEED, broad_validation_seeds
 from core.study.survival import (
@@ -33,6 +34,8 @@ from core.study.validation import broad_validation_spec
 from server.study.markdown import num, pct
 from server.study.verdicts import p_text
 
+NONE = "no detectable difference"
+
 EVOLVED, HAND = "evolved", "hand-coded"
 CONVENTIONS = {
     "environments": "SeedSequence(2004, (VBR, k)), k < episodes: no earlier edition's "
@@ -47,7 +50,10 @@ CONVENTIONS = {
     "above 0 that ends at the kill; warned: a reading above 0 within window_s before it",
     "motion": "over the last step: stopped (no rim above 5 mm/s), turning (wheels turning "
     "opposite ways), forward or backward",
-    "unit": "a robot copy (comparison); an organiser (per_organiser tests)",
+    "unit": "a robot copy (comparison, by_cause); an organiser (per_organiser tests)",
+    "by_cause": "per cause: log-rank on the cause-specific survival (other endings censored), "
+    "Holm across the causes; effect: the difference in the share the cause killed by the end "
+    "(its cumulative incidence there), 95 % Newcombe interval",
 }
 
 
@@ -79,6 +85,7 @@ def deaths_numbers(
             "organisers": {k: lives_record(v) for k, v in evolved.items()}
             | {HAND: lives_record(hand)},
             "comparison": compare(group, hand, behaviours, seed=STUDY_SEED),
+            "by_cause": compare_by_cause(group, hand),
             "per_organiser": {
                 "survival": per_organiser_survival(list(evolved.values()), hand),
                 "measure_i": signed_rank_against(list(measure_i.values()), hand_i),
@@ -88,6 +95,7 @@ def deaths_numbers(
         "episodes": episodes,
         "copies": spec.evaluation.copies,
         "window_s": WARNING_WINDOW_S,
+        "horizon_s": spec.evaluation.steps * spec.evaluation.dt_s,
         "conventions": CONVENTIONS,
         "arenas": arenas,
     }
@@ -102,6 +110,9 @@ def _test(record: dict[str, Any]) -> str:
         text += f", Holm {p_text(record['p_holm'])}"
     if record.get("effect_name"):
         text += f", {record['effect_name']} = {record['effect']:+.2f}"
+        interval = record.get("effect_interval")
+        if interval:
+            text += f" [{interval['low']:+.2f}, {interval['high']:+.2f}]"
     return text
 
 
@@ -158,22 +169,80 @@ def _per_organiser_survival(section: dict[str, Any]) -> str:
     return f"{head}: no detectable difference ({_test(per)})."
 
 
+def survival_verdict(section: dict[str, Any]) -> str:
+    """E.g. "the evolved organisers' robots live shorter (log-rank, ...)" for one arena."""
+    survival = next(r for r in section["comparison"] if r["what"] == "survival")
+    if survival.get("p") is None:
+        return f"survival is not tested ({survival.get('reason')})"
+    if _decided(survival):
+        longer = "longer" if survival["effect"] > 0 else "shorter"
+        return f"the evolved organisers' robots live {longer} ({_test(survival)})"
+    return f"{NONE} in survival ({_test(survival)})"
+
+
 def _survival(name: str, section: dict[str, Any], episodes: int) -> str:
     ev, hand = section["groups"][EVOLVED], section["groups"][HAND]
-    records = {r["what"]: r for r in section["comparison"]}
-    survival = records["survival"]
-    text = (
+    return (
         f"In the {name} arena, on {episodes} broader-validation episodes, "
         f"{pct(ev['survival']['at_end'])} of the evolved organisers' robots and "
         f"{pct(hand['survival']['at_end'])} of the hand-coded organiser's survive to the end "
-        "(Kaplan-Meier)"
+        f"(Kaplan-Meier): {survival_verdict(section)}."
     )
-    if survival.get("p") is None:
-        return text + f"; survival is not tested ({survival.get('reason')})."
-    if _decided(survival):
-        longer = "longer" if survival["effect"] > 0 else "shorter"
-        return text + f": the evolved organisers' robots live {longer} ({_test(survival)})."
-    return text + f": no detectable difference in survival ({_test(survival)})."
+
+
+CAUSE_WORDS = {
+    "wall": "walls",
+    "stationary": "stationary obstacles",
+    "moving": "moving obstacles",
+    "battery": "an empty battery",
+}
+FIGURE = "figures/survival-by-cause.png"
+
+
+def _cause_clause(record: dict[str, Any]) -> str:
+    a, b = record["share_killed"]
+    shares = f"{CAUSE_WORDS[record['cause']]} killed {pct(a)} and {pct(b)}"
+    effect = (
+        f"difference {100 * record['effect']:+.0f} points [{100 * record['low']:+.0f}, "
+        f"{100 * record['high']:+.0f}]"
+    )
+    if record.get("p") is None:
+        return f"{shares}, not tested ({record.get('reason')})"
+    test = (
+        f"log-rank, statistic {record['statistic']:.3g}, {p_text(record['p'])}, Holm "
+        f"{p_text(record['p_holm'])}, {effect}"
+    )
+    if _decided(record):
+        word = "more" if record["effect"] > 0 else "less"
+        return f"{shares}: the evolved organisers' robots die of it {word} often ({test})"
+    return f"{shares}: {NONE} ({test})"
+
+
+def by_cause_text(section: dict[str, Any]) -> str:
+    """The by-cause sentence of one arena's deaths ('' where the section predates it)."""
+    records = section.get("by_cause")
+    if not records:
+        return ""
+    head = (
+        f"By cause ([the figure below]({FIGURE}); per cause the share of the evolved and of "
+        "the hand-coded organiser's robots it killed by the end, the log-rank test of its "
+        "survival curve with the other endings censored, Holm across the causes, and the "
+        "difference in the share with its 95 % Newcombe interval): "
+    )
+    return head + "; ".join(_cause_clause(r) for r in records) + "."
+
+
+def figure_caption(deaths: dict[str, Any]) -> str:
+    """The survival-by-cause figure and the line under it."""
+    return (
+        f"![survival by cause]({FIGURE})\n\nKaplan-Meier survival over the "
+        f"{num(deaths['horizon_s'], 0)} s episode of the evolved organisers' robots (pooled over "
+        "seeds) and the re-tuned hand-coded organiser's, on the "
+        f"{deaths['episodes']} broader-validation episodes, in the default arena (top) and the "
+        "held-out one (bottom): all endings, then each cause with the other endings censored "
+        "(the curve if only that cause could end a robot); each panel gives its log-rank "
+        "test's Holm p."
+    )
 
 
 def deaths_text(data: dict[str, Any]) -> str:
@@ -209,6 +278,9 @@ def deaths_text(data: dict[str, Any]) -> str:
             + _differ(records[WARNED], "the share warned")
             + "."
         )
+    by_cause = by_cause_text(default)
+    if by_cause:
+        lines.append(by_cause)
     held = deaths["arenas"].get("held_out")
     if held:
         per = held["per_organiser"]["measure_i"]
@@ -225,7 +297,10 @@ def deaths_text(data: dict[str, Any]) -> str:
         else:
             score += f": no detectable difference ({_test(per)})."
         lines += [score, _survival("held-out", held, deaths["episodes"])]
-    return " ".join(lines)
+    text = " ".join(lines)
+    if "horizon_s" in deaths and default.get("by_cause"):
+        text += "\n\n" + figure_caption(deaths)
+    return text
 
 
 def deaths_conclusion(data: dict[str, Any]) -> str:

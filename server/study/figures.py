@@ -17,12 +17,15 @@ from core.render.comparison import (
 from core.render.manifold import render_manifold
 from core.render.replay import render_replay
 from core.render.study import render_fitness_curves, render_small_multiples, render_strips
+from core.render.survival import render_survival
 from core.render.timeline import busiest_window, render_timeline
 from core.sim.world import N_FRONT_SENSORS
 from core.study.plan import combination_code
+from server.study.deaths import CAUSE_WORDS
 from server.study.numbers import StudyNumbers
 from server.study.oracle_text import ordered_arms
 from server.study.significance import per_seed
+from server.study.verdicts import p_text
 
 MEASURE_I_PANEL = "trained with measure I (sum over copies)"
 MEASURE_II_PANEL = "trained with measure II (worst copy)"
@@ -70,12 +73,18 @@ def _validation_strips(data: dict[str, Any], statistics: dict[str, Any]) -> dict
 
 
 #: The third edition's figures, beside FIGURE_NAMES.
-THIRD_FIGURE_NAMES = ("search-comparison.png", "main-effects.png", "measure-ii.png", "headroom.png")
+THIRD_FIGURE_NAMES = (
+    "search-comparison.png",
+    "main-effects.png",
+    "measure-ii.png",
+    "headroom.png",
+    "survival-by-cause.png",
+)
 
 
 def third_figures(data: dict[str, Any], statistics: dict[str, Any]) -> dict[str, bytes]:
-    """Score against generation (GA vs CMA-ES) with the hand-coded band; the factorial's main
-    effects; measure II on its own axis."""
+    """Score against generation (GA vs CMA-ES) with the hand-coded band; the headroom; the
+    factorial's main effects; measure II on its own axis; survival by cause of death."""
     out: dict[str, bytes] = {}
     comparison = data.get("search_comparison")
     if comparison:
@@ -109,6 +118,9 @@ def third_figures(data: dict[str, Any], statistics: dict[str, Any]) -> dict[str,
             title="Headroom to the oracle (a greedy look-ahead, not a bound): the share of it "
             "the evolved organisers close",
         )
+    deaths = data.get("deaths")
+    if deaths and "horizon_s" in deaths:
+        out["survival-by-cause.png"] = survival_figure(deaths)
     effects = statistics["families"].get("factorial", [])
     out["main-effects.png"] = render_effects(
         {
@@ -131,6 +143,51 @@ def third_figures(data: dict[str, Any], statistics: dict[str, Any]) -> dict[str,
         title="Measure II (the worst copy) on its own axis: runs trained with it",
     )
     return out
+
+
+ARENA_LABELS = {"default": "default arena", "held_out": "held-out arena"}
+
+
+def _survival_note(record: dict[str, Any] | None) -> str:
+    if not record or record.get("p") is None:
+        return "not tested"
+    return f"log-rank Holm {p_text(record['p_holm'])}"
+
+
+def survival_figure(deaths: dict[str, Any]) -> bytes:
+    """data.json `deaths`: per arena, all endings and each cause (other endings censored), the
+    evolved organisers' robots against the hand-coded organiser's."""
+    rows = {}
+    for arena, section in deaths["arenas"].items():
+        groups = section["groups"]
+        overall = next(r for r in section["comparison"] if r["what"] == "survival")
+        by_cause = {r["cause"]: r for r in section.get("by_cause", [])}
+        panels = {
+            "all endings": (
+                {
+                    g: (v["survival"]["time_s"], v["survival"]["survival"])
+                    for g, v in groups.items()
+                },
+                _survival_note(overall),
+            )
+        }
+        for cause, words in CAUSE_WORDS.items():
+            curves = {
+                g: (
+                    v["survival_by_cause"][cause]["time_s"],
+                    v["survival_by_cause"][cause]["survival"],
+                )
+                for g, v in groups.items()
+            }
+            panels[f"killed by {words}"] = (curves, _survival_note(by_cause.get(cause)))
+        rows[ARENA_LABELS.get(arena, arena)] = panels
+    return render_survival(
+        rows,
+        deaths["horizon_s"],
+        title=f"Kaplan-Meier survival on {deaths['episodes']} broader-validation episodes: "
+        "evolved (pooled over seeds) against the re-tuned hand-coded organiser; per cause, the "
+        "other endings censored",
+    )
 
 
 def _closed_note(gap: dict[str, Any]) -> str:

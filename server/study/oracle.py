@@ -13,8 +13,10 @@ Per arm: each organiser's per-episode measure I and survival, the fraction of th
 (oracle - hand-coded) the evolved organisers close with its crossed bootstrap interval
 (`core.study.headroom`), and two paired comparisons (evolved - hand-coded, evolved - oracle:
 `core.study.paired.paired_bootstrap`), Holm across the table's eight; the one-sided tests
-that the fraction is at least half, Holm across the arms. The oracle is a greedy look-ahead,
-not a proof of a bound: every number here is relative to it.
+that the fraction is at least half, Holm across the arms; and `gap_sources`, the quartet's gap
+to the oracle split into search, environment and function class from the arms' numbers
+(`core.study.headroom.gap_sources`). The oracle is a greedy look-ahead, not a proof of a
+bound: every number here is relative to it.
 """
 
 from __future__ import annotations
@@ -30,7 +32,7 @@ from core.evaluation.organiser import genome_layout
 from core.spec import ExperimentSpec
 from core.study import statistics as st
 from core.study.environments import STUDY_SEED, broad_validation_seeds
-from core.study.headroom import HALF, gap_closed
+from core.study.headroom import HALF, gap_closed, gap_sources
 from core.study.oracle import CHARGE_BELOW, EVERY, HORIZON_S, oracle_episodes
 from core.study.paired import paired_bootstrap
 from core.study.plan import QUARTET, combination_code
@@ -187,6 +189,7 @@ def oracle_numbers(
     for g, p in zip(halves, st.holm([g["p_at_least_half"] for g in halves]), strict=True):
         g["p_at_least_half_holm"] = p
     return {
+        "gap_sources": sources(arms),
         "reference": REFERENCE,
         "settings": {"horizon_s": HORIZON_S, "every": EVERY, "charge_below": CHARGE_BELOW},
         "episodes": len(seeds),
@@ -203,6 +206,30 @@ def oracle_numbers(
         "missing_arms": missing,
         "look_ahead_robot_steps": sum(a["oracle"]["look_ahead_robot_steps"] for a in arms.values()),
     }
+
+
+def sources(arms: Mapping[str, Any]) -> dict[str, Any] | None:
+    """Where the quartet's gap to the oracle lies (`core.study.headroom.gap_sources`), from
+    the arms' per-episode numbers; None without the quartet and its arm without moving
+    obstacles."""
+    if "quartet" not in arms or "no_moving_obstacles" not in arms:
+        return None
+    q, s = arms["quartet"], arms["no_moving_obstacles"]
+    a = arms.get("avoiding_obstacles")
+    rngs = {
+        name: st.rng_for(STUDY_SEED, f"oracle gap source {name}")
+        for name in ("search", "environment", "function_class", "blindness")
+    }
+    return gap_sources(
+        q["evolved"]["episodes"],
+        q["hand_coded"]["episodes"],
+        q["oracle"]["episodes"],
+        s["hand_coded"]["episodes"],
+        s["oracle"]["episodes"],
+        rngs,
+        None if a is None else a["hand_coded"]["episodes"],
+        None if a is None else a["oracle"]["episodes"],
+    )
 
 
 def oracle_step(context: StepContext) -> dict[str, Any] | None:

@@ -173,12 +173,26 @@ def oracle_results(data: dict[str, Any]) -> str:
     if not o:
         return ""
     sentences = " ".join(_arm_sentence(a) for a in ordered_arms(o))
-    return "**Headroom.** " + sentences + " " + _caveat(o).replace(" below ", " here ")
+    sources = gap_sources_sentence(data)
+    return (
+        "**Headroom.** "
+        + sentences
+        + (" " + sources if sources else "")
+        + " "
+        + _caveat(o).replace(" below ", " here ")
+    )
 
 
 def _half_decided(gap: dict[str, Any]) -> bool:
     p = gap.get("p_at_least_half_holm")
     return p is not None and p < ALPHA
+
+
+def half_arms(data: dict[str, Any]) -> list[str]:
+    """The arms in which the evolved organisers close at least half of the headroom (one-sided
+    bootstrap, Holm p < ALPHA)."""
+    o = data.get("oracle")
+    return [a["label"] for a in ordered_arms(o) if _half_decided(a["gap"])] if o else []
 
 
 def oracle_conclusion(data: dict[str, Any]) -> str:
@@ -187,11 +201,14 @@ def oracle_conclusion(data: dict[str, Any]) -> str:
     if not o:
         return ""
     arms = ordered_arms(o)
-    shares = "; ".join(f"in {a['label']} {_closed(a['gap'])}" for a in arms)
-    half = [a["label"] for a in arms if _half_decided(a["gap"])]
+    shares = "; ".join(
+        f"in {a['label']} {_closed(a['gap'])} (at least half: {_half_p(a['gap'])})" for a in arms
+    )
+    half = half_arms(data)
     text = (
         "Of the headroom to the oracle (a greedy look-ahead, not a bound), the evolved "
-        f"organisers close: {shares} (crossed bootstrap intervals). "
+        f"organisers close: {shares} (crossed bootstrap intervals; one-sided bootstrap tests "
+        "that the share is at least half, Holm across the arms). "
     )
     if half:
         text += (
@@ -204,14 +221,76 @@ def oracle_conclusion(data: dict[str, Any]) -> str:
             f"In none of the {len(arms)} arms do they close at least half of it with Holm p < "
             f"{ALPHA:g} (one-sided bootstrap)."
         )
-    measured = [a for a in arms if a["gap"]["closed"] is not None]
-    if len(measured) >= 2:
-        most = max(measured, key=lambda a: a["gap"]["closed"])
-        least = min(measured, key=lambda a: a["gap"]["closed"])
+    return text
+
+
+SOURCE_WORDS = {
+    "search": "search {value} (re-tuned hand-coded - evolved in the quartet: the re-tuned rule "
+    "is a chromosome of the evolved organisers' own layout, so the function class holds it and "
+    "the shortfall to it is what the search did not find)",
+    "environment": "environment {value} (the headroom in the quartet minus the headroom "
+    "without moving obstacles: what the moving obstacles add)",
+    "function_class": "function class {value} (the headroom without moving obstacles: what a "
+    "reactive rule of these sensors and behaviours misses against the look-ahead where nothing "
+    "moves; an upper estimate, since the rule was re-tuned with moving obstacles)",
+}
+SOURCE_NAMES = {
+    "search": "search",
+    "environment": "environment",
+    "function_class": "function class",
+}
+
+
+def _part_value(part: dict[str, Any]) -> str:
+    return (
+        f"{num(part['estimate'])} m [{num(part['low'])}, {num(part['high'])}], "
+        f"{p_text(part['p_two_sided'])}, Holm {p_text(part['p_holm'])}"
+    )
+
+
+def gap_sources_sentence(data: dict[str, Any]) -> str:
+    """Where the quartet's gap to the oracle lies, from data.json `oracle.gap_sources` ('' if
+    absent): each part with its paired bootstrap, and which parts are detectably positive."""
+    g = (data.get("oracle") or {}).get("gap_sources")
+    if not g:
+        return ""
+    parts = g["parts"]
+    names = [n for n in SOURCE_WORDS if n in parts]
+    text = (
+        f"Where the quartet's gap to the oracle ({num(g['gap_m'])} m, oracle - evolved) lies, "
+        "in three parts that sum to it (paired bootstrap over seeds and episodes, two-sided, "
+        "Holm across the parts): "
+        + "; ".join(SOURCE_WORDS[n].format(value=_part_value(parts[n])) for n in names)
+        + "."
+    )
+    positive = [SOURCE_NAMES[n] for n in names if _positive(parts[n])]
+    negative = [SOURCE_NAMES[n] for n in names if _negative(parts[n])]
+    if positive:
+        text += " The gap lies detectably in " + " and ".join(positive) + " (Holm p < 0.05)"
+    else:
+        text += " No part of the gap differs detectably from 0"
+    text += (
+        "; " + " and ".join(negative) + " detectably below 0, so it narrows the gap."
+        if negative
+        else "."
+    )
+    blind = parts.get("blindness")
+    if blind:
         text += (
-            f" Where the gap lies: the share closed is largest in {most['label']} "
-            f"({pct(most['gap']['closed'])}, {num(most['gap']['remaining_m'])} m left to the "
-            f"oracle) and smallest in {least['label']} ({pct(least['gap']['closed'])}, "
-            f"{num(least['gap']['remaining_m'])} m left)."
+            " With obstacles that also avoid robots, the headroom shrinks by "
+            f"{_part_value(blind)}"
+            + (
+                ": that much of the moving obstacles' danger is their blindness to the robot."
+                if _positive(blind)
+                else f": {NONE} from the obstacles' blindness to the robot."
+            )
         )
     return text
+
+
+def _positive(part: dict[str, Any]) -> bool:
+    return part["p_holm"] < ALPHA and part["estimate"] > 0
+
+
+def _negative(part: dict[str, Any]) -> bool:
+    return part["p_holm"] < ALPHA and part["estimate"] < 0

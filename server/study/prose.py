@@ -19,7 +19,24 @@ def by_family(use: list[dict[str, Any]]) -> dict[str, dict[str, Any]]:
     return out
 
 
-def behaviour_story(a: dict[str, Any]) -> str:
+#: What each scouting behaviour does, for the sentence on when it runs.
+SCOUTING_MOTION = {"B4.1": "a rotation on the spot", "B4.2": "a seeking loop"}
+
+
+def _never_charges(charge: dict[str, Any], ends: dict[str, Any] | None) -> str:
+    if ends is None:  # the first and second editions' reports, kept as they were written
+        return "The organiser (almost) never charges: its robots end when the battery runs out."
+    return (
+        f"The organiser (almost) never charges ({charge['code']} {pct(charge['share'])} of the "
+        f"steps); on the validation episodes {pct(ends['battery'])} of its robots end with an "
+        f"empty battery, {pct(ends['collision_moving'])} by a moving obstacle and "
+        f"{pct(ends['collision'])} by a wall or stationary obstacle."
+    )
+
+
+def behaviour_story(a: dict[str, Any], ends: dict[str, Any] | None = None) -> str:
+    """What the analysed organiser does; `ends` (the run's validation shares of each ending,
+    data.json runs.*.validation) replaces a fixed sentence on its endings with their numbers."""
     use = by_family(a["behaviour_use"])
     task, avoid, charge, scout = (use.get(f) for f in FAMILIES)
     lines = []
@@ -39,9 +56,7 @@ def behaviour_story(a: dict[str, Any]) -> str:
             )
         )
     elif charge is not None:
-        lines.append(
-            "The organiser (almost) never charges: its robots end when the battery runs out."
-        )
+        lines.append(_never_charges(charge, ends))
     if avoid is not None:
         if avoid["share"] >= USED and task is not None and avoid["front"] > 2 * task["front"]:
             lines.append(
@@ -59,15 +74,16 @@ def behaviour_story(a: dict[str, Any]) -> str:
     if scout is not None:
         if scout["share"] < USED:
             lines.append(
-                f"Scouting ({scout['code']}) runs {pct(scout['share'])} of the time: the GA "
-                "found no use for it."
+                f"Scouting ({scout['code']}) runs {pct(scout['share'])} of the time: it is "
+                "(almost) never chosen."
             )
         elif task is not None and scout["front"] > 2 * task["front"] + 0.01:
             lines.append(
                 f"Scouting ({scout['code']}) runs {pct(scout['share'])} of the time, chosen "
                 f"with the front sensors at {num(scout['front'], 3)} on average against "
-                f"{num(task['front'], 3)} during the task: the organiser runs scouting, a "
-                "rotation on the spot, when something is ahead."
+                f"{num(task['front'], 3)} during the task: the organiser runs scouting, "
+                f"{SCOUTING_MOTION.get(scout['code'], 'its search motion')}, when something is "
+                "ahead."
             )
         elif task is not None and scout["rear"] > 2 * task["rear"] + 0.01:
             lines.append(

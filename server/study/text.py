@@ -288,7 +288,8 @@ def _analysis(data: dict[str, Any]) -> str:
         add(scaled_variables_sentence(a["scaled_variables"]) + "\n")
     add("Abstract variables (eq. 9):\n")
     add("\n".join(f"- `{text}`" for text in a["abstract_variables"].values()) + "\n")
-    add(behaviour_story(a) + "\n")
+    ends = data["runs"][a["run"]]["validation"] if data.get("edition", 1) >= 3 else None
+    add(behaviour_story(a, ends) + "\n")
     return "\n".join(parts)
 
 

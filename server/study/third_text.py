@@ -10,9 +10,20 @@ from __future__ import annotations
 from typing import Any
 
 from core.study.statistics import ALPHA
-from server.study.deaths import deaths_conclusion, deaths_text
+from server.study.deaths import deaths_conclusion, deaths_text, survival_verdict
+from server.study.generality_text import (
+    generality_conclusion,
+    generality_section,
+    generality_sentence,
+)
 from server.study.markdown import num, pct, table
-from server.study.oracle_text import oracle_conclusion, oracle_results, oracle_section
+from server.study.oracle_text import (
+    gap_sources_sentence,
+    half_arms,
+    oracle_conclusion,
+    oracle_results,
+    oracle_section,
+)
 from server.study.verdicts import p_text
 
 NONE = "no detectable difference"
@@ -172,83 +183,38 @@ def _headline_sentence(data: dict[str, Any]) -> str:
     )
 
 
-def _generality(data: dict[str, Any]) -> str:
-    g = data.get("generality_tests")
-    if not g:
+def target_sentence(data: dict[str, Any]) -> str:
+    """Whether the issue's target is met, each half with its test ('' without the headline or
+    the oracle); where it is not, where the gap lies."""
+    h, o = data.get("headline"), data.get("oracle")
+    if not h or not o:
         return ""
-    rows = []
-    for config, r in g["combinations"].items():
-        w = r["signed_rank"]
-        rows.append(
-            [
-                config.split("/")[-1],
-                num(r["evolved_mean"]),
-                num(r["baseline_mean"]),
-                f"{num(r['bootstrap']['estimate'])} [{num(r['bootstrap']['low'])}, "
-                f"{num(r['bootstrap']['high'])}]",
-                p_text(w["p"]),
-                p_text(r["p_holm"]),
-                r["verdict"],
-            ]
-        )
-    design = g["design"]
-    return "\n".join(
-        [
-            "## Each combination against its own re-tuned baseline\n",
-            f"The family's test, named before the run: **{g['family']}** ({design['test']}, "
-            f"{design['n']} differences per test, {design['family_size']} test(s); the smallest "
-            f"p after Holm it can reach is {design['smallest_holm_p']:.3g}, so it "
-            f"{'can' if design['can_decide'] else 'cannot'} decide at {ALPHA:g}). Per "
-            "combination: evolved minus baseline on the same validation episodes (paired "
-            "bootstrap), the signed-rank test of the per-seed differences and its Holm p "
-            "across the combinations.\n",
-            table(
-                [
-                    "combination",
-                    "evolved (m)",
-                    "re-tuned (m)",
-                    "difference (m)",
-                    "signed-rank",
-                    "Holm",
-                    "bootstrap verdict",
-                ],
-                rows,
-            ),
-            "",
-            _generality_sentence(data) + "\n",
-        ]
+    boot = h["bootstrap"]
+    beats = h["verdict"] == "superior"
+    half = half_arms(data)
+    arms = len(o["arms"])
+    first = (
+        f"the evolved organisers {'do' if beats else 'do not'} significantly beat the re-tuned "
+        f"designer on the quartet (paired bootstrap, one-sided superiority "
+        f"{p_text(boot['p_superiority'])}, estimate {num(boot['estimate'])} m "
+        f"[{num(boot['low'])}, {num(boot['high'])}])"
     )
-
-
-def _generality_sentence(data: dict[str, Any]) -> str:
-    g = data.get("generality_tests")
-    if not g:
-        return ""
-    if g["family"] == "pooled":
-        p = g["pooled"]
-        if p is None:
-            return ""
-        direction = "higher" if p["effect"] > 0 else "lower"
-        clause = (
-            f"the evolved organisers score {direction} than their combinations' re-tuned baselines"
-            if p["p"] < ALPHA
-            else f"{NONE} between the evolved organisers and their combinations' re-tuned baselines"
-        )
-        return (
-            f"Pooled over all {p['n_a']} generality runs (the test this budget names), "
-            f"{clause} (Wilcoxon signed-rank W+ = {p['statistic']:g}, {p_text(p['p'])}, "
-            f"rank-biserial r = {p['effect']:+.2f}); per combination the table's tests are "
-            "descriptive."
-        )
-    return (
-        f"Per combination with Holm's correction, the evolved organisers beat their re-tuned "
-        f"baseline in {g['beats_baseline']} of {g['of']} combinations (signed-rank, Holm p < "
-        f"{ALPHA:g}); in the others there is {NONE}."
-        if g["beats_baseline"]
-        else f"Per combination with Holm's correction there is {NONE} between the evolved "
-        f"organisers and their re-tuned baseline in any of the {g['of']} combinations (the "
-        f"smallest Holm p is {num(g['decisive']['holm_p'], 3)})."
+    second = (
+        f"they close at least half of the gap to the oracle in {len(half)} of {arms} arms"
+        + (" (" + ", ".join(half) + ")" if half else "")
+        + f" (one-sided bootstrap, Holm p < {ALPHA:g} needed)"
     )
+    met = beats and bool(half)
+    text = (
+        "Target (stated in advance: the evolved organisers significantly beat the re-tuned "
+        "designer on the quartet and close at least half of the gap to the oracle in one arm): "
+        f"{'met' if met else 'not met'}; {first}, and {second}."
+    )
+    if not met:
+        sources = gap_sources_sentence(data)
+        if sources:
+            text += " " + sources
+    return text
 
 
 def _pending(data: dict[str, Any]) -> str:
@@ -272,7 +238,7 @@ def third_sections(data: dict[str, Any]) -> list[str]:
     parts = [
         _baselines(data),
         oracle_section(data),
-        _generality(data),
+        generality_section(data),
         _search(data),
         "## Fitness by behaviour version, and measure II\n\n"
         "![main effects](figures/main-effects.png)\n\n"
@@ -307,16 +273,29 @@ def _basic_results(data: dict[str, Any]) -> str:
     headline = _headline_sentence(data)
     if headline:
         text += " " + headline
+    return text + " " + _survival_sentence(data, basic["survival"]["mean"], hand["survival"])
+
+
+def _survival_sentence(data: dict[str, Any], evolved: float, hand: float) -> str:
+    """The basic runs' survival shares, with the deaths analysis's test where it ran."""
+    shares = (
+        f"The evolved organisers' robots survive {pct(evolved)} of these evaluations, the "
+        f"re-tuned organiser's {pct(hand)}"
+    )
+    deaths = data.get("deaths")
+    if not deaths:
+        return shares + " (survival is not tested in this report)."
     return (
-        text + f" The evolved organisers' robots survive {pct(basic['survival']['mean'])} of "
-        f"these evaluations, the re-tuned organiser's {pct(hand['survival'])}."
+        f"{shares}; on the deaths analysis's {deaths['episodes']} broader-validation episodes "
+        + survival_verdict(deaths["arenas"]["default"])
+        + " (Deaths below)."
     )
 
 
 def third_results(data: dict[str, Any]) -> str:
     """The third edition's Results: each paragraph from a test or a number in data.json."""
     search = _search_sentence(data)
-    generality = _generality_sentence(data)
+    generality = generality_sentence(data)
     parts = [
         _basic_results(data),
         oracle_results(data),
@@ -332,8 +311,9 @@ def third_conclusion(data: dict[str, Any]) -> str:
     parts = [
         _headline_sentence(data),
         oracle_conclusion(data),
-        _generality_sentence(data),
+        generality_conclusion(data),
         _search_sentence(data),
+        target_sentence(data),
         deaths_conclusion(data),
     ]
     pending = data.get("pending_steps") or []
