@@ -182,6 +182,13 @@ def oracle_numbers(
         arms[arm.name] = arm_numbers(arm, members, reported, rule, seeds, workers)
     if not arms:
         return None
+    return arms_section(arms, len(seeds)) | {"missing_arms": missing}
+
+
+def arms_section(arms: dict[str, Any], episodes: int) -> dict[str, Any]:
+    """The `oracle` section from its arms (`arm_numbers`' records): Holm across the table's
+    comparisons and across the at-least-half tests (set in the arms' records), and where
+    the quartet's gap lies."""
     comparisons = [c for a in arms.values() for c in a["comparisons"]]
     for c, p in zip(comparisons, st.holm([c["p_two_sided"] for c in comparisons]), strict=True):
         c["p_holm"] = p
@@ -192,7 +199,7 @@ def oracle_numbers(
         "gap_sources": sources(arms),
         "reference": REFERENCE,
         "settings": {"horizon_s": HORIZON_S, "every": EVERY, "charge_below": CHARGE_BELOW},
-        "episodes": len(seeds),
+        "episodes": episodes,
         "environments": "broad validation: SeedSequence(2004, (VBR, k)), k < episodes, start "
         "poses drawn per episode (the first episodes of every validation of this edition)",
         "measure": "I",
@@ -203,7 +210,6 @@ def oracle_numbers(
         "holm": "across the table's comparisons (two per arm); the at-least-half tests across "
         "the arms",
         "arms": arms,
-        "missing_arms": missing,
         "look_ahead_robot_steps": sum(a["oracle"]["look_ahead_robot_steps"] for a in arms.values()),
     }
 

@@ -266,14 +266,10 @@ def gap_sources_sentence(data: dict[str, Any]) -> str:
     positive = [SOURCE_NAMES[n] for n in names if _positive(parts[n])]
     negative = [SOURCE_NAMES[n] for n in names if _negative(parts[n])]
     if positive:
-        text += " The gap lies detectably in " + " and ".join(positive) + " (Holm p < 0.05)"
+        text += f" The gap lies detectably in {_and(positive)} (Holm p < {ALPHA:g})"
     else:
         text += " No part of the gap differs detectably from 0"
-    text += (
-        "; " + " and ".join(negative) + " detectably below 0, so it narrows the gap."
-        if negative
-        else "."
-    )
+    text += f"; {_and(negative)} detectably below 0, narrowing the gap." if negative else "."
     blind = parts.get("blindness")
     if blind:
         text += (
@@ -286,6 +282,10 @@ def gap_sources_sentence(data: dict[str, Any]) -> str:
             )
         )
     return text
+
+
+def _and(names: list[str]) -> str:
+    return names[0] if len(names) == 1 else ", ".join(names[:-1]) + " and " + names[-1]
 
 
 def _positive(part: dict[str, Any]) -> bool:

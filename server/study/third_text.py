@@ -200,9 +200,9 @@ def target_sentence(data: dict[str, Any]) -> str:
         f"[{num(boot['low'])}, {num(boot['high'])}])"
     )
     second = (
-        f"they close at least half of the gap to the oracle in {len(half)} of {arms} arms"
-        + (" (" + ", ".join(half) + ")" if half else "")
-        + f" (one-sided bootstrap, Holm p < {ALPHA:g} needed)"
+        f"they close at least half of the gap to the oracle in {len(half)} of {arms} arms ("
+        + (", ".join(half) + "; " if half else "")
+        + f"one-sided bootstrap, Holm p < {ALPHA:g})"
     )
     met = beats and bool(half)
     text = (

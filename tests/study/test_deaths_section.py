@@ -15,6 +15,7 @@ from core.study.budgets import budget_for
 from core.study.environments import broad_validation_seeds
 from core.study.validation import broad_validation_spec, validate
 from server.study.deaths import deaths_numbers, deaths_text
+from server.study.figures import survival_figure
 from server.study.report import render_markdown
 from tests.study.synthetic import synthetic_data
 
@@ -88,3 +89,18 @@ def test_only_the_third_edition_asks_for_deaths_on_fifty_broad_validation_episod
         assert budget.deaths_episodes == 0 and "deaths_episodes" not in budget.describe()
     assert budget_for("full", 3).describe()["deaths_episodes"] == 50
     assert budget_for("reduced", 3).deaths_episodes > 0
+
+
+def test_survival_by_cause_is_tested_per_cause_and_drawn_from_the_section(section: dict) -> None:
+    default = section["arenas"]["default"]
+    assert section["horizon_s"] == SPEC.evaluation.steps * SPEC.evaluation.dt_s
+    assert [r["cause"] for r in default["by_cause"]] == ["wall", "stationary", "moving", "battery"]
+    survival = next(r for r in default["comparison"] if r["what"] == "survival")
+    if survival["p"] is not None:
+        interval = survival["effect_interval"]
+        assert interval["low"] <= survival["effect"] <= interval["high"]
+    text = deaths_text({"deaths": section})
+    assert "By cause ([the figure below](figures/survival-by-cause.png)" in text
+    assert "![survival by cause](figures/survival-by-cause.png)" in text
+    png = survival_figure(section)
+    assert png.startswith(b"\x89PNG\r\n\x1a\n") and len(png) > 10_000

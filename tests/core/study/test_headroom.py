@@ -6,7 +6,7 @@ from __future__ import annotations
 import numpy as np
 import pytest
 
-from core.study.headroom import HALF, gap_closed
+from core.study.headroom import HALF, SOURCES, gap_closed, gap_sources
 
 
 def _rng() -> np.random.Generator:
@@ -51,3 +51,23 @@ def test_all_three_organisers_must_meet_the_same_episodes() -> None:
         gap_closed(np.zeros((2, 3)), np.zeros(4), np.ones(4), _rng())
     with pytest.raises(ValueError, match="one value per episode"):
         gap_closed(np.zeros((2, 4)), np.zeros(4), np.ones(3), _rng())
+
+
+def test_the_gap_sources_sum_to_the_gap_and_name_search_environment_and_function_class() -> None:
+    rng = np.random.default_rng(3)
+    episodes = 12
+    hand = 5.0 + rng.normal(0, 0.3, episodes)
+    oracle = 12.0 + rng.normal(0, 0.3, episodes)
+    evolved = 3.0 + rng.normal(0, 0.3, (6, episodes))
+    hand_static, oracle_static = hand + 3.0, oracle - 1.0  # the headroom 4 m smaller
+    names = ("search", "environment", "function_class", "blindness")
+    rngs = {n: np.random.default_rng(k) for k, n in enumerate(names)}
+    g = gap_sources(evolved, hand, oracle, hand_static, oracle_static, rngs, hand + 1.0, oracle)
+    parts = g["parts"]
+    assert sum(parts[n]["estimate"] for n in SOURCES) == pytest.approx(g["gap_m"])
+    assert g["gap_m"] == pytest.approx(oracle.mean() - evolved.mean())
+    assert parts["search"]["estimate"] == pytest.approx(hand.mean() - evolved.mean())
+    assert parts["environment"]["estimate"] == pytest.approx(4.0)
+    assert parts["function_class"]["estimate"] == pytest.approx(oracle.mean() - hand.mean() - 4.0)
+    assert parts["blindness"]["estimate"] == pytest.approx(1.0)
+    assert all(parts[n]["p_holm"] < 0.05 for n in names)
