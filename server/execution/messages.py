@@ -209,18 +209,24 @@ class EvaluationJob(BatchIds):
         chromosomes: np.ndarray | Sequence[Sequence[float]],
         epoch: int = 0,
     ) -> EvaluationJob:
-        """A job from a validated ``ExperimentSpec`` (or its JSON dict) and a float64 array."""
-        return cls(
+        """A job from a validated ``ExperimentSpec`` (or its JSON dict) and a float64 array.
+
+        A dict given is kept, not copied: the jobs built from one share it (validation
+        knows their spec's expectation by it); it is not to be changed afterwards."""
+        spec_json = spec.model_dump(mode="json") if isinstance(spec, BaseModel) else spec
+        job = cls(
             experiment_id=experiment_id,
             generation=generation,
             batch=batch,
             first_index=first_index,
             attempt=attempt,
             epoch=epoch,
-            spec=spec.model_dump(mode="json") if isinstance(spec, BaseModel) else spec,
+            spec=spec_json,
             generation_seed=generation_seed,
             chromosomes=Chromosomes.of(chromosomes),
         )
+        object.__setattr__(job, "spec", spec_json)  # validation copied it: the same keys
+        return job
 
     def to_json_dict(self) -> dict[str, Any]:
         """The job as plain JSON values, as `model_dump(mode="json")` gives, more cheaply."""

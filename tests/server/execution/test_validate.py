@@ -254,9 +254,23 @@ def test_jobs_sharing_a_spec_dict_share_its_expectation_and_another_spec_gets_it
     monkeypatch: pytest.MonkeyPatch,
 ) -> None:
     two, three = tiny_spec(), tiny_spec(copies=3)
-    first = make_job(two, chromosomes(two, 2))
-    sibling = make_job(two, chromosomes(two, 2)).model_copy(update={"spec": first.spec})
-    other = make_job(three, chromosomes(three, 2))
+    shared = two.model_dump(mode="json")  # as a coordinator builds an experiment's jobs
+
+    def build(spec: dict[str, Any], batch: int) -> EvaluationJob:
+        return EvaluationJob.build(
+            experiment_id="exp-e",
+            generation=0,
+            batch=batch,
+            first_index=2 * batch,
+            attempt=1,
+            spec=spec,
+            generation_seed=1,
+            chromosomes=chromosomes(two, 2),
+        )
+
+    first, sibling = build(shared, 0), build(shared, 1)
+    assert first.spec is sibling.spec is shared
+    other = build(three.model_dump(mode="json"), 2)
     assert Expectation.of(first).copies == 2
     derived: list[str] = []
     original = validate._expectation
