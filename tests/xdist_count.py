@@ -1,10 +1,37 @@
-"""Under pytest-xdist, fail the session when a collected test was never reported: a run of
-the suite that silently ran fewer tests than it collected must not pass (a plugin of
-`tests/conftest.py`; on the controller only, and not with -x, which stops early on purpose)."""
+"""Every collected test runs, under pytest-xdist too (a plugin of `tests/conftest.py`).
+
+- Two tests with one node id are a usage error at collection: xdist hands tests out by node
+  id, so all but the first of them would never run, and nothing would say so. (pytest 9.2
+  gave schemathesis's 23 operations of each fuzz test one id; pyproject.toml pins below it.)
+- Under xdist, the session fails when a collected test was never reported: a run of the
+  suite that silently ran fewer tests than it collected must not pass (on the controller
+  only, and not with -x, which stops early on purpose).
+"""
 
 from __future__ import annotations
 
+from collections import Counter
+from collections.abc import Iterable
+
 import pytest
+
+
+def duplicate_node_ids(node_ids: Iterable[str]) -> dict[str, int]:
+    """The node ids that more than one test has, with how many have each."""
+    return {node_id: n for node_id, n in Counter(node_ids).items() if n > 1}
+
+
+@pytest.hookimpl(trylast=True)
+def pytest_collection_modifyitems(items: list[pytest.Item]) -> None:
+    duplicates = duplicate_node_ids(item.nodeid for item in items)
+    if duplicates:
+        shown = ", ".join(f"{node_id} ({n} tests)" for node_id, n in list(duplicates.items())[:5])
+        raise pytest.UsageError(
+            f"{len(duplicates)} node ids are shared by several tests, e.g. {shown}: under "
+            "pytest-xdist only one test of each would run. Give each test its own id (for "
+            "a plugin's tests, a pytest version that keeps their names in their ids)."
+        )
+
 
 _collected: set[str] = set()
 _reported: set[str] = set()
