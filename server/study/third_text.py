@@ -328,8 +328,8 @@ def third_conclusion(data: dict[str, Any]) -> str:
             + f" ({', '.join(pending)} pending)."
         )
     parts.append(
-        "Every number here regenerates from one command (`umevo study paper --edition 3`), and "
-        "each comes from an experiment stored by the service; every test's statistic and "
-        "p-value is in `data.json`."
+        "Every number here regenerates from one command (`umevo study paper --budget "
+        f"{data['budget']['name']} --edition 3`), and each comes from an experiment stored by "
+        "the service; every test's statistic and p-value is in `data.json`."
     )
     return " ".join(p for p in parts if p)
