@@ -11,10 +11,10 @@ Episodes: the third edition's broader validation, as the study validates
 Arms: the quartet, combination 1112, the quartet without moving obstacles, and the quartet
 with obstacles that avoid robots. Everything runs on kernel 2 (the oracle's; the study's
 stored runs are kernel 1's, which agrees to rounding). The evolved organiser is the one each
-run of docs/results/full reports (its selected candidate), seeds 1-3; the arms that have no
-evolved runs of their own take the quartet's, which then meets an environment it did not
-evolve in (said so in the output). The hand-coded organiser is the re-tuned rule of
-docs/results/full.
+run of docs/results/edition-2/full reports (its selected candidate), seeds 1-3; the arms that
+have no evolved runs of their own take the quartet's, which then meets an environment it did
+not evolve in (said so in the output). The hand-coded organiser is the re-tuned rule of
+docs/results/edition-2/full.
 """
 
 from __future__ import annotations
@@ -34,7 +34,7 @@ from core.study.environments import broad_validation_seeds
 from core.study.oracle import CHARGE_BELOW, EVERY, HORIZON_S, oracle_episodes
 from core.study.validation import broad_validation_spec, validate
 
-RESULTS = Path("docs/results/full")
+RESULTS = Path("docs/results/edition-2/full")
 QUARTET = ["B1.1", "B2.1", "B3.1", "B4.1"]
 ARMS: dict[str, dict[str, Any]] = {
     "quartet": {"behaviours": QUARTET, "runs": "basic__I"},
@@ -62,7 +62,7 @@ def arm_spec(arm: dict[str, Any]) -> ExperimentSpec:
 
 
 def reported_chromosome(run_file: Path) -> np.ndarray:
-    """The organiser a run of docs/results/full reports: its selected candidate."""
+    """The organiser a run of docs/results/edition-2/full reports: its selected candidate."""
     run = json.loads(run_file.read_text())
     data = json.loads((RESULTS / "data.json").read_text())
     key = run_file.stem.replace("__", "/")

@@ -1,4 +1,4 @@
-# Run basic/I/seed-1 of `umevo study paper --budget full` (edition 2): its spec, every
+# Run basic/I/seed-1 of `umevo study paper --budget full` (edition 3): its spec, every
 # field, exactly as the study submits it: the budget's population, generations, copies and
 # steps, and the search options its tuning study chose (recorded in
 # docs/results/full/data.json). Made by `umevo study spec basic/I/seed-1`; `umevo run` this
@@ -22,9 +22,9 @@ evaluation:
   battery_life_s: 20.0
   fitness_measure: sum
   moving_obstacles: null
-  charging: at_rest
-  task_credit: own_motion
-  kernel: 1
+  charging: at_rest_no_drain
+  task_credit: own_motion_carried
+  kernel: 2
 ga:
   population_size: 100
   generations: 500
@@ -50,7 +50,7 @@ behaviour:
   avoid_threshold: 0.05
   recede_threshold: 0.3
   grazing_speed: 0.1
-  grazing_bias_max: 0.05
+  grazing_bias_max: 0.004
   grazing_bias_change_probability: 0.02
   grazing_threshold: 0.02
   grazing_forward: 0.05

@@ -50,7 +50,7 @@ from core.study.statistics import rng_for
 SEARCH_EPISODE_OFFSET = 10_000
 INITIAL_SIGMA = 0.2  # of the unit cube
 #: The rules the family search must beat, always finalists: the first-edition rule, and the
-#: second edition's full-budget re-tuned rule (docs/results/full, `hand_coded_rule`).
+#: second edition's full-budget re-tuned rule (docs/results/edition-2/full, `hand_coded_rule`).
 INCUMBENTS: tuple[FamilyRule, ...] = (
     FamilyRule.from_rule(HandCodedRule()),
     FamilyRule.from_rule(HandCodedRule(0.35, 0.5, 0.02, 20.0)),

@@ -2,7 +2,7 @@
 
 `full` is the paper's Table I; `reduced` runs in a few minutes on two cores yet exercises every
 part of the study. `FIRST_EDITION_BUDGETS` are the first edition's, unchanged; `BUDGETS` the
-second edition's (the default); `THIRD_EDITION_BUDGETS` the third edition's plan (issue 23):
+second edition's; `THIRD_EDITION_BUDGETS` the third edition's (issue 23), `DEFAULT_EDITION`:
 `budget_for(name, 3)`; `EDITIONS` lists the editions `umevo study paper` runs.
 """
 
@@ -16,6 +16,8 @@ Edition = Literal[1, 2, 3]
 #: The editions `umevo study paper` regenerates (the third: server/study/third_edition.py).
 EDITIONS: tuple[Edition, ...] = (1, 2, 3)
 PLANNED_EDITIONS: tuple[Edition, ...] = (1, 2, 3)
+#: The edition `umevo study paper` and `umevo study spec` run when none is named.
+DEFAULT_EDITION: Edition = 3
 GeneralityFamily = Literal["per-combination", "pooled"]
 
 
@@ -178,7 +180,7 @@ FIRST_EDITION_BUDGETS: dict[BudgetName, Budget] = {
 }
 FIRST_EDITION_BUDGETS = {k: replace(b, edition=1) for k, b in FIRST_EDITION_BUDGETS.items()}
 
-#: The second edition (the default): at least 10 seeds per basic run (measures I and II) and 5
+#: The second edition: at least 10 seeds per basic run (measures I and II) and 5
 #: per combination and scaling run; the reported organiser selected, the baseline re-tuned,
 #: the seeded GA and the tuning study.
 BUDGETS: dict[BudgetName, Budget] = {
@@ -302,8 +304,9 @@ THIRD_EDITION_BUDGETS: dict[BudgetName, Budget] = {
 }
 
 
-def budget_for(name: BudgetName, edition: Edition = 2) -> Budget:
-    """The budget `name` of an edition (1: the first edition exactly; 3: the planned third)."""
+def budget_for(name: BudgetName, edition: Edition = DEFAULT_EDITION) -> Budget:
+    """The budget `name` of an edition (1: the first edition exactly; 2: the second; 3: the
+    third, the default)."""
     if edition not in PLANNED_EDITIONS:
         raise ValueError(
             f"edition={edition!r} is not one of {list(PLANNED_EDITIONS)}; pick 1, 2 or 3"

@@ -26,6 +26,7 @@ from core.behaviours.registry import BEHAVIOURS
 from core.editions import edition_overrides as model_edition_overrides
 from core.spec import ExperimentSpec
 from core.study.budgets import BUDGETS as BUDGETS
+from core.study.budgets import DEFAULT_EDITION as DEFAULT_EDITION
 from core.study.budgets import EDITIONS as EDITIONS
 from core.study.budgets import FIRST_EDITION_BUDGETS as FIRST_EDITION_BUDGETS
 from core.study.budgets import Budget as Budget

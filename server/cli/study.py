@@ -26,9 +26,10 @@ from typing import Any
 from rich.console import Console
 from rich.progress import BarColumn, MofNCompleteColumn, Progress, TextColumn, TimeElapsedColumn
 
-from core.study.plan import BUDGETS, EDITIONS, budget_for
+from core.study.plan import BUDGETS, DEFAULT_EDITION, EDITIONS, budget_for
 from server.cli.remote import cli_failure, make_client
 from server.client import DEFAULT_SERVER, Client, ClientError
+from server.study.editions import edition_flag, paper_command, report_folder
 from server.study.provenance import PROVENANCE, evolved_since, write_provenance
 from server.study.run_cache import RUNS, RunCache
 from server.study.runner import StudyError, embedded_client
@@ -117,9 +118,7 @@ def _run(args: argparse.Namespace, out_dir: Path, console: Console) -> float:
     numbers = outcome.numbers
     wall_s = time.perf_counter() - started
     written = write_report(numbers, out_dir)
-    command = f"umevo study paper --budget {budget.name}"
-    if budget.edition != 2:
-        command += f" --edition {budget.edition}"
+    command = paper_command(budget.name, budget.edition)
     span = _span_s(outcome.results.values())
     busy = busy_s(outcome.results.values())
     steps = outcome.cost["total_robot_steps"]
@@ -221,7 +220,7 @@ def _differences(expected_dir: Path, actual_dir: Path) -> list[str]:
     return problems
 
 
-def check_failure(out_dir: Path, problems: list[str], budget: str) -> list[str]:
+def check_failure(out_dir: Path, problems: list[str], budget: str, edition: int) -> list[str]:
     """What `--check` prints when the regenerated report differs: each difference, the
     library releases that differ from the report's, and how to accept an intended change."""
     lines = [f"umevo: the regenerated report differs from {out_dir}:", *problems]
@@ -232,21 +231,15 @@ def check_failure(out_dir: Path, problems: list[str], budget: str) -> list[str]:
             "Install those releases to compare like with like."
         )
     lines.append(
-        f"If the change is intended, run 'umevo study paper --budget {budget}' and commit the "
-        "new report."
+        f"If the change is intended, run '{paper_command(budget, edition)}' and commit the new "
+        "report."
     )
     return lines
 
 
-def default_out(budget: str, edition: int) -> Path:
-    """Where a study's report is committed: each edition keeps its own folder (the second,
-    today's default edition, docs/results/BUDGET)."""
-    return Path("docs/results") / ("" if edition == 2 else f"edition-{edition}") / budget
-
-
 def _study(args: argparse.Namespace) -> int:
     console = Console(stderr=True)
-    out_dir = Path(args.out or default_out(args.budget, args.edition))
+    out_dir = Path(args.out or report_folder(args.budget, args.edition))
     try:
         if not args.check:
             _run(args, out_dir, console)
@@ -262,7 +255,9 @@ def _study(args: argparse.Namespace) -> int:
         print(f"umevo: {message}", file=sys.stderr)
         return code
     if problems:
-        print("\n".join(check_failure(out_dir, problems, args.budget)), file=sys.stderr)
+        print(
+            "\n".join(check_failure(out_dir, problems, args.budget, args.edition)), file=sys.stderr
+        )
         return 1
     console.print(f"{out_dir}: {', '.join(_compared())} regenerate identically")
     return 0
@@ -274,7 +269,7 @@ def _spec(args: argparse.Namespace) -> int:
     budget = budget_for(args.budget, args.edition)
     command = f"umevo study spec {args.key}"
     command += f" --budget {args.budget}" if args.budget != "full" else ""
-    command += f" --edition {args.edition}" if args.edition != 2 else ""
+    command += edition_flag(args.edition)
     try:
         text = study_run_spec(budget, args.key, Path(args.report) if args.report else None, command)
     except StudyError as exc:
@@ -304,11 +299,11 @@ def add_study_command(sub: Any) -> None:
         "--edition",
         type=int,
         choices=EDITIONS,
-        default=2,
+        default=DEFAULT_EDITION,
         help="1: the first edition's settings exactly; 2: more seeds, the tuned search, the "
         "selected organiser, the re-tuned baseline and the seeded GA; 3: the hand-coded family "
-        "re-tuned per combination, GA against CMA-ES, tests that can decide (issue 23) "
-        "(default %(default)s)",
+        "re-tuned per combination, the oracle's ceiling, GA against CMA-ES, tests that can "
+        "decide (default %(default)s)",
     )
     study.add_argument(
         "--server",
@@ -320,8 +315,8 @@ def add_study_command(sub: Any) -> None:
     study.add_argument(
         "--out",
         default=None,
-        help="report folder (default docs/results/BUDGET, docs/results/edition-N/BUDGET for "
-        "--edition 1 and 3)",
+        help=f"report folder (default docs/results/BUDGET for edition {DEFAULT_EDITION}, "
+        "docs/results/edition-N/BUDGET for the others)",
     )
     study.add_argument(
         "--check",
@@ -358,12 +353,19 @@ def add_study_command(sub: Any) -> None:
         default="full",
         help="the study's budget (default %(default)s: the paper's Table I sizes)",
     )
-    spec.add_argument("--edition", type=int, choices=EDITIONS, default=2, help="1, 2 or 3")
+    spec.add_argument(
+        "--edition",
+        type=int,
+        choices=EDITIONS,
+        default=DEFAULT_EDITION,
+        help="the study's edition, 1, 2 or 3 (default %(default)s)",
+    )
     spec.add_argument(
         "--report",
         default=None,
         help="the study's report folder, whose data.json records the search options its "
-        "tuning chose (default: the committed one, docs/results/BUDGET)",
+        "tuning chose (default: the committed one, docs/results/BUDGET for the default "
+        "edition, docs/results/edition-N/BUDGET for the others)",
     )
     spec.set_defaults(handler=_spec)
 

@@ -1,8 +1,8 @@
 """`umevo study spec KEY`: the exact, complete spec one run of the paper study ran.
 
 The spec comes from the study's own plan (`core.study.runs.every_run`), with the choices the
-second edition made before its main runs (the tuning study's search options and the re-tuned
-hand-coded rule) read from where the study recorded them: its report's data.json. The YAML
+second and third editions made before their main runs (the tuning study's search options and the
+re-tuned hand-coded rule) read from where the study recorded them: its report's data.json. The YAML
 printed is every field of the `ExperimentSpec`, so `umevo run` evolves that run bit for bit.
 """
 
@@ -21,6 +21,7 @@ from core.study.budgets import Budget
 from core.study.plan import QUARTET, StudyRun, combination_code
 from core.study.rule_family import FamilyRule
 from core.study.runs import Rule, every_run
+from server.study.editions import paper_command, report_folder
 from server.study.runner import StudyError
 
 REPO = Path(__file__).resolve().parents[2]
@@ -30,7 +31,7 @@ QUARTET_CODE = combination_code(QUARTET)
 
 def default_report(budget: str, edition: int) -> Path:
     """The committed report of a budget and edition, in this checkout."""
-    return REPO / "docs" / "results" / ("" if edition == 2 else f"edition-{edition}") / budget
+    return REPO / report_folder(budget, edition)
 
 
 def recorded_choices(budget: Budget, report: Path) -> tuple[dict[str, Any] | None, Rule | None]:
@@ -92,7 +93,7 @@ def run_spec_yaml(run: StudyRun, budget: Budget, report: Path, command: str) -> 
         else f"the search options its tuning study chose (recorded in {_shown(report / DATA)})"
     )
     header = (
-        f"Run {run.key} of `umevo study paper --budget {budget.name}` (edition "
+        f"Run {run.key} of `{paper_command(budget.name, budget.edition)}` (edition "
         f"{budget.edition}): its spec, every field, exactly as the study submits it: the "
         f"budget's population, generations, copies and steps, and {source}. Made by "
         f"`{command}`; `umevo run` this file to evolve that run bit for bit."

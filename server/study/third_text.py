@@ -11,6 +11,7 @@ from typing import Any
 
 from core.study.statistics import ALPHA
 from server.study.deaths import deaths_conclusion, deaths_text, survival_verdict
+from server.study.editions import paper_command
 from server.study.generality_text import (
     generality_conclusion,
     generality_section,
@@ -327,9 +328,9 @@ def third_conclusion(data: dict[str, Any]) -> str:
             + "; ".join(unmeasured.get(k, k) for k in pending)
             + f" ({', '.join(pending)} pending)."
         )
+    command = paper_command(data["budget"]["name"], data["budget"]["edition"])
     parts.append(
-        "Every number here regenerates from one command (`umevo study paper --budget "
-        f"{data['budget']['name']} --edition 3`), and each comes from an experiment stored by "
-        "the service; every test's statistic and p-value is in `data.json`."
+        f"Every number here regenerates from one command (`{command}`), and each comes from an "
+        "experiment stored by the service; every test's statistic and p-value is in `data.json`."
     )
     return " ".join(p for p in parts if p)

@@ -58,7 +58,7 @@ def in_context(path: str) -> bool:
         ".ruff_cache/CACHEDIR.TAG",
         "umevo.egg-info/PKG-INFO",
         "docs/results/full/runs/basic__I__seed-1.json",
-        "docs/results/edition-3/full/runs/basic__I__seed-1.json",
+        "docs/results/edition-2/full/runs/basic__I__seed-1.json",
     ],
 )
 def test_the_virtualenv_data_git_history_and_caches_stay_out_of_the_build_context(

@@ -16,7 +16,7 @@ from server.storage.records import ExperimentStatus
 from server.study.figures import FIGURE_NAMES
 from server.study.report import DATA, REPORT, render_markdown
 
-COMMITTED = Path(__file__).resolve().parents[2] / "docs" / "results" / "reduced"
+COMMITTED = Path(__file__).resolve().parents[2] / "docs" / "results" / "edition-2" / "reduced"
 
 pytestmark = pytest.mark.slow
 
@@ -43,14 +43,15 @@ def study(tmp_path_factory: pytest.TempPathFactory) -> tuple[Path, Path]:
     """One reduced study, run with --check against the committed report: (data_dir, out)."""
     root = tmp_path_factory.mktemp("study")
     data_dir, out = root / "data", root / "out"
-    code = main(["study", "paper", "--budget", "reduced", "--data-dir", str(data_dir),
-                 "--out", str(COMMITTED), "--check"])  # fmt: skip
+    second = ["study", "paper", "--budget", "reduced", "--edition", "2", "--data-dir",
+              str(data_dir)]  # fmt: skip
+    code = main([*second, "--out", str(COMMITTED), "--check"])
     assert code == 0, (
-        "the reduced study no longer regenerates docs/results/reduced (README.md, data.json); "
-        "if the change is intended, run 'umevo study paper --budget reduced' and commit it"
+        "the reduced second edition no longer regenerates docs/results/edition-2/reduced "
+        "(README.md, data.json); if the change is intended, run 'umevo study paper --budget "
+        "reduced --edition 2' and commit it"
     )
-    assert main(["study", "paper", "--budget", "reduced", "--data-dir", str(data_dir),
-                 "--out", str(out)]) == 0  # fmt: skip
+    assert main([*second, "--out", str(out)]) == 0
     return data_dir, out
 
 

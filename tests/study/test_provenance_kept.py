@@ -47,6 +47,6 @@ def test_a_regeneration_from_kept_runs_keeps_the_original_record_and_adds_its_ow
     assert len(regenerations) == 2
     for entry in regenerations:
         assert entry["evolved_runs"] == 0
-        assert entry["command"] == "umevo study paper --budget reduced"
+        assert entry["command"] == "umevo study paper --budget reduced --edition 2"
         assert entry["wall_s"] != 2858.0 and entry["finished_at"] >= original["finished_at"]
         assert set(entry) == set(original)  # a whole record of its own

@@ -45,7 +45,8 @@ def test_study_through_a_remote_server_stores_every_run_there_and_reuses_them(
 ) -> None:
     monkeypatch.setitem(plan.BUDGETS, "reduced", TINY)
     out = tmp_path / "report"
-    args = ["study", "paper", "--server", server, "--token", TOKEN, "--out", str(out)]
+    second = ["study", "paper", "--edition", "2"]  # TINY is the second edition's reduced budget
+    args = [*second, "--server", server, "--token", TOKEN, "--out", str(out)]
     assert main(args) == 0
     data = json.loads((out / DATA).read_text())
     runs = plan.study_plan(TINY)

@@ -131,7 +131,7 @@ def test_the_conclusion_states_each_combinations_outcome_with_its_test() -> None
     data = synthetic(evolved_m=3.0)
     text = third_conclusion(data)
     assert "Per combination (the test this budget names): Wilcoxon signed-rank" in text
-    assert "(`umevo study paper --budget reduced --edition 3`)" in text  # its own budget
+    assert "(`umevo study paper --budget reduced`)" in text  # its own budget, the default edition
     assert (
         "the evolved organisers beat their re-tuned baseline in 1 of 3 combinations (1112" in text
     )

@@ -17,7 +17,7 @@ from core.study.runs import every_run
 from core.study.search_comparison import search_comparison_plan
 from server.study.run_specs import study_run_spec
 
-REPORT = Path(__file__).resolve().parents[2] / "docs" / "results" / "edition-3" / "reduced"
+REPORT = Path(__file__).resolve().parents[2] / "docs" / "results" / "reduced"
 
 
 def test_ga_and_cma_es_runs_pair_by_seed_at_equal_evaluations_on_seeds_of_their_own() -> None:

@@ -1,5 +1,5 @@
-"""`umevo study paper --budget reduced --edition 3 --check`: the committed third-edition report
-(docs/results/edition-3/reduced) regenerates from one command, byte for byte."""
+"""`umevo study paper --budget reduced --check`: the committed report of the third edition, the
+default (docs/results/reduced), regenerates from one command, byte for byte."""
 
 from __future__ import annotations
 
@@ -12,7 +12,7 @@ from server.cli.main import main
 from server.study.figures import FIGURE_NAMES, THIRD_FIGURE_NAMES
 from server.study.report import DATA
 
-COMMITTED = Path(__file__).resolve().parents[2] / "docs" / "results" / "edition-3" / "reduced"
+COMMITTED = Path(__file__).resolve().parents[2] / "docs" / "results" / "reduced"
 
 pytestmark = pytest.mark.slow
 
@@ -20,12 +20,11 @@ pytestmark = pytest.mark.slow
 def test_third_edition_reduced_report_regenerates_with_every_key_of_issue_23(
     tmp_path: Path,
 ) -> None:
-    args = ["study", "paper", "--budget", "reduced", "--edition", "3", "--check"]
+    args = ["study", "paper", "--budget", "reduced", "--check"]  # no --edition: the default
     code = main([*args, "--data-dir", str(tmp_path / "data"), "--out", str(COMMITTED)])
     assert code == 0, (
-        "the reduced third edition no longer regenerates docs/results/edition-3/reduced; if "
-        "the change is intended, run 'umevo study paper --budget reduced --edition 3' and "
-        "commit it"
+        "the reduced third edition no longer regenerates docs/results/reduced; if the change "
+        "is intended, run 'umevo study paper --budget reduced' and commit it"
     )
     data = json.loads((COMMITTED / DATA).read_text())
     assert data["edition"] == 3

@@ -36,8 +36,9 @@ TINY = replace(
         population=4, generations=2, seeds=2, grid="small", selection_episodes=1, score_episodes=1
     ),
 )
-#: `umevo study paper` with TINY as the reduced budget, without --data-dir and --out
-ARGS = ("study", "paper", "--budget", "reduced")
+#: `umevo study paper` with TINY as the second edition's reduced budget, without --data-dir and
+#: --out
+ARGS = ("study", "paper", "--budget", "reduced", "--edition", "2")
 
 
 @dataclass(frozen=True)

@@ -18,7 +18,7 @@ def _provenance(out_dir: Path, libraries: dict[str, str] | None) -> None:
 
 def test_a_report_from_another_scipy_release_is_named_in_the_check_failure(tmp_path: Path) -> None:
     _provenance(tmp_path, library_versions() | {"scipy": "0.0.1"})
-    lines = check_failure(tmp_path, ["--- a\n+++ b"], "reduced")
+    lines = check_failure(tmp_path, ["--- a\n+++ b"], "reduced", 3)
     here = library_versions()["scipy"]
     assert library_changes(tmp_path) == [f"scipy 0.0.1 (report) vs {here} (here)"]
     assert any(f"scipy 0.0.1 (report) vs {here} (here)" in line for line in lines)
@@ -27,10 +27,18 @@ def test_a_report_from_another_scipy_release_is_named_in_the_check_failure(tmp_p
     )
 
 
+def test_the_check_failure_of_an_earlier_edition_names_its_edition(tmp_path: Path) -> None:
+    _provenance(tmp_path, library_versions())
+    assert check_failure(tmp_path, ["d"], "full", 2)[-1] == (
+        "If the change is intended, run 'umevo study paper --budget full --edition 2' and commit "
+        "the new report."
+    )
+
+
 def test_matching_or_unrecorded_releases_add_no_library_line(tmp_path: Path) -> None:
     _provenance(tmp_path, library_versions())
     assert library_changes(tmp_path) == []
-    assert not any("library releases" in line for line in check_failure(tmp_path, ["d"], "full"))
+    assert not any("library releases" in line for line in check_failure(tmp_path, ["d"], "full", 3))
     _provenance(tmp_path, None)  # a report written before provenance recorded them
     assert library_changes(tmp_path) == []
     (tmp_path / PROVENANCE).unlink()

@@ -19,7 +19,8 @@ from server.specs import load_spec_file
 from server.study.run_specs import default_report, recorded_choices, run_spec_yaml
 from tests.serving import REPO
 
-KEPT = REPO / "docs" / "results" / "full" / "runs"
+#: each edition's kept full-budget runs: (edition, how many)
+KEPT = {2: 175, 3: 295}
 
 
 def umevo(*args: str) -> subprocess.CompletedProcess[str]:
@@ -54,17 +55,20 @@ def test_the_study_basic_example_is_what_study_spec_prints_for_basic_i_seed_1() 
     spec = load_spec_file(example).spec  # what `umevo run examples/paper-study-basic.yaml` runs
     assert spec.ga.mutation == "gaussian" and spec.organiser.variable_scaling == "normalised"
     assert (spec.ga.population_size, spec.ga.generations, spec.evaluation.copies) == (100, 500, 5)
+    # the default edition's run: the third edition's readings of the model, on kernel 2
+    assert (spec.evaluation.charging, spec.evaluation.kernel) == ("at_rest_no_drain", 2)
 
 
+@pytest.mark.parametrize("edition", sorted(KEPT))
 def test_every_kept_run_of_the_full_study_has_exactly_the_spec_study_spec_prints(
-    tmp_path: Path,
+    edition: int, tmp_path: Path
 ) -> None:
     # The kept runs' idempotency keys digest the specs the full study really submitted.
-    budget = budget_for("full", 2)
-    report = default_report("full", 2)
+    budget = budget_for("full", edition)
+    report = default_report("full", edition)
     runs = {run.key: run for run in every_run(budget, *recorded_choices(budget, report))}
-    files = sorted(KEPT.glob("*.json"))
-    assert len(files) == 175
+    files = sorted((report / "runs").glob("*.json"))
+    assert len(files) == KEPT[edition] == len(runs)  # every run of the study, each kept once
     for path in files:
         kept = json.loads(path.read_text())
         printed = tmp_path / "spec.yaml"
@@ -81,11 +85,12 @@ def test_an_unknown_run_is_refused_listing_the_valid_ones(key: str) -> None:
     assert done.returncode == 2
     assert done.stdout == ""
     err = done.stderr
-    assert err.startswith(f"umevo: no run {key!r} in the full study (edition 2); its runs are:")
+    assert err.startswith(f"umevo: no run {key!r} in the full study (edition 3); its runs are:")
     for line in (
         "basic/I/seed-N, N = 1-10",
-        "generality/1212/seed-N, N = 1-5",
-        "seeded/I/seed-N, N = 1-10",
+        "generality/1212/seed-N, N = 101-110",
+        "seeded/I/seed-N, N = 201-210",
+        "search/cma-es/I/seed-N, N = 301-310",
         "tuning/first-edition/seed-N, N = 10000-10002",
     ):
         assert f"\n  {line}\n" in err  # fmt: skip
