@@ -2,7 +2,8 @@
 assemble them into `benchmarks/scaling_costs.json`.
 
     python benchmarks/scaling_costs.py measure DIR [--repeats 3] [--redis-url URL]
-        [--database-url URL]        # run every benchmark into DIR, then assemble
+        [--database-url URL]        # run every benchmark into DIR, then assemble; URL names a
+                                    # scratch database umevo_..., dropped and made again
     python benchmarks/scaling_costs.py assemble DIR   # only assemble DIR's outputs
     python benchmarks/scaling_costs.py rq [--redis-url URL]   # RQ and worker micro-figures
 
@@ -36,6 +37,7 @@ REPO = Path(__file__).resolve().parents[1]
 sys.path.insert(0, str(REPO))
 COSTS = REPO / "benchmarks" / "scaling_costs.json"
 
+from benchmarks.emulated_database import fresh_database  # noqa: E402
 from benchmarks.scaling_costs_assemble import COMMANDS, assemble  # noqa: E402
 from benchmarks.scaling_costs_rq import rq_costs  # noqa: E402
 
@@ -73,6 +75,8 @@ def main() -> int:
 
 def run_all(out: Path, repeats: int, redis_url: str, database_url: str | None) -> None:
     out.mkdir(parents=True, exist_ok=True)
+    if database_url is not None:
+        fresh_database(database_url)  # a scratch database (umevo_...), dropped and made again
     env = os.environ | {"PYTHONPATH": str(REPO), "UMEVO_TEST_REDIS_URL": redis_url}
     for stem, command in COMMANDS.items():
         if "PG" in command and database_url is None:
