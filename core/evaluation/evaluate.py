@@ -15,10 +15,12 @@ from functools import lru_cache
 
 import numpy as np
 
+from core.behaviours.params import BehaviourParams
 from core.evaluation.organiser import OrganiserTables, genome_layout
 from core.evaluation.rollout import rollout
 from core.evaluation.rollout2 import rollout_v2
 from core.rng import STREAM_ENVIRONMENT, STREAM_ROBOT, chromosome_entropy, stream_keys
+from core.sim.arena import Arena
 from core.sim.env import TERMINATION_NAMES
 from core.sim.obstacles import moving_obstacle_trajectory
 from core.sim.starts import draw_start_poses
@@ -59,12 +61,23 @@ class Trace:
     copy_moving_obstacles: np.ndarray | None = None
 
 
-@lru_cache(maxsize=16)
+#: Specs, and (spec, generation seed) trajectories, a process keeps: a coordinator verifies,
+#: and a worker evaluates, generations of every experiment it serves in turn (a study of 50
+#: on one coordinator), so the caches hold more than that; a trajectory is ~100 kB.
+SPECS_KEPT = 256
+TRAJECTORIES_KEPT = 64
+
+
+@lru_cache(maxsize=SPECS_KEPT)
 def world_for(spec: ExperimentSpec) -> World:
-    """The compiled world of a spec (cached per process; specs are frozen)."""
-    return World.build(
-        arena=spec.resolved_arena(), behaviour=spec.behaviour, dt_s=spec.evaluation.dt_s
-    )
+    """The compiled world of a spec (cached per process; specs are frozen). Specs that differ
+    only in what the world does not depend on (seeds, the GA, the organiser) share one."""
+    return _world(spec.resolved_arena(), spec.behaviour, spec.evaluation.dt_s)
+
+
+@lru_cache(maxsize=16)
+def _world(arena: Arena, behaviour: BehaviourParams, dt_s: float) -> World:
+    return World.build(arena=arena, behaviour=behaviour, dt_s=dt_s)
 
 
 @lru_cache(maxsize=8)
@@ -78,7 +91,7 @@ def start_poses(spec: ExperimentSpec, generation_seed: int) -> np.ndarray:
     return draw_start_poses(spec.resolved_arena(), generation_seed, ev.copies)
 
 
-@lru_cache(maxsize=8)
+@lru_cache(maxsize=TRAJECTORIES_KEPT)
 def _trajectory(spec: ExperimentSpec, generation_seed: int) -> np.ndarray:
     _, n_moving, _ = trajectory_shape(spec)
     traj = moving_obstacle_trajectory(
@@ -91,13 +104,13 @@ def _trajectory(spec: ExperimentSpec, generation_seed: int) -> np.ndarray:
 # Trajectories handed in by `provide_trajectory` (computed once elsewhere and carried), the
 # last few, by (spec, generation seed): `trajectory` uses them instead of computing its own.
 _PROVIDED: OrderedDict[tuple[ExperimentSpec, int], np.ndarray] = OrderedDict()
-_PROVIDED_KEPT = 8
+_PROVIDED_KEPT = TRAJECTORIES_KEPT
 _provided_lock = threading.Lock()
 
 
 def trajectory(spec: ExperimentSpec, generation_seed: int) -> np.ndarray:
     """The generation's moving-obstacle poses (steps + 1, n_moving, 3), read-only: as provided
-    (`provide_trajectory`), else computed once per process (the last 8 kept)."""
+    (`provide_trajectory`), else computed once per process (the last `TRAJECTORIES_KEPT`)."""
     key = (spec, int(generation_seed))
     provided = _PROVIDED.get(key)
     return provided if provided is not None else _trajectory(*key)
