@@ -155,6 +155,7 @@ def model(
     return {
         "model_efficiency": mean,
         "model_window_s": last.window_s,
+        "model_generations_per_s": sum(o.generations_per_s for o in outcomes) / len(outcomes),
         "model_utilisation": last.utilisation,
         "model_bottleneck": last.bottleneck,
     }

@@ -9,11 +9,12 @@ assemble them into `benchmarks/scaling_costs.json`.
 
 `measure` runs, `--repeats` times each: `umevo bench evaluate --json`;
 `coordinator_cost.py --json` with 2 and 20 jobs per generation, on SQLite and (with
-`--database-url`) on Postgres; `service_overhead.py --json` with one and two workers, with two
-workers at batch size 10, and (with `--database-url`) with two workers on Postgres; and
-`rq` (below). Each figure in the JSON is the median over the repeats (the machine may be
-shared: a median is robust to one noisy run), with every run's value, the command and the
-date of its files, so anyone can re-measure and re-run the model.
+`--database-url`) on Postgres, and with `--verify` (what verifying results costs the
+coordinator, as a share of the evaluation); `service_overhead.py --json` with one and two
+workers, with two workers at batch size 10, and (with `--database-url`) with two workers on
+Postgres; and `rq` (below). Each figure in the JSON is the median over the repeats (the
+machine may be shared: a median is robust to one noisy run), with every run's value, the
+command and the date of its files, so anyone can re-measure and re-run the model.
 
 `rq`, on a throwaway queue: the round trip of a PING; what submitting one evaluation job
 through `RQExecutor` costs the coordinator (wall) and Redis (its CPU, from INFO), for jobs of

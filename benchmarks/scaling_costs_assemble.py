@@ -30,6 +30,7 @@ COMMANDS = {
     "so_pg_w2": "python benchmarks/service_overhead.py --json --workers 2 --database-url PG",
     "rq": "python benchmarks/scaling_costs.py rq",
     "dbcap": "python benchmarks/emulated_database.py capacity --database-url PG",
+    "verify": "python benchmarks/coordinator_cost.py --json --verify --generations 20 --repeats 1",
 }
 WORKLOADS = ("early-ga", "evolved")
 # Two-worker efficiencies measured by an earlier session on the same machine when it was less
@@ -65,6 +66,15 @@ def assemble(out: Path) -> dict[str, Any]:
             "note": note,
         }
 
+    figure(
+        "re_evaluation_share_of_evaluation",
+        "verify",
+        [r["re_evaluation_share_of_evaluation"] for r in raw["verify"]],
+        "share",
+        "the coordinator's thread CPU re-evaluating results to verify them (would-be bests so "
+        "far and spot checks, claimed worker names) over the workers' evaluation CPU, early GA "
+        "(the with-and-without difference, verification_cpu_ms_per_generation, is noisier)",
+    )
     figure(
         "evaluate_robot_steps_per_s",
         "eval",

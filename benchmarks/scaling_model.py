@@ -184,6 +184,7 @@ def costs_for(
         submit_redis_s_per_chromosome=max(0.0, redis_50 - redis_1) / 49 * ms,
         boundary_s=per_generation * ms,
         result_s=per_job * ms,
+        verify_share=value(data, "re_evaluation_share_of_evaluation"),
         look_s=value(data, f"look_ms/{database}") * to_basis * ms,
         write_share=min(1.0, writes / wall2),
         single_writer=database == "sqlite",

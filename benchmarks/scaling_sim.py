@@ -41,8 +41,8 @@ Left out: network latency beyond Redis's round trips, worker machines of unequal
 Redis's memory and bandwidth, the database server's own CPU limit (Postgres), lease
 renewals (a look and a lease write every 5 s, due even between checks) and the
 coordinator's scan for new experiments, a check's lateness when the coordinator's wait for
-results began just before it fell due (up to `poll_interval_s`), verification's
-re-evaluations, garbage collections, failures and re-dispatch.
+results began just before it fell due (up to `poll_interval_s`), garbage collections,
+failures and re-dispatch.
 """
 
 from __future__ import annotations
@@ -56,7 +56,9 @@ from typing import Any
 import numpy as np
 import simpy
 
-TRAJECTORY_CACHE = 8  # core.evaluation.evaluate._trajectory's lru_cache
+from core.evaluation.evaluate import TRAJECTORIES_KEPT
+
+TRAJECTORY_CACHE = TRAJECTORIES_KEPT  # core.evaluation.evaluate._trajectory's lru_cache
 
 
 @dataclass(frozen=True)
@@ -76,6 +78,11 @@ class Costs:
     submit_redis_s_per_chromosome: float = 0.0
     boundary_s: float = 0.008  # tell, ask, the boundary transaction, building the jobs
     result_s: float = 0.004  # validating and storing one result
+    # Verifying a result (`server.coordinator.verify`: re-evaluating its would-be best so far
+    # and its spot check) on the coordinator, as a share of the job's evaluation time
+    # (`coordinator_cost.py --verify`: `re_evaluation_share_of_evaluation`); outside the
+    # write transaction.
+    verify_share: float = 0.0
     look_s: float = 0.003  # a check that reads storage (three reads)
     check_s: float = 0.0  # a check that asks only which jobs are lost (not measured)
     check_interval_s: float = 0.25
@@ -283,7 +290,7 @@ class Model:
     def _check_later(self, e: _Experiment, generation: int) -> Generator[Any, Any, None]:
         """The experiment's next check falls due (`Active.next_check`)."""
         yield self.env.timeout(self.c.check_interval_s)
-        self.inboxes[e.coordinator].put(("check", e, generation))
+        self.inboxes[e.coordinator].put(("check", e, generation, 0.0))
 
     def _check(self, k: int, e: _Experiment) -> Generator[Any, Any, None]:
         """One check (`Coordinator.step`): a look that reads storage once its time has come
@@ -302,13 +309,15 @@ class Model:
                 yield from self._boundary(k, e)
         inbox = self.inboxes[k]
         while True:
-            kind, e, generation = yield inbox.get()
+            kind, e, generation, evaluated_s = yield inbox.get()
             if e.done:
                 continue
             if kind == "check":
                 if generation == e.generation:  # else a boundary since: its checks follow it
                     yield from self._check(k, e)
                 continue
+            if self.c.verify_share:
+                yield from self._hold(f"coordinator {k}", self.c.verify_share * evaluated_s)
             written = self.c.result_bytes_per_chromosome * self._batch_of(e)
             yield from self._coordinator_work(k, self.c.result_s, written)
             e.outstanding -= 1
@@ -352,7 +361,7 @@ class Model:
             # A carried trajectory's next generation comes carried too: nothing to prepare.
             upcoming = None if job.carried else (job.experiment, job.generation + 1)
             e = self.experiments[job.experiment]
-            self.inboxes[e.coordinator].put(("result", e, job.generation))
+            self.inboxes[e.coordinator].put(("result", e, job.generation, job.evaluation_s))
 
     # -- running ----------------------------------------------------------------------------
 

@@ -85,6 +85,25 @@ def test_a_saturated_coordinator_caps_throughput_at_one_over_its_time_per_job() 
     assert outcome.bottleneck == "coordinator"
 
 
+def test_one_worker_pays_the_coordinators_verification_as_its_share_of_the_evaluation() -> None:
+    share = 0.2
+    plain = simulate(EXACT, Scenario(workers=1, generations=5))
+    verified = simulate(EXACT.scaled(verify_share=share), Scenario(workers=1, generations=5))
+    per_generation = EXACT.evaluation_s / plain.efficiency
+    assert EXACT.evaluation_s / verified.efficiency == pytest.approx(
+        per_generation + share * EXACT.evaluation_s, rel=1e-6
+    )
+
+
+def test_verification_caps_a_saturated_coordinator_at_its_share_of_the_workers_evaluation() -> None:
+    costs = EXACT.scaled(result_s=0.0, boundary_s=0.0, submit_s=0.0, verify_share=0.1)
+    costs = costs.scaled(submit_s_per_chromosome=0.0, submit_redis_s=0.0)
+    outcome = simulate(costs, Scenario(workers=40, experiments=40, generations=3))
+    # one coordinator verifies a tenth of every evaluation: at most ten workers' worth
+    assert outcome.efficiency * 40 <= 1 / costs.verify_share * 1.01
+    assert outcome.bottleneck == "coordinator"
+
+
 def test_a_second_coordinator_doubles_a_saturated_study_on_postgres_but_not_behind_one_writer() -> (
     None
 ):
