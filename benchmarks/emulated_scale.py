@@ -275,6 +275,8 @@ def measure(
         "total_wall_s": total,
         "completed": done,
         "generations_in_window": generations,
+        # how far apart the experiments are where the window ends: generations each has done
+        "generations_done_at_end": _spread([sum(1 for t in e if t <= end) for e in ends]),
         "generations_per_s": generations / window,
         "jobs": len(sleeps),
         "jobs_per_generation": len(sleeps) / sum(len(e) for e in ends),
@@ -291,6 +293,10 @@ def measure(
         "load_average_after": load_after,
         "database_writes": db | {"per_generation": _per(db, sum(len(e) for e in ends))},
     }
+
+
+def _spread(counts: list[int]) -> dict[str, float]:
+    return {"min": min(counts), "mean": sum(counts) / len(counts), "max": max(counts)}
 
 
 def _per(db: dict[str, float], generations: int) -> dict[str, float]:
