@@ -2,8 +2,9 @@
 
 `full` is the paper's Table I; `reduced` runs in a few minutes on two cores yet exercises every
 part of the study. `FIRST_EDITION_BUDGETS` are the first edition's, unchanged; `BUDGETS` the
-second edition's; `THIRD_EDITION_BUDGETS` the third edition's (issue 23), `DEFAULT_EDITION`:
-`budget_for(name, 3)`; `EDITIONS` lists the editions `umevo study paper` runs.
+second edition's; `THIRD_EDITION_BUDGETS` the third edition's (issue 23), the default
+(`DEFAULT_EDITION`): `budget_for(name, 3)`; `EDITIONS` lists the editions `umevo study paper`
+runs.
 """
 
 from __future__ import annotations
