@@ -56,9 +56,8 @@ from typing import Any
 import numpy as np
 import simpy
 
+# A worker's trajectory cache holds what core.evaluation.evaluate._trajectory's does.
 from core.evaluation.evaluate import TRAJECTORIES_KEPT
-
-TRAJECTORY_CACHE = TRAJECTORIES_KEPT  # core.evaluation.evaluate._trajectory's lru_cache
 
 
 @dataclass(frozen=True)
@@ -408,10 +407,10 @@ class Model:
 
 
 def _remember(cache: OrderedDict[tuple[int, int], None], key: tuple[int, int]) -> None:
-    """Use ``key`` in a least-recently-used cache of TRAJECTORY_CACHE entries."""
+    """Use ``key`` in a least-recently-used cache of TRAJECTORIES_KEPT entries."""
     cache[key] = None
     cache.move_to_end(key)
-    while len(cache) > TRAJECTORY_CACHE:
+    while len(cache) > TRAJECTORIES_KEPT:
         cache.popitem(last=False)
 
 
