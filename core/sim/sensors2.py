@@ -35,9 +35,12 @@ ORIGIN_X = 0  # sensor position in the robot frame (table) / the world (work)
 ORIGIN_Y = 1
 DIR_X = 2  # ray direction in the robot frame (table) / the world (work)
 DIR_Y = 3
-NEAREST = 4  # work only: nearest hit so far
-SEEN = 5  # work only: 1.0 where the ray's sensor is within D of the current object
-N_WORK_ROWS = 6
+# work only: the nearest hit so far, in two rows that each object's loop reads one of and
+# writes the other (see `sense_arena`)
+NEAREST = 4
+NEAREST_NEXT = 5
+SEEN = 6  # work only: each ray's term of eq. (6)
+N_WORK_ROWS = 7
 
 
 @njit(cache=True, error_model="numpy")
@@ -266,8 +269,15 @@ def sense_arena(  # type: ignore[no-untyped-def]
             work[DIR_X, i] = c * dx - s * dy
             work[DIR_Y, i] = s * dx + c * dy
             work[NEAREST, i] = math.inf
+        # Each object's loop reads the nearest hits from row `held` and writes them to the
+        # other row. Updated in place, `nearest = hit if closer else nearest` is compiled to
+        # a masked store (vmaskmovpd), microcoded on AMD's cores: ~12 % of `umevo bench
+        # evaluate` on a Zen 3 (docs/PERFORMANCE.md). Between two rows it is a blend and a
+        # store: the same values, bit for bit.
+        held = NEAREST
         for k in range(n_near):
             item = near[k]
+            into = NEAREST + NEAREST_NEXT - held
             if item < n_seg:
                 ax = segments[item, 0]
                 ay = segments[item, 1]
@@ -299,8 +309,8 @@ def sense_arena(  # type: ignore[no-untyped-def]
                         & (along >= 0.0)
                         & (along <= 1.0)
                     )
-                    nearest = work[NEAREST, i]
-                    work[NEAREST, i] = along_ray if hits & (along_ray < nearest) else nearest
+                    nearest = work[held, i]
+                    work[into, i] = along_ray if hits & (along_ray < nearest) else nearest
             else:
                 if item < n_seg + n_circle:
                     q = item - n_seg
@@ -327,10 +337,11 @@ def sense_arena(  # type: ignore[no-untyped-def]
                     t = along - half
                     t = t if t >= 0.0 else along + half  # inside: the far boundary
                     hits = seen & (perp2 <= r2) & (t >= 0.0)
-                    nearest = work[NEAREST, i]
-                    work[NEAREST, i] = t if hits & (t < nearest) else nearest
+                    nearest = work[held, i]
+                    work[into, i] = t if hits & (t < nearest) else nearest
+            held = into
         for i in range(n_lanes):
-            nearest = work[NEAREST, i]
+            nearest = work[held, i]
             fall_off = 1.0 - nearest / sensor_range
             work[SEEN, i] = fall_off * fall_off if nearest < sensor_range else 0.0
         for j in range(n_sensors):

@@ -6,8 +6,10 @@ from __future__ import annotations
 
 import math
 import re
+from typing import Any
 
 import numpy as np
+import pytest
 from numba import njit
 
 from core.sim import sensors2
@@ -45,8 +47,10 @@ def test_sense_v2_agrees_with_sense_everywhere_in_the_default_arena() -> None:
     assert seen > 1000 and touched > 100  # walls, obstacles and contacts were all exercised
 
 
-def test_sense_arena_counts_no_references() -> None:
-    # A fresh compilation of the same code (inspection is disabled for cached code).
+@pytest.fixture(scope="module")
+def fresh_sense_arena() -> Any:
+    """A fresh compilation of `sense_arena`, called once (inspection is disabled for
+    cached code)."""
     fresh = njit(cache=False, error_model="numpy")(sensors2.sense_arena.py_func)
     world = World.build()
     movers = moving_obstacle_trajectory(world, 3, 2, len(world.arena.moving_starts))
@@ -59,6 +63,11 @@ def test_sense_arena_counts_no_references() -> None:
     assert hit == sensors2.sense_v2(
         0.1, 0.1, 1.0, 0.0, 8, world.geometry, movers, 0, movers.shape[1], out, near, table, work
     )
+    return fresh
+
+
+def test_sense_arena_counts_no_references(fresh_sense_arena: Any) -> None:
+    fresh = fresh_sense_arena
     llvm_ir = fresh.inspect_llvm(fresh.signatures[0])
     # the native function (its Python and C wrappers are `cpython.` and `cfunc.` symbols)
     native = [
@@ -70,3 +79,13 @@ def test_sense_arena_counts_no_references() -> None:
     assert "NRT_incref" in llvm_ir or "NRT_decref" in llvm_ir  # the wrappers still count
     assert native[0].count("@NRT_incref(") == 0
     assert native[0].count("@NRT_decref(") == 0
+
+
+def test_sense_arena_keeps_the_nearest_hits_without_masked_stores(fresh_sense_arena: Any) -> None:
+    # Updated in place, the per-ray "nearest = hit if closer else nearest" compiles to
+    # vmaskmovpd, microcoded on AMD's cores (~12 % of `bench evaluate` on a Zen 3); between
+    # two rows it is a blend and a store. On a CPU without AVX there is no masked store to
+    # fall back to; the loops must still be packed there.
+    asm = fresh_sense_arena.inspect_asm(fresh_sense_arena.signatures[0])
+    assert "mulpd" in asm  # the ray loops are vectorised (packed doubles)
+    assert "vmaskmov" not in asm and "vpmaskmov" not in asm
