@@ -87,12 +87,14 @@ def utility_plan(monomial_vars: IntArray) -> tuple[IntArray, IntArray, FloatArra
 
 @njit(cache=True, inline="always", error_model="numpy")
 def _nonzero_variables(z: FloatArray, index: IntArray) -> int:
-    """Write the indices of z's nonzero entries to index[:n], ascending; return n."""
+    """Write the indices of z's nonzero entries to index[:n], ascending; return n.
+
+    Without a branch: which sensors read zero changes from step to step, and a branch on it
+    was mispredicted often enough to cost ~1/10 of the polynomial (docs/PERFORMANCE.md)."""
     n = 0
     for v in range(z.shape[0]):
-        if z[v] != 0.0:
-            index[n] = v
-            n += 1
+        index[n] = v
+        n += z[v] != 0.0
     return n
 
 

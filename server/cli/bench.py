@@ -141,18 +141,25 @@ def bench_evaluate(
     cold_start_s = time.perf_counter() - start
     rng = np.random.default_rng(0)
     chromosomes = base + rng.normal(0.0, 0.01, size=(population, layout.n_genes))
-    best = np.inf
-    best_cpu = np.inf
+    # Each repeat evaluates another generation (its seed), whose robots execute another
+    # number of steps: each figure is one repeat's own steps over its own time.
+    best_rate = 0.0
+    best_cpu_rate = 0.0
+    best = best_cpu = np.inf
+    executed = executed_cpu = 0
     result = None
     for repeat in range(repeats):
         t0 = time.perf_counter()
         c0 = time.process_time()
         result = evaluate(spec, chromosomes, 1000 + repeat)
-        elapsed = time.perf_counter() - t0
-        best = min(best, elapsed)
-        best_cpu = min(best_cpu, time.process_time() - c0)
+        elapsed = max(time.perf_counter() - t0, 1e-9)
+        cpu = max(time.process_time() - c0, 1e-9)
+        ran = int(np.where(result.termination_step < 0, steps, result.termination_step).sum())
+        if ran / elapsed > best_rate:
+            best_rate, best, executed = ran / elapsed, elapsed, ran
+        if ran / cpu > best_cpu_rate:
+            best_cpu_rate, best_cpu, executed_cpu = ran / cpu, cpu, ran
     assert result is not None
-    executed = int(np.where(result.termination_step < 0, steps, result.termination_step).sum())
     return {
         "benchmark": "evaluate",
         "kernel": kernel,
@@ -162,9 +169,13 @@ def bench_evaluate(
         "robot_steps": executed,
         "alive_share": executed / (population * copies * steps),
         "wall_s": best,
-        "robot_steps_per_s": executed / best,
+        "robot_steps_per_s": best_rate,
         "cpu_s": best_cpu,
-        "robot_steps_per_cpu_s": executed / best_cpu,
+        "cpu_robot_steps": executed_cpu,
+        "robot_steps_per_cpu_s": best_cpu_rate,
+        "cpu_figure": "the repeat with the most robot-steps per CPU second (cpu_s and "
+        "cpu_robot_steps are its own); robot_steps and wall_s are the repeat with the most "
+        "per wall second; mean_fitness is the last repeat's",
         "cold_start_s": cold_start_s,
         "mean_fitness": float(result.fitness.mean()),
         **_machine(),
