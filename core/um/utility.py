@@ -173,19 +173,24 @@ def evaluate_quadratic_lanes(
         u1 += lanes[m, 1] * product
         u2 += lanes[m, 2] * product
         u3 += lanes[m, 3] * product
-    for a in range(n_nonzero if top == 2 else 0):
+    # The pairs a <= b in one loop, a by a as `evaluate_quadratic` sums them: with a loop
+    # per a, every a's exit was a mispredicted branch (their lengths change each step).
+    a = 0
+    b = 0
+    for _ in range(n_nonzero * (n_nonzero + 1) // 2 if top == 2 else 0):
         first = index[a]
-        parent = children[0, first]
-        factor = 1.0 * z[first]
-        for b in range(a, n_nonzero):
-            var = index[b]
-            product = factor * z[var]
-            if product != 0.0:
-                m = children[parent, var]
-                u0 += lanes[m, 0] * product
-                u1 += lanes[m, 1] * product
-                u2 += lanes[m, 2] * product
-                u3 += lanes[m, 3] * product
+        var = index[b]
+        product = (1.0 * z[first]) * z[var]
+        if product != 0.0:
+            m = children[children[0, first], var]
+            u0 += lanes[m, 0] * product
+            u1 += lanes[m, 1] * product
+            u2 += lanes[m, 2] * product
+            u3 += lanes[m, 3] * product
+        b += 1
+        row_done = b == n_nonzero
+        a += row_done
+        b = a if row_done else b
     out[0] = u0
     out[1] = u1
     out[2] = u2
