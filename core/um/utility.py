@@ -165,9 +165,11 @@ def evaluate_quadratic_lanes(
     u1 = 0.0 + lanes[0, 1] * 1.0
     u2 = 0.0 + lanes[0, 2] * 1.0
     u3 = 0.0 + lanes[0, 3] * 1.0
+    # Indices as unsigned integers: numba then adds no negative-index wraparound to each
+    # access (four integer instructions per index, ~1/3 of this loop's).
     for a in range(n_nonzero):
-        var = index[a]
-        m = children[0, var]
+        var = np.uint64(index[a])
+        m = np.uint64(children[0, var])
         product = 1.0 * z[var]
         u0 += lanes[m, 0] * product
         u1 += lanes[m, 1] * product
@@ -178,11 +180,11 @@ def evaluate_quadratic_lanes(
     a = 0
     b = 0
     for _ in range(n_nonzero * (n_nonzero + 1) // 2 if top == 2 else 0):
-        first = index[a]
-        var = index[b]
+        first = np.uint64(index[a])
+        var = np.uint64(index[b])
         product = (1.0 * z[first]) * z[var]
         if product != 0.0:
-            m = children[children[0, first], var]
+            m = np.uint64(children[np.uint64(children[0, first]), var])
             u0 += lanes[m, 0] * product
             u1 += lanes[m, 1] * product
             u2 += lanes[m, 2] * product
