@@ -147,7 +147,7 @@ def quadratic_lanes(coefficients: FloatArray, lanes: FloatArray) -> None:
             lanes[m, u] = coefficients[u, m] if u < coefficients.shape[0] else 0.0
 
 
-@njit(cache=True, error_model="numpy")
+@njit(cache=True, inline="always", error_model="numpy")
 def evaluate_quadratic_lanes(
     z: FloatArray,
     plan: tuple[IntArray, IntArray, FloatArray, int],
