@@ -13,16 +13,18 @@ from __future__ import annotations
 COLD_COMPILE_CPU_S = 20.0
 
 
-def kernels_compiled() -> bool | None:
-    """True when the cache holds a valid compiled entry for every kernel an evaluation calls
-    from Python (the rollout and the moving obstacles' trajectory), False when one is missing
-    or stale (its source changed), None when numba's cache cannot be inspected."""
+def kernels_compiled(kernel: int) -> bool | None:
+    """True when the cache holds a valid compiled entry for every kernel an evaluation on
+    simulator kernel `kernel` (the spec's ``evaluation.kernel``) calls from Python: its
+    rollout and the moving obstacles' trajectory. False when one is missing or stale (its
+    source changed), None when numba's cache cannot be inspected."""
     try:
         from core.evaluation.rollout import rollout
+        from core.evaluation.rollout2 import rollout_v2
         from core.sim.obstacles import _trajectory
 
-        kernels = (rollout, _trajectory)
-        return all(bool(kernel._cache._cache_file._load_index()) for kernel in kernels)
+        kernels = (rollout if kernel == 1 else rollout_v2, _trajectory)
+        return all(bool(compiled._cache._cache_file._load_index()) for compiled in kernels)
     except Exception:  # numba's cache internals are not public API; unknown, not an error
         return None
 

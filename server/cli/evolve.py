@@ -66,7 +66,7 @@ def run_spec_file(
     estimate = confirm_compute(spec, str(path), settings, yes, command)
     console = Console(stderr=as_json)
     line = estimate_line(estimate, processes or 1)
-    if kernels_compiled() is False:
+    if kernels_compiled(spec.evaluation.kernel) is False:
         line += "; " + compile_note(processes or 1, os.cpu_count() or 1)
     console.print(line, markup=False, highlight=False, soft_wrap=True)
     storage = open_storage(settings, migrate=False)

@@ -43,7 +43,8 @@ def results_command(args: argparse.Namespace, client: Client, console: Console) 
     if best is None:
         console.print("no generation has completed yet, so there is no best organiser to show")
         return 0
-    if kernels_compiled() is False:
+    kernel = ExperimentSpec.model_validate(experiment["spec"]).evaluation.kernel
+    if kernels_compiled(kernel) is False:
         print(
             "replaying the best here: numba compiles the simulator first (about "
             f"{COLD_COMPILE_CPU_S:.0f} s, once; later commands load it)",
