@@ -27,6 +27,7 @@ from core.sim.sensors import (
     HIT_WALL_OR_OBSTACLE,
     PREFILTER_MARGIN_M,
     _circle_beyond,
+    _segment_beyond,
 )
 
 # Rows of `ray_table` and of the per-ray work array.
@@ -224,22 +225,16 @@ def sense_arena(  # type: ignore[no-untyped-def]
     touch = max(reach, body_radius) + PREFILTER_MARGIN_M
     for k in range(seg_start[cell], seg_start[cell + 1]):
         item = seg_items[k]
-        # `_segment_beyond`'s five tests, not short-circuited, and the distance of every
-        # listed segment (one or two per cell): one branch where there were seven, which the
-        # robot's motion across the cell made hard to predict. The same segments are kept.
-        beyond = (
-            (x < bounds[item, 0] - touch)
-            | (x > bounds[item, 2] + touch)
-            | (y < bounds[item, 1] - touch)
-            | (y > bounds[item, 3] + touch)
-            | (abs(bounds[item, 4] * x + bounds[item, 5] * y - bounds[item, 6]) > touch)
-        )
+        if _segment_beyond(x, y, bounds, item, touch):
+            continue
         d = point_segment_distance(
             x, y, segments[item, 0], segments[item, 1], segments[item, 2], segments[item, 3]
         )
-        hit = HIT_WALL_OR_OBSTACLE if (not beyond) & (d < body_radius) else hit
-        near[n_near] = item
-        n_near += (not beyond) & (d < reach)
+        if d < body_radius:
+            hit = HIT_WALL_OR_OBSTACLE
+        if d < reach:
+            near[n_near] = item
+            n_near += 1
     for k in range(circle_start[cell], circle_start[cell + 1]):
         item = circle_items[k]
         if _circle_beyond(x, y, circles[item, 0], circles[item, 1], circles[item, 2] + touch):
