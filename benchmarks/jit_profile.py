@@ -100,10 +100,14 @@ def profile(
                 continue
             ip = int(fields[0], 16)
             i = bisect.bisect_right(addresses, ip) - 1
-            if i >= 0 and ip - addresses[i] < 0x100000:
+            if "libm" in line:
+                # perf names these itself; libm may lie within reach of a JIT function below
+                # it (numba's runtime), which the nearest-address rule would credit.
+                counts[fields[1]] += 1
+            elif i >= 0 and ip - addresses[i] < 0x100000:
                 counts[_short(table[i][1])] += 1
                 at[table[i][1], ip - addresses[i]] += 1
-            elif "libm" in line or "NRT_" in line:
+            elif "NRT_" in line:
                 counts[fields[1]] += 1
         total = sum(counts.values())
         figures: dict[str, Any] = {
