@@ -271,9 +271,10 @@ def sense_arena(  # type: ignore[no-untyped-def]
             work[NEAREST, i] = math.inf
         # Each object's loop reads the nearest hits from row `held` and writes them to the
         # other row. Updated in place, `nearest = hit if closer else nearest` is compiled to
-        # a masked store (vmaskmovpd), microcoded on AMD's cores: ~12 % of `umevo bench
-        # evaluate` on a Zen 3 (docs/PERFORMANCE.md). Between two rows it is a blend and a
-        # store: the same values, bit for bit.
+        # a masked store (vmaskmovpd), microcoded on AMD's cores: the most sampled
+        # instruction of `umevo bench evaluate` on a Zen 3, and `bench sim` ~5 % faster
+        # without it (docs/PERFORMANCE.md). Between two rows it is a blend and a store: the
+        # same values, bit for bit.
         held = NEAREST
         for k in range(n_near):
             item = near[k]

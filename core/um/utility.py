@@ -89,8 +89,8 @@ def utility_plan(monomial_vars: IntArray) -> tuple[IntArray, IntArray, FloatArra
 def _nonzero_variables(z: FloatArray, index: IntArray) -> int:
     """Write the indices of z's nonzero entries to index[:n], ascending; return n.
 
-    Without a branch: which sensors read zero changes from step to step, and a branch on it
-    was mispredicted often enough to cost ~1/10 of the polynomial (docs/PERFORMANCE.md)."""
+    Without a branch: which sensors read zero changes from step to step, so a branch on it
+    is hard to predict (docs/PERFORMANCE.md, fifth try)."""
     n = 0
     for v in range(z.shape[0]):
         index[n] = v
@@ -176,7 +176,8 @@ def evaluate_quadratic_lanes(
         u2 += lanes[m, 2] * product
         u3 += lanes[m, 3] * product
     # The pairs a <= b in one loop, a by a as `evaluate_quadratic` sums them: with a loop
-    # per a, every a's exit was a mispredicted branch (their lengths change each step).
+    # per a, every a's exit is a hard-to-predict branch (their lengths change each step);
+    # measured no slower than the nested loops (docs/PERFORMANCE.md, fifth try).
     a = 0
     b = 0
     for _ in range(n_nonzero * (n_nonzero + 1) // 2 if top == 2 else 0):
