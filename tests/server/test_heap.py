@@ -28,7 +28,10 @@ def test_freezing_exempts_what_survived_start_up_and_still_collects_new_cycles()
 
     frozen = freeze_startup_heap()
 
-    assert frozen == gc.get_freeze_count() > 0
+    # Frozen objects that die later leave the permanent generation (a frame or a temporary
+    # of another thread of this test process, say): the count may only have fallen since.
+    after = gc.get_freeze_count()
+    assert 0 < after <= frozen < after + 1000
     assert all(kept is not obj for obj in gc.get_objects())  # no longer scanned
     a, b = _Node(), _Node()
     a.other, b.other = b, a  # a reference cycle made after the freeze
