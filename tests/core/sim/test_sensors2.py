@@ -83,7 +83,7 @@ def test_sense_arena_counts_no_references(fresh_sense_arena: Any) -> None:
 
 def test_sense_arena_keeps_the_nearest_hits_without_masked_stores(fresh_sense_arena: Any) -> None:
     # Updated in place, the per-ray "nearest = hit if closer else nearest" compiles to
-    # vmaskmovpd, microcoded on AMD's cores (~12 % of `bench evaluate` on a Zen 3); between
+    # vmaskmovpd, microcoded on AMD's cores (the most sampled instruction on a Zen 3); between
     # two rows it is a blend and a store. On a CPU without AVX there is no masked store to
     # fall back to; the loops must still be packed there.
     asm = fresh_sense_arena.inspect_asm(fresh_sense_arena.signatures[0])
